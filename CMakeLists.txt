@@ -1,0 +1,49 @@
+cmake_minimum_required(VERSION 3.25)
+# PCL's CMake config pulls VTK, which needs the C language enabled.
+project(ajar VERSION 0.1.0 DESCRIPTION "Perception for robot door opening" LANGUAGES C CXX)
+
+# A default, not a forced value: users and packagers pick their own build type.
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(BUILD_SHARED_LIBS "Build libajar as a shared library" ON)
+option(AJAR_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(AJAR_BUILD_BENCH "Build the Google Benchmark target" ON)
+option(AJAR_WITH_VISP "Build the optional ViSP controller example/test when ViSP is found" ON)
+
+include(GNUInstallDirs)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d dnn video tracking)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io sample_consensus segmentation filters)
+find_package(Ceres 2.1 REQUIRED)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 REQUIRED)
+
+add_subdirectory(lib)
+add_subdirectory(cli)
+
+if(AJAR_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(AJAR_BUILD_BENCH)
+  find_package(benchmark REQUIRED)
+  add_subdirectory(bench)
+endif()
+
+# Package export: find_package(ajar) + target_link_libraries(x ajar::ajar).
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/ajarConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/ajarConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/ajarConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ajarConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/ajarConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
+install(EXPORT ajarTargets NAMESPACE ajar:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
+install(FILES models/handle_detector.onnx models/handle_detector.names
+  DESTINATION ${CMAKE_INSTALL_DATADIR}/ajar/models OPTIONAL)

@@ -1,0 +1,38 @@
+// The `ajar` command-line tool: parse, call the library, write ajar/1 JSON Lines.
+#include <iostream>
+
+#include "ajar/core/version.hpp"
+#include "commands.hpp"
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "ajar " + ajar::Version() +
+          " - perception for robot door opening.\n"
+          "Finds door handles and doors in images, depth, stereo and laser scans and estimates the\n"
+          "handle axis point p1, push point p2, door normal v1, hinge axis and a 6-DoF task frame.\n"
+          "Writes one ajar/1 JSON object per input (JSON Lines).\n\n"
+          "Examples:\n"
+          "  ajar calib show datasets/samples/mixed/rig.yaml\n"
+          "  ajar inputs datasets/samples/mixed/frames --out out/inputs.jsonl\n"
+          "  ajar synth --out /tmp/scenes --frames 20 --seed 7 --sensors stereo,depth,laser\n"
+          "  ajar <subcommand> --help",
+      "ajar"};
+  app.require_subcommand(1);
+  app.fallthrough();  // global flags (--quiet) may follow the subcommand
+  app.set_version_flag("--version", "ajar " + ajar::Version());
+  ajar::cli::GlobalFlags flags;
+  app.add_flag("-q,--quiet", flags.quiet, "No progress output on stderr")->trigger_on_parse();
+  int exit_code = 0;
+  ajar::cli::AddCalibCommand(app, flags, exit_code);
+  ajar::cli::AddInputsCommand(app, flags, exit_code);
+  ajar::cli::AddSynthCommand(app, flags, exit_code);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  } catch (const std::exception& e) {
+    std::cerr << "ajar: error: " << e.what() << '\n';
+    return 2;
+  }
+  return exit_code;
+}

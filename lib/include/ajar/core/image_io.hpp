@@ -1,0 +1,35 @@
+// Reading images, depth images and point clouds with errors a user can act on.
+// OpenCV and PCL stay at this edge (STYLE habit 8): depth comes back as cv::Mat, clouds as Eigen.
+#pragma once
+
+#include <Eigen/Core>
+#include <filesystem>
+#include <opencv2/core.hpp>
+
+namespace ajar {
+
+/// Image file extensions treated as inputs (lower case, with the dot).
+const std::vector<std::string>& ImageExtensions();
+
+/// Reads a colour or grey image as 8-bit BGR (grey is expanded; 16-bit is scaled to 8 bits;
+/// alpha is dropped). Throws std::runtime_error "FILE: problem" for a missing, empty or
+/// undecodable file.
+cv::Mat LoadImageBgr(const std::filesystem::path& path);
+
+/// Reads a depth image as CV_32F metres, NaN = invalid. Accepts 16-bit PNG in millimetres
+/// (0 = invalid) and 32-bit float metres (TIFF; EXR when OpenCV is built with it and
+/// OPENCV_IO_ENABLE_OPENEXR=1). Throws std::runtime_error naming the file and the problem
+/// (wrong type, 8-bit image, unreadable).
+cv::Mat LoadDepthMetres(const std::filesystem::path& path);
+
+/// Writes a CV_32F metres depth image as 16-bit PNG millimetres (NaN / <=0 / >65.535 m -> 0).
+void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path);
+
+/// Reads a PCD file (any PCL point type with x y z) into a 3×N matrix, dropping non-finite points.
+/// Throws std::runtime_error naming the file.
+Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path);
+
+/// Writes a 3×N cloud as binary PCD (pcl::PointXYZ).
+void SavePcd(const Eigen::Matrix3Xd& points, const std::filesystem::path& path);
+
+}  // namespace ajar

@@ -1,0 +1,55 @@
+// Sensor rig: left (or mono) camera, optional right camera, laser and gravity.
+#pragma once
+
+#include <Eigen/Geometry>
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "ajar/core/camera.hpp"
+
+namespace ajar {
+
+/// The sensors of one robot head, all expressed relative to the left (reference) camera.
+/// Depth images are assumed registered to the left camera (same intrinsics and pixel grid).
+struct Rig {
+  PinholeCamera left;                         ///< mono / left / RGB-D colour camera (reference frame "camera")
+  std::optional<PinholeCamera> right;         ///< right camera of a stereo pair
+  /// Maps left-camera coordinates to right-camera coordinates (p_in_right = right_from_left * p_in_left).
+  std::optional<Eigen::Isometry3d> right_from_left;
+  /// Maps left-camera coordinates to the laser frame (REP-103 body axes: x forward, y left, z up;
+  /// the scan lies in the laser's x–y plane, angles counter-clockwise from x).
+  std::optional<Eigen::Isometry3d> laser_from_camera;
+  /// Height of the left camera's optical centre above the floor, metres (enables the metric height prior).
+  std::optional<double> camera_height_m;
+  /// Unit gravity direction in the left camera frame (DESIGN §2 default (0,1,0): camera level).
+  Eigen::Vector3d gravity_in_camera = Eigen::Vector3d(0.0, 1.0, 0.0);
+
+  /// Stereo baseline |t| of right_from_left, metres; 0 when there is no right camera.
+  double BaselineM() const;
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// Reads a ROS `camera_info` YAML file (image_width, image_height, camera_name, camera_matrix,
+/// distortion_model, distortion_coefficients, rectification_matrix, projection_matrix).
+/// Throws std::runtime_error "FILE: field 'X': problem" on missing keys, wrong matrix sizes,
+/// non-numeric values or empty files.
+PinholeCamera LoadCameraInfo(const std::filesystem::path& path);
+
+/// Reads a rig file (format in README.md "Rig file"): blocks `left` (or `camera`) and optional
+/// `right`, each with exactly the ROS camera_info keys, plus optional `right_from_left` and
+/// `laser_from_camera` (4×4 {rows, cols, data} matrices), `camera_height_m`, `gravity_in_camera`.
+/// Also accepts an OpenCV FileStorage stereo file (M1 D1 M2 D2 R T) or a bare camera_info file.
+/// Throws std::runtime_error naming the file and field.
+Rig LoadRig(const std::filesystem::path& path);
+
+/// Reads an OpenCV FileStorage stereo calibration (`M1 D1 M2 D2 R T`, optional `R1 R2 P1 P2 Q`,
+/// optional `image_width`/`image_height`, default 640×480). R, T map left to right coordinates
+/// (as cv::stereoCalibrate), T in the file's unit (metres expected).
+Rig LoadOpenCvStereo(const std::filesystem::path& path);
+
+/// Writes a rig file readable by LoadRig(). Throws std::runtime_error when the file cannot be written.
+void SaveRig(const Rig& rig, const std::filesystem::path& path);
+
+}  // namespace ajar

@@ -1,0 +1,120 @@
+#include "ajar/core/image_io.hpp"
+
+#include <pcl/io/pcd_io.h>
+#include <pcl/point_types.h>
+#include <pcl/conversions.h>
+
+#include <cmath>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+namespace ajar {
+
+const std::vector<std::string>& ImageExtensions() {
+  static const std::vector<std::string> ext = {".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".ppm", ".pgm", ".webp"};
+  return ext;
+}
+
+namespace {
+void CheckReadable(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
+  if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(path.string() + ": is a directory, not a file");
+  if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
+}
+}  // namespace
+
+cv::Mat LoadImageBgr(const std::filesystem::path& path) {
+  CheckReadable(path);
+  cv::Mat img;
+  try {
+    img = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path.string() + ": cannot decode image: " + e.msg);
+  }
+  if (img.empty()) throw std::runtime_error(path.string() + ": cannot decode image (corrupt or unsupported format)");
+  if (img.depth() == CV_16U) img.convertTo(img, CV_8U, 1.0 / 257.0);
+  else if (img.depth() == CV_32F || img.depth() == CV_64F) img.convertTo(img, CV_8U, 255.0);
+  else if (img.depth() != CV_8U) img.convertTo(img, CV_8U);
+  if (img.channels() == 1) cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
+  else if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);
+  else if (img.channels() != 3)
+    throw std::runtime_error(path.string() + ": unsupported channel count " + std::to_string(img.channels()));
+  return img;
+}
+
+cv::Mat LoadDepthMetres(const std::filesystem::path& path) {
+  CheckReadable(path);
+  cv::Mat raw;
+  try {
+    raw = cv::imread(path.string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path.string() + ": cannot decode depth image: " + e.msg);
+  }
+  if (raw.empty()) throw std::runtime_error(path.string() + ": cannot decode depth image (corrupt or unsupported format)");
+  cv::Mat depth;
+  if (raw.type() == CV_16UC1) {
+    raw.convertTo(depth, CV_32F, 1e-3);
+    depth.setTo(std::numeric_limits<float>::quiet_NaN(), raw == 0);
+  } else if (raw.type() == CV_32FC1) {
+    depth = raw.clone();
+    cv::Mat bad = (depth <= 0.0f) | (depth != depth);
+    depth.setTo(std::numeric_limits<float>::quiet_NaN(), bad);
+  } else {
+    throw std::runtime_error(path.string() + ": depth must be 16-bit (mm) or 32-bit float (m), got " +
+                             (raw.depth() == CV_8U ? std::string("8-bit") : "type " + std::to_string(raw.type())));
+  }
+  return depth;
+}
+
+void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path) {
+  if (depth_m.type() != CV_32FC1) throw std::invalid_argument("SaveDepthPngMm: expected CV_32FC1 metres");
+  cv::Mat mm(depth_m.size(), CV_16UC1);
+  for (int r = 0; r < depth_m.rows; ++r) {
+    const float* s = depth_m.ptr<float>(r);
+    auto* d = mm.ptr<std::uint16_t>(r);
+    for (int c = 0; c < depth_m.cols; ++c) {
+      const float z = s[c];
+      d[c] = (std::isfinite(z) && z > 0.0f && z < 65.5349f) ? static_cast<std::uint16_t>(std::lround(z * 1000.0f)) : 0;
+    }
+  }
+  if (!cv::imwrite(path.string(), mm)) throw std::runtime_error(path.string() + ": cannot write depth PNG");
+}
+
+Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path) {
+  CheckReadable(path);
+  // Read the untyped blob first so a file without x/y/z is an error, not a silent cloud of zeros.
+  pcl::PCLPointCloud2 blob;
+  pcl::PCDReader reader;
+  int rc = -1;
+  try {
+    rc = reader.read(path.string(), blob);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path.string() + ": cannot read PCD: " + e.what());
+  }
+  if (rc < 0) throw std::runtime_error(path.string() + ": cannot read PCD (corrupt header or data)");
+  for (const char* axis : {"x", "y", "z"}) {
+    bool found = false;
+    for (const auto& f : blob.fields) found |= f.name == axis;
+    if (!found) throw std::runtime_error(path.string() + ": PCD has no '" + axis + "' field");
+  }
+  pcl::PointCloud<pcl::PointXYZ> cloud;
+  pcl::fromPCLPointCloud2(blob, cloud);
+  Eigen::Matrix3Xd pts(3, static_cast<Eigen::Index>(cloud.size()));
+  Eigen::Index n = 0;
+  for (const auto& p : cloud.points)
+    if (std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z)) pts.col(n++) = Eigen::Vector3d(p.x, p.y, p.z);
+  pts.conservativeResize(3, n);
+  return pts;
+}
+
+void SavePcd(const Eigen::Matrix3Xd& points, const std::filesystem::path& path) {
+  pcl::PointCloud<pcl::PointXYZ> cloud;
+  cloud.reserve(points.cols());
+  for (Eigen::Index i = 0; i < points.cols(); ++i)
+    cloud.emplace_back(static_cast<float>(points(0, i)), static_cast<float>(points(1, i)), static_cast<float>(points(2, i)));
+  if (pcl::io::savePCDFileBinary(path.string(), cloud) < 0) throw std::runtime_error(path.string() + ": cannot write PCD");
+}
+
+}  // namespace ajar

@@ -1,0 +1,333 @@
+#include "ajar/core/output.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <stdexcept>
+
+namespace ajar {
+
+using Json = nlohmann::ordered_json;
+
+double IoU(const Box2d& a, const Box2d& b) {
+  const double x1 = std::max(a.x, b.x), y1 = std::max(a.y, b.y);
+  const double x2 = std::min(a.x + a.w, b.x + b.w), y2 = std::min(a.y + a.h, b.y + b.h);
+  const double inter = std::max(0.0, x2 - x1) * std::max(0.0, y2 - y1);
+  const double uni = a.Area() + b.Area() - inter;
+  return uni > 0 ? std::clamp(inter / uni, 0.0, 1.0) : 0.0;
+}
+
+Eigen::Isometry3d PoseWithCovariance::Isometry() const {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = orientation.normalized().toRotationMatrix();
+  T.translation() = position;
+  return T;
+}
+
+PoseWithCovariance PoseWithCovariance::FromIsometry(const Eigen::Isometry3d& T, std::string frame_id) {
+  PoseWithCovariance p;
+  p.frame_id = std::move(frame_id);
+  p.position = T.translation();
+  p.orientation = Eigen::Quaterniond(T.linear()).normalized();
+  return p;
+}
+
+namespace {
+
+// Non-finite numbers are not valid JSON; DESIGN §5 says unknown is null.
+Json Num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+template <int N>
+Json Vec(const Eigen::Matrix<double, N, 1>& v) {
+  Json a = Json::array();
+  for (int i = 0; i < N; ++i) a.push_back(Num(v[i]));
+  return a;
+}
+
+[[noreturn]] void Bad(const std::string& field, const std::string& why) {
+  throw std::runtime_error("field '" + field + "': " + why);
+}
+
+double GetNum(const Json& j, const std::string& field) {
+  if (!j.is_number()) Bad(field, "expected a number");
+  return j.get<double>();
+}
+
+template <int N>
+Eigen::Matrix<double, N, 1> GetVec(const Json& j, const std::string& field) {
+  if (!j.is_array() || j.size() != static_cast<std::size_t>(N)) Bad(field, "expected an array of " + std::to_string(N) + " numbers");
+  Eigen::Matrix<double, N, 1> v;
+  for (int i = 0; i < N; ++i) v[i] = j[i].is_null() ? std::nan("") : GetNum(j[i], field + "[" + std::to_string(i) + "]");
+  return v;
+}
+
+template <int N>
+void OptVec(const Json& j, const char* key, std::optional<Eigen::Matrix<double, N, 1>>& out, const std::string& where) {
+  if (j.contains(key) && !j[key].is_null()) out = GetVec<N>(j[key], where + key);
+}
+
+std::optional<std::string> OptStr(const Json& j, const char* key, const std::string& where) {
+  if (!j.contains(key) || j[key].is_null()) return std::nullopt;
+  if (!j[key].is_string()) Bad(where + key, "expected a string");
+  return j[key].get<std::string>();
+}
+
+Box2d BoxFromJson(const Json& j, const std::string& field) {
+  const Eigen::Vector4d v = GetVec<4>(j, field);
+  return {v[0], v[1], v[2], v[3]};
+}
+
+PoseWithCovariance PoseFromJson(const Json& j, const std::string& field) {
+  if (!j.is_object()) Bad(field, "expected an object");
+  PoseWithCovariance p;
+  if (auto f = OptStr(j, "frame_id", field + ".")) p.frame_id = *f;
+  if (!j.contains("position")) Bad(field + ".position", "missing");
+  if (!j.contains("orientation")) Bad(field + ".orientation", "missing");
+  p.position = GetVec<3>(j["position"], field + ".position");
+  const Eigen::Vector4d q = GetVec<4>(j["orientation"], field + ".orientation");
+  p.orientation = Eigen::Quaterniond(q[3], q[0], q[1], q[2]);
+  if (j.contains("covariance") && !j["covariance"].is_null()) {
+    const Json& c = j["covariance"];
+    if (!c.is_array() || c.size() != 36) Bad(field + ".covariance", "expected 36 numbers");
+    Eigen::Matrix<double, 6, 6> m;
+    for (int r = 0; r < 6; ++r)
+      for (int k = 0; k < 6; ++k) m(r, k) = c[6 * r + k].is_null() ? std::nan("") : GetNum(c[6 * r + k], field + ".covariance");
+    p.covariance = m;
+  }
+  return p;
+}
+
+// Keys this reader maps into struct fields; everything else of an object goes to `extra`.
+bool IsObjectKey(const std::string& k) {
+  static const char* keys[] = {"class", "score", "box", "p1_img", "p2_img", "ip_img", "turn", "p1", "p2", "v1", "ip",
+                               "mp", "handle_axis", "source", "status", "reason", "task_frame", "ends", "type", "visible"};
+  for (const char* key : keys)
+    if (k == key) return true;
+  return false;
+}
+
+}  // namespace
+
+Json ToJson(const Box2d& b) { return Json::array({Num(b.x), Num(b.y), Num(b.w), Num(b.h)}); }
+
+Json ToJson(const PoseWithCovariance& p) {
+  Json j;
+  j["frame_id"] = p.frame_id;
+  j["position"] = Vec<3>(p.position);
+  const Eigen::Quaterniond q = p.orientation.normalized();
+  j["orientation"] = Json::array({Num(q.x()), Num(q.y()), Num(q.z()), Num(q.w())});
+  if (p.covariance) {
+    Json c = Json::array();
+    for (int r = 0; r < 6; ++r)
+      for (int k = 0; k < 6; ++k) c.push_back(Num((*p.covariance)(r, k)));
+    j["covariance"] = c;
+  } else {
+    j["covariance"] = nullptr;
+  }
+  return j;
+}
+
+Json ToJson(const Detection& d) {
+  Json j;
+  j["class"] = d.class_name;
+  j["score"] = Num(d.score);
+  j["box"] = ToJson(d.box);
+  return j;
+}
+
+Json ToJson(const ObjectResult& o) {
+  Json j;
+  j["class"] = o.class_name;
+  if (o.score) j["score"] = Num(*o.score);
+  if (o.box) j["box"] = ToJson(*o.box);
+  if (o.p1_img) j["p1_img"] = Vec<2>(*o.p1_img);
+  if (o.p2_img) j["p2_img"] = Vec<2>(*o.p2_img);
+  if (o.ip_img) j["ip_img"] = Vec<2>(*o.ip_img);
+  if (o.turn) j["turn"] = o.turn->empty() ? Json(nullptr) : Json(*o.turn);
+  if (o.p1) j["p1"] = Vec<3>(*o.p1);
+  if (o.p2) j["p2"] = Vec<3>(*o.p2);
+  if (o.v1) j["v1"] = Vec<3>(*o.v1);
+  if (o.ip) j["ip"] = Vec<3>(*o.ip);
+  if (o.mp) j["mp"] = Vec<3>(*o.mp);
+  if (o.handle_axis) j["handle_axis"] = Vec<3>(*o.handle_axis);
+  if (o.ends) j["ends"] = Json::array({Vec<3>((*o.ends)[0]), Vec<3>((*o.ends)[1])});
+  if (o.type) j["type"] = *o.type;
+  if (o.visible) j["visible"] = Num(*o.visible);
+  if (o.source) j["source"] = *o.source;
+  if (o.status) j["status"] = *o.status;
+  if (o.reason) j["reason"] = *o.reason;
+  if (o.task_frame) j["task_frame"] = ToJson(*o.task_frame);
+  for (const auto& [k, v] : o.extra.items()) j[k] = v;
+  return j;
+}
+
+Json ToJson(const DoorResult& d) {
+  Json j;
+  j["hinge_point"] = d.hinge_point ? Vec<3>(*d.hinge_point) : Json(nullptr);
+  j["hinge_direction"] = d.hinge_direction ? Vec<3>(*d.hinge_direction) : Json(nullptr);
+  j["plane"] = d.plane ? Vec<4>(*d.plane) : Json(nullptr);
+  j["angle_rad"] = d.angle_rad ? Num(*d.angle_rad) : Json(nullptr);
+  if (d.normal_at_handle) j["normal_at_handle"] = Vec<3>(*d.normal_at_handle);
+  for (const auto& [k, v] : d.extra.items()) j[k] = v;
+  return j;
+}
+
+Json ToJson(const FrameResult& f) {
+  Json j;
+  j["schema"] = kSchema;
+  if (f.frame) j["frame"] = *f.frame;
+  j["image"] = f.image;
+  if (f.width) j["width"] = *f.width;
+  if (f.height) j["height"] = *f.height;
+  j["error"] = f.error ? Json(*f.error) : Json(nullptr);
+  if (f.detections) {
+    Json a = Json::array();
+    for (const auto& d : *f.detections) a.push_back(ToJson(d));
+    j["detections"] = a;
+  }
+  if (f.objects) {
+    Json a = Json::array();
+    for (const auto& o : *f.objects) a.push_back(ToJson(o));
+    j["objects"] = a;
+  }
+  if (f.door) j["door"] = ToJson(*f.door);
+  if (f.camera_from_world) {
+    PoseWithCovariance p = PoseWithCovariance::FromIsometry(*f.camera_from_world, "camera");
+    Json c = ToJson(p);
+    c.erase("covariance");
+    c["frame_id"] = "world";
+    j["camera_from_world"] = c;
+  }
+  for (const auto& [k, v] : f.extra.items()) j[k] = v;
+  return j;
+}
+
+FrameResult FrameFromJson(const Json& j) {
+  if (!j.is_object()) Bad("<line>", "expected a JSON object");
+  if (!j.contains("schema") || j["schema"] != kSchema)
+    Bad("schema", std::string("expected \"") + kSchema + "\"" + (j.contains("schema") ? ", got " + j["schema"].dump() : ", missing"));
+  FrameResult f;
+  if (!j.contains("image") || !j["image"].is_string()) Bad("image", "missing or not a string");
+  f.image = j["image"].get<std::string>();
+  if (j.contains("frame") && !j["frame"].is_null()) f.frame = static_cast<int>(GetNum(j["frame"], "frame"));
+  if (j.contains("width") && !j["width"].is_null()) f.width = static_cast<int>(GetNum(j["width"], "width"));
+  if (j.contains("height") && !j["height"].is_null()) f.height = static_cast<int>(GetNum(j["height"], "height"));
+  f.error = OptStr(j, "error", "");
+  if (j.contains("detections") && !j["detections"].is_null()) {
+    if (!j["detections"].is_array()) Bad("detections", "expected an array");
+    f.detections.emplace();
+    for (std::size_t i = 0; i < j["detections"].size(); ++i) {
+      const Json& d = j["detections"][i];
+      const std::string w = "detections[" + std::to_string(i) + "].";
+      Detection det;
+      det.class_name = OptStr(d, "class", w).value_or("");
+      if (!d.contains("score")) Bad(w + "score", "missing");
+      det.score = GetNum(d["score"], w + "score");
+      if (!d.contains("box")) Bad(w + "box", "missing");
+      det.box = BoxFromJson(d["box"], w + "box");
+      f.detections->push_back(det);
+    }
+  }
+  if (j.contains("objects") && !j["objects"].is_null()) {
+    if (!j["objects"].is_array()) Bad("objects", "expected an array");
+    f.objects.emplace();
+    for (std::size_t i = 0; i < j["objects"].size(); ++i) {
+      const Json& o = j["objects"][i];
+      const std::string w = "objects[" + std::to_string(i) + "].";
+      if (!o.is_object()) Bad("objects[" + std::to_string(i) + "]", "expected an object");
+      ObjectResult r;
+      r.class_name = OptStr(o, "class", w).value_or("handle");
+      if (o.contains("score") && !o["score"].is_null()) r.score = GetNum(o["score"], w + "score");
+      if (o.contains("box") && !o["box"].is_null()) r.box = BoxFromJson(o["box"], w + "box");
+      OptVec<2>(o, "p1_img", r.p1_img, w);
+      OptVec<2>(o, "p2_img", r.p2_img, w);
+      OptVec<2>(o, "ip_img", r.ip_img, w);
+      if (o.contains("turn")) r.turn = o["turn"].is_null() ? std::string() : OptStr(o, "turn", w).value();
+      OptVec<3>(o, "p1", r.p1, w);
+      OptVec<3>(o, "p2", r.p2, w);
+      OptVec<3>(o, "v1", r.v1, w);
+      OptVec<3>(o, "ip", r.ip, w);
+      OptVec<3>(o, "mp", r.mp, w);
+      OptVec<3>(o, "handle_axis", r.handle_axis, w);
+      r.source = OptStr(o, "source", w);
+      r.status = OptStr(o, "status", w);
+      r.reason = OptStr(o, "reason", w);
+      r.type = OptStr(o, "type", w);
+      if (o.contains("visible") && !o["visible"].is_null()) r.visible = GetNum(o["visible"], w + "visible");
+      if (o.contains("ends") && !o["ends"].is_null()) {
+        if (!o["ends"].is_array() || o["ends"].size() != 2) Bad(w + "ends", "expected two points");
+        r.ends = std::array<Eigen::Vector3d, 2>{GetVec<3>(o["ends"][0], w + "ends[0]"), GetVec<3>(o["ends"][1], w + "ends[1]")};
+      }
+      if (o.contains("task_frame") && !o["task_frame"].is_null()) r.task_frame = PoseFromJson(o["task_frame"], w + "task_frame");
+      for (const auto& [k, v] : o.items())
+        if (!IsObjectKey(k)) r.extra[k] = v;
+      f.objects->push_back(std::move(r));
+    }
+  }
+  if (j.contains("door") && !j["door"].is_null()) {
+    const Json& d = j["door"];
+    if (!d.is_object()) Bad("door", "expected an object");
+    DoorResult door;
+    OptVec<3>(d, "hinge_point", door.hinge_point, "door.");
+    OptVec<3>(d, "hinge_direction", door.hinge_direction, "door.");
+    OptVec<3>(d, "normal_at_handle", door.normal_at_handle, "door.");
+    OptVec<4>(d, "plane", door.plane, "door.");
+    if (d.contains("angle_rad") && !d["angle_rad"].is_null()) door.angle_rad = GetNum(d["angle_rad"], "door.angle_rad");
+    for (const auto& [k, v] : d.items())
+      if (k != "hinge_point" && k != "hinge_direction" && k != "normal_at_handle" && k != "plane" && k != "angle_rad")
+        door.extra[k] = v;
+    f.door = door;
+  }
+  if (j.contains("camera_from_world") && !j["camera_from_world"].is_null())
+    f.camera_from_world = PoseFromJson(j["camera_from_world"], "camera_from_world").Isometry();
+  static const char* known[] = {"schema", "image", "frame", "width", "height", "error", "detections", "objects", "door", "camera_from_world"};
+  for (const auto& [k, v] : j.items()) {
+    bool is_known = false;
+    for (const char* key : known) is_known |= (k == key);
+    if (!is_known) f.extra[k] = v;
+  }
+  return f;
+}
+
+JsonlWriter::JsonlWriter(const std::filesystem::path& path) {
+  if (path == "-") {
+    to_stdout_ = true;
+    return;
+  }
+  if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
+  file_.open(path, std::ios::out | std::ios::trunc);
+  if (!file_) throw std::runtime_error(path.string() + ": cannot open for writing");
+}
+
+void JsonlWriter::Write(const FrameResult& frame) { WriteJson(ToJson(frame)); }
+
+void JsonlWriter::WriteJson(const Json& j) {
+  const std::string line = j.dump(-1, ' ', false, Json::error_handler_t::replace);
+  if (to_stdout_) {
+    std::cout << line << '\n' << std::flush;
+  } else {
+    file_ << line << '\n';
+    file_.flush();
+    if (!file_) throw std::runtime_error("write failed (disk full?)");
+  }
+}
+
+std::vector<FrameResult> ReadJsonl(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open");
+  std::vector<FrameResult> out;
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
+    try {
+      out.push_back(FrameFromJson(Json::parse(line)));
+    } catch (const std::exception& e) {
+      throw std::runtime_error(path.string() + ": line " + std::to_string(n) + ": " + e.what());
+    }
+  }
+  return out;
+}
+
+}  // namespace ajar

@@ -1,0 +1,335 @@
+#include "ajar/core/rig.hpp"
+
+#include <yaml-cpp/yaml.h>
+
+#include <cmath>
+#include <fstream>
+#include <opencv2/core.hpp>
+#include <sstream>
+#include <stdexcept>
+
+namespace ajar {
+
+namespace {
+
+[[noreturn]] void Fail(const std::filesystem::path& file, const std::string& field, const std::string& why) {
+  throw std::runtime_error(file.string() + ": field '" + field + "': " + why);
+}
+
+// Reads a {rows, cols, data} matrix block and checks its size against the expectation
+// (0 = any). Non-numeric entries are reported with their index.
+std::vector<double> ReadMatrix(const YAML::Node& node, const std::filesystem::path& file, const std::string& field,
+                               int want_rows, int want_cols, int* rows_out = nullptr, int* cols_out = nullptr) {
+  if (!node) Fail(file, field, "missing");
+  if (!node.IsMap()) Fail(file, field, "expected a map with rows, cols, data");
+  int rows = 0, cols = 0;
+  try {
+    if (!node["rows"]) Fail(file, field + ".rows", "missing");
+    if (!node["cols"]) Fail(file, field + ".cols", "missing");
+    rows = node["rows"].as<int>();
+    cols = node["cols"].as<int>();
+  } catch (const YAML::Exception&) {
+    Fail(file, field, "rows/cols must be integers");
+  }
+  if ((want_rows > 0 && rows != want_rows) || (want_cols > 0 && cols != want_cols))
+    Fail(file, field,
+         "wrong matrix size " + std::to_string(rows) + "x" + std::to_string(cols) + ", expected " +
+             (want_rows > 0 ? std::to_string(want_rows) : std::string("N")) + "x" +
+             (want_cols > 0 ? std::to_string(want_cols) : std::string("N")));
+  const YAML::Node data = node["data"];
+  if (!data) Fail(file, field + ".data", "missing");
+  if (!data.IsSequence()) Fail(file, field + ".data", "expected a list of numbers");
+  if (static_cast<int>(data.size()) != rows * cols)
+    Fail(file, field + ".data",
+         "has " + std::to_string(data.size()) + " values, rows*cols = " + std::to_string(rows * cols));
+  std::vector<double> v;
+  v.reserve(data.size());
+  for (std::size_t i = 0; i < data.size(); ++i) {
+    try {
+      v.push_back(data[i].as<double>());
+    } catch (const YAML::Exception&) {
+      Fail(file, field + ".data[" + std::to_string(i) + "]", "not a number: '" + data[i].Scalar() + "'");
+    }
+    if (!std::isfinite(v.back())) Fail(file, field + ".data[" + std::to_string(i) + "]", "not finite");
+  }
+  if (rows_out) *rows_out = rows;
+  if (cols_out) *cols_out = cols;
+  return v;
+}
+
+template <typename T>
+T ReadScalar(const YAML::Node& node, const std::filesystem::path& file, const std::string& field) {
+  if (!node) Fail(file, field, "missing");
+  try {
+    return node.as<T>();
+  } catch (const YAML::Exception&) {
+    Fail(file, field, "not a valid value: '" + (node.IsScalar() ? node.Scalar() : std::string("<not a scalar>")) + "'");
+  }
+}
+
+Eigen::Isometry3d ReadTransform(const YAML::Node& node, const std::filesystem::path& file, const std::string& field) {
+  const std::vector<double> m = ReadMatrix(node, file, field, 4, 4);
+  Eigen::Matrix4d T;
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) T(r, c) = m[4 * r + c];
+  const Eigen::Matrix3d R = T.topLeftCorner<3, 3>();
+  if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-4 || R.determinant() < 0)
+    Fail(file, field, "top-left 3x3 block is not a rotation");
+  if (T.row(3).transpose() != Eigen::Vector4d(0, 0, 0, 1)) Fail(file, field, "last row must be 0 0 0 1");
+  Eigen::Isometry3d iso = Eigen::Isometry3d::Identity();
+  // Re-orthonormalise: files often hold rotations rounded to a few digits.
+  iso.linear() = Eigen::Quaterniond(R).normalized().toRotationMatrix();
+  iso.translation() = T.topRightCorner<3, 1>();
+  return iso;
+}
+
+PinholeCamera ReadCameraBlock(const YAML::Node& node, const std::filesystem::path& file, const std::string& prefix) {
+  if (!node || !node.IsMap()) Fail(file, prefix.empty() ? "camera" : prefix, "missing or not a map");
+  const std::string p = prefix.empty() ? "" : prefix + ".";
+  PinholeCamera cam;
+  cam.width = ReadScalar<int>(node["image_width"], file, p + "image_width");
+  cam.height = ReadScalar<int>(node["image_height"], file, p + "image_height");
+  if (node["camera_name"]) cam.name = ReadScalar<std::string>(node["camera_name"], file, p + "camera_name");
+  else if (!prefix.empty()) cam.name = prefix;
+  const std::vector<double> k = ReadMatrix(node["camera_matrix"], file, p + "camera_matrix", 3, 3);
+  cam.fx = k[0];
+  cam.cx = k[2];
+  cam.fy = k[4];
+  cam.cy = k[5];
+  if (k[1] != 0.0) Fail(file, p + "camera_matrix", "skew (entry 0,1) must be 0");
+  const std::string model = node["distortion_model"]
+                                ? ReadScalar<std::string>(node["distortion_model"], file, p + "distortion_model")
+                                : std::string("plumb_bob");
+  try {
+    cam.model = ParseDistortionModel(model);
+  } catch (const std::invalid_argument& e) {
+    Fail(file, p + "distortion_model", e.what());
+  }
+  if (node["distortion_coefficients"]) {
+    int rows = 0, cols = 0;
+    cam.distortion = ReadMatrix(node["distortion_coefficients"], file, p + "distortion_coefficients", 0, 0, &rows, &cols);
+    if (rows != 1 && cols != 1) Fail(file, p + "distortion_coefficients", "must be a 1xN or Nx1 vector");
+  } else if (cam.model != DistortionModel::kNone) {
+    Fail(file, p + "distortion_coefficients", "missing (required by distortion_model " + model + ")");
+  }
+  if (node["rectification_matrix"]) ReadMatrix(node["rectification_matrix"], file, p + "rectification_matrix", 3, 3);
+  if (node["projection_matrix"]) ReadMatrix(node["projection_matrix"], file, p + "projection_matrix", 3, 4);
+  try {
+    cam.Validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(file.string() + ": " + (prefix.empty() ? "" : prefix + " ") + e.what());
+  }
+  return cam;
+}
+
+YAML::Node LoadYamlFile(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
+  if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
+  try {
+    YAML::Node root = YAML::LoadFile(path.string());
+    if (!root || root.IsNull()) throw std::runtime_error(path.string() + ": file is empty");
+    if (!root.IsMap()) throw std::runtime_error(path.string() + ": expected a YAML map at the top level");
+    return root;
+  } catch (const YAML::Exception& e) {
+    throw std::runtime_error(path.string() + ": not valid YAML: " + e.what());
+  }
+}
+
+bool LooksLikeOpenCvStorage(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  std::string first;
+  std::getline(in, first);
+  return first.rfind("%YAML", 0) == 0 || path.extension() == ".xml";
+}
+
+}  // namespace
+
+double Rig::BaselineM() const { return right_from_left ? right_from_left->translation().norm() : 0.0; }
+
+void Rig::Validate() const {
+  left.Validate();
+  if (right) right->Validate();
+  if (right.has_value() != right_from_left.has_value())
+    throw std::invalid_argument("rig: 'right' and 'right_from_left' must be given together");
+  if (right_from_left && right_from_left->translation().norm() < 1e-6)
+    throw std::invalid_argument("rig field 'right_from_left': stereo baseline is 0");
+  if (camera_height_m && !(std::isfinite(*camera_height_m) && *camera_height_m > 0))
+    throw std::invalid_argument("rig field 'camera_height_m': must be finite and > 0");
+  if (!gravity_in_camera.allFinite() || std::abs(gravity_in_camera.norm() - 1.0) > 1e-3)
+    throw std::invalid_argument("rig field 'gravity_in_camera': must be a unit vector");
+}
+
+PinholeCamera LoadCameraInfo(const std::filesystem::path& path) {
+  return ReadCameraBlock(LoadYamlFile(path), path, "");
+}
+
+Rig LoadRig(const std::filesystem::path& path) {
+  if (LooksLikeOpenCvStorage(path)) return LoadOpenCvStereo(path);
+  const YAML::Node root = LoadYamlFile(path);
+  Rig rig;
+  if (root["left"]) rig.left = ReadCameraBlock(root["left"], path, "left");
+  else if (root["camera"]) rig.left = ReadCameraBlock(root["camera"], path, "camera");
+  else if (root["camera_matrix"]) rig.left = ReadCameraBlock(root, path, "");  // a bare camera_info file
+  else Fail(path, "left", "missing (a rig needs a 'left' or 'camera' block, or camera_info keys)");
+  if (root["right"]) {
+    rig.right = ReadCameraBlock(root["right"], path, "right");
+    if (!root["right_from_left"]) Fail(path, "right_from_left", "missing (required with 'right')");
+  }
+  if (root["right_from_left"]) {
+    if (!rig.right) Fail(path, "right", "missing (required with 'right_from_left')");
+    rig.right_from_left = ReadTransform(root["right_from_left"], path, "right_from_left");
+  }
+  if (root["laser_from_camera"]) rig.laser_from_camera = ReadTransform(root["laser_from_camera"], path, "laser_from_camera");
+  if (root["camera_height_m"]) rig.camera_height_m = ReadScalar<double>(root["camera_height_m"], path, "camera_height_m");
+  if (root["gravity_in_camera"]) {
+    const YAML::Node g = root["gravity_in_camera"];
+    if (!g.IsSequence() || g.size() != 3) Fail(path, "gravity_in_camera", "expected [x, y, z]");
+    for (int i = 0; i < 3; ++i)
+      rig.gravity_in_camera[i] = ReadScalar<double>(g[i], path, "gravity_in_camera[" + std::to_string(i) + "]");
+    if (rig.gravity_in_camera.norm() < 1e-9) Fail(path, "gravity_in_camera", "must not be zero");
+    rig.gravity_in_camera.normalize();
+  }
+  try {
+    rig.Validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(path.string() + ": " + e.what());
+  }
+  return rig;
+}
+
+Rig LoadOpenCvStereo(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
+  if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
+  cv::FileStorage fs;
+  try {
+    fs.open(path.string(), cv::FileStorage::READ);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path.string() + ": not a valid OpenCV FileStorage file: " + e.msg);
+  }
+  if (!fs.isOpened()) throw std::runtime_error(path.string() + ": cannot open as OpenCV FileStorage");
+  auto mat = [&](const char* key, int rows, int cols) {
+    cv::Mat m;
+    const cv::FileNode n = fs[key];
+    if (n.empty()) Fail(path, key, "missing");
+    try {
+      n >> m;
+    } catch (const cv::Exception&) {
+      Fail(path, key, "not a matrix");
+    }
+    if (m.empty()) Fail(path, key, "not a matrix");
+    if ((rows > 0 && m.rows != rows) || (cols > 0 && m.cols != cols))
+      Fail(path, key, "wrong matrix size " + std::to_string(m.rows) + "x" + std::to_string(m.cols));
+    m.convertTo(m, CV_64F);
+    return m;
+  };
+  int width = 640, height = 480;
+  if (!fs["image_width"].empty()) width = static_cast<int>(fs["image_width"]);
+  if (!fs["image_height"].empty()) height = static_cast<int>(fs["image_height"]);
+  auto camera = [&](const char* mk, const char* dk, const std::string& name) {
+    const cv::Mat M = mat(mk, 3, 3);
+    const cv::Mat D = mat(dk, 0, 0);
+    if (D.rows != 1 && D.cols != 1) Fail(path, dk, "must be a vector");
+    PinholeCamera c;
+    c.width = width;
+    c.height = height;
+    c.name = name;
+    c.fx = M.at<double>(0, 0);
+    c.fy = M.at<double>(1, 1);
+    c.cx = M.at<double>(0, 2);
+    c.cy = M.at<double>(1, 2);
+    c.distortion.assign(D.begin<double>(), D.end<double>());
+    c.model = c.distortion.size() > 5 ? DistortionModel::kRational : DistortionModel::kPlumbBob;
+    if (c.distortion.size() > 8) Fail(path, dk, "more than 8 coefficients are not supported");
+    return c;
+  };
+  Rig rig;
+  rig.left = camera("M1", "D1", "left");
+  rig.right = camera("M2", "D2", "right");
+  const cv::Mat R = mat("R", 3, 3), T = mat("T", 0, 0);
+  if (T.total() != 3) Fail(path, "T", "must have 3 entries");
+  Eigen::Matrix3d Re;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) Re(r, c) = R.at<double>(r, c);
+  if ((Re.transpose() * Re - Eigen::Matrix3d::Identity()).norm() > 1e-4) Fail(path, "R", "not a rotation");
+  Eigen::Isometry3d right_from_left = Eigen::Isometry3d::Identity();
+  right_from_left.linear() = Eigen::Quaterniond(Re).normalized().toRotationMatrix();
+  right_from_left.translation() = Eigen::Vector3d(T.at<double>(0), T.at<double>(1), T.at<double>(2));
+  rig.right_from_left = right_from_left;
+  try {
+    rig.Validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(path.string() + ": " + e.what());
+  }
+  return rig;
+}
+
+namespace {
+
+void EmitMatrix(YAML::Emitter& out, const std::string& key, int rows, int cols, const std::vector<double>& data) {
+  out << YAML::Key << key << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "rows" << YAML::Value << rows;
+  out << YAML::Key << "cols" << YAML::Value << cols;
+  out << YAML::Key << "data" << YAML::Value << YAML::Flow << YAML::BeginSeq;
+  for (double d : data) out << d;
+  out << YAML::EndSeq << YAML::EndMap;
+}
+
+void EmitCamera(YAML::Emitter& out, const std::string& key, const PinholeCamera& c, const Eigen::Matrix<double, 3, 4>& P) {
+  out << YAML::Key << key << YAML::Value << YAML::BeginMap;
+  out << YAML::Key << "image_width" << YAML::Value << c.width;
+  out << YAML::Key << "image_height" << YAML::Value << c.height;
+  out << YAML::Key << "camera_name" << YAML::Value << c.name;
+  EmitMatrix(out, "camera_matrix", 3, 3, {c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1});
+  out << YAML::Key << "distortion_model" << YAML::Value
+      << (c.model == DistortionModel::kRational ? "rational_polynomial" : "plumb_bob");
+  std::vector<double> d = c.distortion;
+  d.resize(c.model == DistortionModel::kRational ? 8 : 5, 0.0);
+  EmitMatrix(out, "distortion_coefficients", 1, static_cast<int>(d.size()), d);
+  EmitMatrix(out, "rectification_matrix", 3, 3, {1, 0, 0, 0, 1, 0, 0, 0, 1});
+  std::vector<double> prow;
+  for (int r = 0; r < 3; ++r)
+    for (int cc = 0; cc < 4; ++cc) prow.push_back(P(r, cc));
+  EmitMatrix(out, "projection_matrix", 3, 4, prow);
+  out << YAML::EndMap;
+}
+
+std::vector<double> RowMajor(const Eigen::Isometry3d& T) {
+  std::vector<double> v;
+  const Eigen::Matrix4d m = T.matrix();
+  for (int r = 0; r < 4; ++r)
+    for (int c = 0; c < 4; ++c) v.push_back(m(r, c));
+  return v;
+}
+
+}  // namespace
+
+void SaveRig(const Rig& rig, const std::filesystem::path& path) {
+  rig.Validate();
+  YAML::Emitter out;
+  out.SetDoublePrecision(17);
+  out << YAML::BeginMap;
+  Eigen::Matrix<double, 3, 4> P = Eigen::Matrix<double, 3, 4>::Zero();
+  P.leftCols<3>() = rig.left.K();
+  EmitCamera(out, "left", rig.left, P);
+  if (rig.right && rig.right_from_left) {
+    Eigen::Matrix<double, 3, 4> Pr = Eigen::Matrix<double, 3, 4>::Zero();
+    Pr.leftCols<3>() = rig.right->K();
+    // ROS convention for a rectified pair: P(0,3) = -fx * baseline.
+    Pr(0, 3) = rig.right->fx * rig.right_from_left->translation().x();
+    EmitCamera(out, "right", *rig.right, Pr);
+    EmitMatrix(out, "right_from_left", 4, 4, RowMajor(*rig.right_from_left));
+  }
+  if (rig.laser_from_camera) EmitMatrix(out, "laser_from_camera", 4, 4, RowMajor(*rig.laser_from_camera));
+  if (rig.camera_height_m) out << YAML::Key << "camera_height_m" << YAML::Value << *rig.camera_height_m;
+  out << YAML::Key << "gravity_in_camera" << YAML::Value << YAML::Flow << YAML::BeginSeq << rig.gravity_in_camera.x()
+      << rig.gravity_in_camera.y() << rig.gravity_in_camera.z() << YAML::EndSeq;
+  out << YAML::EndMap;
+  std::ofstream f(path);
+  if (!f) throw std::runtime_error(path.string() + ": cannot open for writing");
+  f << "# ajar rig file (see README.md, 'Rig file')\n" << out.c_str() << "\n";
+  if (!f) throw std::runtime_error(path.string() + ": write failed");
+}
+
+}  // namespace ajar

@@ -1,0 +1,24 @@
+#!/usr/bin/env bash
+# The main job on the bundled sample data; results and pictures under out/demo/.
+# Each pipeline stage adds its step here as it lands.
+set -euo pipefail
+BUILD=${1:-build}
+cd "$(dirname "$0")/.."
+AJAR="$BUILD/cli/ajar"
+OUT=out/demo
+rm -rf "$OUT"
+mkdir -p "$OUT"
+SAMPLES=datasets/samples
+
+echo "== rig"
+if [ -f "$SAMPLES/mixed/rig.yaml" ]; then RIG="$SAMPLES/mixed/rig.yaml"; else RIG=datasets/examples/stereo_rig.yaml; fi
+"$AJAR" calib show "$RIG" | tee "$OUT/rig.txt"
+
+if [ -d "$SAMPLES" ]; then
+  echo "== inputs (every image with its companions)"
+  "$AJAR" inputs "$SAMPLES" --recursive --out "$OUT/inputs.jsonl"
+fi
+
+echo
+echo "demo results in $OUT/:"
+ls -1 "$OUT"

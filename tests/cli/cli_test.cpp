@@ -1,0 +1,69 @@
+// End-to-end tests of the `ajar` binary on real files.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <string>
+
+#include "cli_util.hpp"
+
+namespace fs = std::filesystem;
+
+TEST(Cli, HelpHasExamplesAndVersionPrints) {
+  const auto help = ajar::test::RunCli("--help");
+  EXPECT_EQ(help.code, 0);
+  EXPECT_NE(help.out.find("Examples:"), std::string::npos);
+  EXPECT_NE(help.out.find("calib"), std::string::npos);
+  const auto version = ajar::test::RunCli("--version");
+  EXPECT_EQ(version.code, 0);
+  EXPECT_EQ(version.out.rfind("ajar ", 0), 0u) << version.out;
+}
+
+TEST(Cli, UnknownSubcommandFails) { EXPECT_NE(ajar::test::RunCli("nosuchcommand").code, 0); }
+
+TEST(Cli, CalibShowMissingFileNamesIt) {
+  const auto r = ajar::test::RunCli("calib show /nonexistent/rig.yaml");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("/nonexistent/rig.yaml: file not found"), std::string::npos) << r.err;
+}
+
+TEST(Cli, BatchGoesOnPastCorruptAndEmptyFiles) {
+  const fs::path dir = ajar::test::TempDir("cli_batch");
+  fs::create_directories(dir / "in");
+  cv::Mat good(48, 64, CV_8UC3, cv::Scalar(10, 120, 200));
+  ASSERT_TRUE(cv::imwrite((dir / "in" / "b_good.png").string(), good));
+  std::ofstream(dir / "in" / "a_corrupt.jpg") << "this is not a jpeg at all";
+  std::ofstream(dir / "in" / "c_empty.png");
+  // A companion is not an input of its own.
+  ASSERT_TRUE(cv::imwrite((dir / "in" / "b_good_right.png").string(), good));
+  const fs::path out = dir / "out.jsonl";
+  const auto r = ajar::test::RunCli("inputs " + (dir / "in").string() + " --out " + out.string());
+  EXPECT_NE(r.code, 0) << "failed inputs must give a non-zero exit code";
+  EXPECT_NE(r.err.find("2 of 3 images failed"), std::string::npos) << r.err;
+
+  std::ifstream in(out);
+  std::vector<nlohmann::json> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_EQ(lines[0]["schema"], "ajar/1");
+  EXPECT_NE(lines[0]["error"].get<std::string>().find("a_corrupt.jpg: cannot decode"), std::string::npos);
+  EXPECT_TRUE(lines[1]["error"].is_null());
+  EXPECT_EQ(lines[1]["width"], 64);
+  EXPECT_EQ(lines[1]["height"], 48);
+  EXPECT_NE(lines[1]["companions"]["right"].get<std::string>().find("b_good_right.png"), std::string::npos);
+  EXPECT_NE(lines[2]["error"].get<std::string>().find("c_empty.png: file is empty"), std::string::npos);
+}
+
+TEST(Cli, MissingInputPathIsAnErrorLineNotACrash) {
+  const fs::path dir = ajar::test::TempDir("cli_missing");
+  cv::Mat good(8, 8, CV_8UC3, cv::Scalar(1, 2, 3));
+  ASSERT_TRUE(cv::imwrite((dir / "ok.png").string(), good));
+  const auto r = ajar::test::RunCli("inputs " + (dir / "nope.png").string() + " " + (dir / "ok.png").string() +
+                                    " --quiet --out -");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.out.find("no such file or folder"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("\"width\":8"), std::string::npos) << r.out;
+}

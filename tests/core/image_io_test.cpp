@@ -1,0 +1,82 @@
+// Image, depth and PCD readers on real files written by OpenCV and PCL.
+#include "ajar/core/image_io.hpp"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "test_util.hpp"
+
+namespace ajar {
+namespace {
+
+TEST(ImageIo, GreyAnd16BitBecomeBgr8) {
+  const auto dir = test::TempDir("imgio");
+  cv::Mat grey(10, 12, CV_8UC1, cv::Scalar(77));
+  cv::imwrite((dir / "g.png").string(), grey);
+  const cv::Mat g = LoadImageBgr(dir / "g.png");
+  EXPECT_EQ(g.type(), CV_8UC3);
+  EXPECT_EQ(g.at<cv::Vec3b>(3, 3)[2], 77);
+  cv::Mat w16(4, 4, CV_16UC3, cv::Scalar(65535, 0, 257 * 100));
+  cv::imwrite((dir / "w.png").string(), w16);
+  const cv::Mat w = LoadImageBgr(dir / "w.png");
+  EXPECT_EQ(w.type(), CV_8UC3);
+  EXPECT_EQ(w.at<cv::Vec3b>(0, 0)[0], 255);
+  EXPECT_EQ(w.at<cv::Vec3b>(0, 0)[2], 100);
+  test::WriteFile(dir / "bad.png", "\x89PNG garbage");
+  EXPECT_THROW(LoadImageBgr(dir / "bad.png"), std::runtime_error);
+}
+
+TEST(ImageIo, DepthPngMillimetresAndFloatMetres) {
+  const auto dir = test::TempDir("depth");
+  cv::Mat mm(3, 4, CV_16UC1, cv::Scalar(1500));
+  mm.at<std::uint16_t>(1, 2) = 0;
+  cv::imwrite((dir / "d_depth.png").string(), mm);
+  const cv::Mat d = LoadDepthMetres(dir / "d_depth.png");
+  ASSERT_EQ(d.type(), CV_32FC1);
+  EXPECT_FLOAT_EQ(d.at<float>(0, 0), 1.5f);
+  EXPECT_TRUE(std::isnan(d.at<float>(1, 2)));
+
+  cv::Mat m(3, 4, CV_32FC1, cv::Scalar(2.25f));
+  m.at<float>(0, 1) = std::nanf("");
+  m.at<float>(0, 2) = -1.0f;
+  ASSERT_TRUE(cv::imwrite((dir / "f_depth.tiff").string(), m));
+  const cv::Mat f = LoadDepthMetres(dir / "f_depth.tiff");
+  EXPECT_FLOAT_EQ(f.at<float>(2, 3), 2.25f);
+  EXPECT_TRUE(std::isnan(f.at<float>(0, 1)));
+  EXPECT_TRUE(std::isnan(f.at<float>(0, 2)));
+
+  SaveDepthPngMm(f, dir / "rt_depth.png");
+  const cv::Mat rt = LoadDepthMetres(dir / "rt_depth.png");
+  EXPECT_FLOAT_EQ(rt.at<float>(2, 3), 2.25f);
+  EXPECT_TRUE(std::isnan(rt.at<float>(0, 1)));
+
+  cv::Mat eight(3, 4, CV_8UC1, cv::Scalar(5));
+  cv::imwrite((dir / "e_depth.png").string(), eight);
+  try {
+    LoadDepthMetres(dir / "e_depth.png");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("8-bit"), std::string::npos) << e.what();
+  }
+}
+
+TEST(ImageIo, PcdRoundTripAndCorruptFile) {
+  const auto dir = test::TempDir("pcd");
+  Eigen::Matrix3Xd pts(3, 3);
+  pts << 0, 1, 2, 0.5, 0.25, -1, 1, 2, 3;
+  SavePcd(pts, dir / "c.pcd");
+  const Eigen::Matrix3Xd back = LoadPcd(dir / "c.pcd");
+  ASSERT_EQ(back.cols(), 3);
+  EXPECT_NEAR((back - pts).norm(), 0.0, 1e-6);
+  test::WriteFile(dir / "bad.pcd", "VERSION .7\nFIELDS q\nthis is not a pcd\n");
+  try {
+    LoadPcd(dir / "bad.pcd");
+    FAIL();
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.pcd"), std::string::npos);
+  }
+}
+
+}  // namespace
+}  // namespace ajar

@@ -1,0 +1,228 @@
+// Rig, camera_info and OpenCV stereo readers on valid and malformed files.
+#include "ajar/core/rig.hpp"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/core.hpp>
+
+#include "test_util.hpp"
+
+namespace ajar {
+namespace {
+
+using test::TempDir;
+using test::WriteFile;
+
+const char* kCameraInfo = R"(image_width: 640
+image_height: 480
+camera_name: narrow_stereo
+camera_matrix:
+  rows: 3
+  cols: 3
+  data: [525.5, 0, 319.5, 0, 524.9, 239.5, 0, 0, 1]
+distortion_model: plumb_bob
+distortion_coefficients:
+  rows: 1
+  cols: 5
+  data: [-0.1, 0.02, 0.001, -0.001, 0]
+rectification_matrix:
+  rows: 3
+  cols: 3
+  data: [1, 0, 0, 0, 1, 0, 0, 0, 1]
+projection_matrix:
+  rows: 3
+  cols: 4
+  data: [525.5, 0, 319.5, 0, 0, 524.9, 239.5, 0, 0, 0, 1, 0]
+)";
+
+// Expects LoadRig/LoadCameraInfo to throw a runtime_error whose message contains every fragment.
+template <typename F>
+void ExpectError(F&& f, std::initializer_list<std::string> fragments) {
+  try {
+    f();
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    for (const auto& frag : fragments) EXPECT_NE(std::string(e.what()).find(frag), std::string::npos) << e.what();
+  }
+}
+
+TEST(CameraInfo, ReadsRosFile) {
+  const auto dir = TempDir("caminfo");
+  const PinholeCamera c = LoadCameraInfo(WriteFile(dir / "cam.yaml", kCameraInfo));
+  EXPECT_EQ(c.width, 640);
+  EXPECT_EQ(c.height, 480);
+  EXPECT_EQ(c.name, "narrow_stereo");
+  EXPECT_DOUBLE_EQ(c.fx, 525.5);
+  EXPECT_DOUBLE_EQ(c.fy, 524.9);
+  EXPECT_DOUBLE_EQ(c.cy, 239.5);
+  EXPECT_EQ(c.model, DistortionModel::kPlumbBob);
+  ASSERT_EQ(c.distortion.size(), 5u);
+  EXPECT_DOUBLE_EQ(c.distortion[0], -0.1);
+  // A bare camera_info file is also a (mono) rig.
+  EXPECT_DOUBLE_EQ(LoadRig(dir / "cam.yaml").left.fx, 525.5);
+}
+
+struct Malformed {
+  const char* name;
+  std::string from, to;                 // replace `from` with `to` in kCameraInfo
+  std::vector<std::string> fragments;   // expected in the message (besides the file name)
+  friend void PrintTo(const Malformed& m, std::ostream* os) { *os << m.name; }
+};
+
+class CameraInfoMalformedTest : public ::testing::TestWithParam<Malformed> {};
+
+TEST_P(CameraInfoMalformedTest, NamesFileAndField) {
+  std::string text = kCameraInfo;
+  const auto pos = text.find(GetParam().from);
+  ASSERT_NE(pos, std::string::npos);
+  text.replace(pos, GetParam().from.size(), GetParam().to);
+  const auto dir = TempDir(std::string("malformed_") + GetParam().name);
+  const auto path = WriteFile(dir / "cam.yaml", text);
+  std::vector<std::string> frags = GetParam().fragments;
+  frags.push_back(path.string());
+  try {
+    LoadCameraInfo(path);
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    for (const auto& f : frags) EXPECT_NE(std::string(e.what()).find(f), std::string::npos) << e.what();
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Cases, CameraInfoMalformedTest,
+    ::testing::Values(Malformed{"missing_width", "image_width: 640\n", "", {"image_width", "missing"}},
+                      Malformed{"missing_matrix", "camera_matrix:", "camera_matrixx:", {"camera_matrix", "missing"}},
+                      Malformed{"wrong_size", "  rows: 3\n  cols: 3\n  data: [525.5, 0, 319.5, 0, 524.9, 239.5, 0, 0, 1]",
+                                "  rows: 2\n  cols: 3\n  data: [525.5, 0, 319.5, 0, 524.9, 239.5]",
+                                {"camera_matrix", "wrong matrix size 2x3"}},
+                      Malformed{"count_mismatch", "data: [-0.1, 0.02, 0.001, -0.001, 0]", "data: [-0.1, 0.02]",
+                                {"distortion_coefficients.data", "has 2 values"}},
+                      Malformed{"non_numeric", "525.5, 0, 319.5", "525.5, abc, 319.5", {"camera_matrix.data[1]", "not a number"}},
+                      Malformed{"bad_width", "image_width: 640", "image_width: wide", {"image_width", "not a valid value"}},
+                      Malformed{"negative_focal", "[525.5, 0, 319.5", "[-525.5, 0, 319.5", {"fx"}},
+                      Malformed{"unknown_model", "plumb_bob", "fisheye9", {"distortion_model", "fisheye9"}},
+                      Malformed{"bad_projection", "  rows: 3\n  cols: 4", "  rows: 4\n  cols: 4", {"projection_matrix"}}),
+    [](const auto& info) { return std::string(info.param.name); });
+
+TEST(CameraInfo, EmptyAndMissingFiles) {
+  const auto dir = TempDir("empty");
+  ExpectError([&] { LoadCameraInfo(WriteFile(dir / "empty.yaml", "")); }, {"empty.yaml", "file is empty"});
+  ExpectError([&] { LoadCameraInfo(WriteFile(dir / "blank.yaml", "\n\n")); }, {"blank.yaml", "empty"});
+  ExpectError([&] { LoadCameraInfo(dir / "nope.yaml"); }, {"nope.yaml", "not found"});
+  ExpectError([&] { LoadCameraInfo(WriteFile(dir / "list.yaml", "- 1\n- 2\n")); }, {"list.yaml", "map"});
+  ExpectError([&] { LoadCameraInfo(WriteFile(dir / "bad.yaml", "a: [1, 2\nb: }")); }, {"bad.yaml", "not valid YAML"});
+}
+
+Rig StereoRig() {
+  Rig rig;
+  rig.left.name = "left";
+  rig.left.model = DistortionModel::kPlumbBob;
+  rig.left.distortion = {0.01, -0.002, 0.0, 0.0, 0.0};
+  PinholeCamera right = rig.left;
+  right.name = "right";
+  right.cx = 322.0;
+  rig.right = right;
+  Eigen::Isometry3d rfl = Eigen::Isometry3d::Identity();
+  rfl.linear() = Eigen::AngleAxisd(0.01, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  rfl.translation() = Eigen::Vector3d(-0.09, 0.0005, 0.0);
+  rig.right_from_left = rfl;
+  Eigen::Isometry3d lfc = Eigen::Isometry3d::Identity();
+  lfc.linear() << 0, 0, 1, -1, 0, 0, 0, -1, 0;  // camera optical -> laser body axes
+  lfc.translation() = Eigen::Vector3d(0.05, 0.0, -1.0);
+  rig.laser_from_camera = lfc;
+  rig.camera_height_m = 1.3;
+  rig.gravity_in_camera = Eigen::Vector3d(0.0, 0.98, 0.2).normalized();
+  return rig;
+}
+
+TEST(RigFile, SaveLoadRoundTrip) {
+  const auto dir = TempDir("rig_rt");
+  const Rig rig = StereoRig();
+  SaveRig(rig, dir / "rig.yaml");
+  const Rig back = LoadRig(dir / "rig.yaml");
+  ASSERT_TRUE(back.right && back.right_from_left && back.laser_from_camera && back.camera_height_m);
+  EXPECT_DOUBLE_EQ(back.right->cx, 322.0);
+  EXPECT_NEAR((back.right_from_left->matrix() - rig.right_from_left->matrix()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR((back.laser_from_camera->matrix() - rig.laser_from_camera->matrix()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(back.BaselineM(), rig.BaselineM(), 1e-12);
+  EXPECT_DOUBLE_EQ(*back.camera_height_m, 1.3);
+  EXPECT_NEAR((back.gravity_in_camera - rig.gravity_in_camera).norm(), 0.0, 1e-12);
+  EXPECT_EQ(back.left.distortion.size(), 5u);
+}
+
+TEST(RigFile, MalformedRigsNameTheField) {
+  const auto dir = TempDir("rig_bad");
+  std::string cam = kCameraInfo;
+  std::string indented;
+  for (std::size_t s = 0, e; s < cam.size(); s = e + 1) {
+    e = cam.find('\n', s);
+    indented += "  " + cam.substr(s, e - s) + "\n";
+  }
+  const std::string ok_t = "right_from_left:\n  rows: 4\n  cols: 4\n  data: [1,0,0,-0.09, 0,1,0,0, 0,0,1,0, 0,0,0,1]\n";
+  ExpectError([&] { LoadRig(WriteFile(dir / "r1.yaml", "left:\n" + indented + "right:\n" + indented)); },
+              {"r1.yaml", "right_from_left", "missing"});
+  ExpectError([&] { LoadRig(WriteFile(dir / "r2.yaml", "left:\n" + indented + ok_t)); }, {"r2.yaml", "'right'", "missing"});
+  ExpectError(
+      [&] {
+        LoadRig(WriteFile(dir / "r3.yaml", "left:\n" + indented + "right:\n" + indented +
+                                               "right_from_left:\n  rows: 3\n  cols: 3\n  data: [1,0,0,0,1,0,0,0,1]\n"));
+      },
+      {"r3.yaml", "right_from_left", "wrong matrix size 3x3"});
+  ExpectError(
+      [&] {
+        LoadRig(WriteFile(dir / "r4.yaml", "left:\n" + indented +
+                                               "laser_from_camera:\n  rows: 4\n  cols: 4\n  data: [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]\n"));
+      },
+      {"r4.yaml", "laser_from_camera", "not a rotation"});
+  ExpectError([&] { LoadRig(WriteFile(dir / "r5.yaml", "left:\n" + indented + "gravity_in_camera: [0, 1]\n")); },
+              {"r5.yaml", "gravity_in_camera"});
+  ExpectError([&] { LoadRig(WriteFile(dir / "r6.yaml", "left:\n" + indented + "camera_height_m: tall\n")); },
+              {"r6.yaml", "camera_height_m"});
+  ExpectError([&] { LoadRig(WriteFile(dir / "r7.yaml", "foo: 1\n")); }, {"r7.yaml", "left", "missing"});
+  ExpectError(
+      [&] {
+        LoadRig(WriteFile(dir / "r8.yaml",
+                          "left:\n" + indented + "right:\n" + indented +
+                              "right_from_left:\n  rows: 4\n  cols: 4\n  data: [1,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]\n"));
+      },
+      {"r8.yaml", "baseline is 0"});
+}
+
+TEST(OpenCvStereo, ReadsFileStorage) {
+  const auto dir = TempDir("cvstereo");
+  const auto path = dir / "stereo.yml";
+  {
+    cv::FileStorage fs(path.string(), cv::FileStorage::WRITE);
+    fs << "image_width" << 800 << "image_height" << 600;
+    fs << "M1" << (cv::Mat_<double>(3, 3) << 700, 0, 400, 0, 701, 300, 0, 0, 1);
+    fs << "D1" << (cv::Mat_<double>(1, 5) << -0.1, 0.01, 0, 0, 0);
+    fs << "M2" << (cv::Mat_<double>(3, 3) << 702, 0, 401, 0, 703, 299, 0, 0, 1);
+    fs << "D2" << (cv::Mat_<double>(1, 5) << -0.11, 0.012, 0, 0, 0);
+    fs << "R" << cv::Mat::eye(3, 3, CV_64F);
+    fs << "T" << (cv::Mat_<double>(3, 1) << -0.12, 0, 0);
+  }
+  const Rig rig = LoadRig(path);
+  EXPECT_EQ(rig.left.width, 800);
+  EXPECT_DOUBLE_EQ(rig.left.fx, 700);
+  ASSERT_TRUE(rig.right.has_value());
+  EXPECT_DOUBLE_EQ(rig.right->cx, 401);
+  EXPECT_NEAR(rig.BaselineM(), 0.12, 1e-12);
+  EXPECT_DOUBLE_EQ(rig.right->distortion[0], -0.11);
+
+  const auto bad = dir / "bad.yml";
+  {
+    cv::FileStorage fs(bad.string(), cv::FileStorage::WRITE);
+    fs << "M1" << cv::Mat::eye(3, 3, CV_64F) << "D1" << cv::Mat::zeros(1, 5, CV_64F);
+    fs << "M2" << cv::Mat::eye(2, 2, CV_64F);
+  }
+  ExpectError([&] { LoadRig(bad); }, {"bad.yml", "M2", "wrong matrix size 2x2"});
+  const auto missing = dir / "missing.yml";
+  {
+    cv::FileStorage fs(missing.string(), cv::FileStorage::WRITE);
+    fs << "M1" << cv::Mat::eye(3, 3, CV_64F);
+  }
+  ExpectError([&] { LoadRig(missing); }, {"missing.yml", "D1", "missing"});
+}
+
+}  // namespace
+}  // namespace ajar
