@@ -1,0 +1,242 @@
+// ARMAR §III-A/§IV-E trajectory estimates and vision/force fusion. See ajar/fusion/fusion.hpp.
+#include "ajar/fusion/fusion.hpp"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <fstream>
+#include <sstream>
+#include <stdexcept>
+
+namespace ajar::fusion {
+
+std::vector<TimedPosition> LoadTrajectoryCsv(const std::filesystem::path& path) {
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open the trajectory file");
+  std::vector<TimedPosition> out;
+  std::string line;
+  int n = 0;
+  while (std::getline(in, line)) {
+    ++n;
+    if (line.empty() || line[0] == '#') continue;
+    std::replace(line.begin(), line.end(), ',', ' ');
+    std::istringstream ss(line);
+    TimedPosition tp;
+    if (!(ss >> tp.t_s >> tp.p.x() >> tp.p.y() >> tp.p.z())) {
+      if (out.empty() && n == 1) continue;  // header
+      throw std::runtime_error(path.string() + ": line " + std::to_string(n) + ": expected t_s,x,y,z");
+    }
+    out.push_back(tp);
+  }
+  return out;
+}
+
+void TrajectoryOptions::Validate() const {
+  if (tangent_window < 2) throw std::invalid_argument("TrajectoryOptions.tangent_window must be >= 2");
+  if (!(min_travel_m >= 0)) throw std::invalid_argument("TrajectoryOptions.min_travel_m must be >= 0");
+  if (circle_min_points < 3) throw std::invalid_argument("TrajectoryOptions.circle_min_points must be >= 3");
+  if (!(circle_min_arc_rad >= 0)) throw std::invalid_argument("TrajectoryOptions.circle_min_arc_rad must be >= 0");
+  if (max_iterations < 1) throw std::invalid_argument("TrajectoryOptions.max_iterations must be >= 1");
+}
+
+std::optional<Eigen::Vector3d> TrajectoryTangent(const std::vector<TimedPosition>& history,
+                                                 const TrajectoryOptions& options) {
+  options.Validate();
+  if (history.size() < 2) return std::nullopt;
+  const size_t n = std::min<size_t>(history.size(), static_cast<size_t>(options.tangent_window));
+  const size_t first = history.size() - n;
+  double tm = 0;
+  Eigen::Vector3d pm = Eigen::Vector3d::Zero();
+  for (size_t i = first; i < history.size(); ++i) {
+    tm += history[i].t_s;
+    pm += history[i].p;
+  }
+  tm /= n;
+  pm /= n;
+  double stt = 0;
+  Eigen::Vector3d spt = Eigen::Vector3d::Zero();
+  for (size_t i = first; i < history.size(); ++i) {
+    const double dt = history[i].t_s - tm;
+    stt += dt * dt;
+    spt += dt * (history[i].p - pm);
+  }
+  if (stt <= 0) return std::nullopt;
+  const Eigen::Vector3d b = spt / stt;  // velocity, m/s
+  const double travel = b.norm() * (history.back().t_s - history[first].t_s);
+  if (travel < options.min_travel_m || b.norm() < 1e-12) return std::nullopt;
+  return Eigen::Vector3d(b.normalized());
+}
+
+namespace {
+// Geometric circle residual: out-of-plane offset and in-plane radial error of one point.
+struct CircleResidual {
+  explicit CircleResidual(const Eigen::Vector3d& p) : p_(p) {}
+  template <typename T>
+  bool operator()(const T* centre, const T* normal, const T* radius, T* r) const {
+    const Eigen::Matrix<T, 3, 1> c(centre[0], centre[1], centre[2]);
+    const Eigen::Matrix<T, 3, 1> n(normal[0], normal[1], normal[2]);
+    const Eigen::Matrix<T, 3, 1> q = p_.cast<T>() - c;
+    const T h = q.dot(n);
+    const Eigen::Matrix<T, 3, 1> in = q - h * n;
+    r[0] = h;
+    r[1] = sqrt(in.squaredNorm() + T(1e-18)) - radius[0];
+    return true;
+  }
+  Eigen::Vector3d p_;
+};
+}  // namespace
+
+CircleFit FitCircle(const std::vector<Eigen::Vector3d>& points, const Eigen::Vector3d& down,
+                    const TrajectoryOptions& options) {
+  options.Validate();
+  CircleFit fit;
+  const int n = static_cast<int>(points.size());
+  if (n < options.circle_min_points) {
+    fit.reason = std::to_string(n) + " points, need " + std::to_string(options.circle_min_points);
+    return fit;
+  }
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (const auto& p : points) mean += p;
+  mean /= n;
+  Eigen::Matrix3d C = Eigen::Matrix3d::Zero();
+  for (const auto& p : points) C += (p - mean) * (p - mean).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(C);
+  Eigen::Vector3d normal = eig.eigenvectors().col(0);
+  const Eigen::Vector3d e1 = eig.eigenvectors().col(2), e2 = eig.eigenvectors().col(1);
+  // Kåsa: x² + y² + D x + E y + F = 0 in the PCA plane.
+  Eigen::MatrixXd A(n, 3);
+  Eigen::VectorXd b(n);
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d q = points[i] - mean;
+    const double x = q.dot(e1), y = q.dot(e2);
+    A.row(i) << x, y, 1.0;
+    b[i] = -(x * x + y * y);
+  }
+  const Eigen::Vector3d sol = A.colPivHouseholderQr().solve(b);
+  const double cx = -sol[0] / 2, cy = -sol[1] / 2;
+  const double r2 = cx * cx + cy * cy - sol[2];
+  if (!(r2 > 0) || !std::isfinite(r2)) {
+    fit.reason = "degenerate trajectory (collinear points)";
+    return fit;
+  }
+  double centre[3], nrm[3], radius = std::sqrt(r2);
+  Eigen::Vector3d c0 = mean + cx * e1 + cy * e2;
+  std::copy(c0.data(), c0.data() + 3, centre);
+  std::copy(normal.data(), normal.data() + 3, nrm);
+  ceres::Problem problem;
+  for (const auto& p : points) {
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<CircleResidual, 2, 3, 3, 1>(new CircleResidual(p)),
+                             nullptr, centre, nrm, &radius);
+  }
+  problem.SetManifold(nrm, new ceres::SphereManifold<3>());
+  ceres::Solver::Options so;
+  so.max_num_iterations = options.max_iterations;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  fit.iterations = static_cast<int>(summary.iterations.size());
+  fit.centre = Eigen::Map<Eigen::Vector3d>(centre);
+  fit.axis = Eigen::Map<Eigen::Vector3d>(nrm).normalized();
+  if (fit.axis.dot(down) > 0) fit.axis = -fit.axis;
+  fit.radius_m = std::abs(radius);
+  double ss = 0;
+  Eigen::Vector3d u0 = Eigen::Vector3d::Zero();
+  double amin = 0, amax = 0;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d q = points[i] - fit.centre;
+    const double h = q.dot(fit.axis);
+    const Eigen::Vector3d in = q - h * fit.axis;
+    ss += h * h + std::pow(in.norm() - fit.radius_m, 2);
+    if (i == 0) {
+      u0 = in.normalized();
+      continue;
+    }
+    const double a = std::atan2(fit.axis.dot(u0.cross(in)), u0.dot(in));
+    amin = std::min(amin, a);
+    amax = std::max(amax, a);
+  }
+  fit.rms_m = std::sqrt(ss / n);
+  fit.arc_rad = amax - amin;
+  if (fit.arc_rad < options.circle_min_arc_rad) {
+    fit.reason = "arc of " + std::to_string(fit.arc_rad) + " rad, need " + std::to_string(options.circle_min_arc_rad);
+    return fit;
+  }
+  fit.ok = summary.IsSolutionUsable();
+  if (!fit.ok) fit.reason = summary.message;
+  return fit;
+}
+
+std::optional<Eigen::Isometry3d> TaskFrameFromTrajectory(const std::vector<TimedPosition>& history,
+                                                        const Eigen::Vector3d& down, const TrajectoryOptions& options) {
+  const auto z = TrajectoryTangent(history, options);
+  if (!z) return std::nullopt;
+  Eigen::Vector3d x = -down.normalized();
+  x -= x.dot(*z) * (*z);
+  if (x.norm() < 1e-6) return std::nullopt;
+  x.normalize();
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear().col(0) = x;
+  T.linear().col(1) = z->cross(x);
+  T.linear().col(2) = *z;
+  T.translation() = history.back().p;
+  return T;
+}
+
+void FusionOptions::Validate() const {
+  if (!(full_vision_below_m >= 0)) throw std::invalid_argument("FusionOptions.full_vision_below_m must be >= 0");
+  if (!(no_vision_above_m > full_vision_below_m))
+    throw std::invalid_argument("FusionOptions.no_vision_above_m must be > full_vision_below_m");
+}
+
+double VisionGain(double disagreement_m, const FusionOptions& o) {
+  if (disagreement_m <= o.full_vision_below_m) return 1.0;
+  if (disagreement_m >= o.no_vision_above_m) return 0.0;
+  return (o.no_vision_above_m - disagreement_m) / (o.no_vision_above_m - o.full_vision_below_m);
+}
+
+Eigen::Matrix3d NearestRotation(const Eigen::Matrix3d& m) {
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(m, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() < 0 ? -1.0 : 1.0;
+  return svd.matrixU() * D * svd.matrixV().transpose();
+}
+
+FusedFrame FuseTaskFrames(const PoseWithCovariance& vision, const PoseWithCovariance& force,
+                          const FusionOptions& options) {
+  options.Validate();
+  FusedFrame out;
+  out.pose.frame_id = vision.frame_id;
+  out.disagreement_m = (vision.position - force.position).norm();
+  const Eigen::Matrix3d Rv = vision.orientation.normalized().toRotationMatrix();
+  const Eigen::Matrix3d Rf = force.orientation.normalized().toRotationMatrix();
+  if (options.use_covariance && vision.covariance && force.covariance) {
+    out.mode = "covariance";
+    const Eigen::Matrix<double, 6, 6> Iv = vision.covariance->inverse(), If = force.covariance->inverse();
+    const Eigen::Matrix3d Pv = Iv.topLeftCorner<3, 3>(), Pf = If.topLeftCorner<3, 3>();
+    const Eigen::Matrix3d Sp = (Pv + Pf).inverse();
+    out.pose.position = Sp * (Pv * vision.position + Pf * force.position);
+    const double wv = 1.0 / std::max(1e-18, vision.covariance->bottomRightCorner<3, 3>().trace());
+    const double wf = 1.0 / std::max(1e-18, force.covariance->bottomRightCorner<3, 3>().trace());
+    const double gv = wv / (wv + wf);
+    out.pose.orientation = Eigen::Quaterniond(NearestRotation(gv * Rv + (1 - gv) * Rf));
+    out.pose.covariance = Eigen::Matrix<double, 6, 6>((Iv + If).inverse());
+    out.vision_gain = (Pv.trace()) / (Pv.trace() + Pf.trace());
+    out.force_gain = 1.0 - out.vision_gain;
+    return out;
+  }
+  out.mode = "gain";
+  const double vg = VisionGain(out.disagreement_m, options), fg = 1.0 - vg;
+  out.vision_gain = vg;
+  out.force_gain = fg;
+  out.pose.position = vg * vision.position + fg * force.position;
+  out.pose.orientation = Eigen::Quaterniond(NearestRotation(vg * Rv + fg * Rf));
+  if (vision.covariance && force.covariance)
+    out.pose.covariance = Eigen::Matrix<double, 6, 6>(vg * vg * (*vision.covariance) + fg * fg * (*force.covariance));
+  return out;
+}
+
+}  // namespace ajar::fusion

@@ -1,0 +1,139 @@
+// Property tests of the ARMAR §III-B line-plane geometry (seeded random poses).
+#include "ajar/stereo/geometry.hpp"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace ajar::stereo {
+namespace {
+
+Rig TestRig() {
+  Rig rig;
+  rig.right = rig.left;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(-0.09, 0, 0);
+  rig.right_from_left = T;
+  return rig;
+}
+
+Eigen::Vector3d RandomPoint(std::mt19937& rng) {
+  std::uniform_real_distribution<double> xy(-0.8, 0.8), z(0.8, 3.0);
+  return {xy(rng), xy(rng), z(rng)};
+}
+
+TEST(Geometry, TriangulateStereoRecoversPoints) {
+  std::mt19937 rng(11);
+  const Rig rig = TestRig();
+  for (int i = 0; i < 100; ++i) {
+    const Eigen::Vector3d X = RandomPoint(rng);
+    const auto l = rig.left.Project(X);
+    const auto r = rig.right->Project(*rig.right_from_left * X);
+    ASSERT_TRUE(l && r);
+    const auto Y = TriangulateStereo(rig, *l, *r);
+    ASSERT_TRUE(Y);
+    EXPECT_LT((*Y - X).norm(), 1e-9);
+  }
+}
+
+TEST(Geometry, LinePlanesIntersectToTheTrue3dLine) {
+  std::mt19937 rng(12);
+  const Rig rig = TestRig();
+  std::normal_distribution<double> g;
+  int tested = 0;
+  for (int i = 0; i < 100; ++i) {
+    const Eigen::Vector3d A = RandomPoint(rng);
+    Eigen::Vector3d d(g(rng), g(rng), 0.3 * g(rng));
+    d.normalize();
+    if (std::abs(d.x()) > 0.95) continue;  // parallel to the baseline: planes coincide
+    const Eigen::Vector3d B = A + 0.4 * d;
+    const auto la = rig.left.Project(A), lb = rig.left.Project(B);
+    const auto ra = rig.right->Project(*rig.right_from_left * A), rb = rig.right->Project(*rig.right_from_left * B);
+    ASSERT_TRUE(la && lb && ra && rb);
+    const auto pl = PlaneFromImageLine(rig.left, Eigen::Isometry3d::Identity(), *la, *lb);
+    const auto pr = PlaneFromImageLine(*rig.right, *rig.right_from_left, *ra, *rb);
+    ASSERT_TRUE(pl && pr);
+    // Both planes contain A and B (Hessian form, unit normal).
+    EXPECT_NEAR(pl->head<3>().norm(), 1.0, 1e-12);
+    EXPECT_NEAR(pl->head<3>().dot(A) + (*pl)[3], 0.0, 1e-9);
+    EXPECT_NEAR(pr->head<3>().dot(B) + (*pr)[3], 0.0, 1e-9);
+    const auto line = IntersectPlanes(*pl, *pr);
+    ASSERT_TRUE(line);
+    EXPECT_LT(LineAngle(line->direction, d), 1e-7);
+    Line3d truth{A, d};
+    EXPECT_LT(LineDistanceAt(*line, truth, A), 1e-7);
+    ++tested;
+  }
+  EXPECT_GT(tested, 50);
+}
+
+TEST(Geometry, ParallelPlanesGiveNoLine) {
+  EXPECT_FALSE(IntersectPlanes(Eigen::Vector4d(0, 0, 1, 1), Eigen::Vector4d(0, 0, 2, 5)));
+}
+
+TEST(Geometry, ImageLineIntersection) {
+  const auto x = IntersectImageLines({0, 0}, {2, 2}, {0, 2}, {2, 0});
+  ASSERT_TRUE(x);
+  EXPECT_NEAR(x->x(), 1.0, 1e-12);
+  EXPECT_NEAR(x->y(), 1.0, 1e-12);
+  EXPECT_FALSE(IntersectImageLines({0, 0}, {1, 0}, {0, 1}, {1, 1}));
+}
+
+TEST(Geometry, EpipolarDistanceIsZeroForTrueMatches) {
+  std::mt19937 rng(13);
+  Rig rig = TestRig();
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.2, 1, 0.1).normalized()).toRotationMatrix();
+  T.translation() = Eigen::Vector3d(-0.1, 0.01, 0.005);
+  rig.right_from_left = T;
+  const Eigen::Matrix3d F = FundamentalMatrix(rig);
+  for (int i = 0; i < 50; ++i) {
+    const Eigen::Vector3d X = RandomPoint(rng);
+    const auto l = rig.left.Project(X);
+    const auto r = rig.right->Project(T * X);
+    EXPECT_LT(EpipolarDistancePx(F, *l, *r), 1e-6);
+    EXPECT_GT(EpipolarDistancePx(F, *l, *r + Eigen::Vector2d(0, 5)), 3.0);
+  }
+}
+
+// ARMAR Eq. 4 on a closed door: the normal is the door normal, toward the camera.
+TEST(Geometry, NormalAtHandleEq4) {
+  std::mt19937 rng(14);
+  std::uniform_real_distribution<double> ang(-1.2, 1.2), w(0.5, 0.9);
+  for (int i = 0; i < 100; ++i) {
+    // Door plane through the hinge at x = -0.4, z = 2, rotated by yaw about the vertical axis.
+    const double yaw = ang(rng);
+    const Eigen::Vector3d up(0, -1, 0);
+    const Eigen::Vector3d hinge(-0.4, 0.3, 2.0);
+    const Eigen::Vector3d along = Eigen::AngleAxisd(yaw, up) * Eigen::Vector3d(1, 0, 0);
+    const Eigen::Vector3d ip = hinge + w(rng) * along + Eigen::Vector3d(0, -0.5, 0);
+    Eigen::Vector3d truth = along.cross(up).normalized();
+    if (truth.dot(-ip) < 0) truth = -truth;
+    const auto np = NormalAtHandle(Line3d{hinge, up}, ip);
+    ASSERT_TRUE(np);
+    EXPECT_LT((*np - truth).norm(), 1e-9);
+    // Raw Eq. 4 (no orientation) equals ± the same vector.
+    const auto raw = NormalAtHandle(Line3d{hinge, up}, ip, std::nullopt);
+    EXPECT_NEAR(std::abs(raw->dot(truth)), 1.0, 1e-9);
+  }
+  EXPECT_FALSE(NormalAtHandle(Line3d{Eigen::Vector3d::Zero(), Eigen::Vector3d::UnitY()}, Eigen::Vector3d(0, 2, 0)));
+}
+
+TEST(Geometry, ArmarTaskFrameIsRightHanded) {
+  const auto T = ArmarTaskFrame({0.1, 0.2, 1.0}, {0, 0, -1}, {1, 0.05, 0.1});
+  ASSERT_TRUE(T);
+  const Eigen::Matrix3d R = T->linear();
+  EXPECT_NEAR((R.transpose() * R - Eigen::Matrix3d::Identity()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(R.determinant(), 1.0, 1e-12);
+  EXPECT_LT((R.col(2) - Eigen::Vector3d(0, 0, -1)).norm(), 1e-12);
+  EXPECT_GT(R.col(0).x(), 0.99);
+  EXPECT_FALSE(ArmarTaskFrame({0, 0, 1}, {0, 0, 1}, {0, 0, 2}));
+}
+
+TEST(Geometry, ApertureAngle) {
+  EXPECT_NEAR(ApertureAngle({0, 0, -1}, {0, 0, -1}), 0.0, 1e-12);
+  EXPECT_NEAR(ApertureAngle({std::sin(0.5), 0, -std::cos(0.5)}, {0, 0, -1}), 0.5, 1e-12);
+}
+
+}  // namespace
+}  // namespace ajar::stereo
