@@ -1,0 +1,148 @@
+// DNN door/handle detector on OpenCV dnn (DESIGN §3.1): letterbox pre-processing, decoding of our
+// own ONNX output and of the YOLOv5 / YOLOv8 layouts, class-aware NMS, boxes in original pixels.
+// OpenCV dnn stays inside detector.cpp (pimpl); this header needs only opencv2/core.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "ajar/core/output.hpp"
+
+namespace ajar {
+
+/// How the network's single output tensor is laid out (DESIGN §3.1).
+enum class OutputLayout {
+  kAuto,    ///< decided from the output shape, the number of class names and the model's .json sidecar
+  kAjar,    ///< ours: (1, N, 4+C) = x1 y1 x2 y2 in letterboxed input pixels, then C class probabilities
+  kYoloV5,  ///< (1, N, 5+C) = cx cy w h, objectness, C class probabilities; score = obj · cls
+  kYoloV8,  ///< (1, 4+C, N) = cx cy w h, C class probabilities (channels first: transposed before decoding)
+};
+
+/// "auto" | "ajar" | "yolov5" | "yolov8".
+std::string ToString(OutputLayout layout);
+/// Parses the names of ToString(); throws std::invalid_argument listing the valid names.
+OutputLayout ParseOutputLayout(const std::string& name);
+
+/// Options of Detector. Thresholds are probabilities in [0, 1]; sizes are pixels.
+struct DetectorOptions {
+  std::filesystem::path model_path;  ///< ONNX file (required)
+  /// Class names, one per line. Empty = `<model stem>.names` next to the model, else the `classes`
+  /// array of `<model stem>.json`, else "class0", "class1", ... When given, the file must exist.
+  std::filesystem::path names_path;
+  /// Square network input side. 0 = the model's fixed input shape, else the sidecar's
+  /// `input_size`, else 640. A value that contradicts a fixed-shape model is an error.
+  int input_size_px = 0;
+  OutputLayout layout = OutputLayout::kAuto;
+  double score_threshold = 0.25;  ///< keep candidates with score > this
+  double nms_iou = 0.45;          ///< suppress a box whose IoU with a kept, higher-scoring box is > this
+  bool class_aware_nms = true;    ///< NMS within each class (true) or across all classes (false)
+  int max_detections = 100;       ///< keep at most this many boxes after NMS, highest scores first
+  std::vector<std::string> classes;  ///< keep only these class names; empty = all. Unknown names are an error.
+  /// Also return the pre-NMS candidates above raw_score_threshold (for the k-means context stage,
+  /// Klingbeil §III-A / DESIGN §3.2) in DetectionResult::raw.
+  bool keep_raw = false;
+  double raw_score_threshold = 0.01;
+  /// OpenCV worker threads (cv::setNumThreads, which is process-wide); 0 = leave OpenCV's default.
+  int num_threads = 0;
+
+  /// Throws std::invalid_argument naming the first bad field.
+  void Validate() const;
+};
+
+/// The letterbox geometry of one image: scaled by `scale`, placed at the top-left corner of an
+/// input_w × input_h canvas padded with grey 114 (the same transform as the Python training and
+/// evaluation code in models/). Original pixel = letterboxed pixel / scale.
+struct Letterbox {
+  double scale = 1.0;          ///< r = min(input_w / width, input_h / height)
+  int resized_w = 0, resized_h = 0;  ///< max(1, round_half_even(width · r)), likewise height
+  int input_w = 0, input_h = 0;
+};
+
+/// Computes the top-left letterbox of a width × height image for an input_w × input_h network.
+Letterbox ComputeLetterbox(int width, int height, int input_w, int input_h);
+
+/// Makes the letterboxed 8-bit BGR canvas (input_h × input_w, pad 114) of an 8-bit BGR image.
+cv::Mat LetterboxImage(const cv::Mat& bgr8, const Letterbox& letterbox);
+
+/// Converts any image the detector accepts to 8-bit BGR: grey and BGRA are expanded/dropped,
+/// 16-bit is scaled by 1/257, float is taken as [0, 1]. Appends what it did to `notes` when given.
+/// Throws std::invalid_argument for an empty image or an unsupported channel count.
+cv::Mat ToBgr8(const cv::Mat& image, std::vector<std::string>* notes = nullptr);
+
+/// One decoded (anchor, class) candidate, box corners in letterboxed input pixels.
+struct DetectionCandidate {
+  int anchor = 0;
+  int class_id = 0;
+  float score = 0.0f;
+  double x1 = 0, y1 = 0, x2 = 0, y2 = 0;
+};
+
+/// Decides the layout of an output of shape (1, A, B) (or (A, B)) holding `num_classes` classes
+/// (-1 = unknown): B = 4+C → ajar, B = 5+C → yolov5, A = 4+C → yolov8; with C unknown only the
+/// channels-first yolov8 shape (A < B) can be told apart. Throws std::runtime_error explaining
+/// the ambiguity or the mismatch otherwise.
+OutputLayout DetectOutputLayout(const std::vector<int>& shape, int num_classes);
+
+/// Number of classes an output of `shape` holds in `layout` (not kAuto).
+int NumClassesOf(const std::vector<int>& shape, OutputLayout layout);
+
+/// Decodes a CV_32F output tensor into every (anchor, class) candidate with score > score_threshold
+/// whose class is enabled (`class_enabled` empty = all). Candidates come out class-major (all of
+/// class 0 in anchor order, then class 1, ...). Throws std::runtime_error on a shape that does not
+/// fit the layout.
+std::vector<DetectionCandidate> DecodeOutput(const cv::Mat& output, OutputLayout layout, double score_threshold,
+                                             const std::vector<bool>& class_enabled = {});
+
+/// Greedy NMS (cv::dnn::NMSBoxes) within each class or across all classes; returns the indices of
+/// the kept candidates ordered by decreasing score (stable for ties).
+std::vector<int> NonMaximumSuppression(const std::vector<DetectionCandidate>& candidates, double iou_threshold,
+                                       bool class_aware);
+
+/// What Detector::Detect found in one image, with timings and diagnostics.
+struct DetectionResult {
+  std::vector<Detection> detections;  ///< after NMS, highest score first, boxes in original pixels, clipped
+  std::vector<Detection> raw;         ///< pre-NMS candidates > raw_score_threshold (only with keep_raw)
+  int candidates = 0;                 ///< (anchor, class) pairs above score_threshold before NMS
+  int image_width = 0, image_height = 0;
+  Letterbox letterbox;
+  double preprocess_ms = 0, inference_ms = 0, postprocess_ms = 0;
+  std::vector<std::string> diagnostics;  ///< conversions applied, boxes dropped after clipping
+  double TotalMs() const { return preprocess_ms + inference_ms + postprocess_ms; }
+};
+
+/// An ONNX detector loaded into OpenCV dnn. State lasts between calls (the network), so it is a
+/// class (STYLE habit 4). Not thread-safe: use one Detector per thread.
+class Detector {
+ public:
+  /// Loads the model, its class names and sidecar, runs one warm-up pass to resolve the output
+  /// layout and check the class count. Throws std::invalid_argument for bad options (including an
+  /// input size that contradicts a fixed-shape model, or an unknown class in `classes`) and
+  /// std::runtime_error naming the file for a missing or corrupt model / names file.
+  explicit Detector(DetectorOptions options);
+  ~Detector();
+  Detector(Detector&&) noexcept;
+  Detector& operator=(Detector&&) noexcept;
+  Detector(const Detector&) = delete;
+  Detector& operator=(const Detector&) = delete;
+
+  /// Detects in one image (any size ≥ 1×1; grey, BGRA, 16-bit and float are converted, see
+  /// ToBgr8). Throws std::invalid_argument for an empty image.
+  DetectionResult Detect(const cv::Mat& image);
+
+  const DetectorOptions& options() const;
+  const std::vector<std::string>& class_names() const;
+  OutputLayout layout() const;  ///< the resolved layout (never kAuto)
+  int input_width() const;
+  int input_height() const;
+  /// Where the input size, names and layout came from (one line each), for logs.
+  const std::vector<std::string>& load_notes() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace ajar

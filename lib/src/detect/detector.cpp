@@ -1,0 +1,658 @@
+#include "ajar/detect/detector.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <opencv2/dnn.hpp>
+#include <opencv2/imgproc.hpp>
+#include <optional>
+#include <sstream>
+#include <stdexcept>
+
+namespace ajar {
+
+// ---------------------------------------------------------------------------------------------
+// Options and layouts
+
+std::string ToString(OutputLayout layout) {
+  switch (layout) {
+    case OutputLayout::kAuto: return "auto";
+    case OutputLayout::kAjar: return "ajar";
+    case OutputLayout::kYoloV5: return "yolov5";
+    case OutputLayout::kYoloV8: return "yolov8";
+  }
+  return "?";
+}
+
+OutputLayout ParseOutputLayout(const std::string& name) {
+  for (auto l : {OutputLayout::kAuto, OutputLayout::kAjar, OutputLayout::kYoloV5, OutputLayout::kYoloV8})
+    if (name == ToString(l)) return l;
+  throw std::invalid_argument("unknown output layout '" + name + "' (expected auto, ajar, yolov5 or yolov8)");
+}
+
+void DetectorOptions::Validate() const {
+  auto bad = [](const std::string& field, const std::string& why) {
+    throw std::invalid_argument("DetectorOptions." + field + ": " + why);
+  };
+  if (model_path.empty()) bad("model_path", "empty; give the ONNX model file");
+  if (input_size_px < 0 || input_size_px > 8192) bad("input_size_px", std::to_string(input_size_px) + " is not in 0..8192 (0 = from the model)");
+  if (input_size_px > 0 && input_size_px < 8) bad("input_size_px", std::to_string(input_size_px) + " is below 8 px");
+  if (!(score_threshold >= 0.0 && score_threshold <= 1.0)) bad("score_threshold", std::to_string(score_threshold) + " is not in [0, 1]");
+  if (!(nms_iou >= 0.0 && nms_iou <= 1.0)) bad("nms_iou", std::to_string(nms_iou) + " is not in [0, 1]");
+  if (max_detections < 1) bad("max_detections", std::to_string(max_detections) + " must be >= 1");
+  if (!(raw_score_threshold >= 0.0 && raw_score_threshold <= 1.0))
+    bad("raw_score_threshold", std::to_string(raw_score_threshold) + " is not in [0, 1]");
+  if (num_threads < 0) bad("num_threads", std::to_string(num_threads) + " must be >= 0 (0 = OpenCV default)");
+  for (const auto& c : classes)
+    if (c.empty()) bad("classes", "contains an empty class name");
+}
+
+// ---------------------------------------------------------------------------------------------
+// Pre-processing
+
+Letterbox ComputeLetterbox(int width, int height, int input_w, int input_h) {
+  if (width < 1 || height < 1 || input_w < 1 || input_h < 1)
+    throw std::invalid_argument("ComputeLetterbox: sizes must be positive, got image " + std::to_string(width) + "x" +
+                                std::to_string(height) + ", input " + std::to_string(input_w) + "x" + std::to_string(input_h));
+  Letterbox lb;
+  lb.input_w = input_w;
+  lb.input_h = input_h;
+  lb.scale = std::min(static_cast<double>(input_w) / width, static_cast<double>(input_h) / height);
+  // Python's round() (models/tools/eval_ap.py) rounds half to even; nearbyint does too under the
+  // default rounding mode.
+  lb.resized_w = std::clamp(static_cast<int>(std::nearbyint(width * lb.scale)), 1, input_w);
+  lb.resized_h = std::clamp(static_cast<int>(std::nearbyint(height * lb.scale)), 1, input_h);
+  return lb;
+}
+
+cv::Mat LetterboxImage(const cv::Mat& bgr8, const Letterbox& lb) {
+  if (bgr8.empty() || bgr8.type() != CV_8UC3) throw std::invalid_argument("LetterboxImage: expected a non-empty CV_8UC3 image");
+  cv::Mat canvas(lb.input_h, lb.input_w, CV_8UC3, cv::Scalar::all(114));
+  cv::Mat roi = canvas(cv::Rect(0, 0, lb.resized_w, lb.resized_h));
+  if (bgr8.cols == lb.resized_w && bgr8.rows == lb.resized_h) {
+    bgr8.copyTo(roi);
+  } else {
+    cv::Mat resized;
+    cv::resize(bgr8, resized, cv::Size(lb.resized_w, lb.resized_h), 0, 0, cv::INTER_LINEAR);
+    resized.copyTo(roi);
+  }
+  return canvas;
+}
+
+cv::Mat ToBgr8(const cv::Mat& image, std::vector<std::string>* notes) {
+  if (image.empty()) throw std::invalid_argument("detector: empty image (0x0)");
+  cv::Mat img = image;
+  auto note = [&](const std::string& s) {
+    if (notes) notes->push_back(s);
+  };
+  switch (img.depth()) {
+    case CV_8U: break;
+    case CV_16U:
+      img.convertTo(img, CV_8U, 1.0 / 257.0);
+      note("converted 16-bit to 8-bit (x 1/257)");
+      break;
+    case CV_32F:
+    case CV_64F:
+      img.convertTo(img, CV_8U, 255.0);
+      note("converted float [0,1] to 8-bit");
+      break;
+    default:
+      img.convertTo(img, CV_8U);
+      note("converted depth " + std::to_string(img.depth()) + " to 8-bit (saturating)");
+  }
+  if (img.channels() == 1) {
+    cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
+    note("expanded grey to BGR");
+  } else if (img.channels() == 4) {
+    cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);
+    note("dropped alpha");
+  } else if (img.channels() != 3) {
+    throw std::invalid_argument("detector: unsupported image with " + std::to_string(img.channels()) +
+                                " channels (expected 1, 3 or 4)");
+  }
+  return img;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Decoding and NMS
+
+namespace {
+
+struct OutputView {
+  int rows = 0, cols = 0;  // the last two dimensions (A, B)
+  const float* data = nullptr;
+};
+
+OutputView ViewOf(const cv::Mat& out) {
+  if (out.empty() || out.type() != CV_32F) throw std::runtime_error("detector output: expected a non-empty float32 tensor");
+  std::vector<int> shape(out.size.p, out.size.p + out.dims);
+  if (shape.size() == 3 && shape[0] >= 1) return {shape[1], shape[2], out.ptr<float>()};
+  if (shape.size() == 2) return {shape[0], shape[1], out.ptr<float>()};
+  std::ostringstream s;
+  s << "detector output: expected shape (1, A, B), got (";
+  for (std::size_t i = 0; i < shape.size(); ++i) s << (i ? ", " : "") << shape[i];
+  s << ")";
+  throw std::runtime_error(s.str());
+}
+
+std::string ShapeString(const std::vector<int>& shape) {
+  std::ostringstream s;
+  s << "(";
+  for (std::size_t i = 0; i < shape.size(); ++i) s << (i ? ", " : "") << shape[i];
+  s << ")";
+  return s.str();
+}
+
+std::vector<int> ShapeOf(const cv::Mat& m) { return std::vector<int>(m.size.p, m.size.p + m.dims); }
+
+std::pair<int, int> LastTwo(const std::vector<int>& shape) {
+  if (shape.size() == 3) return {shape[1], shape[2]};
+  if (shape.size() == 2) return {shape[0], shape[1]};
+  throw std::runtime_error("detector output: expected shape (1, A, B), got " + ShapeString(shape));
+}
+
+}  // namespace
+
+OutputLayout DetectOutputLayout(const std::vector<int>& shape, int num_classes) {
+  const auto [a, b] = LastTwo(shape);
+  if (num_classes > 0) {
+    if (b == 4 + num_classes) return OutputLayout::kAjar;
+    if (b == 5 + num_classes) return OutputLayout::kYoloV5;
+    if (a == 4 + num_classes) return OutputLayout::kYoloV8;
+    throw std::runtime_error("output shape " + ShapeString(shape) + " fits none of the layouts for " +
+                             std::to_string(num_classes) + " classes: ajar (1, N, " + std::to_string(4 + num_classes) +
+                             "), yolov5 (1, N, " + std::to_string(5 + num_classes) + "), yolov8 (1, " +
+                             std::to_string(4 + num_classes) + ", N); check the names file or give the layout");
+  }
+  if (a > 4 && a < b) return OutputLayout::kYoloV8;
+  throw std::runtime_error("output shape " + ShapeString(shape) +
+                           " is either ajar (x1 y1 x2 y2 + C) or yolov5 (cx cy w h obj + C); without class names "
+                           "they cannot be told apart: give a names file (one class per line) or the layout");
+}
+
+int NumClassesOf(const std::vector<int>& shape, OutputLayout layout) {
+  const auto [a, b] = LastTwo(shape);
+  switch (layout) {
+    case OutputLayout::kAjar: return b - 4;
+    case OutputLayout::kYoloV5: return b - 5;
+    case OutputLayout::kYoloV8: return a - 4;
+    case OutputLayout::kAuto: break;
+  }
+  throw std::invalid_argument("NumClassesOf: layout must be resolved (not auto)");
+}
+
+std::vector<DetectionCandidate> DecodeOutput(const cv::Mat& output, OutputLayout layout, double score_threshold,
+                                             const std::vector<bool>& class_enabled) {
+  const OutputView v = ViewOf(output);
+  const int num_classes = NumClassesOf({v.rows, v.cols}, layout);
+  if (num_classes < 1)
+    throw std::runtime_error("detector output " + ShapeString(ShapeOf(output)) + " has no class columns for layout " +
+                             ToString(layout));
+  if (!class_enabled.empty() && static_cast<int>(class_enabled.size()) != num_classes)
+    throw std::invalid_argument("DecodeOutput: class_enabled has " + std::to_string(class_enabled.size()) +
+                                " entries, the output has " + std::to_string(num_classes) + " classes");
+  // Element k of anchor n: channels-last (ajar, v5) data[n*B + k]; channels-first (v8) data[k*N + n].
+  const bool channels_first = layout == OutputLayout::kYoloV8;
+  const int n_anchors = channels_first ? v.cols : v.rows;
+  const std::size_t anchor_stride = channels_first ? 1 : static_cast<std::size_t>(v.cols);
+  const std::size_t elem_stride = channels_first ? static_cast<std::size_t>(v.cols) : 1;
+  auto at = [&](int n, int k) { return v.data[n * anchor_stride + k * elem_stride]; };
+  const int cls0 = layout == OutputLayout::kYoloV5 ? 5 : 4;
+
+  std::vector<DetectionCandidate> out;
+  for (int c = 0; c < num_classes; ++c) {
+    if (!class_enabled.empty() && !class_enabled[c]) continue;
+    for (int n = 0; n < n_anchors; ++n) {
+      float score = at(n, cls0 + c);
+      if (layout == OutputLayout::kYoloV5) score *= at(n, 4);
+      if (!(score > score_threshold)) continue;  // also drops NaN
+      DetectionCandidate d;
+      d.anchor = n;
+      d.class_id = c;
+      d.score = score;
+      const double p0 = at(n, 0), p1 = at(n, 1), p2 = at(n, 2), p3 = at(n, 3);
+      if (layout == OutputLayout::kAjar) {
+        d.x1 = p0, d.y1 = p1, d.x2 = p2, d.y2 = p3;
+      } else {
+        d.x1 = p0 - 0.5 * p2, d.y1 = p1 - 0.5 * p3, d.x2 = p0 + 0.5 * p2, d.y2 = p1 + 0.5 * p3;
+      }
+      out.push_back(d);
+    }
+  }
+  return out;
+}
+
+std::vector<int> NonMaximumSuppression(const std::vector<DetectionCandidate>& candidates, double iou_threshold,
+                                       bool class_aware) {
+  std::vector<std::vector<int>> groups;
+  if (class_aware) {
+    int max_class = -1;
+    for (const auto& c : candidates) max_class = std::max(max_class, c.class_id);
+    groups.resize(max_class + 1);
+    for (int i = 0; i < static_cast<int>(candidates.size()); ++i) groups[candidates[i].class_id].push_back(i);
+  } else {
+    groups.emplace_back(candidates.size());
+    std::iota(groups[0].begin(), groups[0].end(), 0);
+  }
+  std::vector<int> kept;
+  std::vector<cv::Rect2d> boxes;
+  std::vector<float> scores;
+  std::vector<int> idx;
+  for (const auto& g : groups) {
+    if (g.empty()) continue;
+    boxes.clear();
+    scores.clear();
+    for (int i : g) {
+      const auto& c = candidates[i];
+      boxes.emplace_back(c.x1, c.y1, c.x2 - c.x1, c.y2 - c.y1);
+      scores.push_back(c.score);
+    }
+    idx.clear();
+    // Candidates are already above the score threshold; 0 keeps every one with a positive score.
+    cv::dnn::NMSBoxes(boxes, scores, 0.0f, static_cast<float>(iou_threshold), idx);
+    for (int k : idx) kept.push_back(g[k]);
+  }
+  std::stable_sort(kept.begin(), kept.end(), [&](int a, int b) { return candidates[a].score > candidates[b].score; });
+  return kept;
+}
+
+// ---------------------------------------------------------------------------------------------
+// ONNX graph input shape (a minimal protobuf reader: ModelProto.graph.input[*].type.tensor_type.shape)
+
+namespace {
+
+struct OnnxInput {
+  std::string name;
+  std::vector<std::int64_t> dims;  // -1 = symbolic / unknown
+};
+
+class ProtoReader {
+ public:
+  ProtoReader(const std::uint8_t* p, std::size_t n) : p_(p), end_(p + n) {}
+  bool Done() const { return p_ >= end_; }
+  bool Varint(std::uint64_t& v) {
+    v = 0;
+    for (int shift = 0; shift < 64; shift += 7) {
+      if (p_ >= end_) return false;
+      const std::uint8_t b = *p_++;
+      v |= static_cast<std::uint64_t>(b & 0x7f) << shift;
+      if (!(b & 0x80)) return true;
+    }
+    return false;
+  }
+  // Reads a field key; for wire type 2 also its payload. Skips other payloads.
+  bool Next(int& field, int& wire, ProtoReader& payload, std::uint64_t& value) {
+    std::uint64_t key;
+    if (!Varint(key)) return false;
+    field = static_cast<int>(key >> 3);
+    wire = static_cast<int>(key & 7);
+    switch (wire) {
+      case 0: return Varint(value);
+      case 1: return Skip(8);
+      case 5: return Skip(4);
+      case 2: {
+        std::uint64_t len;
+        if (!Varint(len) || len > static_cast<std::uint64_t>(end_ - p_)) return false;
+        payload = ProtoReader(p_, len);
+        p_ += len;
+        return true;
+      }
+      default: return false;
+    }
+  }
+  std::string String() const { return std::string(reinterpret_cast<const char*>(p_), end_ - p_); }
+
+ private:
+  bool Skip(std::size_t n) {
+    if (static_cast<std::size_t>(end_ - p_) < n) return false;
+    p_ += n;
+    return true;
+  }
+  const std::uint8_t* p_;
+  const std::uint8_t* end_;
+};
+
+// Parses ValueInfoProto {1: name, 2: TypeProto {1: Tensor {2: TensorShapeProto {1: Dimension {1: value, 2: param}}}}}.
+std::optional<OnnxInput> ParseValueInfo(ProtoReader r) {
+  OnnxInput in;
+  int f, w;
+  std::uint64_t v;
+  ProtoReader sub(nullptr, 0);
+  bool has_shape = false;
+  while (!r.Done()) {
+    if (!r.Next(f, w, sub, v)) return std::nullopt;
+    if (f == 1 && w == 2) in.name = sub.String();
+    if (f == 2 && w == 2) {
+      ProtoReader type = sub;
+      while (!type.Done()) {
+        if (!type.Next(f, w, sub, v)) return std::nullopt;
+        if (f != 1 || w != 2) continue;
+        ProtoReader tensor = sub;
+        while (!tensor.Done()) {
+          if (!tensor.Next(f, w, sub, v)) return std::nullopt;
+          if (f != 2 || w != 2) continue;
+          has_shape = true;
+          ProtoReader shape = sub;
+          while (!shape.Done()) {
+            if (!shape.Next(f, w, sub, v)) return std::nullopt;
+            if (f != 1 || w != 2) continue;
+            ProtoReader dim = sub;
+            std::int64_t d = -1;
+            while (!dim.Done()) {
+              if (!dim.Next(f, w, sub, v)) return std::nullopt;
+              if (f == 1 && w == 0) d = static_cast<std::int64_t>(v);
+            }
+            in.dims.push_back(d > 0 ? d : -1);
+          }
+        }
+      }
+    }
+  }
+  if (!has_shape) return std::nullopt;
+  return in;
+}
+
+// The graph's first real input (not an initializer); nullopt when the file cannot be parsed.
+std::optional<OnnxInput> ReadOnnxInput(const std::filesystem::path& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
+  ProtoReader model(bytes.data(), bytes.size());
+  int field, wire;
+  std::uint64_t value;
+  ProtoReader sub(nullptr, 0);
+  while (!model.Done()) {
+    if (!model.Next(field, wire, sub, value)) return std::nullopt;
+    if (field != 7 || wire != 2) continue;  // ModelProto.graph
+    ProtoReader graph = sub;
+    std::vector<std::string> initializers;
+    std::vector<OnnxInput> inputs;
+    while (!graph.Done()) {
+      if (!graph.Next(field, wire, sub, value)) return std::nullopt;
+      if (field == 5 && wire == 2) {  // GraphProto.initializer: TensorProto, name = field 8
+        ProtoReader t = sub;
+        ProtoReader s2(nullptr, 0);
+        int f2, w2;
+        std::uint64_t v2;
+        while (!t.Done() && t.Next(f2, w2, s2, v2))
+          if (f2 == 8 && w2 == 2) initializers.push_back(s2.String());
+      } else if (field == 11 && wire == 2) {  // GraphProto.input
+        if (auto in = ParseValueInfo(sub)) inputs.push_back(*in);
+      }
+    }
+    for (const auto& in : inputs)
+      if (std::find(initializers.begin(), initializers.end(), in.name) == initializers.end()) return in;
+    return std::nullopt;
+  }
+  return std::nullopt;
+}
+
+std::string Trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r\n");
+  if (b == std::string::npos) return "";
+  return s.substr(b, s.find_last_not_of(" \t\r\n") - b + 1);
+}
+
+std::vector<std::string> ReadNames(const std::filesystem::path& path) {
+  std::ifstream f(path);
+  if (!f) throw std::runtime_error(path.string() + ": cannot read class names file");
+  std::vector<std::string> names;
+  for (std::string line; std::getline(f, line);) {
+    line = Trim(line);
+    if (!line.empty()) names.push_back(line);
+  }
+  if (names.empty()) throw std::runtime_error(path.string() + ": class names file has no names");
+  return names;
+}
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Detector
+
+struct Detector::Impl {
+  DetectorOptions options;
+  cv::dnn::Net net;
+  std::string input_name;
+  std::string output_name;
+  int input_w = 0, input_h = 0;
+  OutputLayout layout = OutputLayout::kAuto;
+  std::vector<std::string> names;
+  std::vector<bool> class_enabled;
+  std::vector<std::string> notes;
+
+  cv::Mat Forward(const cv::Mat& blob) {
+    net.setInput(blob, input_name);
+    return net.forward(output_name);
+  }
+};
+
+Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
+  options.Validate();
+  Impl& m = *impl_;
+  m.options = std::move(options);
+  const auto& model = m.options.model_path;
+  std::error_code ec;
+  if (!std::filesystem::exists(model, ec)) throw std::runtime_error(model.string() + ": model file not found");
+  if (std::filesystem::is_directory(model, ec)) throw std::runtime_error(model.string() + ": is a directory, not an ONNX model");
+  if (std::filesystem::file_size(model, ec) == 0) throw std::runtime_error(model.string() + ": model file is empty");
+
+  // Sidecar <stem>.json (written by models/train.py): input_size, layout, classes.
+  nlohmann::json sidecar;
+  const auto sidecar_path = std::filesystem::path(model).replace_extension(".json");
+  if (std::filesystem::exists(sidecar_path, ec)) {
+    try {
+      std::ifstream f(sidecar_path);
+      sidecar = nlohmann::json::parse(f);
+    } catch (const std::exception& e) {
+      throw std::runtime_error(sidecar_path.string() + ": cannot parse model sidecar JSON: " + e.what());
+    }
+    if (!sidecar.is_object()) throw std::runtime_error(sidecar_path.string() + ": model sidecar must be a JSON object");
+  }
+
+  // Class names.
+  if (!m.options.names_path.empty()) {
+    if (!std::filesystem::exists(m.options.names_path, ec))
+      throw std::runtime_error(m.options.names_path.string() + ": class names file not found");
+    m.names = ReadNames(m.options.names_path);
+    m.notes.push_back("classes: " + m.options.names_path.string());
+  } else if (const auto p = std::filesystem::path(model).replace_extension(".names"); std::filesystem::exists(p, ec)) {
+    m.names = ReadNames(p);
+    m.notes.push_back("classes: " + p.string());
+  } else if (sidecar.contains("classes") && sidecar["classes"].is_array()) {
+    for (const auto& c : sidecar["classes"]) m.names.push_back(c.is_string() ? c.get<std::string>() : c.dump());
+    m.notes.push_back("classes: " + sidecar_path.string());
+  }
+
+  // Network.
+  try {
+    m.net = cv::dnn::readNetFromONNX(model.string());
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(model.string() + ": cannot load ONNX model (corrupt, or an operator OpenCV " CV_VERSION
+                             " does not support): " + e.msg);
+  }
+  if (m.net.empty()) throw std::runtime_error(model.string() + ": cannot load ONNX model (empty network)");
+  m.net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+  m.net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+  if (m.options.num_threads > 0) cv::setNumThreads(m.options.num_threads);
+  const auto outs = m.net.getUnconnectedOutLayersNames();
+  if (outs.empty()) throw std::runtime_error(model.string() + ": network has no outputs");
+  m.output_name = outs.front();
+  for (const auto& o : outs)
+    if (o == "output" || o == "output0") m.output_name = o;
+  if (outs.size() > 1) m.notes.push_back("output: '" + m.output_name + "' of " + std::to_string(outs.size()) + " outputs");
+
+  // Input size: the model's fixed shape, else the option, else the sidecar, else 640.
+  const std::optional<OnnxInput> in = ReadOnnxInput(model);
+  if (in) m.input_name = in->name;
+  const bool fixed = in && in->dims.size() == 4 && in->dims[2] > 0 && in->dims[3] > 0;
+  if (in && in->dims.size() == 4 && in->dims[1] > 0 && in->dims[1] != 3)
+    throw std::runtime_error(model.string() + ": the model expects " + std::to_string(in->dims[1]) +
+                             "-channel input; the detector feeds RGB (3 channels)");
+  const int opt = m.options.input_size_px;
+  if (fixed) {
+    m.input_h = static_cast<int>(in->dims[2]);
+    m.input_w = static_cast<int>(in->dims[3]);
+    if (opt > 0 && (opt != m.input_w || opt != m.input_h))
+      throw std::invalid_argument("input size " + std::to_string(opt) + " does not match the fixed input " +
+                                  std::to_string(m.input_w) + "x" + std::to_string(m.input_h) + " of " +
+                                  model.string() + "; leave it at 0 (from the model) or give " +
+                                  std::to_string(m.input_w));
+    m.notes.push_back("input: " + std::to_string(m.input_w) + "x" + std::to_string(m.input_h) + " (fixed by the model)");
+  } else if (opt > 0) {
+    m.input_w = m.input_h = opt;
+    m.notes.push_back("input: " + std::to_string(opt) + " (option)");
+  } else if (sidecar.contains("input_size") && sidecar["input_size"].is_number_integer() &&
+             sidecar["input_size"].get<int>() >= 8) {
+    m.input_w = m.input_h = sidecar["input_size"].get<int>();
+    m.notes.push_back("input: " + std::to_string(m.input_w) + " (" + sidecar_path.string() + ")");
+  } else {
+    m.input_w = m.input_h = 640;
+    m.notes.push_back("input: 640 (default; the model's input size is symbolic and no sidecar gives it)");
+  }
+
+  // Warm-up pass on a grey canvas: resolves the layout from the real output shape and checks it.
+  const cv::Mat grey(m.input_h, m.input_w, CV_8UC3, cv::Scalar::all(114));
+  cv::Mat out;
+  try {
+    out = m.Forward(cv::dnn::blobFromImage(grey, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false, CV_32F));
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(model.string() + ": forward pass at " + std::to_string(m.input_w) + "x" +
+                             std::to_string(m.input_h) + " failed (wrong input size for this model?): " + e.msg);
+  }
+  const std::vector<int> shape = ShapeOf(out);
+  if (shape.size() != 2 && shape.size() != 3)
+    throw std::runtime_error(model.string() + ": output '" + m.output_name + "' has shape " + ShapeString(shape) +
+                             "; expected (1, N, 4+C), (1, N, 5+C) or (1, 4+C, N)");
+  m.layout = m.options.layout;
+  std::string layout_from = "option";
+  if (m.layout == OutputLayout::kAuto && sidecar.contains("layout") && sidecar["layout"].is_string()) {
+    try {
+      m.layout = ParseOutputLayout(sidecar["layout"].get<std::string>());
+      layout_from = sidecar_path.string();
+    } catch (const std::invalid_argument& e) {
+      throw std::runtime_error(sidecar_path.string() + ": " + e.what());
+    }
+  }
+  if (m.layout == OutputLayout::kAuto) {
+    try {
+      m.layout = DetectOutputLayout(shape, m.names.empty() ? -1 : static_cast<int>(m.names.size()));
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(model.string() + ": " + e.what());
+    }
+    layout_from = "output shape " + ShapeString(shape);
+  }
+  const int num_classes = NumClassesOf(shape, m.layout);
+  if (num_classes < 1)
+    throw std::runtime_error(model.string() + ": output shape " + ShapeString(shape) + " has no class columns for layout " +
+                             ToString(m.layout));
+  m.notes.push_back("layout: " + ToString(m.layout) + " (" + layout_from + "), " + std::to_string(num_classes) + " classes");
+  if (m.names.empty()) {
+    for (int c = 0; c < num_classes; ++c) m.names.push_back("class" + std::to_string(c));
+    m.notes.push_back("classes: none found next to the model; named class0..class" + std::to_string(num_classes - 1));
+  } else if (static_cast<int>(m.names.size()) != num_classes) {
+    throw std::runtime_error(model.string() + ": " + std::to_string(m.names.size()) + " class names but the output " +
+                             ShapeString(shape) + " in layout " + ToString(m.layout) + " holds " +
+                             std::to_string(num_classes) + " classes");
+  }
+
+  // Class filter.
+  m.class_enabled.assign(m.names.size(), m.options.classes.empty());
+  for (const auto& c : m.options.classes) {
+    const auto it = std::find(m.names.begin(), m.names.end(), c);
+    if (it == m.names.end()) {
+      std::string all;
+      for (const auto& n : m.names) all += (all.empty() ? "" : ", ") + n;
+      throw std::invalid_argument("unknown class '" + c + "'; the model has: " + all);
+    }
+    m.class_enabled[it - m.names.begin()] = true;
+  }
+}
+
+Detector::~Detector() = default;
+Detector::Detector(Detector&&) noexcept = default;
+Detector& Detector::operator=(Detector&&) noexcept = default;
+
+const DetectorOptions& Detector::options() const { return impl_->options; }
+const std::vector<std::string>& Detector::class_names() const { return impl_->names; }
+OutputLayout Detector::layout() const { return impl_->layout; }
+int Detector::input_width() const { return impl_->input_w; }
+int Detector::input_height() const { return impl_->input_h; }
+const std::vector<std::string>& Detector::load_notes() const { return impl_->notes; }
+
+DetectionResult Detector::Detect(const cv::Mat& image) {
+  Impl& m = *impl_;
+  const DetectorOptions& o = m.options;
+  DetectionResult r;
+  auto t0 = std::chrono::steady_clock::now();
+  const cv::Mat bgr = ToBgr8(image, &r.diagnostics);
+  r.image_width = bgr.cols;
+  r.image_height = bgr.rows;
+  r.letterbox = ComputeLetterbox(bgr.cols, bgr.rows, m.input_w, m.input_h);
+  const cv::Mat canvas = LetterboxImage(bgr, r.letterbox);
+  const cv::Mat blob = cv::dnn::blobFromImage(canvas, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false, CV_32F);
+  r.preprocess_ms = MsSince(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  cv::Mat out;
+  try {
+    out = m.Forward(blob);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(o.model_path.string() + ": forward pass failed: " + e.msg);
+  }
+  r.inference_ms = MsSince(t0);
+
+  t0 = std::chrono::steady_clock::now();
+  const double low = o.keep_raw ? std::min(o.score_threshold, o.raw_score_threshold) : o.score_threshold;
+  const std::vector<DetectionCandidate> all = DecodeOutput(out, m.layout, low, m.class_enabled);
+  std::vector<DetectionCandidate> cand;
+  cand.reserve(all.size());
+  for (const auto& c : all)
+    if (c.score > o.score_threshold) cand.push_back(c);
+  r.candidates = static_cast<int>(cand.size());
+
+  const double inv = 1.0 / r.letterbox.scale;
+  const double W = r.image_width, H = r.image_height;
+  auto to_detection = [&](const DetectionCandidate& c, Detection& d) {
+    const double x1 = std::clamp(c.x1 * inv, 0.0, W), x2 = std::clamp(c.x2 * inv, 0.0, W);
+    const double y1 = std::clamp(c.y1 * inv, 0.0, H), y2 = std::clamp(c.y2 * inv, 0.0, H);
+    if (!(x2 > x1 && y2 > y1)) return false;  // outside the image, empty, or NaN
+    d.class_name = m.names[c.class_id];
+    d.score = c.score;
+    d.box = Box2d{x1, y1, x2 - x1, y2 - y1};
+    return true;
+  };
+  int dropped = 0;
+  for (int i : NonMaximumSuppression(cand, o.nms_iou, o.class_aware_nms)) {
+    Detection d;
+    if (!to_detection(cand[i], d)) {
+      ++dropped;
+      continue;
+    }
+    r.detections.push_back(std::move(d));
+    if (static_cast<int>(r.detections.size()) >= o.max_detections) break;
+  }
+  if (dropped) r.diagnostics.push_back(std::to_string(dropped) + " boxes empty after clipping to the image were dropped");
+  if (o.keep_raw) {
+    std::vector<int> order;
+    for (int i = 0; i < static_cast<int>(all.size()); ++i)
+      if (all[i].score > o.raw_score_threshold) order.push_back(i);
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return all[a].score > all[b].score; });
+    r.raw.reserve(order.size());
+    for (int i : order) {
+      Detection d;
+      if (to_detection(all[i], d)) r.raw.push_back(std::move(d));
+    }
+  }
+  r.postprocess_ms = MsSince(t0);
+  return r;
+}
+
+}  // namespace ajar

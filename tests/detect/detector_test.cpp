@@ -1,0 +1,450 @@
+// The OpenCV-dnn detector against the independent Python reference (tests/data/detect/reference.py),
+// plus layout detection, decoding, letterbox, thresholds, raw candidates and bad inputs.
+#include "ajar/detect/detector.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <functional>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <set>
+
+#include "test_util.hpp"
+
+namespace fs = std::filesystem;
+using ajar::DetectionResult;
+using ajar::Detector;
+using ajar::DetectorOptions;
+using ajar::OutputLayout;
+
+namespace {
+
+const fs::path kData = fs::path(AJAR_SOURCE_DIR) / "tests" / "data" / "detect";
+
+nlohmann::json LoadExpected() {
+  std::ifstream f(kData / "expected.json");
+  if (!f) return nlohmann::json::object();
+  return nlohmann::json::parse(f);
+}
+
+const nlohmann::json& Expected() {
+  static const nlohmann::json j = LoadExpected();
+  return j;
+}
+
+std::vector<std::string> CaseNames() {
+  std::vector<std::string> names;
+  if (Expected().contains("cases"))
+    for (const auto& c : Expected()["cases"]) names.push_back(c["name"]);
+  return names;
+}
+
+const nlohmann::json& Case(const std::string& name) {
+  for (const auto& c : Expected()["cases"])
+    if (c["name"] == name) return c;
+  throw std::runtime_error("no case " + name);
+}
+
+DetectorOptions Options(const std::string& model) {
+  DetectorOptions o;
+  o.model_path = kData / model;
+  return o;
+}
+
+cv::Mat Scene() { return cv::imread((kData / "scene.png").string(), cv::IMREAD_UNCHANGED); }
+
+}  // namespace
+
+// ---------------------------------------------------------------------------------------------
+// Against the Python reference
+
+class ReferenceTest : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ReferenceTest, MatchesPythonReference) {
+  const auto& c = Case(GetParam());
+  DetectorOptions o = Options(c["model"]);
+  o.layout = ajar::ParseOutputLayout(c["layout"]);
+  const auto& jo = c["options"];
+  o.score_threshold = jo["score_threshold"];
+  o.nms_iou = jo["nms_iou"];
+  o.class_aware_nms = jo["class_aware"];
+  o.max_detections = jo["max_detections"];
+  o.classes = jo["classes"].get<std::vector<std::string>>();
+  Detector det(o);
+  // The image goes in as stored (grey / 16-bit included): Detect converts.
+  const cv::Mat img = cv::imread((kData / c["image"].get<std::string>()).string(), cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(img.empty());
+  const DetectionResult r = det.Detect(img);
+  EXPECT_EQ(r.image_width, c["width"]);
+  EXPECT_EQ(r.image_height, c["height"]);
+  EXPECT_NEAR(r.letterbox.scale, c["scale"].get<double>(), 1e-12);
+  EXPECT_EQ(r.candidates, c["candidates"]);
+  const auto& exp = c["detections"];
+  ASSERT_EQ(r.detections.size(), exp.size());
+  // 1e-3 px in the letterboxed input, in original pixels.
+  const double tol = 1e-3 / c["scale"].get<double>();
+  std::vector<bool> used(r.detections.size(), false);
+  for (std::size_t i = 0; i < exp.size(); ++i) {
+    const auto& e = exp[i];
+    const std::vector<double> box = e["box"];
+    bool found = false;
+    for (std::size_t k = 0; k < r.detections.size() && !found; ++k) {
+      const auto& d = r.detections[k];
+      if (used[k] || d.class_name != e["class"] || std::abs(d.score - e["score"].get<double>()) > 1e-5) continue;
+      if (std::abs(d.box.x - box[0]) > tol || std::abs(d.box.y - box[1]) > tol || std::abs(d.box.w - box[2]) > tol ||
+          std::abs(d.box.h - box[3]) > tol)
+        continue;
+      used[k] = found = true;
+    }
+    EXPECT_TRUE(found) << GetParam() << ": expected detection " << i << " " << e.dump() << " not found";
+  }
+  for (std::size_t k = 1; k < r.detections.size(); ++k)
+    EXPECT_GE(r.detections[k - 1].score, r.detections[k].score) << "detections must be sorted by score";
+}
+
+INSTANTIATE_TEST_SUITE_P(Cases, ReferenceTest, ::testing::ValuesIn(CaseNames()),
+                         [](const auto& info) { return info.param; });
+
+TEST(Reference, FileHasAllLayouts) {
+  std::set<std::string> layouts;
+  for (const auto& c : Expected()["cases"]) {
+    layouts.insert(c["layout"].get<std::string>());
+    EXPECT_FALSE(c["detections"].empty()) << c["name"] << ": a reference case without detections tests little";
+  }
+  EXPECT_EQ(layouts, (std::set<std::string>{"ajar", "yolov5", "yolov8"}));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Layouts
+
+TEST(Layout, AutoDetectionFromShape) {
+  using ajar::DetectOutputLayout;
+  EXPECT_EQ(DetectOutputLayout({1, 3549, 8}, 4), OutputLayout::kAjar);
+  EXPECT_EQ(DetectOutputLayout({1, 25200, 85}, 80), OutputLayout::kYoloV5);
+  EXPECT_EQ(DetectOutputLayout({1, 84, 8400}, 80), OutputLayout::kYoloV8);
+  EXPECT_EQ(DetectOutputLayout({84, 8400}, 80), OutputLayout::kYoloV8);
+  EXPECT_EQ(DetectOutputLayout({1, 84, 8400}, -1), OutputLayout::kYoloV8);
+  EXPECT_THROW(DetectOutputLayout({1, 25200, 85}, -1), std::runtime_error);  // ajar or v5: ambiguous
+  EXPECT_THROW(DetectOutputLayout({1, 100, 7}, 4), std::runtime_error);
+  EXPECT_THROW(DetectOutputLayout({1, 2, 3, 4}, 4), std::runtime_error);
+  EXPECT_EQ(ajar::ParseOutputLayout("yolov8"), OutputLayout::kYoloV8);
+  EXPECT_THROW(ajar::ParseOutputLayout("yolov7"), std::invalid_argument);
+}
+
+TEST(Layout, AutoResolvesEachTestModel) {
+  for (const auto& [model, layout] : std::vector<std::pair<std::string, OutputLayout>>{
+           {"tiny_ajar.onnx", OutputLayout::kAjar},
+           {"tiny_yolov5.onnx", OutputLayout::kYoloV5},
+           {"tiny_yolov8.onnx", OutputLayout::kYoloV8}}) {
+    Detector det(Options(model));
+    EXPECT_EQ(det.layout(), layout) << model;
+    EXPECT_EQ(det.class_names().size(), 4u);
+    EXPECT_EQ(det.class_names()[1], "handle");
+    EXPECT_EQ(det.input_width(), 64);
+    EXPECT_EQ(det.input_height(), 64);
+  }
+}
+
+TEST(Layout, WithoutNamesYoloV8IsStillRecognisedButAjarIsAmbiguous) {
+  const fs::path dir = ajar::test::TempDir("detect_nonames");
+  fs::copy_file(kData / "tiny_yolov8.onnx", dir / "v8.onnx");
+  fs::copy_file(kData / "tiny_ajar.onnx", dir / "a.onnx");
+  DetectorOptions o;
+  o.model_path = dir / "v8.onnx";
+  Detector v8(o);
+  EXPECT_EQ(v8.layout(), OutputLayout::kYoloV8);
+  EXPECT_EQ(v8.class_names(), (std::vector<std::string>{"class0", "class1", "class2", "class3"}));
+  o.model_path = dir / "a.onnx";
+  try {
+    Detector a(o);
+    FAIL() << "expected an ambiguity error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("cannot be told apart"), std::string::npos) << e.what();
+  }
+  o.layout = OutputLayout::kAjar;  // an explicit layout resolves it
+  EXPECT_EQ(Detector(o).class_names().size(), 4u);
+  // An explicit names file elsewhere.
+  o.layout = OutputLayout::kAuto;
+  o.names_path = kData / "tiny_ajar.names";
+  EXPECT_EQ(Detector(o).layout(), OutputLayout::kAjar);
+}
+
+TEST(Decode, YoloV5ScoreIsObjectnessTimesClass) {
+  // Two anchors, two classes: (cx cy w h obj c0 c1).
+  float data[] = {10, 20, 4, 6, 0.5f, 0.8f, 0.1f,  //
+                  30, 40, 2, 2, 0.9f, 0.2f, 0.9f};
+  const int shape[] = {1, 2, 7};
+  const cv::Mat out(3, shape, CV_32F, data);
+  const auto c = ajar::DecodeOutput(out, OutputLayout::kYoloV5, 0.1);
+  ASSERT_EQ(c.size(), 3u);  // 0.4 (a0 c0), 0.18 (a1 c0), 0.81 (a1 c1); 0.05 (a0 c1) is below
+  EXPECT_EQ(c[0].anchor, 0);
+  EXPECT_EQ(c[0].class_id, 0);
+  EXPECT_FLOAT_EQ(c[0].score, 0.4f);
+  EXPECT_DOUBLE_EQ(c[0].x1, 8.0);
+  EXPECT_DOUBLE_EQ(c[0].y1, 17.0);
+  EXPECT_DOUBLE_EQ(c[0].x2, 12.0);
+  EXPECT_DOUBLE_EQ(c[0].y2, 23.0);
+  EXPECT_EQ(c[2].class_id, 1);
+  EXPECT_FLOAT_EQ(c[2].score, 0.81f);
+  // Class filter.
+  const auto only1 = ajar::DecodeOutput(out, OutputLayout::kYoloV5, 0.1, {false, true});
+  ASSERT_EQ(only1.size(), 1u);
+  EXPECT_EQ(only1[0].anchor, 1);
+}
+
+TEST(Decode, YoloV8IsChannelsFirst) {
+  // (1, 4+1, 3): rows cx, cy, w, h, c0 over three anchors.
+  float data[] = {10, 20, 30,  //
+                  1, 2, 3,     //
+                  2, 4, 6,     //
+                  2, 2, 2,     //
+                  0.3f, 0.9f, 0.05f};
+  const int shape[] = {1, 5, 3};
+  const cv::Mat out(3, shape, CV_32F, data);
+  const auto c = ajar::DecodeOutput(out, OutputLayout::kYoloV8, 0.25);
+  ASSERT_EQ(c.size(), 2u);
+  EXPECT_EQ(c[1].anchor, 1);
+  EXPECT_DOUBLE_EQ(c[1].x1, 18.0);
+  EXPECT_DOUBLE_EQ(c[1].x2, 22.0);
+  EXPECT_DOUBLE_EQ(c[1].y1, 1.0);
+  EXPECT_DOUBLE_EQ(c[1].y2, 3.0);
+  EXPECT_THROW(ajar::DecodeOutput(out, OutputLayout::kAjar, 0.25), std::runtime_error);  // 3 - 4 < 1 class
+}
+
+TEST(Nms, ClassAwareKeepsOverlappingBoxesOfDifferentClasses) {
+  std::vector<ajar::DetectionCandidate> c = {
+      {0, 0, 0.9f, 0, 0, 10, 10}, {1, 0, 0.8f, 1, 1, 11, 11}, {2, 1, 0.7f, 0, 0, 10, 10}, {3, 0, 0.6f, 50, 50, 60, 60}};
+  EXPECT_EQ(ajar::NonMaximumSuppression(c, 0.5, true), (std::vector<int>{0, 2, 3}));
+  EXPECT_EQ(ajar::NonMaximumSuppression(c, 0.5, false), (std::vector<int>{0, 3}));
+  EXPECT_EQ(ajar::NonMaximumSuppression(c, 0.7, true), (std::vector<int>{0, 1, 2, 3}));  // IoU 81/119 = 0.68
+}
+
+// ---------------------------------------------------------------------------------------------
+// Letterbox
+
+TEST(Letterbox, TopLeftPlacementAndHalfEvenRounding) {
+  auto lb = ajar::ComputeLetterbox(120, 80, 64, 64);
+  EXPECT_DOUBLE_EQ(lb.scale, 64.0 / 120.0);
+  EXPECT_EQ(lb.resized_w, 64);
+  EXPECT_EQ(lb.resized_h, 43);  // 42.67
+  lb = ajar::ComputeLetterbox(12, 5, 6, 6);  // r = 0.5, 2.5 rounds to 2 like Python's round()
+  EXPECT_EQ(lb.resized_h, 2);
+  lb = ajar::ComputeLetterbox(1, 1, 416, 416);
+  EXPECT_EQ(lb.resized_w, 416);
+  lb = ajar::ComputeLetterbox(10000, 1, 416, 416);
+  EXPECT_EQ(lb.resized_h, 1);  // never 0
+  EXPECT_THROW(ajar::ComputeLetterbox(0, 5, 64, 64), std::invalid_argument);
+
+  cv::Mat img(20, 40, CV_8UC3, cv::Scalar(10, 20, 30));
+  const cv::Mat canvas = ajar::LetterboxImage(img, ajar::ComputeLetterbox(40, 20, 16, 16));
+  ASSERT_EQ(canvas.size(), cv::Size(16, 16));
+  EXPECT_EQ(canvas.at<cv::Vec3b>(0, 0), cv::Vec3b(10, 20, 30));
+  EXPECT_EQ(canvas.at<cv::Vec3b>(7, 15), cv::Vec3b(10, 20, 30));
+  EXPECT_EQ(canvas.at<cv::Vec3b>(8, 0), cv::Vec3b(114, 114, 114));
+  EXPECT_EQ(canvas.at<cv::Vec3b>(15, 15), cv::Vec3b(114, 114, 114));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Behaviour
+
+TEST(Detect, ThresholdsFilterAndMaxDetections) {
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.score_threshold = 0.1;
+  Detector loose(o);
+  const auto all = loose.Detect(Scene()).detections;
+  o.score_threshold = 0.9;
+  Detector strict(o);
+  const auto few = strict.Detect(Scene()).detections;
+  EXPECT_LT(few.size(), all.size());
+  for (const auto& d : few) EXPECT_GT(d.score, 0.9);
+  o.score_threshold = 0.1;
+  o.max_detections = 2;
+  EXPECT_EQ(Detector(o).Detect(Scene()).detections.size(), 2u);
+  o.max_detections = 100;
+  o.classes = {"handle", "door"};
+  const auto hd = Detector(o).Detect(Scene()).detections;
+  ASSERT_FALSE(hd.empty());
+  std::set<std::string> classes;
+  for (const auto& d : hd) classes.insert(d.class_name);
+  EXPECT_EQ(classes, (std::set<std::string>{"handle", "door"}));
+}
+
+TEST(Detect, BoxesLieInsideTheImageAndFindTheBlocks) {
+  Detector det(Options("tiny_ajar.onnx"));
+  const auto r = det.Detect(Scene());
+  ASSERT_FALSE(r.detections.empty());
+  for (const auto& d : r.detections) {
+    EXPECT_GE(d.box.x, 0.0);
+    EXPECT_GE(d.box.y, 0.0);
+    EXPECT_LE(d.box.x + d.box.w, 120.0 + 1e-9);
+    EXPECT_LE(d.box.y + d.box.h, 80.0 + 1e-9);
+  }
+  // The best "handle" box is centred on the green block (52..70, 30..42) of the scene, give or
+  // take one stride-8 cell (15 px here).
+  bool handle = false;
+  for (const auto& d : r.detections) {
+    if (d.class_name != "handle") continue;
+    const Eigen::Vector2d c = d.box.Centre();
+    EXPECT_NEAR(c.x(), 61.0, 15.0);
+    EXPECT_NEAR(c.y(), 36.0, 15.0);
+    handle = true;
+    break;
+  }
+  EXPECT_TRUE(handle);
+  EXPECT_GT(r.inference_ms, 0.0);
+}
+
+TEST(Detect, RawCandidatesForTheContextStage) {
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.keep_raw = true;
+  o.raw_score_threshold = 0.01;
+  Detector det(o);
+  const auto r = det.Detect(Scene());
+  o.keep_raw = false;
+  o.score_threshold = 0.01;
+  const int n_low = Detector(o).Detect(Scene()).candidates;
+  // Raw boxes are the low-threshold candidates less those that lie wholly in the letterbox padding.
+  EXPECT_LE(static_cast<int>(r.raw.size()), n_low);
+  EXPECT_GT(static_cast<int>(r.raw.size()), n_low / 2);
+  EXPECT_GT(r.raw.size(), r.detections.size());
+  for (std::size_t k = 1; k < r.raw.size(); ++k) EXPECT_GE(r.raw[k - 1].score, r.raw[k].score);
+  for (const auto& d : r.detections) {
+    bool in_raw = false;
+    for (const auto& w : r.raw)
+      in_raw |= w.class_name == d.class_name && w.score == d.score && w.box.x == d.box.x && w.box.y == d.box.y;
+    EXPECT_TRUE(in_raw) << "every NMS box is one of the raw candidates";
+  }
+  EXPECT_TRUE(Detector(Options("tiny_ajar.onnx")).Detect(Scene()).raw.empty()) << "raw only with keep_raw";
+}
+
+TEST(Detect, ExtremeImageSizesAndTypes) {
+  Detector det(Options("tiny_ajar.onnx"));
+  EXPECT_NO_THROW(det.Detect(cv::Mat(1, 1, CV_8UC3, cv::Scalar(0, 200, 0))));
+  EXPECT_NO_THROW(det.Detect(cv::Mat(1, 5000, CV_8UC1, cv::Scalar(7))));
+  {
+    cv::Mat big(10000, 10000, CV_8UC1, cv::Scalar(128));
+    const auto r = det.Detect(big);
+    EXPECT_EQ(r.image_width, 10000);
+    EXPECT_DOUBLE_EQ(r.letterbox.scale, 64.0 / 10000.0);
+  }
+  // 16-bit and float versions of the scene give the 8-bit result.
+  const cv::Mat scene = Scene();
+  cv::Mat s16, sf, sa;
+  scene.convertTo(s16, CV_16U, 257.0);
+  scene.convertTo(sf, CV_32F, 1.0 / 255.0);
+  cv::cvtColor(scene, sa, cv::COLOR_BGR2BGRA);
+  const auto ref = det.Detect(scene).detections;
+  for (const cv::Mat& m : {s16, sf, sa}) {
+    const auto r = det.Detect(m);
+    ASSERT_EQ(r.detections.size(), ref.size());
+    for (std::size_t i = 0; i < ref.size(); ++i) EXPECT_NEAR(r.detections[i].score, ref[i].score, 1e-6);
+    EXPECT_FALSE(r.diagnostics.empty()) << "a conversion is reported";
+  }
+  EXPECT_THROW(det.Detect(cv::Mat()), std::invalid_argument);
+  EXPECT_THROW(det.Detect(cv::Mat(4, 4, CV_8UC2)), std::invalid_argument);
+}
+
+TEST(Detect, InputSizeComesFromTheSidecarForSymbolicModels) {
+  Detector det(Options("ajar_dynamic.onnx"));
+  EXPECT_EQ(det.input_width(), 64);
+  bool from_json = false;
+  for (const auto& n : det.load_notes()) from_json |= n.find("ajar_dynamic.json") != std::string::npos;
+  EXPECT_TRUE(from_json);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad inputs
+
+TEST(BadInput, MissingCorruptAndEmptyModelsNameTheFile) {
+  const fs::path dir = ajar::test::TempDir("detect_bad");
+  auto expect_error = [](const fs::path& model, const std::string& what) {
+    DetectorOptions o;
+    o.model_path = model;
+    try {
+      Detector d(o);
+      ADD_FAILURE() << model << ": expected an error";
+    } catch (const std::runtime_error& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find(model.string()), std::string::npos) << msg;
+      EXPECT_NE(msg.find(what), std::string::npos) << msg;
+    }
+  };
+  expect_error(dir / "nope.onnx", "not found");
+  expect_error(ajar::test::WriteFile(dir / "garbage.onnx", std::string(5000, '\x7f') + "not a protobuf"),
+               "cannot load ONNX model");
+  expect_error(ajar::test::WriteFile(dir / "empty.onnx", ""), "empty");
+  // Truncated real model.
+  {
+    std::ifstream in(kData / "tiny_ajar.onnx", std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    ajar::test::WriteFile(dir / "truncated.onnx", bytes.substr(0, bytes.size() / 2));
+  }
+  expect_error(dir / "truncated.onnx", "cannot load ONNX model");
+  expect_error(dir, "directory");
+}
+
+TEST(BadInput, InputSizeAgainstAFixedModelIsAClearError) {
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.input_size_px = 416;
+  try {
+    Detector d(o);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("does not match the fixed input 64x64"), std::string::npos) << e.what();
+  }
+  o.input_size_px = 64;
+  EXPECT_NO_THROW(Detector{o});
+  // A symbolic-size model run at a size its constants do not fit fails at load, not per image.
+  o = Options("ajar_dynamic.onnx");
+  o.input_size_px = 96;
+  EXPECT_THROW(Detector{o}, std::runtime_error);
+}
+
+TEST(BadInput, NamesClassesAndOptions) {
+  const fs::path dir = ajar::test::TempDir("detect_names");
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.names_path = ajar::test::WriteFile(dir / "three.names", "a\nb\nc\n");
+  // With 3 names the (1, 80, 8) output reads as yolov5 (5 + 3) under auto; as ajar it is a mismatch.
+  EXPECT_EQ(Detector(o).layout(), OutputLayout::kYoloV5);
+  o.layout = OutputLayout::kAjar;
+  EXPECT_THROW(Detector{o}, std::runtime_error);  // 3 names, 4 classes
+  o.layout = OutputLayout::kAuto;
+  o.names_path = dir / "missing.names";
+  EXPECT_THROW(Detector{o}, std::runtime_error);
+  o = Options("tiny_ajar.onnx");
+  o.classes = {"handel"};
+  try {
+    Detector d(o);
+    FAIL();
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("door, handle, cabinet_door, refrigerator_door"), std::string::npos) << e.what();
+  }
+  for (auto bad : std::vector<std::function<void(DetectorOptions&)>>{
+           [](auto& x) { x.score_threshold = 1.5; }, [](auto& x) { x.nms_iou = -0.1; },
+           [](auto& x) { x.max_detections = 0; }, [](auto& x) { x.input_size_px = -3; },
+           [](auto& x) { x.model_path.clear(); }, [](auto& x) { x.num_threads = -1; }}) {
+    DetectorOptions b = Options("tiny_ajar.onnx");
+    bad(b);
+    EXPECT_THROW(b.Validate(), std::invalid_argument);
+    EXPECT_THROW(Detector{b}, std::invalid_argument);
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The committed model (models/, issue 4), when present
+
+TEST(CommittedModel, LoadsAsOurLayoutWithFourClasses) {
+  const fs::path model = fs::path(AJAR_SOURCE_DIR) / "models" / "handle_detector.onnx";
+  if (!fs::exists(model)) GTEST_SKIP() << model << " not present (trained by models/train.sh)";
+  DetectorOptions o;
+  o.model_path = model;
+  Detector det(o);
+  EXPECT_EQ(det.layout(), OutputLayout::kAjar);
+  EXPECT_EQ(det.class_names(), (std::vector<std::string>{"door", "handle", "cabinet_door", "refrigerator_door"}));
+  const auto r = det.Detect(Scene());
+  EXPECT_GE(r.detections.size(), 0u);
+}
