@@ -15,5 +15,6 @@ struct GlobalFlags {
 void AddCalibCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddInputsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
+void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 
 }  // namespace ajar::cli

@@ -26,6 +26,7 @@ int main(int argc, char** argv) {
   ajar::cli::AddCalibCommand(app, flags, exit_code);
   ajar::cli::AddInputsCommand(app, flags, exit_code);
   ajar::cli::AddSynthCommand(app, flags, exit_code);
+  ajar::cli::AddDetectCommand(app, flags, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -1,0 +1,150 @@
+// `ajar detect`: the DNN handle/door detector (DESIGN §3.1) over a batch of images, writing
+// `ajar/1` lines with `detections` and, with --draw, pictures of the boxes.
+#include <algorithm>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <iostream>
+#include <opencv2/imgcodecs.hpp>
+#include <set>
+#include <sstream>
+
+#include "ajar/core/image_io.hpp"
+#include "ajar/detect/detector.hpp"
+#include "ajar/detect/draw.hpp"
+#include "batch.hpp"
+
+namespace ajar::cli {
+
+namespace {
+
+constexpr const char* kModelFile = "handle_detector.onnx";
+
+/// The committed model: $AJAR_MODEL_DIR, the source tree, then the installed data dir.
+std::filesystem::path FindDefaultModel() {
+  std::vector<std::filesystem::path> tried;
+  if (const char* dir = std::getenv("AJAR_MODEL_DIR"); dir && *dir) tried.push_back(std::filesystem::path(dir) / kModelFile);
+  tried.push_back(std::filesystem::path(AJAR_SOURCE_DIR) / "models" / kModelFile);
+  tried.push_back(std::filesystem::path(AJAR_INSTALL_DATADIR) / "ajar" / "models" / kModelFile);
+  std::string list;
+  for (const auto& p : tried) {
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(p, ec)) return p;
+    list += "\n  " + p.string();
+  }
+  throw std::runtime_error("no detector model found; looked for" + list +
+                           "\ngive --model FILE.onnx or set AJAR_MODEL_DIR to the folder holding " + kModelFile +
+                           " (make model trains it)");
+}
+
+double Median(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+struct DetectArgs {
+  BatchArgs batch;
+  std::string model, names, layout = "auto", draw;
+  std::vector<std::string> classes;
+  double threshold = 0.25, nms_iou = 0.45;
+  int max_detections = 100, input_size = 0, threads = 0;
+  bool agnostic = false;
+};
+
+}  // namespace
+
+void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
+  auto a = std::make_shared<DetectArgs>();
+  auto* sub = app.add_subcommand(
+      "detect",
+      "Detect doors and handles with the DNN detector (OpenCV dnn, ONNX) and write one ajar/1 line per image\n"
+      "with \"detections\": [{class, score, box: [x, y, w, h] in original pixels}] after class-aware NMS.\n"
+      "Decodes our model's output and YOLOv5 (1,N,5+C) / YOLOv8 (1,4+C,N) outputs, so you can bring your own\n"
+      "network (class names: <model>.names next to it, one per line). Unreadable images become \"error\"\n"
+      "lines; the exit code is 1 when any failed. images/s and the median ms per image go to stderr.\n\n"
+      "Default model: $AJAR_MODEL_DIR/handle_detector.onnx, else the source tree's models/, else the\n"
+      "installed share/ajar/models/.\n\n"
+      "Examples:\n"
+      "  ajar detect datasets/samples -r --out out/detections.jsonl --draw out/detect\n"
+      "  ajar detect photo.jpg --classes handle --threshold 0.4\n"
+      "  ajar detect imgs/ --model yolov8n.onnx --names coco.names --layout yolov8 --input-size 640\n"
+      "  ajar detect ../shared/datasets/doordetect/test/images --threshold 0.01 --out test.jsonl");
+  AddBatchOptions(*sub, a->batch);
+  sub->add_option("-m,--model", a->model, "ONNX model (default: the committed handle_detector.onnx)");
+  sub->add_option("--names", a->names, "Class names file, one per line (default: <model>.names)");
+  sub->add_option("-c,--classes", a->classes, "Keep only these classes, comma-separated (e.g. handle,door)")
+      ->delimiter(',');
+  sub->add_option("-t,--threshold", a->threshold, "Score threshold (0..1)")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--nms-iou", a->nms_iou, "NMS IoU threshold (0..1)")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  sub->add_flag("--agnostic-nms", a->agnostic, "NMS across classes instead of within each class");
+  sub->add_option("--max-detections", a->max_detections, "At most this many boxes per image")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  sub->add_option("--layout", a->layout, "Output layout of the model")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "ajar", "yolov5", "yolov8"}));
+  sub->add_option("--input-size", a->input_size, "Network input side in px (0 = from the model)")->capture_default_str();
+  sub->add_option("--threads", a->threads, "OpenCV threads (0 = OpenCV default)")->capture_default_str();
+  sub->add_option("--draw", a->draw, "Write each image with its boxes drawn to this folder (<stem>.jpg)");
+
+  sub->callback([a, &flags, &exit_code] {
+    DetectorOptions o;
+    o.model_path = a->model.empty() ? FindDefaultModel() : std::filesystem::path(a->model);
+    o.names_path = a->names;
+    o.input_size_px = a->input_size;
+    o.layout = ParseOutputLayout(a->layout);
+    o.score_threshold = a->threshold;
+    o.nms_iou = a->nms_iou;
+    o.class_aware_nms = !a->agnostic;
+    o.max_detections = a->max_detections;
+    o.classes = a->classes;
+    o.num_threads = a->threads;
+    Detector detector(o);  // throws with the file named; main() prints it and exits 2
+    if (!flags.quiet) {
+      std::cerr << "detect: model " << o.model_path.string() << "\n";
+      for (const auto& n : detector.load_notes()) std::cerr << "  " << n << "\n";
+    }
+    if (!a->draw.empty()) std::filesystem::create_directories(a->draw);
+
+    std::vector<double> total_ms, pre_ms, inf_ms, post_ms;
+    std::set<std::string> drawn;
+    const auto t0 = std::chrono::steady_clock::now();
+    exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
+      const cv::Mat img = LoadImageBgr(item.image);
+      DetectionResult r = detector.Detect(img);
+      total_ms.push_back(r.TotalMs());
+      pre_ms.push_back(r.preprocess_ms);
+      inf_ms.push_back(r.inference_ms);
+      post_ms.push_back(r.postprocess_ms);
+      FrameResult f;
+      f.width = img.cols;
+      f.height = img.rows;
+      if (!a->draw.empty()) {
+        cv::Mat pic = img.clone();
+        DrawDetections(pic, r.detections);
+        std::string name = item.stem;
+        for (int k = 2; drawn.count(name); ++k) name = item.stem + "_" + std::to_string(k);
+        drawn.insert(name);
+        const auto path = std::filesystem::path(a->draw) / (name + ".jpg");
+        if (!cv::imwrite(path.string(), pic)) throw std::runtime_error(path.string() + ": cannot write picture");
+      }
+      f.detections = std::move(r.detections);
+      return f;
+    });
+    const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!flags.quiet && !total_ms.empty()) {
+      char line[256];
+      std::snprintf(line, sizeof(line),
+                    "detect: %zu images in %.2f s = %.1f images/s; median %.1f ms per image "
+                    "(pre %.1f, inference %.1f, post %.1f ms) at %dx%d, layout %s\n",
+                    total_ms.size(), wall_s, total_ms.size() / std::max(wall_s, 1e-9), Median(total_ms),
+                    Median(pre_ms), Median(inf_ms), Median(post_ms), detector.input_width(), detector.input_height(),
+                    ToString(detector.layout()).c_str());
+      std::cerr << line;
+    }
+  });
+}
+
+}  // namespace ajar::cli

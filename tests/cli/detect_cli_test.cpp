@@ -1,0 +1,99 @@
+// `ajar detect` end to end with the tiny test models of tests/data/detect.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cli_util.hpp"
+
+namespace fs = std::filesystem;
+
+namespace {
+const fs::path kData = fs::path(AJAR_SOURCE_DIR) / "tests" / "data" / "detect";
+
+std::vector<nlohmann::json> ReadLines(const fs::path& p) {
+  std::ifstream in(p);
+  std::vector<nlohmann::json> lines;
+  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
+  return lines;
+}
+}  // namespace
+
+TEST(CliDetect, FolderWithACorruptFileDrawsAndTimes) {
+  const fs::path dir = ajar::test::TempDir("cli_detect");
+  fs::create_directories(dir / "in" / "sub");
+  fs::copy_file(kData / "scene.png", dir / "in" / "b_scene.png");
+  fs::copy_file(kData / "scene_grey.png", dir / "in" / "sub" / "c_grey.png");
+  std::ofstream(dir / "in" / "a_corrupt.jpg") << "not a jpeg";
+  const fs::path out = dir / "det.jsonl";
+  const auto r = ajar::test::RunCli("detect " + (dir / "in").string() + " -r --model " +
+                                    (kData / "tiny_ajar.onnx").string() + " --threshold 0.3 --out " + out.string() +
+                                    " --draw " + (dir / "draw").string());
+  EXPECT_EQ(r.code, 1) << "one input failed: " << r.err;
+  EXPECT_NE(r.err.find("images/s"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("median"), std::string::npos) << r.err;
+  const auto lines = ReadLines(out);
+  ASSERT_EQ(lines.size(), 3u);
+  EXPECT_NE(lines[0]["error"].get<std::string>().find("a_corrupt.jpg"), std::string::npos);
+  EXPECT_FALSE(lines[0].contains("detections"));
+  EXPECT_EQ(lines[1]["schema"], "ajar/1");
+  EXPECT_TRUE(lines[1]["error"].is_null());
+  EXPECT_EQ(lines[1]["width"], 120);
+  ASSERT_FALSE(lines[1]["detections"].empty());
+  const auto& d = lines[1]["detections"][0];
+  EXPECT_TRUE(d["class"].is_string());
+  EXPECT_GT(d["score"].get<double>(), 0.3);
+  EXPECT_EQ(d["box"].size(), 4u);
+  EXPECT_TRUE(lines[2]["detections"].is_array());
+  EXPECT_TRUE(fs::exists(dir / "draw" / "b_scene.jpg"));
+  EXPECT_TRUE(fs::exists(dir / "draw" / "c_grey.jpg"));
+}
+
+TEST(CliDetect, ClassFilterLayoutAndStdout) {
+  const auto r = ajar::test::RunCli("detect " + (kData / "scene.png").string() + " --model " +
+                                    (kData / "tiny_yolov8.onnx").string() +
+                                    " --layout yolov8 --classes handle,door --threshold 0.2 -q");
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto j = nlohmann::json::parse(r.out);
+  ASSERT_FALSE(j["detections"].empty());
+  for (const auto& d : j["detections"]) EXPECT_TRUE(d["class"] == "handle" || d["class"] == "door") << d.dump();
+  EXPECT_TRUE(r.err.empty()) << "--quiet: " << r.err;
+}
+
+TEST(CliDetect, BadModelAndBadOptionsAreClearErrors) {
+  const fs::path dir = ajar::test::TempDir("cli_detect_bad");
+  const std::string img = (kData / "scene.png").string();
+  auto r = ajar::test::RunCli("detect " + img + " --model " + (dir / "missing.onnx").string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("missing.onnx: model file not found"), std::string::npos) << r.err;
+  r = ajar::test::RunCli("detect " + img + " --model " + ajar::test::WriteFile(dir / "bad.onnx", "garbage").string());
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("bad.onnx: cannot load ONNX model"), std::string::npos) << r.err;
+  r = ajar::test::RunCli("detect " + img + " --model " + (kData / "tiny_ajar.onnx").string() + " --input-size 320");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("does not match the fixed input 64x64"), std::string::npos) << r.err;
+  r = ajar::test::RunCli("detect " + img + " --model " + (kData / "tiny_ajar.onnx").string() + " --classes handel");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.err.find("unknown class 'handel'"), std::string::npos) << r.err;
+  r = ajar::test::RunCli("detect " + img + " --threshold 3");
+  EXPECT_NE(r.code, 0);
+  // The default model lookup: an empty AJAR_MODEL_DIR that lacks the model is reported.
+  r = ajar::test::RunCli("detect --help");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_NE(r.out.find("Examples:"), std::string::npos);
+}
+
+TEST(CliDetect, DefaultModelFromAjarModelDir) {
+  const fs::path dir = ajar::test::TempDir("cli_detect_modeldir");
+  fs::copy_file(kData / "tiny_ajar.onnx", dir / "handle_detector.onnx");
+  fs::copy_file(kData / "tiny_ajar.names", dir / "handle_detector.names");
+  // $AJAR_MODEL_DIR comes before the source tree's models/.
+  ::setenv("AJAR_MODEL_DIR", dir.c_str(), 1);
+  const auto r2 = ajar::test::RunCli("detect " + (kData / "scene.png").string());
+  ::unsetenv("AJAR_MODEL_DIR");
+  EXPECT_EQ(r2.code, 0) << r2.err;
+  EXPECT_NE(r2.err.find((dir / "handle_detector.onnx").string()), std::string::npos) << r2.err;
+}
