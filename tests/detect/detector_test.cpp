@@ -9,6 +9,7 @@
 #include <fstream>
 #include <functional>
 #include <nlohmann/json.hpp>
+#include <opencv2/dnn.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <set>
@@ -246,6 +247,16 @@ TEST(Letterbox, TopLeftPlacementAndHalfEvenRounding) {
   EXPECT_EQ(canvas.at<cv::Vec3b>(7, 15), cv::Vec3b(10, 20, 30));
   EXPECT_EQ(canvas.at<cv::Vec3b>(8, 0), cv::Vec3b(114, 114, 114));
   EXPECT_EQ(canvas.at<cv::Vec3b>(15, 15), cv::Vec3b(114, 114, 114));
+
+  // The one-pass blob equals blobFromImage of the canvas (RGB, / 255).
+  const cv::Mat scene = Scene();
+  const auto lb2 = ajar::ComputeLetterbox(scene.cols, scene.rows, 64, 64);
+  const cv::Mat ours = ajar::LetterboxBlob(scene, lb2);
+  const cv::Mat ref = cv::dnn::blobFromImage(ajar::LetterboxImage(scene, lb2), 1.0 / 255.0, cv::Size(), cv::Scalar(),
+                                             true, false, CV_32F);
+  ASSERT_EQ(ours.total(), ref.total());
+  EXPECT_EQ(std::vector<int>(ours.size.p, ours.size.p + 4), (std::vector<int>{1, 3, 64, 64}));
+  EXPECT_LT(cv::norm(ours.reshape(1, 1), ref.reshape(1, 1), cv::NORM_INF), 1e-6);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 #include "ajar/detect/detector.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -81,6 +82,45 @@ cv::Mat LetterboxImage(const cv::Mat& bgr8, const Letterbox& lb) {
     resized.copyTo(roi);
   }
   return canvas;
+}
+
+cv::Mat LetterboxBlob(const cv::Mat& bgr8, const Letterbox& lb) {
+  if (bgr8.empty() || bgr8.type() != CV_8UC3) throw std::invalid_argument("LetterboxBlob: expected a non-empty CV_8UC3 image");
+  cv::Mat resized;
+  if (bgr8.cols == lb.resized_w && bgr8.rows == lb.resized_h)
+    resized = bgr8;
+  else
+    cv::resize(bgr8, resized, cv::Size(lb.resized_w, lb.resized_h), 0, 0, cv::INTER_LINEAR);
+  static const auto lut = [] {
+    std::array<float, 256> t{};
+    for (int v = 0; v < 256; ++v) t[v] = static_cast<float>(v) / 255.0f;
+    return t;
+  }();
+  const int H = lb.input_h, W = lb.input_w;
+  const int shape[] = {1, 3, H, W};
+  cv::Mat blob(4, shape, CV_32F);
+  float* r_plane = blob.ptr<float>();
+  float* g_plane = r_plane + static_cast<std::size_t>(H) * W;
+  float* b_plane = g_plane + static_cast<std::size_t>(H) * W;
+  const float pad = lut[114];
+  for (int y = 0; y < H; ++y) {
+    float* r = r_plane + static_cast<std::size_t>(y) * W;
+    float* g = g_plane + static_cast<std::size_t>(y) * W;
+    float* b = b_plane + static_cast<std::size_t>(y) * W;
+    int x = 0;
+    if (y < lb.resized_h) {
+      const std::uint8_t* src = resized.ptr<std::uint8_t>(y);
+      for (; x < lb.resized_w; ++x, src += 3) {
+        b[x] = lut[src[0]];
+        g[x] = lut[src[1]];
+        r[x] = lut[src[2]];
+      }
+    }
+    std::fill(r + x, r + W, pad);
+    std::fill(g + x, g + W, pad);
+    std::fill(b + x, b + W, pad);
+  }
+  return blob;
 }
 
 cv::Mat ToBgr8(const cv::Mat& image, std::vector<std::string>* notes) {
@@ -596,8 +636,7 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
   r.image_width = bgr.cols;
   r.image_height = bgr.rows;
   r.letterbox = ComputeLetterbox(bgr.cols, bgr.rows, m.input_w, m.input_h);
-  const cv::Mat canvas = LetterboxImage(bgr, r.letterbox);
-  const cv::Mat blob = cv::dnn::blobFromImage(canvas, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false, CV_32F);
+  const cv::Mat blob = LetterboxBlob(bgr, r.letterbox);
   r.preprocess_ms = MsSince(t0);
 
   t0 = std::chrono::steady_clock::now();

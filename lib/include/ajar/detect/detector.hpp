@@ -67,6 +67,11 @@ Letterbox ComputeLetterbox(int width, int height, int input_w, int input_h);
 /// Makes the letterboxed 8-bit BGR canvas (input_h × input_w, pad 114) of an 8-bit BGR image.
 cv::Mat LetterboxImage(const cv::Mat& bgr8, const Letterbox& letterbox);
 
+/// The network input of an 8-bit BGR image in one pass: the letterboxed canvas as a 1×3×H×W
+/// CV_32F blob, RGB, values pixel / 255 (pad 114 / 255). Equals
+/// cv::dnn::blobFromImage(LetterboxImage(bgr8, lb), 1/255, {}, {}, swapRB = true) to float rounding.
+cv::Mat LetterboxBlob(const cv::Mat& bgr8, const Letterbox& letterbox);
+
 /// Converts any image the detector accepts to 8-bit BGR: grey and BGRA are expanded/dropped,
 /// 16-bit is scaled by 1/257, float is taken as [0, 1]. Appends what it did to `notes` when given.
 /// Throws std::invalid_argument for an empty image or an unsupported channel count.
