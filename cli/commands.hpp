@@ -15,6 +15,8 @@ struct GlobalFlags {
 void AddCalibCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddInputsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
+void AddTrackCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);  // ajar track (stereo)
+void AddAxisCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);   // ajar axis (stereo)
 void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 
 }  // namespace ajar::cli

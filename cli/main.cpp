@@ -26,6 +26,8 @@ int main(int argc, char** argv) {
   ajar::cli::AddCalibCommand(app, flags, exit_code);
   ajar::cli::AddInputsCommand(app, flags, exit_code);
   ajar::cli::AddSynthCommand(app, flags, exit_code);
+  ajar::cli::AddTrackCommand(app, flags, exit_code);
+  ajar::cli::AddAxisCommand(app, flags, exit_code);
   ajar::cli::AddDetectCommand(app, flags, exit_code);
   try {
     app.parse(argc, argv);

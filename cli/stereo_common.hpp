@@ -1,0 +1,86 @@
+// Shared parsing and output of `ajar track` and `ajar axis` (stereo sequences): they only parse,
+// call ajar::stereo::StereoPipeline and write ajar/1 lines.
+#pragma once
+
+#include <filesystem>
+#include <memory>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+#include "ajar/core/image_io.hpp"
+#include "ajar/core/rig.hpp"
+#include "ajar/stereo/pipeline.hpp"
+#include "batch.hpp"
+
+namespace ajar::cli {
+
+/// Arguments of the stereo sequence subcommands.
+struct StereoArgs {
+  std::string frames_dir, rig, init = "auto", hinge = "auto", out = "-", draw;
+  double roi_radius_px = 40.0;
+  int lost_after = 30;
+};
+
+/// Parses "x,y,w,h" (pixels) or "auto" (std::nullopt); throws std::invalid_argument otherwise.
+inline std::optional<Box2d> ParseInitBox(const std::string& s) {
+  if (s == "auto") return std::nullopt;
+  std::string t = s;
+  for (char& c : t)
+    if (c == ',') c = ' ';
+  std::istringstream in(t);
+  Box2d b;
+  if (!(in >> b.x >> b.y >> b.w >> b.h) || b.w <= 0 || b.h <= 0)
+    throw std::invalid_argument("--init '" + s + "': expected auto or x,y,w,h in pixels");
+  return b;
+}
+
+/// Runs the pipeline over a folder of stereo frames (`<stem>.png` + `<stem>_right.png`).
+inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_every_frame) {
+  std::filesystem::path rig_path = a.rig;
+  if (rig_path.empty()) {
+    rig_path = std::filesystem::path(a.frames_dir).parent_path() / "rig.yaml";
+    if (!std::filesystem::exists(rig_path)) throw std::invalid_argument("--rig is required (no rig.yaml beside " + a.frames_dir + ")");
+  }
+  const Rig rig = LoadRig(rig_path);
+  stereo::StereoPipelineOptions o;
+  o.axis.hinge = stereo::ParseHingeSide(a.hinge);
+  o.axis_every_frame = axis_every_frame;
+  o.tracker.roi_radius_px = a.roi_radius_px;
+  o.tracker.lost_after_frames = a.lost_after;
+  stereo::StereoPipeline pipeline(rig, o);
+  if (const auto box = ParseInitBox(a.init)) pipeline.InitBox(*box);
+  if (!a.draw.empty()) std::filesystem::create_directories(a.draw);
+  BatchArgs batch;
+  batch.inputs = {a.frames_dir};
+  batch.out = a.out;
+  return RunBatch(batch, flags, "stereo pairs", [&](const InputItem& item) {
+    FrameResult r;
+    const cv::Mat left = LoadImageBgr(item.image);
+    if (!item.right) throw std::runtime_error(item.image.string() + ": no right image (" + item.stem + "_right.*)");
+    const cv::Mat right = LoadImageBgr(*item.right);
+    r.width = left.cols;
+    r.height = left.rows;
+    const stereo::StereoFrame f = pipeline.Update(left, right);
+    r.objects = std::vector<ObjectResult>{stereo::ToObjectResult(f)};
+    if (auto d = stereo::ToDoorResult(f)) r.door = *d;
+    if (f.axis_step && !f.axis_step->ok) r.extra["axis_reason"] = f.axis_step->reason;
+    if (!a.draw.empty())
+      cv::imwrite((std::filesystem::path(a.draw) / (item.stem + ".png")).string(), stereo::DrawStereoFrame(left, rig.left, f));
+    return r;
+  });
+}
+
+/// Registers the options shared by track and axis.
+inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
+  sub.add_option("FRAMES_DIR", a.frames_dir, "Folder of stereo frames: <stem>.png and <stem>_right.png")->required();
+  sub.add_option("--rig", a.rig, "Rig file with the right camera (default: rig.yaml beside FRAMES_DIR)");
+  sub.add_option("--hinge", a.hinge, "Hinge side seen from the camera: left | right | auto (Γ_R)")->capture_default_str();
+  sub.add_option("-o,--out", a.out, "ajar/1 JSON Lines output (- = stdout)")->capture_default_str();
+  sub.add_option("--draw", a.draw, "Folder for pictures: blobs, I_p, re-projected axis, task frame");
+  sub.add_option("--roi-radius", a.roi_radius_px, "Tracker search radius around the prediction, pixels")->capture_default_str();
+  sub.add_option("--lost-after", a.lost_after, "Unmeasured frames before status lost")->capture_default_str();
+}
+
+}  // namespace ajar::cli

@@ -1,0 +1,78 @@
+// The ARMAR stereo chain over a sequence (§III-B, Fig. 5 "door recognition" + "handle
+// tracking"): the handle tracker on every pair, the door axis from the first pairs (refined
+// over a window with Ceres, then kept), N_p (Eq. 4) from the axis and the tracked I_p, the task
+// frame and the aperture angle; or, per pair, a fresh axis (`axis_every_frame`).
+// Frames: left camera optical frame ("camera").
+#pragma once
+
+#include <optional>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "ajar/core/output.hpp"
+#include "ajar/core/rig.hpp"
+#include "ajar/stereo/door_axis.hpp"
+#include "ajar/stereo/tracker.hpp"
+
+namespace ajar::stereo {
+
+/// Options of the sequence pipeline.
+struct StereoPipelineOptions {
+  HandleTrackerOptions tracker;
+  DoorAxisOptions axis;
+  int axis_window = 5;            ///< stereo pairs whose hinge edges are refined together (Ceres)
+  bool axis_every_frame = false;  ///< re-estimate the axis on every pair (`ajar axis`) instead of keeping it
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// What the pipeline made of one frame.
+struct StereoFrame {
+  HandleTrack track;                          ///< tracker output
+  std::optional<DoorAxis> axis_step;          ///< the door-axis step of this pair, when it ran
+  std::optional<Line3d> axis;                 ///< the axis in use (refined), up, point at handle height
+  std::string hinge_side;                     ///< "left" | "right" once known
+  std::optional<Eigen::Vector3d> normal_at_handle;  ///< N_p, toward the camera
+  std::optional<Eigen::Isometry3d> camera_from_task;  ///< ARMAR task frame
+  std::optional<double> angle_rad;            ///< aperture angle against the first frame's normal (closed door assumed)
+};
+
+/// Stateful sequence pipeline (STYLE habit 4).
+class StereoPipeline {
+ public:
+  /// Throws std::invalid_argument on bad options or a rig without a right camera.
+  explicit StereoPipeline(Rig rig, StereoPipelineOptions options = {});
+  /// Starts the tracker from a box (left image) instead of the whole-image search.
+  void InitBox(const Box2d& box);
+  /// Processes one stereo pair.
+  StereoFrame Update(const cv::Mat& left_bgr, const cv::Mat& right_bgr);
+
+ private:
+  Rig rig_;
+  StereoPipelineOptions options_;
+  HandleTracker tracker_;
+  std::optional<Box2d> init_box_;
+  std::vector<AxisObservation> window_;
+  std::optional<Line3d> axis_;
+  std::string hinge_side_;
+  std::optional<Eigen::Vector3d> closed_normal_;
+  bool gamma_fixed_ = false;
+};
+
+/// The `ajar/1` object of a pipeline frame (DESIGN §5: ip_img, ip, mp, handle_axis, status,
+/// task_frame with the tracker's covariance; source "stereo" or "tracker").
+ObjectResult ToObjectResult(const StereoFrame& frame);
+/// The `ajar/1` door block of a pipeline frame (hinge_point, hinge_direction, plane, angle_rad,
+/// normal_at_handle); std::nullopt until an axis is known.
+std::optional<DoorResult> ToDoorResult(const StereoFrame& frame);
+
+}  // namespace ajar::stereo
+
+namespace ajar::stereo {
+
+/// Draws a pipeline frame on a copy of the left image (`--draw`): search circle (yellow), blobs
+/// (accepted green, rejected grey, chosen cyan), I_p (magenta circle, ARMAR Fig. 6), the 3D hinge
+/// axis re-projected (orange) and the task frame axes x red, y green, z blue (5 cm).
+cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, const StereoFrame& frame);
+
+}  // namespace ajar::stereo

@@ -1,0 +1,123 @@
+// Power-image handle segmentation (ARMAR §II-C, Eq. 1–3): power image, blobs, their feature
+// vectors, rejection ranges, left/right matching and the interest point I_p.
+// Images: OpenCV CV_8UC3 BGR at this edge (STYLE habit 8); results are Eigen. Pixels follow
+// DESIGN §2 ((0,0) = centre of the top-left pixel).
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "ajar/core/rig.hpp"
+
+namespace ajar::stereo {
+
+/// Parameters of the power image and its binarisation (ARMAR Eq. 1 and the "linear
+/// normalisation and adaptive thresholding" that follows it).
+struct PowerImageOptions {
+  int exponent_n = 3;               ///< n of Eq. 1: I_φ = (I_χᵀ I_χ)^n (>= 1)
+  /// Adaptive threshold on the normalised power (I_φ / max I_φ over the searched region, [0,1]):
+  /// t = max(min_threshold, mean + threshold_sigma · σ) of the region.
+  double threshold_sigma = 2.5;
+  double min_threshold = 0.45;      ///< floor of the adaptive threshold, normalised power
+  /// Regions whose brightest pixel has less than this absolute normalised power
+  /// ((I_χᵀ I_χ / 3·255²)^n) hold no handle (covered camera, dark ROI).
+  double min_peak_power = 0.002;
+  /// Beyond the paper: apply Eq. 1 to I_χ − median colour of the searched region, so dark
+  /// (black, bronze) handles on light doors stand out as well as bright metal on dark furniture.
+  /// false = Eq. 1 on the raw colour (ARMAR's bright-metal assumption).
+  bool subtract_background = true;
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// Rejection ranges of the feature vector F(B_k) = [δ, ω, σ1/σ2] (ARMAR Eq. 3).
+struct BlobRanges {
+  double min_area_px = 15.0;            ///< ω lower bound, pixels
+  double max_area_px = 20000.0;         ///< ω upper bound, pixels
+  double min_energy_density = 0.35;     ///< δ lower bound: mean normalised power of the blob [0,1]
+  double min_eigen_ratio = 2.0;         ///< σ1/σ2 lower bound (elongation; 1 = round)
+  double max_eigen_ratio = 400.0;       ///< σ1/σ2 upper bound
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// A blob B_k of the binarised power image and its ARMAR features.
+struct PowerBlob {
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();  ///< power-weighted centroid, pixels
+  double area_px = 0.0;               ///< ω: pixel count
+  double energy_density = 0.0;        ///< δ: Σ I_φ / ω (normalised power)
+  double eigen_ratio = 1.0;           ///< σ1/σ2 of the power-weighted covariance M_Bk (Eq. 2)
+  Eigen::Vector2d main_axis = Eigen::Vector2d::UnitX();  ///< e1 of M_Bk, unit (sign arbitrary)
+  double sigma1_px = 0.0, sigma2_px = 0.0;  ///< square roots of the eigenvalues, pixels
+  /// Extreme points along ±main_axis: the mean of the blob pixels within 1 px of the extreme
+  /// projection (on the blob's centre line). end_plus is along +main_axis.
+  Eigen::Vector2d end_plus = Eigen::Vector2d::Zero(), end_minus = Eigen::Vector2d::Zero();
+  /// Moment ends centroid ± √(3 σ1²)·e1 (exact for a uniform bar): sub-pixel and consistent
+  /// between the two views, so their left/right difference is the disparity of the ends.
+  Eigen::Vector2d moment_end_plus = Eigen::Vector2d::Zero(), moment_end_minus = Eigen::Vector2d::Zero();
+  bool accepted = false;              ///< passed the rejection ranges
+  std::string rejected_by;            ///< which range rejected it ("area", "energy_density", "eigen_ratio")
+};
+
+/// A circular search region (ARMAR §III-B: fixed radius around the prediction) or, with
+/// radius <= 0, the whole image.
+struct SearchRegion {
+  Eigen::Vector2d centre_px = Eigen::Vector2d::Zero();
+  double radius_px = 0.0;
+};
+
+/// Normalised power image (ARMAR Eq. 1) of a BGR image restricted to `roi`, CV_32FC1 of the
+/// ROI's size, values (I_χᵀI_χ / 3·255²)^n ∈ [0,1] with I_χ = colour − `background_bgr`
+/// (zero for the paper's raw Eq. 1).
+cv::Mat PowerImage(const cv::Mat& bgr, const cv::Rect& roi, int exponent_n,
+                   const Eigen::Vector3d& background_bgr = Eigen::Vector3d::Zero());
+
+/// Per-channel median colour (B, G, R) of `roi` (every `step`-th pixel both ways).
+Eigen::Vector3d MedianColour(const cv::Mat& bgr, const cv::Rect& roi, int step = 2);
+
+/// Segments the blobs of one image inside `region`: power image, linear normalisation,
+/// adaptive threshold, connected components (8-connected), features and rejection ranges.
+/// Returns every blob (accepted or not), sorted by decreasing area·δ. Empty when the region has
+/// no bright pixel (covered camera). Throws std::invalid_argument unless bgr is CV_8UC3.
+std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& region,
+                                      const PowerImageOptions& power = {}, const BlobRanges& ranges = {});
+
+/// Options of the left/right blob matching (ARMAR §II-C).
+struct StereoMatchOptions {
+  double k_min = 0.95;                  ///< |e1(B_k)·e1(B_m)| > K_min (axes within acos(K_min))
+  double max_epipolar_px = 4.0;         ///< centroid distance from the epipolar line, pixels
+  double min_depth_m = 0.2;             ///< triangulated centroid depth range, metres
+  double max_depth_m = 4.0;
+  double max_area_ratio = 2.5;          ///< areas of a pair within this factor
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// A matched left/right blob pair.
+struct BlobMatch {
+  int left = -1, right = -1;   ///< indices into the blob lists
+  double k = 0.0;              ///< K(B_k, B_m) = |e1·e1|
+  double epipolar_px = 0.0;    ///< epipolar distance of the centroids
+  double score = 0.0;          ///< lower is better
+};
+
+/// Matches accepted left and right blobs by principal-axis agreement (K_min) and the epipolar
+/// constraint (ARMAR §II-C). Returns the mutually best pairs, best first.
+std::vector<BlobMatch> MatchBlobs(const Rig& rig, const std::vector<PowerBlob>& left,
+                                  const std::vector<PowerBlob>& right, const StereoMatchOptions& options = {});
+
+/// The interest point I_p of a blob (ARMAR §II-C): its pixel farthest along the main axis in
+/// the direction opposite to Γ_R (the image direction from the door centre toward the hinge
+/// axis), i.e. where e·Γ_R is most negative. Also returns the other end (toward Γ_R).
+struct InterestPoint {
+  Eigen::Vector2d ip_px = Eigen::Vector2d::Zero();     ///< I_p (latch-side end)
+  Eigen::Vector2d other_px = Eigen::Vector2d::Zero();  ///< the end toward the hinge
+  Eigen::Vector2d ip_moment_px = Eigen::Vector2d::Zero(), other_moment_px = Eigen::Vector2d::Zero();  ///< the moment ends
+};
+/// See InterestPoint. For a round blob (knob) the centroid is returned for both.
+InterestPoint BlobInterestPoint(const PowerBlob& blob, const Eigen::Vector2d& gamma_r_img, double min_eigen_ratio = 1.5);
+
+}  // namespace ajar::stereo

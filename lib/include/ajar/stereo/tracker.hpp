@@ -1,0 +1,119 @@
+// Power-image handle tracker (ARMAR §II-C, §III-B, §IV-D): searches a circle around the
+// predicted interest point, matches left/right blobs, triangulates I_p, M_p and the handle
+// direction; predicts with growing uncertainty through occlusions and covered cameras, then
+// reports `lost`; re-acquires as soon as the handle is visible again. Stereo or mono (2D only).
+// Frames: 3D outputs in the left camera optical frame ("camera"); pixels of the left image.
+#pragma once
+
+#include <Eigen/Core>
+#include <optional>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "ajar/core/output.hpp"
+#include "ajar/core/rig.hpp"
+#include "ajar/stereo/power_image.hpp"
+
+namespace ajar::stereo {
+
+/// Tracker parameters (ARMAR's, with units).
+struct HandleTrackerOptions {
+  PowerImageOptions power;       ///< Eq. 1 + threshold
+  BlobRanges ranges;             ///< Eq. 3 rejection ranges
+  StereoMatchOptions match;      ///< K_min + epipolar constraint
+  /// Fixed search radius around the prediction, pixels, added to half the handle's last image
+  /// length (the circle is centred on the predicted handle centre so the whole blob fits).
+  double roi_radius_px = 40.0;
+  /// After this many frames without a measurement the whole image is searched (re-acquisition
+  /// after an occlusion during which the handle moved). 0 = always the whole image.
+  int full_search_after_frames = 1;
+  int lost_after_frames = 30;    ///< consecutive unmeasured frames after which the status is `lost`
+  double velocity_damping = 0.7; ///< the image/3D velocity is multiplied by this per predicted frame
+  /// Γ_R in the left image: unit direction from the door centre toward the hinge axis (ARMAR
+  /// §II-C); I_p is the blob end opposite to it. Default: hinge on the left, (-1, 0).
+  Eigen::Vector2d gamma_r_img = Eigen::Vector2d(-1.0, 0.0);
+  /// I_p → M_p offset along the handle, metres (ARMAR: "an offset acquired from the model").
+  /// Unset: half the median measured handle length over the first `learn_frames` stereo measurements.
+  std::optional<double> midpoint_offset_m;
+  int learn_frames = 10;         ///< frames used to learn the offset and the blob's appearance
+  double measured_sigma_m = 0.005;          ///< σ of a measured M_p, metres (covariance)
+  double measured_sigma_rad = 0.05;         ///< σ of a measured orientation, radians
+  double sigma_growth_m_per_frame = 0.005;  ///< predicted: σ grows by this per frame
+  double sigma_growth_rad_per_frame = 0.02; ///< predicted: angular σ growth per frame
+  /// Re-acquisition: a whole-image candidate must have an area within this factor of the
+  /// learned area (0 = any).
+  double reacquire_area_factor = 3.0;
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// One tracker output (one stereo pair or mono frame).
+struct HandleTrack {
+  std::string status = "lost";   ///< measured | predicted | lost
+  std::string reason;            ///< why not measured ("no blob in ROI", "no stereo match", ...)
+  bool initialised = false;      ///< false until the first measurement (ip_img then unknown)
+  Eigen::Vector2d ip_img = Eigen::Vector2d::Zero();              ///< I_p, left image pixels
+  std::optional<Eigen::Vector2d> ip_img_right;                   ///< I_p in the right image (measured stereo)
+  std::optional<Eigen::Vector2d> other_end_img;                  ///< the blob's other end, left image
+  std::optional<Eigen::Vector3d> ip, mp, handle_axis;            ///< metres / unit, camera frame (stereo)
+  int frames_unmeasured = 0;     ///< consecutive frames without a measurement
+  double sigma_m = 0.0;          ///< current position σ, metres
+  double sigma_rad = 0.0;        ///< current orientation σ, radians
+  // Diagnostics for drawing.
+  SearchRegion searched;                       ///< the left search region (radius 0 = whole image)
+  std::vector<PowerBlob> left_blobs, right_blobs;
+  int left_blob = -1, right_blob = -1;         ///< the chosen blobs
+  /// Diagonal 6×6 covariance (x y z roll pitch yaw) from sigma_m / sigma_rad.
+  Eigen::Matrix<double, 6, 6> Covariance() const;
+};
+
+/// Stateful handle tracker (STYLE habit 4: state lasts between calls). ARMAR §III-B.
+class HandleTracker {
+ public:
+  /// A rig with a right camera enables stereo; without one the tracker runs in mono (2D only).
+  /// Throws std::invalid_argument on bad options or rig.
+  explicit HandleTracker(Rig rig, HandleTrackerOptions options = {});
+
+  /// Starts from a known interest point (left image pixels): the first Update searches around it.
+  void InitAt(const Eigen::Vector2d& ip_img);
+  /// Starts from a box (left image): the first Update searches the circle enclosing the box.
+  void InitBox(const Box2d& box);
+  /// Forgets everything; the next Update searches the whole image (auto initialisation).
+  void Reset();
+
+  /// Processes one frame. `right_bgr` empty (or a mono rig) = mono. Images CV_8UC3; throws
+  /// std::invalid_argument on another type or a size different from the rig's.
+  HandleTrack Update(const cv::Mat& left_bgr, const cv::Mat& right_bgr = cv::Mat());
+
+  /// Changes Γ_R (left image, from the door centre toward the hinge) once the hinge side is known.
+  void SetGammaR(const Eigen::Vector2d& gamma_r_img);
+
+  /// The options in use.
+  const HandleTrackerOptions& options() const { return options_; }
+  /// The learned I_p → M_p offset (metres), once known.
+  std::optional<double> midpoint_offset_m() const;
+
+ private:
+  struct Measurement;
+  std::optional<Measurement> Measure(const cv::Mat& left, const cv::Mat& right, const SearchRegion& region,
+                                     bool whole_image, HandleTrack& out);
+
+  Rig rig_;
+  HandleTrackerOptions options_;
+  bool stereo_ = false;
+  bool initialised_ = false;
+  std::optional<SearchRegion> init_region_;
+  Eigen::Vector2d ip_img_ = Eigen::Vector2d::Zero(), vel_img_ = Eigen::Vector2d::Zero();
+  Eigen::Vector2d centre_img_ = Eigen::Vector2d::Zero();  // blob centroid
+  double half_length_px_ = 0.0;
+  std::optional<Eigen::Vector3d> ip_, mp_, axis_;
+  Eigen::Vector3d vel_3d_ = Eigen::Vector3d::Zero();
+  int unmeasured_ = 0;
+  std::vector<double> lengths_m_;
+  std::vector<double> areas_px_;
+  std::optional<double> learned_offset_m_;
+  double learned_area_px_ = 0.0;
+};
+
+}  // namespace ajar::stereo

@@ -1,0 +1,437 @@
+// ARMAR §III-B stereo line-plane door axis. See ajar/stereo/door_axis.hpp.
+#include "ajar/stereo/door_axis.hpp"
+
+#include <ceres/ceres.h>
+
+#include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+namespace ajar::stereo {
+
+void LineDetectOptions::Validate() const {
+  if (!(canny_low > 0 && canny_high >= canny_low)) throw std::invalid_argument("LineDetectOptions.canny_low/canny_high: need 0 < low <= high");
+  if (hough_votes < 1) throw std::invalid_argument("LineDetectOptions.hough_votes must be >= 1");
+  if (!(min_length_px > 1)) throw std::invalid_argument("LineDetectOptions.min_length_px must be > 1");
+  if (!(max_gap_px >= 0)) throw std::invalid_argument("LineDetectOptions.max_gap_px must be >= 0");
+  if (!(refine_band_px > 0)) throw std::invalid_argument("LineDetectOptions.refine_band_px must be > 0");
+  if (!(merge_angle_rad >= 0 && merge_dist_px >= 0)) throw std::invalid_argument("LineDetectOptions.merge_*: must be >= 0");
+}
+
+void LineMatchOptions::Validate() const {
+  if (!(max_angle_rad > 0)) throw std::invalid_argument("LineMatchOptions.max_angle_rad must be > 0");
+  if (!(min_overlap >= 0 && min_overlap <= 1)) throw std::invalid_argument("LineMatchOptions.min_overlap must be in [0, 1]");
+  if (!(min_depth_m > 0 && max_depth_m > min_depth_m)) throw std::invalid_argument("LineMatchOptions.min_depth_m/max_depth_m: need 0 < min < max");
+  if (!(min_plane_angle_rad >= 0)) throw std::invalid_argument("LineMatchOptions.min_plane_angle_rad must be >= 0");
+}
+
+void DoorAxisOptions::Validate() const {
+  lines.Validate();
+  match.Validate();
+  if (!(max_tilt_rad > 0)) throw std::invalid_argument("DoorAxisOptions.max_tilt_rad must be > 0");
+  if (!(min_axis_length_m >= 0)) throw std::invalid_argument("DoorAxisOptions.min_axis_length_m must be >= 0");
+  if (!(max_hinge_distance_m > min_hinge_distance_m && min_hinge_distance_m >= 0))
+    throw std::invalid_argument("DoorAxisOptions.min_hinge_distance_m/max_hinge_distance_m: need 0 <= min < max");
+  if (!(handle_exclusion_px >= 0)) throw std::invalid_argument("DoorAxisOptions.handle_exclusion_px must be >= 0");
+  if (!(handle_standoff_m >= 0)) throw std::invalid_argument("DoorAxisOptions.handle_standoff_m must be >= 0");
+}
+
+HingeSide ParseHingeSide(const std::string& s) {
+  if (s == "left") return HingeSide::kLeft;
+  if (s == "right") return HingeSide::kRight;
+  if (s == "auto") return HingeSide::kAuto;
+  throw std::invalid_argument("hinge side '" + s + "': expected left, right or auto");
+}
+
+namespace {
+struct Fit {
+  Eigen::Vector2d c, d;  // centre, unit direction
+  double tmin = 0, tmax = 0, rms = 0;
+  int n = 0;
+};
+
+// Total least squares over the points within `band` of the line (c, d) and in [t0, t1].
+bool RefineLine(const std::vector<Eigen::Vector2d>& pts, Fit& f, double band, double t0, double t1) {
+  double sw = 0;
+  Eigen::Vector2d m = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
+  std::vector<Eigen::Vector2d> in;
+  const Eigen::Vector2d nrm(-f.d.y(), f.d.x());
+  for (const Eigen::Vector2d& q : pts) {
+    const Eigen::Vector2d r = q - f.c;
+    const double t = r.dot(f.d);
+    if (t < t0 || t > t1) continue;
+    if (std::abs(r.dot(nrm)) > band) continue;
+    in.push_back(q);
+    m += q;
+    sw += 1;
+  }
+  if (in.size() < 10) return false;
+  m /= sw;
+  for (const auto& q : in) S += (q - m) * (q - m).transpose();
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(S);
+  Eigen::Vector2d d = eig.eigenvectors().col(1).normalized();
+  if (d.dot(f.d) < 0) d = -d;
+  f.c = m;
+  f.d = d;
+  f.tmin = 1e300;
+  f.tmax = -1e300;
+  double ss = 0;
+  const Eigen::Vector2d n2(-d.y(), d.x());
+  for (const auto& q : in) {
+    const double t = (q - m).dot(d);
+    f.tmin = std::min(f.tmin, t);
+    f.tmax = std::max(f.tmax, t);
+    ss += std::pow((q - m).dot(n2), 2);
+  }
+  f.n = static_cast<int>(in.size());
+  f.rms = std::sqrt(ss / in.size());
+  return true;
+}
+}  // namespace
+
+std::vector<LineSegment2d> DetectLineSegments(const cv::Mat& image, const std::vector<ExclusionCircle>& exclude,
+                                              const LineDetectOptions& o) {
+  o.Validate();
+  if (image.empty()) throw std::invalid_argument("DetectLineSegments: empty image");
+  cv::Mat gray;
+  if (image.channels() == 3) cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
+  else gray = image;
+  cv::Mat edges;
+  cv::Canny(gray, edges, o.canny_low, o.canny_high, 3, true);
+  for (const ExclusionCircle& e : exclude)
+    cv::circle(edges, cv::Point(cvRound(e.centre_px.x()), cvRound(e.centre_px.y())), static_cast<int>(std::ceil(e.radius_px)),
+               cv::Scalar(0), cv::FILLED);
+  std::vector<cv::Vec4i> hough;
+  cv::HoughLinesP(edges, hough, 1.0, CV_PI / 360.0, o.hough_votes, o.min_length_px, o.max_gap_px);
+  std::vector<cv::Point> ipts;
+  cv::findNonZero(edges, ipts);
+  // Sub-pixel edge positions: parabola through the gradient magnitude across the edge (along
+  // the dominant gradient axis). Without it the integer Canny pixels bias the disparity of a
+  // line by up to a pixel (≈ 5 cm at 1.5 m with a 9 cm baseline).
+  cv::Mat gx, gy;
+  cv::Sobel(gray, gx, CV_32F, 1, 0, 3);
+  cv::Sobel(gray, gy, CV_32F, 0, 1, 3);
+  cv::Mat mag;
+  cv::magnitude(gx, gy, mag);
+  std::vector<Eigen::Vector2d> pts;
+  pts.reserve(ipts.size());
+  for (const cv::Point& p : ipts) {
+    Eigen::Vector2d q(p.x, p.y);
+    if (p.x > 0 && p.y > 0 && p.x < gray.cols - 1 && p.y < gray.rows - 1) {
+      const bool horiz = std::abs(gx.at<float>(p)) >= std::abs(gy.at<float>(p));
+      const float m0 = mag.at<float>(p);
+      const float mm = horiz ? mag.at<float>(p.y, p.x - 1) : mag.at<float>(p.y - 1, p.x);
+      const float mp = horiz ? mag.at<float>(p.y, p.x + 1) : mag.at<float>(p.y + 1, p.x);
+      const float den = mm - 2 * m0 + mp;
+      if (den < 0) {
+        const double off = std::clamp(0.5 * (mm - mp) / den, -0.5, 0.5);
+        if (horiz) q.x() += off;
+        else q.y() += off;
+      }
+    }
+    pts.push_back(q);
+  }
+  std::vector<Fit> fits;
+  for (const cv::Vec4i& h : hough) {
+    const Eigen::Vector2d a(h[0], h[1]), b(h[2], h[3]);
+    Fit f;
+    f.c = 0.5 * (a + b);
+    f.d = (b - a).normalized();
+    const double half = 0.5 * (b - a).norm();
+    if (!RefineLine(pts, f, o.refine_band_px + 1.0, -half - 2, half + 2)) continue;
+    const double t0 = f.tmin - 2, t1 = f.tmax + 2;
+    if (!RefineLine(pts, f, o.refine_band_px, t0, t1)) continue;
+    if (f.tmax - f.tmin < o.min_length_px) continue;
+    fits.push_back(f);
+  }
+  std::sort(fits.begin(), fits.end(), [](const Fit& a, const Fit& b) { return a.tmax - a.tmin > b.tmax - b.tmin; });
+  std::vector<Fit> kept;
+  for (const Fit& f : fits) {
+    bool dup = false;
+    for (Fit& k : kept) {
+      if (std::abs(f.d.dot(k.d)) < std::cos(o.merge_angle_rad)) continue;
+      const Eigen::Vector2d n(-k.d.y(), k.d.x());
+      const Eigen::Vector2d fa = f.c + f.tmin * f.d, fb = f.c + f.tmax * f.d;
+      if (std::abs((fa - k.c).dot(n)) > o.merge_dist_px || std::abs((fb - k.c).dot(n)) > o.merge_dist_px) continue;
+      // Same line: extend the kept extent (refit over the union).
+      const double ta = (fa - k.c).dot(k.d), tb = (fb - k.c).dot(k.d);
+      Fit u = k;
+      if (RefineLine(pts, u, o.refine_band_px, std::min({k.tmin, ta, tb}) - 2, std::max({k.tmax, ta, tb}) + 2)) k = u;
+      dup = true;
+      break;
+    }
+    if (!dup) kept.push_back(f);
+  }
+  std::vector<LineSegment2d> out;
+  for (const Fit& f : kept) {
+    LineSegment2d s;
+    s.a = f.c + f.tmin * f.d;
+    s.b = f.c + f.tmax * f.d;
+    s.support_px = f.n;
+    s.rms_px = f.rms;
+    out.push_back(s);
+  }
+  std::sort(out.begin(), out.end(), [](const LineSegment2d& a, const LineSegment2d& b) { return a.Length() > b.Length(); });
+  return out;
+}
+
+namespace {
+// Closest point on `line` to the ray through `pixel` of a camera.
+Eigen::Vector3d RayLinePoint(const Ray3d& ray, const Line3d& line) {
+  const Eigen::Vector3d w0 = line.point - ray.origin;
+  const Eigen::Vector3d u = line.direction, v = ray.direction;
+  const double a = u.dot(u), b = u.dot(v), c = v.dot(v), d = u.dot(w0), e = v.dot(w0);
+  const double den = a * c - b * b;
+  const double s = std::abs(den) < 1e-12 ? 0.0 : (b * e - c * d) / den;
+  return line.point + s * u;
+}
+}  // namespace
+
+std::vector<StereoLine> MatchStereoLines(const Rig& rig, const std::vector<LineSegment2d>& left,
+                                         const std::vector<LineSegment2d>& right, const LineMatchOptions& o) {
+  o.Validate();
+  std::vector<StereoLine> out;
+  if (!rig.right || !rig.right_from_left) return out;
+  struct Cand {
+    int i, j;
+    double cost;
+    StereoLine sl;
+  };
+  std::vector<Cand> cands;
+  const Eigen::Isometry3d I = Eigen::Isometry3d::Identity();
+  for (int i = 0; i < static_cast<int>(left.size()); ++i) {
+    const LineSegment2d& L = left[i];
+    const double ly0 = std::min(L.a.y(), L.b.y()), ly1 = std::max(L.a.y(), L.b.y());
+    if (ly1 - ly0 < 0.3 * L.Length()) continue;  // near-horizontal: parallel to the epipolar lines
+    const auto pl = PlaneFromImageLine(rig.left, I, L.a, L.b);
+    if (!pl) continue;
+    for (int j = 0; j < static_cast<int>(right.size()); ++j) {
+      const LineSegment2d& R = right[j];
+      const double ang = std::acos(std::clamp(std::abs(L.Direction().dot(R.Direction())), 0.0, 1.0));
+      if (ang > o.max_angle_rad) continue;
+      const double ry0 = std::min(R.a.y(), R.b.y()), ry1 = std::max(R.a.y(), R.b.y());
+      const double ov = std::min(ly1, ry1) - std::max(ly0, ry0);
+      const double overlap = ov / std::max(1.0, std::min(ly1 - ly0, ry1 - ry0));
+      if (overlap < o.min_overlap) continue;
+      const auto pr = PlaneFromImageLine(*rig.right, *rig.right_from_left, R.a, R.b);
+      if (!pr) continue;
+      const double sin_angle = pl->head<3>().cross(pr->head<3>()).norm();
+      if (sin_angle < std::sin(o.min_plane_angle_rad)) continue;
+      const auto line = IntersectPlanes(*pl, *pr);
+      if (!line) continue;
+      StereoLine sl;
+      sl.left = L;
+      sl.right = R;
+      sl.line = *line;
+      sl.end_a = RayLinePoint(PixelRay(rig.left, I, L.a), *line);
+      sl.end_b = RayLinePoint(PixelRay(rig.left, I, L.b), *line);
+      const Eigen::Vector3d mid = 0.5 * (sl.end_a + sl.end_b);
+      if (mid.z() < o.min_depth_m || mid.z() > o.max_depth_m) continue;
+      if (((*rig.right_from_left) * mid).z() <= 0) continue;
+      // Ends of a true match coincide along the epipolar direction: penalise end offsets.
+      const double end_cost = (std::abs(ly0 - ry0) + std::abs(ly1 - ry1)) / std::max(1.0, ly1 - ly0);
+      Cand c{i, j, ang / o.max_angle_rad + (1.0 - overlap) + end_cost, sl};
+      cands.push_back(std::move(c));
+    }
+  }
+  std::sort(cands.begin(), cands.end(), [](const Cand& a, const Cand& b) { return a.cost < b.cost; });
+  std::vector<bool> ul(left.size(), false), ur(right.size(), false);
+  for (Cand& c : cands) {
+    if (ul[c.i] || ur[c.j]) continue;
+    ul[c.i] = ur[c.j] = true;
+    out.push_back(std::move(c.sl));
+  }
+  return out;
+}
+
+std::vector<Eigen::Vector3d> TriangulateCorners(const Rig& rig, const std::vector<StereoLine>& lines, double min_angle_rad,
+                                                double max_extension_px) {
+  std::vector<Eigen::Vector3d> out;
+  auto near_seg = [&](const LineSegment2d& s, const Eigen::Vector2d& x) {
+    const Eigen::Vector2d d = s.Direction();
+    const double t = (x - s.a).dot(d);
+    return t > -max_extension_px && t < s.Length() + max_extension_px;
+  };
+  for (size_t i = 0; i < lines.size(); ++i) {
+    for (size_t j = i + 1; j < lines.size(); ++j) {
+      const double c = std::abs(lines[i].left.Direction().dot(lines[j].left.Direction()));
+      if (std::acos(std::clamp(c, 0.0, 1.0)) < min_angle_rad) continue;
+      const auto hl = IntersectImageLines(lines[i].left.a, lines[i].left.b, lines[j].left.a, lines[j].left.b);
+      const auto hr = IntersectImageLines(lines[i].right.a, lines[i].right.b, lines[j].right.a, lines[j].right.b);
+      if (!hl || !hr) continue;
+      if (!near_seg(lines[i].left, *hl) || !near_seg(lines[j].left, *hl)) continue;
+      if (const auto X = TriangulateStereo(rig, *hl, *hr)) out.push_back(*X);
+    }
+  }
+  return out;
+}
+
+DoorAxis EstimateDoorAxis(const Rig& rig, const cv::Mat& left_bgr, const cv::Mat& right_bgr, const HandleObservation& handle,
+                          const DoorAxisOptions& options) {
+  options.Validate();
+  DoorAxis out;
+  if (!rig.right || !rig.right_from_left) {
+    out.reason = "the rig has no right camera";
+    return out;
+  }
+  if (right_bgr.empty()) {
+    out.reason = "no right image";
+    return out;
+  }
+  const double rex = handle.exclusion_radius_px + options.handle_exclusion_px;
+  std::vector<ExclusionCircle> exl{{handle.ip_img, rex}}, exr;
+  if (const auto pr = rig.right->Project(*rig.right_from_left * handle.ip)) exr.push_back({*pr, rex});
+  out.left_segments = DetectLineSegments(left_bgr, exl, options.lines);
+  out.right_segments = DetectLineSegments(right_bgr, exr, options.lines);
+  LineMatchOptions mo = options.match;
+  mo.min_depth_m = std::max(mo.min_depth_m, handle.ip.z() - options.max_hinge_distance_m);
+  mo.max_depth_m = std::min(mo.max_depth_m, handle.ip.z() + options.max_hinge_distance_m);
+  if (!(mo.max_depth_m > mo.min_depth_m)) {
+    out.reason = "handle depth outside the line depth range";
+    return out;
+  }
+  out.lines = MatchStereoLines(rig, out.left_segments, out.right_segments, mo);
+  out.corners = TriangulateCorners(rig, out.lines);
+  const Eigen::Vector3d up = -rig.gravity_in_camera.normalized();
+  Eigen::Vector3d right_dir = Eigen::Vector3d::UnitX() - up.x() * up;
+  right_dir.normalize();
+  struct Cand {
+    int idx;
+    double dist, side;
+  };
+  std::vector<Cand> cands;
+  for (int k = 0; k < static_cast<int>(out.lines.size()); ++k) {
+    const StereoLine& sl = out.lines[k];
+    if (LineAngle(sl.line.direction, up) > options.max_tilt_rad) continue;
+    if ((sl.end_b - sl.end_a).norm() < options.min_axis_length_m) continue;
+    const Eigen::Vector3d v = sl.line.point - handle.ip;
+    const Eigen::Vector3d h = v - v.dot(up) * up;
+    cands.push_back({k, h.norm(), h.dot(right_dir)});
+  }
+  if (cands.empty()) {
+    out.reason = "no near-vertical 3D line (" + std::to_string(out.lines.size()) + " stereo lines)";
+    return out;
+  }
+  auto nearest = [&](double sign, double min_dist) -> int {
+    int best = -1;
+    for (int c = 0; c < static_cast<int>(cands.size()); ++c) {
+      if (cands[c].side * sign <= 0 || cands[c].dist < min_dist || cands[c].dist > options.max_hinge_distance_m) continue;
+      if (best < 0 || cands[c].dist < cands[best].dist) best = c;
+    }
+    return best;
+  };
+  HingeSide side = options.hinge;
+  if (side == HingeSide::kAuto) {
+    // The handle sits near the latch edge: the hinge is on the side whose nearest vertical edge is farther.
+    const int nl = nearest(-1, 0.0), nr = nearest(+1, 0.0);
+    if (nl < 0 && nr < 0) side = HingeSide::kLeft;
+    else if (nl < 0) side = HingeSide::kRight;
+    else if (nr < 0) side = HingeSide::kLeft;
+    else side = cands[nl].dist > cands[nr].dist ? HingeSide::kLeft : HingeSide::kRight;
+  }
+  out.hinge_side = side == HingeSide::kLeft ? "left" : "right";
+  const int c = nearest(side == HingeSide::kLeft ? -1.0 : 1.0, options.min_hinge_distance_m);
+  if (c < 0) {
+    out.reason = "no near-vertical 3D edge on the " + out.hinge_side + " between " +
+                 std::to_string(options.min_hinge_distance_m) + " and " + std::to_string(options.max_hinge_distance_m) + " m";
+    return out;
+  }
+  const StereoLine& sl = out.lines[cands[c].idx];
+  out.axis_line = cands[c].idx;
+  out.axis_left = sl.left;
+  out.axis_right = sl.right;
+  Line3d axis = sl.line;
+  if (axis.direction.dot(up) < 0) axis.direction = -axis.direction;  // pointing up (ARMAR)
+  axis.point += (handle.ip - axis.point).dot(axis.direction) * axis.direction;  // at handle height
+  out.axis = axis;
+  out.normal_at_handle = DoorNormalAtHandle(axis, handle.ip, options.handle_standoff_m);
+  if (out.normal_at_handle) {
+    Eigen::Vector4d plane;
+    plane << *out.normal_at_handle, -out.normal_at_handle->dot(axis.point);
+    out.plane = plane;
+  }
+  out.ok = out.normal_at_handle.has_value();
+  if (!out.ok) out.reason = "I_p lies on the axis";
+  return out;
+}
+
+std::optional<Eigen::Vector3d> DoorNormalAtHandle(const Line3d& axis, const Eigen::Vector3d& ip, double standoff_m) {
+  std::optional<Eigen::Vector3d> n = NormalAtHandle(axis, ip);
+  for (int it = 0; it < 4 && n && standoff_m > 0; ++it) n = NormalAtHandle(axis, ip - standoff_m * (*n));
+  return n;
+}
+
+namespace {
+// Distance of a (undistorted) pixel from the projection of a 3D line into a pinhole camera.
+struct LineReprojection {
+  LineReprojection(const Eigen::Vector2d& px, double fx, double fy, double cx, double cy, const Eigen::Isometry3d& cam_from_ref)
+      : px_(px), fx_(fx), fy_(fy), cx_(cx), cy_(cy), T_(cam_from_ref) {}
+  template <typename T>
+  bool operator()(const T* point, const T* dir, T* r) const {
+    using V3 = Eigen::Matrix<T, 3, 1>;
+    const V3 p(point[0], point[1], point[2]), d(dir[0], dir[1], dir[2]);
+    const Eigen::Matrix<T, 3, 3> R = T_.linear().cast<T>();
+    const V3 t = T_.translation().cast<T>();
+    const V3 a = R * (p - T(0.5) * d) + t, b = R * (p + T(0.5) * d) + t;
+    const Eigen::Matrix<T, 3, 1> ha(T(fx_) * a.x() / a.z() + T(cx_), T(fy_) * a.y() / a.z() + T(cy_), T(1));
+    const Eigen::Matrix<T, 3, 1> hb(T(fx_) * b.x() / b.z() + T(cx_), T(fy_) * b.y() / b.z() + T(cy_), T(1));
+    const Eigen::Matrix<T, 3, 1> l = ha.cross(hb);
+    r[0] = (l.x() * T(px_.x()) + l.y() * T(px_.y()) + l.z()) / sqrt(l.x() * l.x() + l.y() * l.y());
+    return true;
+  }
+  Eigen::Vector2d px_;
+  double fx_, fy_, cx_, cy_;
+  Eigen::Isometry3d T_;
+};
+
+struct GaugeAnchor {
+  GaugeAnchor(const Eigen::Vector3d& p0, const Eigen::Vector3d& d0) : p0_(p0), d0_(d0) {}
+  template <typename T>
+  bool operator()(const T* point, T* r) const {
+    r[0] = T(1e3) * ((point[0] - T(p0_.x())) * T(d0_.x()) + (point[1] - T(p0_.y())) * T(d0_.y()) +
+                     (point[2] - T(p0_.z())) * T(d0_.z()));
+    return true;
+  }
+  Eigen::Vector3d p0_, d0_;
+};
+}  // namespace
+
+Line3d RefineAxisOverPairs(const Rig& rig, const std::vector<AxisObservation>& observations, const Line3d& initial,
+                           int max_iterations) {
+  if (!rig.right || !rig.right_from_left || observations.empty()) return initial;
+  double p[3] = {initial.point.x(), initial.point.y(), initial.point.z()};
+  const Eigen::Vector3d d0 = initial.direction.normalized();
+  double d[3] = {d0.x(), d0.y(), d0.z()};
+  ceres::Problem problem;
+  auto add = [&](const PinholeCamera& cam, const Eigen::Isometry3d& cam_from_ref, const LineSegment2d& s) {
+    // Several samples along the segment weight long segments more.
+    for (int k = 0; k <= 4; ++k) {
+      const Eigen::Vector2d px = cam.UndistortPixel(s.a + (s.b - s.a) * (k / 4.0));
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<LineReprojection, 1, 3, 3>(
+                                   new LineReprojection(px, cam.fx, cam.fy, cam.cx, cam.cy, cam_from_ref)),
+                               new ceres::HuberLoss(1.0), p, d);
+    }
+  };
+  for (const AxisObservation& o : observations) {
+    add(rig.left, o.cam_from_ref, o.left);
+    add(*rig.right, (*rig.right_from_left) * o.cam_from_ref, o.right);
+  }
+  problem.AddResidualBlock(new ceres::AutoDiffCostFunction<GaugeAnchor, 1, 3>(new GaugeAnchor(initial.point, d0)), nullptr, p);
+  problem.SetManifold(d, new ceres::SphereManifold<3>());
+  ceres::Solver::Options so;
+  so.max_num_iterations = max_iterations;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  Line3d out;
+  out.point = Eigen::Vector3d(p[0], p[1], p[2]);
+  out.direction = Eigen::Vector3d(d[0], d[1], d[2]).normalized();
+  if (out.direction.dot(d0) < 0) out.direction = -out.direction;
+  return out;
+}
+
+}  // namespace ajar::stereo

@@ -1,0 +1,167 @@
+// ARMAR §III-B sequence pipeline. See ajar/stereo/pipeline.hpp.
+#include "ajar/stereo/pipeline.hpp"
+
+#include <stdexcept>
+
+namespace ajar::stereo {
+
+void StereoPipelineOptions::Validate() const {
+  tracker.Validate();
+  axis.Validate();
+  if (axis_window < 1) throw std::invalid_argument("StereoPipelineOptions.axis_window must be >= 1");
+}
+
+StereoPipeline::StereoPipeline(Rig rig, StereoPipelineOptions options)
+    : rig_(std::move(rig)), options_(std::move(options)), tracker_(rig_, options_.tracker) {
+  options_.Validate();
+  if (!rig_.right || !rig_.right_from_left) throw std::invalid_argument("StereoPipeline: the rig has no right camera");
+  if (options_.axis.hinge != HingeSide::kAuto) {
+    hinge_side_ = options_.axis.hinge == HingeSide::kLeft ? "left" : "right";
+    tracker_.SetGammaR(Eigen::Vector2d(options_.axis.hinge == HingeSide::kLeft ? -1.0 : 1.0, 0.0));
+    gamma_fixed_ = true;
+  }
+}
+
+void StereoPipeline::InitBox(const Box2d& box) {
+  init_box_ = box;
+  tracker_.InitBox(box);
+}
+
+StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
+  StereoFrame out;
+  out.track = tracker_.Update(left, right);
+  const bool measured = out.track.status == "measured" && out.track.ip;
+  const bool want_axis = options_.axis_every_frame || static_cast<int>(window_.size()) < options_.axis_window;
+  if (measured && want_axis) {
+    HandleObservation h;
+    h.ip_img = out.track.ip_img;
+    h.ip = *out.track.ip;
+    if (out.track.other_end_img) {
+      // Exclude the whole blob: a circle around its middle.
+      h.ip_img = 0.5 * (out.track.ip_img + *out.track.other_end_img);
+      h.exclusion_radius_px = 0.5 * (out.track.ip_img - *out.track.other_end_img).norm();
+      if (out.track.mp) h.ip = *out.track.mp;
+    }
+    DoorAxisOptions ao = options_.axis;
+    if (!hinge_side_.empty()) ao.hinge = hinge_side_ == "left" ? HingeSide::kLeft : HingeSide::kRight;
+    DoorAxis a = EstimateDoorAxis(rig_, left, right, h, ao);
+    if (a.ok) {
+      if (!gamma_fixed_) {
+        hinge_side_ = a.hinge_side;
+        gamma_fixed_ = true;
+        const Eigen::Vector2d g(hinge_side_ == "left" ? -1.0 : 1.0, 0.0);
+        if (g.dot(tracker_.options().gamma_r_img) < 0.5) {
+          // Γ_R was assumed; redo this frame's measurement with the hinge side found.
+          tracker_.SetGammaR(g);
+          tracker_.Reset();
+          if (init_box_) tracker_.InitBox(*init_box_);
+          out.track = tracker_.Update(left, right);
+        }
+      }
+      if (options_.axis_every_frame) {
+        axis_ = RefineAxisOverPairs(rig_, {AxisObservation{a.axis_left, a.axis_right, Eigen::Isometry3d::Identity()}}, a.axis);
+      } else {
+        // Only the same edge joins the window (mixing parallel edges would skew the 3D line).
+        const bool consistent = !axis_ || (LineAngle(axis_->direction, a.axis.direction) < 0.02 &&
+                                           LineDistanceAt(a.axis, *axis_, a.axis.point) < 0.015);
+        if (consistent) {
+          window_.push_back(AxisObservation{a.axis_left, a.axis_right, Eigen::Isometry3d::Identity()});
+          const Line3d start = axis_ ? *axis_ : a.axis;
+          const Line3d refined = RefineAxisOverPairs(rig_, window_, start);
+          if (LineAngle(refined.direction, start.direction) < 0.035) axis_ = refined;
+          else axis_ = start;
+        }
+      }
+    }
+    out.axis_step = std::move(a);
+  }
+  out.hinge_side = hinge_side_;
+  if (axis_ && out.track.ip) {
+    Line3d ax = *axis_;
+    ax.point += (*out.track.ip - ax.point).dot(ax.direction) * ax.direction;  // at handle height
+    out.axis = ax;
+    out.normal_at_handle = DoorNormalAtHandle(ax, *out.track.ip, options_.axis.handle_standoff_m);
+    if (out.normal_at_handle) {
+      if (!closed_normal_) closed_normal_ = out.normal_at_handle;
+      out.angle_rad = ApertureAngle(*out.normal_at_handle, *closed_normal_);
+      if (out.track.mp && out.track.handle_axis)
+        out.camera_from_task = ArmarTaskFrame(*out.track.mp, *out.normal_at_handle, *out.track.handle_axis);
+    }
+  }
+  return out;
+}
+
+ObjectResult ToObjectResult(const StereoFrame& f) {
+  ObjectResult o;
+  o.class_name = "handle";
+  o.source = "stereo";
+  o.status = f.track.status;
+  if (!f.track.reason.empty() && f.track.status != "measured") o.reason = f.track.reason;
+  if (f.track.initialised) o.ip_img = f.track.ip_img;
+  o.ip = f.track.ip;
+  o.mp = f.track.mp;
+  o.handle_axis = f.track.handle_axis;
+  o.v1 = f.normal_at_handle;
+  if (f.camera_from_task) {
+    PoseWithCovariance p = PoseWithCovariance::FromIsometry(*f.camera_from_task, "camera");
+    p.covariance = f.track.Covariance();
+    o.task_frame = p;
+  }
+  o.extra["frames_unmeasured"] = f.track.frames_unmeasured;
+  return o;
+}
+
+std::optional<DoorResult> ToDoorResult(const StereoFrame& f) {
+  if (!f.axis) return std::nullopt;
+  DoorResult d;
+  d.hinge_point = f.axis->point;
+  d.hinge_direction = f.axis->direction;
+  d.normal_at_handle = f.normal_at_handle;
+  if (f.normal_at_handle) {
+    Eigen::Vector4d plane;
+    plane << *f.normal_at_handle, -f.normal_at_handle->dot(f.axis->point);
+    d.plane = plane;
+  }
+  d.angle_rad = f.angle_rad;
+  d.extra["hinge_side"] = f.hinge_side;
+  return d;
+}
+
+}  // namespace ajar::stereo
+
+#include <opencv2/imgproc.hpp>
+
+namespace ajar::stereo {
+
+cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, const StereoFrame& f) {
+  cv::Mat img = left_bgr.clone();
+  auto P = [](const Eigen::Vector2d& p) { return cv::Point(cvRound(p.x()), cvRound(p.y())); };
+  if (f.track.searched.radius_px > 0)
+    cv::circle(img, P(f.track.searched.centre_px), cvRound(f.track.searched.radius_px), cv::Scalar(0, 220, 255), 1, cv::LINE_AA);
+  for (int i = 0; i < static_cast<int>(f.track.left_blobs.size()); ++i) {
+    const PowerBlob& b = f.track.left_blobs[i];
+    const cv::Scalar c = i == f.track.left_blob ? cv::Scalar(255, 255, 0) : b.accepted ? cv::Scalar(0, 200, 0) : cv::Scalar(150, 150, 150);
+    const double ang = std::atan2(b.main_axis.y(), b.main_axis.x()) * 180.0 / M_PI;
+    cv::ellipse(img, P(b.centroid), cv::Size(std::max(1, cvRound(2 * b.sigma1_px)), std::max(1, cvRound(2 * b.sigma2_px))), ang, 0,
+                360, c, 1, cv::LINE_AA);
+  }
+  if (f.axis) {
+    const auto a = camera.Project(f.axis->point - 1.0 * f.axis->direction);
+    const auto b = camera.Project(f.axis->point + 1.0 * f.axis->direction);
+    if (a && b) cv::line(img, P(*a), P(*b), cv::Scalar(0, 140, 255), 2, cv::LINE_AA);
+  }
+  if (f.camera_from_task) {
+    const Eigen::Isometry3d& T = *f.camera_from_task;
+    const auto o = camera.Project(T.translation());
+    const cv::Scalar col[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
+    for (int k = 0; k < 3 && o; ++k)
+      if (const auto e = camera.Project(T * Eigen::Vector3d(0.05 * Eigen::Vector3d::Unit(k))))
+        cv::line(img, P(*o), P(*e), col[k], 2, cv::LINE_AA);
+    if (o) cv::circle(img, P(*o), 3, cv::Scalar(0, 0, 255), cv::FILLED);
+  }
+  if (f.track.initialised) cv::circle(img, P(f.track.ip_img), 6, cv::Scalar(255, 0, 255), 2, cv::LINE_AA);
+  cv::putText(img, f.track.status, cv::Point(8, 20), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 255, 255), 1, cv::LINE_AA);
+  return img;
+}
+
+}  // namespace ajar::stereo

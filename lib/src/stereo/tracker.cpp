@@ -1,0 +1,281 @@
+// ARMAR §III-B power-image handle tracker. See ajar/stereo/tracker.hpp.
+#include "ajar/stereo/tracker.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <stdexcept>
+
+#include "ajar/stereo/geometry.hpp"
+
+namespace ajar::stereo {
+
+void HandleTrackerOptions::Validate() const {
+  power.Validate();
+  ranges.Validate();
+  match.Validate();
+  if (!(roi_radius_px > 0)) throw std::invalid_argument("HandleTrackerOptions.roi_radius_px must be > 0");
+  if (full_search_after_frames < 0) throw std::invalid_argument("HandleTrackerOptions.full_search_after_frames must be >= 0");
+  if (lost_after_frames < 1) throw std::invalid_argument("HandleTrackerOptions.lost_after_frames must be >= 1");
+  if (!(velocity_damping >= 0 && velocity_damping <= 1)) throw std::invalid_argument("HandleTrackerOptions.velocity_damping must be in [0, 1]");
+  if (!(gamma_r_img.norm() > 0)) throw std::invalid_argument("HandleTrackerOptions.gamma_r_img must be non-zero");
+  if (midpoint_offset_m && !(*midpoint_offset_m >= 0)) throw std::invalid_argument("HandleTrackerOptions.midpoint_offset_m must be >= 0");
+  if (learn_frames < 1) throw std::invalid_argument("HandleTrackerOptions.learn_frames must be >= 1");
+  if (!(measured_sigma_m > 0 && measured_sigma_rad > 0)) throw std::invalid_argument("HandleTrackerOptions.measured_sigma_m/_rad must be > 0");
+  if (!(sigma_growth_m_per_frame >= 0 && sigma_growth_rad_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.sigma_growth_* must be >= 0");
+  if (!(reacquire_area_factor == 0 || reacquire_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.reacquire_area_factor must be 0 or >= 1");
+}
+
+Eigen::Matrix<double, 6, 6> HandleTrack::Covariance() const {
+  Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Zero();
+  c.diagonal() << sigma_m * sigma_m, sigma_m * sigma_m, sigma_m * sigma_m, sigma_rad * sigma_rad, sigma_rad * sigma_rad,
+      sigma_rad * sigma_rad;
+  return c;
+}
+
+struct HandleTracker::Measurement {
+  Eigen::Vector2d ip_img, other_img, centre_img;
+  double half_length_px = 0, area_px = 0;
+  std::optional<Eigen::Vector2d> ip_img_right;
+  std::optional<Eigen::Vector3d> ip, other;
+};
+
+HandleTracker::HandleTracker(Rig rig, HandleTrackerOptions options) : rig_(std::move(rig)), options_(std::move(options)) {
+  options_.Validate();
+  rig_.Validate();
+  options_.gamma_r_img.normalize();
+  stereo_ = rig_.right.has_value() && rig_.right_from_left.has_value();
+  if (options_.midpoint_offset_m) learned_offset_m_ = options_.midpoint_offset_m;
+}
+
+void HandleTracker::InitAt(const Eigen::Vector2d& ip_img) {
+  Reset();
+  init_region_ = SearchRegion{ip_img, options_.roi_radius_px * 2.5};
+}
+
+void HandleTracker::InitBox(const Box2d& box) {
+  Reset();
+  init_region_ = SearchRegion{box.Centre(), 0.5 * std::hypot(box.w, box.h) + 4.0};
+}
+
+void HandleTracker::Reset() {
+  initialised_ = false;
+  init_region_.reset();
+  vel_img_.setZero();
+  vel_3d_.setZero();
+  ip_.reset();
+  mp_.reset();
+  axis_.reset();
+  unmeasured_ = 0;
+  lengths_m_.clear();
+  areas_px_.clear();
+  learned_offset_m_ = options_.midpoint_offset_m;
+  learned_area_px_ = 0;
+}
+
+void HandleTracker::SetGammaR(const Eigen::Vector2d& gamma_r_img) {
+  if (!(gamma_r_img.norm() > 0)) throw std::invalid_argument("HandleTracker::SetGammaR: Γ_R must be non-zero");
+  options_.gamma_r_img = gamma_r_img.normalized();
+}
+
+std::optional<double> HandleTracker::midpoint_offset_m() const { return learned_offset_m_; }
+
+std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& left, const cv::Mat& right,
+                                                                 const SearchRegion& region, bool whole_image,
+                                                                 HandleTrack& out) {
+  out.searched = whole_image ? SearchRegion{} : region;
+  out.left_blobs = FindPowerBlobs(left, out.searched, options_.power, options_.ranges);
+  // Candidate left blobs: accepted, and on re-acquisition similar in area to the learned blob.
+  auto plausible = [&](const PowerBlob& b) {
+    if (!b.accepted) return false;
+    if (whole_image && initialised_ && learned_area_px_ > 0 && options_.reacquire_area_factor > 0) {
+      const double r = std::max(b.area_px, learned_area_px_) / std::max(1.0, std::min(b.area_px, learned_area_px_));
+      if (r > options_.reacquire_area_factor) return false;
+    }
+    return true;
+  };
+  // Prefer blobs near the prediction; first frame: the strongest (list order).
+  auto cost = [&](const PowerBlob& b) {
+    if (!initialised_ && !init_region_) return 0.0;
+    return (b.centroid - region.centre_px).norm();
+  };
+  std::vector<int> order;
+  for (int i = 0; i < static_cast<int>(out.left_blobs.size()); ++i)
+    if (plausible(out.left_blobs[i])) order.push_back(i);
+  if (order.empty()) {
+    out.reason = out.left_blobs.empty() ? "no bright region (covered or occluded)" : "no blob passes the rejection ranges";
+    return std::nullopt;
+  }
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cost(out.left_blobs[a]) < cost(out.left_blobs[b]); });
+
+  Measurement m;
+  if (!stereo_ || right.empty()) {
+    const PowerBlob& b = out.left_blobs[order.front()];
+    out.left_blob = order.front();
+    const InterestPoint ip = BlobInterestPoint(b, options_.gamma_r_img, options_.ranges.min_eigen_ratio);
+    m.ip_img = ip.ip_px;
+    m.other_img = ip.other_px;
+    m.centre_img = b.centroid;
+    m.half_length_px = 0.5 * (ip.other_px - ip.ip_px).norm();
+    m.area_px = b.area_px;
+    return m;
+  }
+  // Right search region: the left region moved along the epipolar direction over the depth range.
+  SearchRegion rregion{};
+  if (!whole_image) {
+    const double fx = rig_.right->fx, B = rig_.BaselineM();
+    const double dmax = fx * B / options_.match.min_depth_m, dmin = fx * B / options_.match.max_depth_m;
+    // Shift of a left pixel into the right image at the mid disparity (horizontal rigs).
+    const Eigen::Vector3d t = rig_.right_from_left->translation();
+    const double sign = t.x() < 0 ? -1.0 : 1.0;
+    const double dmid = 0.5 * (dmin + dmax);
+    // Expected disparity from the last depth when known.
+    double d = dmid, span = 0.5 * (dmax - dmin);
+    if (ip_ && ip_->z() > 0) {
+      d = fx * B / ip_->z();
+      span = std::max(15.0, 0.3 * d);
+    }
+    rregion.centre_px = region.centre_px + Eigen::Vector2d(sign * d, 0.0);
+    rregion.radius_px = region.radius_px + span;
+  }
+  out.right_blobs = FindPowerBlobs(right, rregion, options_.power, options_.ranges);
+  std::vector<PowerBlob> lcands;
+  std::vector<int> lidx;
+  for (int i : order) {
+    lcands.push_back(out.left_blobs[i]);
+    lidx.push_back(i);
+  }
+  const std::vector<BlobMatch> matches = MatchBlobs(rig_, lcands, out.right_blobs, options_.match);
+  if (matches.empty()) {
+    out.reason = out.right_blobs.empty() ? "no blob in the right image" : "no left/right blob pair (K_min, epipolar)";
+    return std::nullopt;
+  }
+  // The match of the left blob nearest the prediction.
+  const BlobMatch* best = &matches.front();
+  for (const BlobMatch& mm : matches)
+    if (cost(lcands[mm.left]) < cost(lcands[best->left]) - 1e-9) best = &mm;
+  const PowerBlob& bl = lcands[best->left];
+  const PowerBlob& br = out.right_blobs[best->right];
+  out.left_blob = lidx[best->left];
+  out.right_blob = best->right;
+  const InterestPoint il = BlobInterestPoint(bl, options_.gamma_r_img, options_.ranges.min_eigen_ratio);
+  // Same Γ_R in the right image (near-parallel cameras); make the right axis agree with the left.
+  const InterestPoint ir = BlobInterestPoint(br, options_.gamma_r_img, options_.ranges.min_eigen_ratio);
+  m.ip_img = il.ip_px;
+  m.other_img = il.other_px;
+  m.centre_img = bl.centroid;
+  m.half_length_px = 0.5 * (il.other_px - il.ip_px).norm();
+  m.area_px = bl.area_px;
+  // Disparities from the moment ends (sub-pixel, consistent between views), applied to the
+  // extreme-pixel ends of the left image.
+  const Eigen::Vector2d ip_right = il.ip_px + (ir.ip_moment_px - il.ip_moment_px);
+  const Eigen::Vector2d other_right = il.other_px + (ir.other_moment_px - il.other_moment_px);
+  m.ip_img_right = ip_right;
+  m.ip = TriangulateStereo(rig_, il.ip_px, ip_right);
+  m.other = TriangulateStereo(rig_, il.other_px, other_right);
+  if (!m.ip) {
+    out.reason = "triangulation failed";
+    return std::nullopt;
+  }
+  return m;
+}
+
+HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_bgr) {
+  if (left_bgr.type() != CV_8UC3) throw std::invalid_argument("HandleTracker::Update: the left image must be CV_8UC3");
+  if (!right_bgr.empty() && right_bgr.type() != CV_8UC3)
+    throw std::invalid_argument("HandleTracker::Update: the right image must be CV_8UC3");
+  HandleTrack out;
+  const cv::Mat right = stereo_ ? right_bgr : cv::Mat();
+  // Prediction: previous + velocity (ARMAR: "the predicted trajectory, only to limit the search region").
+  SearchRegion region{};
+  bool whole = false;
+  if (initialised_) {
+    const Eigen::Vector2d pred_centre = centre_img_ + vel_img_;
+    region = SearchRegion{pred_centre, options_.roi_radius_px + half_length_px_};
+    whole = unmeasured_ >= options_.full_search_after_frames && options_.full_search_after_frames >= 0 &&
+            unmeasured_ > 0;
+    if (options_.full_search_after_frames == 0) whole = true;
+  } else if (init_region_) {
+    region = *init_region_;
+  } else {
+    whole = true;
+  }
+  std::optional<Measurement> m = Measure(left_bgr, right, region, whole, out);
+  if (m) {
+    const bool had = initialised_;
+    const Eigen::Vector2d prev_ip = ip_img_;
+    const std::optional<Eigen::Vector3d> prev_mp = mp_;
+    out.status = "measured";
+    out.initialised = true;
+    out.ip_img = m->ip_img;
+    out.other_end_img = m->other_img;
+    out.ip_img_right = m->ip_img_right;
+    if (m->ip) {
+      out.ip = m->ip;
+      std::optional<Eigen::Vector3d> axis;
+      double length = 0;
+      if (m->other && (*m->other - *m->ip).norm() > 1e-3) {
+        axis = (*m->other - *m->ip).normalized();
+        length = (*m->other - *m->ip).norm();
+      }
+      if (axis) {
+        if (!options_.midpoint_offset_m && static_cast<int>(lengths_m_.size()) < options_.learn_frames) {
+          lengths_m_.push_back(length);
+          std::vector<double> s = lengths_m_;
+          std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+          learned_offset_m_ = 0.5 * s[s.size() / 2];
+        }
+        out.handle_axis = axis;
+        out.mp = *m->ip + learned_offset_m_.value_or(0.5 * length) * (*axis);
+      } else {
+        out.mp = m->ip;  // round blob (knob): I_p = M_p
+      }
+    }
+    if (static_cast<int>(areas_px_.size()) < options_.learn_frames) {
+      areas_px_.push_back(m->area_px);
+      std::vector<double> s = areas_px_;
+      std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+      learned_area_px_ = s[s.size() / 2];
+    }
+    // Velocities only from consecutive measurements.
+    vel_img_ = (had && unmeasured_ == 0) ? Eigen::Vector2d(m->ip_img - prev_ip) : Eigen::Vector2d::Zero();
+    vel_3d_ = (had && unmeasured_ == 0 && prev_mp && out.mp) ? Eigen::Vector3d(*out.mp - *prev_mp) : Eigen::Vector3d::Zero();
+    ip_img_ = m->ip_img;
+    centre_img_ = m->centre_img;
+    half_length_px_ = m->half_length_px;
+    ip_ = out.ip;
+    mp_ = out.mp;
+    axis_ = out.handle_axis;
+    initialised_ = true;
+    init_region_.reset();
+    unmeasured_ = 0;
+    out.sigma_m = options_.measured_sigma_m;
+    out.sigma_rad = options_.measured_sigma_rad;
+    out.frames_unmeasured = 0;
+    return out;
+  }
+  // No measurement: predict with growing uncertainty, then lost.
+  if (!initialised_) {
+    out.status = "lost";
+    if (out.reason.empty()) out.reason = "not acquired yet";
+    return out;
+  }
+  ++unmeasured_;
+  vel_img_ *= options_.velocity_damping;
+  vel_3d_ *= options_.velocity_damping;
+  ip_img_ += vel_img_;
+  centre_img_ += vel_img_;
+  if (ip_) ip_ = *ip_ + vel_3d_;
+  if (mp_) mp_ = *mp_ + vel_3d_;
+  out.initialised = true;
+  out.frames_unmeasured = unmeasured_;
+  out.status = unmeasured_ > options_.lost_after_frames ? "lost" : "predicted";
+  out.ip_img = ip_img_;
+  out.ip = ip_;
+  out.mp = mp_;
+  out.handle_axis = axis_;
+  out.sigma_m = options_.measured_sigma_m + options_.sigma_growth_m_per_frame * unmeasured_;
+  out.sigma_rad = options_.measured_sigma_rad + options_.sigma_growth_rad_per_frame * unmeasured_;
+  return out;
+}
+
+}  // namespace ajar::stereo

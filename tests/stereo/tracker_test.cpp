@@ -1,0 +1,139 @@
+// Power image, blobs and the HandleTracker on hand-drawn stereo images (ARMAR §II-C, §III-B).
+#include "ajar/stereo/tracker.hpp"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+#include <random>
+
+#include "ajar/stereo/geometry.hpp"
+
+namespace ajar::stereo {
+namespace {
+
+Rig TestRig() {
+  Rig rig;
+  rig.right = rig.left;
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(-0.09, 0, 0);
+  rig.right_from_left = T;
+  return rig;
+}
+
+// A bright metal bar between two 3D end points, drawn in one camera over a textured grey background.
+cv::Mat DrawBar(const PinholeCamera& cam, const Eigen::Isometry3d& cam_from_ref, const Eigen::Vector3d& a,
+                const Eigen::Vector3d& b, unsigned seed, bool visible = true) {
+  cv::Mat img(cam.height, cam.width, CV_8UC3, cv::Scalar(95, 100, 105));
+  cv::rectangle(img, cv::Rect(0, 0, 200, 480), cv::Scalar(130, 120, 110), cv::FILLED);
+  cv::Mat noise(img.size(), CV_8UC3);
+  cv::RNG(seed).fill(noise, cv::RNG::NORMAL, 0, 3);
+  img += noise;
+  if (visible) {
+    const auto pa = cam.Project(cam_from_ref * a), pb = cam.Project(cam_from_ref * b);
+    const double z = (cam_from_ref * a).z();
+    const int thick = std::max(3, static_cast<int>(std::lround(0.016 * cam.fx / z)));
+    // Anti-aliased bar; the ends are square (LINE_AA with round caps would extend by thick/2).
+    const Eigen::Vector2d d = (*pb - *pa).normalized(), n(-d.y(), d.x());
+    std::vector<cv::Point> poly;
+    for (const Eigen::Vector2d& q : {Eigen::Vector2d(*pa + n * thick / 2.0), Eigen::Vector2d(*pb + n * thick / 2.0),
+                                     Eigen::Vector2d(*pb - n * thick / 2.0), Eigen::Vector2d(*pa - n * thick / 2.0)})
+      poly.emplace_back(cvRound(q.x() * 16), cvRound(q.y() * 16));
+    cv::fillConvexPoly(img, poly, cv::Scalar(245, 245, 245), cv::LINE_AA, 4);
+  }
+  return img;
+}
+
+struct Scene {
+  Eigen::Vector3d ip{0.05, 0.1, 1.0}, tip{-0.07, 0.1, 1.0};  // latch-side end (I_p) right, lever points left (hinge left)
+};
+
+TEST(PowerImage, FindsTheBarBlobAndItsEnds) {
+  const Rig rig = TestRig();
+  Scene s;
+  const cv::Mat left = DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, 1);
+  const auto blobs = FindPowerBlobs(left, SearchRegion{});
+  ASSERT_FALSE(blobs.empty());
+  ASSERT_TRUE(blobs[0].accepted) << blobs[0].rejected_by;
+  EXPECT_GT(blobs[0].eigen_ratio, 20.0);
+  const InterestPoint ip = BlobInterestPoint(blobs[0], Eigen::Vector2d(-1, 0));
+  const Eigen::Vector2d truth = *rig.left.Project(s.ip);
+  EXPECT_LT((ip.ip_px - truth).norm(), 1.0) << ip.ip_px.transpose() << " vs " << truth.transpose() << " ends " << blobs[0].end_plus.transpose() << " / " << blobs[0].end_minus.transpose() << " area " << blobs[0].area_px << " axis " << blobs[0].main_axis.transpose() << " c " << blobs[0].centroid.transpose() << " n " << blobs.size();
+  // Covered camera: uniform image, no blob.
+  cv::Mat covered(480, 640, CV_8UC3, cv::Scalar(40, 40, 40));
+  EXPECT_TRUE(FindPowerBlobs(covered, SearchRegion{}).empty());
+  EXPECT_THROW(FindPowerBlobs(cv::Mat(10, 10, CV_8UC1), SearchRegion{}), std::invalid_argument);
+}
+
+TEST(PowerImage, StereoMatchAndTriangulation) {
+  const Rig rig = TestRig();
+  Scene s;
+  const cv::Mat left = DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, 1);
+  const cv::Mat right = DrawBar(*rig.right, *rig.right_from_left, s.ip, s.tip, 2);
+  const auto bl = FindPowerBlobs(left, SearchRegion{}), br = FindPowerBlobs(right, SearchRegion{});
+  const auto m = MatchBlobs(rig, bl, br);
+  ASSERT_FALSE(m.empty());
+  const InterestPoint il = BlobInterestPoint(bl[m[0].left], {-1, 0}), ir = BlobInterestPoint(br[m[0].right], {-1, 0});
+  const auto X = TriangulateStereo(rig, il.ip_px, il.ip_px + ir.ip_moment_px - il.ip_moment_px);
+  ASSERT_TRUE(X);
+  EXPECT_LT((*X - s.ip).norm(), 0.01);
+}
+
+TEST(HandleTracker, TracksPredictsLosesAndReacquires) {
+  const Rig rig = TestRig();
+  HandleTrackerOptions o;
+  o.lost_after_frames = 5;
+  HandleTracker tracker(rig, o);
+  Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+  const Eigen::Vector3d step(0.002, 0.0, -0.003);
+  int reacquired_after = -1;
+  for (int f = 0; f < 40; ++f) {
+    const bool hidden = f >= 10 && f < 18;  // covered cameras for 8 frames
+    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 10 + f, !hidden);
+    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 100 + f, !hidden);
+    const HandleTrack t = tracker.Update(l, r);
+    if (!hidden && f < 10) {
+      ASSERT_EQ(t.status, "measured") << f << " " << t.reason;
+      EXPECT_LT((t.ip_img - *rig.left.Project(ip)).norm(), 1.5) << f;
+      ASSERT_TRUE(t.mp && t.handle_axis);
+      EXPECT_LT((*t.mp - 0.5 * (ip + tip)).norm(), 0.012) << f;
+      EXPECT_GT(t.handle_axis->dot((tip - ip).normalized()), 0.98);
+    }
+    if (f >= 10 && f < 15) {
+      EXPECT_EQ(t.status, "predicted") << f;
+      EXPECT_GT(t.sigma_m, o.measured_sigma_m);
+    }
+    if (f >= 16 && f < 18) EXPECT_EQ(t.status, "lost") << f;
+    if (f >= 18 && reacquired_after < 0 && t.status == "measured") reacquired_after = f - 18;
+    ip += step;
+    tip += step;
+  }
+  EXPECT_EQ(reacquired_after, 0);
+}
+
+TEST(HandleTracker, MonoModeGives2dOnly) {
+  Rig mono;
+  HandleTracker tracker(mono);
+  Scene s;
+  const HandleTrack t = tracker.Update(DrawBar(mono.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, 3));
+  ASSERT_EQ(t.status, "measured") << t.reason;
+  EXPECT_FALSE(t.ip.has_value());
+  EXPECT_LT((t.ip_img - *mono.left.Project(s.ip)).norm(), 1.5);
+}
+
+TEST(HandleTracker, InitBoxAndValidation) {
+  HandleTrackerOptions bad;
+  bad.roi_radius_px = -1;
+  EXPECT_THROW(HandleTracker(TestRig(), bad), std::invalid_argument);
+  const Rig rig = TestRig();
+  HandleTracker tracker(rig);
+  Scene s;
+  const Eigen::Vector2d a = *rig.left.Project(s.ip), b = *rig.left.Project(s.tip);
+  tracker.InitBox(Box2d{b.x() - 5, b.y() - 8, a.x() - b.x() + 10, 16});
+  const HandleTrack t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, 4),
+                                       DrawBar(*rig.right, *rig.right_from_left, s.ip, s.tip, 5));
+  EXPECT_EQ(t.status, "measured") << t.reason;
+  EXPECT_GT(t.searched.radius_px, 0.0);
+}
+
+}  // namespace
+}  // namespace ajar::stereo
