@@ -25,6 +25,9 @@ find_package(CLI11 REQUIRED)
 
 add_subdirectory(lib)
 add_subdirectory(cli)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/eval/CMakeLists.txt)
+  add_subdirectory(eval)
+endif()
 
 if(AJAR_BUILD_TESTS)
   enable_testing()

@@ -8,6 +8,7 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
+#include <cstdlib>
 #include <filesystem>
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -19,7 +20,11 @@ namespace fs = std::filesystem;
 
 namespace {
 
-const fs::path kModel = fs::path(AJAR_SOURCE_DIR) / "models" / "handle_detector.onnx";
+// The committed model, or $AJAR_MODEL_DIR/handle_detector.onnx when set (as `ajar detect`).
+const fs::path kModel = [] {
+  const char* dir = std::getenv("AJAR_MODEL_DIR");
+  return dir && *dir ? fs::path(dir) / "handle_detector.onnx" : fs::path(AJAR_SOURCE_DIR) / "models" / "handle_detector.onnx";
+}();
 
 // A real DoorDetect test image when ../shared is there, else a 640x480 noise image.
 cv::Mat BenchImage() {

@@ -19,6 +19,16 @@ if [ -d "$SAMPLES" ]; then
   "$AJAR" inputs "$SAMPLES" --recursive --out "$OUT/inputs.jsonl"
 fi
 
+if [ -d "$SAMPLES" ]; then
+  if [ -f models/handle_detector.onnx ] || [ -f "${AJAR_MODEL_DIR:-/nonexistent}/handle_detector.onnx" ]; then
+    echo "== detect (DNN doors and handles -> $OUT/detections.jsonl; pictures in $OUT/detect)"
+    "$AJAR" detect "$SAMPLES" --recursive --out "$OUT/detections.jsonl" --draw "$OUT/detect" \
+      || echo "detect: some inputs failed (see above)"
+  else
+    echo "== detect: skipped, models/handle_detector.onnx is absent (make model trains it)"
+  fi
+fi
+
 echo
 echo "demo results in $OUT/:"
 ls -1 "$OUT"

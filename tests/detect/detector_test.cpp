@@ -12,6 +12,7 @@
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <random>
 #include <set>
 
 #include "test_util.hpp"
@@ -222,6 +223,30 @@ TEST(Nms, ClassAwareKeepsOverlappingBoxesOfDifferentClasses) {
   EXPECT_EQ(ajar::NonMaximumSuppression(c, 0.5, true), (std::vector<int>{0, 2, 3}));
   EXPECT_EQ(ajar::NonMaximumSuppression(c, 0.5, false), (std::vector<int>{0, 3}));
   EXPECT_EQ(ajar::NonMaximumSuppression(c, 0.7, true), (std::vector<int>{0, 1, 2, 3}));  // IoU 81/119 = 0.68
+}
+
+TEST(Nms, SameAsOpenCvNmsBoxesAndEarlyStopKeepsTheTopK) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> pos(0, 200), size(5, 80);
+  std::uniform_real_distribution<float> score(0.01f, 1.0f);
+  for (int trial = 0; trial < 20; ++trial) {
+    std::vector<ajar::DetectionCandidate> c(400);
+    std::vector<cv::Rect2d> rects;
+    std::vector<float> scores;
+    for (int i = 0; i < 400; ++i) {
+      const double x = pos(rng), y = pos(rng);
+      c[i] = {i, 0, score(rng), x, y, x + size(rng), y + size(rng)};
+      rects.emplace_back(c[i].x1, c[i].y1, c[i].x2 - c[i].x1, c[i].y2 - c[i].y1);
+      scores.push_back(c[i].score);
+    }
+    std::vector<int> cv_idx;
+    cv::dnn::NMSBoxes(rects, scores, 0.0f, 0.45f, cv_idx);
+    std::stable_sort(cv_idx.begin(), cv_idx.end(), [&](int a, int b) { return scores[a] > scores[b]; });
+    const auto ours = ajar::NonMaximumSuppression(c, 0.45, true);
+    ASSERT_EQ(ours, cv_idx) << "trial " << trial;
+    const auto top = ajar::NonMaximumSuppression(c, 0.45, true, 10);
+    ASSERT_EQ(top, std::vector<int>(ours.begin(), ours.begin() + std::min<std::size_t>(10, ours.size())));
+  }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -267,7 +267,9 @@ std::vector<DetectionCandidate> DecodeOutput(const cv::Mat& output, OutputLayout
 }
 
 std::vector<int> NonMaximumSuppression(const std::vector<DetectionCandidate>& candidates, double iou_threshold,
-                                       bool class_aware) {
+                                       bool class_aware, int max_kept, const std::vector<bool>& counts) {
+  if (!counts.empty() && counts.size() != candidates.size())
+    throw std::invalid_argument("NonMaximumSuppression: counts must be empty or one entry per candidate");
   std::vector<std::vector<int>> groups;
   if (class_aware) {
     int max_class = -1;
@@ -278,23 +280,37 @@ std::vector<int> NonMaximumSuppression(const std::vector<DetectionCandidate>& ca
     groups.emplace_back(candidates.size());
     std::iota(groups[0].begin(), groups[0].end(), 0);
   }
-  std::vector<int> kept;
-  std::vector<cv::Rect2d> boxes;
-  std::vector<float> scores;
-  std::vector<int> idx;
-  for (const auto& g : groups) {
-    if (g.empty()) continue;
-    boxes.clear();
-    scores.clear();
+  auto area = [](const DetectionCandidate& c) { return (c.x2 - c.x1) * (c.y2 - c.y1); };
+  std::vector<int> kept, group_kept;
+  for (auto& g : groups) {
+    // Greedy NMS as cv::dnn::NMSBoxes (stable by decreasing score; suppressed when IoU > threshold
+    // with a kept box), stopping once max_kept counting boxes are kept: the final top-K needs no
+    // more from one group, and the early stop turns O(n^2) into O(n K) on low thresholds.
+    std::stable_sort(g.begin(), g.end(), [&](int a, int b) { return candidates[a].score > candidates[b].score; });
+    group_kept.clear();
+    int counted = 0;
     for (int i : g) {
-      const auto& c = candidates[i];
-      boxes.emplace_back(c.x1, c.y1, c.x2 - c.x1, c.y2 - c.y1);
-      scores.push_back(c.score);
+      const auto& a = candidates[i];
+      const double area_a = area(a);
+      bool keep = true;
+      for (int k : group_kept) {
+        const auto& b = candidates[k];
+        const double iw = std::min(a.x2, b.x2) - std::max(a.x1, b.x1);
+        const double ih = std::min(a.y2, b.y2) - std::max(a.y1, b.y1);
+        if (iw <= 0 || ih <= 0) continue;
+        const double inter = iw * ih;
+        const double uni = area_a + area(b) - inter;
+        if (uni > 0 && inter / uni > iou_threshold) {
+          keep = false;
+          break;
+        }
+      }
+      if (!keep) continue;
+      group_kept.push_back(i);
+      if (counts.empty() || counts[i]) ++counted;
+      if (max_kept > 0 && counted >= max_kept) break;
     }
-    idx.clear();
-    // Candidates are already above the score threshold; 0 keeps every one with a positive score.
-    cv::dnn::NMSBoxes(boxes, scores, 0.0f, static_cast<float>(iou_threshold), idx);
-    for (int k : idx) kept.push_back(g[k]);
+    kept.insert(kept.end(), group_kept.begin(), group_kept.end());
   }
   std::stable_sort(kept.begin(), kept.end(), [&](int a, int b) { return candidates[a].score > candidates[b].score; });
   return kept;
@@ -668,8 +684,15 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
     d.box = Box2d{x1, y1, x2 - x1, y2 - y1};
     return true;
   };
+  // A box wholly in the letterbox padding is empty once clipped: it still suppresses in NMS but
+  // does not count toward max_detections.
+  std::vector<bool> inside(cand.size());
+  for (std::size_t i = 0; i < cand.size(); ++i) {
+    Detection d;
+    inside[i] = to_detection(cand[i], d);
+  }
   int dropped = 0;
-  for (int i : NonMaximumSuppression(cand, o.nms_iou, o.class_aware_nms)) {
+  for (int i : NonMaximumSuppression(cand, o.nms_iou, o.class_aware_nms, o.max_detections, inside)) {
     Detection d;
     if (!to_detection(cand[i], d)) {
       ++dropped;

@@ -101,10 +101,13 @@ int NumClassesOf(const std::vector<int>& shape, OutputLayout layout);
 std::vector<DetectionCandidate> DecodeOutput(const cv::Mat& output, OutputLayout layout, double score_threshold,
                                              const std::vector<bool>& class_enabled = {});
 
-/// Greedy NMS (cv::dnn::NMSBoxes) within each class or across all classes; returns the indices of
-/// the kept candidates ordered by decreasing score (stable for ties).
+/// Greedy NMS with the semantics of cv::dnn::NMSBoxes (candidates by decreasing score, stable; a
+/// candidate is suppressed when its IoU with a kept one is > iou_threshold), within each class or
+/// across all. Returns the kept indices by decreasing score (stable for ties). With max_kept > 0
+/// each group stops after max_kept kept candidates for which `counts` is true (all when empty);
+/// the result's top max_kept counting entries are the same as without the limit.
 std::vector<int> NonMaximumSuppression(const std::vector<DetectionCandidate>& candidates, double iou_threshold,
-                                       bool class_aware);
+                                       bool class_aware, int max_kept = 0, const std::vector<bool>& counts = {});
 
 /// What Detector::Detect found in one image, with timings and diagnostics.
 struct DetectionResult {

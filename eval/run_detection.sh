@@ -1,0 +1,163 @@
+#!/usr/bin/env bash
+# Detection evaluation (issue 4, DESIGN §6): `ajar detect` with the committed model on DoorDetect
+# test and val, `ajar_eval_detection` (per-class AP@0.5 VOC all-point, mAP, recognition rate,
+# detection rate), precision-recall plots and the detector benchmark. Writes
+# eval/sections/10_detection.md and eval/figures/detection_pr_*.png; scripts/eval.sh joins the
+# sections into eval/report.md.
+#   eval/run_detection.sh [BUILD]
+#   env: DOORDETECT (default ../shared/datasets/doordetect), AJAR_EVAL_MODEL (default
+#        models/handle_detector.onnx), DETECTION_EVAL_SPLITS (default "test val")
+set -euo pipefail
+BUILD=${1:-build}
+cd "$(dirname "$0")/.."
+AJAR="$BUILD/cli/ajar"
+EVAL="$BUILD/eval/ajar_eval_detection"
+BENCH="$BUILD/bench/ajar_bench"
+DATA=${DOORDETECT:-../shared/datasets/doordetect}
+MODEL=${AJAR_EVAL_MODEL:-models/handle_detector.onnx}
+SPLITS=${DETECTION_EVAL_SPLITS:-test val}
+WORK=out/eval/detection
+SECTION=eval/sections/10_detection.md
+FIG=eval/figures
+THRESH=0.01   # low: AP integrates over the whole ranking
+NMS_IOU=0.5
+MAX_DET=100
+OPERATING=0.25  # the CLI default threshold: the operating point of the detection rate
+mkdir -p "$WORK" eval/sections "$FIG"
+CMDS=()
+run() { CMDS+=("$*"); echo "+ $*" >&2; "$@"; }
+MACHINE="$(uname -srm); $(nproc) CPU cores ($(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'))"
+
+skip() {
+  { echo "## Detection (issue 4)"; echo; echo "Not run: $1"; echo; } > "$SECTION"
+  echo "detection eval skipped: $1" >&2
+  exit 0
+}
+[ -d "$DATA" ] || skip "the DoorDetect dataset is absent (\`$DATA\`; it lives in ../shared, outside the repository)."
+[ -f "$MODEL" ] || skip "the detector model \`$MODEL\` is absent (\`make model\` trains it)."
+for exe in "$AJAR" "$EVAL"; do [ -x "$exe" ] || { echo "missing $exe: build first (make build)" >&2; exit 2; }; done
+
+SPLIT_MD=""
+JSONS=()
+for split in $SPLITS; do
+  [ -d "$DATA/$split/images" ] || { echo "no $DATA/$split/images, skipping $split" >&2; continue; }
+  run "$AJAR" detect "$DATA/$split/images" --model "$MODEL" --threshold "$THRESH" --nms-iou "$NMS_IOU" \
+    --max-detections "$MAX_DET" --out "$WORK/$split.jsonl" 2> "$WORK/$split.log" || true
+  TIMING=$(grep '^detect: .*images/s' "$WORK/$split.log" | tail -1 | sed 's/^detect: //')
+  run "$EVAL" --detections "$WORK/$split.jsonl" --labels "$DATA/$split/labels" --split "$split" \
+    --operating-threshold "$OPERATING" --json "$WORK/$split.json" --md "$WORK/$split.md" > /dev/null
+  JSONS+=(--json "$WORK/$split.json")
+  SPLIT_MD+=$'\n'"### DoorDetect \`$split\` ($(/usr/bin/python3 -c "import json,sys;d=json.load(open(sys.argv[1]));print(d['images'],'images,',d['failed_inputs'],'failed')" "$WORK/$split.json"))"$'\n\n'
+  SPLIT_MD+="$(cat "$WORK/$split.md")"$'\n\n'"\`ajar detect\` on this split: $TIMING."$'\n'
+done
+[ ${#JSONS[@]} -gt 0 ] || skip "no split of $DATA has an images/ folder."
+
+PLOTS=""
+if /usr/bin/python3 -c "import matplotlib" 2>/dev/null; then
+  run /usr/bin/python3 eval/plot_pr.py "${JSONS[@]}" --out-dir "$FIG" > "$WORK/plots.txt"
+  PLOT_CMD="${CMDS[-1]}"
+  PLOTS=$(sed "s|^$FIG/|figures/|" "$WORK/plots.txt" | while read -r f; do echo "![$(basename "$f" .png)]($f)"; done)
+else
+  PLOTS="(matplotlib missing: no plots)"
+  PLOT_CMD="-"
+fi
+
+BENCH_MD="(benchmark not built: \`make bench\` builds $BENCH)"
+if [ -x "$BENCH" ]; then
+  LOAD_BEFORE=$(cut -d' ' -f1-3 /proc/loadavg)
+  export AJAR_MODEL_DIR="$(cd "$(dirname "$MODEL")" && pwd)"  # the bench's model: $AJAR_MODEL_DIR/handle_detector.onnx
+  run "$BENCH" --benchmark_filter='BM_(Detect_Committed|DnnForward_Committed|Preprocess|Postprocess)' \
+    --benchmark_repetitions=5 --benchmark_report_aggregates_only=true --benchmark_format=json \
+    --benchmark_out="$WORK/bench.json" > /dev/null 2>&1 || true
+  BENCH_MD=$(/usr/bin/python3 - "$WORK/bench.json" "$LOAD_BEFORE" <<'PY'
+import json, sys
+try:
+    b = json.load(open(sys.argv[1]))
+except Exception as e:
+    print(f"(benchmark failed: {e})"); sys.exit()
+rows = ["| case | median | unit | counters |", "|---|---:|---|---|"]
+for x in b["benchmarks"]:
+    if x.get("run_type") == "aggregate" and x.get("aggregate_name") == "median":
+        extra = ", ".join(f"{k} {x[k]:.2f}" for k in ("pre_ms", "inference_ms", "post_ms", "input_px") if k in x)
+        rows.append(f"| {x['run_name'].split('/')[0]} | {x['real_time']:.2f} | {x['time_unit']} | {extra} |")
+    elif x.get("error_occurred"):
+        rows.append(f"| {x['name'].split('/')[0]} | skipped | | {x.get('error_message', '')} |")
+ctx = b.get("context", {})
+print("\n".join(rows))
+print()
+print(f"Median of 5 repetitions, wall time (Google Benchmark, {ctx.get('num_cpus', '?')} CPUs, OpenCV dnn CPU backend"
+      f" with its default threads); load average before the run: {sys.argv[2]}. Detect = pre + inference + post;"
+      " DnnForward = bare setInput + forward (the baseline); Preprocess = ours vs LetterboxImage + blobFromImage.")
+PY
+)
+  BENCH_CMD="${CMDS[-1]}"
+fi
+
+TARGETS=$(/usr/bin/python3 - "$WORK/test.json" "$WORK/bench.json" <<'PY'
+import json, os, sys
+def ok(v, t, higher=True):
+    if v is None: return "not measured"
+    good = v >= t if higher else v <= t
+    return ("met" if good else f"missed by {abs(v - t):.3f}")
+try:
+    t = json.load(open(sys.argv[1]))
+except Exception:
+    print("(no test split evaluated)"); sys.exit()
+h = next((c["ap"] for c in t["classes"] if c["class"] == "handle"), None)
+ms = None
+if os.path.exists(sys.argv[2]):
+    try:
+        for x in json.load(open(sys.argv[2]))["benchmarks"]:
+            if x.get("run_name", "").startswith("BM_Detect_Committed") and x.get("aggregate_name") == "median":
+                ms = x["real_time"]
+    except Exception:
+        pass
+print("| target (issue 4) | value | |\n|---|---:|---|")
+print(f"| handle AP@0.5 on test >= 0.55 | {h if h is None else f'{h:.3f}'} | {ok(h, 0.55)} |")
+m = t["map"]
+print(f"| 4-class mAP@0.5 on test >= 0.45 (YOLOv3 baseline 45 %) | {m if m is None else f'{m:.3f}'} | {ok(m, 0.45)} |")
+print(f"| median ms per image (Detect, input size of the model) <= 30 | {ms if ms is None else f'{ms:.1f}'} | {ok(ms, 30.0, False)} |")
+PY
+)
+
+SIDE="${MODEL%.onnx}.json"
+MODEL_INFO="\`$MODEL\` ($(du -h "$MODEL" | cut -f1), sha256 $(sha256sum "$MODEL" | cut -c1-12))"
+[ -f "$SIDE" ] && MODEL_INFO+=", sidecar: $(/usr/bin/python3 -c "import json,sys;d=json.load(open(sys.argv[1]));print('input', d.get('input_size'), 'px, layout', d.get('layout'))" "$SIDE")"
+{
+  echo "## Detection (issue 4)"
+  echo
+  echo "Model: $MODEL_INFO; model card \`models/README.md\`."
+  echo
+  echo "Protocol (DESIGN §6): \`ajar detect\` (letterbox top-left, RGB/255, class-aware NMS IoU $NMS_IOU,"
+  echo "score > $THRESH, at most $MAX_DET boxes per image, boxes clipped to the image). AP@0.5: VOC devkit"
+  echo "matching (detections by decreasing score; the best-IoU label of the class is a true positive when"
+  echo "IoU >= 0.5 and not yet matched), all-point interpolated area under the precision envelope; mAP = mean"
+  echo "over the four classes. Recognition rate (Klingbeil et al., Table II): over images with a labelled"
+  echo "handle, the top-scoring handle box has IoU > 0.5 with one. Detection rate (KMR iiwa §II-B): the"
+  echo "highest-confidence handle box with score >= $OPERATING (ties: larger area) has IoU >= 0.5 with a"
+  echo "labelled handle; false alarms count images without a labelled handle where a box is selected."
+  echo "Labels are DoorDetect's as shipped (incomplete in places, not fixed)."
+  echo
+  echo "$TARGETS"
+  echo "$SPLIT_MD"
+  echo "### Precision-recall"
+  echo
+  echo "$PLOTS"
+  echo
+  echo "Made by: \`$PLOT_CMD\`"
+  echo
+  echo "### Speed"
+  echo
+  echo "$BENCH_MD"
+  echo
+  [ -n "${BENCH_CMD:-}" ] && echo "Made by: \`$BENCH_CMD\`" && echo
+  echo "### Commands"
+  echo
+  echo '```'
+  printf '%s\n' "${CMDS[@]}"
+  echo '```'
+  echo
+  echo "Machine: $MACHINE, shared with other jobs (training) while this ran."
+  echo
+} > "$SECTION"
+echo "wrote $SECTION" >&2
