@@ -37,6 +37,13 @@ if(AJAR_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
 endif()
+# Optional ViSP controller component (issue 6): built only when ViSP (libvisp-dev) is found.
+if(AJAR_WITH_VISP)
+  find_package(VISP QUIET)
+  if(VISP_FOUND)
+    add_subdirectory(examples/visp_pbvs)
+  endif()
+endif()
 
 # Package export: find_package(ajar) + target_link_libraries(x ajar::ajar).
 include(CMakePackageConfigHelpers)

@@ -25,6 +25,7 @@ void LineMatchOptions::Validate() const {
   if (!(min_overlap >= 0 && min_overlap <= 1)) throw std::invalid_argument("LineMatchOptions.min_overlap must be in [0, 1]");
   if (!(min_depth_m > 0 && max_depth_m > min_depth_m)) throw std::invalid_argument("LineMatchOptions.min_depth_m/max_depth_m: need 0 < min < max");
   if (!(min_plane_angle_rad >= 0)) throw std::invalid_argument("LineMatchOptions.min_plane_angle_rad must be >= 0");
+  if (!(max_grey_diff > 0)) throw std::invalid_argument("LineMatchOptions.max_grey_diff must be > 0");
 }
 
 void DoorAxisOptions::Validate() const {
@@ -168,8 +169,32 @@ std::vector<LineSegment2d> DetectLineSegments(const cv::Mat& image, const std::v
   std::vector<LineSegment2d> out;
   for (const Fit& f : kept) {
     LineSegment2d s;
-    s.a = f.c + f.tmin * f.d;
-    s.b = f.c + f.tmax * f.d;
+    // Orient every segment downward-ish (a above b) so "left/right side" means the same in both images.
+    Eigen::Vector2d d = f.d;
+    double t0 = f.tmin, t1 = f.tmax;
+    if (d.y() < 0 || (d.y() == 0 && d.x() < 0)) {
+      d = -d;
+      std::swap(t0, t1);
+      t0 = -t0;
+      t1 = -t1;
+    }
+    s.a = f.c + t0 * d;
+    s.b = f.c + t1 * d;
+    const Eigen::Vector2d n(d.y(), -d.x());  // left of a → b in image coordinates (y down)
+    double gl = 0, gr = 0;
+    int cnt = 0;
+    for (int k = 1; k < 20; ++k) {
+      const Eigen::Vector2d q = s.a + (s.b - s.a) * (k / 20.0);
+      const Eigen::Vector2d ql = q + 3.0 * n, qr = q - 3.0 * n;
+      if (ql.x() < 0 || ql.y() < 0 || qr.x() < 0 || qr.y() < 0 || ql.x() >= gray.cols - 1 || qr.x() >= gray.cols - 1 ||
+          ql.y() >= gray.rows - 1 || qr.y() >= gray.rows - 1)
+        continue;
+      gl += gray.at<uchar>(cvRound(ql.y()), cvRound(ql.x()));
+      gr += gray.at<uchar>(cvRound(qr.y()), cvRound(qr.x()));
+      ++cnt;
+    }
+    s.grey_left = cnt ? gl / cnt : 0;
+    s.grey_right = cnt ? gr / cnt : 0;
     s.support_px = f.n;
     s.rms_px = f.rms;
     out.push_back(s);
@@ -212,6 +237,8 @@ std::vector<StereoLine> MatchStereoLines(const Rig& rig, const std::vector<LineS
       const LineSegment2d& R = right[j];
       const double ang = std::acos(std::clamp(std::abs(L.Direction().dot(R.Direction())), 0.0, 1.0));
       if (ang > o.max_angle_rad) continue;
+      const double grey = std::abs(L.grey_left - R.grey_left) + std::abs(L.grey_right - R.grey_right);
+      if (grey > 2 * o.max_grey_diff) continue;
       const double ry0 = std::min(R.a.y(), R.b.y()), ry1 = std::max(R.a.y(), R.b.y());
       const double ov = std::min(ly1, ry1) - std::max(ly0, ry0);
       const double overlap = ov / std::max(1.0, std::min(ly1 - ly0, ry1 - ry0));
@@ -233,7 +260,7 @@ std::vector<StereoLine> MatchStereoLines(const Rig& rig, const std::vector<LineS
       if (((*rig.right_from_left) * mid).z() <= 0) continue;
       // Ends of a true match coincide along the epipolar direction: penalise end offsets.
       const double end_cost = (std::abs(ly0 - ry0) + std::abs(ly1 - ry1)) / std::max(1.0, ly1 - ly0);
-      Cand c{i, j, ang / o.max_angle_rad + (1.0 - overlap) + end_cost, sl};
+      Cand c{i, j, ang / o.max_angle_rad + (1.0 - overlap) + end_cost + grey / o.max_grey_diff, sl};
       cands.push_back(std::move(c));
     }
   }

@@ -84,6 +84,21 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
     if (out.normal_at_handle) {
       if (!closed_normal_) closed_normal_ = out.normal_at_handle;
       out.angle_rad = ApertureAngle(*out.normal_at_handle, *closed_normal_);
+      // A lever lies in a plane parallel to the door face and is horizontal: with N_p known, the
+      // handle direction is up × N_p (sign of the measured one), far better than the direction
+      // between the two triangulated blob ends (whose I_p end sits on the rosette, behind the lever).
+      if (out.track.handle_axis && options_.handle_axis_from_normal) {
+        Eigen::Vector3d x = ax.direction.cross(*out.normal_at_handle);
+        if (x.norm() > 1e-6) {
+          x.normalize();
+          if (x.dot(*out.track.handle_axis) < 0) x = -x;
+          const std::optional<double> off = tracker_.midpoint_offset_m();
+          if (out.track.far_end && off && tracker_.options().midpoint_from_far_end) out.track.mp = *out.track.far_end - *off * x;
+          else if (out.track.status == "measured" && out.track.ip && off && !tracker_.options().midpoint_from_far_end)
+            out.track.mp = *out.track.ip + *off * x;
+          out.track.handle_axis = x;
+        }
+      }
       if (out.track.mp && out.track.handle_axis)
         out.camera_from_task = ArmarTaskFrame(*out.track.mp, *out.normal_at_handle, *out.track.handle_axis);
     }

@@ -225,7 +225,9 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
           learned_offset_m_ = 0.5 * s[s.size() / 2];
         }
         out.handle_axis = axis;
-        out.mp = *m->ip + learned_offset_m_.value_or(0.5 * length) * (*axis);
+        out.far_end = m->other;
+        const double off = learned_offset_m_.value_or(0.5 * length);
+        out.mp = options_.midpoint_from_far_end ? Eigen::Vector3d(*m->other - off * (*axis)) : Eigen::Vector3d(*m->ip + off * (*axis));
       } else {
         out.mp = m->ip;  // round blob (knob): I_p = M_p
       }

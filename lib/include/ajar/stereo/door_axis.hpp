@@ -22,6 +22,9 @@ struct LineSegment2d {
   Eigen::Vector2d a = Eigen::Vector2d::Zero(), b = Eigen::Vector2d::Zero();  ///< end points
   int support_px = 0;      ///< edge pixels of the least-squares fit
   double rms_px = 0.0;     ///< RMS distance of those pixels from the line
+  /// Mean grey level 3 px to the left / right of the segment (seen along a → b): its appearance
+  /// for left/right matching (parallel door, casing and wall edges differ in their two sides).
+  double grey_left = 0.0, grey_right = 0.0;
   double Length() const { return (b - a).norm(); }
   Eigen::Vector2d Direction() const { return (b - a).normalized(); }
 };
@@ -64,6 +67,7 @@ struct LineMatchOptions {
   double min_overlap = 0.5;          ///< overlap of the pair along the epipolar (row) direction, fraction
   double min_depth_m = 0.3, max_depth_m = 6.0;  ///< depth of the 3D line's mid point
   double min_plane_angle_rad = 0.02; ///< the two planes must cross at least at this angle
+  double max_grey_diff = 40.0;       ///< side grey levels of a pair within this (8-bit levels)
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };

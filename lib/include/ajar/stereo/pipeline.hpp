@@ -22,6 +22,9 @@ struct StereoPipelineOptions {
   DoorAxisOptions axis;
   int axis_window = 5;            ///< stereo pairs whose hinge edges are refined together (Ceres)
   bool axis_every_frame = false;  ///< re-estimate the axis on every pair (`ajar axis`) instead of keeping it
+  /// Once N_p is known, take the handle direction as up × N_p (horizontal lever in the door plane)
+  /// and recompute M_p along it (beyond the paper; ARMAR's x-axis is "parallel to the handle").
+  bool handle_axis_from_normal = true;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };

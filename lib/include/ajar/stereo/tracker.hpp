@@ -33,9 +33,13 @@ struct HandleTrackerOptions {
   /// Γ_R in the left image: unit direction from the door centre toward the hinge axis (ARMAR
   /// §II-C); I_p is the blob end opposite to it. Default: hinge on the left, (-1, 0).
   Eigen::Vector2d gamma_r_img = Eigen::Vector2d(-1.0, 0.0);
-  /// I_p → M_p offset along the handle, metres (ARMAR: "an offset acquired from the model").
+  /// Offset to M_p along the handle, metres (ARMAR: "an offset acquired from the model").
   /// Unset: half the median measured handle length over the first `learn_frames` stereo measurements.
   std::optional<double> midpoint_offset_m;
+  /// Beyond the paper: measure the offset from the blob's far end (the lever tip, toward Γ_R)
+  /// instead of from I_p. The I_p end of a lever blob includes the rosette and the neck, which
+  /// stand out beyond the lever's own end in oblique views; the tip is clean.
+  bool midpoint_from_far_end = true;
   int learn_frames = 10;         ///< frames used to learn the offset and the blob's appearance
   double measured_sigma_m = 0.005;          ///< σ of a measured M_p, metres (covariance)
   double measured_sigma_rad = 0.05;         ///< σ of a measured orientation, radians
@@ -57,6 +61,7 @@ struct HandleTrack {
   std::optional<Eigen::Vector2d> ip_img_right;                   ///< I_p in the right image (measured stereo)
   std::optional<Eigen::Vector2d> other_end_img;                  ///< the blob's other end, left image
   std::optional<Eigen::Vector3d> ip, mp, handle_axis;            ///< metres / unit, camera frame (stereo)
+  std::optional<Eigen::Vector3d> far_end;                        ///< the blob's other end (lever tip), metres
   int frames_unmeasured = 0;     ///< consecutive frames without a measurement
   double sigma_m = 0.0;          ///< current position σ, metres
   double sigma_rad = 0.0;        ///< current orientation σ, radians

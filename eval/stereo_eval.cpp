@@ -1,0 +1,475 @@
+// Stereo evaluation (issue 6, DESIGN §6): tracker vs OpenCV CSRT/KCF and ViSP vpDot2 on synthetic
+// stereo sequences with hand occlusion and covered cameras; door axis vs image noise; vision/force
+// task-frame fusion with a simulated noisy hand trajectory. Writes a markdown fragment, CSVs and
+// PNG plots. Built and run by eval/run_stereo.sh.
+//   stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N]
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <iostream>
+#include <map>
+#include <numeric>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/tracking.hpp>
+#include <random>
+#include <sstream>
+#include <string>
+#include <vector>
+#include <visp3/blob/vpDot2.h>
+#include <visp3/core/vpImage.h>
+
+#include "ajar/fusion/fusion.hpp"
+#include "ajar/stereo/door_axis.hpp"
+#include "ajar/stereo/pipeline.hpp"
+#include "ajar/stereo/tracker.hpp"
+#include "ajar/synth/generator.hpp"
+
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+using ajar::stereo::Line3d;
+
+namespace {
+double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
+double Median(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[v.size() / 2];
+}
+double Mean(const std::vector<double>& v) { return v.empty() ? NAN : std::accumulate(v.begin(), v.end(), 0.0) / v.size(); }
+double P90(std::vector<double> v) {
+  if (v.empty()) return NAN;
+  std::sort(v.begin(), v.end());
+  return v[std::min(v.size() - 1, static_cast<size_t>(0.9 * v.size()))];
+}
+std::string F(double x, int p = 2) {
+  if (!std::isfinite(x)) return "–";
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(p) << x;
+  return s.str();
+}
+double Deg(double r) { return r * 180.0 / M_PI; }
+
+struct Truth {
+  bool has = false;
+  Eigen::Vector2d ip_img, box_centre;
+  ajar::Box2d box;
+  Eigen::Vector3d mp, ip, axis;
+  double visible = 0;
+  bool hand = false, covered = false;
+  Eigen::Vector3d hinge_point, hinge_dir, normal;
+  std::string hinge_side;
+};
+
+Truth GetTruth(const ajar::synth::SynthFrame& f) {
+  Truth t;
+  const auto& objs = *f.truth.objects;
+  const ajar::ObjectResult& o = objs.front();
+  t.visible = o.visible.value_or(0);
+  t.has = o.ip_img.has_value() && o.box.has_value();
+  if (o.ip_img) t.ip_img = *o.ip_img;
+  if (o.box) {
+    t.box = *o.box;
+    t.box_centre = o.box->Centre();
+  }
+  t.mp = o.mp.value_or(Eigen::Vector3d::Zero());
+  t.ip = o.ip.value_or(t.mp);
+  t.axis = o.handle_axis.value_or(Eigen::Vector3d::UnitX());
+  for (const auto& e : f.scene.events) {
+    if (e == "hand") t.hand = true;
+    if (e == "covered") t.covered = true;
+  }
+  const ajar::DoorResult& d = *f.truth.door;
+  t.hinge_point = d.hinge_point.value_or(Eigen::Vector3d::Zero());
+  t.hinge_dir = d.hinge_direction.value_or(Eigen::Vector3d(0, -1, 0));
+  t.normal = d.normal_at_handle.value_or(Eigen::Vector3d(0, 0, -1));
+  t.hinge_side = d.extra.value("hinge_side", std::string("left"));
+  return t;
+}
+
+ajar::synth::SynthOptions SeqOptions(int frames, std::uint64_t seed, double dmin, double dmax, double noise, bool events) {
+  ajar::synth::SynthOptions o;
+  o.frames = frames;
+  o.seed = seed;
+  o.sensors.stereo = true;
+  o.sequence.enabled = true;
+  o.sequence.events = events;
+  o.sequence.final_angle_rad = 0.9;  // keep the handle in view most of the run
+  o.scene.kind = ajar::synth::SceneKind::kDoor;
+  o.scene.min_distance_m = dmin;
+  o.scene.max_distance_m = dmax;
+  o.scene.glass_probability = 0.0;
+  o.render.image_noise_sigma = noise;
+  return o;
+}
+
+// A simple line plot (OpenCV): series of (x, y), NaN = gap.
+void Plot(const fs::path& path, const std::string& title, const std::string& ylabel,
+          const std::vector<std::pair<std::string, std::vector<double>>>& series, double ymax) {
+  const int W = 900, H = 420, L = 70, R = 20, T = 40, B = 50;
+  cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
+  size_t n = 0;
+  for (const auto& s : series) n = std::max(n, s.second.size());
+  const cv::Scalar cols[] = {cv::Scalar(200, 60, 0), cv::Scalar(0, 140, 255), cv::Scalar(0, 160, 0), cv::Scalar(180, 0, 180),
+                             cv::Scalar(0, 0, 200)};
+  cv::rectangle(img, cv::Point(L, T), cv::Point(W - R, H - B), cv::Scalar(0, 0, 0));
+  for (int k = 0; k <= 4; ++k) {
+    const int y = H - B - k * (H - B - T) / 4;
+    cv::putText(img, F(ymax * k / 4, 1), cv::Point(8, y + 4), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0));
+    cv::line(img, cv::Point(L, y), cv::Point(W - R, y), cv::Scalar(220, 220, 220));
+  }
+  auto X = [&](size_t i) { return L + static_cast<int>((W - L - R) * (n > 1 ? i / double(n - 1) : 0)); };
+  auto Y = [&](double v) { return H - B - static_cast<int>((H - B - T) * std::min(1.0, v / ymax)); };
+  for (size_t s = 0; s < series.size(); ++s) {
+    const auto& v = series[s].second;
+    for (size_t i = 1; i < v.size(); ++i)
+      if (std::isfinite(v[i - 1]) && std::isfinite(v[i]))
+        cv::line(img, cv::Point(X(i - 1), Y(v[i - 1])), cv::Point(X(i), Y(v[i])), cols[s % 5], 2, cv::LINE_AA);
+    cv::putText(img, series[s].first, cv::Point(L + 10 + 180 * static_cast<int>(s), T - 10), cv::FONT_HERSHEY_SIMPLEX, 0.5,
+                cols[s % 5], 2);
+  }
+  cv::putText(img, title, cv::Point(L, H - 15), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0));
+  cv::putText(img, ylabel, cv::Point(8, T - 10), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0));
+  cv::imwrite(path.string(), img);
+}
+
+struct BaselineStats {
+  std::vector<double> err_px, ms;
+  int lost = 0, frames = 0;
+};
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc < 2) {
+    std::cerr << "usage: stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N]\n";
+    return 2;
+  }
+  const fs::path out = argv[1];
+  int frames = 120, axis_frames = 8;
+  std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
+  for (int i = 2; i + 1 < argc; i += 2) {
+    const std::string k = argv[i];
+    if (k == "--frames") frames = std::stoi(argv[i + 1]);
+    else if (k == "--axis-frames") axis_frames = std::stoi(argv[i + 1]);
+    else if (k == "--seeds") {
+      seeds.clear();
+      std::stringstream ss(argv[i + 1]);
+      std::string t;
+      while (std::getline(ss, t, ',')) seeds.push_back(std::stoull(t));
+    }
+  }
+  fs::create_directories(out);
+  std::ostringstream md;
+
+  // ---------------------------------------------------------------- tracking
+  md << "### Handle tracker (ARMAR power image) vs CSRT, KCF, vpDot2\n\n";
+  md << "Synthetic door sequences (`--sequence`, stereo 640×480, f = 525 px, baseline 9 cm, camera 0.7–1.2 m from the "
+        "handle, door opening to 52°, hand occluder over 12–30 % and both cameras covered over 40–55 % of the frames), "
+        << frames << " frames each, seeds ";
+  for (size_t i = 0; i < seeds.size(); ++i) md << (i ? ", " : "") << seeds[i];
+  md << " (development used 101, 1, 7). All trackers start from the truth box / I_p of frame 0 on the same left images. "
+        "ajar runs the StereoPipeline (tracker + door axis from the first 5 pairs, N_p, task frame) with the hinge side (Γ_R) "
+        "and the model offset tip → M_p taken from the scene model (ARMAR takes both from its world model); its times are "
+        "per stereo pair (both images) on the frames without the axis step, the baselines' per left image.\n\n";
+  struct SeqRow {
+    std::uint64_t seed;
+    int n, measured = 0, predicted = 0, lost = 0;
+    std::vector<double> ip_err, centre_err, mp_err, ms_roi, ms_all, tip_err;
+    std::vector<int> reacq;
+    BaselineStats csrt, kcf, dot;
+  };
+  std::vector<SeqRow> rows;
+  std::vector<double> plot_ours, plot_csrt, plot_kcf, plot_dot;
+  std::vector<double> fusion_vis, fusion_force, fusion_fused, fusion_gain;
+  for (std::uint64_t seed : seeds) {
+    const auto opt = SeqOptions(frames, seed, 0.7, 1.2, 1.5, true);
+    const auto srig = ajar::synth::MakeSynthRig(opt);
+    std::vector<ajar::synth::SynthFrame> seq;
+    seq.reserve(frames);
+    for (int f = 0; f < frames; ++f) seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
+    std::cerr << "seed " << seed << ": rendered " << frames << " frames\n";
+    SeqRow row;
+    row.seed = seed;
+    row.n = frames;
+    const Truth t0 = GetTruth(seq[0]);
+    ajar::stereo::StereoPipelineOptions po;
+    po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
+    // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
+    const auto& tobj = seq[0].truth.objects->front();
+    if (tobj.ends && tobj.mp) po.tracker.midpoint_offset_m = ((*tobj.ends)[1] - *tobj.mp).norm();
+    ajar::stereo::StereoPipeline pipeline(srig.rig, po);
+    pipeline.InitBox(t0.box);
+    // Baselines.
+    cv::Ptr<cv::Tracker> csrt = cv::TrackerCSRT::create(), kcf = cv::TrackerKCF::create();
+    const cv::Rect box0(cvRound(t0.box.x), cvRound(t0.box.y), std::max(4, cvRound(t0.box.w)), std::max(4, cvRound(t0.box.h)));
+    csrt->init(seq[0].left.bgr, box0);
+    kcf->init(seq[0].left.bgr, box0);
+    vpDot2 dot;
+    dot.setGraphics(false);
+    bool dot_ok = false;
+    auto to_visp = [](const cv::Mat& bgr) {
+      cv::Mat g;
+      cv::cvtColor(bgr, g, cv::COLOR_BGR2GRAY);
+      vpImage<unsigned char> I(g.rows, g.cols);
+      std::memcpy(I.bitmap, g.data, g.total());
+      return I;
+    };
+    {
+      vpImage<unsigned char> I = to_visp(seq[0].left.bgr);
+      // vpDot2 needs a seed pixel inside the blob: the darkest pixel of the truth box.
+      cv::Mat g;
+      cv::cvtColor(seq[0].left.bgr(box0 & cv::Rect(0, 0, 640, 480)), g, cv::COLOR_BGR2GRAY);
+      cv::Point mn;
+      cv::minMaxLoc(g, nullptr, nullptr, &mn, nullptr);
+      try {
+        dot.initTracking(I, vpImagePoint(box0.y + mn.y, box0.x + mn.x));
+        dot_ok = true;
+      } catch (...) {
+        dot_ok = false;
+      }
+    }
+    std::optional<int> event_end;
+    bool prev_event = false;
+    std::vector<ajar::fusion::TimedPosition> hand;
+    std::mt19937 rng(static_cast<unsigned>(seed));
+    std::normal_distribution<double> hn(0.0, 0.008);
+    auto in_view_now = [&](int f) {
+      const Truth t = GetTruth(seq[f]);
+      return t.has && t.visible > 0.5 && !t.hand && !t.covered;
+    };
+    for (int f = 0; f < frames; ++f) {
+      const Truth t = GetTruth(seq[f]);
+      const bool event = t.hand || t.covered;
+      if (prev_event && !event) event_end = f;
+      prev_event = event;
+      const auto a = Clock::now();
+      const ajar::stereo::StereoFrame sf = pipeline.Update(seq[f].left.bgr, seq[f].right->bgr);
+      const double ms = Ms(a, Clock::now());
+      const ajar::stereo::HandleTrack& tr = sf.track;
+      if (!sf.axis_step) row.ms_all.push_back(ms);
+      if (!sf.axis_step && tr.searched.radius_px > 0 && tr.status == "measured") row.ms_roi.push_back(ms);
+      if (std::getenv("STEREO_EVAL_DEBUG")) std::cerr << "F" << f << " " << tr.status << " " << tr.reason << " mp_err " << (tr.mp ? 1000 * (*tr.mp - t.mp).norm() : -1.0) << " vis " << t.visible << (sf.axis ? " axis" : "") << "\n";
+      if (std::getenv("STEREO_EVAL_DEBUG") && f < 4 && tr.other_end_img && tr.far_end && tr.mp) {
+        const auto& to2 = seq[f].truth.objects->front();
+        std::cerr << "f" << f << " tip_img " << tr.other_end_img->transpose() << " truth " << srig.rig.left.Project((*to2.ends)[1])->transpose()
+                  << " far3d " << tr.far_end->transpose() << " truth " << (*to2.ends)[1].transpose() << " mp " << tr.mp->transpose()
+                  << " truth " << to2.mp->transpose() << " axis " << tr.handle_axis->transpose() << " truth " << to2.handle_axis->transpose()
+                  << " np " << sf.normal_at_handle.value_or(Eigen::Vector3d::Zero()).transpose() << "\n";
+      }
+      if (tr.status == "measured" && in_view_now(f) && tr.other_end_img && tobj.ends) {
+        if (const auto tip = srig.rig.left.Project((*seq[f].truth.objects->front().ends)[1]))
+          row.tip_err.push_back((*tr.other_end_img - *tip).norm());
+      }
+      if (tr.status == "measured") ++row.measured;
+      else if (tr.status == "predicted") ++row.predicted;
+      else ++row.lost;
+      if (event_end && tr.status == "measured" && t.visible > 0.5) {
+        row.reacq.push_back(f - *event_end);
+        event_end.reset();
+      }
+      const bool in_view = t.has && t.visible > 0.5 && !event;
+      double e_ours = NAN;
+      if (in_view && tr.status == "measured") {
+        row.ip_err.push_back((tr.ip_img - t.ip_img).norm());
+        if (tr.left_blob >= 0) {
+          e_ours = (tr.left_blobs[tr.left_blob].centroid - t.box_centre).norm();
+          row.centre_err.push_back(e_ours);
+        }
+        if (tr.mp) row.mp_err.push_back(1000 * (*tr.mp - t.mp).norm());
+      }
+      plot_ours.push_back(e_ours);
+      // Baselines (frame 0 is the init frame).
+      auto run_cv = [&](cv::Ptr<cv::Tracker>& trk, BaselineStats& st, std::vector<double>* plot) {
+        if (f == 0) return;
+        cv::Rect r;
+        const auto b = Clock::now();
+        const bool ok = trk->update(seq[f].left.bgr, r);
+        st.ms.push_back(Ms(b, Clock::now()));
+        ++st.frames;
+        double e = NAN;
+        if (!ok) ++st.lost;
+        else if (in_view) {
+          e = (Eigen::Vector2d(r.x + 0.5 * r.width - 0.5, r.y + 0.5 * r.height - 0.5) - t.box_centre).norm();
+          st.err_px.push_back(e);
+        }
+        if (plot) plot->push_back(e);
+      };
+      if (f == 0) {
+        plot_csrt.push_back(NAN);
+        plot_kcf.push_back(NAN);
+        plot_dot.push_back(NAN);
+      }
+      run_cv(csrt, row.csrt, &plot_csrt);
+      run_cv(kcf, row.kcf, &plot_kcf);
+      if (f > 0) {
+        vpImage<unsigned char> I = to_visp(seq[f].left.bgr);
+        double e = NAN;
+        ++row.dot.frames;
+        const auto b = Clock::now();
+        bool ok = dot_ok;
+        if (dot_ok) {
+          try {
+            dot.track(I);
+          } catch (...) {
+            ok = false;
+          }
+        }
+        row.dot.ms.push_back(Ms(b, Clock::now()));
+        if (!ok) ++row.dot.lost;
+        else if (in_view) {
+          e = (Eigen::Vector2d(dot.getCog().get_u(), dot.getCog().get_v()) - t.box_centre).norm();
+          row.dot.err_px.push_back(e);
+        }
+        plot_dot.push_back(e);
+      }
+      // Fusion inputs: vision = tracker M_p; force = a noisy hand trajectory at the truth M_p.
+      if (seed == seeds.front()) {
+        const double ts = f / 15.0;
+        hand.push_back({ts, t.mp + Eigen::Vector3d(hn(rng), hn(rng), hn(rng))});
+        // Force/kinematic estimate: the mean of the last hand samples (the hand holds the handle).
+        ajar::PoseWithCovariance force, vision;
+        Eigen::Vector3d fp = Eigen::Vector3d::Zero();
+        const int k0 = std::max(0, static_cast<int>(hand.size()) - 4);
+        for (size_t k = k0; k < hand.size(); ++k) fp += hand[k].p;
+        fp /= static_cast<double>(hand.size() - k0);
+        force.position = fp;
+        if (tr.mp && t.visible > 0.0) {
+          vision.position = *tr.mp;
+          const auto fused = ajar::fusion::FuseTaskFrames(vision, force);
+          fusion_vis.push_back(1000 * (vision.position - t.mp).norm());
+          fusion_force.push_back(1000 * (force.position - t.mp).norm());
+          fusion_fused.push_back(1000 * (fused.pose.position - t.mp).norm());
+          fusion_gain.push_back(fused.vision_gain);
+        }
+      }
+    }
+    rows.push_back(std::move(row));
+  }
+  md << "| seed | frames | measured / predicted / lost | I_p err px (median, p90) | far-end (tip) err px (median) | blob-centre err px (median) | "
+        "M_p err mm (median, p90) | re-acquired after (frames) | ms/pair ROI (median) | ms/pair all (median) |\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|\n";
+  std::vector<double> all_ip, all_c, all_mp, all_roi, all_csrt_e, all_kcf_e, all_dot_e, all_csrt_ms, all_kcf_ms, all_dot_ms;
+  std::vector<int> all_reacq;
+  int csrt_lost = 0, kcf_lost = 0, dot_lost = 0, base_frames = 0;
+  for (const auto& r : rows) {
+    std::string re;
+    for (int x : r.reacq) re += (re.empty() ? "" : ", ") + std::to_string(x);
+    md << "| " << r.seed << " | " << r.n << " | " << r.measured << " / " << r.predicted << " / " << r.lost << " | "
+       << F(Median(r.ip_err), 1) << ", " << F(P90(r.ip_err), 1) << " | " << F(Median(r.tip_err), 1) << " | " << F(Median(r.centre_err), 1) << " | "
+       << F(Median(r.mp_err), 1) << ", " << F(P90(r.mp_err), 1) << " | " << (re.empty() ? "–" : re) << " | "
+       << F(Median(r.ms_roi), 3) << " | " << F(Median(r.ms_all), 3) << " |\n";
+    all_ip.insert(all_ip.end(), r.ip_err.begin(), r.ip_err.end());
+    all_c.insert(all_c.end(), r.centre_err.begin(), r.centre_err.end());
+    all_mp.insert(all_mp.end(), r.mp_err.begin(), r.mp_err.end());
+    all_roi.insert(all_roi.end(), r.ms_roi.begin(), r.ms_roi.end());
+    all_reacq.insert(all_reacq.end(), r.reacq.begin(), r.reacq.end());
+    all_csrt_e.insert(all_csrt_e.end(), r.csrt.err_px.begin(), r.csrt.err_px.end());
+    all_kcf_e.insert(all_kcf_e.end(), r.kcf.err_px.begin(), r.kcf.err_px.end());
+    all_dot_e.insert(all_dot_e.end(), r.dot.err_px.begin(), r.dot.err_px.end());
+    all_csrt_ms.insert(all_csrt_ms.end(), r.csrt.ms.begin(), r.csrt.ms.end());
+    all_kcf_ms.insert(all_kcf_ms.end(), r.kcf.ms.begin(), r.kcf.ms.end());
+    all_dot_ms.insert(all_dot_ms.end(), r.dot.ms.begin(), r.dot.ms.end());
+    csrt_lost += r.csrt.lost;
+    kcf_lost += r.kcf.lost;
+    dot_lost += r.dot.lost;
+    base_frames += r.csrt.frames;
+  }
+  md << "\nSide by side (all sequences; 2D centre error = tracked centre vs the truth box centre on in-view frames "
+        "without an event; ajar: the chosen blob's centroid, from a stereo pair):\n\n";
+  md << "| tracker | 2D centre err px (median, p90) | frames reported lost / failed | ms per frame (median) |\n|---|---|---|---|\n";
+  md << "| ajar HandleTracker (ROI, stereo pair) | " << F(Median(all_c), 1) << ", " << F(P90(all_c), 1) << " | "
+     << [&] { int l = 0; for (auto& r : rows) l += r.lost; return l; }() << " lost (predicted: "
+     << [&] { int l = 0; for (auto& r : rows) l += r.predicted; return l; }() << ") | " << F(Median(all_roi), 3) << " |\n";
+  md << "| OpenCV CSRT (left image) | " << F(Median(all_csrt_e), 1) << ", " << F(P90(all_csrt_e), 1) << " | " << csrt_lost << " / "
+     << base_frames << " | " << F(Median(all_csrt_ms), 3) << " |\n";
+  md << "| OpenCV KCF (left image) | " << F(Median(all_kcf_e), 1) << ", " << F(P90(all_kcf_e), 1) << " | " << kcf_lost << " / "
+     << base_frames << " | " << F(Median(all_kcf_ms), 3) << " |\n";
+  md << "| ViSP vpDot2 (left image) | " << F(Median(all_dot_e), 1) << ", " << F(P90(all_dot_e), 1) << " | " << dot_lost << " / "
+     << base_frames << " | " << F(Median(all_dot_ms), 3) << " |\n\n";
+  const double speedup = Median(all_csrt_ms) / Median(all_roi);
+  md << "Targets: median ≤ 1 ms per pair in ROI mode: **" << F(Median(all_roi), 3) << " ms** ("
+     << (Median(all_roi) <= 1.0 ? "met" : "missed") << "); ≥ 10× faster than CSRT: **" << F(speedup, 1) << "×** ("
+     << (speedup >= 10 ? "met" : "missed") << ") with " << (Median(all_c) <= Median(all_csrt_e) ? "lower or equal" : "higher")
+     << " 2D error; re-acquired within 2 frames: **" << [&] {
+          int ok = 0;
+          for (int x : all_reacq) ok += x <= 2;
+          return std::to_string(ok) + " of " + std::to_string(all_reacq.size());
+        }() << "** events; in-view M_p error ≤ 10 mm: median **" << F(Median(all_mp), 1) << " mm** ("
+     << (Median(all_mp) <= 10 ? "met" : "missed") << "). I_p error vs truth median " << F(Median(all_ip), 1)
+     << " px: the truth I_p is the lever's latch-side end, while ARMAR's I_p is the blob's farthest pixel, which "
+        "includes the rosette (larger than the lever) — a definitional offset of about the rosette-minus-lever radius.\n\n";
+  Plot(out / "tracking_error.png", "frame (seed " + std::to_string(seeds.front()) + ")", "2D centre error px",
+       {{"ajar", std::vector<double>(plot_ours.begin(), plot_ours.begin() + frames)},
+        {"CSRT", std::vector<double>(plot_csrt.begin(), plot_csrt.begin() + frames)},
+        {"KCF", std::vector<double>(plot_kcf.begin(), plot_kcf.begin() + frames)},
+        {"vpDot2", std::vector<double>(plot_dot.begin(), plot_dot.begin() + frames)}},
+       40.0);
+  md << "![tracking error](figures/stereo_tracking_error.png)\n\n";
+
+  // ---------------------------------------------------------------- axis
+  md << "### Door axis (line planes) vs image noise\n\n";
+  md << "Door sequences without events, camera 1.4–1.6 m from the handle, first " << axis_frames
+     << " frames of each of the seeds above (door 0–" << "few degrees open), `ajar axis` pipeline (axis on every pair, "
+        "hinge side auto). Errors: hinge direction (°), hinge position = distance between the estimated and the true "
+        "axis at handle height (mm), N_p vs the door's face normal (°), time of EstimateDoorAxis per pair.\n\n";
+  md << "| image noise σ (levels) | pairs | axis found | direction err ° (median, p90) | position err mm (median, p90) | "
+        "N_p err ° (median, p90) | ms/pair (median) |\n|---|---|---|---|---|---|---|\n";
+  for (double noise : {0.5, 1.5, 3.0, 5.0}) {
+    std::vector<double> de, pe, ne, ms;
+    int pairs = 0, found = 0;
+    for (std::uint64_t seed : seeds) {
+      const auto opt = SeqOptions(std::max(axis_frames, 10) * 10, seed, 1.4, 1.6, noise, false);
+      const auto srig = ajar::synth::MakeSynthRig(opt);
+      ajar::stereo::StereoPipelineOptions po;
+      po.axis_every_frame = true;
+      ajar::stereo::StereoPipeline pipe(srig.rig, po);
+      for (int f = 0; f < axis_frames; ++f) {
+        const auto fr = ajar::synth::RenderSynthFrame(opt, srig, f);
+        const Truth t = GetTruth(fr);
+        if (f == 0) pipe.InitBox(t.box);
+        const auto a = Clock::now();
+        const ajar::stereo::StereoFrame sf = pipe.Update(fr.left.bgr, fr.right->bgr);
+        ms.push_back(Ms(a, Clock::now()));
+        ++pairs;
+        if (!sf.axis) continue;
+        ++found;
+        de.push_back(Deg(ajar::stereo::LineAngle(sf.axis->direction, t.hinge_dir)));
+        pe.push_back(1000 * ajar::stereo::LineDistanceAt(Line3d{t.hinge_point, t.hinge_dir}, *sf.axis, t.hinge_point));
+        if (sf.normal_at_handle) ne.push_back(Deg(std::acos(std::clamp(sf.normal_at_handle->dot(t.normal), -1.0, 1.0))));
+      }
+    }
+    md << "| " << F(noise, 1) << " | " << pairs << " | " << found << " | " << F(Median(de), 2) << ", " << F(P90(de), 2) << " | "
+       << F(Median(pe), 1) << ", " << F(P90(pe), 1) << " | " << F(Median(ne), 2) << ", " << F(P90(ne), 2) << " | "
+       << F(Median(ms), 1) << " |\n";
+    std::cerr << "axis noise " << noise << " done\n";
+  }
+  md << "\n(the ms column is the whole pipeline step: tracker + line detection in both images + matching + axis.) "
+        "Targets at the default noise 1.5: direction ≤ 1°, position ≤ 10 mm at 1.5 m, N_p ≤ 1.5°, ≤ 50 ms per pair.\n\n";
+
+  // ---------------------------------------------------------------- fusion
+  md << "### Vision/force task-frame fusion (ARMAR §IV-E)\n\n";
+  md << "Seed " << seeds.front() << ": vision = the tracker's M_p (measured or predicted); force = a simulated hand "
+        "trajectory (truth M_p + 8 mm Gaussian noise per sample, mean of the last 4 samples); fused with V_g "
+        "(1 below 35 mm disagreement, 0 above 70 mm). Position errors vs the truth M_p over the frames where the handle "
+        "is at least partly visible:\n\n";
+  md << "| estimate | mean err mm | median err mm | p90 mm |\n|---|---|---|---|\n";
+  md << "| vision | " << F(Mean(fusion_vis), 1) << " | " << F(Median(fusion_vis), 1) << " | " << F(P90(fusion_vis), 1) << " |\n";
+  md << "| force (trajectory) | " << F(Mean(fusion_force), 1) << " | " << F(Median(fusion_force), 1) << " | "
+     << F(P90(fusion_force), 1) << " |\n";
+  md << "| fused | " << F(Mean(fusion_fused), 1) << " | " << F(Median(fusion_fused), 1) << " | " << F(P90(fusion_fused), 1)
+     << " |\n\n";
+  md << "Fused mean error below both inputs: **"
+     << ((Mean(fusion_fused) < Mean(fusion_vis) && Mean(fusion_fused) < Mean(fusion_force)) ? "yes" : "no") << "**.\n\n";
+  std::vector<double> g100;
+  for (double g : fusion_gain) g100.push_back(100 * g);
+  Plot(out / "fusion_error.png", "frame", "position error mm (V_g x100 purple)",
+       {{"vision", fusion_vis}, {"force", fusion_force}, {"fused", fusion_fused}, {"V_g*100", g100}}, 100.0);
+  md << "![fusion error](figures/stereo_fusion_error.png)\n\n";
+  std::ofstream(out / "stereo_eval.md") << md.str();
+  std::cout << md.str();
+  return 0;
+}
