@@ -18,5 +18,8 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddTrackCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);  // ajar track (stereo)
 void AddAxisCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);   // ajar axis (stereo)
 void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
+void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
+void AddPriorCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
+void AddKeypointsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 
 }  // namespace ajar::cli

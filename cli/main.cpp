@@ -29,6 +29,9 @@ int main(int argc, char** argv) {
   ajar::cli::AddTrackCommand(app, flags, exit_code);
   ajar::cli::AddAxisCommand(app, flags, exit_code);
   ajar::cli::AddDetectCommand(app, flags, exit_code);
+  ajar::cli::AddFeaturesCommand(app, flags, exit_code);
+  ajar::cli::AddPriorCommand(app, flags, exit_code);
+  ajar::cli::AddKeypointsCommand(app, flags, exit_code);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

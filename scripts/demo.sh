@@ -29,6 +29,13 @@ if [ -d "$SAMPLES" ]; then
   fi
 fi
 
+if [ -d "$SAMPLES/mixed/frames" ] && [ -f "$SAMPLES/mixed/truth.jsonl" ]; then
+  echo "== features (handle boxes -> p1, p2, v1, turn, task frames; pictures in $OUT/features)"
+  if [ -f models/handle_detector.onnx ]; then BOXES=detect; else BOXES="truth=$SAMPLES/mixed/truth.jsonl"; fi
+  "$AJAR" features "$SAMPLES/mixed/frames" --rig "$SAMPLES/mixed/rig.yaml" --boxes "$BOXES" \
+    --out "$OUT/features.jsonl" --draw "$OUT/features" || echo "features: some inputs failed (see above)"
+fi
+
 if [ -d "$SAMPLES/sequence/frames" ]; then
   SEQ=$SAMPLES/sequence
   echo "== track (power-image handle tracker on the stereo sequence; pictures in $OUT/track)"

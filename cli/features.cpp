@@ -1,0 +1,220 @@
+// `ajar features`: handle boxes (detector or truth file) + depth / laser -> key features p1, p2,
+// v1, turn and the KMR iiwa handle task frame with covariance (DESIGN §3.3–3.5, §3.9).
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "ajar/context/clustering.hpp"
+#include "ajar/context/location_prior.hpp"
+#include "ajar/core/image_io.hpp"
+#include "ajar/core/laser.hpp"
+#include "ajar/core/rig.hpp"
+#include "ajar/detect/detector.hpp"
+#include "ajar/features/pipeline.hpp"
+#include "batch.hpp"
+
+namespace ajar::cli {
+
+namespace fs = std::filesystem;
+
+/// Finds a bundled model file: as given, else models/NAME under the working dir, the source
+/// tree and the install data dir. Returns "" when none exists.
+std::string FindModelFile(const std::string& given, const std::string& name) {
+  if (!given.empty()) return given;
+  for (const fs::path& p : {fs::path("models") / name, fs::path(AJAR_SOURCE_DIR) / "models" / name,
+                            fs::path(AJAR_INSTALL_DATADIR) / "ajar/models" / name})
+    if (fs::exists(p)) return p.string();
+  return "";
+}
+
+namespace {
+
+struct FeaturesArgs {
+  BatchArgs batch;
+  std::string rig;
+  std::string boxes = "detect";
+  std::string sensor = "auto";
+  std::string keypoints;
+  std::string prior;
+  std::string draw;
+  std::string model;
+  double score_threshold = 0.25;
+  bool no_context = false;
+};
+
+// Truth boxes by image stem: handle inputs and front boxes of one frame.
+struct TruthBoxes {
+  std::vector<features::HandleInput> handles;
+  std::vector<Detection> fronts;
+};
+
+std::map<std::string, TruthBoxes> LoadTruthBoxes(const fs::path& file) {
+  std::map<std::string, TruthBoxes> out;
+  for (const FrameResult& f : ReadJsonl(file)) {
+    TruthBoxes tb;
+    if (f.objects)
+      for (const ObjectResult& o : *f.objects) {
+        if (!o.box) continue;
+        if (o.class_name == "handle") {
+          features::HandleInput h;
+          h.detection = Detection{"handle", 1.0, *o.box};
+          tb.handles.push_back(h);
+        } else {
+          tb.fronts.push_back(Detection{o.class_name, 1.0, *o.box});
+        }
+      }
+    out[fs::path(f.image).stem().string()] = std::move(tb);
+  }
+  return out;
+}
+
+// Detector + context (Klingbeil §III-A): height prior when the rig knows its height, else the
+// image location prior; k-means over the raw candidates seeded at the NMS boxes; two-handle band.
+struct DetectedBoxes {
+  std::vector<features::HandleInput> handles;
+  std::vector<Detection> fronts;
+  std::vector<Detection> detections;  // as written to `detections`
+};
+
+DetectedBoxes DetectWithContext(Detector& det, const cv::Mat& img, const Rig& rig,
+                                const std::optional<context::LocationPrior>& prior, bool use_context) {
+  const DetectionResult res = det.Detect(img);
+  DetectedBoxes out;
+  std::vector<Detection> nms_handles, raw_handles;
+  for (const auto& d : res.detections) {
+    if (d.class_name == "handle") nms_handles.push_back(d);
+    else out.fronts.push_back(d);
+  }
+  for (const auto& d : res.raw)
+    if (d.class_name == "handle") raw_handles.push_back(d);
+  context::ContextOptions copt;
+  if (!use_context) copt.use_prior = copt.use_kmeans = copt.use_band = false;
+  const std::vector<Detection> handles =
+      context::ApplyContext(nms_handles, raw_handles, copt, prior ? &*prior : nullptr, &rig, img.cols, img.rows);
+  for (const auto& h : handles) {
+    features::HandleInput in;
+    in.detection = h;
+    out.handles.push_back(in);
+  }
+  out.detections = handles;
+  out.detections.insert(out.detections.end(), out.fronts.begin(), out.fronts.end());
+  return out;
+}
+
+void Draw(const cv::Mat& bgr, const PinholeCamera& cam, const features::FrameFeatures& ff, const std::vector<Detection>& fronts,
+          const fs::path& out) {
+  cv::Mat img = bgr.clone();
+  for (const auto& f : fronts)
+    cv::rectangle(img, cv::Rect2d(f.box.x, f.box.y, f.box.w, f.box.h), cv::Scalar(160, 160, 160), 1);
+  for (const ObjectResult& o : ff.objects) {
+    const bool ok = o.status == "measured";
+    if (o.box) cv::rectangle(img, cv::Rect2d(o.box->x, o.box->y, o.box->w, o.box->h), ok ? cv::Scalar(0, 220, 255) : cv::Scalar(0, 0, 255), 1);
+    if (o.p1_img) cv::circle(img, cv::Point2d(o.p1_img->x(), o.p1_img->y()), 3, cv::Scalar(0, 0, 255), -1);
+    if (o.p2_img) cv::circle(img, cv::Point2d(o.p2_img->x(), o.p2_img->y()), 3, cv::Scalar(255, 0, 0), -1);
+    if (o.task_frame) {
+      const Eigen::Isometry3d T = o.task_frame->Isometry();
+      const auto c = cam.Project(T.translation());
+      const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 200, 0), cv::Scalar(255, 0, 0)};
+      for (int k = 0; k < 3 && c; ++k) {
+        const auto e = cam.Project(T * (0.08 * Eigen::Vector3d::Unit(k)));
+        if (e) cv::line(img, cv::Point2d(c->x(), c->y()), cv::Point2d(e->x(), e->y()), colours[k], 2);
+      }
+    }
+    std::string label = o.type.value_or("handle");
+    if (o.turn && !o.turn->empty()) label += " " + *o.turn;
+    label += ok ? " " + o.source.value_or("") : " lost";
+    if (o.box) cv::putText(img, label, cv::Point2d(o.box->x, o.box->y + o.box->h + 14), cv::FONT_HERSHEY_SIMPLEX, 0.4,
+                           ok ? cv::Scalar(0, 220, 255) : cv::Scalar(0, 0, 255), 1);
+  }
+  cv::imwrite(out.string(), img);
+}
+
+}  // namespace
+
+void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
+  auto a = std::make_shared<FeaturesArgs>();
+  auto* sub = app.add_subcommand(
+      "features",
+      "Turn handle boxes into 3D key features (p1 axis point, p2 push point, v1 door normal, turn) and the handle "
+      "task frame with its 6x6 covariance, from the depth image (masked RANSAC door plane, KMR iiwa) or the laser "
+      "scan (Klingbeil Eq. 1) found beside each image by stem. Writes ajar/1 objects.\n\n"
+      "Examples:\n  ajar features datasets/samples/mixed/frames --rig datasets/samples/mixed/rig.yaml "
+      "--boxes truth=datasets/samples/mixed/truth.jsonl --draw out/features\n"
+      "  ajar features frames/ --rig rig.yaml --sensor laser --out features.jsonl");
+  AddBatchOptions(*sub, a->batch);
+  sub->add_option("--rig", a->rig, "Rig file (cameras, laser_from_camera, gravity)")->required();
+  sub->add_option("--boxes", a->boxes, "Where the handle boxes come from: 'detect' (the DNN detector + context) or "
+                                       "'truth=FILE' (boxes of an ajar/1 truth file, matched by image stem)")
+      ->capture_default_str();
+  sub->add_option("--sensor", a->sensor, "3D source: depth, laser or auto (depth, else laser)")->capture_default_str();
+  sub->add_option("--keypoints", a->keypoints, "Keypoint model (default models/keypoints.json)");
+  sub->add_option("--prior", a->prior, "Location prior for --boxes detect (default models/handle_prior.json)");
+  sub->add_option("--model", a->model, "Detector ONNX model for --boxes detect (default models/handle_detector.onnx)");
+  sub->add_option("--score-threshold", a->score_threshold, "Detector score threshold after NMS")->capture_default_str();
+  sub->add_flag("--no-context", a->no_context, "With --boxes detect: skip the prior / k-means / two-handle context");
+  sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
+  sub->callback([a, &flags, &exit_code] {
+    const Rig rig = LoadRig(a->rig);
+    features::FeatureOptions opts;
+    opts.sensor = features::ParseSensorMode(a->sensor);
+    const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");
+    features::KeypointModel model;
+    if (!kp_file.empty()) model = features::LoadKeypointModel(kp_file);
+    else std::cerr << "ajar features: no models/keypoints.json found; using default keypoint constants\n";
+    std::map<std::string, TruthBoxes> truth;
+    if (a->boxes.rfind("truth=", 0) == 0) {
+      truth = LoadTruthBoxes(a->boxes.substr(6));
+    } else if (a->boxes != "detect") {
+      throw CLI::ValidationError("--boxes", "expected 'detect' or 'truth=FILE', got '" + a->boxes + "'");
+    }
+    std::unique_ptr<Detector> detector;
+    std::optional<context::LocationPrior> prior;
+    if (a->boxes == "detect") {
+      DetectorOptions dopt;
+      dopt.model_path = FindModelFile(a->model, "handle_detector.onnx");
+      if (dopt.model_path.empty())
+        throw std::runtime_error("--boxes detect: no detector model (models/handle_detector.onnx); give --model or use --boxes truth=FILE");
+      dopt.score_threshold = a->score_threshold;
+      dopt.keep_raw = !a->no_context;
+      detector = std::make_unique<Detector>(dopt);
+      const std::string prior_file = FindModelFile(a->prior, "handle_prior.json");
+      if (!prior_file.empty()) prior = context::LoadLocationPrior(prior_file);
+    }
+    if (!a->draw.empty()) fs::create_directories(a->draw);
+    exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
+      FrameResult r;
+      const cv::Mat img = LoadImageBgr(item.image);
+      r.width = img.cols;
+      r.height = img.rows;
+      features::FeatureInputs in;
+      in.rig = &rig;
+      if (item.depth) in.depth_m = LoadDepthMetres(*item.depth);
+      if (item.scan) in.scan = LoadLaserScan(*item.scan);
+      if (detector) {
+        DetectedBoxes db = DetectWithContext(*detector, img, rig, prior, !a->no_context);
+        in.handles = std::move(db.handles);
+        in.fronts = std::move(db.fronts);
+        r.detections = std::move(db.detections);
+      } else {
+        auto it = truth.find(item.stem);
+        if (it == truth.end()) throw std::runtime_error("no truth boxes for image stem '" + item.stem + "'");
+        in.handles = it->second.handles;
+        in.fronts = it->second.fronts;
+        std::vector<Detection> dets;
+        for (const auto& h : in.handles) dets.push_back(h.detection);
+        for (const auto& f : in.fronts) dets.push_back(f);
+        r.detections = dets;
+      }
+      const features::FrameFeatures ff = features::ExtractFeatures(in, model, opts);
+      r.objects = ff.objects;
+      if (ff.door) r.door = ff.door;
+      if (!a->draw.empty()) Draw(img, rig.left, ff, in.fronts, fs::path(a->draw) / (item.stem + ".png"));
+      return r;
+    });
+  });
+}
+
+}  // namespace ajar::cli

@@ -1,0 +1,76 @@
+// One frame from boxes to key features and task frames (DESIGN §1, §3.3–3.5, §3.9): keypoints,
+// then depth-plane fusion (KMR iiwa §II-D) or laser fusion (Klingbeil Eq. 1), then p1, p2, v1,
+// turn and the task frame with covariance, as ajar/1 objects.
+#pragma once
+
+#include <optional>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "ajar/core/laser.hpp"
+#include "ajar/core/output.hpp"
+#include "ajar/core/rig.hpp"
+#include "ajar/features/depth_plane.hpp"
+#include "ajar/features/keypoints.hpp"
+#include "ajar/features/laser_fusion.hpp"
+
+namespace ajar::features {
+
+/// Which 3D sensor the features use.
+enum class SensorMode {
+  kAuto,   ///< depth when there is a depth image, laser when its plane fit fails or there is none
+  kDepth,  ///< depth only
+  kLaser,  ///< laser only
+};
+/// Parses "auto" | "depth" | "laser"; throws std::invalid_argument otherwise.
+SensorMode ParseSensorMode(const std::string& name);
+
+/// Options of ExtractFeatures().
+struct FeatureOptions {
+  SensorMode sensor = SensorMode::kAuto;
+  DepthPlaneOptions depth;
+  LaserFusionOptions laser;
+  double box_sigma_px = 1.0;        ///< box corner noise added to the keypoint covariance, pixels
+  double gravity_sigma_rad = 0.005; ///< gravity direction uncertainty (task-frame roll)
+  /// Use the keypoint model's view-dependent α β γ (from the door plane seen along the box-centre
+  /// ray) when it has one; false = the paper's constants.
+  bool view_keypoints = true;
+  /// A depth plane seen more than this far from its normal along the box ray is rejected as a
+  /// wrong surface (cabinet top, wall edge); radians.
+  double max_view_angle_rad = 1.31;
+  /// Try the fallback masks below / beside the box when the KMR iiwa mask above it fails.
+  bool depth_fallback_masks = true;
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// One handle box to turn into features.
+struct HandleInput {
+  Detection detection;                   ///< class "handle", score, box
+  std::optional<HandleKind> kind;        ///< known kind; else inferred from the box and its front
+  std::optional<std::string> hinge_side; ///< "left" | "right" when known (else from the door box)
+};
+
+/// Everything one frame offers.
+struct FeatureInputs {
+  const Rig* rig = nullptr;              ///< required; depth is registered to rig->left
+  cv::Mat depth_m;                       ///< CV_32F metres, NaN invalid; empty = none
+  std::optional<LaserScan> scan;         ///< needs rig->laser_from_camera
+  std::vector<HandleInput> handles;      ///< handle boxes (after detection / context)
+  std::vector<Detection> fronts;         ///< door / cabinet_door / refrigerator_door boxes (turn side, kind)
+};
+
+/// The features of one frame.
+struct FrameFeatures {
+  std::vector<ObjectResult> objects;     ///< one per handle input, same order
+  std::optional<DoorResult> door;        ///< door plane of the first handle with a measured frame
+};
+
+/// Runs keypoints, plane/laser fusion and the task frame for every handle. A handle whose 3D
+/// step fails keeps its keypoints and gets status "lost" with a reason, and no p1/p2/v1/frame
+/// (DESIGN §5: unknown is null, never made up). Throws std::invalid_argument on bad options,
+/// a missing rig or a depth image of the wrong type.
+FrameFeatures ExtractFeatures(const FeatureInputs& inputs, const KeypointModel& model, const FeatureOptions& options = {});
+
+}  // namespace ajar::features

@@ -1,0 +1,254 @@
+#include "ajar/features/pipeline.hpp"
+
+#include <cmath>
+#include <functional>
+#include <stdexcept>
+
+namespace ajar::features {
+
+SensorMode ParseSensorMode(const std::string& name) {
+  if (name == "auto") return SensorMode::kAuto;
+  if (name == "depth") return SensorMode::kDepth;
+  if (name == "laser") return SensorMode::kLaser;
+  throw std::invalid_argument("unknown sensor '" + name + "' (expected auto, depth or laser)");
+}
+
+void FeatureOptions::Validate() const {
+  depth.Validate();
+  laser.Validate();
+  if (!(box_sigma_px >= 0)) throw std::invalid_argument("FeatureOptions.box_sigma_px must be >= 0");
+  if (!(gravity_sigma_rad >= 0)) throw std::invalid_argument("FeatureOptions.gravity_sigma_rad must be >= 0");
+}
+
+namespace {
+
+struct Measured {
+  bool ok = false;
+  std::string reason;
+  std::string source;
+  DoorPlane plane;          // plane the frame is built on (before the offset)
+  PoseWithCovariance frame;
+  std::optional<Eigen::Vector3d> p2;
+  std::optional<LaserDoor> laser_door;
+  std::optional<Keypoints> kp;  // view-refined keypoints used for the 3D step
+};
+
+// Makes keypoints for a view (nullopt = constants) and, when given, the door plane (for the kind).
+using KeypointFn = std::function<Keypoints(const std::optional<KeypointView>&, const DoorPlane*)>;
+
+// Keypoints seen against a door plane: the view of the box-centre ray in the handle frame.
+Keypoints KeypointsOnPlane(const KeypointFn& make, const PinholeCamera& cam, const Box2d& box, const DoorPlane& plane,
+                           const Eigen::Vector3d& gravity, bool use_view) {
+  if (!use_view) return make(std::nullopt, &plane);
+  const auto R = HandleFrameRotation(plane.normal_in_cam, gravity);
+  if (!R) return make(std::nullopt, &plane);
+  return make(ViewOf(cam.UnprojectToRay(box.Centre()), *R), &plane);
+}
+
+// Metric width and height of a box back-projected onto the plane moved `offset_m` toward the camera.
+std::optional<std::pair<double, double>> MetricSize(const PinholeCamera& cam, const Box2d& b, const DoorPlane& plane,
+                                                    double offset_m) {
+  auto hit = [&](double u, double v) { return IntersectRayPlane(cam.UnprojectToRay({u, v}), plane, offset_m); };
+  const double cx = b.x + 0.5 * b.w, cy = b.y + 0.5 * b.h;
+  const auto l = hit(b.x, cy), r = hit(b.x + b.w, cy), t = hit(cx, b.y), d = hit(cx, b.y + b.h);
+  if (!l || !r || !t || !d) return std::nullopt;
+  return std::make_pair((*r - *l).norm(), (*d - *t).norm());
+}
+
+Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::function<KeypointParams()>& params, const Box2d& box,
+                   const std::optional<Box2d>& front_box, const FeatureOptions& o) {
+  Measured m;
+  m.source = "depth";
+  const PinholeCamera& cam = in.rig->left;
+  // The KMR iiwa mask first; when it shows no usable door surface (holes, not planar, seen
+  // edge-on: a drawer top, a cabinet edge), the fallback masks below and beside the box.
+  DepthPlaneFit fit;
+  std::string why;
+  for (const Box2d& mask : PlaneMaskCandidates(box, front_box, in.depth_m.cols, in.depth_m.rows, o.depth)) {
+    if (!o.depth_fallback_masks && !why.empty()) break;
+    if (mask.Area() <= 0) continue;
+    DepthPlaneFit f = FitDoorPlaneInMask(in.depth_m, cam, mask, o.depth);
+    if (f.ok) {
+      const double cos_view = std::abs(f.plane.normal_in_cam.dot(cam.UnprojectToRay(box.Centre())));
+      if (cos_view >= std::cos(o.max_view_angle_rad)) {
+        fit = f;
+        break;
+      }
+      f.reason = "door plane seen edge-on (" + std::to_string(static_cast<int>(std::acos(cos_view) * 180 / M_PI)) +
+                 " deg from its normal; wrong surface in the mask?)";
+    }
+    if (why.empty()) why = f.reason;
+  }
+  if (!fit.ok) {
+    m.reason = "depth: " + (why.empty() ? std::string("plane mask outside the image") : why);
+    return m;
+  }
+  const Keypoints kp = KeypointsOnPlane(make, cam, box, fit.plane, in.rig->gravity_in_camera, o.view_keypoints);
+  const KeypointParams kpar = params();
+  m.kp = kp;
+  TaskFrameInputs t;
+  t.p1_img = kp.p1_img;
+  t.p1_cov_px2 = kp.p1_cov_px2;
+  t.plane = fit.plane;
+  t.offset_m = kpar.offset_m;
+  t.offset_sigma_m = kpar.sigma_offset_m;
+  t.gravity_in_camera = in.rig->gravity_in_camera;
+  t.gravity_sigma_rad = o.gravity_sigma_rad;
+  const auto frame = ComputeTaskFrame(cam, t);
+  if (!frame) {
+    m.reason = "depth: the keypoint ray does not meet the door plane in front of the camera";
+    return m;
+  }
+  m.frame = *frame;
+  m.plane = fit.plane;
+  if (kp.p2_img) m.p2 = IntersectRayPlane(cam.UnprojectToRay(*kp.p2_img), fit.plane, kpar.offset_m);
+  m.ok = true;
+  return m;
+}
+
+Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& pts, const KeypointFn& make,
+                   const std::function<KeypointParams()>& params, const Box2d& box, const FeatureOptions& o) {
+  Measured m;
+  m.source = "laser";
+  if (!in.scan) {
+    m.reason = "laser: no scan";
+    return m;
+  }
+  if (!in.rig->laser_from_camera) {
+    m.reason = "laser: the rig has no laser_from_camera";
+    return m;
+  }
+  const Eigen::Isometry3d& L = *in.rig->laser_from_camera;
+  const PinholeCamera& cam = in.rig->left;
+  const LaserDoor door = FitDoorFromScan(pts, L, cam.UnprojectToRay(box.Centre()), in.rig->gravity_in_camera, o.laser);
+  if (!door.ok) {
+    m.reason = "laser: " + door.reason;
+    return m;
+  }
+  const Keypoints kp = KeypointsOnPlane(make, cam, box, door.plane, in.rig->gravity_in_camera, o.view_keypoints);
+  const KeypointParams kpar = params();
+  m.kp = kp;
+  const Eigen::Vector3d ray1 = cam.UnprojectToRay(kp.p1_img);
+  const LaserPoint p1 = FuseRayWithScan(ray1, pts, door, L, kpar.offset_m, o.laser);
+  if (!p1.ok) {
+    m.reason = "laser: " + p1.reason;
+    return m;
+  }
+  // The frame's plane: the door line's normal, through the Eq. 1 point (moved back by the offset),
+  // so ComputeTaskFrame reproduces t* v and propagates the laser's local noise (σ_t along the ray).
+  DoorPlane plane = door.plane;
+  plane.d_m = kpar.offset_m - plane.normal_in_cam.dot(p1.p_in_cam);
+  const double cos_inc = std::abs(plane.normal_in_cam.dot(ray1.normalized()));
+  plane.cov(2, 2) = std::max(plane.cov(2, 2), std::pow(p1.sigma_t_m * cos_inc, 2));
+  TaskFrameInputs t;
+  t.p1_img = kp.p1_img;
+  t.p1_cov_px2 = kp.p1_cov_px2;
+  t.plane = plane;
+  t.offset_m = kpar.offset_m;
+  t.offset_sigma_m = kpar.sigma_offset_m;
+  t.gravity_in_camera = in.rig->gravity_in_camera;
+  t.gravity_sigma_rad = o.gravity_sigma_rad;
+  const auto frame = ComputeTaskFrame(cam, t);
+  if (!frame) {
+    m.reason = "laser: degenerate handle frame";
+    return m;
+  }
+  m.frame = *frame;
+  m.frame.position = p1.p_in_cam;
+  m.plane = plane;
+  if (kp.p2_img) {
+    const LaserPoint p2 = FuseRayWithScan(cam.UnprojectToRay(*kp.p2_img), pts, door, L, kpar.offset_m, o.laser);
+    if (p2.ok) m.p2 = p2.p_in_cam;
+    else m.p2 = IntersectRayPlane(cam.UnprojectToRay(*kp.p2_img), plane, kpar.offset_m);
+  }
+  m.laser_door = door;
+  m.ok = true;
+  return m;
+}
+
+}  // namespace
+
+FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& model, const FeatureOptions& o) {
+  o.Validate();
+  if (!in.rig) throw std::invalid_argument("ExtractFeatures: inputs.rig is required");
+  if (!in.depth_m.empty() && in.depth_m.type() != CV_32FC1)
+    throw std::invalid_argument("ExtractFeatures: depth must be CV_32FC1 metres");
+  const PinholeCamera& cam = in.rig->left;
+  std::vector<Eigen::Vector2d> scan_pts;
+  if (in.scan) scan_pts = in.scan->PointsInLaser();
+  FrameFeatures out;
+  for (const HandleInput& h : in.handles) {
+    const Box2d& box = h.detection.box;
+    ObjectResult obj;
+    obj.class_name = h.detection.class_name.empty() ? "handle" : h.detection.class_name;
+    obj.score = h.detection.score;
+    obj.box = box;
+    const auto front = EnclosingFront(box, in.fronts);
+    const std::string front_class = front ? front->class_name : "door";
+    HandleKind kind = h.kind ? *h.kind : InferHandleKind(box, front_class);
+    TurnSide side;
+    if (h.hinge_side && (*h.hinge_side == "left" || *h.hinge_side == "right")) side = TurnSideFromHinge(*h.hinge_side);
+    else if (front) side = TurnSideFromDoorBox(box, front->box);
+    else side = box.Centre().x() > 0.5 * cam.width ? TurnSide::kAxisRight : TurnSide::kAxisLeft;
+    // With a door plane, an unknown kind is re-inferred from the box's metric size on it.
+    const KeypointFn make = [&](const std::optional<KeypointView>& view, const DoorPlane* plane) {
+      if (!h.kind && plane && (!view || std::abs(view->s) < 2.0))
+        if (const auto size = MetricSize(cam, box, *plane, 0.03))
+          kind = InferHandleKindMetric(size->first, size->second, front_class);
+      return ComputeKeypoints(box, kind, side, model, o.box_sigma_px, view);
+    };
+    const Keypoints kp = make(std::nullopt, nullptr);
+    const std::function<KeypointParams()> params = [&] { return model.For(kind); };
+    obj.p1_img = kp.p1_img;
+    if (kp.p2_img) obj.p2_img = kp.p2_img;
+
+    Measured m;
+    std::string reasons;
+    const bool has_depth = !in.depth_m.empty();
+    const bool try_depth = o.sensor == SensorMode::kDepth || (o.sensor == SensorMode::kAuto && has_depth);
+    const bool try_laser = o.sensor == SensorMode::kLaser || (o.sensor == SensorMode::kAuto && in.scan);
+    if (try_depth) {
+      if (has_depth) m = FromDepth(in, make, params, box, front ? std::optional<Box2d>(front->box) : std::nullopt, o);
+      else m.reason = "depth: no depth image";
+      if (!m.ok) reasons = m.reason;
+    }
+    if (!m.ok && try_laser) {
+      m = FromLaser(in, scan_pts, make, params, box, o);
+      if (!m.ok) reasons += (reasons.empty() ? "" : "; ") + m.reason;
+    }
+    if (!try_depth && !try_laser) reasons = "no depth image or laser scan";
+    if (m.kp) {
+      obj.p1_img = m.kp->p1_img;
+      obj.p2_img = m.kp->p2_img;
+    }
+    obj.turn = kind == HandleKind::kLever ? TurnDirection(side) : std::string();
+    obj.type = HandleKindName(kind);
+    if (m.ok) {
+      obj.p1 = m.frame.position;
+      obj.p2 = m.p2;
+      obj.v1 = m.plane.normal_in_cam;
+      obj.source = m.source;
+      obj.status = "measured";
+      obj.task_frame = m.frame;
+      if (!out.door) {
+        DoorResult d;
+        // The door surface itself (without the handle offset).
+        d.plane = m.plane.Coefficients();
+        if (m.laser_door) {
+          d.extra["robot_distance_m"] = m.laser_door->distance_m;
+          d.extra["robot_angle_rad"] = m.laser_door->angle_rad;
+          if (m.laser_door->opening_angle_rad) d.angle_rad = *m.laser_door->opening_angle_rad;
+        }
+        d.extra["source"] = m.source;
+        out.door = d;
+      }
+    } else {
+      obj.status = "lost";
+      obj.reason = reasons.empty() ? m.reason : reasons;
+    }
+    out.objects.push_back(std::move(obj));
+  }
+  return out;
+}
+
+}  // namespace ajar::features

@@ -1,0 +1,91 @@
+// End to end through the `ajar` tool: prior fit, keypoints fit, features on a hand-made RGB-D frame.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <random>
+
+#include "ajar/context/location_prior.hpp"
+#include "ajar/core/image_io.hpp"
+#include "ajar/core/output.hpp"
+#include "ajar/core/rig.hpp"
+#include "ajar/features/keypoints.hpp"
+#include "features_test_util.hpp"
+#include "test_util.hpp"
+
+namespace ajar {
+namespace {
+
+int RunAjar(const std::string& args) { return std::system((std::string(AJAR_CLI) + " " + args + " -q").c_str()); }
+
+TEST(Cli, PriorAndKeypointsFit) {
+  const auto dir = test::TempDir("cli_fit");
+  std::filesystem::create_directories(dir / "labels");
+  test::WriteFile(dir / "labels/a.txt", "1 0.5 0.6 0.1 0.05\n1 0.52 0.58 0.1 0.05\n0 0.5 0.5 0.4 0.9\n");
+  ASSERT_EQ(RunAjar("prior fit " + (dir / "labels").string() + " --out " + (dir / "prior.json").string()), 0);
+  EXPECT_EQ(context::LoadLocationPrior(dir / "prior.json").samples, 2);
+
+  std::ofstream truth(dir / "truth.jsonl");
+  for (int i = 0; i < 12; ++i) {
+    FrameResult f;
+    f.image = "frames/" + std::to_string(i) + ".png";
+    ObjectResult o;
+    o.box = Box2d{100.0 + i, 200, 60, 20};
+    o.p1_img = Eigen::Vector2d(100.0 + i + (i % 2 ? 0.8 : 0.2) * 60, 212);
+    o.p2_img = Eigen::Vector2d(100.0 + i + (i % 2 ? 0.1 : 0.9) * 60, 212);
+    o.turn = i % 2 ? "anticlockwise" : "clockwise";
+    o.type = "lever";
+    o.extra["proud_m"] = 0.06;
+    f.objects = std::vector<ObjectResult>{o};
+    truth << ToJson(f).dump() << '\n';
+  }
+  truth.close();
+  ASSERT_EQ(RunAjar("keypoints fit " + (dir / "truth.jsonl").string() + " --out " + (dir / "kp.json").string()), 0);
+  const auto m = features::LoadKeypointModel(dir / "kp.json");
+  EXPECT_NEAR(m.For(features::HandleKind::kLever).alpha, 0.2, 1e-9);
+  EXPECT_NEAR(m.For(features::HandleKind::kLever).beta, 0.6, 1e-9);
+  EXPECT_NEAR(m.For(features::HandleKind::kLever).gamma, 0.9, 1e-9);
+  EXPECT_NE(RunAjar("keypoints fit " + (dir / "missing.jsonl").string() + " --out " + (dir / "x.json").string()), 0);
+}
+
+TEST(Cli, FeaturesOnAnRgbdFrame) {
+  const auto dir = test::TempDir("cli_features");
+  std::filesystem::create_directories(dir / "frames");
+  Rig rig;
+  rig.camera_height_m = 1.3;
+  SaveRig(rig, dir / "rig.yaml");
+  std::mt19937_64 rng(1);
+  const Eigen::Vector3d n = Eigen::Vector3d(0.2, 0, -1).normalized();
+  SaveDepthPngMm(test::PlaneDepth(rig.left, n, 1.5, 1e-3, rng), dir / "frames/000000_depth.png");
+  cv::imwrite((dir / "frames/000000.png").string(), cv::Mat(480, 640, CV_8UC3, cv::Scalar(90, 120, 150)));
+  FrameResult f;
+  f.image = "frames/000000.png";
+  ObjectResult h;
+  h.box = Box2d{380, 300, 60, 20};
+  ObjectResult door;
+  door.class_name = "door";
+  door.box = Box2d{150, 0, 300, 470};
+  f.objects = std::vector<ObjectResult>{h, door};
+  std::ofstream(dir / "truth.jsonl") << ToJson(f).dump() << '\n';
+  const auto out = dir / "features.jsonl";
+  ASSERT_EQ(RunAjar("features " + (dir / "frames").string() + " --rig " + (dir / "rig.yaml").string() + " --boxes truth=" +
+                (dir / "truth.jsonl").string() + " --sensor depth --out " + out.string() + " --draw " + (dir / "draw").string()),
+            0);
+  const auto lines = ReadJsonl(out);
+  ASSERT_EQ(lines.size(), 1u);
+  ASSERT_TRUE(lines[0].objects);
+  ASSERT_EQ(lines[0].objects->size(), 1u);
+  const ObjectResult& o = lines[0].objects->front();
+  EXPECT_EQ(o.status, "measured") << o.reason.value_or("");
+  EXPECT_EQ(o.source, "depth");
+  ASSERT_TRUE(o.task_frame && o.task_frame->covariance && o.p1 && o.v1);
+  EXPECT_GT(o.v1->dot(n), 0.99);
+  EXPECT_TRUE(std::filesystem::exists(dir / "draw/000000.png"));
+  ASSERT_TRUE(lines[0].door && lines[0].door->plane);
+  // Bad --boxes value and a stem without truth fail with an error line / non-zero exit.
+  EXPECT_NE(RunAjar("features " + (dir / "frames").string() + " --rig " + (dir / "rig.yaml").string() + " --boxes nonsense"), 0);
+}
+
+}  // namespace
+}  // namespace ajar

@@ -1,0 +1,120 @@
+// ExtractFeatures(): one frame from boxes to ajar/1 objects (depth, laser, auto, failures).
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "ajar/features/pipeline.hpp"
+#include "features_test_util.hpp"
+
+namespace ajar::features {
+namespace {
+
+struct Scene {
+  Rig rig;
+  DoorPlane door{Eigen::Vector3d(0.3, 0, -1).normalized(), 1.6};
+  cv::Mat depth;
+  LaserScan scan;
+  KeypointModel model;
+  FeatureInputs in;
+};
+
+Scene MakeScene(std::mt19937_64& rng) {
+  Scene s;
+  s.rig.left = PinholeCamera{};
+  Eigen::Isometry3d L = Eigen::Isometry3d::Identity();
+  Eigen::Matrix3d R;
+  R << 0, 0, 1, -1, 0, 0, 0, -1, 0;
+  L.linear() = R;
+  L.translation() = Eigen::Vector3d(-0.1, 0, 0.9);
+  s.rig.laser_from_camera = L;
+  s.rig.camera_height_m = 1.2;
+  s.depth = test::PlaneDepth(s.rig.left, s.door.normal_in_cam, s.door.d_m, 1.4e-3, rng);
+  // The same plane in the laser frame: n_L · x + c = 0.
+  const Eigen::Vector3d nL = L.linear() * s.door.normal_in_cam;
+  const Eigen::Vector3d pL = L * (-s.door.d_m * s.door.normal_in_cam);
+  const Eigen::Vector2d n2 = nL.head<2>().normalized();
+  s.scan = test::LineScan({{n2, -n2.dot(pL.head<2>())}}, 0.01, rng);
+  KeypointParams p;
+  p.alpha = 0.15, p.beta = 0.5, p.gamma = 0.8, p.offset_m = 0.06, p.sigma_offset_m = 0.005;
+  s.model.params[HandleKind::kLever] = p;
+  s.in.rig = &s.rig;
+  HandleInput h;
+  h.detection = Detection{"handle", 0.9, Box2d{380, 300, 60, 20}};
+  s.in.handles = {h};
+  s.in.fronts = {Detection{"door", 0.9, Box2d{150, 0, 300, 470}}};
+  return s;
+}
+
+TEST(Pipeline, DepthLaserAndAuto) {
+  std::mt19937_64 rng(8);
+  Scene s = MakeScene(rng);
+  const Box2d box = s.in.handles[0].detection.box;
+  // Handle in the right half of its door: axis at the right end, anticlockwise.
+  const Eigen::Vector2d p1_img(box.x + 0.85 * box.w, box.y + 0.5 * box.h);
+  const auto expected = IntersectRayPlane(s.rig.left.UnprojectToRay(p1_img), s.door, 0.06);
+  ASSERT_TRUE(expected);
+
+  s.in.depth_m = s.depth;
+  FeatureOptions o;
+  o.sensor = SensorMode::kDepth;
+  FrameFeatures f = ExtractFeatures(s.in, s.model, o);
+  ASSERT_EQ(f.objects.size(), 1u);
+  const ObjectResult& d = f.objects[0];
+  ASSERT_EQ(d.status, "measured") << d.reason.value_or("");
+  EXPECT_EQ(d.source, "depth");
+  EXPECT_EQ(d.turn, "anticlockwise");
+  EXPECT_EQ(d.type, "lever");
+  EXPECT_NEAR(d.p1_img->x(), p1_img.x(), 1e-9);
+  EXPECT_LT((*d.p1 - *expected).norm(), 0.01);
+  EXPECT_GT(d.v1->dot(s.door.normal_in_cam), std::cos(0.02));
+  ASSERT_TRUE(d.p2);
+  ASSERT_TRUE(d.task_frame && d.task_frame->covariance);
+  const Eigen::Matrix3d Rf = d.task_frame->orientation.toRotationMatrix();
+  EXPECT_GT(Rf.col(1).dot(Eigen::Vector3d(0, -1, 0)), 0.99);  // y up
+  EXPECT_GT((*d.task_frame->covariance)(0, 0), 0.0);
+  ASSERT_TRUE(f.door && f.door->plane);
+  EXPECT_NEAR((*f.door->plane)[3], s.door.d_m, 0.02);
+
+  s.in.depth_m = cv::Mat();
+  s.in.scan = s.scan;
+  o.sensor = SensorMode::kLaser;
+  f = ExtractFeatures(s.in, s.model, o);
+  const ObjectResult& l = f.objects[0];
+  ASSERT_EQ(l.status, "measured") << l.reason.value_or("");
+  EXPECT_EQ(l.source, "laser");
+  EXPECT_LT((*l.p1 - *expected).norm(), 0.02);
+  ASSERT_TRUE(f.door);
+  EXPECT_TRUE(f.door->extra.contains("robot_distance_m"));
+
+  // Auto: a hole in the depth mask falls back to the laser.
+  s.in.depth_m = s.depth.clone();
+  s.in.depth_m(cv::Rect(290, 180, 240, 220)).setTo(std::numeric_limits<float>::quiet_NaN());  // all masks
+  o.sensor = SensorMode::kAuto;
+  f = ExtractFeatures(s.in, s.model, o);
+  EXPECT_EQ(f.objects[0].status, "measured");
+  EXPECT_EQ(f.objects[0].source, "laser");
+  for (const Box2d& m : PlaneMaskCandidates(box, s.in.fronts[0].box, 640, 480))
+    EXPECT_GE(m.x, 290) << m.x << " " << m.y << " " << m.w << " " << m.h;
+
+  // Depth only with the hole: lost, with the reason, and no made-up 3D values.
+  o.sensor = SensorMode::kDepth;
+  f = ExtractFeatures(s.in, s.model, o);
+  EXPECT_EQ(f.objects[0].status, "lost");
+  EXPECT_NE(f.objects[0].reason->find("glass"), std::string::npos);
+  EXPECT_FALSE(f.objects[0].p1);
+  EXPECT_FALSE(f.objects[0].task_frame);
+  EXPECT_TRUE(f.objects[0].p1_img);
+  EXPECT_FALSE(f.door);
+
+  s.in.scan.reset();
+  s.in.depth_m = cv::Mat();
+  o.sensor = SensorMode::kAuto;
+  f = ExtractFeatures(s.in, s.model, o);
+  EXPECT_EQ(f.objects[0].status, "lost");
+  FeatureInputs none;
+  EXPECT_THROW(ExtractFeatures(none, s.model, o), std::invalid_argument);
+  EXPECT_THROW(ParseSensorMode("sonar"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ajar::features
