@@ -203,6 +203,11 @@ int main(int argc, char** argv) {
     if (tobj.ends && tobj.mp) po.tracker.midpoint_offset_m = ((*tobj.ends)[1] - *tobj.mp).norm();
     ajar::stereo::StereoPipeline pipeline(srig.rig, po);
     pipeline.InitBox(t0.box);
+    // The same tracker alone, for its time per pair (the pipeline adds the axis step on some pairs).
+    ajar::stereo::HandleTrackerOptions tto = po.tracker;
+    tto.gamma_r_img = Eigen::Vector2d(t0.hinge_side == "left" ? -1.0 : 1.0, 0.0);
+    ajar::stereo::HandleTracker timing_tracker(srig.rig, tto);
+    timing_tracker.InitBox(t0.box);
     // Baselines.
     cv::Ptr<cv::Tracker> csrt = cv::TrackerCSRT::create(), kcf = cv::TrackerKCF::create();
     const cv::Rect box0(cvRound(t0.box.x), cvRound(t0.box.y), std::max(4, cvRound(t0.box.w)), std::max(4, cvRound(t0.box.h)));
@@ -250,8 +255,14 @@ int main(int argc, char** argv) {
       const ajar::stereo::StereoFrame sf = pipeline.Update(seq[f].left.bgr, seq[f].right->bgr);
       const double ms = Ms(a, Clock::now());
       const ajar::stereo::HandleTrack& tr = sf.track;
-      if (!sf.axis_step) row.ms_all.push_back(ms);
-      if (!sf.axis_step && tr.searched.radius_px > 0 && tr.status == "measured") row.ms_roi.push_back(ms);
+      (void)ms;
+      {
+        const auto b = Clock::now();
+        const ajar::stereo::HandleTrack tt = timing_tracker.Update(seq[f].left.bgr, seq[f].right->bgr);
+        const double tms = Ms(b, Clock::now());
+        row.ms_all.push_back(tms);
+        if (tt.searched.radius_px > 0 && tt.status == "measured") row.ms_roi.push_back(tms);
+      }
       if (std::getenv("STEREO_EVAL_DEBUG")) std::cerr << "F" << f << " " << tr.status << " " << tr.reason << " mp_err " << (tr.mp ? 1000 * (*tr.mp - t.mp).norm() : -1.0) << " vis " << t.visible << (sf.axis ? " axis" : "") << "\n";
       if (std::getenv("STEREO_EVAL_DEBUG") && f < 4 && tr.other_end_img && tr.far_end && tr.mp) {
         const auto& to2 = seq[f].truth.objects->front();
@@ -413,41 +424,46 @@ int main(int argc, char** argv) {
   // ---------------------------------------------------------------- axis
   md << "### Door axis (line planes) vs image noise\n\n";
   md << "Door sequences without events, camera 1.4–1.6 m from the handle, first " << axis_frames
-     << " frames of each of the seeds above (door 0–" << "few degrees open), `ajar axis` pipeline (axis on every pair, "
-        "hinge side auto). Errors: hinge direction (°), hinge position = distance between the estimated and the true "
+     << " frames of each of the seeds above (door 0–" << "few degrees open), EstimateDoorAxis on each pair with the handle "
+        "(I_p = M_p, image area) from the truth and the hinge side auto, so the axis step is measured alone. Errors: hinge direction (°), hinge position = distance between the estimated and the true "
         "axis at handle height (mm), N_p vs the door's face normal (°), time of EstimateDoorAxis per pair.\n\n";
-  md << "| image noise σ (levels) | pairs | axis found | direction err ° (median, p90) | position err mm (median, p90) | "
+  md << "| image noise σ (levels) | pairs | axis found (hinge side right) | direction err ° (median, p90) | position err mm (median, p90) | "
         "N_p err ° (median, p90) | ms/pair (median) |\n|---|---|---|---|---|---|---|\n";
   for (double noise : {0.5, 1.5, 3.0, 5.0}) {
     std::vector<double> de, pe, ne, ms;
-    int pairs = 0, found = 0;
+    int pairs = 0, found = 0, sides = 0;
     for (std::uint64_t seed : seeds) {
       const auto opt = SeqOptions(std::max(axis_frames, 10) * 10, seed, 1.4, 1.6, noise, false);
       const auto srig = ajar::synth::MakeSynthRig(opt);
-      ajar::stereo::StereoPipelineOptions po;
-      po.axis_every_frame = true;
-      ajar::stereo::StereoPipeline pipe(srig.rig, po);
       for (int f = 0; f < axis_frames; ++f) {
         const auto fr = ajar::synth::RenderSynthFrame(opt, srig, f);
         const Truth t = GetTruth(fr);
-        if (f == 0) pipe.InitBox(t.box);
+        // The handle from the truth (I_p and its image area), so this measures the axis step alone.
+        ajar::stereo::HandleObservation h;
+        h.ip_img = t.box_centre;
+        h.ip = t.mp;
+        h.exclusion_radius_px = 0.5 * std::hypot(t.box.w, t.box.h);
         const auto a = Clock::now();
-        const ajar::stereo::StereoFrame sf = pipe.Update(fr.left.bgr, fr.right->bgr);
+        const ajar::stereo::DoorAxis ax = ajar::stereo::EstimateDoorAxis(srig.rig, fr.left.bgr, fr.right->bgr, h);
         ms.push_back(Ms(a, Clock::now()));
         ++pairs;
-        if (!sf.axis) continue;
+        if (!ax.ok) {
+          std::cerr << "axis seed " << seed << " frame " << f << ": " << ax.reason << "\n";
+          continue;
+        }
         ++found;
-        de.push_back(Deg(ajar::stereo::LineAngle(sf.axis->direction, t.hinge_dir)));
-        pe.push_back(1000 * ajar::stereo::LineDistanceAt(Line3d{t.hinge_point, t.hinge_dir}, *sf.axis, t.hinge_point));
-        if (sf.normal_at_handle) ne.push_back(Deg(std::acos(std::clamp(sf.normal_at_handle->dot(t.normal), -1.0, 1.0))));
+        de.push_back(Deg(ajar::stereo::LineAngle(ax.axis.direction, t.hinge_dir)));
+        pe.push_back(1000 * ajar::stereo::LineDistanceAt(Line3d{t.hinge_point, t.hinge_dir}, ax.axis, t.hinge_point));
+        if (ax.normal_at_handle) ne.push_back(Deg(std::acos(std::clamp(ax.normal_at_handle->dot(t.normal), -1.0, 1.0))));
+        sides += (ax.hinge_side == t.hinge_side);
       }
     }
-    md << "| " << F(noise, 1) << " | " << pairs << " | " << found << " | " << F(Median(de), 2) << ", " << F(P90(de), 2) << " | "
+    md << "| " << F(noise, 1) << " | " << pairs << " | " << found << " (" << sides << ") | " << F(Median(de), 2) << ", " << F(P90(de), 2) << " | "
        << F(Median(pe), 1) << ", " << F(P90(pe), 1) << " | " << F(Median(ne), 2) << ", " << F(P90(ne), 2) << " | "
        << F(Median(ms), 1) << " |\n";
     std::cerr << "axis noise " << noise << " done\n";
   }
-  md << "\n(the ms column is the whole pipeline step: tracker + line detection in both images + matching + axis.) "
+  md << "\n(ms: EstimateDoorAxis = line detection in both images + matching + planes + selection + N_p.) "
         "Targets at the default noise 1.5: direction ≤ 1°, position ≤ 10 mm at 1.5 m, N_p ≤ 1.5°, ≤ 50 ms per pair.\n\n";
 
   // ---------------------------------------------------------------- fusion

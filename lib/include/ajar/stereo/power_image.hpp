@@ -21,10 +21,10 @@ struct PowerImageOptions {
   /// Adaptive threshold on the normalised power (I_φ / max I_φ over the searched region, [0,1]):
   /// t = max(min_threshold, mean + threshold_sigma · σ) of the region.
   double threshold_sigma = 2.5;
-  double min_threshold = 0.45;      ///< floor of the adaptive threshold, normalised power
+  double min_threshold = 0.15;      ///< floor of the adaptive threshold, normalised power
   /// Regions whose brightest pixel has less than this absolute normalised power
   /// ((I_χᵀ I_χ / 3·255²)^n) hold no handle (covered camera, dark ROI).
-  double min_peak_power = 0.002;
+  double min_peak_power = 1e-6;
   /// Beyond the paper: apply Eq. 1 to I_χ − median colour of the searched region, so dark
   /// (black, bronze) handles on light doors stand out as well as bright metal on dark furniture.
   /// false = Eq. 1 on the raw colour (ARMAR's bright-metal assumption).
