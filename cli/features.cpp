@@ -43,6 +43,8 @@ struct FeaturesArgs {
   std::string model;
   double score_threshold = 0.25;
   bool no_context = false;
+  bool constant_keypoints = false;
+  bool fallback_masks = false;
 };
 
 // Truth boxes by image stem: handle inputs and front boxes of one frame.
@@ -155,11 +157,17 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
   sub->add_option("--model", a->model, "Detector ONNX model for --boxes detect (default models/handle_detector.onnx)");
   sub->add_option("--score-threshold", a->score_threshold, "Detector score threshold after NMS")->capture_default_str();
   sub->add_flag("--no-context", a->no_context, "With --boxes detect: skip the prior / k-means / two-handle context");
+  sub->add_flag("--constant-keypoints", a->constant_keypoints,
+                "Use the paper's constant alpha, beta, gamma (no view-dependent keypoint model)");
+  sub->add_flag("--fallback-masks", a->fallback_masks,
+                "Depth: when the KMR iiwa mask above the box fails, try masks below and beside it");
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, &flags, &exit_code] {
     const Rig rig = LoadRig(a->rig);
     features::FeatureOptions opts;
     opts.sensor = features::ParseSensorMode(a->sensor);
+    opts.view_keypoints = !a->constant_keypoints;
+    opts.depth_fallback_masks = a->fallback_masks;
     const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");
     features::KeypointModel model;
     if (!kp_file.empty()) model = features::LoadKeypointModel(kp_file);

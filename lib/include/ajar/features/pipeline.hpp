@@ -39,8 +39,9 @@ struct FeatureOptions {
   /// A depth plane seen more than this far from its normal along the box ray is rejected as a
   /// wrong surface (cabinet top, wall edge); radians.
   double max_view_angle_rad = 1.31;
-  /// Try the fallback masks below / beside the box when the KMR iiwa mask above it fails.
-  bool depth_fallback_masks = true;
+  /// Try the fallback masks below / beside the box when the KMR iiwa mask above it fails (more
+  /// handles measured, but more gross errors on synthetic data: off by default, see eval/).
+  bool depth_fallback_masks = false;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
