@@ -81,6 +81,14 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
     ax.point += (*out.track.ip - ax.point).dot(ax.direction) * ax.direction;  // at handle height
     out.axis = ax;
     out.normal_at_handle = DoorNormalAtHandle(ax, *out.track.ip, options_.axis.handle_standoff_m);
+    // Γ_R for the next frame as ARMAR gets it from its model: the image direction from the handle
+    // toward the hinge axis at handle height (stays right as the door swings and the lever turns).
+    if (out.track.status == "measured") {
+      if (const auto hinge_px = rig_.left.Project(ax.point)) {
+        const Eigen::Vector2d g = *hinge_px - out.track.ip_img;
+        if (g.norm() > 1.0) tracker_.SetGammaR(g.normalized());
+      }
+    }
     if (out.normal_at_handle) {
       if (!closed_normal_) closed_normal_ = out.normal_at_handle;
       out.angle_rad = ApertureAngle(*out.normal_at_handle, *closed_normal_);

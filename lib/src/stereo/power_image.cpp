@@ -90,15 +90,18 @@ cv::Mat PowerImage(const cv::Mat& bgr, const cv::Rect& roi, int exponent_n, cons
   return out;
 }
 
+cv::Rect SearchRegionRect(const cv::Mat& image, const SearchRegion& region) { return RegionRect(image, region); }
+
 std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& region, const PowerImageOptions& power,
-                                      const BlobRanges& ranges) {
+                                      const BlobRanges& ranges, const std::optional<Eigen::Vector3d>& background_bgr) {
   if (bgr.empty() || bgr.type() != CV_8UC3) throw std::invalid_argument("FindPowerBlobs: need a non-empty CV_8UC3 BGR image");
   power.Validate();
   ranges.Validate();
   std::vector<PowerBlob> blobs;
   const cv::Rect roi = RegionRect(bgr, region);
   if (roi.area() <= 0) return blobs;
-  const Eigen::Vector3d bg = power.subtract_background ? MedianColour(bgr, roi) : Eigen::Vector3d::Zero();
+  const Eigen::Vector3d bg =
+      !power.subtract_background ? Eigen::Vector3d::Zero() : background_bgr ? *background_bgr : MedianColour(bgr, roi);
   cv::Mat p = PowerImage(bgr, roi, power.exponent_n, bg);
   const bool circle = region.radius_px > 0;
   const double r2 = region.radius_px * region.radius_px;

@@ -32,6 +32,37 @@ Eigen::Matrix<double, 6, 6> HandleTrack::Covariance() const {
   return c;
 }
 
+namespace {
+// SAD matching of an 11×11 grey patch around `left_px` along the (horizontal) row of `guess_px`
+// in the right image, ±8 px around the guess; sub-pixel by a parabola through the minimum.
+std::optional<Eigen::Vector2d> MatchAlongEpipolar(const cv::Mat& left, const cv::Mat& right, const Eigen::Vector2d& left_px,
+                                                  const Eigen::Vector2d& guess_px) {
+  constexpr int r = 5, range = 8;
+  const int lx = cvRound(left_px.x()), ly = cvRound(left_px.y());
+  const int gx = cvRound(guess_px.x()), gy = cvRound(guess_px.y());
+  if (lx - r < 0 || ly - r < 0 || lx + r >= left.cols || ly + r >= left.rows) return std::nullopt;
+  if (gy - r < 0 || gy + r >= right.rows || gx - range - r < 0 || gx + range + r >= right.cols) return std::nullopt;
+  auto grey = [](const cv::Mat& m, int x, int y) {
+    const uchar* p = m.ptr<uchar>(y) + 3 * x;
+    return static_cast<int>(p[0]) + p[1] + p[2];
+  };
+  std::vector<double> cost(2 * range + 1);
+  for (int k = -range; k <= range; ++k) {
+    double c = 0;
+    for (int dy = -r; dy <= r; ++dy)
+      for (int dx = -r; dx <= r; ++dx) c += std::abs(grey(left, lx + dx, ly + dy) - grey(right, gx + k + dx, gy + dy));
+    cost[k + range] = c;
+  }
+  const int best = static_cast<int>(std::min_element(cost.begin(), cost.end()) - cost.begin());
+  if (best == 0 || best == 2 * range) return std::nullopt;  // minimum at the border: no match
+  const double a = cost[best - 1], b = cost[best], c = cost[best + 1];
+  const double den = a - 2 * b + c;
+  const double off = den > 0 ? 0.5 * (a - c) / den : 0.0;
+  // Keep the left pixel's fractional offset relative to the patch centre.
+  return Eigen::Vector2d(gx + (best - range) + off + (left_px.x() - lx), left_px.y() + (gy - ly) * 0.0 + (guess_px.y() - left_px.y()));
+}
+}  // namespace
+
 struct HandleTracker::Measurement {
   Eigen::Vector2d ip_img, other_img, centre_img;
   double half_length_px = 0, area_px = 0;
@@ -54,7 +85,7 @@ void HandleTracker::InitAt(const Eigen::Vector2d& ip_img) {
 
 void HandleTracker::InitBox(const Box2d& box) {
   Reset();
-  init_region_ = SearchRegion{box.Centre(), 0.5 * std::hypot(box.w, box.h) + 4.0};
+  init_region_ = SearchRegion{box.Centre(), 0.5 * std::hypot(box.w, box.h) + options_.roi_radius_px};
 }
 
 void HandleTracker::Reset() {
@@ -83,7 +114,8 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
                                                                  const SearchRegion& region, bool whole_image,
                                                                  HandleTrack& out) {
   out.searched = whole_image ? SearchRegion{} : region;
-  out.left_blobs = FindPowerBlobs(left, out.searched, options_.power, options_.ranges);
+  const Eigen::Vector3d background = MedianColour(left, SearchRegionRect(left, out.searched));
+  out.left_blobs = FindPowerBlobs(left, out.searched, options_.power, options_.ranges, background);
   // Candidate left blobs: accepted, and on re-acquisition similar in area to the learned blob.
   auto plausible = [&](const PowerBlob& b) {
     if (!b.accepted) return false;
@@ -137,7 +169,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     rregion.centre_px = region.centre_px + Eigen::Vector2d(sign * d, 0.0);
     rregion.radius_px = region.radius_px + span;
   }
-  out.right_blobs = FindPowerBlobs(right, rregion, options_.power, options_.ranges);
+  out.right_blobs = FindPowerBlobs(right, rregion, options_.power, options_.ranges, background);
   std::vector<PowerBlob> lcands;
   std::vector<int> lidx;
   for (int i : order) {
@@ -165,10 +197,13 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   m.centre_img = bl.centroid;
   m.half_length_px = 0.5 * (il.other_px - il.ip_px).norm();
   m.area_px = bl.area_px;
-  // Disparities from the moment ends (sub-pixel, consistent between views), applied to the
-  // extreme-pixel ends of the left image.
-  const Eigen::Vector2d ip_right = il.ip_px + (ir.ip_moment_px - il.ip_moment_px);
-  const Eigen::Vector2d other_right = il.other_px + (ir.other_moment_px - il.other_moment_px);
+  // Right-image positions of the two ends: grey-patch matching along the epipolar line around
+  // the blob pair's centroid disparity (sub-pixel by a parabola), falling back to the moment ends.
+  const Eigen::Vector2d d0 = br.centroid - bl.centroid;
+  Eigen::Vector2d ip_right = il.ip_px + (ir.ip_moment_px - il.ip_moment_px);
+  Eigen::Vector2d other_right = il.other_px + (ir.other_moment_px - il.other_moment_px);
+  if (auto q = MatchAlongEpipolar(left, right, il.ip_px, il.ip_px + d0)) ip_right = *q;
+  if (auto q = MatchAlongEpipolar(left, right, il.other_px, il.other_px + d0)) other_right = *q;
   m.ip_img_right = ip_right;
   m.ip = TriangulateStereo(rig_, il.ip_px, ip_right);
   m.other = TriangulateStereo(rig_, il.other_px, other_right);

@@ -82,8 +82,14 @@ Eigen::Vector3d MedianColour(const cv::Mat& bgr, const cv::Rect& roi, int step =
 /// adaptive threshold, connected components (8-connected), features and rejection ranges.
 /// Returns every blob (accepted or not), sorted by decreasing area·δ. Empty when the region has
 /// no bright pixel (covered camera). Throws std::invalid_argument unless bgr is CV_8UC3.
+/// `background_bgr` overrides the region's median colour (the tracker passes the left region's
+/// to the right image so both views are segmented alike).
 std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& region,
-                                      const PowerImageOptions& power = {}, const BlobRanges& ranges = {});
+                                      const PowerImageOptions& power = {}, const BlobRanges& ranges = {},
+                                      const std::optional<Eigen::Vector3d>& background_bgr = std::nullopt);
+
+/// The pixel rectangle of a search region clipped to the image (the whole image for radius <= 0).
+cv::Rect SearchRegionRect(const cv::Mat& image, const SearchRegion& region);
 
 /// Options of the left/right blob matching (ARMAR §II-C).
 struct StereoMatchOptions {
