@@ -427,7 +427,7 @@ int main(int argc, char** argv) {
      << " frames of each of the seeds above (door 0–" << "few degrees open), EstimateDoorAxis on each pair with the handle "
         "(I_p = M_p, image area) from the truth and the hinge side auto, so the axis step is measured alone. Errors: hinge direction (°), hinge position = distance between the estimated and the true "
         "axis at handle height (mm), N_p vs the door's face normal (°), time of EstimateDoorAxis per pair.\n\n";
-  md << "| image noise σ (levels) | pairs | axis found (hinge side right) | direction err ° (median, p90) | position err mm (median, p90) | "
+  md << "| image noise σ (levels) | pairs | axis found (hinge side correct) | direction err ° (median, p90) | position err mm (median, p90) | "
         "N_p err ° (median, p90) | ms/pair (median) |\n|---|---|---|---|---|---|---|\n";
   for (double noise : {0.5, 1.5, 3.0, 5.0}) {
     std::vector<double> de, pe, ne, ms;
