@@ -44,7 +44,7 @@ struct FeaturesArgs {
   double score_threshold = 0.25;
   bool no_context = false;
   bool constant_keypoints = false;
-  bool fallback_masks = false;
+  bool kmr_mask_only = false;
 };
 
 // Truth boxes by image stem: handle inputs and front boxes of one frame.
@@ -159,15 +159,15 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
   sub->add_flag("--no-context", a->no_context, "With --boxes detect: skip the prior / k-means / two-handle context");
   sub->add_flag("--constant-keypoints", a->constant_keypoints,
                 "Use the paper's constant alpha, beta, gamma (no view-dependent keypoint model)");
-  sub->add_flag("--fallback-masks", a->fallback_masks,
-                "Depth: when the KMR iiwa mask above the box fails, try masks below and beside it");
+  sub->add_flag("--kmr-mask-only", a->kmr_mask_only,
+                "Depth: only the KMR iiwa mask above the box (no fallback masks below / beside it)");
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, &flags, &exit_code] {
     const Rig rig = LoadRig(a->rig);
     features::FeatureOptions opts;
     opts.sensor = features::ParseSensorMode(a->sensor);
     opts.view_keypoints = !a->constant_keypoints;
-    opts.depth_fallback_masks = a->fallback_masks;
+    opts.depth_fallback_masks = !a->kmr_mask_only;
     const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");
     features::KeypointModel model;
     if (!kp_file.empty()) model = features::LoadKeypointModel(kp_file);

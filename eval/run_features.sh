@@ -31,13 +31,13 @@ for sensor in depth laser; do
     --out "$WORK/${sensor}_truth.jsonl" -q || true
   RUNS+=(--run "${sensor}, truth boxes=$WORK/${sensor}_truth.jsonl")
 done
-# Ablations (depth, truth boxes): the paper's constant alpha/beta/gamma; fallback masks below/beside.
+# Ablations (depth, truth boxes): the paper's constant alpha/beta/gamma; the KMR iiwa mask alone.
 run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/truth.jsonl" --sensor depth \
   --constant-keypoints --out "$WORK/depth_truth_constkp.jsonl" -q || true
 RUNS+=(--run "depth, truth boxes, constant α β γ=$WORK/depth_truth_constkp.jsonl")
 run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/truth.jsonl" --sensor depth \
-  --fallback-masks --out "$WORK/depth_truth_fallback.jsonl" -q || true
-RUNS+=(--run "depth, truth boxes, + fallback masks=$WORK/depth_truth_fallback.jsonl")
+  --kmr-mask-only --out "$WORK/depth_truth_kmrmask.jsonl" -q || true
+RUNS+=(--run "depth, truth boxes, KMR mask only=$WORK/depth_truth_kmrmask.jsonl")
 HAVE_MODEL=0
 if [ -f models/handle_detector.onnx ]; then
   HAVE_MODEL=1

@@ -106,6 +106,14 @@ TEST(Pipeline, DepthLaserAndAuto) {
   EXPECT_TRUE(f.objects[0].p1_img);
   EXPECT_FALSE(f.door);
 
+  // A depth image whose handle pixels disagree with the plane above (handle 0.5 m nearer than
+  // any plane would put it): every mask's frame is rejected against the depth on the handle.
+  s.in.depth_m = s.depth.clone();
+  s.in.depth_m(cv::Rect(380, 300, 60, 20)).setTo(0.8f);
+  f = ExtractFeatures(s.in, s.model, o);
+  EXPECT_EQ(f.objects[0].status, "lost");
+  EXPECT_NE(f.objects[0].reason->find("depth on the handle"), std::string::npos) << *f.objects[0].reason;
+
   s.in.scan.reset();
   s.in.depth_m = cv::Mat();
   o.sensor = SensorMode::kAuto;

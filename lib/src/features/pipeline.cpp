@@ -1,5 +1,6 @@
 #include "ajar/features/pipeline.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <stdexcept>
@@ -55,54 +56,72 @@ std::optional<std::pair<double, double>> MetricSize(const PinholeCamera& cam, co
   return std::make_pair((*r - *l).norm(), (*d - *t).norm());
 }
 
-Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::function<KeypointParams()>& params, const Box2d& box,
-                   const std::optional<Box2d>& front_box, const FeatureOptions& o) {
+// Median valid depth (z) inside a box, subsampled; nullopt with fewer than 5 valid pixels.
+std::optional<double> MedianDepthInBox(const cv::Mat& depth, const Box2d& b) {
+  const int u0 = std::max(0, static_cast<int>(std::ceil(b.x))), u1 = std::min(depth.cols - 1, static_cast<int>(std::floor(b.x + b.w)));
+  const int v0 = std::max(0, static_cast<int>(std::ceil(b.y))), v1 = std::min(depth.rows - 1, static_cast<int>(std::floor(b.y + b.h)));
+  const int step = std::max(1, static_cast<int>(std::sqrt(std::max(1.0, (u1 - u0 + 1.0) * (v1 - v0 + 1.0) / 400.0))));
+  std::vector<float> z;
+  for (int v = v0; v <= v1; v += step)
+    for (int u = u0; u <= u1; u += step) {
+      const float d = depth.at<float>(v, u);
+      if (std::isfinite(d) && d > 0.f) z.push_back(d);
+    }
+  if (z.size() < 5) return std::nullopt;
+  std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(z.size() / 2), z.end());
+  return z[z.size() / 2];
+}
+
+Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::function<KeypointParams()>& params,
+                   const Box2d& box, const std::optional<Box2d>& front_box, const FeatureOptions& o) {
   Measured m;
   m.source = "depth";
   const PinholeCamera& cam = in.rig->left;
-  // The KMR iiwa mask first; when it shows no usable door surface (holes, not planar, seen
-  // edge-on: a drawer top, a cabinet edge), the fallback masks below and beside the box.
-  DepthPlaneFit fit;
+  const std::optional<double> z_handle = MedianDepthInBox(in.depth_m, box);
+  // The KMR iiwa mask first; with depth_fallback_masks, when it shows no usable door surface
+  // (holes, not planar, seen edge-on: a drawer top, a cabinet edge) or its frame disagrees with
+  // the depth measured on the handle, the masks below and beside the box.
   std::string why;
   for (const Box2d& mask : PlaneMaskCandidates(box, front_box, in.depth_m.cols, in.depth_m.rows, o.depth)) {
     if (!o.depth_fallback_masks && !why.empty()) break;
     if (mask.Area() <= 0) continue;
-    DepthPlaneFit f = FitDoorPlaneInMask(in.depth_m, cam, mask, o.depth);
-    if (f.ok) {
-      const double cos_view = std::abs(f.plane.normal_in_cam.dot(cam.UnprojectToRay(box.Centre())));
-      if (cos_view >= std::cos(o.max_view_angle_rad)) {
-        fit = f;
-        break;
-      }
-      f.reason = "door plane seen edge-on (" + std::to_string(static_cast<int>(std::acos(cos_view) * 180 / M_PI)) +
+    const DepthPlaneFit fit = FitDoorPlaneInMask(in.depth_m, cam, mask, o.depth);
+    std::string reason = fit.reason;
+    if (fit.ok) {
+      const double cos_view = std::abs(fit.plane.normal_in_cam.dot(cam.UnprojectToRay(box.Centre())));
+      if (cos_view < std::cos(o.max_view_angle_rad)) {
+        reason = "door plane seen edge-on (" + std::to_string(static_cast<int>(std::acos(cos_view) * 180 / M_PI)) +
                  " deg from its normal; wrong surface in the mask?)";
+      } else {
+        const Keypoints kp = KeypointsOnPlane(make, cam, box, fit.plane, in.rig->gravity_in_camera, o.view_keypoints);
+        const KeypointParams kpar = params();
+        TaskFrameInputs t;
+        t.p1_img = kp.p1_img;
+        t.p1_cov_px2 = kp.p1_cov_px2;
+        t.plane = fit.plane;
+        t.offset_m = kpar.offset_m;
+        t.offset_sigma_m = kpar.sigma_offset_m;
+        t.gravity_in_camera = in.rig->gravity_in_camera;
+        t.gravity_sigma_rad = o.gravity_sigma_rad;
+        const auto frame = ComputeTaskFrame(cam, t);
+        if (!frame) {
+          reason = "the keypoint ray does not meet the door plane in front of the camera";
+        } else if (z_handle && std::abs(frame->position.z() - *z_handle) > o.max_handle_depth_gap_m) {
+          reason = "handle frame at z = " + std::to_string(frame->position.z()) + " m but the depth on the handle is " +
+                   std::to_string(*z_handle) + " m (wrong surface in the mask?)";
+        } else {
+          m.kp = kp;
+          m.frame = *frame;
+          m.plane = fit.plane;
+          if (kp.p2_img) m.p2 = IntersectRayPlane(cam.UnprojectToRay(*kp.p2_img), fit.plane, kpar.offset_m);
+          m.ok = true;
+          return m;
+        }
+      }
     }
-    if (why.empty()) why = f.reason;
+    if (why.empty()) why = reason;
   }
-  if (!fit.ok) {
-    m.reason = "depth: " + (why.empty() ? std::string("plane mask outside the image") : why);
-    return m;
-  }
-  const Keypoints kp = KeypointsOnPlane(make, cam, box, fit.plane, in.rig->gravity_in_camera, o.view_keypoints);
-  const KeypointParams kpar = params();
-  m.kp = kp;
-  TaskFrameInputs t;
-  t.p1_img = kp.p1_img;
-  t.p1_cov_px2 = kp.p1_cov_px2;
-  t.plane = fit.plane;
-  t.offset_m = kpar.offset_m;
-  t.offset_sigma_m = kpar.sigma_offset_m;
-  t.gravity_in_camera = in.rig->gravity_in_camera;
-  t.gravity_sigma_rad = o.gravity_sigma_rad;
-  const auto frame = ComputeTaskFrame(cam, t);
-  if (!frame) {
-    m.reason = "depth: the keypoint ray does not meet the door plane in front of the camera";
-    return m;
-  }
-  m.frame = *frame;
-  m.plane = fit.plane;
-  if (kp.p2_img) m.p2 = IntersectRayPlane(cam.UnprojectToRay(*kp.p2_img), fit.plane, kpar.offset_m);
-  m.ok = true;
+  m.reason = "depth: " + (why.empty() ? std::string("plane mask outside the image") : why);
   return m;
 }
 

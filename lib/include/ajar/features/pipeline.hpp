@@ -39,9 +39,12 @@ struct FeatureOptions {
   /// A depth plane seen more than this far from its normal along the box ray is rejected as a
   /// wrong surface (cabinet top, wall edge); radians.
   double max_view_angle_rad = 1.31;
-  /// Try the fallback masks below / beside the box when the KMR iiwa mask above it fails (more
-  /// handles measured, but more gross errors on synthetic data: off by default, see eval/).
-  bool depth_fallback_masks = false;
+  /// Try the fallback masks below / beside the box when the KMR iiwa mask above it fails or gives
+  /// a frame that disagrees with the depth on the handle (extension of KMR iiwa §II-D; eval/).
+  bool depth_fallback_masks = true;
+  /// A depth frame whose origin lies farther than this (along z) from the median depth measured
+  /// inside the handle box is rejected (the plane came from a wrong surface); metres.
+  double max_handle_depth_gap_m = 0.15;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
