@@ -239,9 +239,10 @@ HandleKind InferHandleKind(const Box2d& box, const std::string& front_class) {
 }
 
 HandleKind InferHandleKindMetric(double width_m, double height_m, const std::string& front_class,
-                                 double lever_min_width_m) {
+                                 double lever_min_width_m, double lever_min_aspect) {
   if (height_m > 1.5 * width_m) return HandleKind::kBar;
-  if (width_m > lever_min_width_m && width_m > 1.5 * height_m) return front_class == "door" ? HandleKind::kLever : HandleKind::kBar;
+  if (width_m > lever_min_width_m && width_m > lever_min_aspect * height_m)
+    return front_class == "door" ? HandleKind::kLever : HandleKind::kBar;
   return HandleKind::kKnob;
 }
 

@@ -118,11 +118,12 @@ TurnSide TurnSideFromHinge(const std::string& hinge_side);
 HandleKind InferHandleKind(const Box2d& handle_box, const std::string& front_class);
 
 /// Kind of a handle from its metric size on the door plane (the box back-projected onto it): taller
-/// than 1.5 × its width → bar; wider than `lever_min_width_m` and 1.5 × its height → lever on a
-/// "door", bar elsewhere;
+/// than 1.5 × its width → bar; wider than `lever_min_width_m` and `lever_min_aspect` × its height →
+/// lever on a "door", bar elsewhere (defaults chosen on the fitting seeds 101–103: 93 % of door
+/// levers/knobs right with the truth plane);
 /// else knob. Unlike InferHandleKind() it is not fooled by oblique views of levers.
 HandleKind InferHandleKindMetric(double width_m, double height_m, const std::string& front_class,
-                                 double lever_min_width_m = 0.095);
+                                 double lever_min_width_m = 0.10, double lever_min_aspect = 1.0);
 
 /// The front (door, cabinet_door, refrigerator_door) box that contains most of the handle box,
 /// or std::nullopt when none covers at least half of it.
