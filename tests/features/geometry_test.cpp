@@ -96,7 +96,9 @@ TEST(DoorPlane, TaskFrameCovarianceMatchesMonteCarlo) {
 }
 
 TEST(DepthPlane, MaskGeometry) {
-  const Box2d m = PlaneMaskAboveBox({100, 200, 60, 20}, 640, 480);
+  DepthPlaneOptions o;
+  o.min_mask_px = 1;  // the KMR iiwa ratios alone
+  const Box2d m = PlaneMaskAboveBox({100, 200, 60, 20}, 640, 480, o);
   EXPECT_DOUBLE_EQ(m.w, 30);
   EXPECT_DOUBLE_EQ(m.h, 40);
   EXPECT_DOUBLE_EQ(m.x, 115);
@@ -104,12 +106,13 @@ TEST(DepthPlane, MaskGeometry) {
   EXPECT_DOUBLE_EQ(PlaneMaskAboveBox({100, -0.5, 60, 20}, 640, 480).Area(), 0.0);
   // Vertical bar: the mask turns 90° and sits beside the bar, toward the front's centre.
   const Box2d bar{300, 200, 10, 80};
-  const Box2d side = PlaneMaskForHandle(bar, Box2d{200, 100, 120, 300}, 640, 480);
+  const Box2d side = PlaneMaskForHandle(bar, Box2d{200, 100, 120, 300}, 640, 480, o);
   EXPECT_LT(side.x + side.w, 300.0);
   EXPECT_DOUBLE_EQ(side.w, 20);
   EXPECT_DOUBLE_EQ(side.h, 40);
   // Clipped to the front box.
-  const Box2d clipped = PlaneMaskForHandle({100, 200, 60, 20}, Box2d{90, 180, 100, 100}, 640, 480);
+  const Box2d clipped = PlaneMaskForHandle({100, 200, 60, 20}, Box2d{90, 180, 100, 100}, 640, 480, o);
+  EXPECT_DOUBLE_EQ(PlaneMaskAboveBox({100, 200, 20, 10}, 640, 480).w, 36.0);  // default smallest side
   EXPECT_DOUBLE_EQ(clipped.y, 182);
   EXPECT_DOUBLE_EQ(clipped.h, 18);
 }

@@ -18,7 +18,7 @@ namespace ajar::features {
 struct DepthPlaneOptions {
   double mask_width_ratio = 0.5;       ///< mask width / box width (KMR iiwa: half as wide)
   double mask_height_ratio = 2.0;      ///< mask height / box height (KMR iiwa: twice as high)
-  double min_mask_px = 8.0;            ///< smallest mask side, pixels (tiny boxes)
+  double min_mask_px = 36.0;           ///< smallest mask side, pixels (a narrow mask tilts the normal; chosen on fitting seed 103)
   double ransac_threshold_m = 0.003;   ///< RANSAC inlier distance (KMR iiwa: ≈ 3 mm)
   /// The threshold grows with the depth noise: max(ransac_threshold_m, factor · σ(z)) with
   /// σ(z) = depth_noise_per_m · z² (Kinect-like noise); 0 keeps the fixed threshold.
