@@ -132,11 +132,18 @@ TEST(KMeans, WeightsAreSummedConfidenceAndBoxesWeightedMeans) {
 
 TEST(KMeans, ExactMeanOfTwoBoxes) {
   const std::vector<Detection> raw = {{"handle", 0.75, {0, 0, 10, 10}}, {"handle", 0.25, {4, 8, 10, 10}}};
-  const auto c = ClusterDetections(raw, {raw[0]});
+  KMeansOptions plain;
+  plain.min_member_iou = 0.0;  // plain k-means: every raw box joins its nearest cluster
+  const auto c = ClusterDetections(raw, {raw[0]}, plain);
   ASSERT_EQ(c.size(), 1u);
   EXPECT_NEAR(c[0].box.x, 1.0, 1e-9);
   EXPECT_NEAR(c[0].box.y, 2.0, 1e-9);
   EXPECT_NEAR(c[0].weight, 1.0, 1e-12);
+  // With the IoU gate (default) the far box stays out of the cluster.
+  const auto g = ClusterDetections(raw, {raw[0]});
+  ASSERT_EQ(g.size(), 1u);
+  EXPECT_EQ(g[0].members, 1);
+  EXPECT_NEAR(g[0].box.x, 0.0, 1e-9);
 }
 
 TEST(BandSearch, AtMostTwoHandlesAtTheSameHeight) {

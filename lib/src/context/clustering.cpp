@@ -10,6 +10,8 @@ namespace ajar::context {
 void KMeansOptions::Validate() const {
   if (max_iterations < 1) throw std::invalid_argument("KMeansOptions.max_iterations must be >= 1");
   if (!(size_weight >= 0.0)) throw std::invalid_argument("KMeansOptions.size_weight must be >= 0");
+  if (!(min_member_iou >= 0.0 && min_member_iou <= 1.0))
+    throw std::invalid_argument("KMeansOptions.min_member_iou must be in [0, 1]");
 }
 
 void BandSearchOptions::Validate() const {
@@ -24,6 +26,10 @@ void BandSearchOptions::Validate() const {
 namespace {
 using Vec4 = Eigen::Vector4d;
 Vec4 Feature(const Box2d& b, double sw) { return {b.x + 0.5 * b.w, b.y + 0.5 * b.h, sw * b.w, sw * b.h}; }
+Box2d ToBox(const Vec4& f, double sw, const Box2d& fallback) {
+  const double w = sw > 0 ? f[2] / sw : fallback.w, h = sw > 0 ? f[3] / sw : fallback.h;
+  return {f[0] - 0.5 * w, f[1] - 0.5 * h, w, h};
+}
 }  // namespace
 
 std::vector<DetectionCluster> ClusterDetections(const std::vector<Detection>& raw, const std::vector<Detection>& seeds,
@@ -36,7 +42,7 @@ std::vector<DetectionCluster> ClusterDetections(const std::vector<Detection>& ra
   for (std::size_t c = 0; c < k; ++c) centre[c] = Feature(seeds[c].box, sw);
   std::vector<Vec4> x(raw.size());
   for (std::size_t i = 0; i < raw.size(); ++i) x[i] = Feature(raw[i].box, sw);
-  std::vector<int> assign(raw.size(), -1);
+  std::vector<int> assign(raw.size(), -2);  // -1 = in no cluster
   for (int it = 0; it < options.max_iterations; ++it) {
     bool changed = false;
     for (std::size_t i = 0; i < raw.size(); ++i) {
@@ -46,12 +52,15 @@ std::vector<DetectionCluster> ClusterDetections(const std::vector<Detection>& ra
         const double d = (x[i] - centre[c]).squaredNorm();
         if (d < bd) bd = d, best = static_cast<int>(c);
       }
+      if (options.min_member_iou > 0 && IoU(raw[i].box, ToBox(centre[static_cast<std::size_t>(best)], sw, seeds[static_cast<std::size_t>(best)].box)) < options.min_member_iou)
+        best = -1;
       if (assign[i] != best) assign[i] = best, changed = true;
     }
     // Confidence-weighted means; an empty cluster keeps its centre.
     std::vector<Vec4> sum(k, Vec4::Zero());
     std::vector<double> wsum(k, 0.0);
     for (std::size_t i = 0; i < raw.size(); ++i) {
+      if (assign[i] < 0) continue;
       const double w = std::max(raw[i].score, 1e-9);
       sum[assign[i]] += w * x[i];
       wsum[assign[i]] += w;
@@ -62,6 +71,7 @@ std::vector<DetectionCluster> ClusterDetections(const std::vector<Detection>& ra
   }
   std::vector<DetectionCluster> out(k);
   for (std::size_t i = 0; i < raw.size(); ++i) {
+    if (assign[i] < 0) continue;
     out[assign[i]].weight += raw[i].score;
     out[assign[i]].members += 1;
   }

@@ -15,6 +15,10 @@ namespace ajar::context {
 struct KMeansOptions {
   int max_iterations = 20;     ///< Lloyd iterations (stops earlier when assignments settle)
   double size_weight = 0.5;    ///< weight of (w, h) against the centre (cx, cy) in the distance
+  /// A raw detection joins its nearest cluster only when it overlaps the cluster's box by at least
+  /// this IoU (0 = always, plain k-means); keeps low-score clutter elsewhere in the image from
+  /// dragging the box.
+  double min_member_iou = 0.3;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
