@@ -2,12 +2,12 @@
 """Check an exported detector: onnx checker, opset, no ConstantOfShape, and OpenCV dnn vs
 PyTorch on the same input (max abs diff must be < 1e-3).
 
-  /usr/bin/python3 models/tools/check_onnx.py [--model models/handle_detector.onnx]
-        [--ckpt CKPT.pt] [--image IMG]
+  /usr/bin/python3 models/tools/check_onnx.py --ckpt $AJAR_CACHE/train/best_ema.pt
+        [--model models/handle_detector.onnx] [--image IMG]
 
-Without --ckpt only the ONNX-side checks run plus OpenCV vs onnx-free reference from the
-checkpoint saved next to training (see train.py); with --ckpt the PyTorch model is rebuilt from
-the converted NanoDet and the state dict.
+The PyTorch reference is rebuilt from the converted NanoDet plus the trained state dict (--ckpt,
+kept outside the repo by train.py) and wrapped exactly as exported; the input size is read from
+the ONNX input.
 """
 import argparse
 import json
