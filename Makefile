@@ -17,8 +17,9 @@ deps:
 	@scripts/install-deps
 
 configure: deps
-	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(LAUNCHER) $(CMAKE_FLAGS) > $(BUILD).configure.log 2>&1 \
-	  || (cat $(BUILD).configure.log; exit 1)
+	@mkdir -p $(BUILD)
+	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release $(LAUNCHER) $(CMAKE_FLAGS) > $(BUILD)/configure.log 2>&1 \
+	  || (cat $(BUILD)/configure.log; exit 1)
 
 build: configure
 	cmake --build $(BUILD) -j $(JOBS)
@@ -39,4 +40,4 @@ model: deps
 	models/train.sh
 
 clean:
-	rm -rf $(BUILD) $(BUILD).configure.log out
+	rm -rf $(BUILD) out
