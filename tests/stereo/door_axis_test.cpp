@@ -3,20 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include "test_util.hpp"
+
 #include <opencv2/imgproc.hpp>
 #include <random>
 
 namespace ajar::stereo {
 namespace {
-
-Rig TestRig() {
-  Rig rig;
-  rig.right = rig.left;
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(-0.09, 0, 0);
-  rig.right_from_left = T;
-  return rig;
-}
 
 LineSegment2d Project(const PinholeCamera& cam, const Eigen::Isometry3d& T, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   LineSegment2d s;
@@ -28,7 +21,7 @@ LineSegment2d Project(const PinholeCamera& cam, const Eigen::Isometry3d& T, cons
 TEST(DoorAxis, RefinementOverPairsReducesNoise) {
   std::mt19937 rng(41);
   std::normal_distribution<double> px(0.0, 0.3);
-  const Rig rig = TestRig();
+  const Rig rig = test::StereoTestRig();
   const Eigen::Vector3d up(0, -1, 0);
   const Eigen::Vector3d P(-0.4, 0.0, 1.5);
   std::vector<AxisObservation> obs;
@@ -68,7 +61,7 @@ TEST(DoorAxis, StandoffCorrectedNormalIsTheFaceNormal) {
 }
 
 TEST(DoorAxis, FindsTheHingeEdgeInDrawnStereoImages) {
-  const Rig rig = TestRig();
+  const Rig rig = test::StereoTestRig();
   // A door leaf (light) on a darker wall: hinge edge at x = -0.45 m, latch edge at +0.35 m, z = 1.5 m.
   auto draw = [&](const PinholeCamera& cam, const Eigen::Isometry3d& T) {
     cv::Mat img(480, 640, CV_8UC3, cv::Scalar(90, 90, 90));

@@ -3,19 +3,12 @@
 
 #include <gtest/gtest.h>
 
+#include "test_util.hpp"
+
 #include <random>
 
 namespace ajar::stereo {
 namespace {
-
-Rig TestRig() {
-  Rig rig;
-  rig.right = rig.left;
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(-0.09, 0, 0);
-  rig.right_from_left = T;
-  return rig;
-}
 
 Eigen::Vector3d RandomPoint(std::mt19937& rng) {
   std::uniform_real_distribution<double> xy(-0.8, 0.8), z(0.8, 3.0);
@@ -24,7 +17,7 @@ Eigen::Vector3d RandomPoint(std::mt19937& rng) {
 
 TEST(Geometry, TriangulateStereoRecoversPoints) {
   std::mt19937 rng(11);
-  const Rig rig = TestRig();
+  const Rig rig = test::StereoTestRig();
   for (int i = 0; i < 100; ++i) {
     const Eigen::Vector3d X = RandomPoint(rng);
     const auto l = rig.left.Project(X);
@@ -38,7 +31,7 @@ TEST(Geometry, TriangulateStereoRecoversPoints) {
 
 TEST(Geometry, LinePlanesIntersectToTheTrue3dLine) {
   std::mt19937 rng(12);
-  const Rig rig = TestRig();
+  const Rig rig = test::StereoTestRig();
   std::normal_distribution<double> g;
   int tested = 0;
   for (int i = 0; i < 100; ++i) {
@@ -81,7 +74,7 @@ TEST(Geometry, ImageLineIntersection) {
 
 TEST(Geometry, EpipolarDistanceIsZeroForTrueMatches) {
   std::mt19937 rng(13);
-  Rig rig = TestRig();
+  Rig rig = test::StereoTestRig();
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.linear() = Eigen::AngleAxisd(0.05, Eigen::Vector3d(0.2, 1, 0.1).normalized()).toRotationMatrix();
   T.translation() = Eigen::Vector3d(-0.1, 0.01, 0.005);

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_util.hpp"
+
 #include <opencv2/imgproc.hpp>
 #include <random>
 
@@ -10,15 +12,6 @@
 
 namespace ajar::stereo {
 namespace {
-
-Rig TestRig() {
-  Rig rig;
-  rig.right = rig.left;
-  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.translation() = Eigen::Vector3d(-0.09, 0, 0);
-  rig.right_from_left = T;
-  return rig;
-}
 
 // A bright metal bar between two 3D end points, drawn in one camera over a textured grey background.
 cv::Mat DrawBar(const PinholeCamera& cam, const Eigen::Isometry3d& cam_from_ref, const Eigen::Vector3d& a,
@@ -48,7 +41,7 @@ struct Scene {
 };
 
 TEST(PowerImage, FindsTheBarBlobAndItsEnds) {
-  const Rig rig = TestRig();
+  const Rig rig = test::StereoTestRig();
   Scene s;
   const cv::Mat left = DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, 1);
   const auto blobs = FindPowerBlobs(left, SearchRegion{});
@@ -65,7 +58,7 @@ TEST(PowerImage, FindsTheBarBlobAndItsEnds) {
 }
 
 TEST(PowerImage, StereoMatchAndTriangulation) {
-  const Rig rig = TestRig();
+  const Rig rig = test::StereoTestRig();
   Scene s;
   const cv::Mat left = DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, 1);
   const cv::Mat right = DrawBar(*rig.right, *rig.right_from_left, s.ip, s.tip, 2);
@@ -79,7 +72,7 @@ TEST(PowerImage, StereoMatchAndTriangulation) {
 }
 
 TEST(HandleTracker, TracksPredictsLosesAndReacquires) {
-  const Rig rig = TestRig();
+  const Rig rig = test::StereoTestRig();
   HandleTrackerOptions o;
   o.lost_after_frames = 5;
   HandleTracker tracker(rig, o);
@@ -102,7 +95,9 @@ TEST(HandleTracker, TracksPredictsLosesAndReacquires) {
       EXPECT_EQ(t.status, "predicted") << f;
       EXPECT_GT(t.sigma_m, o.measured_sigma_m);
     }
-    if (f >= 16 && f < 18) EXPECT_EQ(t.status, "lost") << f;
+    if (f >= 16 && f < 18) {
+      EXPECT_EQ(t.status, "lost") << f;
+    }
     if (f >= 18 && reacquired_after < 0 && t.status == "measured") reacquired_after = f - 18;
     ip += step;
     tip += step;
@@ -123,8 +118,8 @@ TEST(HandleTracker, MonoModeGives2dOnly) {
 TEST(HandleTracker, InitBoxAndValidation) {
   HandleTrackerOptions bad;
   bad.roi_radius_px = -1;
-  EXPECT_THROW(HandleTracker(TestRig(), bad), std::invalid_argument);
-  const Rig rig = TestRig();
+  EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad), std::invalid_argument);
+  const Rig rig = test::StereoTestRig();
   HandleTracker tracker(rig);
   Scene s;
   const Eigen::Vector2d a = *rig.left.Project(s.ip), b = *rig.left.Project(s.tip);

@@ -1,5 +1,7 @@
 #include "ajar/context/location_prior.hpp"
 
+#include "ajar/core/json_file.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -95,21 +97,11 @@ void SaveLocationPrior(const LocationPrior& prior, const std::filesystem::path& 
   j["laplace"] = prior.laplace_pseudocount;
   j["samples"] = prior.samples;
   j["p"] = prior.p;
-  std::ofstream out(path);
-  if (!out) throw std::runtime_error(path.string() + ": cannot write");
-  out << j.dump() << '\n';
-  if (!out) throw std::runtime_error(path.string() + ": write failed");
+  WriteJsonFile(j, path);
 }
 
 LocationPrior LoadLocationPrior(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const std::exception& e) {
-    throw std::runtime_error(path.string() + ": not JSON: " + e.what());
-  }
+  const nlohmann::json j = ReadJsonFile(path);
   auto field = [&](const char* k) -> const nlohmann::json& {
     if (!j.contains(k)) throw std::runtime_error(path.string() + ": field '" + k + "' missing");
     return j.at(k);

@@ -1,5 +1,7 @@
 #include "ajar/core/laser.hpp"
 
+#include "ajar/core/json_file.hpp"
+
 #include <cmath>
 #include <fstream>
 #include <iomanip>
@@ -85,14 +87,7 @@ LaserScan LoadCsv(const std::filesystem::path& path) {
 }
 
 LaserScan LoadJson(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open");
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(in);
-  } catch (const nlohmann::json::exception& e) {
-    throw std::runtime_error(path.string() + ": not valid JSON: " + e.what());
-  }
+  const nlohmann::json j = ReadJsonFile(path);
   auto num = [&](const char* key, bool required, double def) {
     if (!j.contains(key) || j[key].is_null()) {
       if (required) throw std::runtime_error(path.string() + ": field '" + key + "': missing");

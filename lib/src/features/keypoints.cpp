@@ -1,5 +1,7 @@
 #include "ajar/features/keypoints.hpp"
 
+#include "ajar/core/json_file.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -145,20 +147,11 @@ void SaveKeypointModel(const KeypointModel& model, const std::filesystem::path& 
     }
   }
   j["kinds"] = kinds;
-  std::ofstream out(path);
-  if (!out) throw std::runtime_error(path.string() + ": cannot write");
-  out << j.dump(2) << '\n';
+  WriteJsonFile(j, path, 2);
 }
 
 KeypointModel LoadKeypointModel(const std::filesystem::path& path) {
-  std::ifstream in(path);
-  if (!in) throw std::runtime_error(path.string() + ": cannot open");
-  nlohmann::json j;
-  try {
-    in >> j;
-  } catch (const std::exception& e) {
-    throw std::runtime_error(path.string() + ": not JSON: " + e.what());
-  }
+  const nlohmann::json j = ReadJsonFile(path);
   if (j.value("schema", "") != "ajar/keypoints/1")
     throw std::runtime_error(path.string() + ": field 'schema': expected \"ajar/keypoints/1\"");
   if (!j.contains("kinds") || !j["kinds"].is_object()) throw std::runtime_error(path.string() + ": field 'kinds' missing");
