@@ -412,6 +412,22 @@ void BuildDoor(Builder& b, SynthRng& rng, const SceneOptions& opt, double openin
 }
 
 // Cabinet: floor-standing or wall-mounted, one or two hinged doors opening toward the robot.
+// Appends a cabinet's or chest's fronts and handles to the scene with the target front first,
+// linking each handle, front and their parts by front index.
+void AppendFronts(Scene& s, std::vector<FrontTruth>& fronts, std::vector<HandleTruth>& handles, int target) {
+  if (target != 0) {
+    std::swap(fronts[0], fronts[target]);
+    std::swap(handles[0], handles[target]);
+  }
+  for (std::size_t i = 0; i < fronts.size(); ++i) {
+    handles[i].front = static_cast<int>(i);
+    s.parts[handles[i].part].front = static_cast<int>(i);
+    s.parts[fronts[i].part].front = static_cast<int>(i);
+  }
+  s.fronts.insert(s.fronts.end(), fronts.begin(), fronts.end());
+  s.handles.insert(s.handles.end(), handles.begin(), handles.end());
+}
+
 void BuildCabinet(Builder& b, SynthRng& rng, const SceneOptions& opt, double opening, bool single_frame) {
   Scene& s = b.scene;
   const double wall_t = rng.Uniform(0.12, 0.2), wall_h = rng.Uniform(2.5, 2.9);
@@ -491,18 +507,7 @@ void BuildCabinet(Builder& b, SynthRng& rng, const SceneOptions& opt, double ope
     fronts.push_back(f);
     handles.push_back(BuildHandle(b, rng, world_from_l, spec, static_cast<int>(-sigma), fi));
   }
-  // Target first.
-  if (target != 0) {
-    std::swap(fronts[0], fronts[target]);
-    std::swap(handles[0], handles[target]);
-  }
-  for (std::size_t i = 0; i < fronts.size(); ++i) {
-    handles[i].front = static_cast<int>(i);
-    s.parts[handles[i].part].front = static_cast<int>(i);
-    s.parts[fronts[i].part].front = static_cast<int>(i);
-  }
-  s.fronts.insert(s.fronts.end(), fronts.begin(), fronts.end());
-  s.handles.insert(s.handles.end(), handles.begin(), handles.end());
+  AppendFronts(s, fronts, handles, target);
 }
 
 // Chest of drawers against the wall.
@@ -564,17 +569,7 @@ void BuildDrawers(Builder& b, SynthRng& rng, const SceneOptions& opt, double ope
     fronts.push_back(f);
     handles.push_back(BuildHandle(b, rng, world_from_f, spec, 0, fi));
   }
-  if (target != 0) {
-    std::swap(fronts[0], fronts[target]);
-    std::swap(handles[0], handles[target]);
-  }
-  for (std::size_t i = 0; i < fronts.size(); ++i) {
-    handles[i].front = static_cast<int>(i);
-    s.parts[handles[i].part].front = static_cast<int>(i);
-    s.parts[fronts[i].part].front = static_cast<int>(i);
-  }
-  s.fronts.insert(s.fronts.end(), fronts.begin(), fronts.end());
-  s.handles.insert(s.handles.end(), handles.begin(), handles.end());
+  AppendFronts(s, fronts, handles, target);
 }
 
 // Hand-like blob (palm + four fingers + thumb) in front of part of the handle.
