@@ -57,6 +57,20 @@ std::optional<std::pair<double, double>> MetricSize(const PinholeCamera& cam, co
 }
 
 // Median valid depth (z) inside a box, subsampled; nullopt with fewer than 5 valid pixels.
+// The task-frame inputs of one handle, the same for the depth and the laser door plane.
+TaskFrameInputs MakeTaskFrameInputs(const Keypoints& kp, const DoorPlane& plane, const KeypointParams& kpar,
+                                    const Eigen::Vector3d& gravity_in_camera, double gravity_sigma_rad) {
+  TaskFrameInputs t;
+  t.p1_img = kp.p1_img;
+  t.p1_cov_px2 = kp.p1_cov_px2;
+  t.plane = plane;
+  t.offset_m = kpar.offset_m;
+  t.offset_sigma_m = kpar.sigma_offset_m;
+  t.gravity_in_camera = gravity_in_camera;
+  t.gravity_sigma_rad = gravity_sigma_rad;
+  return t;
+}
+
 std::optional<double> MedianDepthInBox(const cv::Mat& depth, const Box2d& b) {
   const int u0 = std::max(0, static_cast<int>(std::ceil(b.x))), u1 = std::min(depth.cols - 1, static_cast<int>(std::floor(b.x + b.w)));
   const int v0 = std::max(0, static_cast<int>(std::ceil(b.y))), v1 = std::min(depth.rows - 1, static_cast<int>(std::floor(b.y + b.h)));
@@ -95,15 +109,8 @@ Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::f
       } else {
         const Keypoints kp = KeypointsOnPlane(make, cam, box, fit.plane, in.rig->gravity_in_camera, o.view_keypoints);
         const KeypointParams kpar = params();
-        TaskFrameInputs t;
-        t.p1_img = kp.p1_img;
-        t.p1_cov_px2 = kp.p1_cov_px2;
-        t.plane = fit.plane;
-        t.offset_m = kpar.offset_m;
-        t.offset_sigma_m = kpar.sigma_offset_m;
-        t.gravity_in_camera = in.rig->gravity_in_camera;
-        t.gravity_sigma_rad = o.gravity_sigma_rad;
-        const auto frame = ComputeTaskFrame(cam, t);
+        const auto frame = ComputeTaskFrame(
+            cam, MakeTaskFrameInputs(kp, fit.plane, kpar, in.rig->gravity_in_camera, o.gravity_sigma_rad));
         if (!frame) {
           reason = "the keypoint ray does not meet the door plane in front of the camera";
         } else if (z_handle && std::abs(frame->position.z() - *z_handle) > o.max_handle_depth_gap_m) {
@@ -159,15 +166,8 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   plane.d_m = kpar.offset_m - plane.normal_in_cam.dot(p1.p_in_cam);
   const double cos_inc = std::abs(plane.normal_in_cam.dot(ray1.normalized()));
   plane.cov(2, 2) = std::max(plane.cov(2, 2), std::pow(p1.sigma_t_m * cos_inc, 2));
-  TaskFrameInputs t;
-  t.p1_img = kp.p1_img;
-  t.p1_cov_px2 = kp.p1_cov_px2;
-  t.plane = plane;
-  t.offset_m = kpar.offset_m;
-  t.offset_sigma_m = kpar.sigma_offset_m;
-  t.gravity_in_camera = in.rig->gravity_in_camera;
-  t.gravity_sigma_rad = o.gravity_sigma_rad;
-  const auto frame = ComputeTaskFrame(cam, t);
+  const auto frame =
+      ComputeTaskFrame(cam, MakeTaskFrameInputs(kp, plane, kpar, in.rig->gravity_in_camera, o.gravity_sigma_rad));
   if (!frame) {
     m.reason = "laser: degenerate handle frame";
     return m;
