@@ -45,6 +45,7 @@ struct FeaturesArgs {
   bool no_context = false;
   bool constant_keypoints = false;
   bool kmr_mask_only = false;
+  bool box_keypoints = false;
 };
 
 // Truth boxes by image stem: handle inputs and front boxes of one frame.
@@ -161,6 +162,9 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                 "Use the paper's constant alpha, beta, gamma (no view-dependent keypoint model)");
   sub->add_flag("--kmr-mask-only", a->kmr_mask_only,
                 "Depth: only the KMR iiwa mask above the box (no fallback masks below / beside it)");
+  sub->add_flag("--box-keypoints", a->box_keypoints,
+                "Depth: p1 / p2 from the box keypoints (alpha, beta, gamma) only, not measured on the handle's own "
+                "depth pixels");
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, &flags, &exit_code] {
     const Rig rig = LoadRig(a->rig);
@@ -168,6 +172,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     opts.sensor = features::ParseSensorMode(a->sensor);
     opts.view_keypoints = !a->constant_keypoints;
     opts.depth_fallback_masks = !a->kmr_mask_only;
+    opts.handle_from_depth = !a->box_keypoints;
     const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");
     features::KeypointModel model;
     if (!kp_file.empty()) model = features::LoadKeypointModel(kp_file);

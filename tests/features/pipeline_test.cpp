@@ -107,12 +107,19 @@ TEST(Pipeline, DepthLaserAndAuto) {
   EXPECT_FALSE(f.door);
 
   // A depth image whose handle pixels disagree with the plane above (handle 0.5 m nearer than
-  // any plane would put it): every mask's frame is rejected against the depth on the handle.
+  // any plane would put it): no handle on the plane, and with the box keypoints every mask's
+  // frame is rejected against the depth on the handle.
   s.in.depth_m = s.depth.clone();
   s.in.depth_m(cv::Rect(380, 300, 60, 20)).setTo(0.8f);
   f = ExtractFeatures(s.in, s.model, o);
   EXPECT_EQ(f.objects[0].status, "lost");
+  EXPECT_NE(f.objects[0].reason->find("in front of the door plane"), std::string::npos) << *f.objects[0].reason;
+  EXPECT_FALSE(f.objects[0].p1);
+  o.handle_from_depth = false;
+  f = ExtractFeatures(s.in, s.model, o);
+  EXPECT_EQ(f.objects[0].status, "lost");
   EXPECT_NE(f.objects[0].reason->find("depth on the handle"), std::string::npos) << *f.objects[0].reason;
+  o.handle_from_depth = true;
 
   s.in.scan.reset();
   s.in.depth_m = cv::Mat();

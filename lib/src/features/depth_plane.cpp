@@ -184,4 +184,45 @@ DepthPlaneFit FitDoorPlaneInMask(const cv::Mat& depth, const PinholeCamera& cam,
   return fit;
 }
 
+std::optional<DoorPlane> RefineDoorPlane(const cv::Mat& depth, const PinholeCamera& cam, const DoorPlane& start,
+                                         const Box2d& region, const Box2d& exclude, const DepthPlaneOptions& o) {
+  o.Validate();
+  if (depth.empty() || depth.type() != CV_32FC1)
+    throw std::invalid_argument("RefineDoorPlane: depth must be a non-empty CV_32FC1 image in metres");
+  const int u0 = std::max(0, static_cast<int>(std::ceil(region.x))), u1 = std::min(depth.cols - 1, static_cast<int>(std::floor(region.x + region.w)));
+  const int v0 = std::max(0, static_cast<int>(std::ceil(region.y))), v1 = std::min(depth.rows - 1, static_cast<int>(std::floor(region.y + region.h)));
+  if (u1 < u0 || v1 < v0) return std::nullopt;
+  const double n_px = (u1 - u0 + 1.0) * (v1 - v0 + 1.0);
+  const int step = std::max(1, static_cast<int>(std::ceil(std::sqrt(n_px / (4.0 * o.max_points)))));
+  std::vector<Eigen::Vector3d> pts;
+  for (int v = v0; v <= v1; v += step) {
+    const float* row = depth.ptr<float>(v);
+    for (int u = u0; u <= u1; u += step) {
+      if (u >= exclude.x && u <= exclude.x + exclude.w && v >= exclude.y && v <= exclude.y + exclude.h) continue;
+      const float z = row[u];
+      if (!std::isfinite(z) || z <= 0.f) continue;
+      const Eigen::Vector3d ray = cam.UnprojectToRay(Eigen::Vector2d(u, v));
+      pts.push_back(ray * (static_cast<double>(z) / ray.z()));
+    }
+  }
+  std::optional<DoorPlane> plane = start;
+  for (int it = 0; it < 2 && plane; ++it) {
+    std::vector<const Eigen::Vector3d*> in;
+    double z_sum = 0;
+    for (const auto& p : pts) {
+      const double sig = o.depth_noise_per_m * p.z() * p.z();
+      const double thr = std::max(o.ransac_threshold_m, o.noise_threshold_factor * sig);
+      if (std::abs(plane->normal_in_cam.dot(p) + plane->d_m) <= thr) in.push_back(&p), z_sum += p.z();
+    }
+    if (static_cast<int>(in.size()) < o.min_inliers) return std::nullopt;
+    Eigen::Matrix3Xd m(3, static_cast<Eigen::Index>(in.size()));
+    for (std::size_t i = 0; i < in.size(); ++i) m.col(static_cast<Eigen::Index>(i)) = *in[i];
+    const double z_mean = z_sum / static_cast<double>(in.size());
+    // Subsampled pixels: each stands for step² pixels of the same noise, the fit's covariance is
+    // that of the points used (conservative).
+    plane = FitPlaneLeastSquares(m, o.depth_noise_per_m * z_mean * z_mean);
+  }
+  return plane;
+}
+
 }  // namespace ajar::features

@@ -19,6 +19,10 @@ void FeatureOptions::Validate() const {
   laser.Validate();
   if (!(box_sigma_px >= 0)) throw std::invalid_argument("FeatureOptions.box_sigma_px must be >= 0");
   if (!(gravity_sigma_rad >= 0)) throw std::invalid_argument("FeatureOptions.gravity_sigma_rad must be >= 0");
+  if (!(max_front_tilt_rad >= 0)) throw std::invalid_argument("FeatureOptions.max_front_tilt_rad must be >= 0");
+  if (!(min_on_plane_fraction >= 0 && min_on_plane_fraction <= 1))
+    throw std::invalid_argument("FeatureOptions.min_on_plane_fraction must be in [0, 1]");
+  handle.Validate();
 }
 
 namespace {
@@ -32,6 +36,9 @@ struct Measured {
   std::optional<Eigen::Vector3d> p2;
   std::optional<LaserDoor> laser_door;
   std::optional<Keypoints> kp;  // view-refined keypoints used for the 3D step
+  std::optional<HandleKind> kind;  // kind measured from the handle's depth pixels
+  bool refined = false;            // p1 / p2 from the handle's depth pixels (not the box keypoints)
+  std::optional<HandleDepthMeasurement> handle;  // that measurement
 };
 
 // Makes keypoints for a view (nullopt = constants) and, when given, the door plane (for the kind).
@@ -86,48 +93,141 @@ std::optional<double> MedianDepthInBox(const cv::Mat& depth, const Box2d& b) {
   return z[z.size() / 2];
 }
 
+// The handle context FromDepth() needs besides the keypoint functions.
+struct HandleContext {
+  std::optional<HandleKind> given_kind;  // from the input (else inferred)
+  TurnSide side = TurnSide::kAxisLeft;
+  std::string front_class = "door";
+};
+
 Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::function<KeypointParams()>& params,
-                   const Box2d& box, const std::optional<Box2d>& front_box, const FeatureOptions& o) {
+                   const Box2d& box, const std::optional<Box2d>& front_box, const HandleContext& hc,
+                   const FeatureOptions& o) {
   Measured m;
   m.source = "depth";
   const PinholeCamera& cam = in.rig->left;
   const std::optional<double> z_handle = MedianDepthInBox(in.depth_m, box);
   // The KMR iiwa mask first; with depth_fallback_masks, when it shows no usable door surface
-  // (holes, not planar, seen edge-on: a drawer top, a cabinet edge) or its frame disagrees with
-  // the depth measured on the handle, the masks below and beside the box.
+  // (holes, not planar, seen edge-on: a drawer top, a cabinet edge), its plane is not the surface
+  // around the handle, or its frame disagrees with the depth measured on the handle, the masks
+  // below and beside the box. With handle_from_depth, p1 / p2 come from the handle's own pixels
+  // (MeasureHandleInDepth); the box keypoints (α β γ) on the first usable plane are the fallback.
   std::string why;
+  std::optional<Measured> box_fallback;
+  // The plane refined on the front around the handle (or as fitted).
+  auto refined_plane = [&](const DepthPlaneFit& fit) {
+    if (!(o.plane_refine_factor > 0)) return fit;
+    const double g = std::max(40.0, o.plane_refine_factor * std::max(box.w, box.h));
+    double x0 = box.x - g, y0 = box.y - g, x1 = box.x + box.w + g, y1 = box.y + box.h + g;
+    if (front_box) {
+      x0 = std::max(x0, front_box->x + 2), y0 = std::max(y0, front_box->y + 2);
+      x1 = std::min(x1, front_box->x + front_box->w - 2), y1 = std::min(y1, front_box->y + front_box->h - 2);
+    }
+    const Box2d grown{box.x - 2, box.y - 2, box.w + 4, box.h + 4};
+    DepthPlaneFit r = fit;
+    if (x1 > x0 && y1 > y0)
+      if (const auto p = RefineDoorPlane(in.depth_m, cam, fit.plane, Box2d{x0, y0, x1 - x0, y1 - y0}, grown, o.depth))
+        if (p->normal_in_cam.dot(fit.plane.normal_in_cam) > std::cos(0.2)) r.plane = *p;
+    return r;
+  };
+  auto box_keypoint_frame = [&](const DepthPlaneFit& fit0, std::string& reason) -> std::optional<Measured> {
+    const DepthPlaneFit fit = refined_plane(fit0);
+    const Keypoints kp = KeypointsOnPlane(make, cam, box, fit.plane, in.rig->gravity_in_camera, o.view_keypoints);
+    const KeypointParams kpar = params();
+    const auto frame = ComputeTaskFrame(
+        cam, MakeTaskFrameInputs(kp, fit.plane, kpar, in.rig->gravity_in_camera, o.gravity_sigma_rad));
+    if (!frame) {
+      reason = "the keypoint ray does not meet the door plane in front of the camera";
+      return std::nullopt;
+    }
+    if (z_handle && std::abs(frame->position.z() - *z_handle) > o.max_handle_depth_gap_m) {
+      reason = "handle frame at z = " + std::to_string(frame->position.z()) + " m but the depth on the handle is " +
+               std::to_string(*z_handle) + " m (wrong surface in the mask?)";
+      return std::nullopt;
+    }
+    Measured r = m;
+    r.kp = kp;
+    r.frame = *frame;
+    r.plane = fit.plane;
+    if (kp.p2_img) r.p2 = IntersectRayPlane(cam.UnprojectToRay(*kp.p2_img), fit.plane, kpar.offset_m);
+    r.ok = true;
+    return r;
+  };
   for (const Box2d& mask : PlaneMaskCandidates(box, front_box, in.depth_m.cols, in.depth_m.rows, o.depth)) {
     if (!o.depth_fallback_masks && !why.empty()) break;
     if (mask.Area() <= 0) continue;
-    const DepthPlaneFit fit = FitDoorPlaneInMask(in.depth_m, cam, mask, o.depth);
-    std::string reason = fit.reason;
-    if (fit.ok) {
-      const double cos_view = std::abs(fit.plane.normal_in_cam.dot(cam.UnprojectToRay(box.Centre())));
+    const DepthPlaneFit fit0 = FitDoorPlaneInMask(in.depth_m, cam, mask, o.depth);
+    std::string reason = fit0.reason;
+    if (fit0.ok) {
+      const double cos_view = std::abs(fit0.plane.normal_in_cam.dot(cam.UnprojectToRay(box.Centre())));
+      const double tilt = std::asin(std::min(1.0, std::abs(fit0.plane.normal_in_cam.dot(in.rig->gravity_in_camera.normalized()))));
       if (cos_view < std::cos(o.max_view_angle_rad)) {
         reason = "door plane seen edge-on (" + std::to_string(static_cast<int>(std::acos(cos_view) * 180 / M_PI)) +
                  " deg from its normal; wrong surface in the mask?)";
+      } else if (tilt > o.max_front_tilt_rad) {
+        reason = "plane in the mask tilted " + std::to_string(static_cast<int>(std::lround(tilt * 180 / M_PI))) +
+                 " deg out of the vertical (a top surface, not a front)";
+      } else if (!o.handle_from_depth) {
+        if (auto r = box_keypoint_frame(fit0, reason)) return *r;
       } else {
-        const Keypoints kp = KeypointsOnPlane(make, cam, box, fit.plane, in.rig->gravity_in_camera, o.view_keypoints);
-        const KeypointParams kpar = params();
-        const auto frame = ComputeTaskFrame(
-            cam, MakeTaskFrameInputs(kp, fit.plane, kpar, in.rig->gravity_in_camera, o.gravity_sigma_rad));
-        if (!frame) {
-          reason = "the keypoint ray does not meet the door plane in front of the camera";
-        } else if (z_handle && std::abs(frame->position.z() - *z_handle) > o.max_handle_depth_gap_m) {
-          reason = "handle frame at z = " + std::to_string(frame->position.z()) + " m but the depth on the handle is " +
-                   std::to_string(*z_handle) + " m (wrong surface in the mask?)";
+        HandleDepthMeasurement hm = MeasureHandleInDepth(in.depth_m, cam, box, fit0.plane, in.rig->gravity_in_camera,
+                                                         hc.given_kind, hc.side, hc.front_class, o.handle);
+        DepthPlaneFit fit = fit0;
+        if (hm.ok && hm.OnPlaneFraction() >= o.min_on_plane_fraction) {
+          // Refine the plane on the front around the handle and measure the handle on it again.
+          const DepthPlaneFit ref = refined_plane(fit0);
+          const HandleDepthMeasurement hm2 = MeasureHandleInDepth(in.depth_m, cam, box, ref.plane, in.rig->gravity_in_camera,
+                                                                  hc.given_kind, hc.side, hc.front_class, o.handle);
+          if (hm2.ok) hm = hm2, fit = ref;
+        }
+        if (hm.ok && hm.OnPlaneFraction() >= o.min_on_plane_fraction) {
+          Keypoints kp;
+          kp.p1_img = hm.p1_img;
+          kp.p1_cov_px2 = hm.p1_cov_px2;
+          kp.p2_img = hm.p2_img;
+          TaskFrameInputs t;
+          t.p1_img = hm.p1_img;
+          t.p1_cov_px2 = hm.p1_cov_px2;
+          t.plane = fit.plane;
+          t.offset_m = hm.standoff_m;
+          t.offset_sigma_m = hm.standoff_sigma_m;
+          t.gravity_in_camera = in.rig->gravity_in_camera;
+          t.gravity_sigma_rad = o.gravity_sigma_rad;
+          if (const auto frame = ComputeTaskFrame(cam, t)) {
+            m.kp = kp;
+            m.frame = *frame;
+            m.frame.position = hm.p1_in_cam;
+            m.plane = fit.plane;
+            m.p2 = hm.p2_in_cam;
+            m.kind = hm.kind;
+            m.refined = true;
+            m.handle = hm;
+            m.ok = true;
+            return m;
+          }
+          reason = "degenerate handle frame";
+        } else if (hm.ok) {
+          reason = "only " + std::to_string(static_cast<int>(std::lround(100 * hm.OnPlaneFraction()))) +
+                   " % of the box around the handle lies on the plane (wrong surface in the mask?)";
         } else {
-          m.kp = kp;
-          m.frame = *frame;
-          m.plane = fit.plane;
-          if (kp.p2_img) m.p2 = IntersectRayPlane(cam.UnprojectToRay(*kp.p2_img), fit.plane, kpar.offset_m);
-          m.ok = true;
-          return m;
+          reason = "handle: " + hm.reason;
+          // A handle cut by the image border has no p1 to measure, from its box neither.
+          if (hm.truncated) {
+            m.reason = "depth: " + reason;
+            return m;
+          }
+          // A plane that passes the checks but shows no handle (far, specular): the box keypoints on it.
+          std::string r2;
+          if (!box_fallback && hm.OnPlaneFraction() >= o.min_on_plane_fraction) {
+            if (auto r = box_keypoint_frame(fit0, r2)) box_fallback = r;
+            else reason += "; box keypoints: " + r2;
+          }
         }
       }
     }
     if (why.empty()) why = reason;
   }
+  if (box_fallback) return *box_fallback;
   m.reason = "depth: " + (why.empty() ? std::string("plane mask outside the image") : why);
   return m;
 }
@@ -227,7 +327,9 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
     const bool try_depth = o.sensor == SensorMode::kDepth || (o.sensor == SensorMode::kAuto && has_depth);
     const bool try_laser = o.sensor == SensorMode::kLaser || (o.sensor == SensorMode::kAuto && in.scan);
     if (try_depth) {
-      if (has_depth) m = FromDepth(in, make, params, box, front ? std::optional<Box2d>(front->box) : std::nullopt, o);
+      if (has_depth)
+        m = FromDepth(in, make, params, box, front ? std::optional<Box2d>(front->box) : std::nullopt,
+                      HandleContext{h.kind, side, front_class}, o);
       else m.reason = "depth: no depth image";
       if (!m.ok) reasons = m.reason;
     }
@@ -240,6 +342,7 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
       obj.p1_img = m.kp->p1_img;
       obj.p2_img = m.kp->p2_img;
     }
+    if (m.kind) kind = *m.kind;
     obj.turn = kind == HandleKind::kLever ? TurnDirection(side) : std::string();
     obj.type = HandleKindName(kind);
     if (m.ok) {
@@ -248,6 +351,14 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
       obj.v1 = m.plane.normal_in_cam;
       obj.source = m.source;
       obj.status = "measured";
+      // Where p1 / p2 came from: the handle's own depth pixels or the box keypoints (α β γ).
+      obj.extra["keypoints_from"] = m.refined ? "handle_depth" : "box";
+      if (m.handle) {
+        obj.extra["handle_standoff_m"] = m.handle->standoff_m;
+        obj.extra["handle_thickness_m"] = m.handle->thickness_m;
+        obj.extra["handle_length_m"] = m.handle->length_m;
+        obj.extra["handle_px"] = m.handle->body_px;
+      }
       obj.task_frame = m.frame;
       if (!out.door) {
         DoorResult d;

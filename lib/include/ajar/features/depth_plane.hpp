@@ -76,4 +76,12 @@ DepthPlaneFit FitDoorPlaneFromDepth(const cv::Mat& depth_m, const PinholeCamera&
                                     const DepthPlaneOptions& options = {},
                                     const std::optional<Box2d>& front_box = std::nullopt);
 
+/// Refines a door plane on a larger support (extension of KMR iiwa §II-D's refit on inliers): the
+/// depth pixels of `region` (pixels, subsampled to 4 × max_points) that lie within the fit's
+/// threshold of `plane` and outside `exclude` (the handle box), least squares, twice. A small
+/// mask above a drawer handle fixes the normal poorly; the whole front around it fixes it well.
+/// Returns std::nullopt when fewer than min_inliers pixels support it.
+std::optional<DoorPlane> RefineDoorPlane(const cv::Mat& depth_m, const PinholeCamera& camera, const DoorPlane& plane,
+                                         const Box2d& region, const Box2d& exclude, const DepthPlaneOptions& options = {});
+
 }  // namespace ajar::features

@@ -12,6 +12,7 @@
 #include "ajar/core/output.hpp"
 #include "ajar/core/rig.hpp"
 #include "ajar/features/depth_plane.hpp"
+#include "ajar/features/handle_depth.hpp"
 #include "ajar/features/keypoints.hpp"
 #include "ajar/features/laser_fusion.hpp"
 
@@ -39,12 +40,28 @@ struct FeatureOptions {
   /// A depth plane seen more than this far from its normal along the box ray is rejected as a
   /// wrong surface (cabinet top, wall edge); radians.
   double max_view_angle_rad = 1.31;
+  /// Doors, cabinet doors and drawer fronts are vertical: a depth plane whose normal is tilted
+  /// more than this out of the horizontal (against rig gravity) is a top surface (worktop, a
+  /// pulled-out drawer) and is rejected; radians, ≥ π/2 disables.
+  double max_front_tilt_rad = 0.35;
   /// Try the fallback masks below / beside the box when the KMR iiwa mask above it fails or gives
   /// a frame that disagrees with the depth on the handle (extension of KMR iiwa §II-D; eval/).
   bool depth_fallback_masks = true;
   /// A depth frame whose origin lies farther than this (along z) from the median depth measured
   /// inside the handle box is rejected (the plane came from a wrong surface); metres.
   double max_handle_depth_gap_m = 0.15;
+  /// Depth: measure p1 / p2 (and the kind, when not given) from the handle's own pixels standing
+  /// out of the door plane (MeasureHandleInDepth(); extension of KMR iiwa §II-D), with the box
+  /// keypoints (α β γ) as the fallback; false = the box keypoints only (the papers' method).
+  bool handle_from_depth = true;
+  HandleDepthOptions handle;  ///< options of MeasureHandleInDepth()
+  /// A mask's plane is taken for the handle's door only when at least this fraction of the box
+  /// pixels that are not the handle lie on it (the door around the handle); else the next mask.
+  double min_on_plane_fraction = 0.3;
+  /// The mask's plane is refined (RefineDoorPlane) on its inliers in the handle box grown by this
+  /// × max(box w, box h) (at least 40 px) on every side, clipped to the front's box when known,
+  /// without the handle box; 0 = the mask's plane as fitted (KMR iiwa).
+  double plane_refine_factor = 1.5;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };

@@ -1,0 +1,315 @@
+#include "ajar/features/handle_depth.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <stdexcept>
+#include <vector>
+
+namespace ajar::features {
+
+void HandleDepthOptions::Validate() const {
+  if (!(box_margin_px >= 0)) throw std::invalid_argument("HandleDepthOptions.box_margin_px must be >= 0");
+  if (!(min_standoff_m > 0)) throw std::invalid_argument("HandleDepthOptions.min_standoff_m must be > 0");
+  if (!(noise_sigmas >= 0)) throw std::invalid_argument("HandleDepthOptions.noise_sigmas must be >= 0");
+  if (!(depth_noise_per_m >= 0)) throw std::invalid_argument("HandleDepthOptions.depth_noise_per_m must be >= 0");
+  if (!(max_standoff_m > min_standoff_m))
+    throw std::invalid_argument("HandleDepthOptions.max_standoff_m must be > min_standoff_m");
+  if (min_points < 3) throw std::invalid_argument("HandleDepthOptions.min_points must be >= 3");
+  if (!(body_window_sigmas > 0)) throw std::invalid_argument("HandleDepthOptions.body_window_sigmas must be > 0");
+  if (!(min_body_window_m > 0)) throw std::invalid_argument("HandleDepthOptions.min_body_window_m must be > 0");
+  if (!(round_profile >= 0 && round_profile <= 1)) throw std::invalid_argument("HandleDepthOptions.round_profile must be in [0, 1]");
+  if (!(knob_profile >= 0 && knob_profile <= 1)) throw std::invalid_argument("HandleDepthOptions.knob_profile must be in [0, 1]");
+  if (!(profile_sigma >= 0)) throw std::invalid_argument("HandleDepthOptions.profile_sigma must be >= 0");
+  if (!(push_point_from_tip_m >= 0)) throw std::invalid_argument("HandleDepthOptions.push_point_from_tip_m must be >= 0");
+  if (!(extent_below_sigmas >= 0)) throw std::invalid_argument("HandleDepthOptions.extent_below_sigmas must be >= 0");
+  if (!(elongated_ratio >= 1)) throw std::invalid_argument("HandleDepthOptions.elongated_ratio must be >= 1");
+}
+
+namespace {
+
+struct HandlePx {
+  int u, v;
+  double h;  // standoff from the door plane, toward the camera
+  double z;
+  double a3, b3;  // the measured 3D point in the handle frame's x, y
+};
+
+// The q-quantile of v (0 ≤ q ≤ 1), by partial sort.
+double Quantile(std::vector<double> v, double q) {
+  const auto k = v.begin() + static_cast<std::ptrdiff_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(v.size() - 1));
+  std::nth_element(v.begin(), k, v.end());
+  return *k;
+}
+
+double Median(std::vector<double> v) {
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+}  // namespace
+
+HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeCamera& cam, const Box2d& box,
+                                            const DoorPlane& plane, const Eigen::Vector3d& gravity_in_camera,
+                                            const std::optional<HandleKind>& kind, TurnSide side,
+                                            const std::string& front_class, const HandleDepthOptions& o) {
+  o.Validate();
+  if (depth.empty() || depth.type() != CV_32FC1)
+    throw std::invalid_argument("MeasureHandleInDepth: depth must be a non-empty CV_32FC1 image in metres");
+  HandleDepthMeasurement m;
+  const auto R = HandleFrameRotation(plane.normal_in_cam, gravity_in_camera);
+  if (!R) {
+    m.reason = "the door plane is horizontal (no handle frame)";
+    return m;
+  }
+  const Eigen::Vector3d n = plane.normal_in_cam, ex = R->col(0), ey = R->col(1);
+  const double d = plane.d_m;
+  const int u0 = std::max(0, static_cast<int>(std::ceil(box.x - o.box_margin_px)));
+  const int u1 = std::min(depth.cols - 1, static_cast<int>(std::floor(box.x + box.w + o.box_margin_px)));
+  const int v0 = std::max(0, static_cast<int>(std::ceil(box.y - o.box_margin_px)));
+  const int v1 = std::min(depth.rows - 1, static_cast<int>(std::floor(box.y + box.h + o.box_margin_px)));
+  std::vector<HandlePx> px;
+  double tau_max = o.min_standoff_m;
+  for (int v = v0; v <= v1; ++v) {
+    const float* row = depth.ptr<float>(v);
+    for (int u = u0; u <= u1; ++u) {
+      const float zf = row[u];
+      if (!std::isfinite(zf) || zf <= 0.f) continue;
+      const double z = zf;
+      const Eigen::Vector3d r = cam.UnprojectToRay(Eigen::Vector2d(u, v));
+      const double h = n.dot(r * (z / r.z())) + d;
+      const double sig = o.depth_noise_per_m * z * z;
+      const double tau = std::max(o.min_standoff_m, o.noise_sigmas * sig);
+      tau_max = std::max(tau_max, tau);
+      ++m.box_px;
+      if (h >= o.max_standoff_m) {
+        ++m.front_px;
+      } else if (h > tau) {
+        const Eigen::Vector3d X = r * (z / r.z());
+        px.push_back({u, v, h, z, ex.dot(X), ey.dot(X)});
+      }
+      else if (h < -std::max(0.005, o.noise_sigmas * sig)) ++m.behind_px;
+      else if (std::abs(h) <= std::max(0.005, o.noise_sigmas * sig)) ++m.on_plane_px;
+    }
+  }
+  m.handle_px = static_cast<int>(px.size());
+  if (m.handle_px < o.min_points) {
+    m.reason = std::to_string(m.handle_px) + " pixels of the box stand out of the door plane by more than " +
+               std::to_string(static_cast<int>(std::lround(tau_max * 1000))) + " mm (need " +
+               std::to_string(o.min_points) + "; handle too far, specular or not in depth)";
+    if (m.front_px > 0)
+      m.reason += "; " + std::to_string(m.front_px) + " pixels lie more than " +
+                  std::to_string(static_cast<int>(std::lround(o.max_standoff_m * 1000))) +
+                  " mm in front of the door plane (an occluder, or the plane is not the handle's door)";
+    return m;
+  }
+  // Footprints of pixel centres / corners on the plane `hc` in front of the door, in (x, y) of the handle frame.
+  auto footprint = [&](double u, double v, double hc, Eigen::Vector2d& ab) {
+    const Eigen::Vector3d r = cam.UnprojectToRay(Eigen::Vector2d(u, v));
+    const double den = n.dot(r);
+    if (std::abs(den) < 1e-9) return false;
+    const double t = -(d - hc) / den;
+    if (!(t > 0)) return false;
+    const Eigen::Vector3d P = t * r;
+    ab = {ex.dot(P), ey.dot(P)};
+    return true;
+  };
+  struct Extent {
+    double a0 = 1e9, a1 = -1e9, b0 = 1e9, b1 = -1e9;
+    int u0 = 1 << 30, u1 = -(1 << 30), v0 = 1 << 30, v1 = -(1 << 30);
+    std::vector<double> a, b;  // centres
+  };
+  auto extent = [&](const std::vector<const HandlePx*>& set, double hc) {
+    Extent e;
+    Eigen::Vector2d ab;
+    for (const HandlePx* p : set) {
+      for (int k = 0; k < 4; ++k)
+        if (footprint(p->u + ((k & 1) ? 0.5 : -0.5), p->v + ((k & 2) ? 0.5 : -0.5), hc, ab)) {
+          e.a0 = std::min(e.a0, ab.x()), e.a1 = std::max(e.a1, ab.x());
+          e.b0 = std::min(e.b0, ab.y()), e.b1 = std::max(e.b1, ab.y());
+        }
+      if (footprint(p->u, p->v, hc, ab)) e.a.push_back(ab.x()), e.b.push_back(ab.y());
+      e.u0 = std::min(e.u0, p->u), e.u1 = std::max(e.u1, p->u), e.v0 = std::min(e.v0, p->v), e.v1 = std::max(e.v1, p->v);
+    }
+    return e;
+  };
+  // Mean standoff inside a window re-centred three times (the mode of the body's visible front).
+  std::vector<double> zs;
+  for (const auto& p : px) zs.push_back(p.z);
+  const double z_med = Median(zs);
+  const double sig_z = o.depth_noise_per_m * z_med * z_med;
+  auto mode_of = [&](double start, double win, int& count) {
+    double mode = start;
+    for (int it = 0; it < 3; ++it) {
+      double s = 0;
+      count = 0;
+      for (const auto& p : px)
+        if (std::abs(p.h - mode) < win) s += p.h, ++count;
+      if (count == 0) break;
+      mode = s / count;
+    }
+    return mode;
+  };
+  std::vector<double> hs;
+  for (const auto& p : px) hs.push_back(p.h);
+  const double noise_win = std::max(o.min_body_window_m, o.body_window_sigmas * sig_z);
+  int count = 0;
+  double mode = mode_of(Median(hs), noise_win, count);
+  std::vector<const HandlePx*> all;
+  for (const auto& p : px) all.push_back(&p);
+  // Long side (handle frame x or y) from the footprints of all handle pixels on the front.
+  Extent e = extent(all, mode);
+  if (e.a.size() < 3) {
+    m.reason = "the handle pixels do not meet the plane in front of the door";
+    return m;
+  }
+  m.vertical = (e.b1 - e.b0) > (e.a1 - e.a0);
+  // Half thickness r from the image: the median run of handle pixels across the long side
+  // (columns for a horizontal handle, rows for a vertical one), at the handle's depth.
+  auto median_run = [&](bool rows) {
+    std::map<int, std::pair<int, int>> runs;
+    for (const auto& p : px) {
+      const int key = rows ? p.v : p.u, val = rows ? p.u : p.v;
+      auto [it, fresh] = runs.try_emplace(key, val, val);
+      if (!fresh) it->second.first = std::min(it->second.first, val), it->second.second = std::max(it->second.second, val);
+    }
+    std::vector<double> len;
+    for (const auto& [k, r] : runs) len.push_back(r.second - r.first + 1.0);
+    return Median(len);
+  };
+  const double row_run = median_run(true), col_run = median_run(false);
+  const double px_m = z_med / cam.fx;
+  const double ext_u = e.u1 - e.u0 + 1.0, ext_v = e.v1 - e.v0 + 1.0;
+  // Kind (when not given) from the measured 3D points (not the footprints, which stretch for a
+  // round knob seen obliquely): elongated → lever (horizontal, on a door) or bar.
+  {
+    std::vector<double> along;
+    for (const auto& p : px)
+      if (std::abs(p.h - mode) < noise_win) along.push_back(m.vertical ? p.b3 : p.a3);
+    if (along.size() < 3)
+      for (const auto& p : px) along.push_back(m.vertical ? p.b3 : p.a3);
+    m.length_m = Quantile(along, 0.9) - Quantile(along, 0.1);
+  }
+  const double run_thickness_m = px_m * (m.vertical ? row_run : col_run);
+  if (kind) {
+    m.kind = *kind;
+  } else if (m.length_m > o.elongated_ratio * run_thickness_m) {
+    m.kind = (!m.vertical && front_class == "door") ? HandleKind::kLever : HandleKind::kBar;
+  } else {
+    m.kind = HandleKind::kKnob;
+  }
+  const double r_px = m.kind == HandleKind::kKnob ? 0.5 * std::min(ext_u, ext_v) : 0.5 * (m.vertical ? row_run : col_run);
+  const double r = r_px * px_m;
+  m.thickness_m = 2 * r;
+  // The body: handle pixels within noise + r of the mode (the visible half of a round body
+  // spans r in depth).
+  const double win = noise_win + r;
+  mode = mode_of(mode, win, count);
+  std::vector<const HandlePx*> body;
+  Eigen::Vector2d uv_sum = Eigen::Vector2d::Zero();
+  for (const auto& p : px)
+    if (std::abs(p.h - mode) < win) body.push_back(&p), uv_sum += Eigen::Vector2d(p.u, p.v);
+  m.body_px = static_cast<int>(body.size());
+  if (m.body_px < o.min_points) {
+    m.reason = "the handle body has " + std::to_string(m.body_px) + " pixels (need " + std::to_string(o.min_points) + ")";
+    return m;
+  }
+  m.front_standoff_m = mode;
+  // The visible front lies `profile` r in front of the centre line along the viewing direction
+  // (across the long side for a bar or lever, along the ray for a knob).
+  const Eigen::Vector3d ray = cam.UnprojectToRay(uv_sum / m.body_px).normalized();
+  Eigen::Vector3d w = ray;
+  if (m.kind != HandleKind::kKnob) {
+    const Eigen::Vector3d axis = m.vertical ? ey : ex;
+    w = ray - ray.dot(axis) * axis;
+    if (w.norm() > 1e-6) w.normalize();
+    else w = ray;
+  }
+  const double cos_w = std::max(0.0, -n.dot(w));
+  const double profile = m.kind == HandleKind::kKnob ? o.knob_profile : o.round_profile;
+  const double hc = std::max(0.0, mode - profile * r * cos_w);
+  m.standoff_m = hc;
+  m.standoff_sigma_m = std::sqrt(sig_z * sig_z / m.body_px + std::pow(o.profile_sigma * r, 2));
+  // Extents from the body pixels at or above the centre line (within the noise): pixels well
+  // below it (a lever's neck seen obliquely) would land beyond the ends on the centre plane.
+  std::vector<const HandlePx*> upper;
+  const double low = hc - std::max(0.5 * o.min_body_window_m, o.extent_below_sigmas * sig_z);
+  for (const HandlePx* p : body)
+    if (p->h >= low) upper.push_back(p);
+  e = extent(upper.size() >= 3 ? upper : body, hc);
+  if (e.a.size() < 3) {
+    m.reason = "the handle pixels do not meet the plane through its centre line";
+    return m;
+  }
+  // An end of the handle at the image border: its extent there is unknown.
+  const bool cut_u0 = e.u0 <= 0, cut_u1 = e.u1 >= depth.cols - 1, cut_v0 = e.v0 <= 0, cut_v1 = e.v1 >= depth.rows - 1;
+  double a1 = 0.5 * (e.a0 + e.a1), b1 = 0.5 * (e.b0 + e.b1);
+  std::optional<double> a2;
+  double sigma_a_model = 0;
+  const std::string cut_reason = "handle truncated by the image border (";
+  switch (m.kind) {
+    case HandleKind::kKnob:
+      if (cut_u0 || cut_u1 || cut_v0 || cut_v1) {
+        m.truncated = true;
+        m.reason = cut_reason + "knob centre not determined)";
+        return m;
+      }
+      break;
+    case HandleKind::kBar:
+      if (m.vertical ? (cut_v0 || cut_v1) : (cut_u0 || cut_u1)) {
+        m.truncated = true;
+        m.reason = cut_reason + "an end of the bar is outside the image, so its midpoint is unknown)";
+        return m;
+      }
+      if (m.vertical) a1 = Median(e.a);
+      else b1 = Median(e.b);
+      break;
+    case HandleKind::kLever: {
+      const double dir = side == TurnSide::kAxisLeft ? 1.0 : -1.0;  // from the axis toward the free end (handle x)
+      if (dir > 0 ? cut_u0 : cut_u1) {
+        m.truncated = true;
+        m.reason = cut_reason + "the lever's axis end is outside the image)";
+        return m;
+      }
+      // The arm's end seen obliquely: the extreme ray grazes an end corner r in front of or behind
+      // the centre line, so the end's footprint on the centre plane lies r |tan φ| beyond the end
+      // (φ the horizontal angle between the ray and the door normal).
+      const double slant = r * std::abs(ray.dot(ex)) / std::max(1e-3, -ray.dot(n));
+      const double latch = (dir > 0 ? e.a0 : e.a1) + dir * slant, tip = (dir > 0 ? e.a1 : e.a0) - dir * slant;
+      a1 = latch + dir * r;
+      if (!(dir > 0 ? cut_u1 : cut_u0)) a2 = tip - dir * o.push_point_from_tip_m;
+      b1 = Median(e.b);
+      sigma_a_model = o.profile_sigma * r;
+      break;
+    }
+  }
+  const Eigen::Vector3d origin = -(d - hc) * n;
+  m.p1_in_cam = origin + a1 * ex + b1 * ey;
+  const auto p1i = cam.Project(m.p1_in_cam);
+  if (!p1i) {
+    m.reason = "the measured p1 lies behind the camera";
+    return m;
+  }
+  m.p1_img = *p1i;
+  if (a2) {
+    m.p2_in_cam = origin + *a2 * ex + b1 * ey;
+    m.p2_img = cam.Project(*m.p2_in_cam);
+  }
+  // In-plane uncertainty: half a pixel footprint at each extent (quantisation) plus the lever's
+  // axis model, mapped to pixels by the local projection Jacobian.
+  const double sa = std::hypot(0.5 * px_m, sigma_a_model), sb = 0.5 * px_m;
+  Eigen::Matrix2d J;
+  const auto pa = cam.Project(m.p1_in_cam + 1e-3 * ex), pb = cam.Project(m.p1_in_cam + 1e-3 * ey);
+  if (!pa || !pb) {
+    m.reason = "degenerate projection at p1";
+    return m;
+  }
+  J.col(0) = (*pa - m.p1_img) / 1e-3;
+  J.col(1) = (*pb - m.p1_img) / 1e-3;
+  m.p1_cov_px2 = J * Eigen::Vector2d(sa * sa, sb * sb).asDiagonal() * J.transpose();
+  m.ok = true;
+  return m;
+}
+
+}  // namespace ajar::features
