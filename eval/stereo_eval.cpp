@@ -263,7 +263,14 @@ int main(int argc, char** argv) {
         row.ms_all.push_back(tms);
         if (tt.searched.radius_px > 0 && tt.status == "measured") row.ms_roi.push_back(tms);
       }
-      if (std::getenv("STEREO_EVAL_DEBUG")) std::cerr << "F" << f << " " << tr.status << " " << tr.reason << " mp_err " << (tr.mp ? 1000 * (*tr.mp - t.mp).norm() : -1.0) << " vis " << t.visible << (sf.axis ? " axis" : "") << " tip3d_err " << (tr.far_end && seq[f].truth.objects->front().ends ? 1000 * (*tr.far_end - (*seq[f].truth.objects->front().ends)[1]).norm() : -1.0) << " ip3d_err " << (tr.ip ? 1000 * (*tr.ip - t.ip).norm() : -1.0) << " ax_err_deg " << (tr.handle_axis ? Deg(std::acos(std::clamp(tr.handle_axis->dot(t.axis), -1.0, 1.0))) : -1.0) << "\n";
+      if (std::getenv("STEREO_EVAL_DEBUG")) std::cerr << "F" << f << " " << tr.status << " " << tr.reason << " mp_err " << (tr.mp ? 1000 * (*tr.mp - t.mp).norm() : -1.0) << " vis " << t.visible << (sf.axis ? " axis" : "") << " tip3d_err " << (tr.far_end && seq[f].truth.objects->front().ends ? 1000 * (*tr.far_end - (*seq[f].truth.objects->front().ends)[1]).norm() : -1.0) << " ip3d_err " << (tr.ip ? 1000 * (*tr.ip - t.ip).norm() : -1.0) << " ax_err_deg " << (tr.handle_axis ? Deg(std::acos(std::clamp(tr.handle_axis->dot(t.axis), -1.0, 1.0))) : -1.0) << " r " << tr.searched.radius_px << " blobs";
+      if (std::getenv("STEREO_EVAL_DEBUG")) {
+        std::vector<ajar::stereo::PowerBlob> bs = tr.left_blobs;
+        std::sort(bs.begin(), bs.end(), [&](const auto& a, const auto& b) { return (a.centroid - t.box_centre).norm() < (b.centroid - t.box_centre).norm(); });
+        for (size_t k = 0; k < std::min<size_t>(3, bs.size()); ++k)
+          std::cerr << " [" << bs[k].area_px << " " << bs[k].eigen_ratio << " " << bs[k].rejected_by << " c " << bs[k].centroid.transpose() << " col " << bs[k].mean_bgr.transpose() << "]";
+        std::cerr << " truth " << t.box_centre.transpose() << "\n";
+      }
       if (std::getenv("STEREO_EVAL_DEBUG") && f < 4 && tr.other_end_img && tr.far_end && tr.mp) {
         const auto& to2 = seq[f].truth.objects->front();
         std::cerr << "f" << f << " tip_img " << tr.other_end_img->transpose() << " truth " << srig.rig.left.Project((*to2.ends)[1])->transpose()

@@ -66,7 +66,8 @@ TEST(PowerImage, StereoMatchAndTriangulation) {
   const auto m = MatchBlobs(rig, bl, br);
   ASSERT_FALSE(m.empty());
   const InterestPoint il = BlobInterestPoint(bl[m[0].left], {-1, 0}), ir = BlobInterestPoint(br[m[0].right], {-1, 0});
-  const auto X = TriangulateStereo(rig, il.ip_px, il.ip_px + ir.ip_moment_px - il.ip_moment_px);
+  // Both views segmented alike: the blobs' own ends correspond (what the tracker triangulates).
+  const auto X = TriangulateStereo(rig, il.ip_px, ir.ip_px);
   ASSERT_TRUE(X);
   EXPECT_LT((*X - s.ip).norm(), 0.01);
 }
@@ -89,7 +90,7 @@ TEST(HandleTracker, TracksPredictsLosesAndReacquires) {
       EXPECT_LT((t.ip_img - *rig.left.Project(ip)).norm(), 1.5) << f;
       ASSERT_TRUE(t.mp && t.handle_axis);
       EXPECT_LT((*t.mp - 0.5 * (ip + tip)).norm(), 0.012) << f;
-      EXPECT_GT(t.handle_axis->dot((tip - ip).normalized()), 0.98);
+      EXPECT_GT(t.handle_axis->dot((tip - ip).normalized()), 0.98) << f << " ip " << t.ip->transpose() << " far " << t.far_end->transpose() << " ipr " << t.ip_img_right->transpose() << " ipl " << t.ip_img.transpose();
     }
     if (f >= 10 && f < 15) {
       EXPECT_EQ(t.status, "predicted") << f;

@@ -16,6 +16,9 @@ void PowerImageOptions::Validate() const {
   if (!(threshold_sigma >= 0)) throw std::invalid_argument("PowerImageOptions.threshold_sigma must be >= 0");
   if (!(min_threshold >= 0 && min_threshold < 1)) throw std::invalid_argument("PowerImageOptions.min_threshold must be in [0, 1)");
   if (!(min_peak_power >= 0 && min_peak_power < 1)) throw std::invalid_argument("PowerImageOptions.min_peak_power must be in [0, 1)");
+  if (!(robust_k > 0)) throw std::invalid_argument("PowerImageOptions.robust_k must be > 0");
+  if (!(min_contrast >= 0 && min_contrast < 442)) throw std::invalid_argument("PowerImageOptions.min_contrast must be in [0, 442) levels");
+  if (close_radius_px < 0 || close_radius_px > 10) throw std::invalid_argument("PowerImageOptions.close_radius_px must be in [0, 10]");
 }
 
 void BlobRanges::Validate() const {
@@ -93,7 +96,8 @@ cv::Mat PowerImage(const cv::Mat& bgr, const cv::Rect& roi, int exponent_n, cons
 cv::Rect SearchRegionRect(const cv::Mat& image, const SearchRegion& region) { return RegionRect(image, region); }
 
 std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& region, const PowerImageOptions& power,
-                                      const BlobRanges& ranges, const std::optional<Eigen::Vector3d>& background_bgr) {
+                                      const BlobRanges& ranges, const std::optional<Eigen::Vector3d>& background_bgr,
+                                      const std::optional<double>& contrast_threshold, double* used_threshold) {
   if (bgr.empty() || bgr.type() != CV_8UC3) throw std::invalid_argument("FindPowerBlobs: need a non-empty CV_8UC3 BGR image");
   power.Validate();
   ranges.Validate();
@@ -105,11 +109,20 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
   cv::Mat p = PowerImage(bgr, roi, power.exponent_n, bg);
   const bool circle = region.radius_px > 0;
   const double r2 = region.radius_px * region.radius_px;
-  // Circle mask, peak and statistics in one pass.
+  const double rim_r2 = circle ? std::pow(std::max(0.0, region.radius_px - 1.5), 2) : 0.0;
+  // Circle mask, peak and statistics in one pass (power, and a histogram of the colour distance).
+  constexpr double kBin = 0.25;  // colour-distance histogram bin, 8-bit levels
+  constexpr int kBins = 1800;    // up to √3·255 ≈ 442
+  std::vector<int> hist(power.threshold == PowerImageOptions::Threshold::kRobust ? kBins : 0, 0);
+  const double inv_n = 1.0 / power.exponent_n;
+  constexpr double kFull = 3.0 * 255.0 * 255.0;
+  auto distance_of = [&](float pw) { return std::sqrt(std::pow(std::max(0.0f, pw), inv_n) * kFull); };
   double peak = 0, sum = 0, sum2 = 0;
   int count = 0;
+  const float fb = static_cast<float>(bg[0]), fg = static_cast<float>(bg[1]), fr = static_cast<float>(bg[2]);
   for (int y = 0; y < p.rows; ++y) {
     float* row = p.ptr<float>(y);
+    const uchar* src = bgr.ptr<uchar>(roi.y + y) + 3 * roi.x;
     const double dy = roi.y + y - region.centre_px.y();
     for (int x = 0; x < p.cols; ++x) {
       if (circle) {
@@ -124,45 +137,128 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
       sum += v;
       sum2 += v * v;
       ++count;
+      if (!hist.empty()) {
+        const float b = src[3 * x] - fb, g = src[3 * x + 1] - fg, r = src[3 * x + 2] - fr;
+        ++hist[std::min(kBins - 1, static_cast<int>(std::sqrt(b * b + g * g + r * r) * (1.0f / kBin)))];
+      }
     }
   }
   if (count == 0 || peak < power.min_peak_power) return blobs;
-  // Linear normalisation to the region's peak, adaptive threshold.
-  const double mean = sum / count / peak;
-  const double sd = std::sqrt(std::max(0.0, sum2 / count / (peak * peak) - mean * mean));
-  const float thr = static_cast<float>(std::max(power.min_threshold, mean + power.threshold_sigma * sd) * peak);
+  float thr = 0;
+  double thr_d = 0;  // the threshold as a colour distance
+  if (power.threshold == PowerImageOptions::Threshold::kPeakRelative) {
+    // Linear normalisation to the region's peak, adaptive threshold.
+    const double mean = sum / count / peak;
+    const double sd = std::sqrt(std::max(0.0, sum2 / count / (peak * peak) - mean * mean));
+    thr = static_cast<float>(std::max(power.min_threshold, mean + power.threshold_sigma * sd) * peak);
+    thr_d = distance_of(thr);
+    if (used_threshold) *used_threshold = thr_d;
+  } else {
+    double td = 0;
+    if (contrast_threshold) {
+      td = *contrast_threshold;
+    } else {
+      // Median and MAD of the colour distance, and Otsu's split, from the histogram.
+      auto quantile = [&](const std::vector<int>& h, double q) {
+        const double target = q * count;
+        double acc = 0;
+        for (int b = 0; b < kBins; ++b) {
+          acc += h[b];
+          if (acc >= target) return (b + 0.5) * kBin;
+        }
+        return kBins * kBin;
+      };
+      const double med = quantile(hist, 0.5);
+      std::vector<int> dev(kBins, 0);
+      for (int b = 0; b < kBins; ++b) dev[std::min(kBins - 1, static_cast<int>(std::abs((b + 0.5) * kBin - med) / kBin))] += hist[b];
+      const double mad = quantile(dev, 0.5);
+      double total_mean = 0;
+      for (int b = 0; b < kBins; ++b) total_mean += hist[b] * (b + 0.5) * kBin;
+      total_mean /= count;
+      double w0 = 0, m0 = 0, best = -1, otsu = kBins * kBin;
+      for (int b = 0; b + 1 < kBins; ++b) {
+        const double v = (b + 0.5) * kBin;
+        w0 += hist[b];
+        m0 += hist[b] * v;
+        const double w1 = count - w0;
+        if (w0 <= 0 || w1 <= 0) continue;
+        const double mu0 = m0 / w0, mu1 = (total_mean * count - m0) / w1;
+        const double between = w0 * w1 * (mu0 - mu1) * (mu0 - mu1);
+        if (between > best) {
+          best = between;
+          otsu = (b + 1) * kBin;
+        }
+      }
+      td = std::max(power.min_contrast, std::min(otsu, med + power.robust_k * 1.4826 * mad));
+    }
+    thr_d = td;
+    if (used_threshold) *used_threshold = td;
+    thr = static_cast<float>(std::pow(td * td / kFull, power.exponent_n));
+    if (peak <= thr) return blobs;  // nothing stands out (covered camera, uniform region)
+  }
   cv::Mat bin;
   cv::compare(p, thr, bin, cv::CMP_GT);
+  if (power.close_radius_px > 0) {
+    const int k = 2 * power.close_radius_px + 1;
+    cv::morphologyEx(bin, bin, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
+    if (circle)  // closing must not reach outside the circle
+      for (int y = 0; y < bin.rows; ++y) {
+        uchar* row = bin.ptr<uchar>(y);
+        const double dy = roi.y + y - region.centre_px.y();
+        for (int x = 0; x < bin.cols; ++x) {
+          const double dx = roi.x + x - region.centre_px.x();
+          if (dx * dx + dy * dy > r2) row[x] = 0;
+        }
+      }
+  }
   cv::Mat labels;
   const int n = cv::connectedComponents(bin, labels, 8, CV_32S);
   if (n <= 1) return blobs;
   struct Acc {
     double w = 0, wx = 0, wy = 0, wxx = 0, wxy = 0, wyy = 0;
-    int px = 0;
+    double pw = 0;  // Σ power
+    double dsum = 0;  // Σ colour distance
+    int px = 0, rim = 0;
+    Eigen::Vector3d bgr = Eigen::Vector3d::Zero();
     double pmin = 1e300, pmax = -1e300;
     Eigen::Vector2d smin = Eigen::Vector2d::Zero(), smax = Eigen::Vector2d::Zero();
     int nmin = 0, nmax = 0;
   };
   std::vector<Acc> acc(n);
   const float inv_peak = static_cast<float>(1.0 / peak);
+  const cv::Rect full(0, 0, bgr.cols, bgr.rows);
   for (int y = 0; y < p.rows; ++y) {
     const int* lr = labels.ptr<int>(y);
     const float* pr = p.ptr<float>(y);
+    const uchar* src = bgr.ptr<uchar>(roi.y + y) + 3 * roi.x;
+    const double dy = roi.y + y - region.centre_px.y();
     for (int x = 0; x < p.cols; ++x) {
       const int l = lr[x];
       if (l == 0) continue;
       Acc& a = acc[l];
-      const double w = pr[x] * inv_peak, X = x, Y = y;
+      const double pn = pr[x] * inv_peak;
+      const double w = power.uniform_moments ? 1.0 : pn, X = x, Y = y;
       a.w += w;
       a.wx += w * X;
       a.wy += w * Y;
       a.wxx += w * X * X;
       a.wxy += w * X * Y;
       a.wyy += w * Y * Y;
+      a.pw += pn;
+      a.dsum += distance_of(pr[x]);
+      a.bgr += Eigen::Vector3d(src[3 * x], src[3 * x + 1], src[3 * x + 2]);
       ++a.px;
+      const int gx = roi.x + x, gy = roi.y + y;
+      bool rim = gx == 0 || gy == 0 || gx == full.width - 1 || gy == full.height - 1;
+      if (circle) {
+        const double dx = gx - region.centre_px.x();
+        rim = rim || dx * dx + dy * dy > rim_r2;
+      }
+      if (rim) ++a.rim;
     }
   }
   std::vector<Eigen::Vector2d> axis(n, Eigen::Vector2d::UnitX()), cen(n, Eigen::Vector2d::Zero());
+  std::vector<double> mx_of(n, 0.0), my_of(n, 0.0);
   blobs.reserve(n - 1);
   std::vector<int> blob_of(n, -1);
   for (int l = 1; l < n; ++l) {
@@ -178,7 +274,9 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     const double l1 = std::max(eig.eigenvalues()[1], 1e-12), l2 = std::max(eig.eigenvalues()[0], 1e-12);
     b.centroid = Eigen::Vector2d(mx + roi.x, my + roi.y);
     b.area_px = a.px;
-    b.energy_density = a.w / a.px;
+    b.energy_density = a.pw / a.px;
+    b.mean_bgr = a.bgr / a.px;
+    b.rim_px = a.rim;
     b.eigen_ratio = l1 / l2;
     b.main_axis = eig.eigenvectors().col(1).normalized();
     b.sigma1_px = std::sqrt(l1);
@@ -186,11 +284,21 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     if (b.area_px < ranges.min_area_px || b.area_px > ranges.max_area_px) b.rejected_by = "area";
     else if (b.energy_density < ranges.min_energy_density) b.rejected_by = "energy_density";
     else if (b.eigen_ratio < ranges.min_eigen_ratio || b.eigen_ratio > ranges.max_eigen_ratio) b.rejected_by = "eigen_ratio";
+    else if (ranges.max_rim_px_per_sqrt_area > 0 && a.rim > ranges.max_rim_px_per_sqrt_area * std::sqrt(b.area_px))
+      b.rejected_by = "border";
     b.accepted = b.rejected_by.empty();
     axis[l] = b.main_axis;
     cen[l] = Eigen::Vector2d(mx, my);
+    mx_of[l] = mx;
+    my_of[l] = my;
     blob_of[l] = static_cast<int>(blobs.size());
     blobs.push_back(b);
+  }
+  std::vector<float> plevel(n, 0.0f);
+  for (int l = 1; l < n; ++l) {
+    if (acc[l].px == 0) continue;
+    const double level = 0.5 * (thr_d + acc[l].dsum / acc[l].px);
+    plevel[l] = static_cast<float>(std::pow(level * level / kFull, power.exponent_n));
   }
   // Extremes along the main axis (two passes: range, then the pixels within 1 px of each end).
   for (int pass = 0; pass < 2; ++pass) {
@@ -200,6 +308,10 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
         const int l = lr[x];
         if (l == 0 || blob_of[l] < 0) continue;
         Acc& a = acc[l];
+        // Ends at the half-contrast level between the threshold and the blob's mean contrast:
+        // partly covered boundary pixels (blur, anti-aliasing) above the threshold but below half
+        // contrast do not extend the ends.
+        if (p.at<float>(y, x) < plevel[l]) continue;
         const double s = axis[l].x() * (x - cen[l].x()) + axis[l].y() * (y - cen[l].y());
         if (pass == 0) {
           a.pmin = std::min(a.pmin, s);
@@ -223,7 +335,49 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     PowerBlob& b = blobs[blob_of[l]];
     // On the main axis through the centroid (the handle's centre line), at the mean projection
     // of the pixels within 1 px of each extreme; pixel centres lie half a pixel inside the boundary.
-    const double sp = a.smax.x() / std::max(1, a.nmax) + 0.5, sm = a.smin.x() / std::max(1, a.nmin) - 0.5;
+    double sp = a.smax.x() / std::max(1, a.nmax) + 0.5, sm = a.smin.x() / std::max(1, a.nmin) - 0.5;
+    if (b.accepted) {
+      // Sub-pixel: where the colour-distance profile along lines parallel to the main axis (within
+      // ±σ2 of it) crosses half the blob's mean contrast, searched ±1.5 px around each end
+      // (bilinear samples). On anti-aliased or blurred edges this removes the pixel quantisation.
+      const double half = 0.5 * a.dsum / a.px;
+      const Eigen::Vector2d c(mx_of[l] + roi.x, my_of[l] + roi.y), e = b.main_axis, nrm(-e.y(), e.x());
+      auto dist_at = [&](const Eigen::Vector2d& q) {
+        const int x0 = static_cast<int>(std::floor(q.x())), y0 = static_cast<int>(std::floor(q.y()));
+        if (x0 < 0 || y0 < 0 || x0 + 1 >= bgr.cols || y0 + 1 >= bgr.rows) return -1.0;
+        const double fx = q.x() - x0, fy = q.y() - y0;
+        double v = 0;
+        for (int k = 0; k < 4; ++k) {
+          const int xx = x0 + (k & 1), yy = y0 + (k >> 1);
+          const uchar* px = bgr.ptr<uchar>(yy) + 3 * xx;
+          const double db = px[0] - bg[0], dg = px[1] - bg[1], dr = px[2] - bg[2];
+          v += ((k & 1) ? fx : 1 - fx) * ((k >> 1) ? fy : 1 - fy) * std::sqrt(db * db + dg * dg + dr * dr);
+        }
+        return v;
+      };
+      auto refine = [&](double s0, double dir) {
+        double acc_s = 0;
+        int cnt = 0;
+        const double w = std::max(0.0, std::min(1.0, b.sigma2_px));
+        for (double o : {-w, 0.0, w}) {
+          double prev = -1, prev_t = 0;
+          for (double t = -1.5; t <= 1.5 + 1e-9; t += 0.25) {
+            const double v = dist_at(c + (s0 + dir * t) * e + o * nrm);
+            if (v < 0) break;
+            if (prev >= half && v < half) {  // inside → outside crossing
+              acc_s += s0 + dir * (prev_t + 0.25 * (prev - half) / std::max(1e-9, prev - v));
+              ++cnt;
+              break;
+            }
+            prev = v;
+            prev_t = t;
+          }
+        }
+        return cnt ? acc_s / cnt : s0;
+      };
+      sp = refine(sp, +1.0);
+      sm = refine(sm, -1.0);
+    }
     b.end_plus = b.centroid + sp * b.main_axis;
     b.end_minus = b.centroid + sm * b.main_axis;
     b.moment_end_plus = b.centroid + std::sqrt(3.0) * b.sigma1_px * b.main_axis;
@@ -248,7 +402,7 @@ std::vector<BlobMatch> MatchBlobs(const Rig& rig, const std::vector<PowerBlob>& 
     for (int j = 0; j < static_cast<int>(right.size()); ++j) {
       if (!right[j].accepted) continue;
       const double k = std::abs(left[i].main_axis.dot(right[j].main_axis));
-      if (k <= options.k_min) continue;
+      if (k <= options.k_min && left[i].eigen_ratio >= options.k_min_eigen_ratio && right[j].eigen_ratio >= options.k_min_eigen_ratio) continue;
       const double ratio = std::max(left[i].area_px, right[j].area_px) / std::max(1.0, std::min(left[i].area_px, right[j].area_px));
       if (ratio > options.max_area_ratio) continue;
       const Eigen::Vector2d ru = rig.right->UndistortPixel(right[j].centroid);

@@ -14,6 +14,8 @@ void HandleTrackerOptions::Validate() const {
   ranges.Validate();
   match.Validate();
   if (!(roi_radius_px > 0)) throw std::invalid_argument("HandleTrackerOptions.roi_radius_px must be > 0");
+  if (!(roi_growth_px_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_growth_px_per_frame must be >= 0");
+  if (!(tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.tile_radius_px must be >= 20");
   if (full_search_after_frames < 0) throw std::invalid_argument("HandleTrackerOptions.full_search_after_frames must be >= 0");
   if (lost_after_frames < 1) throw std::invalid_argument("HandleTrackerOptions.lost_after_frames must be >= 1");
   if (!(velocity_damping >= 0 && velocity_damping <= 1)) throw std::invalid_argument("HandleTrackerOptions.velocity_damping must be in [0, 1]");
@@ -23,6 +25,7 @@ void HandleTrackerOptions::Validate() const {
   if (!(measured_sigma_m > 0 && measured_sigma_rad > 0)) throw std::invalid_argument("HandleTrackerOptions.measured_sigma_m/_rad must be > 0");
   if (!(sigma_growth_m_per_frame >= 0 && sigma_growth_rad_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.sigma_growth_* must be >= 0");
   if (!(reacquire_area_factor == 0 || reacquire_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.reacquire_area_factor must be 0 or >= 1");
+  if (!(reacquire_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_colour_dist must be >= 0");
 }
 
 Eigen::Matrix<double, 6, 6> HandleTrack::Covariance() const {
@@ -66,6 +69,7 @@ std::optional<Eigen::Vector2d> MatchAlongEpipolar(const cv::Mat& left, const cv:
 struct HandleTracker::Measurement {
   Eigen::Vector2d ip_img, other_img, centre_img;
   double half_length_px = 0, area_px = 0;
+  Eigen::Vector3d colour = Eigen::Vector3d::Zero();
   std::optional<Eigen::Vector2d> ip_img_right;
   std::optional<Eigen::Vector3d> ip, other;
 };
@@ -101,6 +105,8 @@ void HandleTracker::Reset() {
   areas_px_.clear();
   learned_offset_m_ = options_.midpoint_offset_m;
   learned_area_px_ = 0;
+  colours_.clear();
+  learned_colour_.reset();
 }
 
 void HandleTracker::SetGammaR(const Eigen::Vector2d& gamma_r_img) {
@@ -114,30 +120,66 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
                                                                  const SearchRegion& region, bool whole_image,
                                                                  HandleTrack& out) {
   out.searched = whole_image ? SearchRegion{} : region;
-  const Eigen::Vector3d background = MedianColour(left, SearchRegionRect(left, out.searched));
-  out.left_blobs = FindPowerBlobs(left, out.searched, options_.power, options_.ranges, background);
-  // Candidate left blobs: accepted, and on re-acquisition similar in area to the learned blob.
+  // Candidate left blobs, each with the region it was segmented in (its background colour and
+  // threshold are reused for the right image, so both views are segmented alike).
+  struct Cand {
+    int blob;  // index into out.left_blobs
+    SearchRegion region;
+    Eigen::Vector3d background;
+    double threshold;
+  };
+  std::vector<Cand> cands;
+  // Once the handle's appearance is learned, a candidate must resemble it in area and mean colour
+  // (a door edge or the escutcheon must not take over after an occlusion).
   auto plausible = [&](const PowerBlob& b) {
     if (!b.accepted) return false;
-    if (whole_image && initialised_ && learned_area_px_ > 0 && options_.reacquire_area_factor > 0) {
+    if (initialised_ && learned_area_px_ > 0 && options_.reacquire_area_factor > 0) {
       const double r = std::max(b.area_px, learned_area_px_) / std::max(1.0, std::min(b.area_px, learned_area_px_));
       if (r > options_.reacquire_area_factor) return false;
     }
+    if (initialised_ && learned_colour_ && options_.reacquire_colour_dist > 0 &&
+        (b.mean_bgr - *learned_colour_).norm() > options_.reacquire_colour_dist)
+      return false;
     return true;
   };
-  // Prefer blobs near the prediction; first frame: the strongest (list order).
-  auto cost = [&](const PowerBlob& b) {
-    if (!initialised_ && !init_region_) return 0.0;
+  auto search = [&](const SearchRegion& r) {
+    const Eigen::Vector3d bg = MedianColour(left, SearchRegionRect(left, r));
+    double thr = 0;
+    const std::vector<PowerBlob> blobs = FindPowerBlobs(left, r, options_.power, options_.ranges, bg, std::nullopt, &thr);
+    for (const PowerBlob& b : blobs) {
+      // Overlapping tiles find the same blob: keep the first.
+      bool dup = false;
+      for (const PowerBlob& q : out.left_blobs)
+        if (q.accepted && (q.centroid - b.centroid).norm() < 3.0 && std::abs(q.area_px - b.area_px) < 0.3 * b.area_px) dup = true;
+      if (dup || (whole_image && !b.accepted)) continue;  // whole image: keep the accepted blobs only
+      out.left_blobs.push_back(b);
+      if (plausible(b)) cands.push_back({static_cast<int>(out.left_blobs.size()) - 1, r, bg, thr});
+    }
+  };
+  if (!whole_image) {
+    search(region);
+  } else {
+    // Whole image: overlapping circles on a grid, each with its own background and threshold (a
+    // single image-wide median colour and threshold would not separate the handle from its door).
+    const double R = std::max(options_.tile_radius_px, 1.3 * (half_length_px_ + 10.0));
+    const double step = 2.0 * R / 3.0;
+    for (double y = 0.5 * step; y < left.rows + 0.5 * step; y += step)
+      for (double x = 0.5 * step; x < left.cols + 0.5 * step; x += step)
+        search(SearchRegion{Eigen::Vector2d(std::min(x, left.cols - 1.0), std::min(y, left.rows - 1.0)), R});
+  }
+  // Prefer blobs near the prediction; first acquisition: the largest.
+  auto cost = [&](const Cand& c) {
+    const PowerBlob& b = out.left_blobs[c.blob];
+    if (!initialised_ && !init_region_) return -b.area_px;
     return (b.centroid - region.centre_px).norm();
   };
-  std::vector<int> order;
-  for (int i = 0; i < static_cast<int>(out.left_blobs.size()); ++i)
-    if (plausible(out.left_blobs[i])) order.push_back(i);
-  if (order.empty()) {
+  if (cands.empty()) {
     out.reason = out.left_blobs.empty() ? "no bright region (covered or occluded)" : "no blob passes the rejection ranges";
     return std::nullopt;
   }
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return cost(out.left_blobs[a]) < cost(out.left_blobs[b]); });
+  std::stable_sort(cands.begin(), cands.end(), [&](const Cand& a, const Cand& b) { return cost(a) < cost(b); });
+  std::vector<int> order;
+  for (const Cand& c : cands) order.push_back(c.blob);
 
   Measurement m;
   if (!stereo_ || right.empty()) {
@@ -149,42 +191,45 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     m.centre_img = b.centroid;
     m.half_length_px = 0.5 * (ip.other_px - ip.ip_px).norm();
     m.area_px = b.area_px;
+    m.colour = b.mean_bgr;
     return m;
   }
-  // Right search region: the left region moved along the epipolar direction over the depth range.
-  SearchRegion rregion{};
-  if (!whole_image) {
-    const double fx = rig_.right->fx, B = rig_.BaselineM();
-    const double dmax = fx * B / options_.match.min_depth_m, dmin = fx * B / options_.match.max_depth_m;
-    // Shift of a left pixel into the right image at the mid disparity (horizontal rigs).
-    const Eigen::Vector3d t = rig_.right_from_left->translation();
-    const double sign = t.x() < 0 ? -1.0 : 1.0;
-    const double dmid = 0.5 * (dmin + dmax);
-    // Expected disparity from the last depth when known.
-    double d = dmid, span = 0.5 * (dmax - dmin);
-    if (ip_ && ip_->z() > 0) {
-      d = fx * B / ip_->z();
-      span = std::max(15.0, 0.3 * d);
-    }
-    rregion.centre_px = region.centre_px + Eigen::Vector2d(sign * d, 0.0);
-    rregion.radius_px = region.radius_px + span;
+  // Right search region: the candidate's region moved along the epipolar direction over the depth range.
+  const double fx = rig_.right->fx, B = rig_.BaselineM();
+  const double dmax = fx * B / options_.match.min_depth_m, dmin = fx * B / options_.match.max_depth_m;
+  const Eigen::Vector3d t = rig_.right_from_left->translation();
+  const double sign = t.x() < 0 ? -1.0 : 1.0;
+  double d = 0.5 * (dmin + dmax), span = 0.5 * (dmax - dmin);
+  if (ip_ && ip_->z() > 0 && !whole_image) {  // expected disparity from the last depth
+    d = fx * B / ip_->z();
+    span = std::max(15.0, 0.3 * d);
   }
-  out.right_blobs = FindPowerBlobs(right, rregion, options_.power, options_.ranges, background);
+  const BlobMatch* best = nullptr;
+  std::vector<BlobMatch> matches;
   std::vector<PowerBlob> lcands;
-  std::vector<int> lidx;
-  for (int i : order) {
-    lcands.push_back(out.left_blobs[i]);
-    lidx.push_back(i);
+  const Cand* chosen = nullptr;
+  for (size_t k = 0; k < cands.size() && k < 6 && !best; ++k) {
+    const Cand& c = cands[k];
+    const PowerBlob& b = out.left_blobs[c.blob];
+    SearchRegion rregion;
+    rregion.centre_px = (whole_image ? b.centroid : c.region.centre_px) + Eigen::Vector2d(sign * d, 0.0);
+    rregion.radius_px = (whole_image ? 0.5 * (b.end_plus - b.end_minus).norm() + 20.0 : c.region.radius_px) + span;
+    std::vector<PowerBlob> rb = FindPowerBlobs(right, rregion, options_.power, options_.ranges, c.background, c.threshold);
+    lcands = {b};
+    matches = MatchBlobs(rig_, lcands, rb, options_.match);
+    if (!matches.empty()) {
+      best = &matches.front();
+      chosen = &c;
+      out.right_blobs = std::move(rb);
+    } else if (k == 0) {
+      out.right_blobs = std::move(rb);
+    }
   }
-  const std::vector<BlobMatch> matches = MatchBlobs(rig_, lcands, out.right_blobs, options_.match);
-  if (matches.empty()) {
+  if (!best) {
     out.reason = out.right_blobs.empty() ? "no blob in the right image" : "no left/right blob pair (K_min, epipolar)";
     return std::nullopt;
   }
-  // The match of the left blob nearest the prediction.
-  const BlobMatch* best = &matches.front();
-  for (const BlobMatch& mm : matches)
-    if (cost(lcands[mm.left]) < cost(lcands[best->left]) - 1e-9) best = &mm;
+  std::vector<int> lidx{chosen->blob};
   const PowerBlob& bl = lcands[best->left];
   const PowerBlob& br = out.right_blobs[best->right];
   out.left_blob = lidx[best->left];
@@ -197,13 +242,29 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   m.centre_img = bl.centroid;
   m.half_length_px = 0.5 * (il.other_px - il.ip_px).norm();
   m.area_px = bl.area_px;
+  m.colour = bl.mean_bgr;
   // Right-image positions of the two ends: grey-patch matching along the epipolar line around
   // the blob pair's centroid disparity (sub-pixel by a parabola), falling back to the moment ends.
   const Eigen::Vector2d d0 = br.centroid - bl.centroid;
   Eigen::Vector2d ip_right = il.ip_px + (ir.ip_moment_px - il.ip_moment_px);
   Eigen::Vector2d other_right = il.other_px + (ir.other_moment_px - il.other_moment_px);
-  if (auto q = MatchAlongEpipolar(left, right, il.ip_px, il.ip_px + d0)) ip_right = *q;
-  if (auto q = MatchAlongEpipolar(left, right, il.other_px, il.other_px + d0)) other_right = *q;
+  if (options_.right_ends_by_patch) {
+    if (auto q = MatchAlongEpipolar(left, right, il.ip_px, il.ip_px + d0)) ip_right = *q;
+    if (auto q = MatchAlongEpipolar(left, right, il.other_px, il.other_px + d0)) other_right = *q;
+  } else {
+    // Both views are segmented with the same background colour and threshold, so the blobs' own
+    // ends correspond (the same silhouette point); a patch around an end straddles the door
+    // behind the proud lever, whose disparity differs.
+    const bool same = br.main_axis.dot(bl.main_axis) >= 0;
+    const Eigen::Vector2d r_ip = il.ip_px == bl.end_plus ? (same ? br.end_plus : br.end_minus) : (same ? br.end_minus : br.end_plus);
+    const Eigen::Vector2d r_other = il.ip_px == bl.end_plus ? (same ? br.end_minus : br.end_plus) : (same ? br.end_plus : br.end_minus);
+    if (bl.eigen_ratio >= options_.ranges.min_eigen_ratio && il.ip_px != il.other_px) {
+      ip_right = r_ip;
+      other_right = r_other;
+    } else {
+      ip_right = other_right = br.centroid;  // round blob: the centroids correspond
+    }
+  }
   m.ip_img_right = ip_right;
   m.ip = TriangulateStereo(rig_, il.ip_px, ip_right);
   m.other = TriangulateStereo(rig_, il.other_px, other_right);
@@ -225,7 +286,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   bool whole = false;
   if (initialised_) {
     const Eigen::Vector2d pred_centre = centre_img_ + vel_img_;
-    region = SearchRegion{pred_centre, options_.roi_radius_px + half_length_px_};
+    region = SearchRegion{pred_centre, options_.roi_radius_px + half_length_px_ + options_.roi_growth_px_per_frame * unmeasured_};
     whole = unmeasured_ >= options_.full_search_after_frames && options_.full_search_after_frames >= 0 &&
             unmeasured_ > 0;
     if (options_.full_search_after_frames == 0) whole = true;
@@ -267,11 +328,30 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         out.mp = m->ip;  // round blob (knob): I_p = M_p
       }
     }
-    if (static_cast<int>(areas_px_.size()) < options_.learn_frames) {
+    {
+      // Appearance over the last `learn_frames` measurements (it changes as the door swings; after
+      // a gap of several frames it starts again from this measurement).
+      if (unmeasured_ > options_.full_search_after_frames) {
+        areas_px_.clear();
+        colours_.clear();
+      }
       areas_px_.push_back(m->area_px);
+      colours_.push_back(m->colour);
+      if (static_cast<int>(areas_px_.size()) > options_.learn_frames) {
+        areas_px_.erase(areas_px_.begin());
+        colours_.erase(colours_.begin());
+      }
       std::vector<double> s = areas_px_;
       std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
       learned_area_px_ = s[s.size() / 2];
+      Eigen::Vector3d med;
+      for (int c = 0; c < 3; ++c) {
+        std::vector<double> v;
+        for (const auto& q : colours_) v.push_back(q[c]);
+        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+        med[c] = v[v.size() / 2];
+      }
+      learned_colour_ = med;
     }
     // Velocities only from consecutive measurements.
     vel_img_ = (had && unmeasured_ == 0) ? Eigen::Vector2d(m->ip_img - prev_ip) : Eigen::Vector2d::Zero();

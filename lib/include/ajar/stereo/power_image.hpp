@@ -18,10 +18,29 @@ namespace ajar::stereo {
 /// normalisation and adaptive thresholding" that follows it).
 struct PowerImageOptions {
   int exponent_n = 3;               ///< n of Eq. 1: I_φ = (I_χᵀ I_χ)^n (>= 1)
-  /// Adaptive threshold on the normalised power (I_φ / max I_φ over the searched region, [0,1]):
-  /// t = max(min_threshold, mean + threshold_sigma · σ) of the region.
-  double threshold_sigma = 2.5;
-  double min_threshold = 0.15;      ///< floor of the adaptive threshold, normalised power
+  /// How the power image is binarised (ARMAR: "linear normalisation and adaptive thresholding").
+  enum class Threshold {
+    /// ARMAR literally: t = max(min_threshold, mean + threshold_sigma · σ) of I_φ / max I_φ over
+    /// the region. One specular highlight sets max I_φ, so on metal handles only the highlight
+    /// stripe survives (fragmented blobs).
+    kPeakRelative,
+    /// Beyond the paper (default): the threshold is set on the colour distance
+    /// d = |I_χ| (8-bit levels; I_φ = (d²/3·255²)^n is monotonic in d, so this is a threshold on
+    /// I_φ): t_d = max(min_contrast, min(Otsu(d), median(d) + robust_k · 1.4826 · MAD(d))) of the region.
+    kRobust,
+  };
+  Threshold threshold = Threshold::kRobust;
+  double threshold_sigma = 2.5;     ///< kPeakRelative: σ multiplier
+  double min_threshold = 0.15;      ///< kPeakRelative: floor of the threshold, normalised power
+  double robust_k = 4.0;            ///< kRobust: MAD multiplier (robust σ units of the region's colour distance)
+  double min_contrast = 12.0;       ///< kRobust: lowest colour distance of a handle pixel, 8-bit levels
+  /// Binary closing of the thresholded mask with a (2r+1)² square, pixels (fills the dark
+  /// reflection stripes of chrome bars). 0 = none.
+  int close_radius_px = 1;
+  /// Blob geometry (centroid, covariance M_Bk of Eq. 2, ends) with uniform pixel weights instead
+  /// of the power (beyond the paper: a highlight otherwise pulls the centroid and makes the two
+  /// views' ends inconsistent). The energy density δ always uses the power.
+  bool uniform_moments = true;
   /// Regions whose brightest pixel has less than this absolute normalised power
   /// ((I_χᵀ I_χ / 3·255²)^n) hold no handle (covered camera, dark ROI).
   double min_peak_power = 1e-6;
@@ -37,9 +56,15 @@ struct PowerImageOptions {
 struct BlobRanges {
   double min_area_px = 15.0;            ///< ω lower bound, pixels
   double max_area_px = 20000.0;         ///< ω upper bound, pixels
-  double min_energy_density = 0.35;     ///< δ lower bound: mean normalised power of the blob [0,1]
-  double min_eigen_ratio = 2.0;         ///< σ1/σ2 lower bound (elongation; 1 = round)
+  /// δ lower bound: mean normalised power of the blob [0,1]. Open by default: the power is
+  /// normalised to the region's peak, which a specular highlight sets.
+  double min_energy_density = 0.0;
+  double min_eigen_ratio = 1.5;         ///< σ1/σ2 lower bound (elongation; 1 = round; a lever seen end-on is ≈ 2)
   double max_eigen_ratio = 400.0;       ///< σ1/σ2 upper bound
+  /// Blobs with more than this many pixels per √ω on the rim of the searched region (circle or
+  /// image border) are rejected ("border"): walls, leaf edges and casings run through the region,
+  /// a handle lies inside it. <= 0 disables.
+  double max_rim_px_per_sqrt_area = 0.5;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -58,8 +83,10 @@ struct PowerBlob {
   /// Moment ends centroid ± √(3 σ1²)·e1 (exact for a uniform bar): sub-pixel and consistent
   /// between the two views, so their left/right difference is the disparity of the ends.
   Eigen::Vector2d moment_end_plus = Eigen::Vector2d::Zero(), moment_end_minus = Eigen::Vector2d::Zero();
+  Eigen::Vector3d mean_bgr = Eigen::Vector3d::Zero();  ///< mean colour of the blob's pixels (appearance)
+  int rim_px = 0;                     ///< pixels on the rim of the searched region
   bool accepted = false;              ///< passed the rejection ranges
-  std::string rejected_by;            ///< which range rejected it ("area", "energy_density", "eigen_ratio")
+  std::string rejected_by;            ///< which range rejected it ("area", "energy_density", "eigen_ratio", "border")
 };
 
 /// A circular search region (ARMAR §III-B: fixed radius around the prediction) or, with
@@ -83,10 +110,13 @@ Eigen::Vector3d MedianColour(const cv::Mat& bgr, const cv::Rect& roi, int step =
 /// Returns every blob (accepted or not), sorted by decreasing area·δ. Empty when the region has
 /// no bright pixel (covered camera). Throws std::invalid_argument unless bgr is CV_8UC3.
 /// `background_bgr` overrides the region's median colour (the tracker passes the left region's
-/// to the right image so both views are segmented alike).
+/// to the right image so both views are segmented alike); `contrast_threshold` likewise overrides
+/// the kRobust threshold t_d (8-bit levels), and `used_threshold`, when given, receives it.
 std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& region,
                                       const PowerImageOptions& power = {}, const BlobRanges& ranges = {},
-                                      const std::optional<Eigen::Vector3d>& background_bgr = std::nullopt);
+                                      const std::optional<Eigen::Vector3d>& background_bgr = std::nullopt,
+                                      const std::optional<double>& contrast_threshold = std::nullopt,
+                                      double* used_threshold = nullptr);
 
 /// The pixel rectangle of a search region clipped to the image (the whole image for radius <= 0).
 cv::Rect SearchRegionRect(const cv::Mat& image, const SearchRegion& region);
@@ -94,6 +124,8 @@ cv::Rect SearchRegionRect(const cv::Mat& image, const SearchRegion& region);
 /// Options of the left/right blob matching (ARMAR §II-C).
 struct StereoMatchOptions {
   double k_min = 0.95;                  ///< |e1(B_k)·e1(B_m)| > K_min (axes within acos(K_min))
+  /// K_min is only checked when both blobs are at least this elongated (σ1/σ2; a rounder blob's e1 is ill-defined).
+  double k_min_eigen_ratio = 3.0;
   double max_epipolar_px = 4.0;         ///< centroid distance from the epipolar line, pixels
   double min_depth_m = 0.2;             ///< triangulated centroid depth range, metres
   double max_depth_m = 4.0;

@@ -26,8 +26,14 @@ struct HandleTrackerOptions {
   /// length (the circle is centred on the predicted handle centre so the whole blob fits).
   double roi_radius_px = 40.0;
   /// After this many frames without a measurement the whole image is searched (re-acquisition
-  /// after an occlusion during which the handle moved). 0 = always the whole image.
-  int full_search_after_frames = 1;
+  /// after an occlusion during which the handle moved); before that, the circle around the
+  /// prediction grows by `roi_growth_px_per_frame` per unmeasured frame. 0 = always the whole image.
+  int full_search_after_frames = 3;
+  double roi_growth_px_per_frame = 15.0;  ///< growth of the search radius per unmeasured frame, pixels
+  /// Whole-image search: overlapping circles of this radius (at least 1.3 × the handle's last
+  /// half length + 10 px) on a grid of 2/3 of it, each segmented with its own background colour and
+  /// threshold. Pixels.
+  double tile_radius_px = 120.0;
   int lost_after_frames = 30;    ///< consecutive unmeasured frames after which the status is `lost`
   double velocity_damping = 0.7; ///< the image/3D velocity is multiplied by this per predicted frame
   /// Γ_R in the left image: unit direction from the door centre toward the hinge axis (ARMAR
@@ -45,9 +51,14 @@ struct HandleTrackerOptions {
   double measured_sigma_rad = 0.05;         ///< σ of a measured orientation, radians
   double sigma_growth_m_per_frame = 0.005;  ///< predicted: σ grows by this per frame
   double sigma_growth_rad_per_frame = 0.02; ///< predicted: angular σ growth per frame
-  /// Re-acquisition: a whole-image candidate must have an area within this factor of the
-  /// learned area (0 = any).
-  double reacquire_area_factor = 3.0;
+  /// Once learned (first `learn_frames` measurements), a candidate blob must have an area within
+  /// this factor of the learned area (0 = any) …
+  double reacquire_area_factor = 4.0;
+  /// … and a mean colour within this distance of the learned one, 8-bit BGR levels (0 = any).
+  double reacquire_colour_dist = 45.0;
+  /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
+  /// own ends (the patch straddles the door behind the proud lever: biased disparity).
+  bool right_ends_by_patch = false;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -119,6 +130,8 @@ class HandleTracker {
   std::vector<double> areas_px_;
   std::optional<double> learned_offset_m_;
   double learned_area_px_ = 0.0;
+  std::vector<Eigen::Vector3d> colours_;
+  std::optional<Eigen::Vector3d> learned_colour_;
 };
 
 }  // namespace ajar::stereo
