@@ -46,6 +46,7 @@ struct FeaturesArgs {
   bool constant_keypoints = false;
   bool kmr_mask_only = false;
   bool box_keypoints = false;
+  bool laser_raw_psi = false;
 };
 
 // Truth boxes by image stem: handle inputs and front boxes of one frame.
@@ -165,6 +166,8 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
   sub->add_flag("--box-keypoints", a->box_keypoints,
                 "Depth: p1 / p2 from the box keypoints (alpha, beta, gamma) only, not measured on the handle's own "
                 "depth pixels");
+  sub->add_flag("--laser-raw-psi", a->laser_raw_psi,
+                "Laser: Klingbeil's Eq. 1 on the raw scan points of the neighbourhood Psi (not on the fitted door line)");
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, &flags, &exit_code] {
     const Rig rig = LoadRig(a->rig);
@@ -173,6 +176,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     opts.view_keypoints = !a->constant_keypoints;
     opts.depth_fallback_masks = !a->kmr_mask_only;
     opts.handle_from_depth = !a->box_keypoints;
+    opts.laser.psi_on_line = !a->laser_raw_psi;
     const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");
     features::KeypointModel model;
     if (!kp_file.empty()) model = features::LoadKeypointModel(kp_file);

@@ -41,7 +41,7 @@ Scene MakeScene(std::mt19937_64& rng) {
   HandleInput h;
   h.detection = Detection{"handle", 0.9, Box2d{380, 300, 60, 20}};
   s.in.handles = {h};
-  s.in.fronts = {Detection{"door", 0.9, Box2d{150, 0, 300, 470}}};
+  s.in.fronts = {Detection{"door", 0.9, Box2d{150, -0.5, 300, 480}}};  // a door reaching below the image
   return s;
 }
 
@@ -85,6 +85,39 @@ TEST(Pipeline, DepthLaserAndAuto) {
   EXPECT_LT((*l.p1 - *expected).norm(), 0.02);
   ASSERT_TRUE(f.door);
   EXPECT_TRUE(f.door->extra.contains("robot_distance_m"));
+
+  // A front whose bottom edge is seen well above the scan plane (a wall cabinet): the scan shows
+  // another surface at the handle's bearing, so no laser frame but a status and reason.
+  {
+    FeatureInputs wall = s.in;
+    wall.fronts = {Detection{"cabinet_door", 0.9, Box2d{300, 150, 200, 180}}};
+    const FrameFeatures w = ExtractFeatures(wall, s.model, o);
+    EXPECT_EQ(w.objects[0].status, "lost");
+    EXPECT_NE(w.objects[0].reason->find("does not reach the scan plane"), std::string::npos) << *w.objects[0].reason;
+    EXPECT_FALSE(w.objects[0].p1);
+    EXPECT_FALSE(w.objects[0].task_frame);
+    // The same with the depth image: auto uses the depth and measures it.
+    wall.depth_m = s.depth;
+    FeatureOptions autoo = o;
+    autoo.sensor = SensorMode::kAuto;
+    const FrameFeatures a = ExtractFeatures(wall, s.model, autoo);
+    EXPECT_EQ(a.objects[0].status, "measured") << a.objects[0].reason.value_or("");
+    EXPECT_EQ(a.objects[0].source, "depth");
+    // Klingbeil's raw Eq. 1 is available and agrees on a clean door line.
+    FeatureOptions raw = o;
+    raw.laser.psi_on_line = false;
+    const FrameFeatures r = ExtractFeatures(s.in, s.model, raw);
+    ASSERT_EQ(r.objects[0].status, "measured") << r.objects[0].reason.value_or("");
+    EXPECT_LT((*r.objects[0].p1 - *l.p1).norm(), 0.02);
+  }
+  // A lever whose axis end is cut by the image border has no box p1 either.
+  {
+    FeatureInputs cut = s.in;
+    cut.handles[0].detection.box = Box2d{600, 300, 39.5, 20};  // right end at the border, axis on the right
+    const FrameFeatures c = ExtractFeatures(cut, s.model, o);
+    EXPECT_EQ(c.objects[0].status, "lost");
+    EXPECT_NE(c.objects[0].reason->find("image border"), std::string::npos) << c.objects[0].reason.value_or("");
+  }
 
   // Auto: a hole in the depth mask falls back to the laser.
   s.in.depth_m = s.depth.clone();

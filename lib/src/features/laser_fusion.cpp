@@ -127,8 +127,12 @@ DoorPlane PlaneFromLine(const Eigen::Vector2d& point, const Eigen::Vector2d& nor
 }  // namespace
 
 LaserDoor FitDoorFromScan(const std::vector<Eigen::Vector2d>& pts, const Eigen::Isometry3d& laser_from_camera,
-                          const Eigen::Vector3d& ray_in_cam, const Eigen::Vector3d& gravity, const LaserFusionOptions& o) {
+                          const Eigen::Vector3d& ray_in_cam, const Eigen::Vector3d& gravity, const LaserFusionOptions& o,
+                          const std::vector<char>& cand) {
   o.Validate();
+  if (!cand.empty() && cand.size() != pts.size())
+    throw std::invalid_argument("FitDoorFromScan: door_candidates must have one entry per scan point");
+  auto allowed = [&](std::size_t i) { return cand.empty() || cand[i] != 0; };
   LaserDoor door;
   const ProjectedRay r = Project(laser_from_camera, ray_in_cam);
   const double len = r.dir.norm();
@@ -139,8 +143,9 @@ LaserDoor FitDoorFromScan(const std::vector<Eigen::Vector2d>& pts, const Eigen::
   const Eigen::Vector2d u = r.dir / len, un(-u.y(), u.x());
   // First hit: the nearest scan point ahead of the camera within Ψ of the projected ray.
   double s_hit = std::numeric_limits<double>::infinity();
-  for (const auto& p : pts) {
-    const Eigen::Vector2d q = p - r.origin;
+  for (std::size_t i = 0; i < pts.size(); ++i) {
+    if (!allowed(i)) continue;
+    const Eigen::Vector2d q = pts[i] - r.origin;
     if (std::abs(un.dot(q)) <= o.psi_half_width_m && u.dot(q) > 0) s_hit = std::min(s_hit, u.dot(q));
   }
   if (!std::isfinite(s_hit)) {
@@ -151,7 +156,7 @@ LaserDoor FitDoorFromScan(const std::vector<Eigen::Vector2d>& pts, const Eigen::
   std::vector<Eigen::Vector2d> window;
   std::vector<int> window_idx;
   for (std::size_t i = 0; i < pts.size(); ++i)
-    if ((pts[i] - hit).norm() <= o.door_window_m) window.push_back(pts[i]), window_idx.push_back(static_cast<int>(i));
+    if (allowed(i) && (pts[i] - hit).norm() <= o.door_window_m) window.push_back(pts[i]), window_idx.push_back(static_cast<int>(i));
   LineFit2d line = FitLineRansac(window, o.line);
   if (!line.ok) {
     door.reason = "door line: " + line.reason;
@@ -213,8 +218,11 @@ LaserPoint FuseRayWithScan(const Eigen::Vector3d& ray_in_cam, const std::vector<
   const Eigen::Vector2d shift = offset_m * door.line_in_laser.normal;  // toward the robot
   double num = 0;
   int n = 0;
-  for (int i : door.line_in_laser.inliers) {
-    const Eigen::Vector2d l = pts[static_cast<std::size_t>(i)] + shift;
+  const LineFit2d& line = door.line_in_laser;
+  for (int i : line.inliers) {
+    Eigen::Vector2d l = pts[static_cast<std::size_t>(i)];
+    if (o.psi_on_line) l -= line.normal.dot(l - line.point) * line.normal;  // onto the fitted door line
+    l += shift;
     const Eigen::Vector2d q = l - r.origin;
     if (std::abs(un.dot(q)) > o.psi_half_width_m) continue;
     num += r.dir.dot(q);  // (T0 v)·(l_i + d), with d the camera position in the laser plane
@@ -226,12 +234,25 @@ LaserPoint FuseRayWithScan(const Eigen::Vector3d& ray_in_cam, const std::vector<
     return out;
   }
   out.t_m = num / (n * len2);
+  if (o.psi_on_line) {
+    // Points on the line: the least-squares t* of Eq. 1 is the ray's intersection with the shifted
+    // line (an average over Ψ would be biased where Ψ is cut by the leaf's edge).
+    const double den = line.normal.dot(r.dir);
+    if (std::abs(den) < 1e-9) {
+      out.reason = "the keypoint ray runs along the door line";
+      return out;
+    }
+    out.t_m = line.normal.dot(line.point + shift - r.origin) / den;
+  }
   if (!(out.t_m > 0)) {
     out.reason = "the door lies behind the camera along the keypoint ray";
     return out;
   }
   out.p_in_cam = out.t_m * v;
-  out.sigma_t_m = o.laser_sigma_m / std::sqrt(static_cast<double>(n) * len2);
+  // Raw points: the range noise of the |Ψ| points; on the line: the line's offset uncertainty
+  // (its angle uncertainty enters through the plane covariance).
+  out.sigma_t_m = o.psi_on_line ? std::sqrt(line.cov(1, 1)) / std::sqrt(len2)
+                                : o.laser_sigma_m / std::sqrt(static_cast<double>(n) * len2);
   out.ok = true;
   return out;
 }

@@ -93,11 +93,26 @@ std::optional<double> MedianDepthInBox(const cv::Mat& depth, const Box2d& b) {
   return z[z.size() / 2];
 }
 
+// Box keypoints of a handle cut by the image border at the end that defines p1 (a knob anywhere;
+// a bar at an end of its long side; a lever at its axis end) are not a measurement: the reason.
+std::optional<std::string> BoxTruncation(const Box2d& b, HandleKind kind, TurnSide side, int width, int height) {
+  const bool l = b.x <= 0.5, r = b.x + b.w >= width - 1.5, t = b.y <= 0.5, d = b.y + b.h >= height - 1.5;
+  bool cut = false;
+  switch (kind) {
+    case HandleKind::kKnob: cut = l || r || t || d; break;
+    case HandleKind::kBar: cut = b.h > b.w ? (t || d) : (l || r); break;
+    case HandleKind::kLever: cut = side == TurnSide::kAxisLeft ? l : r; break;
+  }
+  if (!cut) return std::nullopt;
+  return "handle box cut by the image border at the end that defines p1 (" + HandleKindName(kind) + ")";
+}
+
 // The handle context FromDepth() needs besides the keypoint functions.
 struct HandleContext {
   std::optional<HandleKind> given_kind;  // from the input (else inferred)
   TurnSide side = TurnSide::kAxisLeft;
   std::string front_class = "door";
+  std::function<HandleKind()> kind;      // the kind as inferred so far
 };
 
 Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::function<KeypointParams()>& params,
@@ -133,6 +148,10 @@ Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::f
   auto box_keypoint_frame = [&](const DepthPlaneFit& fit0, std::string& reason) -> std::optional<Measured> {
     const DepthPlaneFit fit = refined_plane(fit0);
     const Keypoints kp = KeypointsOnPlane(make, cam, box, fit.plane, in.rig->gravity_in_camera, o.view_keypoints);
+    if (const auto cut = BoxTruncation(box, hc.kind(), hc.side, cam.width, cam.height)) {
+      reason = *cut;
+      return std::nullopt;
+    }
     const KeypointParams kpar = params();
     const auto frame = ComputeTaskFrame(
         cam, MakeTaskFrameInputs(kp, fit.plane, kpar, in.rig->gravity_in_camera, o.gravity_sigma_rad));
@@ -233,7 +252,8 @@ Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::f
 }
 
 Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& pts, const KeypointFn& make,
-                   const std::function<KeypointParams()>& params, const Box2d& box, const FeatureOptions& o) {
+                   const std::function<KeypointParams()>& params, const Box2d& box, const std::optional<Box2d>& front_box,
+                   const HandleContext& hc, const FeatureOptions& o) {
   Measured m;
   m.source = "laser";
   if (!in.scan) {
@@ -246,14 +266,50 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   }
   const Eigen::Isometry3d& L = *in.rig->laser_from_camera;
   const PinholeCamera& cam = in.rig->left;
-  const LaserDoor door = FitDoorFromScan(pts, L, cam.UnprojectToRay(box.Centre()), in.rig->gravity_in_camera, o.laser);
+  // With the front's box known, the door line is fitted on the scan points seen inside it
+  // (their bearing from the camera within its columns): not the casing, the wall or the room
+  // beyond a leaf whose edge the handle ray passes.
+  std::vector<char> on_front;
+  if (front_box && o.laser_points_in_front_box) {
+    const Eigen::Isometry3d C = L.inverse();
+    on_front.resize(pts.size(), 0);
+    int n_on = 0;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      const Eigen::Vector3d pc = C * Eigen::Vector3d(pts[i].x(), pts[i].y(), 0.0);
+      if (!(pc.z() > 0)) continue;
+      const double u = cam.fx * pc.x() / pc.z() + cam.cx;
+      if (u > front_box->x + 2 && u < front_box->x + front_box->w - 2) on_front[i] = 1, ++n_on;
+    }
+    if (n_on < o.laser.line.min_inliers) on_front.clear();  // too few: the papers' window
+  }
+  const LaserDoor door = FitDoorFromScan(pts, L, cam.UnprojectToRay(box.Centre()), in.rig->gravity_in_camera, o.laser, on_front);
   if (!door.ok) {
     m.reason = "laser: " + door.reason;
     return m;
   }
+  // A horizontal scan measures only fronts that cross its plane: with the front's box known and
+  // its bottom edge inside the image, that edge (on the scanned vertical plane, below the handle)
+  // must not lie above the scan plane (a wall cabinet, an upper drawer: the scan shows the wall or
+  // another front there).
+  if (front_box && front_box->y + front_box->h < cam.height - 1.5 && std::isfinite(o.laser.max_front_bottom_above_scan_m)) {
+    const Eigen::Vector2d bottom(box.Centre().x(), front_box->y + front_box->h);
+    if (const auto pb = IntersectRayPlane(cam.UnprojectToRay(bottom), door.plane)) {
+      const double above = (L * *pb).z();
+      if (above > o.laser.max_front_bottom_above_scan_m) {
+        m.reason = "laser: the front does not reach the scan plane (its bottom edge is " +
+                   std::to_string(static_cast<int>(std::lround(above * 100))) +
+                   " cm above it: a wall cabinet or an upper drawer; the scan shows another surface there)";
+        return m;
+      }
+    }
+  }
   const Keypoints kp = KeypointsOnPlane(make, cam, box, door.plane, in.rig->gravity_in_camera, o.view_keypoints);
   const KeypointParams kpar = params();
   m.kp = kp;
+  if (const auto cut = BoxTruncation(box, hc.kind(), hc.side, cam.width, cam.height)) {
+    m.reason = "laser: " + *cut;
+    return m;
+  }
   const Eigen::Vector3d ray1 = cam.UnprojectToRay(kp.p1_img);
   const LaserPoint p1 = FuseRayWithScan(ray1, pts, door, L, kpar.offset_m, o.laser);
   if (!p1.ok) {
@@ -311,13 +367,18 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
     else side = box.Centre().x() > 0.5 * cam.width ? TurnSide::kAxisRight : TurnSide::kAxisLeft;
     // With a door plane, an unknown kind is re-inferred from the box's metric size on it.
     const KeypointFn make = [&](const std::optional<KeypointView>& view, const DoorPlane* plane) {
+      // The box's width on the door minus the parallax of the parts at the door (rosette) against
+      // those ~5 cm out (knob, arm) in an oblique view: o.kind_parallax_m · |s| (chosen on the
+      // fitting seeds 101-103: knob/lever right 95.7 % against 93.0 % without it).
       if (!h.kind && plane && (!view || std::abs(view->s) < 2.0))
         if (const auto size = MetricSize(cam, box, *plane, 0.03))
-          kind = InferHandleKindMetric(size->first, size->second, front_class);
+          kind = InferHandleKindMetric(size->first - o.kind_parallax_m * (view ? std::abs(view->s) : 0.0), size->second,
+                                       front_class, o.lever_min_width_m, o.kind_parallax_m > 0 ? 0.0 : 1.0);
       return ComputeKeypoints(box, kind, side, model, o.box_sigma_px, view);
     };
     const Keypoints kp = make(std::nullopt, nullptr);
     const std::function<KeypointParams()> params = [&] { return model.For(kind); };
+    const HandleContext hctx{h.kind, side, front_class, [&] { return kind; }};
     obj.p1_img = kp.p1_img;
     if (kp.p2_img) obj.p2_img = kp.p2_img;
 
@@ -329,12 +390,12 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
     if (try_depth) {
       if (has_depth)
         m = FromDepth(in, make, params, box, front ? std::optional<Box2d>(front->box) : std::nullopt,
-                      HandleContext{h.kind, side, front_class}, o);
+                      hctx, o);
       else m.reason = "depth: no depth image";
       if (!m.ok) reasons = m.reason;
     }
     if (!m.ok && try_laser) {
-      m = FromLaser(in, scan_pts, make, params, box, o);
+      m = FromLaser(in, scan_pts, make, params, box, front ? std::optional<Box2d>(front->box) : std::nullopt, hctx, o);
       if (!m.ok) reasons += (reasons.empty() ? "" : "; ") + m.reason;
     }
     if (!try_depth && !try_laser) reasons = "no depth image or laser scan";

@@ -48,6 +48,15 @@ struct LaserFusionOptions {
   int min_psi_points = 3;          ///< fewer → failure
   double door_window_m = 0.4;      ///< door line fitted on scan points within this distance of the ray's first hit
   double laser_sigma_m = 0.01;     ///< range noise σ of the scan
+  /// A front whose box's bottom edge (on the scanned plane, below the handle) lies less than
+  /// −this below the scan plane (default: not at least 3 cm below it) does not cross it: no laser
+  /// frame, a status and reason instead; metres, NaN disables.
+  double max_front_bottom_above_scan_m = -0.03;
+  /// Eq. 1 on the door line: the points of Ψ projected onto the RANSAC + least-squares door line,
+  /// so t* is the ray's intersection with the shifted line (the line's fit averages the 1 cm range
+  /// noise of all its inliers, and a Ψ cut by the leaf's edge does not bias it); Ψ must still hold
+  /// min_psi_points. false = the raw scan points of Ψ (Klingbeil).
+  bool psi_on_line = true;
   LineRansacOptions line;          ///< door line RANSAC
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
@@ -67,10 +76,12 @@ struct LaserDoor {
 /// Fits the door line near the projected ray of `ray_in_cam` (a handle keypoint's ray) and
 /// builds the vertical door plane in the camera frame (normal horizontal: ⊥ `gravity_in_camera`).
 /// A second RANSAC line on the remaining points far from the door gives the wall and the opening
-/// angle. Failures (no scan points near the ray, too few inliers) come back with ok = false.
+/// angle. `door_candidates` (same length as the points, or empty = all) marks the points that may
+/// belong to the door (e.g. those seen inside the front's image box); the others are used for the
+/// wall line only. Failures (no scan points near the ray, too few inliers) come back with ok = false.
 LaserDoor FitDoorFromScan(const std::vector<Eigen::Vector2d>& points_in_laser, const Eigen::Isometry3d& laser_from_camera,
                           const Eigen::Vector3d& ray_in_cam, const Eigen::Vector3d& gravity_in_camera,
-                          const LaserFusionOptions& options = {});
+                          const LaserFusionOptions& options = {}, const std::vector<char>& door_candidates = {});
 
 /// Result of FuseRayWithScan().
 struct LaserPoint {

@@ -62,6 +62,15 @@ struct FeatureOptions {
   /// × max(box w, box h) (at least 40 px) on every side, clipped to the front's box when known,
   /// without the handle box; 0 = the mask's plane as fitted (KMR iiwa).
   double plane_refine_factor = 1.5;
+  /// Laser: with the front's box known, fit the door line only on the scan points seen inside
+  /// its columns (extension of Klingbeil §III-B.1); false = the window around the ray's first hit.
+  bool laser_points_in_front_box = true;
+  /// Box keypoints: the kind of a handle (when not given) from its box's metric width on the door
+  /// plane less kind_parallax_m × |tan| of the horizontal view angle: wider than lever_min_width_m
+  /// → lever on a door (InferHandleKindMetric); kind_parallax_m = 0 = the uncorrected width
+  /// with lever_min_width_m 0.10 and width > height.
+  double kind_parallax_m = 0.05;
+  double lever_min_width_m = 0.085;  ///< see kind_parallax_m
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
