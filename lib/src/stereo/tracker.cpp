@@ -15,6 +15,7 @@ void HandleTrackerOptions::Validate() const {
   match.Validate();
   if (!(roi_radius_px > 0)) throw std::invalid_argument("HandleTrackerOptions.roi_radius_px must be > 0");
   if (!(roi_growth_px_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_growth_px_per_frame must be >= 0");
+  if (!(max_handle_length_m > 0 && max_handle_width_m > 0)) throw std::invalid_argument("HandleTrackerOptions.max_handle_length_m/_width_m must be > 0");
   if (!(tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.tile_radius_px must be >= 20");
   if (full_search_after_frames < 0) throw std::invalid_argument("HandleTrackerOptions.full_search_after_frames must be >= 0");
   if (lost_after_frames < 1) throw std::invalid_argument("HandleTrackerOptions.lost_after_frames must be >= 1");
@@ -208,7 +209,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   std::vector<BlobMatch> matches;
   std::vector<PowerBlob> lcands;
   const Cand* chosen = nullptr;
-  for (size_t k = 0; k < cands.size() && k < 6 && !best; ++k) {
+  for (size_t k = 0; k < cands.size() && k < 16 && !best; ++k) {
     const Cand& c = cands[k];
     const PowerBlob& b = out.left_blobs[c.blob];
     SearchRegion rregion;
@@ -218,6 +219,17 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     lcands = {b};
     matches = MatchBlobs(rig_, lcands, rb, options_.match);
     if (!matches.empty()) {
+      // Metric size of the pair (depth of the centroids): a handle, not a door edge or a casing.
+      const auto X = TriangulateStereo(rig_, b.centroid, rb[matches.front().right].centroid);
+      if (X && X->z() > 0) {
+        const double px_to_m = X->z() / rig_.left.fx;
+        const double length_m = (b.end_plus - b.end_minus).norm() * px_to_m, width_m = 4.0 * b.sigma2_px * px_to_m;
+        if (length_m > options_.max_handle_length_m || width_m > options_.max_handle_width_m) {
+          matches.clear();
+          if (k == 0) out.right_blobs = std::move(rb);
+          continue;
+        }
+      }
       best = &matches.front();
       chosen = &c;
       out.right_blobs = std::move(rb);

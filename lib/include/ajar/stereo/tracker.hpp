@@ -34,6 +34,10 @@ struct HandleTrackerOptions {
   /// half length + 10 px) on a grid of 2/3 of it, each segmented with its own background colour and
   /// threshold. Pixels.
   double tile_radius_px = 120.0;
+  /// Stereo: a blob pair longer (end to end) or wider (4 σ2) than this at its triangulated depth
+  /// is not a handle (door edges, casings, hinges), metres. Levers are 9–14 cm, bar pulls ≤ 42 cm.
+  double max_handle_length_m = 0.5;
+  double max_handle_width_m = 0.1;
   int lost_after_frames = 30;    ///< consecutive unmeasured frames after which the status is `lost`
   double velocity_damping = 0.7; ///< the image/3D velocity is multiplied by this per predicted frame
   /// Γ_R in the left image: unit direction from the door centre toward the hinge axis (ARMAR

@@ -1,0 +1,137 @@
+// End-to-end tests of `ajar track` and `ajar axis` on a small rendered stereo sequence
+// (`ajar synth --sequence`, seed 101 = a development seed of the stereo module): statuses
+// against the truth visibility and events, M_p and hinge errors within bounds.
+#include <gtest/gtest.h>
+
+#include <Eigen/Core>
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "cli_util.hpp"
+
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+namespace {
+
+std::vector<json> ReadLines(const fs::path& p) {
+  std::vector<json> v;
+  std::ifstream in(p);
+  std::string line;
+  while (std::getline(in, line))
+    if (!line.empty()) v.push_back(json::parse(line));
+  return v;
+}
+
+Eigen::Vector3d V(const json& j) { return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>()); }
+
+double Median(std::vector<double> v) {
+  std::sort(v.begin(), v.end());
+  return v.empty() ? NAN : v[v.size() / 2];
+}
+
+// One rendered sequence shared by the tests (24 frames: hand 2–6, covered 9–12).
+const fs::path& Sequence() {
+  static const fs::path dir = [] {
+    const fs::path d = ajar::test::TempDir("cli_stereo_seq");
+    const auto r = ajar::test::RunCli("synth --out " + d.string() +
+                                      " --frames 24 --seed 101 --kind door --sequence --sensors stereo --min-distance-m 0.7 "
+                                      "--max-distance-m 1.0 --glass 0 --final-angle-deg 30 --quiet");
+    EXPECT_EQ(r.code, 0) << r.err;
+    return d;
+  }();
+  return dir;
+}
+
+}  // namespace
+
+TEST(StereoCli, TrackStatusesFollowVisibilityAndMpIsNearTheTruth) {
+  const fs::path d = Sequence();
+  const auto truth = ReadLines(d / "truth.jsonl");
+  ASSERT_EQ(truth.size(), 24u);
+  const json& box = truth[0]["objects"][0]["box"];
+  const std::string init = std::to_string(box[0].get<double>()) + "," + std::to_string(box[1].get<double>()) + "," +
+                           std::to_string(box[2].get<double>()) + "," + std::to_string(box[3].get<double>());
+  const std::string hinge = truth[0]["door"]["hinge_side"].get<std::string>();
+  const fs::path out = d / "track.jsonl";
+  const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --rig " + (d / "rig.yaml").string() + " --init " +
+                                    init + " --hinge " + hinge + " --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto lines = ReadLines(out);
+  ASSERT_EQ(lines.size(), truth.size());
+  int in_view = 0, in_view_measured = 0, reacquired_after = -1, covered_end = -1;
+  std::vector<double> mp_err;
+  for (size_t f = 0; f < lines.size(); ++f) {
+    EXPECT_EQ(lines[f]["schema"], "ajar/1");
+    ASSERT_EQ(lines[f]["objects"].size(), 1u);
+    const json& o = lines[f]["objects"][0];
+    const std::string status = o["status"];
+    EXPECT_TRUE(status == "measured" || status == "predicted" || status == "lost") << status;
+    const bool covered = truth[f]["cameras_covered"].get<bool>();
+    const json& t = truth[f]["objects"][0];
+    const double visible = t["visible"].get<double>();
+    if (covered) {
+      EXPECT_NE(status, "measured") << "frame " << f << ": cameras covered";
+      covered_end = static_cast<int>(f) + 1;
+    }
+    if (status != "measured") EXPECT_TRUE(o.contains("reason")) << f;
+    const bool event = !truth[f]["events"].empty();
+    if (!event && visible > 0.9) {
+      ++in_view;
+      if (status == "measured") {
+        ++in_view_measured;
+        ASSERT_TRUE(o.contains("mp") && !o["mp"].is_null()) << f;
+        mp_err.push_back((V(o["mp"]) - V(t["mp"])).norm());
+        EXPECT_TRUE(o.contains("ip_img"));
+      }
+    }
+    if (covered_end > 0 && static_cast<int>(f) >= covered_end && reacquired_after < 0 && status == "measured")
+      reacquired_after = static_cast<int>(f) - covered_end;
+  }
+  // Fully visible, no event: measured (at least 90 % of those frames).
+  EXPECT_GE(in_view_measured, static_cast<int>(std::ceil(0.9 * in_view))) << in_view_measured << " of " << in_view;
+  // Re-acquired within 2 frames after the cameras are uncovered.
+  EXPECT_GE(reacquired_after, 0);
+  EXPECT_LE(reacquired_after, 2);
+  // No model offset on the CLI (learned from the blob): a loose bound on the median M_p error.
+  EXPECT_LT(Median(mp_err), 0.04) << "median M_p error " << Median(mp_err);
+}
+
+TEST(StereoCli, AxisGivesTheHingeSideAndDirection) {
+  const fs::path d = Sequence();
+  const auto truth = ReadLines(d / "truth.jsonl");
+  const fs::path out = d / "axis.jsonl";
+  const auto r = ajar::test::RunCli("axis " + (d / "frames").string() + " --rig " + (d / "rig.yaml").string() +
+                                    " --hinge auto --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto lines = ReadLines(out);
+  ASSERT_EQ(lines.size(), truth.size());
+  std::vector<double> dir_err_deg;
+  int with_door = 0;
+  for (size_t f = 0; f < lines.size(); ++f) {
+    if (!lines[f].contains("door") || lines[f]["door"].is_null()) continue;
+    const json& dr = lines[f]["door"];
+    ++with_door;
+    for (const char* k : {"hinge_point", "hinge_direction", "plane", "angle_rad", "normal_at_handle"})
+      EXPECT_TRUE(dr.contains(k)) << k;
+    EXPECT_EQ(dr["hinge_side"], truth[f]["door"]["hinge_side"]) << f;
+    const double c = std::clamp(V(dr["hinge_direction"]).dot(V(truth[f]["door"]["hinge_direction"])), -1.0, 1.0);
+    dir_err_deg.push_back(std::acos(c) * 180.0 / M_PI);
+  }
+  EXPECT_GE(with_door, 12);
+  EXPECT_LT(Median(dir_err_deg), 2.0) << Median(dir_err_deg);
+}
+
+TEST(StereoCli, TrackBadInputsFailWithClearMessages) {
+  const auto r = ajar::test::RunCli("track /nonexistent/frames --rig /nonexistent/rig.yaml");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("/nonexistent/rig.yaml"), std::string::npos) << r.err;
+  const auto b = ajar::test::RunCli("track " + Sequence().string() + "/frames --init 1,2,x");
+  EXPECT_NE(b.code, 0);
+  EXPECT_NE(b.err.find("--init"), std::string::npos) << b.err;
+}
