@@ -80,7 +80,13 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
     Line3d ax = *axis_;
     ax.point += (*out.track.ip - ax.point).dot(ax.direction) * ax.direction;  // at handle height
     out.axis = ax;
-    out.normal_at_handle = DoorNormalAtHandle(ax, *out.track.ip, options_.axis.handle_standoff_m);
+    // Eq. 4 at a point of the handle: the lever's far end (tip) when measured — its stereo
+    // position is clean, while the I_p end lies on the rosette behind the proud lever and
+    // triangulates several centimetres off — else M_p, else I_p.
+    const Eigen::Vector3d on_handle = out.track.far_end && !out.track.vertical_bar ? *out.track.far_end
+                                      : out.track.mp                               ? *out.track.mp
+                                                                                   : *out.track.ip;
+    out.normal_at_handle = DoorNormalAtHandle(ax, on_handle, options_.axis.handle_standoff_m);
     // Γ_R for the next frame as ARMAR gets it from its model: the image direction from the handle
     // toward the hinge axis at handle height (stays right as the door swings and the lever turns).
     if (out.track.status == "measured") {
@@ -95,12 +101,23 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
       // A lever lies in a plane parallel to the door face and is horizontal: with N_p known, the
       // handle direction is up × N_p (sign of the measured one), far better than the direction
       // between the two triangulated blob ends (whose I_p end sits on the rosette, behind the lever).
-      if (out.track.handle_axis && options_.handle_axis_from_normal) {
+      if (out.track.handle_axis && options_.handle_axis_from_normal && !out.track.vertical_bar) {
         Eigen::Vector3d x = ax.direction.cross(*out.normal_at_handle);
         if (x.norm() > 1e-6) {
           x.normalize();
           if (x.dot(*out.track.handle_axis) < 0) x = -x;
           const std::optional<double> off = tracker_.midpoint_offset_m();
+          if (out.track.far_end && options_.correct_tip_rim && out.track.far_end_radius_m > 0) {
+            // The silhouette's far end is a point of the end cap's rim, not the centre line's end:
+            // for an end disc of radius r with normal x seen along v, the rim point farthest along
+            // the lever's image direction is r·w, w = sign(cos α)(cos α·x − v)/sin α, cos α = x·v.
+            const Eigen::Vector3d v = out.track.far_end->normalized();
+            const double ca = x.dot(v), sa = std::sqrt(std::max(0.0, 1.0 - ca * ca));
+            if (sa > 0.2) {
+              const Eigen::Vector3d w = (ca >= 0 ? 1.0 : -1.0) * (ca * x - v) / sa;
+              out.track.far_end = *out.track.far_end - out.track.far_end_radius_m * w;
+            }
+          }
           if (out.track.far_end && off && tracker_.options().midpoint_from_far_end) out.track.mp = *out.track.far_end - *off * x;
           else if (out.track.status == "measured" && out.track.ip && off && !tracker_.options().midpoint_from_far_end)
             out.track.mp = *out.track.ip + *off * x;

@@ -223,6 +223,8 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     double pmin = 1e300, pmax = -1e300;
     Eigen::Vector2d smin = Eigen::Vector2d::Zero(), smax = Eigen::Vector2d::Zero();
     int nmin = 0, nmax = 0;
+    double tp = 0, tp2 = 0, tm = 0, tm2 = 0;  // perpendicular coordinate near the + / − ends
+    int ntp = 0, ntm = 0;
   };
   std::vector<Acc> acc(n);
   const float inv_peak = static_cast<float>(1.0 / peak);
@@ -317,6 +319,19 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
           a.pmin = std::min(a.pmin, s);
           a.pmax = std::max(a.pmax, s);
         } else {
+          // Width near each end (the outer quarter of the length): the lever's own thickness.
+          const double t = -axis[l].y() * (x - cen[l].x()) + axis[l].x() * (y - cen[l].y());
+          const double q = 0.25 * (a.pmax - a.pmin);
+          if (s >= a.pmax - q) {
+            a.tp += t;
+            a.tp2 += t * t;
+            ++a.ntp;
+          }
+          if (s <= a.pmin + q) {
+            a.tm += t;
+            a.tm2 += t * t;
+            ++a.ntm;
+          }
           if (s >= a.pmax - 1.0) {
             a.smax.x() += s;
             ++a.nmax;
@@ -378,6 +393,13 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
       sp = refine(sp, +1.0);
       sm = refine(sm, -1.0);
     }
+    auto width = [](double t, double t2, int k) {
+      if (k < 2) return 0.0;
+      const double m = t / k;
+      return std::sqrt(std::max(0.0, 12.0 * (t2 / k - m * m)));  // uniform bar: var = W²/12
+    };
+    b.width_plus_px = width(a.tp, a.tp2, a.ntp);
+    b.width_minus_px = width(a.tm, a.tm2, a.ntm);
     b.end_plus = b.centroid + sp * b.main_axis;
     b.end_minus = b.centroid + sm * b.main_axis;
     b.moment_end_plus = b.centroid + std::sqrt(3.0) * b.sigma1_px * b.main_axis;
@@ -406,7 +428,11 @@ std::vector<BlobMatch> MatchBlobs(const Rig& rig, const std::vector<PowerBlob>& 
       const double ratio = std::max(left[i].area_px, right[j].area_px) / std::max(1.0, std::min(left[i].area_px, right[j].area_px));
       if (ratio > options.max_area_ratio) continue;
       const Eigen::Vector2d ru = rig.right->UndistortPixel(right[j].centroid);
-      const double epi = EpipolarDistancePx(F, lu, ru);
+      // A blob elongated across the epipolar lines (a vertical bar) may be cut shorter in one view
+      // (low contrast, a highlight gap): its centroid then moves along the axis by up to the
+      // difference of the half extents across the rows, which the epipolar test allows.
+      auto half_rows = [](const PowerBlob& b) { return 0.5 * std::abs(b.end_plus.y() - b.end_minus.y()); };
+      const double epi = std::max(0.0, EpipolarDistancePx(F, lu, ru) - std::abs(half_rows(left[i]) - half_rows(right[j])));
       if (epi > options.max_epipolar_px) continue;
       const auto X = TriangulateStereo(rig, left[i].centroid, right[j].centroid);
       if (!X || X->z() < options.min_depth_m || X->z() > options.max_depth_m) continue;

@@ -15,6 +15,7 @@ void HandleTrackerOptions::Validate() const {
   match.Validate();
   if (!(roi_radius_px > 0)) throw std::invalid_argument("HandleTrackerOptions.roi_radius_px must be > 0");
   if (!(roi_growth_px_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_growth_px_per_frame must be >= 0");
+  if (!(vertical_bar_max_tilt_rad >= 0 && vertical_bar_max_tilt_rad < 1.5)) throw std::invalid_argument("HandleTrackerOptions.vertical_bar_max_tilt_rad must be in [0, 1.5)");
   if (!(max_handle_length_m > 0 && max_handle_width_m > 0)) throw std::invalid_argument("HandleTrackerOptions.max_handle_length_m/_width_m must be > 0");
   if (!(tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.tile_radius_px must be >= 20");
   if (full_search_after_frames < 0) throw std::invalid_argument("HandleTrackerOptions.full_search_after_frames must be >= 0");
@@ -73,6 +74,7 @@ struct HandleTracker::Measurement {
   Eigen::Vector3d colour = Eigen::Vector3d::Zero();
   std::optional<Eigen::Vector2d> ip_img_right;
   std::optional<Eigen::Vector3d> ip, other;
+  double other_radius_m = 0;
 };
 
 HandleTracker::HandleTracker(Rig rig, HandleTrackerOptions options) : rig_(std::move(rig)), options_(std::move(options)) {
@@ -277,9 +279,19 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       ip_right = other_right = br.centroid;  // round blob: the centroids correspond
     }
   }
+  if (std::abs(bl.main_axis.y()) > options_.vertical_blob_axis_y && !options_.right_ends_by_patch) {
+    // A blob across the rows (vertical bar): its ends need not correspond between the views (a
+    // highlight or low contrast cuts one shorter) but its columns do: the ends at the centroid
+    // disparity along the rows.
+    const Eigen::Vector2d dx(br.centroid.x() - bl.centroid.x(), 0.0);
+    ip_right = il.ip_px + dx;
+    other_right = il.other_px + dx;
+  }
   m.ip_img_right = ip_right;
   m.ip = TriangulateStereo(rig_, il.ip_px, ip_right);
   m.other = TriangulateStereo(rig_, il.other_px, other_right);
+  if (m.other && m.other->z() > 0)
+    m.other_radius_m = 0.5 * (il.other_px == bl.end_plus ? bl.width_plus_px : bl.width_minus_px) * m.other->z() / rig_.left.fx;
   if (!m.ip) {
     out.reason = "triangulation failed";
     return std::nullopt;
@@ -334,8 +346,16 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         }
         out.handle_axis = axis;
         out.far_end = m->other;
+        out.far_end_radius_m = m->other_radius_m;
         const double off = learned_offset_m_.value_or(0.5 * length);
-        out.mp = options_.midpoint_from_far_end ? Eigen::Vector3d(*m->other - off * (*axis)) : Eigen::Vector3d(*m->ip + off * (*axis));
+        const Eigen::Vector3d up = -rig_.gravity_in_camera.normalized();
+        if (std::abs(axis->dot(up)) > std::cos(options_.vertical_bar_max_tilt_rad)) {
+          // A vertical bar pull: M_p is the midpoint of its two ends (no I_p, no Γ_R end).
+          out.mp = 0.5 * (*m->ip + *m->other);
+          out.vertical_bar = true;
+        } else {
+          out.mp = options_.midpoint_from_far_end ? Eigen::Vector3d(*m->other - off * (*axis)) : Eigen::Vector3d(*m->ip + off * (*axis));
+        }
       } else {
         out.mp = m->ip;  // round blob (knob): I_p = M_p
       }
@@ -374,6 +394,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     ip_ = out.ip;
     mp_ = out.mp;
     axis_ = out.handle_axis;
+    vertical_bar_ = out.vertical_bar;
     initialised_ = true;
     init_region_.reset();
     unmeasured_ = 0;
@@ -402,6 +423,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   out.ip = ip_;
   out.mp = mp_;
   out.handle_axis = axis_;
+  out.vertical_bar = vertical_bar_;
   out.sigma_m = options_.measured_sigma_m + options_.sigma_growth_m_per_frame * unmeasured_;
   out.sigma_rad = options_.measured_sigma_rad + options_.sigma_growth_rad_per_frame * unmeasured_;
   return out;

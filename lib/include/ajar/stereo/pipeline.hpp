@@ -25,6 +25,10 @@ struct StereoPipelineOptions {
   /// Once N_p is known, take the handle direction as up × N_p (horizontal lever in the door plane)
   /// and recompute M_p along it (beyond the paper; ARMAR's x-axis is "parallel to the handle").
   bool handle_axis_from_normal = true;
+  /// With the handle direction known, move the triangulated far end (a point of the end cap's
+  /// rim) onto the lever's centre line by its measured radius (beyond the paper). Off: on the
+  /// development seeds 101/1/7 it changed the median M_p error 13.9/9.3/11.3 → 15.6/7.5/15.6 mm.
+  bool correct_tip_rim = false;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };

@@ -84,6 +84,9 @@ struct PowerBlob {
   /// between the two views, so their left/right difference is the disparity of the ends.
   Eigen::Vector2d moment_end_plus = Eigen::Vector2d::Zero(), moment_end_minus = Eigen::Vector2d::Zero();
   Eigen::Vector3d mean_bgr = Eigen::Vector3d::Zero();  ///< mean colour of the blob's pixels (appearance)
+  /// Width across the main axis over the outer quarter of the length at each end (√12 · σ of the
+  /// perpendicular coordinate), pixels: the lever's own thickness at its tip.
+  double width_plus_px = 0.0, width_minus_px = 0.0;
   int rim_px = 0;                     ///< pixels on the rim of the searched region
   bool accepted = false;              ///< passed the rejection ranges
   std::string rejected_by;            ///< which range rejected it ("area", "energy_density", "eigen_ratio", "border")

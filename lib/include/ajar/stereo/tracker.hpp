@@ -38,6 +38,9 @@ struct HandleTrackerOptions {
   /// is not a handle (door edges, casings, hinges), metres. Levers are 9–14 cm, bar pulls ≤ 42 cm.
   double max_handle_length_m = 0.5;
   double max_handle_width_m = 0.1;
+  /// A stereo handle whose 3D direction is within this angle of vertical (gravity) is a vertical
+  /// bar pull: M_p = the midpoint of its two ends instead of the lever offset. Radians.
+  double vertical_bar_max_tilt_rad = 0.5;
   int lost_after_frames = 30;    ///< consecutive unmeasured frames after which the status is `lost`
   double velocity_damping = 0.7; ///< the image/3D velocity is multiplied by this per predicted frame
   /// Γ_R in the left image: unit direction from the door centre toward the hinge axis (ARMAR
@@ -63,6 +66,9 @@ struct HandleTrackerOptions {
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
   /// own ends (the patch straddles the door behind the proud lever: biased disparity).
   bool right_ends_by_patch = false;
+  /// A blob whose image main axis has |e1.y| above this (within ≈ 45° of vertical) takes its
+  /// depth from the centroid disparity (columns) instead of its ends' disparity.
+  double vertical_blob_axis_y = 0.7;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -77,6 +83,8 @@ struct HandleTrack {
   std::optional<Eigen::Vector2d> other_end_img;                  ///< the blob's other end, left image
   std::optional<Eigen::Vector3d> ip, mp, handle_axis;            ///< metres / unit, camera frame (stereo)
   std::optional<Eigen::Vector3d> far_end;                        ///< the blob's other end (lever tip), metres
+  double far_end_radius_m = 0.0;  ///< the lever's radius at the far end (half its image width at the tip's depth), metres
+  bool vertical_bar = false;     ///< the measured handle is a vertical bar (M_p = midpoint of its ends)
   int frames_unmeasured = 0;     ///< consecutive frames without a measurement
   double sigma_m = 0.0;          ///< current position σ, metres
   double sigma_rad = 0.0;        ///< current orientation σ, radians
@@ -130,6 +138,7 @@ class HandleTracker {
   std::optional<Eigen::Vector3d> ip_, mp_, axis_;
   Eigen::Vector3d vel_3d_ = Eigen::Vector3d::Zero();
   int unmeasured_ = 0;
+  bool vertical_bar_ = false;
   std::vector<double> lengths_m_;
   std::vector<double> areas_px_;
   std::optional<double> learned_offset_m_;
