@@ -38,6 +38,14 @@ const Frame& GetFrame() {
         const double z = -d / n.dot(r) * r.z();
         fr.depth.at<float>(v, u) = static_cast<float>(z + 1.4e-3 * z * z * N(rng));
       }
+    // A lever-like handle 6 cm out of the door inside the handle box (rows 304-311, columns
+    // 384-435), so the depth benchmark times the handle measurement, not its fallback.
+    for (int v = 304; v < 312; ++v)
+      for (int u = 384; u < 436; ++u) {
+        const Eigen::Vector3d r = fr.rig.left.UnprojectToRay({u, v});
+        const double z = -(d - 0.06) / n.dot(r) * r.z();
+        fr.depth.at<float>(v, u) = static_cast<float>(z + 1.4e-3 * z * z * N(rng));
+      }
     Eigen::Isometry3d L = Eigen::Isometry3d::Identity();
     Eigen::Matrix3d R;
     R << 0, 0, 1, -1, 0, 0, 0, -1, 0;
@@ -60,7 +68,7 @@ const Frame& GetFrame() {
     features::HandleInput h;
     h.detection = Detection{"handle", 0.9, Box2d{380, 300, 60, 20}};
     fr.handles = {h};
-    fr.fronts = {Detection{"door", 0.9, Box2d{150, 0, 300, 470}}};
+    fr.fronts = {Detection{"door", 0.9, Box2d{150, -0.5, 300, 480}}};  // reaching below the image (and the scan plane)
     return fr;
   }();
   return f;
@@ -79,6 +87,8 @@ void RunFeatures(benchmark::State& state, features::SensorMode mode) {
   for (auto _ : state) {
     auto out = features::ExtractFeatures(in, f.model, o);
     if (out.objects.empty() || out.objects[0].status != "measured") state.SkipWithError("not measured");
+    else if (mode == features::SensorMode::kDepth && out.objects[0].extra.value("keypoints_from", "") != "handle_depth")
+      state.SkipWithError("depth keypoints not measured on the handle");
     benchmark::DoNotOptimize(out);
   }
 }

@@ -47,7 +47,30 @@ def quat_to_R(q):
                      [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
-def evaluate(truth, pred, all_handles=False):
+def read_laser_from_camera(rig_path):
+    """4x4 laser_from_camera of a rig.yaml (None when absent); a minimal reader of that block."""
+    if not rig_path or not os.path.exists(rig_path):
+        return None
+    text = open(rig_path).read()
+    i = text.find("laser_from_camera:")
+    if i < 0:
+        return None
+    j = text.find("data:", i)
+    k = text.find("]", j)
+    vals = [float(v) for v in text[text.find("[", j) + 1:k].split(",")]
+    return np.array(vals).reshape(4, 4)
+
+
+def crosses_scan_plane(front, L):
+    """Whether a truth front's handle-side face spans the laser's scan plane (laser z = 0)."""
+    if L is None or not front or not front.get("face_corners"):
+        return None
+    fc = np.array(front["face_corners"])
+    z = (L[:3, :3] @ fc.T).T[:, 2] + L[2, 3]
+    return bool(z.min() <= 0.0 <= z.max())
+
+
+def evaluate(truth, pred, all_handles=False, L=None):
     by_stem = {stem(p["image"]): p for p in pred}
     rows = []
     for t in truth:
@@ -67,7 +90,9 @@ def evaluate(truth, pred, all_handles=False):
                     best, bi = q, v
             r = {"scene": (t.get("kind") or (t.get("extra") or {}).get("kind")), "type": o.get("type"), "dist": float(np.linalg.norm(o["p1"])), "matched": best is not None,
                  "measured": best is not None and best.get("status") == "measured", "visible": o.get("visible", 1.0),
-                 "frame": t.get("frame"), "reason": (best or {}).get("reason"), "turn_ok": None, "type_ok": None}
+                 "frame": t.get("frame"), "reason": (best or {}).get("reason"), "turn_ok": None, "type_ok": None,
+                 "truncated": bool(o.get("truncated", False)),
+                 "laser_reach": crosses_scan_plane((t.get("objects") or [])[o["front"]] if o.get("front") is not None else None, L)}
             if best is not None:
                 r["type_ok"] = best.get("type") == o.get("type")
                 if o.get("type") == "lever" and o.get("turn"):
@@ -121,7 +146,23 @@ def summary(rows):
         "turn_acc": float(np.mean(turn)) if turn else float("nan"), "turn_n": len(turn),
         "type_acc": float(np.mean(typ)) if typ else float("nan"),
         "p1_img_px": stats(px),
+        "within_2cm_matched": (float(np.sum(p1 < 20.0)) / sum(r["matched"] for r in rows)) if any(r["matched"] for r in rows) else float("nan"),
     }
+
+
+def coverage_row(name, rows):
+    """Within-2-cm rates over all targets, matched, measured, not truncated and laser-reachable."""
+    def rate(sel):
+        ok = sum(1 for r in sel if r["measured"] and r.get("p1_mm", 1e9) < 20.0)
+        return f"{fmt(100 * ok / len(sel))} % ({ok}/{len(sel)})" if sel else "n/a"
+    n = len(rows)
+    matched = [r for r in rows if r["matched"]]
+    meas = [r for r in rows if r["measured"]]
+    nt = [r for r in rows if not r["truncated"]]
+    reach = [r for r in rows if r["laser_reach"]]
+    cov = f"{fmt(100 * len(reach) / n)} %" if n and any(r["laser_reach"] is not None for r in rows) else "n/a"
+    return (f"| {name} | {rate(rows)} | {fmt(100 * len(matched) / n) if n else 'n/a'} % | {rate(matched)} | {rate(meas)} | "
+            f"{rate(nt)} | {rate(reach)} | {cov} |")
 
 
 def fmt(x, d=1):
@@ -137,8 +178,10 @@ def main():
     ap.add_argument("--fig-rel", default=None, help="figure folder as linked from the markdown")
     ap.add_argument("--all-handles", action="store_true", help="every visible handle, not only the target")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--rig", default=None, help="rig.yaml (laser_from_camera) for the scan-plane coverage")
     a = ap.parse_args()
     truth = read_jsonl(a.truth)
+    L = read_laser_from_camera(a.rig)
     os.makedirs(a.fig_dir, exist_ok=True)
     rel = a.fig_rel or a.fig_dir
     results, rows_by = {}, {}
@@ -147,7 +190,7 @@ def main():
         if not os.path.exists(path):
             print(f"features_eval: {path} missing, skipping {name}", file=sys.stderr)
             continue
-        rows = evaluate(truth, read_jsonl(path), a.all_handles)
+        rows = evaluate(truth, read_jsonl(path), a.all_handles, L)
         rows_by[name] = rows
         results[name] = summary(rows)
         results[name]["by_type"] = {t: summary([r for r in rows if r["type"] == t]) for t in ("lever", "knob", "bar")}
@@ -161,6 +204,16 @@ def main():
                   f"{fmt(s['mae_xyz'][0])} / {fmt(s['mae_xyz'][1])} / {fmt(s['mae_xyz'][2])} | "
                   f"{fmt(100 * s['within_2cm'])} % | {fmt(s['v1'][0], 2)} / {fmt(s['v1'][1], 2)} / {fmt(s['v1'][2], 2)} | "
                   f"{fmt(s['nees_mean'], 2)} | {fmt(100 * s['nees_in95'])} % |")
+    md.append("")
+    md.append("Within 2 cm over different sets of target handles (misses count in every set; \"matched\": a box with IoU ≥ 0.5 "
+              "to the truth box, i.e. the detection recall for detector boxes; \"not truncated\": the handle's projection does "
+              "not reach past the image border; \"front crosses the scan plane\": the truth front's face spans the laser's "
+              "horizontal scan plane, the handles a 2D laser can measure at all, with their share of all targets):")
+    md.append("")
+    md.append("| run | all targets | matched (recall) | of matched | of measured | not truncated | front crosses the scan plane | scan-plane coverage |")
+    md.append("|---|---|---|---|---|---|---|---|")
+    for name, rows in rows_by.items():
+        md.append(coverage_row(name, rows))
     md.append("")
     md.append("Per handle type (p1 mean mm, MAE x / y / z mm, within 2 cm, turn accuracy for levers, type inferred correctly):")
     md.append("")

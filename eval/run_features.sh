@@ -31,13 +31,21 @@ for sensor in depth laser; do
     --out "$WORK/${sensor}_truth.jsonl" -q || true
   RUNS+=(--run "${sensor}, truth boxes=$WORK/${sensor}_truth.jsonl")
 done
-# Ablations (depth, truth boxes): the paper's constant alpha/beta/gamma; the KMR iiwa mask alone.
+# Ablations (truth boxes): box keypoints (view-dependent α β γ) instead of the handle's own depth
+# pixels; the paper's constant α β γ on top of that (Klingbeil / KMR iiwa as published, with this
+# project's plane checks); the KMR iiwa mask alone; Klingbeil's Eq. 1 on the raw scan points.
 run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/truth.jsonl" --sensor depth \
-  --constant-keypoints --out "$WORK/depth_truth_constkp.jsonl" -q || true
+  --box-keypoints --out "$WORK/depth_truth_boxkp.jsonl" -q || true
+RUNS+=(--run "depth, truth boxes, box keypoints α β γ=$WORK/depth_truth_boxkp.jsonl")
+run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/truth.jsonl" --sensor depth \
+  --box-keypoints --constant-keypoints --out "$WORK/depth_truth_constkp.jsonl" -q || true
 RUNS+=(--run "depth, truth boxes, constant α β γ=$WORK/depth_truth_constkp.jsonl")
 run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/truth.jsonl" --sensor depth \
   --kmr-mask-only --out "$WORK/depth_truth_kmrmask.jsonl" -q || true
 RUNS+=(--run "depth, truth boxes, KMR mask only=$WORK/depth_truth_kmrmask.jsonl")
+run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/truth.jsonl" --sensor laser \
+  --laser-raw-psi --out "$WORK/laser_truth_rawpsi.jsonl" -q || true
+RUNS+=(--run "laser, truth boxes, raw Ψ (Klingbeil Eq. 1)=$WORK/laser_truth_rawpsi.jsonl")
 HAVE_MODEL=0
 if [ -f models/handle_detector.onnx ]; then
   HAVE_MODEL=1
@@ -48,9 +56,9 @@ if [ -f models/handle_detector.onnx ]; then
   done
 fi
 
-run /usr/bin/python3 eval/features_eval.py --truth "$DATA/truth.jsonl" "${RUNS[@]}" --out-md "$WORK/tables.md" \
+run /usr/bin/python3 eval/features_eval.py --truth "$DATA/truth.jsonl" --rig "$DATA/rig.yaml" "${RUNS[@]}" --out-md "$WORK/tables.md" \
   --fig-dir "$FIG" --fig-rel figures --json "$WORK/summary.json" > /dev/null
-run /usr/bin/python3 eval/features_eval.py --truth "$DATA/truth.jsonl" "${RUNS[@]}" --all-handles \
+run /usr/bin/python3 eval/features_eval.py --truth "$DATA/truth.jsonl" --rig "$DATA/rig.yaml" "${RUNS[@]}" --all-handles \
   --out-md "$WORK/tables_all.md" --fig-dir "$WORK/fig_all" > /dev/null
 
 BENCH_MD="(benchmark not built)"
@@ -90,6 +98,13 @@ MACHINE="$(uname -srm); $(nproc) CPU cores ($(grep -m1 'model name' /proc/cpuinf
   echo "\"within 2 cm\". Axis errors are in the truth handle frame (KMR iiwa: x along the door, y up, z"
   echo "out of the door; their Table I: 8.6 / 12.1 / 6.5 mm). Klingbeil et al.: 93.2 % within 2 cm."
   echo "NEES: position part of the reported covariance (3 dof: mean 3 and 95 % inside when consistent)."
+  echo
+  echo "Depth (default): the door plane from the KMR iiwa mask (fallback masks below / beside; planes tilted out of the"
+  echo "vertical or not around the handle rejected), refined on the front around the handle; p1 / p2 measured on the"
+  echo "handle's own depth pixels standing out of that plane (standoff, thickness, Klingbeil Table I points; box keypoints"
+  echo "α β γ as the fallback). Laser: door line on the scan points inside the front's box, Eq. 1 t* on the fitted line;"
+  echo "fronts that do not reach the scan plane and handles cut by the image border get a status and reason, not a frame."
+  echo "The targets are checked against \"all targets\" (every miss counts); the other columns say where the misses are."
   echo
   cat "$WORK/tables.md"
   echo "All visible handles (not only the target):"

@@ -154,6 +154,39 @@ TEST(HandleDepth, FlatBarOnAPlaneAndTruncation) {
                std::invalid_argument);
 }
 
+TEST(HandleDepth, RosetteGivesTurnSideAndLever) {
+  std::mt19937_64 rng(13);
+  const PinholeCamera cam;
+  const DoorPlane plane{Eigen::Vector3d(0.1, 0, -1).normalized(), 1.0};
+  const Eigen::Vector3d g(0, 1, 0);
+  for (const bool axis_right : {false, true}) {
+    // An arm 60 px long, 8 px high, 6 cm out; a rosette 24 px across, 8 mm out, at the axis end.
+    const int x0 = 300, y0 = 236;
+    const int axis_u = axis_right ? x0 + 54 : x0 + 6;
+    cv::Mat depth = PlaneWithBar(cam, plane, cv::Rect(axis_u - 12, y0 - 8, 24, 24), 0.008, rng);
+    for (int v = y0; v < y0 + 8; ++v)
+      for (int u = x0; u < x0 + 60; ++u)
+        depth.at<float>(v, u) = static_cast<float>(IntersectRayPlane(cam.UnprojectToRay({u, v}), plane, 0.06)->z());
+    const Box2d box{x0 - 0.5, y0 - 8.5, 60.0, 24.0};
+    // On a cabinet door an elongated handle would be a bar pull; the rosette makes it a lever.
+    const HandleDepthMeasurement m =
+        MeasureHandleInDepth(depth, cam, box, plane, g, std::nullopt, TurnSide::kAxisLeft, "cabinet_door");
+    ASSERT_TRUE(m.ok) << m.reason;
+    ASSERT_TRUE(m.side_from_depth);
+    EXPECT_EQ(*m.side_from_depth, axis_right ? TurnSide::kAxisRight : TurnSide::kAxisLeft);
+    EXPECT_EQ(m.kind, HandleKind::kLever);
+    // p1 on the axis end of the arm (the given side was overridden by the rosette).
+    EXPECT_NEAR(m.p1_img.x(), axis_right ? x0 + 60 - 0.5 - 4 : x0 - 0.5 + 4, 2.5);
+    // No rosette (a bar pull on its feet, or a flat arm): undecided, the front decides.
+    cv::Mat bare = PlaneWithBar(cam, plane, cv::Rect(x0, y0, 60, 8), 0.06, rng);
+    const HandleDepthMeasurement b =
+        MeasureHandleInDepth(bare, cam, box, plane, g, std::nullopt, TurnSide::kAxisLeft, "cabinet_door");
+    ASSERT_TRUE(b.ok) << b.reason;
+    EXPECT_FALSE(b.side_from_depth);
+    EXPECT_EQ(b.kind, HandleKind::kBar);
+  }
+}
+
 TEST(HandleDepth, PipelineMeasuresTheBarAndRejectsTopSurfaces) {
   std::mt19937_64 rng(12);
   Rig rig;

@@ -4,12 +4,14 @@
 #include <cmath>
 #include <map>
 #include <stdexcept>
+#include <opencv2/imgproc.hpp>
 #include <vector>
 
 namespace ajar::features {
 
 void HandleDepthOptions::Validate() const {
   if (!(box_margin_px >= 0)) throw std::invalid_argument("HandleDepthOptions.box_margin_px must be >= 0");
+  if (!(region_grow_fraction >= 0)) throw std::invalid_argument("HandleDepthOptions.region_grow_fraction must be >= 0");
   if (!(min_standoff_m > 0)) throw std::invalid_argument("HandleDepthOptions.min_standoff_m must be > 0");
   if (!(noise_sigmas >= 0)) throw std::invalid_argument("HandleDepthOptions.noise_sigmas must be >= 0");
   if (!(depth_noise_per_m >= 0)) throw std::invalid_argument("HandleDepthOptions.depth_noise_per_m must be >= 0");
@@ -65,15 +67,22 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
   }
   const Eigen::Vector3d n = plane.normal_in_cam, ex = R->col(0), ey = R->col(1);
   const double d = plane.d_m;
+  // The grown box (counts) and, around it, the window the handle's connected region may reach.
   const int u0 = std::max(0, static_cast<int>(std::ceil(box.x - o.box_margin_px)));
   const int u1 = std::min(depth.cols - 1, static_cast<int>(std::floor(box.x + box.w + o.box_margin_px)));
   const int v0 = std::max(0, static_cast<int>(std::ceil(box.y - o.box_margin_px)));
   const int v1 = std::min(depth.rows - 1, static_cast<int>(std::floor(box.y + box.h + o.box_margin_px)));
-  std::vector<HandlePx> px;
+  const double grow = o.region_grow_fraction * std::max(box.w, box.h);
+  const int wu0 = std::max(0, static_cast<int>(std::ceil(box.x - o.box_margin_px - grow)));
+  const int wu1 = std::min(depth.cols - 1, static_cast<int>(std::floor(box.x + box.w + o.box_margin_px + grow)));
+  const int wv0 = std::max(0, static_cast<int>(std::ceil(box.y - o.box_margin_px - grow)));
+  const int wv1 = std::min(depth.rows - 1, static_cast<int>(std::floor(box.y + box.h + o.box_margin_px + grow)));
+  std::vector<HandlePx> px, rest;  // standing out / the rest of the grown box (door, rosette)
   double tau_max = o.min_standoff_m;
-  for (int v = v0; v <= v1; ++v) {
+  for (int v = wv0; v <= wv1; ++v) {
     const float* row = depth.ptr<float>(v);
-    for (int u = u0; u <= u1; ++u) {
+    for (int u = wu0; u <= wu1; ++u) {
+      const bool inner = u >= u0 && u <= u1 && v >= v0 && v <= v1;
       const float zf = row[u];
       if (!std::isfinite(zf) || zf <= 0.f) continue;
       const double z = zf;
@@ -81,19 +90,46 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
       const double h = n.dot(r * (z / r.z())) + d;
       const double sig = o.depth_noise_per_m * z * z;
       const double tau = std::max(o.min_standoff_m, o.noise_sigmas * sig);
-      tau_max = std::max(tau_max, tau);
-      ++m.box_px;
+      if (inner) tau_max = std::max(tau_max, tau), ++m.box_px;
       if (h >= o.max_standoff_m) {
-        ++m.front_px;
+        if (inner) ++m.front_px;
       } else if (h > tau) {
         const Eigen::Vector3d X = r * (z / r.z());
         px.push_back({u, v, h, z, ex.dot(X), ey.dot(X)});
+      } else if (inner && h < -std::max(0.005, o.noise_sigmas * sig)) {
+        ++m.behind_px;
+      } else if (inner) {
+        if (std::abs(h) <= std::max(0.005, o.noise_sigmas * sig)) ++m.on_plane_px;
+        const Eigen::Vector3d X = r * (z / r.z());
+        rest.push_back({u, v, h, z, ex.dot(X), ey.dot(X)});
       }
-      else if (h < -std::max(0.005, o.noise_sigmas * sig)) ++m.behind_px;
-      else if (std::abs(h) <= std::max(0.005, o.noise_sigmas * sig)) ++m.on_plane_px;
     }
   }
+  // Keep the connected regions (8-neighbours, after closing 1-px gaps such as specular
+  // dropouts) of standing-out pixels that reach into the grown box: a detector box that cuts the
+  // handle still gets all of it, a neighbouring handle outside the box is left out.
+  if (grow > 0 && !px.empty()) {
+    cv::Mat mask = cv::Mat::zeros(wv1 - wv0 + 1, wu1 - wu0 + 1, CV_8U);
+    for (const auto& p : px) mask.at<unsigned char>(p.v - wv0, p.u - wu0) = 255;
+    cv::Mat closed, labels;
+    cv::morphologyEx(mask, closed, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+    cv::connectedComponents(closed, labels, 8, CV_32S);
+    std::vector<char> keep(static_cast<std::size_t>(labels.rows) * labels.cols + 1, 0);
+    for (const auto& p : px)
+      if (p.u >= u0 && p.u <= u1 && p.v >= v0 && p.v <= v1) keep[static_cast<std::size_t>(labels.at<int>(p.v - wv0, p.u - wu0))] = 1;
+    std::vector<HandlePx> kept;
+    for (const auto& p : px)
+      if (keep[static_cast<std::size_t>(labels.at<int>(p.v - wv0, p.u - wu0))]) kept.push_back(p);
+    px.swap(kept);
+  } else {
+    std::vector<HandlePx> kept;
+    for (const auto& p : px)
+      if (p.u >= u0 && p.u <= u1 && p.v >= v0 && p.v <= v1) kept.push_back(p);
+    px.swap(kept);
+  }
   m.handle_px = static_cast<int>(px.size());
+  m.handle_px_in_box = 0;
+  for (const auto& p : px) m.handle_px_in_box += p.u >= u0 && p.u <= u1 && p.v >= v0 && p.v <= v1;
   if (m.handle_px < o.min_points) {
     m.reason = std::to_string(m.handle_px) + " pixels of the box stand out of the door plane by more than " +
                std::to_string(static_cast<int>(std::lround(tau_max * 1000))) + " mm (need " +
@@ -248,6 +284,29 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
   std::optional<double> a2;
   double sigma_a_model = 0;
   const std::string cut_reason = "handle truncated by the image border (";
+  // A horizontal elongated handle: lever or bar pull.
+  // Turn side from the rosette: at the axis end the box holds the rosette above and below the
+  // arm, standing a few mm out of the door; at the free end only the door is there.
+  if (!m.vertical && m.kind != HandleKind::kKnob) {
+    const double b_mid = Median(e.b);
+    double s0 = 0, s1 = 0;
+    int n0 = 0, n1 = 0;
+    for (const auto& p : rest) {
+      if (std::abs(p.b3 - b_mid) < 1.5 * r) continue;  // the arm's rows
+      if (p.a3 > e.a0 - o.rosette_reach_m && p.a3 < e.a0 + o.rosette_reach_m) s0 += p.h, ++n0;
+      else if (p.a3 > e.a1 - o.rosette_reach_m && p.a3 < e.a1 + o.rosette_reach_m) s1 += p.h, ++n1;
+    }
+    if (n0 >= 5 && n1 >= 5) {
+      const double diff = s0 / n0 - s1 / n1;
+      const double sd = sig_z * std::sqrt(1.0 / n0 + 1.0 / n1);
+      m.rosette_contrast = diff / std::max(1e-9, sd);
+      if (std::abs(*m.rosette_contrast) >= o.rosette_min_contrast)
+        m.side_from_depth = diff > 0 ? TurnSide::kAxisLeft : TurnSide::kAxisRight;
+    }
+  }
+  // A rosette at one end makes it a lever whatever the front (a bar pull stands on two feet).
+  if (!kind && m.side_from_depth && !m.vertical && m.kind == HandleKind::kBar) m.kind = HandleKind::kLever;
+  if (m.kind == HandleKind::kLever && o.turn_side_from_depth && m.side_from_depth) side = *m.side_from_depth;
   switch (m.kind) {
     case HandleKind::kKnob:
       if (cut_u0 || cut_u1 || cut_v0 || cut_v1) {

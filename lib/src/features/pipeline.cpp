@@ -39,6 +39,7 @@ struct Measured {
   std::optional<HandleKind> kind;  // kind measured from the handle's depth pixels
   bool refined = false;            // p1 / p2 from the handle's depth pixels (not the box keypoints)
   std::optional<HandleDepthMeasurement> handle;  // that measurement
+  std::optional<TurnSide> side;                  // turn side measured in depth (when used)
 };
 
 // Makes keypoints for a view (nullopt = constants) and, when given, the door plane (for the kind).
@@ -221,6 +222,7 @@ Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::f
             m.kind = hm.kind;
             m.refined = true;
             m.handle = hm;
+            if (o.handle.turn_side_from_depth && hm.side_from_depth) m.side = hm.side_from_depth;
             m.ok = true;
             return m;
           }
@@ -404,6 +406,7 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
       obj.p2_img = m.kp->p2_img;
     }
     if (m.kind) kind = *m.kind;
+    if (m.side) side = *m.side;
     obj.turn = kind == HandleKind::kLever ? TurnDirection(side) : std::string();
     obj.type = HandleKindName(kind);
     if (m.ok) {
@@ -419,6 +422,8 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
         obj.extra["handle_thickness_m"] = m.handle->thickness_m;
         obj.extra["handle_length_m"] = m.handle->length_m;
         obj.extra["handle_px"] = m.handle->body_px;
+        if (m.handle->rosette_contrast) obj.extra["rosette_contrast"] = *m.handle->rosette_contrast;
+        if (m.handle->side_from_depth) obj.extra["turn_from_depth"] = TurnDirection(*m.handle->side_from_depth);
       }
       obj.task_frame = m.frame;
       if (!out.door) {

@@ -20,6 +20,16 @@ namespace ajar::features {
 /// Options of MeasureHandleInDepth().
 struct HandleDepthOptions {
   double box_margin_px = 2.0;        ///< the handle box grown by this on every side, pixels
+  /// The handle's connected region of standing-out pixels may reach this × max(box w, h) beyond
+  /// the grown box (a detector box that cuts the handle); 0 = only the grown box.
+  double region_grow_fraction = 0.0;
+  /// Lever turn side from the rosette (the axis end shows the rosette above and below the arm, a
+  /// few mm out of the door): the box pixels beside the arm within rosette_reach_m of each end of
+  /// it; the end whose mean standoff is higher by ≥ rosette_min_contrast standard errors holds the
+  /// axis. turn_side_from_depth = use it instead of the side given (when decided).
+  bool turn_side_from_depth = true;
+  double rosette_reach_m = 0.035;
+  double rosette_min_contrast = 4.0;
   /// A pixel belongs to the handle when it stands out of the door plane by more than
   /// max(min_standoff_m, noise_sigmas · σ(z)), σ(z) = depth_noise_per_m · z² (Kinect-like noise).
   double min_standoff_m = 0.02;
@@ -68,16 +78,19 @@ struct HandleDepthMeasurement {
   double length_m = 0.0;          ///< 10–90 % extent of the measured body points along the long side
   double thickness_m = 0.0;       ///< extent across it
   bool vertical = false;          ///< long side along the handle frame y (up)
+  std::optional<TurnSide> side_from_depth;  ///< levers: the turn side the rosette shows (when decided)
+  std::optional<double> rosette_contrast;    ///< its test statistic (standard errors, + = axis left)
   bool truncated = false;         ///< not ok because the end that defines p1 lies at the image border
-  int handle_px = 0;              ///< pixels standing out of the plane
+  int handle_px = 0;              ///< pixels standing out of the plane (the connected region)
+  int handle_px_in_box = 0;       ///< of those, inside the grown box
   int body_px = 0;                ///< of those, on the body
   int box_px = 0;                 ///< valid depth pixels in the (grown) box
   int front_px = 0;               ///< of those, farther out than max_standoff_m (an occluder)
   int behind_px = 0;              ///< of those, clearly behind the plane (a wrong plane shows many)
   int on_plane_px = 0;            ///< of those, on the plane within the noise (the door around the handle)
-  /// on_plane_px / (box_px − handle_px): near 1 when the plane is the surface the handle is on.
+  /// on_plane_px / (box_px − handle_px_in_box): near 1 when the plane is the surface the handle is on.
   double OnPlaneFraction() const {
-    const int rest = box_px - handle_px;
+    const int rest = box_px - handle_px_in_box;
     return rest > 0 ? static_cast<double>(on_plane_px) / rest : 0.0;
   }
 };
