@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# Stereo evaluation (issue 6): builds eval/stereo_eval.cpp against the build's libajar, runs the
-# tracker (vs CSRT, KCF, vpDot2), door-axis (vs noise) and fusion evaluation on synthetic stereo
-# sequences (ViSP 3.5 headers need C++17) (seeds 9104, 9106, 9110: lever handles, never used in development), writes eval/sections/30_stereo.md and
+# Stereo evaluation (issue 6): builds the C++17 target ajar_eval_stereo (eval/stereo_eval.cpp; ViSP
+# 3.5 headers need C++17) in BUILD, runs the tracker (vs CSRT, KCF, vpDot2), door-axis (vs noise)
+# and fusion evaluation on synthetic stereo sequences (seeds 9104, 9106, 9110: lever handles, never
+# used in development; development used 101, 1, 7), writes eval/sections/30_stereo.md and
 # eval/figures/stereo_*.png.
 #   eval/run_stereo.sh [BUILD]   (env: STEREO_EVAL_FRAMES=120 STEREO_EVAL_SEEDS=9104,9106,9110)
 set -euo pipefail
@@ -11,14 +12,12 @@ FRAMES=${STEREO_EVAL_FRAMES:-120}
 SEEDS=${STEREO_EVAL_SEEDS:-9104,9106,9110}
 WORK=${STEREO_EVAL_WORK:-out/eval/stereo}
 mkdir -p "$WORK" eval/sections eval/figures
-BIN="$WORK/stereo_eval"
-CXX=${CXX:-g++}
-CCACHE=$(command -v ccache || true)
-COMPILE="$CCACHE $CXX -std=c++17 -O2 -w -DNDEBUG eval/stereo_eval.cpp -o $BIN -Ilib/include -I/usr/include/eigen3 \
-  -I/usr/include/opencv4 -I/usr/include/x86_64-linux-gnu -L$BUILD/lib -Wl,-rpath,$(realpath "$BUILD/lib") -lajar \
-  -lopencv_tracking -lopencv_video -lopencv_imgcodecs -lopencv_imgproc -lopencv_core -lvisp_blob -lvisp_core"
+# The build's C++17 target ajar_eval_stereo (eval/CMakeLists.txt, built when ViSP is found).
+BIN="$BUILD/eval/ajar_eval_stereo"
+COMPILE="cmake --build $BUILD --target ajar_eval_stereo -j2"
 echo "+ $COMPILE" >&2
 $COMPILE
+[ -x "$BIN" ] || { echo "run_stereo.sh: $BIN was not built (ViSP not found? install libvisp-dev, reconfigure)" >&2; exit 1; }
 RUN="$BIN $WORK --frames $FRAMES --seeds $SEEDS --axis-frames 8"
 echo "+ $RUN" >&2
 T0=$(date +%s)

@@ -184,7 +184,7 @@ int main(int argc, char** argv) {
   };
   std::vector<SeqRow> rows;
   std::vector<double> plot_ours, plot_csrt, plot_kcf, plot_dot;
-  std::vector<double> fusion_vis, fusion_force, fusion_fused, fusion_gain;
+  std::vector<double> fusion_vis, fusion_force, fusion_fused, fusion_gain, fusion_fused_cov;
   for (std::uint64_t seed : seeds) {
     const auto opt = SeqOptions(frames, seed, 0.7, 1.2, 1.5, true);
     const auto srig = ajar::synth::MakeSynthRig(opt);
@@ -358,6 +358,17 @@ int main(int argc, char** argv) {
         if (tr.mp && t.visible > 0.0) {
           vision.position = *tr.mp;
           const auto fused = ajar::fusion::FuseTaskFrames(vision, force);
+          // Covariance mode: vision's from the tracker (σ grows while predicted), force's from
+          // the hand noise (8 mm per sample, mean of up to 4 samples).
+          ajar::PoseWithCovariance vc = vision, fc = force;
+          vc.covariance = tr.Covariance();
+          Eigen::Matrix<double, 6, 6> fcov = Eigen::Matrix<double, 6, 6>::Identity() * 0.01;
+          fcov.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * (0.008 * 0.008 / static_cast<double>(hand.size() - k0));
+          fc.covariance = fcov;
+          ajar::fusion::FusionOptions fo;
+          fo.use_covariance = true;
+          const auto fused_cov = ajar::fusion::FuseTaskFrames(vc, fc, fo);
+          fusion_fused_cov.push_back(1000 * (fused_cov.pose.position - t.mp).norm());
           fusion_vis.push_back(1000 * (vision.position - t.mp).norm());
           fusion_force.push_back(1000 * (force.position - t.mp).norm());
           fusion_fused.push_back(1000 * (fused.pose.position - t.mp).norm());
@@ -485,12 +496,16 @@ int main(int argc, char** argv) {
      << F(P90(fusion_force), 1) << " |\n";
   md << "| fused | " << F(Mean(fusion_fused), 1) << " | " << F(Median(fusion_fused), 1) << " | " << F(P90(fusion_fused), 1)
      << " |\n\n";
-  md << "Fused mean error below both inputs: **"
-     << ((Mean(fusion_fused) < Mean(fusion_vis) && Mean(fusion_fused) < Mean(fusion_force)) ? "yes" : "no") << "**.\n\n";
+  md << "| fused, covariance weights (option) | " << F(Mean(fusion_fused_cov), 1) << " | " << F(Median(fusion_fused_cov), 1) << " | "
+     << F(P90(fusion_fused_cov), 1) << " |\n\n";
+  md << "(Covariance mode: vision σ = the tracker's (5 mm measured, + 5 mm per predicted frame), force σ = 8 mm / √(samples).)\n\n";
+  md << "Fused (V_g) mean error below both inputs: **"
+     << ((Mean(fusion_fused) < Mean(fusion_vis) && Mean(fusion_fused) < Mean(fusion_force)) ? "yes" : "no") << "**; covariance mode: **"
+     << ((Mean(fusion_fused_cov) < Mean(fusion_vis) && Mean(fusion_fused_cov) < Mean(fusion_force)) ? "yes" : "no") << "**.\n\n";
   std::vector<double> g100;
   for (double g : fusion_gain) g100.push_back(100 * g);
   Plot(out / "fusion_error.png", "frame", "position error mm (V_g x100 purple)",
-       {{"vision", fusion_vis}, {"force", fusion_force}, {"fused", fusion_fused}, {"V_g*100", g100}}, 100.0);
+       {{"vision", fusion_vis}, {"force", fusion_force}, {"fused", fusion_fused}, {"V_g*100", g100}, {"fused cov", fusion_fused_cov}}, 100.0);
   md << "![fusion error](figures/stereo_fusion_error.png)\n\n";
   std::ofstream(out / "stereo_eval.md") << md.str();
   std::cout << md.str();
