@@ -161,8 +161,10 @@ def coverage_row(name, rows):
     nt = [r for r in rows if not r["truncated"]]
     reach = [r for r in rows if r["laser_reach"]]
     cov = f"{fmt(100 * len(reach) / n)} %" if n and any(r["laser_reach"] is not None for r in rows) else "n/a"
+    nees = np.array([r["nees"] for r in reach if r["measured"] and "nees" in r])
+    nees_s = f"{fmt(float(np.mean(nees)), 2)} / {fmt(100 * float(np.mean(nees < CHI2_3_95)))} %" if len(nees) else "n/a"
     return (f"| {name} | {rate(rows)} | {fmt(100 * len(matched) / n) if n else 'n/a'} % | {rate(matched)} | {rate(meas)} | "
-            f"{rate(nt)} | {rate(reach)} | {cov} |")
+            f"{rate(nt)} | {rate(reach)} | {cov} | {nees_s} |")
 
 
 def fmt(x, d=1):
@@ -210,8 +212,8 @@ def main():
               "not reach past the image border; \"front crosses the scan plane\": the truth front's face spans the laser's "
               "horizontal scan plane, the handles a 2D laser can measure at all, with their share of all targets):")
     md.append("")
-    md.append("| run | all targets | matched (recall) | of matched | of measured | not truncated | front crosses the scan plane | scan-plane coverage |")
-    md.append("|---|---|---|---|---|---|---|---|")
+    md.append("| run | all targets | matched (recall) | of matched | of measured | not truncated | front crosses the scan plane | scan-plane coverage | NEES mean / in 95 % there |")
+    md.append("|---|---|---|---|---|---|---|---|---|")
     for name, rows in rows_by.items():
         md.append(coverage_row(name, rows))
     md.append("")

@@ -300,12 +300,17 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
       const double diff = s0 / n0 - s1 / n1;
       const double sd = sig_z * std::sqrt(1.0 / n0 + 1.0 / n1);
       m.rosette_contrast = diff / std::max(1e-9, sd);
-      if (std::abs(*m.rosette_contrast) >= o.rosette_min_contrast)
+      m.rosette_step_m = diff;
+      if (std::abs(*m.rosette_contrast) >= o.rosette_min_contrast && std::abs(diff) >= o.rosette_min_step_m)
         m.side_from_depth = diff > 0 ? TurnSide::kAxisLeft : TurnSide::kAxisRight;
+      // Close up the test has the power to see a rosette: none seen means a bar pull.
+      else if (std::abs(diff) < o.rosette_min_step_m && (o.rosette_min_contrast + 2.0) * sd <= o.rosette_min_step_m)
+        m.no_rosette = true;
     }
   }
   // A rosette at one end makes it a lever whatever the front (a bar pull stands on two feet).
   if (!kind && m.side_from_depth && !m.vertical && m.kind == HandleKind::kBar) m.kind = HandleKind::kLever;
+  if (!kind && m.no_rosette && o.bar_without_rosette && m.kind == HandleKind::kLever) m.kind = HandleKind::kBar;
   if (m.kind == HandleKind::kLever && o.turn_side_from_depth && m.side_from_depth) side = *m.side_from_depth;
   switch (m.kind) {
     case HandleKind::kKnob:

@@ -423,6 +423,7 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
         obj.extra["handle_length_m"] = m.handle->length_m;
         obj.extra["handle_px"] = m.handle->body_px;
         if (m.handle->rosette_contrast) obj.extra["rosette_contrast"] = *m.handle->rosette_contrast;
+        if (m.handle->rosette_step_m) obj.extra["rosette_step_m"] = *m.handle->rosette_step_m;
         if (m.handle->side_from_depth) obj.extra["turn_from_depth"] = TurnDirection(*m.handle->side_from_depth);
       }
       obj.task_frame = m.frame;

@@ -30,6 +30,14 @@ struct HandleDepthOptions {
   bool turn_side_from_depth = true;
   double rosette_reach_m = 0.035;
   double rosette_min_contrast = 4.0;
+  /// ... and by at least this much (a rosette stands ≥ 6 mm out and covers part of the window;
+  /// close up, a tiny plane tilt alone passes the standard-error test), metres.
+  double rosette_min_step_m = 0.002;
+  /// When the test is powerful enough ((rosette_min_contrast + 2) standard errors ≤ the step) and
+  /// the ends differ by less than the step, there is no rosette: a horizontal handle is a bar pull
+  /// even on a "door" (or with no front known). Off: on fitting seed 101 it turned 6 of 51 levers
+  /// (rosette hidden or outside the end windows) into bars.
+  bool bar_without_rosette = false;
   /// A pixel belongs to the handle when it stands out of the door plane by more than
   /// max(min_standoff_m, noise_sigmas · σ(z)), σ(z) = depth_noise_per_m · z² (Kinect-like noise).
   double min_standoff_m = 0.02;
@@ -80,6 +88,8 @@ struct HandleDepthMeasurement {
   bool vertical = false;          ///< long side along the handle frame y (up)
   std::optional<TurnSide> side_from_depth;  ///< levers: the turn side the rosette shows (when decided)
   std::optional<double> rosette_contrast;    ///< its test statistic (standard errors, + = axis left)
+  std::optional<double> rosette_step_m;      ///< the mean standoff difference itself (left − right end), metres
+  bool no_rosette = false;                   ///< the test could have seen a rosette and saw none
   bool truncated = false;         ///< not ok because the end that defines p1 lies at the image border
   int handle_px = 0;              ///< pixels standing out of the plane (the connected region)
   int handle_px_in_box = 0;       ///< of those, inside the grown box
