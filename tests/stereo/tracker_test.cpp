@@ -106,6 +106,91 @@ TEST(HandleTracker, TracksPredictsLosesAndReacquires) {
   EXPECT_EQ(reacquired_after, 0);
 }
 
+// A chrome-like bar: mid-grey body with a bright specular stripe along its centre line.
+cv::Mat DrawChromeBar(int cx, int cy, int len, int thick, unsigned seed) {
+  cv::Mat img(480, 640, CV_8UC3, cv::Scalar(110, 150, 170));
+  cv::Mat noise(img.size(), CV_8UC3);
+  cv::RNG(seed).fill(noise, cv::RNG::NORMAL, 0, 2);
+  img += noise;
+  cv::rectangle(img, cv::Rect(cx - len / 2, cy - thick / 2, len, thick), cv::Scalar(70, 75, 80), cv::FILLED);
+  cv::line(img, cv::Point(cx - len / 2 + 2, cy), cv::Point(cx + len / 2 - 3, cy), cv::Scalar(250, 250, 250), 1);
+  return img;
+}
+
+TEST(PowerImage, RobustThresholdKeepsTheWholeBarWherePeakRelativeKeepsTheHighlight) {
+  const cv::Mat img = DrawChromeBar(320, 240, 100, 12, 3);
+  const SearchRegion roi{Eigen::Vector2d(320, 240), 90};
+  const double bar_area = 100.0 * 12.0;
+  PowerImageOptions robust;
+  const auto rb = FindPowerBlobs(img, roi, robust);
+  ASSERT_FALSE(rb.empty());
+  ASSERT_TRUE(rb[0].accepted) << rb[0].rejected_by;
+  EXPECT_NEAR(rb[0].area_px, bar_area, 0.15 * bar_area);
+  EXPECT_NEAR(rb[0].centroid.y(), 240.0, 1.0);
+  EXPECT_NEAR((rb[0].end_plus - rb[0].end_minus).norm(), 100.0, 2.0);
+  // ARMAR's literal peak-relative threshold: the specular stripe sets the peak, little else survives.
+  PowerImageOptions literal;
+  literal.threshold = PowerImageOptions::Threshold::kPeakRelative;
+  double largest = 0;
+  for (const PowerBlob& b : FindPowerBlobs(img, roi, literal)) largest = std::max(largest, b.area_px);
+  EXPECT_LT(largest, 0.3 * bar_area);
+}
+
+TEST(PowerImage, BlobRunningThroughTheRegionRimIsRejected) {
+  cv::Mat img = DrawChromeBar(320, 240, 100, 12, 4);
+  cv::rectangle(img, cv::Rect(180, 0, 14, 480), cv::Scalar(230, 235, 240), cv::FILLED);  // a casing strip
+  const auto blobs = FindPowerBlobs(img, SearchRegion{Eigen::Vector2d(300, 240), 130});
+  int bar = -1, strip = -1;
+  for (int i = 0; i < static_cast<int>(blobs.size()); ++i) {
+    if (std::abs(blobs[i].centroid.x() - 320) < 3 && std::abs(blobs[i].centroid.y() - 240) < 3) bar = i;
+    if (std::abs(blobs[i].centroid.x() - 186.5) < 3) strip = i;
+  }
+  ASSERT_GE(bar, 0);
+  ASSERT_GE(strip, 0);
+  EXPECT_TRUE(blobs[bar].accepted) << blobs[bar].rejected_by;
+  EXPECT_EQ(blobs[strip].rejected_by, "border");
+}
+
+TEST(HandleTracker, ReacquiresByWholeImageSearchAfterTheHandleMoved) {
+  const Rig rig = test::StereoTestRig();
+  HandleTrackerOptions o;
+  HandleTracker tracker(rig, o);
+  Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+  int first_after = -1;
+  for (int f = 0; f < 16; ++f) {
+    const bool hidden = f >= 5 && f < 10;  // covered for 5 frames (> full_search_after_frames)
+    if (f == 10) {  // the handle reappears 25 cm to the side (about 130 px): outside the grown ROI
+      ip.x() += 0.25;
+      tip.x() += 0.25;
+    }
+    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 200 + f, !hidden);
+    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 300 + f, !hidden);
+    const HandleTrack t = tracker.Update(l, r);
+    if (hidden) EXPECT_NE(t.status, "measured") << f;
+    if (f >= 10 && first_after < 0 && t.status == "measured") {
+      first_after = f - 10;
+      EXPECT_LT((t.ip_img - *rig.left.Project(ip)).norm(), 2.0);
+      ASSERT_TRUE(t.mp);
+      EXPECT_LT((*t.mp - 0.5 * (ip + tip)).norm(), 0.015);
+    }
+  }
+  EXPECT_GE(first_after, 0);
+  EXPECT_LE(first_after, 2);
+}
+
+TEST(HandleTracker, VerticalBarMidpointIsTheMiddleOfItsEnds) {
+  Rig rig = test::StereoTestRig();
+  rig.gravity_in_camera = Eigen::Vector3d(0, 1, 0);
+  HandleTracker tracker(rig);
+  const Eigen::Vector3d bottom(0.05, 0.15, 1.0), top(0.05, -0.05, 1.0);
+  const HandleTrack t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), bottom, top, 7),
+                                       DrawBar(*rig.right, *rig.right_from_left, bottom, top, 8));
+  ASSERT_EQ(t.status, "measured") << t.reason;
+  EXPECT_TRUE(t.vertical_bar);
+  ASSERT_TRUE(t.mp);
+  EXPECT_LT((*t.mp - 0.5 * (bottom + top)).norm(), 0.01) << t.mp->transpose();
+}
+
 TEST(HandleTracker, MonoModeGives2dOnly) {
   Rig mono;
   HandleTracker tracker(mono);
