@@ -105,7 +105,7 @@ std::optional<std::string> BoxTruncation(const Box2d& b, HandleKind kind, TurnSi
     case HandleKind::kLever: cut = side == TurnSide::kAxisLeft ? l : r; break;
   }
   if (!cut) return std::nullopt;
-  return "handle box cut by the image border at the end that defines p1 (" + HandleKindName(kind) + ")";
+  return "handle box cut by the image border at the end that defines its key point (" + HandleKindName(kind) + ")";
 }
 
 // The handle context FromDepth() needs besides the keypoint functions.
