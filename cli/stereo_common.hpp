@@ -18,7 +18,7 @@ namespace ajar::cli {
 
 /// Arguments of the stereo sequence subcommands.
 struct StereoArgs {
-  std::string frames_dir, rig, init = "auto", hinge = "auto", out = "-", draw;
+  std::string frames_dir, rig, init = "auto", hinge = "auto", out = "-", draw, handle = "lever";
   double roi_radius_px = 40.0;
   int lost_after = 30;
 };
@@ -49,6 +49,15 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   o.axis_every_frame = axis_every_frame;
   o.tracker.roi_radius_px = a.roi_radius_px;
   o.tracker.lost_after_frames = a.lost_after;
+  // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round.
+  if (a.handle == "knob") {
+    o.tracker.ranges.min_eigen_ratio = 1.0;
+    o.tracker.ranges.max_eigen_ratio = 3.0;
+  } else if (a.handle == "any") {
+    o.tracker.ranges.min_eigen_ratio = 1.0;
+  } else if (a.handle != "lever") {
+    throw std::invalid_argument("--handle '" + a.handle + "': expected lever, knob or any");
+  }
   stereo::StereoPipeline pipeline(rig, o);
   if (const auto box = ParseInitBox(a.init)) pipeline.InitBox(*box);
   if (!a.draw.empty()) std::filesystem::create_directories(a.draw);
@@ -81,6 +90,10 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
   sub.add_option("--draw", a.draw, "Folder for pictures: blobs, I_p, re-projected axis, task frame");
   sub.add_option("--roi-radius", a.roi_radius_px, "Tracker search radius around the prediction, pixels")->capture_default_str();
   sub.add_option("--lost-after", a.lost_after, "Unmeasured frames before status lost")->capture_default_str();
+  sub.add_option("--handle", a.handle,
+                 "Handle kind for the blob rejection ranges: lever (and bar pulls; elongated, sigma1/sigma2 >= 1.5), "
+                 "knob (round-ish with its rosette, <= 3) or any")
+      ->capture_default_str();
 }
 
 }  // namespace ajar::cli

@@ -17,6 +17,7 @@ void HandleTrackerOptions::Validate() const {
   if (!(roi_growth_px_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_growth_px_per_frame must be >= 0");
   if (!(vertical_bar_max_tilt_rad >= 0 && vertical_bar_max_tilt_rad < 1.5)) throw std::invalid_argument("HandleTrackerOptions.vertical_bar_max_tilt_rad must be in [0, 1.5)");
   if (!(max_handle_length_m > 0 && max_handle_width_m > 0)) throw std::invalid_argument("HandleTrackerOptions.max_handle_length_m/_width_m must be > 0");
+  if (!(round_below_eigen_ratio >= 1)) throw std::invalid_argument("HandleTrackerOptions.round_below_eigen_ratio must be >= 1");
   if (!(tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.tile_radius_px must be >= 20");
   if (full_search_after_frames < 0) throw std::invalid_argument("HandleTrackerOptions.full_search_after_frames must be >= 0");
   if (lost_after_frames < 1) throw std::invalid_argument("HandleTrackerOptions.lost_after_frames must be >= 1");
@@ -188,7 +189,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   if (!stereo_ || right.empty()) {
     const PowerBlob& b = out.left_blobs[order.front()];
     out.left_blob = order.front();
-    const InterestPoint ip = BlobInterestPoint(b, options_.gamma_r_img, options_.ranges.min_eigen_ratio);
+    const InterestPoint ip = BlobInterestPoint(b, options_.gamma_r_img, options_.round_below_eigen_ratio);
     m.ip_img = ip.ip_px;
     m.other_img = ip.other_px;
     m.centre_img = b.centroid;
@@ -248,9 +249,9 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   const PowerBlob& br = out.right_blobs[best->right];
   out.left_blob = lidx[best->left];
   out.right_blob = best->right;
-  const InterestPoint il = BlobInterestPoint(bl, options_.gamma_r_img, options_.ranges.min_eigen_ratio);
+  const InterestPoint il = BlobInterestPoint(bl, options_.gamma_r_img, options_.round_below_eigen_ratio);
   // Same Γ_R in the right image (near-parallel cameras); make the right axis agree with the left.
-  const InterestPoint ir = BlobInterestPoint(br, options_.gamma_r_img, options_.ranges.min_eigen_ratio);
+  const InterestPoint ir = BlobInterestPoint(br, options_.gamma_r_img, options_.round_below_eigen_ratio);
   m.ip_img = il.ip_px;
   m.other_img = il.other_px;
   m.centre_img = bl.centroid;
@@ -272,7 +273,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     const bool same = br.main_axis.dot(bl.main_axis) >= 0;
     const Eigen::Vector2d r_ip = il.ip_px == bl.end_plus ? (same ? br.end_plus : br.end_minus) : (same ? br.end_minus : br.end_plus);
     const Eigen::Vector2d r_other = il.ip_px == bl.end_plus ? (same ? br.end_minus : br.end_plus) : (same ? br.end_plus : br.end_minus);
-    if (bl.eigen_ratio >= options_.ranges.min_eigen_ratio && il.ip_px != il.other_px) {
+    if (bl.eigen_ratio >= options_.round_below_eigen_ratio && il.ip_px != il.other_px) {
       ip_right = r_ip;
       other_right = r_other;
     } else {

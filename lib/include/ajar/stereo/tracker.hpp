@@ -22,6 +22,8 @@ struct HandleTrackerOptions {
   PowerImageOptions power;       ///< Eq. 1 + threshold
   BlobRanges ranges;             ///< Eq. 3 rejection ranges
   StereoMatchOptions match;      ///< K_min + epipolar constraint
+  /// A blob rounder than this (σ1/σ2) is a knob: I_p = M_p = its centroid (no ends, no direction).
+  double round_below_eigen_ratio = 1.5;
   /// Fixed search radius around the prediction, pixels, added to half the handle's last image
   /// length (the circle is centred on the predicted handle centre so the whole blob fits).
   double roi_radius_px = 40.0;
