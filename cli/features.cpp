@@ -47,6 +47,7 @@ struct FeaturesArgs {
   bool kmr_mask_only = false;
   bool box_keypoints = false;
   bool laser_raw_psi = false;
+  double kind_parallax_m = 0.05;
 };
 
 // Truth boxes by image stem: handle inputs and front boxes of one frame.
@@ -168,6 +169,10 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                 "depth pixels");
   sub->add_flag("--laser-raw-psi", a->laser_raw_psi,
                 "Laser: Klingbeil's Eq. 1 on the raw scan points of the neighbourhood Psi (not on the fitted door line)");
+  sub->add_option("--kind-parallax", a->kind_parallax_m,
+                 "Box keypoints: metres per unit view tangent taken off the box width before the lever/knob decision "
+                 "(0 = the width as is, with the 10 cm / wider-than-high rule)")
+      ->capture_default_str();
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, &flags, &exit_code] {
     const Rig rig = LoadRig(a->rig);
@@ -177,6 +182,8 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     opts.depth_fallback_masks = !a->kmr_mask_only;
     opts.handle_from_depth = !a->box_keypoints;
     opts.laser.psi_on_line = !a->laser_raw_psi;
+    opts.kind_parallax_m = a->kind_parallax_m;
+    if (!(a->kind_parallax_m > 0)) opts.lever_min_width_m = 0.10;
     const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");
     features::KeypointModel model;
     if (!kp_file.empty()) model = features::LoadKeypointModel(kp_file);
