@@ -139,6 +139,38 @@ TEST(DepthPlane, RecoversRandomPlanes) {
   }
 }
 
+TEST(DepthPlane, RefineOnTheFrontAroundTheHandle) {
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> U(0, 1);
+  const PinholeCamera cam;
+  for (int trial = 0; trial < 30; ++trial) {
+    auto [n, d] = RandomDoor(rng);
+    cv::Mat depth = test::PlaneDepth(cam, n, d, 1.4e-3, rng);
+    const Box2d box{200 + 200 * U(rng), 180 + 100 * U(rng), 30, 12};
+    // A handle-like bump 6 cm out inside the box must not pull the plane.
+    for (int v = static_cast<int>(box.y); v < box.y + box.h; ++v)
+      for (int u = static_cast<int>(box.x); u < box.x + box.w; ++u)
+        depth.at<float>(v, u) = static_cast<float>(IntersectRayPlane(cam.UnprojectToRay({u, v}), DoorPlane{n, d}, 0.06)->z());
+    // Start from the true plane tilted by 0.4° and moved by 1 mm (a small mask's fit, within the
+    // inlier threshold near the handle).
+    DoorPlane start{n, d};
+    start = start.Perturbed(Eigen::Vector3d(0.007, 0.0, 0.001));
+    const Box2d region{box.x - 60, box.y - 60, box.w + 120, box.h + 120};
+    const auto r = RefineDoorPlane(depth, cam, start, region, Box2d{box.x - 2, box.y - 2, box.w + 4, box.h + 4});
+    ASSERT_TRUE(r) << trial;
+    const double sigma = 1.4e-3 * d * d;
+    EXPECT_GT(r->normal_in_cam.dot(n), std::cos(0.0035 + sigma)) << trial;  // better than the 0.4° start
+    const Eigen::Vector3d ray = cam.UnprojectToRay(box.Centre());
+    EXPECT_LT((*IntersectRayPlane(ray, *r) - *IntersectRayPlane(ray, DoorPlane{n, d})).norm(), 0.001 + sigma) << trial;
+    EXPECT_GT(r->cov(0, 0), 0.0);
+  }
+  // A region without depth: nothing to refine on.
+  std::mt19937_64 rng2(1);
+  cv::Mat holes = test::PlaneDepth(cam, Eigen::Vector3d(0, 0, -1), 1.5, 0.0, rng2);
+  holes.setTo(std::numeric_limits<float>::quiet_NaN());
+  EXPECT_FALSE(RefineDoorPlane(holes, cam, DoorPlane{Eigen::Vector3d(0, 0, -1), 1.5}, Box2d{100, 100, 50, 50}, Box2d{}));
+}
+
 TEST(DepthPlane, GlassAndHolesAreReported) {
   std::mt19937_64 rng(2);
   PinholeCamera cam;
