@@ -109,7 +109,7 @@ ajar::synth::SynthOptions SeqOptions(int frames, std::uint64_t seed, double dmin
 // A simple line plot (OpenCV): series of (x, y), NaN = gap.
 void Plot(const fs::path& path, const std::string& title, const std::string& ylabel,
           const std::vector<std::pair<std::string, std::vector<double>>>& series, double ymax) {
-  const int W = 900, H = 420, L = 70, R = 20, T = 40, B = 50;
+  const int W = 900, H = 440, L = 70, R = 20, T = 40, B = 70;
   cv::Mat img(H, W, CV_8UC3, cv::Scalar(255, 255, 255));
   size_t n = 0;
   for (const auto& s : series) n = std::max(n, s.second.size());
@@ -128,7 +128,7 @@ void Plot(const fs::path& path, const std::string& title, const std::string& yla
     for (size_t i = 1; i < v.size(); ++i)
       if (std::isfinite(v[i - 1]) && std::isfinite(v[i]))
         cv::line(img, cv::Point(X(i - 1), Y(v[i - 1])), cv::Point(X(i), Y(v[i])), cols[s % 5], 2, cv::LINE_AA);
-    cv::putText(img, series[s].first, cv::Point(L + 10 + 180 * static_cast<int>(s), T - 10), cv::FONT_HERSHEY_SIMPLEX, 0.5,
+    cv::putText(img, series[s].first, cv::Point(L + 10 + 140 * static_cast<int>(s), H - 30), cv::FONT_HERSHEY_SIMPLEX, 0.5,
                 cols[s % 5], 2);
   }
   cv::putText(img, title, cv::Point(L, H - 15), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0));
@@ -482,7 +482,13 @@ int main(int argc, char** argv) {
     std::cerr << "axis noise " << noise << " done\n";
   }
   md << "\n(ms: EstimateDoorAxis = line detection in both images + matching + planes + selection + N_p.) "
-        "Targets at the default noise 1.5: direction ≤ 1°, position ≤ 10 mm at 1.5 m, N_p ≤ 1.5°, ≤ 50 ms per pair.\n\n";
+        "Targets at the default noise 1.5: direction ≤ 1°, position ≤ 10 mm at 1.5 m, N_p ≤ 1.5°, ≤ 50 ms per pair.\n\n"
+        "Position: the hinge lies 2.0–2.2 m from the camera here (the handle at 1.5 m), where one pixel of disparity is "
+        "≈ 0.1 m of depth. The renderer casts one ray per pixel without anti-aliasing, so a vertical edge is a step at a "
+        "pixel boundary (x.5) in both views, whatever its true sub-pixel position: on development seed 101, frame 0, the "
+        "leaf edge is found at x = 338.58 (left) and 316.53 (right) against the projected truth 338.31 and 316.91 — a "
+        "disparity error of 0.65 px, 62 mm. Sub-pixel line fitting cannot recover what the image does not hold; slanted "
+        "edges (seeds 1 and 7: 17–28 mm) and the Ceres refinement over pairs of a moving camera do better.\n\n";
 
   // ---------------------------------------------------------------- fusion
   md << "### Vision/force task-frame fusion (ARMAR §IV-E)\n\n";
