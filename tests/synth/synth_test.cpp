@@ -510,4 +510,57 @@ TEST(SynthCliTest, BadOptionsGiveClearErrorsAndNonZeroExit) {
 }
 #endif
 
+
+// Pixel-area integration (RenderOptions::supersample): a vertical edge at a random sub-pixel
+// position gives the edge pixel the coverage-weighted mean of the two sides' linear colours
+// (within the 1/(2N) quantisation of an N×N grid plus 8-bit rounding); with N = 1 the edge pixel
+// is one side or the other, and ids / true depth keep the centre ray for every N.
+TEST(SynthRenderTest, SupersamplingIntegratesEdgeCoverage) {
+  ajar::synth::SynthRng rng(4242, 0);
+  ajar::PinholeCamera cam;
+  cam.width = 64;
+  cam.height = 16;
+  cam.cx = 31.5;
+  cam.cy = 7.5;
+  const double z = 2.0;
+  auto to_linear = [](int level) { return std::pow(level / 255.0, 2.2); };
+  for (int trial = 0; trial < 20; ++trial) {
+    const double edge_u = rng.Uniform(30.0, 34.0);  // the box covers u > edge_u
+    ajar::synth::Scene scene;
+    scene.background_rgb = Eigen::Vector3f::Constant(0.01f);
+    ajar::synth::Primitive box;
+    box.half_extents_m = Vector3d(1.0, 1.0, 1e-4);  // thin: no visible side face
+    const double x_edge = (edge_u - cam.cx) / cam.fx * z;
+    box.world_from_local = Eigen::Translation3d(x_edge + 1.0, 0.0, z + 1e-4) * Eigen::Isometry3d::Identity();
+    box.material.albedo = Eigen::Vector3f::Constant(0.9f);
+    box.material.specular = 0.0f;
+    scene.primitives.push_back(box);
+    scene.parts.resize(1);
+    ajar::synth::RenderOptions ro;
+    ro.image_noise_sigma = 0.0;
+    const auto one = ajar::synth::RenderCamera(scene, cam, Eigen::Isometry3d::Identity(), ro, 1, false);
+    const double bg = to_linear(one.bgr.at<cv::Vec3b>(8, 2)[1]);
+    const double fg = to_linear(one.bgr.at<cv::Vec3b>(8, 60)[1]);
+    ASSERT_GT(fg - bg, 0.05);
+    for (int n : {1, 4}) {
+      ro.supersample = n;
+      for (double edge_levels : {2.0, 0.0}) {
+        ro.supersample_edge_levels = edge_levels;
+        const auto img = ajar::synth::RenderCamera(scene, cam, Eigen::Isometry3d::Identity(), ro, 1, false);
+        // ids and true depth: centre ray, the same for every N.
+        EXPECT_EQ(cv::countNonZero(img.part_id != one.part_id), 0);
+        for (int u = 0; u < cam.width; ++u) {
+          const double cover = std::clamp(u + 0.5 - edge_u, 0.0, 1.0);
+          const double seen = (to_linear(img.bgr.at<cv::Vec3b>(8, u)[1]) - bg) / (fg - bg);
+          if (n == 1) {
+            EXPECT_NEAR(seen, u > edge_u ? 1.0 : 0.0, 0.02) << "u " << u << " edge " << edge_u;
+          } else {
+            EXPECT_NEAR(seen, cover, 0.5 / n + 0.02) << "u " << u << " edge " << edge_u;
+          }
+        }
+      }
+    }
+  }
+}
+
 }  // namespace

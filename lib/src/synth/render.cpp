@@ -233,6 +233,8 @@ void RenderOptions::Validate() const {
   if (!(laser_max_range_m > laser_min_range_m)) Bad("laser_max_range_m", "must be > laser_min_range_m");
   if (!(laser_fov_rad > 0 && laser_fov_rad <= 2 * M_PI)) Bad("laser_fov_rad", "must be in (0, 2 pi]");
   if (!(laser_step_rad > 1e-5 && laser_step_rad <= laser_fov_rad)) Bad("laser_step_rad", "must be in (1e-5, fov]");
+  if (supersample < 1 || supersample > 16) Bad("supersample", "must be in [1, 16] rays per pixel side");
+  if (!nonneg(supersample_edge_levels) || supersample_edge_levels > 255) Bad("supersample_edge_levels", "must be in [0, 255] levels");
 }
 
 CameraImage RenderCamera(const Scene& scene, const PinholeCamera& cam, const Isometry3d& camera_from_world,
@@ -317,58 +319,116 @@ CameraImage RenderCamera(const Scene& scene, const PinholeCamera& cam, const Iso
     return c;
   };
 
+  // One ray through normalised image point (x, y) of pixel (u, v) (the pixel selects the tile and
+  // the primitives' screen rectangles, which have a 1 px margin, so sub-pixel offsets within
+  // ±0.5 px stay inside them). Returns the linear colour; *hit = grid index or -1.
+  auto trace = [&](int u, int v, double x, double y, int* hit, double* hit_t, float* spec_out) -> Vector3f {
+    const Vector3d d_cam(x, y, 1.0);
+    const std::vector<int>& list = grid.tiles[static_cast<std::size_t>((v / kTile) * grid.ntx + u / kTile)];
+    double best_t = kNoHit;
+    int best = -1;
+    Vector3d best_d;
+    for (int k : list) {
+      const Prepared& p = grid.prims[k];
+      if (p.zmin >= best_t) break;
+      if (u < p.x0 || u > p.x1 || v < p.y0 || v > p.y1) continue;
+      const Vector3d d = p.R * d_cam;
+      const double t = Intersect(p, d, kNearM);
+      if (t < best_t) best_t = t, best = k, best_d = d;
+    }
+    *hit = best;
+    *hit_t = best_t;
+    float spec = 0.0f;
+    Vector3f colour;
+    if (best < 0) {
+      colour = scene.background_rgb;
+    } else {
+      const Prepared& p = grid.prims[best];
+      colour = shade(p, d_cam, best_d, best_t, &spec);
+      if (p.glass) {
+        // Continue behind the pane (glass skipped) and blend.
+        double t2 = kNoHit;
+        int k2 = -1;
+        Vector3d d2;
+        for (int k : list) {
+          const Prepared& q = grid.prims[k];
+          if (q.glass) continue;
+          if (q.zmin >= t2) break;
+          if (u < q.x0 || u > q.x1 || v < q.y0 || v > q.y1) continue;
+          const Vector3d d = q.R * d_cam;
+          const double t = Intersect(q, d, best_t);
+          if (t < t2) t2 = t, k2 = k, d2 = d;
+        }
+        const Vector3f behind = k2 >= 0 ? shade(grid.prims[k2], d_cam, d2, t2, nullptr) : scene.background_rgb;
+        colour = 0.72f * behind + 0.28f * colour;
+        spec = 1.0f;  // no depth on glass anyway
+      }
+    }
+    if (spec_out) *spec_out = spec;
+    return colour;
+  };
+
+  // Centre rays: ids, true depth, specular strength and the linear colour of every pixel.
+  std::vector<Vector3f> linear(static_cast<std::size_t>(W) * H);
+  std::vector<int> hit_buf(static_cast<std::size_t>(W) * H);
   for (int v = 0; v < H; ++v) {
-    auto* row = out.bgr.ptr<cv::Vec3b>(v);
     auto* ids = out.part_id.ptr<std::int32_t>(v);
     auto* tz = out.true_depth_m.ptr<float>(v);
     const double y = (v - cam.cy) / cam.fy;
-    const std::vector<int>* tile_row = &grid.tiles[static_cast<std::size_t>((v / kTile) * grid.ntx)];
     for (int u = 0; u < W; ++u) {
       const double x = (u - cam.cx) / cam.fx;
-      const Vector3d d_cam(x, y, 1.0);
-      const std::vector<int>& list = tile_row[u / kTile];
-      double best_t = kNoHit;
       int best = -1;
-      Vector3d best_d;
-      for (int k : list) {
-        const Prepared& p = grid.prims[k];
-        if (p.zmin >= best_t) break;
-        if (u < p.x0 || u > p.x1 || v < p.y0 || v > p.y1) continue;
-        const Vector3d d = p.R * d_cam;
-        const double t = Intersect(p, d, kNearM);
-        if (t < best_t) best_t = t, best = k, best_d = d;
-      }
-      Vector3f colour;
+      double best_t = kNoHit;
       float spec = 0.0f;
+      const std::size_t i = static_cast<std::size_t>(v) * W + u;
+      linear[i] = trace(u, v, x, y, &best, &best_t, &spec);
+      hit_buf[i] = best;
       if (best < 0) {
-        colour = scene.background_rgb;
         ids[u] = -1;
         tz[u] = std::numeric_limits<float>::infinity();
       } else {
-        const Prepared& p = grid.prims[best];
-        ids[u] = scene.primitives[p.index].part;
+        ids[u] = scene.primitives[grid.prims[best].index].part;
         tz[u] = static_cast<float>(best_t);
-        colour = shade(p, d_cam, best_d, best_t, &spec);
-        if (p.glass) {
-          // Continue behind the pane (glass skipped) and blend.
-          double t2 = kNoHit;
-          int k2 = -1;
-          Vector3d d2;
-          for (int k : list) {
-            const Prepared& q = grid.prims[k];
-            if (q.glass) continue;
-            if (q.zmin >= t2) break;
-            if (u < q.x0 || u > q.x1 || v < q.y0 || v > q.y1) continue;
-            const Vector3d d = q.R * d_cam;
-            const double t = Intersect(q, d, best_t);
-            if (t < t2) t2 = t, k2 = k, d2 = d;
-          }
-          const Vector3f behind = k2 >= 0 ? shade(grid.prims[k2], d_cam, d2, t2, nullptr) : scene.background_rgb;
-          colour = 0.72f * behind + 0.28f * colour;
-          spec = 1.0f;  // no depth on glass anyway
-        }
       }
-      if (with_depth) spec_buf[static_cast<std::size_t>(v) * W + u] = (best >= 0 && grid.prims[best].glass) ? -1.0f : spec;
+      if (with_depth) spec_buf[i] = (best >= 0 && grid.prims[best].glass) ? -1.0f : spec;
+    }
+  }
+  // Pixel-area integration (RenderOptions::supersample): N×N sub-pixel rays, linear mean.
+  if (options.supersample > 1) {
+    const int n = options.supersample;
+    const auto edge = static_cast<float>(options.supersample_edge_levels);
+    auto differs = [&](std::size_t a, std::size_t b) {
+      if (hit_buf[a] != hit_buf[b]) return true;
+      for (int c = 0; c < 3; ++c)
+        if (std::abs(ToDisplay(linear[a][c]) - ToDisplay(linear[b][c])) > edge) return true;
+      return false;
+    };
+    std::vector<Vector3f> integrated(linear);
+    for (int v = 0; v < H; ++v) {
+      for (int u = 0; u < W; ++u) {
+        const std::size_t i = static_cast<std::size_t>(v) * W + u;
+        const bool need = edge <= 0.0f || (u > 0 && differs(i, i - 1)) || (u + 1 < W && differs(i, i + 1)) ||
+                          (v > 0 && differs(i, i - W)) || (v + 1 < H && differs(i, i + W));
+        if (!need) continue;
+        Vector3f sum = Vector3f::Zero();
+        for (int sy = 0; sy < n; ++sy) {
+          const double y = (v + (sy + 0.5) / n - 0.5 - cam.cy) / cam.fy;
+          for (int sx = 0; sx < n; ++sx) {
+            const double x = (u + (sx + 0.5) / n - 0.5 - cam.cx) / cam.fx;
+            int hit = -1;
+            double t = kNoHit;
+            sum += trace(u, v, x, y, &hit, &t, nullptr);
+          }
+        }
+        integrated[i] = sum / static_cast<float>(n * n);
+      }
+    }
+    linear.swap(integrated);
+  }
+  for (int v = 0; v < H; ++v) {
+    auto* row = out.bgr.ptr<cv::Vec3b>(v);
+    for (int u = 0; u < W; ++u) {
+      const Vector3f& colour = linear[static_cast<std::size_t>(v) * W + u];
       row[u] = cv::Vec3b(static_cast<std::uint8_t>(ToDisplay(colour[2]) + 0.5f),
                          static_cast<std::uint8_t>(ToDisplay(colour[1]) + 0.5f),
                          static_cast<std::uint8_t>(ToDisplay(colour[0]) + 0.5f));

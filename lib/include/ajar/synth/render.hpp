@@ -29,6 +29,17 @@ struct RenderOptions {
   double laser_max_range_m = 5.6;        ///< laser range_max (farther: no return, NaN)
   double laser_fov_rad = 4.71238898038469;        ///< laser field of view (270°), centred on laser x
   double laser_step_rad = 0.004363323129985824;  ///< laser angle increment (0.25°)
+  /// Pixel-area integration of the colour images: N > 1 casts N×N rays on a regular sub-pixel
+  /// grid (offsets (i + 0.5)/N − 0.5 px) and averages their linear colour before the gamma curve,
+  /// as a real sensor integrates light over the pixel; edges then fall at their true sub-pixel
+  /// position instead of a pixel boundary. 1 = one ray through the pixel centre (the datasets'
+  /// default, byte-identical to renders made before this option). Depth, true depth, part ids
+  /// and the specular dropout keep the centre ray. Cost: up to N² rays per pixel.
+  int supersample = 1;
+  /// With supersample > 1, only pixels whose centre ray hits another primitive than one of its
+  /// 4 neighbours', or whose centre colour differs from a neighbour's by more than this many
+  /// 8-bit levels, get the N×N rays (adaptive); 0 = every pixel.
+  double supersample_edge_levels = 2.0;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
