@@ -23,6 +23,7 @@ struct SynthArgs {
   double baseline_m = 0.09;
   double noise = 1.5;
   double blur = 0.0;
+  int supersample = 1;
   double depth_noise = 1.4e-3;
   double glass = 0.15;
   double hand = 0.0;
@@ -65,6 +66,9 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   cmd->add_option("--baseline-m", a->baseline_m, "Stereo baseline, m")->capture_default_str();
   cmd->add_option("--noise", a->noise, "Image noise sigma, 8-bit levels (0 = none)")->capture_default_str();
   cmd->add_option("--blur", a->blur, "Gaussian blur sigma of the colour images, px (0 = none)")->capture_default_str();
+  cmd->add_option("--supersample", a->supersample,
+                  "Colour images: N x N rays per pixel averaged (pixel-area integration; 1 = centre ray only)")
+      ->capture_default_str();
   cmd->add_option("--depth-noise", a->depth_noise, "Depth noise: sigma = this * z^2 (m), 0 = exact")->capture_default_str();
   cmd->add_option("--glass", a->glass, "Probability that a door leaf has a glass pane (depth holes)")->capture_default_str();
   cmd->add_option("--hand", a->hand, "Single frames: probability of a hand-like occluder on the handle")->capture_default_str();
@@ -102,6 +106,7 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       o.render.image_noise_sigma = a->noise;
       o.render.blur_sigma_px = a->blur;
       o.render.depth_noise_per_m = a->depth_noise;
+      o.render.supersample = a->supersample;
       o.png_compression = a->png_compression;
       o.Validate();
       const bool quiet = flags.quiet;
