@@ -19,4 +19,4 @@ export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 "$PY" "$here/tools/tfjs_nanodet.py" \
     --image "$(ls "${DOORDETECT:-/work/shared/datasets/doordetect}"/val/images/*.jpg | head -n 1)"
 # 2. train, export, check, evaluate
-exec "$PY" "$here/train.py" --budget-min 80 --export-sizes 416,512 "$@"
+exec "$PY" "$here/train.py" --budget-min 80 --size 512 --export-sizes 416,512 "$@"
