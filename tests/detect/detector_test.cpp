@@ -1,6 +1,7 @@
 // The OpenCV-dnn detector against the independent Python reference (tests/data/detect/reference.py),
 // plus layout detection, decoding, letterbox, thresholds, raw candidates and bad inputs.
 #include "ajar/detect/detector.hpp"
+#include "ajar/core/output.hpp"
 
 #include <gtest/gtest.h>
 
@@ -482,5 +483,46 @@ TEST(CommittedModel, LoadsAsOurLayoutWithFourClasses) {
   EXPECT_EQ(det.layout(), OutputLayout::kAjar);
   EXPECT_EQ(det.class_names(), (std::vector<std::string>{"door", "handle", "cabinet_door", "refrigerator_door"}));
   const auto r = det.Detect(Scene());
-  EXPECT_GE(r.detections.size(), 0u);
+  for (const auto& d : r.detections) {
+    EXPECT_GT(d.score, o.score_threshold);
+    EXPECT_TRUE(d.box.w > 0 && d.box.h > 0) << d.class_name;
+  }
+}
+
+// The demo must find the handles in datasets/samples (issue 4): over the rendered frames with
+// labelled handles (datasets/samples/mixed/truth.jsonl), some handle box at the CLI's default
+// threshold overlaps a labelled handle with IoU >= 0.5 in at least a third of the frames. The floor
+// is a regression guard far above chance (a broken model or pre-processing scores 0), fixed before
+// the model it guards was trained; it is no accuracy figure (those are in models/README.md).
+TEST(CommittedModel, FindsTheHandlesInTheSampleFrames) {
+  const fs::path model = fs::path(AJAR_SOURCE_DIR) / "models" / "handle_detector.onnx";
+  const fs::path samples = fs::path(AJAR_SOURCE_DIR) / "datasets" / "samples" / "mixed";
+  if (!fs::exists(model)) GTEST_SKIP() << model << " not present (trained by models/train.sh)";
+  if (!fs::exists(samples / "truth.jsonl")) GTEST_SKIP() << samples / "truth.jsonl" << " not present";
+  DetectorOptions o;
+  o.model_path = model;
+  Detector det(o);
+  std::ifstream f(samples / "truth.jsonl");
+  int frames = 0, found = 0;
+  for (std::string line; std::getline(f, line);) {
+    if (line.empty()) continue;
+    const auto j = nlohmann::json::parse(line);
+    std::vector<ajar::Box2d> truth;
+    for (const auto& obj : j["objects"])
+      if (obj["class"] == "handle") {
+        const auto& b = obj["box"];
+        truth.push_back({b[0].get<double>(), b[1].get<double>(), b[2].get<double>(), b[3].get<double>()});
+      }
+    if (truth.empty()) continue;
+    const cv::Mat img = cv::imread((samples / j["image"].get<std::string>()).string());
+    ASSERT_FALSE(img.empty()) << j["image"];
+    ++frames;
+    bool hit = false;
+    for (const auto& d : det.Detect(img).detections)
+      for (const auto& t : truth)
+        if (d.class_name == "handle" && ajar::IoU(d.box, t) >= 0.5) hit = true;
+    found += hit;
+  }
+  ASSERT_GT(frames, 0) << "no labelled handle in " << samples / "truth.jsonl";
+  EXPECT_GE(3 * found, frames) << "handle found in " << found << " of " << frames << " sample frames";
 }
