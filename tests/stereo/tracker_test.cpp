@@ -5,6 +5,7 @@
 
 #include "test_util.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
 #include <random>
 
@@ -189,6 +190,51 @@ TEST(HandleTracker, VerticalBarMidpointIsTheMiddleOfItsEnds) {
   EXPECT_TRUE(t.vertical_bar);
   ASSERT_TRUE(t.mp);
   EXPECT_LT((*t.mp - 0.5 * (bottom + top)).norm(), 0.01) << t.mp->transpose();
+}
+
+// The M_p covariance is propagated from the end pixels through the triangulation: its main axis is
+// the viewing ray (depth), its depth σ grows with z² (disparity), and predicted frames add the
+// growth in quadrature to the last measurement's covariance.
+TEST(HandleTracker, MidpointCovarianceFollowsTheTriangulation) {
+  const Rig rig = test::StereoTestRig();
+  HandleTrackerOptions o;
+  o.measured_sigma_m = 1e-6;  // propagation alone
+  o.pixel_sigma_px = 1.0;
+  std::mt19937 rng(77);
+  std::uniform_real_distribution<double> ux(-0.1, 0.1);
+  for (int trial = 0; trial < 4; ++trial) {
+    const Eigen::Vector3d off(ux(rng), 0.5 * ux(rng), 0.0);
+    double sigma[2] = {0, 0};
+    for (int k = 0; k < 2; ++k) {
+      const double z = k == 0 ? 1.0 : 2.0;
+      const Eigen::Vector3d ip = Eigen::Vector3d(0.06, 0.1, z) + off, tip = Eigen::Vector3d(-0.06, 0.1, z) + off;
+      HandleTracker tracker(rig, o);
+      HandleTrack t;
+      for (int f = 0; f < 3; ++f)
+        t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 10 + f),
+                           DrawBar(*rig.right, *rig.right_from_left, ip, tip, 20 + f));
+      ASSERT_EQ(t.status, "measured") << t.reason << " trial " << trial << " z " << z;
+      ASSERT_TRUE(t.mp);
+      const Eigen::Matrix3d C = t.position_covariance;
+      EXPECT_LT((C - C.transpose()).norm(), 1e-12 * C.norm());
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(C);
+      ASSERT_GT(es.eigenvalues()(0), 0.0);
+      EXPECT_GT(std::abs(es.eigenvectors().col(2).dot(t.mp->normalized())), 0.95) << "main axis = viewing ray";
+      EXPECT_NEAR(t.sigma_m, std::sqrt(es.eigenvalues()(2)), 1e-12);
+      EXPECT_EQ((t.Covariance().topLeftCorner<3, 3>() - C).norm(), 0.0);
+      sigma[k] = t.sigma_m;
+      // Cameras covered: predicted, covariance = last + (growth · frames)² I.
+      const cv::Mat dark(rig.left.height, rig.left.width, CV_8UC3, cv::Scalar(30, 30, 30));
+      for (int f = 1; f <= 3; ++f) {
+        const HandleTrack p = tracker.Update(dark, dark);
+        ASSERT_EQ(p.status, "predicted");
+        const double g = o.sigma_growth_m_per_frame * f;
+        EXPECT_LT((p.position_covariance - (C + g * g * Eigen::Matrix3d::Identity())).norm(), 1e-12);
+      }
+    }
+    // Depth from disparity: σ_z ∝ z², so twice the distance gives four times the σ.
+    EXPECT_NEAR(sigma[1] / sigma[0], 4.0, 1.0) << sigma[0] << " " << sigma[1];
+  }
 }
 
 TEST(HandleTracker, MonoModeGives2dOnly) {

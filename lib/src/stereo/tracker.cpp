@@ -1,7 +1,9 @@
 // ARMAR §III-B power-image handle tracker. See ajar/stereo/tracker.hpp.
 #include "ajar/stereo/tracker.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <stdexcept>
 
@@ -26,6 +28,7 @@ void HandleTrackerOptions::Validate() const {
   if (midpoint_offset_m && !(*midpoint_offset_m >= 0)) throw std::invalid_argument("HandleTrackerOptions.midpoint_offset_m must be >= 0");
   if (learn_frames < 1) throw std::invalid_argument("HandleTrackerOptions.learn_frames must be >= 1");
   if (!(measured_sigma_m > 0 && measured_sigma_rad > 0)) throw std::invalid_argument("HandleTrackerOptions.measured_sigma_m/_rad must be > 0");
+  if (!(pixel_sigma_px >= 0 && std::isfinite(pixel_sigma_px))) throw std::invalid_argument("HandleTrackerOptions.pixel_sigma_px must be >= 0");
   if (!(sigma_growth_m_per_frame >= 0 && sigma_growth_rad_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.sigma_growth_* must be >= 0");
   if (!(reacquire_area_factor == 0 || reacquire_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.reacquire_area_factor must be 0 or >= 1");
   if (!(reacquire_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_colour_dist must be >= 0");
@@ -35,6 +38,7 @@ Eigen::Matrix<double, 6, 6> HandleTrack::Covariance() const {
   Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Zero();
   c.diagonal() << sigma_m * sigma_m, sigma_m * sigma_m, sigma_m * sigma_m, sigma_rad * sigma_rad, sigma_rad * sigma_rad,
       sigma_rad * sigma_rad;
+  if (position_covariance.trace() > 0) c.topLeftCorner<3, 3>() = position_covariance;
   return c;
 }
 
@@ -73,7 +77,7 @@ struct HandleTracker::Measurement {
   Eigen::Vector2d ip_img, other_img, centre_img;
   double half_length_px = 0, area_px = 0;
   Eigen::Vector3d colour = Eigen::Vector3d::Zero();
-  std::optional<Eigen::Vector2d> ip_img_right;
+  std::optional<Eigen::Vector2d> ip_img_right, other_img_right;
   std::optional<Eigen::Vector3d> ip, other;
   double other_radius_m = 0;
 };
@@ -101,6 +105,7 @@ void HandleTracker::Reset() {
   init_region_.reset();
   vel_img_.setZero();
   vel_3d_.setZero();
+  cov_mp_.setZero();
   ip_.reset();
   mp_.reset();
   axis_.reset();
@@ -289,6 +294,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     other_right = il.other_px + dx;
   }
   m.ip_img_right = ip_right;
+  m.other_img_right = other_right;
   m.ip = TriangulateStereo(rig_, il.ip_px, ip_right);
   m.other = TriangulateStereo(rig_, il.other_px, other_right);
   if (m.other && m.other->z() > 0)
@@ -298,6 +304,40 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     return std::nullopt;
   }
   return m;
+}
+
+Eigen::Matrix3d HandleTracker::MidpointCovariance(const Measurement& m, const HandleTrack& out) const {
+  if (!out.mp || !m.ip || !m.ip_img_right) return Eigen::Matrix3d::Zero();
+  // M_p as a function of the eight end coordinates (I_p left/right, far end left/right), with the
+  // same branch (knob / vertical bar / offset along the handle) and offset as the measurement.
+  const bool has_axis = out.handle_axis.has_value() && m.other && m.other_img_right;
+  const double off = learned_offset_m_.value_or(has_axis ? 0.5 * (*m.other - *m.ip).norm() : 0.0);
+  auto mp_of = [&](const std::array<Eigen::Vector2d, 4>& px) -> std::optional<Eigen::Vector3d> {
+    const auto ip = TriangulateStereo(rig_, px[0], px[1]);
+    if (!ip || !has_axis) return ip;
+    const auto ot = TriangulateStereo(rig_, px[2], px[3]);
+    if (!ot || (*ot - *ip).norm() < 1e-6) return std::nullopt;
+    if (out.vertical_bar) return Eigen::Vector3d(0.5 * (*ip + *ot));
+    const Eigen::Vector3d axis = (*ot - *ip).normalized();
+    return options_.midpoint_from_far_end ? Eigen::Vector3d(*ot - off * axis) : Eigen::Vector3d(*ip + off * axis);
+  };
+  std::array<Eigen::Vector2d, 4> px = {m.ip_img, *m.ip_img_right, has_axis ? m.other_img : m.ip_img,
+                                       has_axis ? *m.other_img_right : *m.ip_img_right};
+  const double h = 0.25;  // px, central differences
+  Eigen::Matrix3d jjt = Eigen::Matrix3d::Zero();
+  for (int k = 0; k < (has_axis ? 4 : 2); ++k) {
+    for (int c = 0; c < 2; ++c) {
+      std::array<Eigen::Vector2d, 4> a = px, b = px;
+      a[k][c] += h;
+      b[k][c] -= h;
+      const auto pa = mp_of(a), pb = mp_of(b);
+      if (!pa || !pb) return Eigen::Matrix3d::Zero();
+      const Eigen::Vector3d j = (*pa - *pb) / (2 * h);
+      jjt += j * j.transpose();
+    }
+  }
+  const double s = options_.pixel_sigma_px, f = options_.measured_sigma_m;
+  return s * s * jjt + f * f * Eigen::Matrix3d::Identity();
 }
 
 HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_bgr) {
@@ -399,7 +439,10 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     initialised_ = true;
     init_region_.reset();
     unmeasured_ = 0;
-    out.sigma_m = options_.measured_sigma_m;
+    out.position_covariance = MidpointCovariance(*m, out);
+    cov_mp_ = out.position_covariance;
+    out.sigma_m = out.position_covariance.trace() > 0 ? std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.position_covariance).eigenvalues().maxCoeff())
+                                                      : options_.measured_sigma_m;
     out.sigma_rad = options_.measured_sigma_rad;
     out.frames_unmeasured = 0;
     return out;
@@ -425,7 +468,13 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   out.mp = mp_;
   out.handle_axis = axis_;
   out.vertical_bar = vertical_bar_;
-  out.sigma_m = options_.measured_sigma_m + options_.sigma_growth_m_per_frame * unmeasured_;
+  if (cov_mp_.trace() > 0) {
+    const double g = options_.sigma_growth_m_per_frame * unmeasured_;
+    out.position_covariance = cov_mp_ + g * g * Eigen::Matrix3d::Identity();
+    out.sigma_m = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.position_covariance).eigenvalues().maxCoeff());
+  } else {
+    out.sigma_m = options_.measured_sigma_m + options_.sigma_growth_m_per_frame * unmeasured_;
+  }
   out.sigma_rad = options_.measured_sigma_rad + options_.sigma_growth_rad_per_frame * unmeasured_;
   return out;
 }

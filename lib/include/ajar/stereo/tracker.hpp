@@ -56,9 +56,22 @@ struct HandleTrackerOptions {
   /// stand out beyond the lever's own end in oblique views; the tip is clean.
   bool midpoint_from_far_end = true;
   int learn_frames = 10;         ///< frames used to learn the offset and the blob's appearance
-  double measured_sigma_m = 0.005;          ///< σ of a measured M_p, metres (covariance)
+  /// Isotropic σ added to the propagated M_p covariance of a measurement (model error: the
+  /// offset tip → M_p, the lever's curvature), metres. Before the pixel propagation this was the
+  /// whole (fixed) covariance, 5 mm.
+  double measured_sigma_m = 0.002;
+  /// σ of each image coordinate of a blob end (left and right views, independent), pixels: the
+  /// measured M_p covariance is pixel_sigma_px² · J Jᵀ with J the Jacobian of M_p (triangulation
+  /// of both ends, ARMAR's offset along the handle) w.r.t. the eight end coordinates (central
+  /// differences), plus measured_sigma_m² · I. Default from the development seeds 101, 1, 7
+  /// (3×3 supersampled renders, eval/stereo_eval.cpp): σ = 1 px gave a median NEES of 6.67 over
+  /// measured in-view frames; 1 · √(6.67 / 2.37) ≈ 1.7 px brings it to the χ²(3) median 2.37
+  /// (the median, not the mean: a few gross segmentation errors dominate the mean).
+  double pixel_sigma_px = 1.7;
   double measured_sigma_rad = 0.05;         ///< σ of a measured orientation, radians
-  double sigma_growth_m_per_frame = 0.005;  ///< predicted: σ grows by this per frame
+  /// Predicted: an isotropic σ of this times the frames since the measurement is added (in
+  /// quadrature) to the last measurement's covariance, metres per frame.
+  double sigma_growth_m_per_frame = 0.005;
   double sigma_growth_rad_per_frame = 0.02; ///< predicted: angular σ growth per frame
   /// Once learned (first `learn_frames` measurements), a candidate blob must have an area within
   /// this factor of the learned area (0 = any) …
@@ -88,13 +101,18 @@ struct HandleTrack {
   double far_end_radius_m = 0.0;  ///< the lever's radius at the far end (half its image width at the tip's depth), metres
   bool vertical_bar = false;     ///< the measured handle is a vertical bar (M_p = midpoint of its ends)
   int frames_unmeasured = 0;     ///< consecutive frames without a measurement
-  double sigma_m = 0.0;          ///< current position σ, metres
+  double sigma_m = 0.0;          ///< current position σ, metres: √(largest eigenvalue of position_covariance)
+  /// Covariance of M_p (camera frame, m²): measured = propagated from the end pixels through the
+  /// triangulation (HandleTrackerOptions::pixel_sigma_px); predicted = the last one plus the
+  /// growth. Zero when unknown (mono, not acquired).
+  Eigen::Matrix3d position_covariance = Eigen::Matrix3d::Zero();
   double sigma_rad = 0.0;        ///< current orientation σ, radians
   // Diagnostics for drawing.
   SearchRegion searched;                       ///< the left search region (radius 0 = whole image)
   std::vector<PowerBlob> left_blobs, right_blobs;
   int left_blob = -1, right_blob = -1;         ///< the chosen blobs
-  /// Diagonal 6×6 covariance (x y z roll pitch yaw) from sigma_m / sigma_rad.
+  /// 6×6 covariance (x y z roll pitch yaw): position_covariance (or sigma_m² · I when it is
+  /// zero), orientation σ_rad² · I.
   Eigen::Matrix<double, 6, 6> Covariance() const;
 };
 
@@ -128,6 +146,8 @@ class HandleTracker {
   struct Measurement;
   std::optional<Measurement> Measure(const cv::Mat& left, const cv::Mat& right, const SearchRegion& region,
                                      bool whole_image, HandleTrack& out);
+  /// Covariance of the measured M_p propagated from the end pixels (HandleTrackerOptions::pixel_sigma_px).
+  Eigen::Matrix3d MidpointCovariance(const Measurement& m, const HandleTrack& out) const;
 
   Rig rig_;
   HandleTrackerOptions options_;
@@ -139,6 +159,7 @@ class HandleTracker {
   double half_length_px_ = 0.0;
   std::optional<Eigen::Vector3d> ip_, mp_, axis_;
   Eigen::Vector3d vel_3d_ = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d cov_mp_ = Eigen::Matrix3d::Zero();  // M_p covariance of the last measurement
   int unmeasured_ = 0;
   bool vertical_bar_ = false;
   std::vector<double> lengths_m_;
