@@ -4,13 +4,18 @@
 # and fusion evaluation on synthetic stereo sequences (seeds 9104, 9106, 9110: lever handles, never
 # used in development; development used 101, 1, 7), writes eval/sections/30_stereo.md and
 # eval/figures/stereo_*.png.
-#   eval/run_stereo.sh [BUILD]   (env: STEREO_EVAL_FRAMES=120 STEREO_EVAL_SEEDS=9104,9106,9110)
+# Main rows render the colour images with pixel-area integration (3×3 rays per pixel, adaptive on
+# edges: RenderOptions::supersample); one row set with 1 ray per pixel shows the effect.
+#   eval/run_stereo.sh [BUILD]   (env: STEREO_EVAL_FRAMES=120 STEREO_EVAL_SEEDS=9104,9106,9110
+#                                 STEREO_EVAL_SUPERSAMPLE=3 STEREO_EVAL_COMPARE_SUPERSAMPLE=1)
 set -euo pipefail
 BUILD=${1:-build}
 cd "$(dirname "$0")/.."
 FRAMES=${STEREO_EVAL_FRAMES:-120}
 SEEDS=${STEREO_EVAL_SEEDS:-9104,9106,9110}
 WORK=${STEREO_EVAL_WORK:-out/eval/stereo}
+SS=${STEREO_EVAL_SUPERSAMPLE:-3}
+SS_CMP=${STEREO_EVAL_COMPARE_SUPERSAMPLE:-1}
 mkdir -p "$WORK" eval/sections eval/figures
 # The build's C++17 target ajar_eval_stereo (eval/CMakeLists.txt, built when ViSP is found).
 BIN="$BUILD/eval/ajar_eval_stereo"
@@ -18,7 +23,7 @@ COMPILE="cmake --build $BUILD --target ajar_eval_stereo -j2"
 echo "+ $COMPILE" >&2
 $COMPILE
 [ -x "$BIN" ] || { echo "run_stereo.sh: $BIN was not built (ViSP not found? install libvisp-dev, reconfigure)" >&2; exit 1; }
-RUN="$BIN $WORK --frames $FRAMES --seeds $SEEDS --axis-frames 8"
+RUN="$BIN $WORK --frames $FRAMES --seeds $SEEDS --axis-frames 8 --supersample $SS --compare-supersample $SS_CMP"
 echo "+ $RUN" >&2
 T0=$(date +%s)
 $RUN > "$WORK/stereo_eval.stdout"

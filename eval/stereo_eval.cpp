@@ -90,7 +90,8 @@ Truth GetTruth(const ajar::synth::SynthFrame& f) {
   return t;
 }
 
-ajar::synth::SynthOptions SeqOptions(int frames, std::uint64_t seed, double dmin, double dmax, double noise, bool events) {
+ajar::synth::SynthOptions SeqOptions(int frames, std::uint64_t seed, double dmin, double dmax, double noise, bool events,
+                                     int supersample) {
   ajar::synth::SynthOptions o;
   o.frames = frames;
   o.seed = seed;
@@ -103,6 +104,7 @@ ajar::synth::SynthOptions SeqOptions(int frames, std::uint64_t seed, double dmin
   o.scene.max_distance_m = dmax;
   o.scene.glass_probability = 0.0;
   o.render.image_noise_sigma = noise;
+  o.render.supersample = supersample;  // pixel-area integration of the colour images (1 = centre ray)
   return o;
 }
 
@@ -145,16 +147,24 @@ struct BaselineStats {
 
 int main(int argc, char** argv) {
   if (argc < 2) {
-    std::cerr << "usage: stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N]\n";
+    std::cerr << "usage: stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N] [--supersample N] "
+                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1]\n";
     return 2;
   }
   const fs::path out = argv[1];
   int frames = 120, axis_frames = 8;
+  int supersample = 3, compare_ss = 1;  // main renders N×N rays per pixel; the comparison rows (0 = none)
+  double pixel_sigma = -1;              // < 0: the tracker's default (HandleTrackerOptions::pixel_sigma_px)
+  bool skip_axis = false;
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
     if (k == "--frames") frames = std::stoi(argv[i + 1]);
     else if (k == "--axis-frames") axis_frames = std::stoi(argv[i + 1]);
+    else if (k == "--supersample") supersample = std::stoi(argv[i + 1]);
+    else if (k == "--compare-supersample") compare_ss = std::stoi(argv[i + 1]);
+    else if (k == "--pixel-sigma") pixel_sigma = std::stod(argv[i + 1]);
+    else if (k == "--skip-axis") skip_axis = std::stoi(argv[i + 1]) != 0;
     else if (k == "--seeds") {
       seeds.clear();
       std::stringstream ss(argv[i + 1]);
@@ -175,8 +185,12 @@ int main(int argc, char** argv) {
         "ajar runs the StereoPipeline (tracker + door axis from the first 5 pairs, N_p, task frame) with the hinge side (Γ_R) "
         "and the model offset tip → M_p taken from the scene model (ARMAR takes both from its world model); its times are "
         "per stereo pair (both images) on the frames without the axis step, the baselines' per left image.\n\n";
+  std::vector<int> ss_list = {supersample};
+  if (compare_ss > 0 && compare_ss != supersample) ss_list.push_back(compare_ss);
   struct SeqRow {
     std::uint64_t seed;
+    int ss = 1;
+    std::vector<double> nees_measured, nees_predicted;
     int n, measured = 0, predicted = 0, lost = 0;
     std::vector<double> ip_err, centre_err, mp_err, ms_roi, ms_all, tip_err;
     std::vector<int> reacq;
@@ -185,18 +199,22 @@ int main(int argc, char** argv) {
   std::vector<SeqRow> rows;
   std::vector<double> plot_ours, plot_csrt, plot_kcf, plot_dot;
   std::vector<double> fusion_vis, fusion_force, fusion_fused, fusion_gain, fusion_fused_cov;
+  for (int ss : ss_list)
   for (std::uint64_t seed : seeds) {
-    const auto opt = SeqOptions(frames, seed, 0.7, 1.2, 1.5, true);
+    const bool main_ss = ss == supersample;
+    const auto opt = SeqOptions(frames, seed, 0.7, 1.2, 1.5, true, ss);
     const auto srig = ajar::synth::MakeSynthRig(opt);
     std::vector<ajar::synth::SynthFrame> seq;
     seq.reserve(frames);
     for (int f = 0; f < frames; ++f) seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
-    std::cerr << "seed " << seed << ": rendered " << frames << " frames\n";
+    std::cerr << "seed " << seed << " (supersample " << ss << "): rendered " << frames << " frames\n";
     SeqRow row;
     row.seed = seed;
+    row.ss = ss;
     row.n = frames;
     const Truth t0 = GetTruth(seq[0]);
     ajar::stereo::StereoPipelineOptions po;
+    if (pixel_sigma >= 0) po.tracker.pixel_sigma_px = pixel_sigma;
     po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
     // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
     const auto& tobj = seq[0].truth.objects->front();
@@ -299,7 +317,14 @@ int main(int argc, char** argv) {
         }
         if (tr.mp) row.mp_err.push_back(1000 * (*tr.mp - t.mp).norm());
       }
-      plot_ours.push_back(e_ours);
+      // Covariance consistency: NEES = eᵀ Σ⁻¹ e of M_p (χ²(3): mean 3, 95 % below 7.81).
+      if (tr.mp && tr.position_covariance.trace() > 0 && t.has && t.visible > 0.0) {
+        const Eigen::Vector3d e = *tr.mp - t.mp;
+        const double nees = e.dot(tr.position_covariance.ldlt().solve(e));
+        if (tr.status == "measured" && in_view) row.nees_measured.push_back(nees);
+        else if (tr.status == "predicted") row.nees_predicted.push_back(nees);
+      }
+      if (main_ss) plot_ours.push_back(e_ours);
       // Baselines (frame 0 is the init frame).
       auto run_cv = [&](cv::Ptr<cv::Tracker>& trk, BaselineStats& st, std::vector<double>* plot) {
         if (f == 0) return;
@@ -314,9 +339,9 @@ int main(int argc, char** argv) {
           e = (Eigen::Vector2d(r.x + 0.5 * r.width - 0.5, r.y + 0.5 * r.height - 0.5) - t.box_centre).norm();
           st.err_px.push_back(e);
         }
-        if (plot) plot->push_back(e);
+        if (plot && main_ss) plot->push_back(e);
       };
-      if (f == 0) {
+      if (f == 0 && main_ss) {
         plot_csrt.push_back(NAN);
         plot_kcf.push_back(NAN);
         plot_dot.push_back(NAN);
@@ -342,10 +367,10 @@ int main(int argc, char** argv) {
           e = (Eigen::Vector2d(dot.getCog().get_u(), dot.getCog().get_v()) - t.box_centre).norm();
           row.dot.err_px.push_back(e);
         }
-        plot_dot.push_back(e);
+        if (main_ss) plot_dot.push_back(e);
       }
       // Fusion inputs: vision = tracker M_p; force = a noisy hand trajectory at the truth M_p.
-      if (seed == seeds.front()) {
+      if (seed == seeds.front() && main_ss) {
         const double ts = f / 15.0;
         hand.push_back({ts, t.mp + Eigen::Vector3d(hn(rng), hn(rng), hn(rng))});
         // Force/kinematic estimate: the mean of the last hand samples (the hand holds the handle).
@@ -378,19 +403,34 @@ int main(int argc, char** argv) {
     }
     rows.push_back(std::move(row));
   }
-  md << "| seed | frames | measured / predicted / lost | I_p err px (median, p90) | far-end (tip) err px (median) | blob-centre err px (median) | "
-        "M_p err mm (median, p90) | re-acquired after (frames) | ms/pair ROI (median) | ms/pair all (median) |\n";
-  md << "|---|---|---|---|---|---|---|---|---|---|\n";
+  md << "| seed | rays/pixel | frames | measured / predicted / lost | I_p err px (median, p90) | far-end (tip) err px (median) | blob-centre err px (median) | "
+        "M_p err mm (median, p90) | re-acquired after (frames) | ms/pair ROI (median) | ms/pair all (median) | M_p NEES measured (mean, median; in 95 %) | NEES predicted (mean, median; in 95 %) |\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  auto nees_cell = [](const std::vector<double>& v) {
+    if (v.empty()) return std::string("–");
+    int in = 0;
+    for (double x : v) in += x <= 7.815;
+    return F(Mean(v), 2) + ", " + F(Median(v), 2) + "; " + F(100.0 * in / v.size(), 0) + " %";
+  };
+  std::vector<double> all_nm, all_np;
+  std::map<int, std::vector<double>> mp_by_ss;
+  std::map<int, std::vector<int>> reacq_by_ss;
   std::vector<double> all_ip, all_c, all_mp, all_roi, all_csrt_e, all_kcf_e, all_dot_e, all_csrt_ms, all_kcf_ms, all_dot_ms;
   std::vector<int> all_reacq;
   int csrt_lost = 0, kcf_lost = 0, dot_lost = 0, base_frames = 0;
   for (const auto& r : rows) {
     std::string re;
     for (int x : r.reacq) re += (re.empty() ? "" : ", ") + std::to_string(x);
-    md << "| " << r.seed << " | " << r.n << " | " << r.measured << " / " << r.predicted << " / " << r.lost << " | "
+    mp_by_ss[r.ss].insert(mp_by_ss[r.ss].end(), r.mp_err.begin(), r.mp_err.end());
+    reacq_by_ss[r.ss].insert(reacq_by_ss[r.ss].end(), r.reacq.begin(), r.reacq.end());
+    md << "| " << r.seed << " | " << r.ss << "×" << r.ss << " | " << r.n << " | " << r.measured << " / " << r.predicted << " / " << r.lost << " | "
        << F(Median(r.ip_err), 1) << ", " << F(P90(r.ip_err), 1) << " | " << F(Median(r.tip_err), 1) << " | " << F(Median(r.centre_err), 1) << " | "
        << F(Median(r.mp_err), 1) << ", " << F(P90(r.mp_err), 1) << " | " << (re.empty() ? "–" : re) << " | "
-       << F(Median(r.ms_roi), 3) << " | " << F(Median(r.ms_all), 3) << " |\n";
+       << F(Median(r.ms_roi), 3) << " | " << F(Median(r.ms_all), 3) << " | " << nees_cell(r.nees_measured) << " | "
+       << nees_cell(r.nees_predicted) << " |\n";
+    if (r.ss != supersample) continue;  // the aggregates below: main rows only
+    all_nm.insert(all_nm.end(), r.nees_measured.begin(), r.nees_measured.end());
+    all_np.insert(all_np.end(), r.nees_predicted.begin(), r.nees_predicted.end());
     all_ip.insert(all_ip.end(), r.ip_err.begin(), r.ip_err.end());
     all_c.insert(all_c.end(), r.centre_err.begin(), r.centre_err.end());
     all_mp.insert(all_mp.end(), r.mp_err.begin(), r.mp_err.end());
@@ -407,6 +447,16 @@ int main(int argc, char** argv) {
     dot_lost += r.dot.lost;
     base_frames += r.csrt.frames;
   }
+  md << "\nRows with " << supersample << "×" << supersample << " rays per pixel are the main result (pixel-area "
+        "integration, `--supersample " << supersample << "`); ";
+  for (const auto& [k, v] : mp_by_ss) md << k << "×" << k << ": M_p median " << F(Median(v), 1) << " mm; ";
+  md << "aggregates and baselines below use the main rows. M_p covariance (tracker: pixel σ "
+     << (pixel_sigma >= 0 ? pixel_sigma : ajar::stereo::HandleTrackerOptions{}.pixel_sigma_px)
+     << " px per end coordinate propagated through the triangulation, + 2 mm isotropic; predicted: + 5 mm per frame): "
+        "NEES over measured in-view frames mean " << F(Mean(all_nm), 2) << ", median " << F(Median(all_nm), 2) << " (χ²(3): 3, 2.37), " << nees_cell(all_nm).substr(nees_cell(all_nm).find("; ") + 2)
+     << " inside the 95 % ellipsoid (χ²(3) ≤ 7.81); over predicted frames mean " << F(Mean(all_np), 2) << ", "
+     << (all_np.empty() ? std::string("–") : nees_cell(all_np).substr(nees_cell(all_np).find("; ") + 2)) << " inside "
+        "(consistent: mean 3, 95 %).\n";
   md << "\nSide by side (all sequences; 2D centre error = tracked centre vs the truth box centre on in-view frames "
         "without an event; ajar: the chosen blob's centroid, from a stereo pair):\n\n";
   md << "| tracker | 2D centre err px (median, p90) | frames reported lost / failed | ms per frame (median) |\n|---|---|---|---|\n";
@@ -445,13 +495,16 @@ int main(int argc, char** argv) {
      << " frames of each of the seeds above (door 0–" << "few degrees open), EstimateDoorAxis on each pair with the handle "
         "(I_p = M_p, image area) from the truth and the hinge side auto, so the axis step is measured alone. Errors: hinge direction (°), hinge position = distance between the estimated and the true "
         "axis at handle height (mm), N_p vs the door's face normal (°), time of EstimateDoorAxis per pair.\n\n";
-  md << "| image noise σ (levels) | pairs | axis found (hinge side correct) | direction err ° (median, p90) | position err mm (median, p90) | "
-        "N_p err ° (median, p90) | ms/pair (median) |\n|---|---|---|---|---|---|---|\n";
+  md << "| image noise σ (levels) | rays/pixel | pairs | axis found (hinge side correct) | direction err ° (median, p90) | position err mm (median, p90) | "
+        "N_p err ° (median, p90) | ms/pair (median) |\n|---|---|---|---|---|---|---|---|\n";
+  for (int ss : ss_list)
   for (double noise : {0.5, 1.5, 3.0, 5.0}) {
+    if (skip_axis) break;
+    if (ss != supersample && noise != 1.5) continue;  // the comparison: the default noise only
     std::vector<double> de, pe, ne, ms;
     int pairs = 0, found = 0, sides = 0;
     for (std::uint64_t seed : seeds) {
-      const auto opt = SeqOptions(std::max(axis_frames, 10) * 10, seed, 1.4, 1.6, noise, false);
+      const auto opt = SeqOptions(std::max(axis_frames, 10) * 10, seed, 1.4, 1.6, noise, false, ss);
       const auto srig = ajar::synth::MakeSynthRig(opt);
       for (int f = 0; f < axis_frames; ++f) {
         const auto fr = ajar::synth::RenderSynthFrame(opt, srig, f);
@@ -476,19 +529,18 @@ int main(int argc, char** argv) {
         sides += (ax.hinge_side == t.hinge_side);
       }
     }
-    md << "| " << F(noise, 1) << " | " << pairs << " | " << found << " (" << sides << ") | " << F(Median(de), 2) << ", " << F(P90(de), 2) << " | "
+    md << "| " << F(noise, 1) << " | " << ss << "×" << ss << " | " << pairs << " | " << found << " (" << sides << ") | " << F(Median(de), 2) << ", " << F(P90(de), 2) << " | "
        << F(Median(pe), 1) << ", " << F(P90(pe), 1) << " | " << F(Median(ne), 2) << ", " << F(P90(ne), 2) << " | "
        << F(Median(ms), 1) << " |\n";
-    std::cerr << "axis noise " << noise << " done\n";
+    std::cerr << "axis noise " << noise << " supersample " << ss << " done\n";
   }
   md << "\n(ms: EstimateDoorAxis = line detection in both images + matching + planes + selection + N_p.) "
         "Targets at the default noise 1.5: direction ≤ 1°, position ≤ 10 mm at 1.5 m, N_p ≤ 1.5°, ≤ 50 ms per pair.\n\n"
         "Position: the hinge lies 2.0–2.2 m from the camera here (the handle at 1.5 m), where one pixel of disparity is "
-        "≈ 0.1 m of depth. The renderer casts one ray per pixel without anti-aliasing, so a vertical edge is a step at a "
-        "pixel boundary (x.5) in both views, whatever its true sub-pixel position: on development seed 101, frame 0, the "
-        "leaf edge is found at x = 338.58 (left) and 316.53 (right) against the projected truth 338.31 and 316.91 — a "
-        "disparity error of 0.65 px, 62 mm. Sub-pixel line fitting cannot recover what the image does not hold; slanted "
-        "edges (seeds 1 and 7: 17–28 mm) and the Ceres refinement over pairs of a moving camera do better.\n\n";
+        "≈ 0.1 m of depth. With one ray per pixel (rows 1×1) a vertical edge is a step at a pixel boundary (x.5) in both "
+        "views, whatever its true sub-pixel position (development seed 101, frame 0: disparity error 0.65 px, 62 mm); "
+        "the main rows render with pixel-area integration (" << supersample << "×" << supersample << " rays per pixel, "
+        "adaptive on edges; `RenderOptions::supersample`), so the edge pixels hold the coverage.\n\n";
 
   // ---------------------------------------------------------------- fusion
   md << "### Vision/force task-frame fusion (ARMAR §IV-E)\n\n";
@@ -501,10 +553,11 @@ int main(int argc, char** argv) {
   md << "| force (trajectory) | " << F(Mean(fusion_force), 1) << " | " << F(Median(fusion_force), 1) << " | "
      << F(P90(fusion_force), 1) << " |\n";
   md << "| fused | " << F(Mean(fusion_fused), 1) << " | " << F(Median(fusion_fused), 1) << " | " << F(P90(fusion_fused), 1)
-     << " |\n\n";
+     << " |\n";
   md << "| fused, covariance weights (option) | " << F(Mean(fusion_fused_cov), 1) << " | " << F(Median(fusion_fused_cov), 1) << " | "
      << F(P90(fusion_fused_cov), 1) << " |\n\n";
-  md << "(Covariance mode: vision σ = the tracker's (5 mm measured, + 5 mm per predicted frame), force σ = 8 mm / √(samples).)\n\n";
+  md << "(Covariance mode: vision = the tracker's M_p covariance (end pixels' σ propagated through the triangulation, "
+        "+ 5 mm per predicted frame in quadrature), force σ = 8 mm / √(samples), isotropic.)\n\n";
   md << "Fused (V_g) mean error below both inputs: **"
      << ((Mean(fusion_fused) < Mean(fusion_vis) && Mean(fusion_fused) < Mean(fusion_force)) ? "yes" : "no") << "**; covariance mode: **"
      << ((Mean(fusion_fused_cov) < Mean(fusion_vis) && Mean(fusion_fused_cov) < Mean(fusion_force)) ? "yes" : "no") << "**.\n\n";
