@@ -80,6 +80,16 @@ struct HandleTracker::Measurement {
   std::optional<Eigen::Vector2d> ip_img_right, other_img_right;
   std::optional<Eigen::Vector3d> ip, other;
   double other_radius_m = 0;
+
+  /// The left-image fields from the chosen blob and its interest point (mono and stereo paths).
+  void SetLeftImage(const PowerBlob& blob, const InterestPoint& ip_left) {
+    ip_img = ip_left.ip_px;
+    other_img = ip_left.other_px;
+    centre_img = blob.centroid;
+    half_length_px = 0.5 * (ip_left.other_px - ip_left.ip_px).norm();
+    area_px = blob.area_px;
+    colour = blob.mean_bgr;
+  }
 };
 
 HandleTracker::HandleTracker(Rig rig, HandleTrackerOptions options) : rig_(std::move(rig)), options_(std::move(options)) {
@@ -194,13 +204,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   if (!stereo_ || right.empty()) {
     const PowerBlob& b = out.left_blobs[order.front()];
     out.left_blob = order.front();
-    const InterestPoint ip = BlobInterestPoint(b, options_.gamma_r_img, options_.round_below_eigen_ratio);
-    m.ip_img = ip.ip_px;
-    m.other_img = ip.other_px;
-    m.centre_img = b.centroid;
-    m.half_length_px = 0.5 * (ip.other_px - ip.ip_px).norm();
-    m.area_px = b.area_px;
-    m.colour = b.mean_bgr;
+    m.SetLeftImage(b, BlobInterestPoint(b, options_.gamma_r_img, options_.round_below_eigen_ratio));
     return m;
   }
   // Right search region: the candidate's region moved along the epipolar direction over the depth range.
@@ -257,12 +261,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   const InterestPoint il = BlobInterestPoint(bl, options_.gamma_r_img, options_.round_below_eigen_ratio);
   // Same Γ_R in the right image (near-parallel cameras); make the right axis agree with the left.
   const InterestPoint ir = BlobInterestPoint(br, options_.gamma_r_img, options_.round_below_eigen_ratio);
-  m.ip_img = il.ip_px;
-  m.other_img = il.other_px;
-  m.centre_img = bl.centroid;
-  m.half_length_px = 0.5 * (il.other_px - il.ip_px).norm();
-  m.area_px = bl.area_px;
-  m.colour = bl.mean_bgr;
+  m.SetLeftImage(bl, il);
   // Right-image positions of the two ends: grey-patch matching along the epipolar line around
   // the blob pair's centroid disparity (sub-pixel by a parabola), falling back to the moment ends.
   const Eigen::Vector2d d0 = br.centroid - bl.centroid;
