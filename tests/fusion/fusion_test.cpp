@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
 #include <fstream>
 #include <random>
 
@@ -89,10 +92,94 @@ TEST(Fusion, CovarianceFusionIsInformationWeighted) {
   f.covariance = Eigen::Matrix<double, 6, 6>::Identity() * 3e-4;
   FusionOptions o;
   o.use_covariance = true;
+  o.gate_chi2 = 0;  // 10 cm apart at σ 1–1.7 cm is inconsistent (d² = 25): this tests the weighting alone
   const FusedFrame out = FuseTaskFrames(v, f, o);
   EXPECT_EQ(out.mode, "covariance");
+  EXPECT_FALSE(out.vision_rejected);
+  EXPECT_NEAR(out.mahalanobis_sq, 25.0, 1e-9);
   EXPECT_NEAR(out.pose.position.x(), 0.025, 1e-9);
   EXPECT_NEAR((*out.pose.covariance)(0, 0), 0.75e-4, 1e-12);
+}
+
+// Seeded: random poses, anisotropic random covariances, vision drawn from the truth with its own
+// covariance (consistent) or displaced by 10 σ of the summed covariance (outlier).
+Eigen::Matrix3d RandomSpd(std::mt19937& rng, double sigma_min, double sigma_max) {
+  std::uniform_real_distribution<double> us(sigma_min, sigma_max);
+  const Eigen::Matrix3d R = Eigen::Quaterniond::UnitRandom().toRotationMatrix();
+  const Eigen::Vector3d s(us(rng), us(rng), us(rng));
+  return R * s.cwiseAbs2().asDiagonal() * R.transpose();
+}
+Eigen::Vector3d Draw(std::mt19937& rng, const Eigen::Matrix3d& cov) {
+  std::normal_distribution<double> n(0, 1);
+  const Eigen::Matrix3d L = cov.llt().matrixL();
+  return L * Eigen::Vector3d(n(rng), n(rng), n(rng));
+}
+PoseWithCovariance WithCov(const Eigen::Vector3d& p, const Eigen::Matrix3d& pos_cov) {
+  PoseWithCovariance x;
+  x.position = p;
+  Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Identity() * 1e-2;
+  c.topLeftCorner<3, 3>() = pos_cov;
+  x.covariance = c;
+  return x;
+}
+
+TEST(Fusion, ChiSquareGateRejectsAnOutlierVisionFrame) {
+  std::mt19937 rng(6061);
+  std::srand(6061);  // Eigen's UnitRandom
+  FusionOptions o;
+  o.use_covariance = true;
+  for (int trial = 0; trial < 50; ++trial) {
+    const Eigen::Vector3d truth(0.1 * trial, -0.2, 1.0);
+    const Eigen::Matrix3d Cv = RandomSpd(rng, 0.002, 0.01), Cf = RandomSpd(rng, 0.002, 0.01);
+    const Eigen::Vector3d pf = truth + Draw(rng, Cf);
+    // 10 σ along a random direction of the summed covariance: d² = 100 > 11.34.
+    const Eigen::Vector3d u = Eigen::Vector3d::Random().normalized();
+    const Eigen::Matrix3d L = Eigen::Matrix3d((Cv + Cf).llt().matrixL());
+    const Eigen::Vector3d pv = pf + 10.0 * L * u;
+    const FusedFrame out = FuseTaskFrames(WithCov(pv, Cv), WithCov(pf, Cf), o);
+    EXPECT_TRUE(out.vision_rejected) << trial;
+    EXPECT_NEAR(out.mahalanobis_sq, 100.0, 1e-6) << trial;
+    EXPECT_TRUE(out.pose.position.isApprox(pf)) << trial;
+    EXPECT_DOUBLE_EQ(out.vision_gain, 0.0);
+    // Without the gate the outlier pulls the fused origin away from the force estimate.
+    FusionOptions off = o;
+    off.gate_chi2 = 0;
+    EXPECT_GT((FuseTaskFrames(WithCov(pv, Cv), WithCov(pf, Cf), off).pose.position - pf).norm(), 1e-3) << trial;
+  }
+}
+
+TEST(Fusion, ChiSquareGateFusesConsistentFramesAndShrinksTheCovariance) {
+  std::mt19937 rng(6062);
+  std::srand(6062);
+  FusionOptions o;
+  o.use_covariance = true;
+  const int trials = 400;
+  int rejected = 0;
+  double se_fused = 0, se_v = 0, se_f = 0;
+  for (int trial = 0; trial < trials; ++trial) {
+    const Eigen::Vector3d truth(0.3, 0.01 * trial, 1.2);
+    const Eigen::Matrix3d Cv = RandomSpd(rng, 0.002, 0.01), Cf = RandomSpd(rng, 0.002, 0.01);
+    const Eigen::Vector3d pv = truth + Draw(rng, Cv), pf = truth + Draw(rng, Cf);
+    const FusedFrame out = FuseTaskFrames(WithCov(pv, Cv), WithCov(pf, Cf), o);
+    if (out.vision_rejected) {
+      ++rejected;
+      continue;
+    }
+    ASSERT_TRUE(out.pose.covariance);
+    const Eigen::Matrix3d Cx = out.pose.covariance->topLeftCorner<3, 3>();
+    // Smaller than both in the Loewner order: Cv − Cx and Cf − Cx positive semi-definite.
+    EXPECT_GT(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Cv - Cx).eigenvalues().minCoeff(), 0.0) << trial;
+    EXPECT_GT(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(Cf - Cx).eigenvalues().minCoeff(), 0.0) << trial;
+    EXPECT_GT(out.vision_gain, 0.0);
+    se_fused += (out.pose.position - truth).squaredNorm();
+    se_v += (pv - truth).squaredNorm();
+    se_f += (pf - truth).squaredNorm();
+  }
+  // 99 % gate on consistent pairs: about 1 % rejected (4 of 400; binomial p ≈ 0.99 for <= 12).
+  EXPECT_LE(rejected, 12);
+  // Over the run the fused error is below both inputs'.
+  EXPECT_LT(se_fused, se_v);
+  EXPECT_LT(se_fused, se_f);
 }
 
 TEST(Fusion, ForceFrameFromTrajectory) {

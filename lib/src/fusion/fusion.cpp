@@ -190,6 +190,7 @@ void FusionOptions::Validate() const {
   if (!(full_vision_below_m >= 0)) throw std::invalid_argument("FusionOptions.full_vision_below_m must be >= 0");
   if (!(no_vision_above_m > full_vision_below_m))
     throw std::invalid_argument("FusionOptions.no_vision_above_m must be > full_vision_below_m");
+  if (!(gate_chi2 >= 0)) throw std::invalid_argument("FusionOptions.gate_chi2 must be >= 0 (0 = no gate)");
 }
 
 double VisionGain(double disagreement_m, const FusionOptions& o) {
@@ -215,6 +216,18 @@ FusedFrame FuseTaskFrames(const PoseWithCovariance& vision, const PoseWithCovari
   const Eigen::Matrix3d Rf = force.orientation.normalized().toRotationMatrix();
   if (options.use_covariance && vision.covariance && force.covariance) {
     out.mode = "covariance";
+    const Eigen::Vector3d dp = vision.position - force.position;
+    const Eigen::Matrix3d S = vision.covariance->topLeftCorner<3, 3>() + force.covariance->topLeftCorner<3, 3>();
+    out.mahalanobis_sq = dp.dot(S.ldlt().solve(dp));
+    if (options.gate_chi2 > 0 && !(out.mahalanobis_sq <= options.gate_chi2)) {
+      out.vision_rejected = true;
+      out.pose.position = force.position;
+      out.pose.orientation = force.orientation.normalized();
+      out.pose.covariance = force.covariance;
+      out.vision_gain = 0.0;
+      out.force_gain = 1.0;
+      return out;
+    }
     const Eigen::Matrix<double, 6, 6> Iv = vision.covariance->inverse(), If = force.covariance->inverse();
     const Eigen::Matrix3d Pv = Iv.topLeftCorner<3, 3>(), Pf = If.topLeftCorner<3, 3>();
     const Eigen::Matrix3d Sp = (Pv + Pf).inverse();

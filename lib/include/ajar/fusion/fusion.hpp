@@ -73,8 +73,18 @@ struct FusionOptions {
   double full_vision_below_m = 0.035;  ///< V_g = 1 while |M_p(vision) − origin(force)| is below this
   double no_vision_above_m = 0.070;    ///< V_g = 0 above this; linear in between
   /// Weight by the two estimates' covariances instead of V_g/F_g (beyond the paper) when both
-  /// poses carry one.
+  /// poses carry one. Recommended when both covariances exist (with the χ² gate below): on the
+  /// synthetic development sequences it gave a lower mean position error than V_g and than
+  /// either input (eval/sections/30_stereo.md). Off by default: the default is ARMAR's V_g rule.
   bool use_covariance = false;
+  /// Covariance mode only: chi-square consistency gate on the position disagreement (beyond the
+  /// paper). The vision frame is dropped (fused = force) when the squared Mahalanobis distance
+  /// d² = Δpᵀ (Σv,p + Σf,p)⁻¹ Δp of the two origins exceeds this value; the default is the 99 %
+  /// quantile of χ² with 3 degrees of freedom (11.345), so a consistent pair is rejected 1 % of the
+  /// time. 0 disables the gate.
+  double gate_chi2 = kChi2Dof3Quantile99;
+  /// The 99 % quantile of the χ² distribution with 3 degrees of freedom.
+  static constexpr double kChi2Dof3Quantile99 = 11.3449;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -90,6 +100,10 @@ struct FusedFrame {
   double force_gain = 0.0;      ///< F_g = 1 − V_g
   double disagreement_m = 0.0;  ///< distance between the two origins
   std::string mode;             ///< "gain" | "covariance"
+  /// Covariance mode: squared Mahalanobis distance of the origins under Σv,p + Σf,p (the gate's
+  /// statistic; χ²₃ when both covariances are honest); −1 in gain mode.
+  double mahalanobis_sq = -1.0;
+  bool vision_rejected = false;  ///< covariance mode: the gate dropped the vision frame (fused = force)
 };
 
 /// Re-orthonormalises a 3×3 matrix to the nearest rotation (polar decomposition via SVD, det +1).
@@ -98,7 +112,8 @@ Eigen::Matrix3d NearestRotation(const Eigen::Matrix3d& m);
 /// ARMAR §IV-E fusion: the axes and origins of the vision and force frames multiplied by V_g and
 /// F_g and added, then re-orthonormalised. With `use_covariance` and both covariances present:
 /// positions by inverse-covariance (information) weighting, rotations by the inverse traces of
-/// their rotational blocks, the fused covariance (Σv⁻¹ + Σf⁻¹)⁻¹.
+/// their rotational blocks, the fused covariance (Σv⁻¹ + Σf⁻¹)⁻¹ — unless the χ² gate
+/// (`gate_chi2`) finds the origins inconsistent, then the force frame and its covariance alone.
 FusedFrame FuseTaskFrames(const PoseWithCovariance& vision, const PoseWithCovariance& force,
                           const FusionOptions& options = {});
 
