@@ -198,7 +198,12 @@ int main(int argc, char** argv) {
   };
   std::vector<SeqRow> rows;
   std::vector<double> plot_ours, plot_csrt, plot_kcf, plot_dot;
-  std::vector<double> fusion_vis, fusion_force, fusion_fused, fusion_gain, fusion_fused_cov;
+  // Fusion errors (mm) per seed; the plot shows the first seed.
+  struct FusionRun {
+    std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_full;
+    int rejected = 0;  // by the gate, recommended configuration
+  };
+  std::vector<std::pair<std::uint64_t, FusionRun>> fusion_runs;
   for (int ss : ss_list)
   for (std::uint64_t seed : seeds) {
     const bool main_ss = ss == supersample;
@@ -370,34 +375,69 @@ int main(int argc, char** argv) {
         if (main_ss) plot_dot.push_back(e);
       }
       // Fusion inputs: vision = tracker M_p; force = a noisy hand trajectory at the truth M_p.
-      if (seed == seeds.front() && main_ss) {
+      if (main_ss) {
+        if (fusion_runs.empty() || fusion_runs.back().first != seed) fusion_runs.push_back({seed, FusionRun{}});
+        FusionRun& fr = fusion_runs.back().second;
         const double ts = f / 15.0;
+        constexpr double kHandSigma = 0.008;
         hand.push_back({ts, t.mp + Eigen::Vector3d(hn(rng), hn(rng), hn(rng))});
         // Force/kinematic estimate: the mean of the last hand samples (the hand holds the handle).
         ajar::PoseWithCovariance force, vision;
         Eigen::Vector3d fp = Eigen::Vector3d::Zero();
         const int k0 = std::max(0, static_cast<int>(hand.size()) - 4);
-        for (size_t k = k0; k < hand.size(); ++k) fp += hand[k].p;
-        fp /= static_cast<double>(hand.size() - k0);
+        const double nk = static_cast<double>(hand.size() - k0);
+        double lag_s = 0;
+        for (size_t k = k0; k < hand.size(); ++k) {
+          fp += hand[k].p;
+          lag_s += hand.back().t_s - hand[k].t_s;
+        }
+        fp /= nk;
+        lag_s /= nk;
         force.position = fp;
+        // Hand velocity: least-squares line over the last 8 samples (as TrajectoryTangent).
+        Eigen::Vector3d vel = Eigen::Vector3d::Zero();
+        {
+          const size_t w0 = hand.size() > 8 ? hand.size() - 8 : 0;
+          double tm = 0, stt = 0;
+          Eigen::Vector3d pm = Eigen::Vector3d::Zero(), spt = Eigen::Vector3d::Zero();
+          for (size_t k = w0; k < hand.size(); ++k) tm += hand[k].t_s, pm += hand[k].p;
+          tm /= static_cast<double>(hand.size() - w0);
+          pm /= static_cast<double>(hand.size() - w0);
+          for (size_t k = w0; k < hand.size(); ++k) {
+            stt += (hand[k].t_s - tm) * (hand[k].t_s - tm);
+            spt += (hand[k].t_s - tm) * (hand[k].p - pm);
+          }
+          if (stt > 0) vel = spt / stt;
+        }
         if (tr.mp && t.visible > 0.0) {
           vision.position = *tr.mp;
           const auto fused = ajar::fusion::FuseTaskFrames(vision, force);
-          // Covariance mode: vision's from the tracker (σ grows while predicted), force's from
-          // the hand noise (8 mm per sample, mean of up to 4 samples).
+          // Covariance mode: vision's from the tracker (σ grows while predicted). Force: (a) the
+          // hand noise alone, σ²/n; (b) honest: + the lag of the mean along the velocity,
+          // (|v| · mean age of the samples)² along v (the mean trails the moving handle).
           ajar::PoseWithCovariance vc = vision, fc = force;
           vc.covariance = tr.Covariance();
           Eigen::Matrix<double, 6, 6> fcov = Eigen::Matrix<double, 6, 6>::Identity() * 0.01;
-          fcov.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * (0.008 * 0.008 / static_cast<double>(hand.size() - k0));
+          fcov.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * (kHandSigma * kHandSigma / nk);
           fc.covariance = fcov;
           ajar::fusion::FusionOptions fo;
           fo.use_covariance = true;
-          const auto fused_cov = ajar::fusion::FuseTaskFrames(vc, fc, fo);
-          fusion_fused_cov.push_back(1000 * (fused_cov.pose.position - t.mp).norm());
-          fusion_vis.push_back(1000 * (vision.position - t.mp).norm());
-          fusion_force.push_back(1000 * (force.position - t.mp).norm());
-          fusion_fused.push_back(1000 * (fused.pose.position - t.mp).norm());
-          fusion_gain.push_back(fused.vision_gain);
+          fo.gate_chi2 = 0;
+          const auto f_plain = ajar::fusion::FuseTaskFrames(vc, fc, fo);
+          fo.gate_chi2 = ajar::fusion::FusionOptions::kChi2Dof3Quantile99;
+          const auto f_gate = ajar::fusion::FuseTaskFrames(vc, fc, fo);
+          const Eigen::Vector3d lag = vel * lag_s;
+          fcov.topLeftCorner<3, 3>() += lag * lag.transpose();
+          fc.covariance = fcov;
+          const auto f_full = ajar::fusion::FuseTaskFrames(vc, fc, fo);
+          if (f_gate.vision_rejected) ++fr.rejected;
+          fr.cov_plain.push_back(1000 * (f_plain.pose.position - t.mp).norm());
+          fr.cov_gate.push_back(1000 * (f_gate.pose.position - t.mp).norm());
+          fr.cov_full.push_back(1000 * (f_full.pose.position - t.mp).norm());
+          fr.vis.push_back(1000 * (vision.position - t.mp).norm());
+          fr.force.push_back(1000 * (force.position - t.mp).norm());
+          fr.fused.push_back(1000 * (fused.pose.position - t.mp).norm());
+          fr.gain.push_back(fused.vision_gain);
         }
       }
     }
@@ -544,27 +584,39 @@ int main(int argc, char** argv) {
 
   // ---------------------------------------------------------------- fusion
   md << "### Vision/force task-frame fusion (ARMAR §IV-E)\n\n";
-  md << "Seed " << seeds.front() << ": vision = the tracker's M_p (measured or predicted); force = a simulated hand "
-        "trajectory (truth M_p + 8 mm Gaussian noise per sample, mean of the last 4 samples); fused with V_g "
-        "(1 below 35 mm disagreement, 0 above 70 mm). Position errors vs the truth M_p over the frames where the handle "
-        "is at least partly visible:\n\n";
-  md << "| estimate | mean err mm | median err mm | p90 mm |\n|---|---|---|---|\n";
-  md << "| vision | " << F(Mean(fusion_vis), 1) << " | " << F(Median(fusion_vis), 1) << " | " << F(P90(fusion_vis), 1) << " |\n";
-  md << "| force (trajectory) | " << F(Mean(fusion_force), 1) << " | " << F(Median(fusion_force), 1) << " | "
-     << F(P90(fusion_force), 1) << " |\n";
-  md << "| fused | " << F(Mean(fusion_fused), 1) << " | " << F(Median(fusion_fused), 1) << " | " << F(P90(fusion_fused), 1)
-     << " |\n";
-  md << "| fused, covariance weights (option) | " << F(Mean(fusion_fused_cov), 1) << " | " << F(Median(fusion_fused_cov), 1) << " | "
-     << F(P90(fusion_fused_cov), 1) << " |\n\n";
-  md << "(Covariance mode: vision = the tracker's M_p covariance (end pixels' σ propagated through the triangulation, "
-        "+ 5 mm per predicted frame in quadrature), force σ = 8 mm / √(samples), isotropic.)\n\n";
-  md << "Fused (V_g) mean error below both inputs: **"
-     << ((Mean(fusion_fused) < Mean(fusion_vis) && Mean(fusion_fused) < Mean(fusion_force)) ? "yes" : "no") << "**; covariance mode: **"
-     << ((Mean(fusion_fused_cov) < Mean(fusion_vis) && Mean(fusion_fused_cov) < Mean(fusion_force)) ? "yes" : "no") << "**.\n\n";
+  md << "Each seed: vision = the tracker's M_p (measured or predicted); force = a simulated hand "
+        "trajectory (truth M_p + 8 mm Gaussian noise per sample, 15 Hz, mean of the last 4 samples); fused with V_g "
+        "(ARMAR: 1 below 35 mm disagreement, 0 above 70 mm) or by covariances (option). Position errors vs the truth M_p "
+        "over the frames where the handle is at least partly visible, mm (mean / median / p90):\n\n";
+  md << "| seed | frames | vision | force (trajectory) | fused V_g (ARMAR) | covariance, no gate | **covariance + χ² gate (recommended)** | "
+        "covariance + gate + lag-aware force σ (variant) | vision rejected by the gate (recommended) | recommended below both inputs (mean) |\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|\n";
+  auto mmp = [](const std::vector<double>& v) {
+    return F(Mean(v), 1) + " / " + F(Median(v), 1) + " / " + F(P90(v), 1);
+  };
+  for (const auto& [sd, fr] : fusion_runs) {
+    const bool below = Mean(fr.cov_gate) < Mean(fr.vis) && Mean(fr.cov_gate) < Mean(fr.force);
+    md << "| " << sd << " | " << fr.vis.size() << " | " << mmp(fr.vis) << " | " << mmp(fr.force) << " | " << mmp(fr.fused)
+       << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_full) << " | " << fr.rejected
+       << " | " << (below ? "yes" : "no") << " |\n";
+  }
+  md << "\n(Covariance mode: vision = the tracker's M_p covariance (end pixels' σ propagated through the triangulation, "
+        "+ 5 mm per predicted frame in quadrature); force σ = 8 mm / √(samples), isotropic; lag-aware: + (|v|·τ)² along "
+        "the hand velocity v (least-squares line over the last 8 samples), τ = mean age of the averaged samples. "
+        "Gate: the vision frame is dropped when the squared Mahalanobis distance of the two origins under the summed "
+        "position covariances exceeds the 99 % χ²₃ quantile, 11.34 — `FusionOptions::gate_chi2`. Gate and lag term were "
+        "decided on development seeds 101, 1, 7 (`ajar_eval_stereo OUT --seeds 101,1,7 --compare-supersample 0 --skip-axis 1`), "
+        "not on these: there the gate lowered the covariance-mode mean error on all three and the lag term raised it on all "
+        "three (the lag is a bias, not noise, and more weight on the overconfident vision σ costs more than it gains), so "
+        "the recommended configuration is the gate with the σ/√n force covariance.)\n\n";
+  FusionRun plot_run;
+  if (!fusion_runs.empty()) plot_run = fusion_runs.front().second;
   std::vector<double> g100;
-  for (double g : fusion_gain) g100.push_back(100 * g);
-  Plot(out / "fusion_error.png", "frame", "position error mm (V_g x100 purple)",
-       {{"vision", fusion_vis}, {"force", fusion_force}, {"fused", fusion_fused}, {"V_g*100", g100}, {"fused cov", fusion_fused_cov}}, 100.0);
+  for (double g : plot_run.gain) g100.push_back(100 * g);
+  Plot(out / "fusion_error.png", "seed " + std::to_string(fusion_runs.empty() ? 0 : fusion_runs.front().first) + ": frame",
+       "position error mm (V_g x100 purple)",
+       {{"vision", plot_run.vis}, {"force", plot_run.force}, {"fused V_g", plot_run.fused}, {"V_g*100", g100},
+        {"fused cov+gate", plot_run.cov_gate}}, 100.0);
   md << "![fusion error](figures/stereo_fusion_error.png)\n\n";
   std::ofstream(out / "stereo_eval.md") << md.str();
   std::cout << md.str();
