@@ -49,7 +49,9 @@ struct DetectArgs {
   std::string model, names, layout = "auto", draw;
   std::vector<std::string> classes;
   double threshold = 0.25, nms_iou = 0.45;
-  int max_detections = 100, input_size = 0, threads = 0;
+  int max_detections = 100, input_size = 0, threads = 0, tiles = 1;
+  double tile_overlap = 0.15;
+  std::vector<std::string> tile_classes = {"handle"};
   bool agnostic = false;
 };
 
@@ -69,6 +71,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "Examples:\n"
       "  ajar detect datasets/samples -r --out out/detections.jsonl --draw out/detect\n"
       "  ajar detect photo.jpg --classes handle --threshold 0.4\n"
+      "  ajar detect photo.jpg --tiles 2      # + 2x2 magnified tiles for small handles (5 passes)\n"
       "  ajar detect imgs/ --model yolov8n.onnx --names coco.names --layout yolov8 --input-size 640\n"
       "  ajar detect ../shared/datasets/doordetect/test/images --threshold 0.01 --out test.jsonl");
   AddBatchOptions(*sub, a->batch);
@@ -88,6 +91,17 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   sub->add_option("--input-size", a->input_size, "Network input side in px (0 = from the model)")->capture_default_str();
   sub->add_option("--threads", a->threads, "OpenCV threads (0 = OpenCV default)")->capture_default_str();
   sub->add_option("--draw", a->draw, "Write each image with its boxes drawn to this folder (<stem>.jpg)");
+  sub->add_option("--tiles", a->tiles,
+                  "Also run the network on NxN overlapping tiles and keep their --tile-classes boxes "
+                  "(small handles; 1 + N^2 passes; 1 = off)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 8));
+  sub->add_option("--tile-overlap", a->tile_overlap, "Tile overlap as a fraction of the image side")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 0.9));
+  sub->add_option("--tile-classes", a->tile_classes, "Classes taken from the tiles, comma-separated")
+      ->capture_default_str()
+      ->delimiter(',');
 
   sub->callback([a, &flags, &exit_code] {
     DetectorOptions o;
@@ -101,6 +115,9 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     o.max_detections = a->max_detections;
     o.classes = a->classes;
     o.num_threads = a->threads;
+    o.tiles_per_side = a->tiles;
+    o.tile_overlap = a->tile_overlap;
+    o.tile_classes = a->tile_classes;
     Detector detector(o);  // throws with the file named; main() prints it and exits 2
     if (!flags.quiet) {
       std::cerr << "detect: model " << o.model_path.string() << "\n";
@@ -138,10 +155,10 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       char line[256];
       std::snprintf(line, sizeof(line),
                     "detect: %zu images in %.2f s = %.1f images/s; median %.1f ms per image "
-                    "(pre %.1f, inference %.1f, post %.1f ms) at %dx%d, layout %s\n",
+                    "(pre %.1f, inference %.1f, post %.1f ms) at %dx%d x %d passes, layout %s\n",
                     total_ms.size(), wall_s, total_ms.size() / std::max(wall_s, 1e-9), Median(total_ms),
                     Median(pre_ms), Median(inf_ms), Median(post_ms), detector.input_width(), detector.input_height(),
-                    ToString(detector.layout()).c_str());
+                    a->tiles > 1 ? 1 + a->tiles * a->tiles : 1, ToString(detector.layout()).c_str());
       std::cerr << line;
     }
   });

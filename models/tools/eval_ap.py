@@ -3,7 +3,7 @@
 on a DoorDetect split, run through OpenCV dnn (cv2.dnn.readNetFromONNX), plus the median
 inference time.
 
-  /usr/bin/python3 models/tools/eval_ap.py --split test [--model models/handle_detector.onnx]
+  /usr/bin/python3 models/tools/eval_ap.py --split test [--model models/handle_detector.onnx] [--tiles 2]
 
 Protocol: letterbox (top-left, pad 114), RGB, 1/255; score threshold 0.01; class-aware NMS
 (cv2.dnn.NMSBoxes per class, IoU 0.5); at most 100 detections per image (highest scores).
@@ -80,6 +80,43 @@ def postprocess(out, r, score_thr=0.01, iou=0.5, max_det=100):
     return dets[:max_det]
 
 
+def tile_span(k, n, overlap, extent):
+    """Tile k of n along a side of `extent` px, reaching overlap/2 of the side beyond its 1/n share
+    on each side, clipped (as TileSpan in lib/src/detect/detector.cpp)."""
+    a = int(np.floor((k / n - 0.5 * overlap) * extent))
+    b = int(np.ceil(((k + 1) / n + 0.5 * overlap) * extent))
+    return max(0, a), min(extent, b)
+
+
+def detect_tiled(net, img, size, score_thr=0.01, tiles=1, overlap=0.15, tile_classes=(1,),
+                 iou=0.5, max_det=100):
+    """Full-image pass plus tiles x tiles overlapping tiles (tile passes keep only tile_classes);
+    the candidates of all passes, in original pixels, go through one class-aware NMS
+    (the C++ Detector with DetectorOptions::tiles_per_side)."""
+    H, W = img.shape[:2]
+    views = [(img, 0, 0, None)]
+    for ty in range(tiles if tiles > 1 else 0):
+        for tx in range(tiles):
+            xa, xb = tile_span(tx, tiles, overlap, W)
+            ya, yb = tile_span(ty, tiles, overlap, H)
+            if xb > xa and yb > ya:
+                views.append((img[ya:yb, xa:xb], xa, ya, tile_classes))
+    boxes, scores = [], []
+    for view, ox, oy, keep_cls in views:
+        blob, r = letterbox(view, size)
+        net.setInput(blob, "images")
+        out = net.forward("output")[0]
+        s = out[:, 4:].copy()
+        if keep_cls is not None:
+            mask = np.zeros(s.shape[1], bool)
+            mask[list(keep_cls)] = True
+            s[:, ~mask] = 0
+        boxes.append(out[:, :4] / r + np.array([ox, oy, ox, oy], np.float32))
+        scores.append(s)
+    return postprocess(np.concatenate([np.concatenate(boxes), np.concatenate(scores)], 1), 1.0,
+                       score_thr, iou, max_det)
+
+
 def iou_matrix(a, b):
     a = np.asarray(a, np.float64).reshape(-1, 4)
     b = np.asarray(b, np.float64).reshape(-1, 4)
@@ -153,19 +190,23 @@ def evaluate(all_dets, gts, ncls=4, iou_thr=0.5):
             "images": len(gts)}
 
 
-def run_cv2(model, split, size, score_thr=0.01, threads=2, time_runs=50):
+def run_cv2(model, split, size, score_thr=0.01, threads=2, time_runs=50, tiles=1):
     cv2.setNumThreads(threads)
     net = cv2.dnn.readNetFromONNX(model)
     data = load_split(split)
     dets, gts = [], []
     for ip, gb, gc in data:
         img = cv2.imread(ip)
-        blob, r = letterbox(img, size)
-        net.setInput(blob, "images")
-        out = net.forward("output")[0]
-        dets.append(postprocess(out, r, score_thr))
+        if tiles > 1:
+            dets.append(detect_tiled(net, img, size, score_thr, tiles))
+        else:
+            blob, r = letterbox(img, size)
+            net.setInput(blob, "images")
+            out = net.forward("output")[0]
+            dets.append(postprocess(out, r, score_thr))
         gts.append((gb, gc))
     res = evaluate(dets, gts)
+    res["tiles_per_side"] = tiles
     # timing: net.forward only, on the first image's blob, after 5 warm-up runs
     blob, _ = letterbox(cv2.imread(data[0][0]), size)
     for _ in range(5):
@@ -192,12 +233,14 @@ def main():
     ap.add_argument("--size", type=int, default=0, help="input size (default from sidecar json)")
     ap.add_argument("--score", type=float, default=0.01)
     ap.add_argument("--json", default=None, help="write the result here")
+    ap.add_argument("--tiles", type=int, default=1,
+                    help="also detect handles in TILES x TILES overlapping tiles (1 = full image only)")
     a = ap.parse_args()
     size = a.size
     if not size:
         side = os.path.splitext(a.model)[0] + ".json"
         size = json.load(open(side))["input_size"] if os.path.exists(side) else 416
-    res = run_cv2(a.model, a.split, size, a.score)
+    res = run_cv2(a.model, a.split, size, a.score, tiles=a.tiles)
     print(json.dumps(res, indent=1))
     if a.json:
         json.dump(res, open(a.json, "w"), indent=1)

@@ -526,3 +526,70 @@ TEST(CommittedModel, FindsTheHandlesInTheSampleFrames) {
   ASSERT_GT(frames, 0) << "no labelled handle in " << samples / "truth.jsonl";
   EXPECT_GE(3 * found, frames) << "handle found in " << found << " of " << frames << " sample frames";
 }
+
+// ---------------------------------------------------------------------------------------------
+// Tiled inference (DetectorOptions::tiles_per_side)
+
+namespace {
+// A 256x256 grey image with one 16x16 green "handle" block centred at (centre, centre): in the
+// tiny model's 64-px full-image pass the block is 4 px, a quarter of an 8-px cell at most, so no
+// cell's mean colour turns green enough; a 3x3 tile (~124 px wide) magnifies it 2x (8 px).
+cv::Mat SmallHandleScene(int centre) {
+  cv::Mat img(256, 256, CV_8UC3, cv::Scalar::all(128));
+  cv::rectangle(img, cv::Rect(centre - 8, centre - 8, 16, 16), cv::Scalar(0, 255, 0), cv::FILLED);
+  return img;
+}
+
+bool HandleNear(const std::vector<ajar::Detection>& dets, double cx, double cy, double tol) {
+  for (const auto& d : dets)
+    if (d.class_name == "handle" && std::abs(d.box.Centre().x() - cx) < tol && std::abs(d.box.Centre().y() - cy) < tol)
+      return true;
+  return false;
+}
+}  // namespace
+
+TEST(Tiling, TilesFindASmallHandleTheFullPassMissesAtItsPlaceInTheImage) {
+  std::mt19937 rng(17);
+  std::uniform_int_distribution<int> pos(40, 216);
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.score_threshold = 0.3;
+  int missed_full = 0, found_tiled = 0, trials = 12;
+  for (int t = 0; t < trials; ++t) {
+    const int c = pos(rng);
+    const cv::Mat img = SmallHandleScene(c);
+    o.tiles_per_side = 1;
+    const DetectionResult full = Detector(o).Detect(img);
+    EXPECT_EQ(full.passes, 1);
+    missed_full += !HandleNear(full.detections, c, c, 12.0);
+    o.tiles_per_side = 3;
+    const DetectionResult tiled = Detector(o).Detect(img);
+    EXPECT_EQ(tiled.passes, 10);
+    // boxes from tiles are mapped back into original-image pixels
+    found_tiled += HandleNear(tiled.detections, c, c, 12.0);
+    for (const auto& d : tiled.detections) {
+      EXPECT_GE(d.box.x, 0.0);
+      EXPECT_LE(d.box.x + d.box.w, 256.0 + 1e-9);
+    }
+  }
+  EXPECT_EQ(missed_full, trials) << "the full pass alone should not see a 4-px block";
+  EXPECT_GE(found_tiled, trials - 2) << "the tiles should find the block at its place";
+}
+
+TEST(Tiling, OnlyTileClassesComeFromTheTiles) {
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.score_threshold = 0.3;
+  o.tiles_per_side = 3;
+  o.tile_classes = {"door"};
+  const cv::Mat img = SmallHandleScene(100);
+  EXPECT_FALSE(HandleNear(Detector(o).Detect(img).detections, 100, 100, 12.0));
+  o.tile_classes = {"handle"};
+  EXPECT_TRUE(HandleNear(Detector(o).Detect(img).detections, 100, 100, 12.0));
+  o.tile_classes = {"knocker"};
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+  o.tile_classes = {"handle"};
+  o.tiles_per_side = 0;
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+  o.tiles_per_side = 2;
+  o.tile_overlap = 1.0;
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+}

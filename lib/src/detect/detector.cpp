@@ -11,6 +11,7 @@
 #include <opencv2/dnn.hpp>
 #include <opencv2/imgproc.hpp>
 #include <optional>
+#include <utility>
 #include <sstream>
 #include <stdexcept>
 
@@ -50,6 +51,8 @@ void DetectorOptions::Validate() const {
   if (num_threads < 0) bad("num_threads", std::to_string(num_threads) + " must be >= 0 (0 = OpenCV default)");
   for (const auto& c : classes)
     if (c.empty()) bad("classes", "contains an empty class name");
+  if (tiles_per_side < 1 || tiles_per_side > 8) bad("tiles_per_side", std::to_string(tiles_per_side) + " is not in 1..8 (1 = no tiling)");
+  if (!(tile_overlap >= 0.0 && tile_overlap < 1.0)) bad("tile_overlap", std::to_string(tile_overlap) + " is not in [0, 1)");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -473,6 +476,22 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 // ---------------------------------------------------------------------------------------------
 // Detector
 
+namespace {
+std::string JoinNames(const std::vector<std::string>& names) {
+  std::string all;
+  for (const auto& n : names) all += (all.empty() ? "" : ", ") + n;
+  return all;
+}
+
+/// Tile k (0..n-1) along a side of `extent` pixels: [k/n − overlap/2, (k+1)/n + overlap/2] · extent,
+/// clipped to the image; returns {begin, end}.
+std::pair<int, int> TileSpan(int k, int n, double overlap, int extent) {
+  const double a = (static_cast<double>(k) / n - 0.5 * overlap) * extent;
+  const double b = (static_cast<double>(k + 1) / n + 0.5 * overlap) * extent;
+  return {std::max(0, static_cast<int>(std::floor(a))), std::min(extent, static_cast<int>(std::ceil(b)))};
+}
+}  // namespace
+
 struct Detector::Impl {
   DetectorOptions options;
   cv::dnn::Net net;
@@ -482,6 +501,7 @@ struct Detector::Impl {
   OutputLayout layout = OutputLayout::kAuto;
   std::vector<std::string> names;
   std::vector<bool> class_enabled;
+  std::vector<bool> tile_class_enabled;  ///< classes kept from tile passes
   std::vector<std::string> notes;
 
   cv::Mat Forward(const cv::Mat& blob) {
@@ -624,11 +644,22 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
   for (const auto& c : m.options.classes) {
     const auto it = std::find(m.names.begin(), m.names.end(), c);
     if (it == m.names.end()) {
-      std::string all;
-      for (const auto& n : m.names) all += (all.empty() ? "" : ", ") + n;
-      throw std::invalid_argument("unknown class '" + c + "'; the model has: " + all);
+      throw std::invalid_argument("unknown class '" + c + "'; the model has: " + JoinNames(m.names));
     }
     m.class_enabled[it - m.names.begin()] = true;
+  }
+  m.tile_class_enabled = m.class_enabled;
+  if (m.options.tiles_per_side > 1 && !m.options.tile_classes.empty()) {
+    m.tile_class_enabled.assign(m.names.size(), false);
+    for (const auto& c : m.options.tile_classes) {
+      const auto it = std::find(m.names.begin(), m.names.end(), c);
+      if (it == m.names.end())
+        throw std::invalid_argument("unknown tile class '" + c + "' (DetectorOptions.tile_classes); the model has: " +
+                                    JoinNames(m.names));
+      m.tile_class_enabled[it - m.names.begin()] = m.class_enabled[it - m.names.begin()];
+    }
+    m.notes.push_back("tiling: " + std::to_string(m.options.tiles_per_side) + "x" + std::to_string(m.options.tiles_per_side) +
+                      " tiles + full image, overlap " + std::to_string(m.options.tile_overlap));
   }
 }
 
@@ -652,32 +683,58 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
   r.image_width = bgr.cols;
   r.image_height = bgr.rows;
   r.letterbox = ComputeLetterbox(bgr.cols, bgr.rows, m.input_w, m.input_h);
-  const cv::Mat blob = LetterboxBlob(bgr, r.letterbox);
   r.preprocess_ms = MsSince(t0);
 
-  t0 = std::chrono::steady_clock::now();
-  cv::Mat out;
-  try {
-    out = m.Forward(blob);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(o.model_path.string() + ": forward pass failed: " + e.msg);
+  const double low = o.keep_raw ? std::min(o.score_threshold, o.raw_score_threshold) : o.score_threshold;
+  // All candidates of every pass, boxes in original-image pixels.
+  std::vector<DetectionCandidate> all;
+  auto run_pass = [&](const cv::Mat& view, const Letterbox& lb, int x0, int y0, const std::vector<bool>& enabled) {
+    auto t = std::chrono::steady_clock::now();
+    const cv::Mat blob = LetterboxBlob(view, lb);
+    r.preprocess_ms += MsSince(t);
+    t = std::chrono::steady_clock::now();
+    cv::Mat out;
+    try {
+      out = m.Forward(blob);
+    } catch (const cv::Exception& e) {
+      throw std::runtime_error(o.model_path.string() + ": forward pass failed: " + e.msg);
+    }
+    r.inference_ms += MsSince(t);
+    t = std::chrono::steady_clock::now();
+    const double inv = 1.0 / lb.scale;
+    for (DetectionCandidate c : DecodeOutput(out, m.layout, low, enabled)) {
+      c.x1 = c.x1 * inv + x0;
+      c.x2 = c.x2 * inv + x0;
+      c.y1 = c.y1 * inv + y0;
+      c.y2 = c.y2 * inv + y0;
+      all.push_back(c);
+    }
+    r.postprocess_ms += MsSince(t);
+  };
+  run_pass(bgr, r.letterbox, 0, 0, m.class_enabled);
+  const int n = o.tiles_per_side;
+  for (int ty = 0; n > 1 && ty < n; ++ty) {
+    for (int tx = 0; tx < n; ++tx) {
+      const auto [xa, xb] = TileSpan(tx, n, o.tile_overlap, bgr.cols);
+      const auto [ya, yb] = TileSpan(ty, n, o.tile_overlap, bgr.rows);
+      if (xb - xa < 1 || yb - ya < 1) continue;
+      const cv::Mat tile = bgr(cv::Rect(xa, ya, xb - xa, yb - ya));
+      run_pass(tile, ComputeLetterbox(tile.cols, tile.rows, m.input_w, m.input_h), xa, ya, m.tile_class_enabled);
+      ++r.passes;
+    }
   }
-  r.inference_ms = MsSince(t0);
 
   t0 = std::chrono::steady_clock::now();
-  const double low = o.keep_raw ? std::min(o.score_threshold, o.raw_score_threshold) : o.score_threshold;
-  const std::vector<DetectionCandidate> all = DecodeOutput(out, m.layout, low, m.class_enabled);
   std::vector<DetectionCandidate> cand;
   cand.reserve(all.size());
   for (const auto& c : all)
     if (c.score > o.score_threshold) cand.push_back(c);
   r.candidates = static_cast<int>(cand.size());
 
-  const double inv = 1.0 / r.letterbox.scale;
   const double W = r.image_width, H = r.image_height;
   auto to_detection = [&](const DetectionCandidate& c, Detection& d) {
-    const double x1 = std::clamp(c.x1 * inv, 0.0, W), x2 = std::clamp(c.x2 * inv, 0.0, W);
-    const double y1 = std::clamp(c.y1 * inv, 0.0, H), y2 = std::clamp(c.y2 * inv, 0.0, H);
+    const double x1 = std::clamp(c.x1, 0.0, W), x2 = std::clamp(c.x2, 0.0, W);
+    const double y1 = std::clamp(c.y1, 0.0, H), y2 = std::clamp(c.y2, 0.0, H);
     if (!(x2 > x1 && y2 > y1)) return false;  // outside the image, empty, or NaN
     d.class_name = m.names[c.class_id];
     d.score = c.score;
@@ -713,7 +770,7 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
       if (to_detection(all[i], d)) r.raw.push_back(std::move(d));
     }
   }
-  r.postprocess_ms = MsSince(t0);
+  r.postprocess_ms += MsSince(t0);
   return r;
 }
 

@@ -47,6 +47,18 @@ struct DetectorOptions {
   double raw_score_threshold = 0.01;
   /// OpenCV worker threads (cv::setNumThreads, which is process-wide); 0 = leave OpenCV's default.
   int num_threads = 0;
+  /// Tiled inference for small objects (slicing-aided inference, Akyon et al., ICIP 2022): besides
+  /// the full-image pass the image is cut into tiles_per_side × tiles_per_side overlapping tiles,
+  /// each letterboxed to the network input and so magnified, and the candidates of `tile_classes`
+  /// found in the tiles join the full-image candidates before NMS. DoorDetect handles are ~12×16 px
+  /// at a 512 input; 2×2 tiles give them ~1.4× more pixels. 1 = off. Costs 1 + n² forward passes.
+  int tiles_per_side = 1;
+  /// How far each tile reaches beyond its 1/n share of the image, as a fraction of the image side
+  /// (half on each inner edge), so an object on a tile border is whole in one of the tiles.
+  double tile_overlap = 0.15;
+  /// Classes taken from the tiles (large objects cut by a tile border would give partial boxes);
+  /// empty = all enabled classes. Names unknown to the model are an error when tiling is on.
+  std::vector<std::string> tile_classes = {"handle"};
 
   /// Throws std::invalid_argument naming the first bad field.
   void Validate() const;
@@ -116,7 +128,8 @@ struct DetectionResult {
   int candidates = 0;                 ///< (anchor, class) pairs above score_threshold before NMS
   int image_width = 0, image_height = 0;
   Letterbox letterbox;
-  double preprocess_ms = 0, inference_ms = 0, postprocess_ms = 0;
+  int passes = 1;                     ///< forward passes run (1 + tiles_per_side² with tiling)
+  double preprocess_ms = 0, inference_ms = 0, postprocess_ms = 0;  ///< summed over the passes
   std::vector<std::string> diagnostics;  ///< conversions applied, boxes dropped after clipping
   double TotalMs() const { return preprocess_ms + inference_ms + postprocess_ms; }
 };
