@@ -96,10 +96,36 @@ class Data:
         b = np.concatenate(bs) - np.array([ox, oy, ox, oy], np.float32)
         return canvas[oy:oy + S, ox:ox + S].copy(), b, np.concatenate(cs)
 
-    def sample(self, i, rng, p_mosaic):
-        if rng.random() < p_mosaic:
+    def zoom(self, i, rng, zmin=1.3, zmax=2.6):
+        """Handle-scale zoom: the image magnified zmin..zmax times (relative to the full-image
+        letterbox) and an SxS window cut so that a labelled handle (chosen at random) lies in
+        its central 80 %. DoorDetect handles are ~12x16 px at 512 (median), a size the stride-8
+        level barely resolves; 2x2 tiling at test time lifted val handle AP from 0.250 to 0.341
+        with the 80-min model, so training sees handles at the sizes tiles give them."""
+        S = self.size
+        img, b, c = self.scaled(i, rng.uniform(zmin, zmax))
+        h, w = img.shape[:2]
+        hb = b[c == 1]
+        if len(hb):
+            k = int(rng.integers(len(hb)))
+            cx, cy = 0.5 * (hb[k, 0] + hb[k, 2]), 0.5 * (hb[k, 1] + hb[k, 3])
+            ox = cx - rng.uniform(0.1, 0.9) * S
+            oy = cy - rng.uniform(0.1, 0.9) * S
+        else:
+            ox = rng.uniform(0, max(0, w - S) + 1)
+            oy = rng.uniform(0, max(0, h - S) + 1)
+        ox = int(np.clip(ox, min(0, w - S), max(0, w - S)))
+        oy = int(np.clip(oy, min(0, h - S), max(0, h - S)))
+        canvas = np.full((S, S, 3), 114, np.uint8)
+        return self._paste(canvas, img, b, c, -ox, -oy)
+
+    def sample(self, i, rng, p_mosaic, p_zoom=0.0):
+        u = rng.random()
+        if u < p_mosaic:
             idx = [i] + [int(rng.integers(len(self))) for _ in range(3)]
             img, b, c = self.mosaic(idx, rng)
+        elif u < p_mosaic + p_zoom:
+            img, b, c = self.zoom(i, rng)
         else:
             img, b, c = self.single(i, rng)
         S = self.size
@@ -293,7 +319,9 @@ def main():
     ap.add_argument("--lr", type=float, default=1e-3)
     ap.add_argument("--backbone-lr-mult", type=float, default=0.5)
     ap.add_argument("--wd", type=float, default=0.05)
-    ap.add_argument("--mosaic", type=float, default=0.5)
+    ap.add_argument("--mosaic", type=float, default=0.5, help="probability of a 4-image mosaic")
+    ap.add_argument("--zoom", type=float, default=0.0,
+                    help="probability of a handle-centred 1.3-2.6x zoom window (see Data.zoom)")
     ap.add_argument("--warmup", type=int, default=200)
     ap.add_argument("--eval-every-min", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=0)
@@ -364,7 +392,7 @@ def main():
                 g["lr"] = lr * g["lr_mult"]
             imgs, targets = [], []
             for i in order[bi:bi + a.batch]:
-                im, b, c = train.sample(int(i), rng, a.mosaic)
+                im, b, c = train.sample(int(i), rng, a.mosaic, a.zoom)
                 imgs.append(im)
                 targets.append((torch.from_numpy(b).to(dev), torch.from_numpy(c).to(dev)))
             x = to_tensor(imgs).to(dev)
