@@ -52,6 +52,37 @@ for split in $SPLITS; do
 done
 [ ${#JSONS[@]} -gt 0 ] || skip "no split of $DATA has an images/ folder."
 
+# Tiled inference (DetectorOptions::tiles_per_side): the same model, handles also taken from
+# TILES x TILES overlapping magnified tiles; compared with the full-image pass on every split.
+TILES=${DETECTION_TILES:-2}
+TILE_MD=""
+if [ "$TILES" -gt 1 ]; then
+  TJ=()
+  for split in $SPLITS; do
+    [ -d "$DATA/$split/images" ] || continue
+    run "$AJAR" detect "$DATA/$split/images" --model "$MODEL" --threshold "$THRESH" --nms-iou "$NMS_IOU" \
+      --max-detections "$MAX_DET" --tiles "$TILES" --out "$WORK/${split}_tiles$TILES.jsonl" 2> "$WORK/${split}_tiles$TILES.log" || true
+    run "$EVAL" --detections "$WORK/${split}_tiles$TILES.jsonl" --labels "$DATA/$split/labels" --split "$split" \
+      --operating-threshold "$OPERATING" --json "$WORK/${split}_tiles$TILES.json" --md "$WORK/${split}_tiles$TILES.md" > /dev/null
+    TJ+=("$split" "$WORK/$split.json" "$WORK/$split.log" "$WORK/${split}_tiles$TILES.json" "$WORK/${split}_tiles$TILES.log")
+  done
+  TILE_MD=$(/usr/bin/python3 - "$TILES" "${TJ[@]}" <<'PY'
+import json, re, sys
+n = int(sys.argv[1]); a = sys.argv[2:]
+print(f"| split | passes | door | handle | cabinet_door | refrigerator_door | mAP | handle max recall | recognition | median ms/image (ajar detect) |")
+print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+for i in range(0, len(a), 5):
+    split = a[i]
+    for jf, lf, passes in ((a[i + 1], a[i + 2], 1), (a[i + 3], a[i + 4], 1 + n * n)):
+        j = json.load(open(jf))
+        ap = {c["class"]: c for c in j["classes"]}
+        m = re.search(r"median ([0-9.]+) ms per image", open(lf).read())
+        print(f"| {split} | {passes} | " + " | ".join(f"{ap[c]['ap']:.3f}" for c in ("door", "handle", "cabinet_door", "refrigerator_door"))
+              + f" | **{j['map']:.3f}** | {ap['handle']['max_recall']:.3f} | {j['recognition']['rate']:.3f} | {m.group(1) if m else '?'} |")
+PY
+)
+fi
+
 PLOTS=""
 if /usr/bin/python3 -c "import matplotlib" 2>/dev/null; then
   run /usr/bin/python3 eval/plot_pr.py "${JSONS[@]}" --out-dir "$FIG" > "$WORK/plots.txt"
@@ -140,6 +171,17 @@ MODEL_INFO="\`$MODEL\` ($(du -h "$MODEL" | cut -f1), sha256 $(sha256sum "$MODEL"
   echo
   echo "$TARGETS"
   echo "$SPLIT_MD"
+  if [ -n "$TILE_MD" ]; then
+    echo "### Tiled inference (\`ajar detect --tiles $TILES\`)"
+    echo
+    echo "Full image plus $TILES×$TILES overlapping tiles (overlap 0.15 of the image side), each letterboxed"
+    echo "to the model's input and so magnified; only handle boxes are taken from the tiles, and all"
+    echo "candidates go through one class-aware NMS. Same model, same protocol; the time is the CLI's"
+    echo "median over the split (all passes), taken while this evaluation ran."
+    echo
+    echo "$TILE_MD"
+    echo
+  fi
   echo "### Precision-recall"
   echo
   echo "$PLOTS"
