@@ -23,6 +23,7 @@ void FeatureOptions::Validate() const {
   if (!(min_on_plane_fraction >= 0 && min_on_plane_fraction <= 1))
     throw std::invalid_argument("FeatureOptions.min_on_plane_fraction must be in [0, 1]");
   handle.Validate();
+  image.Validate();
 }
 
 namespace {
@@ -39,7 +40,8 @@ struct Measured {
   std::optional<HandleKind> kind;  // kind measured from the handle's depth pixels
   bool refined = false;            // p1 / p2 from the handle's depth pixels (not the box keypoints)
   std::optional<HandleDepthMeasurement> handle;  // that measurement
-  std::optional<TurnSide> side;                  // turn side measured in depth (when used)
+  std::optional<TurnSide> side;                  // turn side measured in depth or the image (when used)
+  std::optional<HandleImageMeasurement> image;   // the handle measured in the colour image (laser path)
 };
 
 // Makes keypoints for a view (nullopt = constants) and, when given, the door plane (for the kind).
@@ -254,8 +256,8 @@ Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::f
 }
 
 Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& pts, const KeypointFn& make,
-                   const std::function<KeypointParams()>& params, const Box2d& box, const std::optional<Box2d>& front_box,
-                   const HandleContext& hc, const FeatureOptions& o) {
+                   const std::function<KeypointParams()>& params, const KeypointModel& model, const Box2d& box,
+                   const std::optional<Box2d>& front_box, const HandleContext& hc, const FeatureOptions& o) {
   Measured m;
   m.source = "laser";
   if (!in.scan) {
@@ -305,13 +307,51 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
       }
     }
   }
-  const Keypoints kp = KeypointsOnPlane(make, cam, box, door.plane, in.rig->gravity_in_camera, o.view_keypoints);
-  const KeypointParams kpar = params();
-  m.kp = kp;
-  if (const auto cut = BoxTruncation(box, hc.kind(), hc.side, cam.width, cam.height)) {
-    m.reason = "laser: " + *cut;
-    return m;
+  Keypoints kp = KeypointsOnPlane(make, cam, box, door.plane, in.rig->gravity_in_camera, o.view_keypoints);
+  KeypointParams kpar = params();
+  // The handle's silhouette in the colour image against the laser's door plane: p1_img / p2_img,
+  // kind and lever turn side; the box keypoints α β γ where it does not stand out by colour.
+  if (o.handle_from_image && !in.image_bgr.empty()) {
+    const HandleImageMeasurement hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
+                                                           in.rig->gravity_in_camera,
+                                                           o.kind_from_image ? hc.given_kind : std::optional<HandleKind>(hc.kind()),
+                                                           hc.kind(), hc.side,
+                                                           model, o.image);
+    std::optional<KeypointView> view;
+    if (const auto Rh = HandleFrameRotation(door.plane.normal_in_cam, in.rig->gravity_in_camera))
+      view = ViewOf(cam.UnprojectToRay(box.Centre()), *Rh);
+    const double s_abs = view ? std::abs(view->s) : 0.0;
+    const bool use_points = hm.ok && (hm.kind == HandleKind::kLever   ? s_abs <= o.image_lever_max_view_tangent
+                                      : hm.kind == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
+                                                                      : true);
+    if (hm.ok && !use_points) {
+      // The silhouette's kind (and side), the box keypoints' points.
+      const TurnSide sd = hm.side_from_image && o.image.turn_side_from_image ? *hm.side_from_image : hc.side;
+      kp = ComputeKeypoints(box, hm.kind, sd, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt);
+      kpar = model.For(hm.kind);
+      m.kind = hm.kind;
+      if (hm.side_from_image && o.image.turn_side_from_image) m.side = hm.side_from_image;
+    } else if (hm.ok) {
+      kp.p1_img = hm.p1_img;
+      kp.p1_cov_px2 = hm.p1_cov_px2;
+      kp.p2_img = hm.p2_img;
+      kpar = model.For(hm.kind);
+      m.kind = hm.kind;
+      if (hm.side_from_image && o.image.turn_side_from_image) m.side = hm.side_from_image;
+      m.image = hm;
+    } else if (hm.truncated) {
+      m.kp = kp;
+      m.kind = hm.kind;
+      m.reason = "laser: handle: " + hm.reason;
+      return m;
+    }
   }
+  m.kp = kp;
+  if (!m.image)
+    if (const auto cut = BoxTruncation(box, hc.kind(), hc.side, cam.width, cam.height)) {
+      m.reason = "laser: " + *cut;
+      return m;
+    }
   const Eigen::Vector3d ray1 = cam.UnprojectToRay(kp.p1_img);
   const LaserPoint p1 = FuseRayWithScan(ray1, pts, door, L, kpar.offset_m, o.laser);
   if (!p1.ok) {
@@ -397,7 +437,8 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
       if (!m.ok) reasons = m.reason;
     }
     if (!m.ok && try_laser) {
-      m = FromLaser(in, scan_pts, make, params, box, front ? std::optional<Box2d>(front->box) : std::nullopt, hctx, o);
+      m = FromLaser(in, scan_pts, make, params, model, box, front ? std::optional<Box2d>(front->box) : std::nullopt, hctx,
+                    o);
       if (!m.ok) reasons += (reasons.empty() ? "" : "; ") + m.reason;
     }
     if (!try_depth && !try_laser) reasons = "no depth image or laser scan";
@@ -416,7 +457,12 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
       obj.source = m.source;
       obj.status = "measured";
       // Where p1 / p2 came from: the handle's own depth pixels or the box keypoints (α β γ).
-      obj.extra["keypoints_from"] = m.refined ? "handle_depth" : "box";
+      obj.extra["keypoints_from"] = m.refined ? "handle_depth" : (m.image ? "handle_image" : "box");
+      if (m.image) {
+        obj.extra["handle_px"] = m.image->handle_px;
+        obj.extra["kind_from_image"] = m.image->kind_from_image;
+        if (m.image->side_from_image) obj.extra["turn_from_image"] = TurnDirection(*m.image->side_from_image);
+      }
       if (m.handle) {
         obj.extra["handle_standoff_m"] = m.handle->standoff_m;
         obj.extra["handle_thickness_m"] = m.handle->thickness_m;

@@ -13,6 +13,7 @@
 #include "ajar/core/rig.hpp"
 #include "ajar/features/depth_plane.hpp"
 #include "ajar/features/handle_depth.hpp"
+#include "ajar/features/handle_image.hpp"
 #include "ajar/features/keypoints.hpp"
 #include "ajar/features/laser_fusion.hpp"
 
@@ -55,6 +56,23 @@ struct FeatureOptions {
   /// keypoints (α β γ) as the fallback; false = the box keypoints only (the papers' method).
   bool handle_from_depth = true;
   HandleDepthOptions handle;  ///< options of MeasureHandleInDepth()
+  /// Laser: measure p1_img / p2_img (and the kind and lever turn side, when not given) on the
+  /// handle's silhouette in the colour image against the laser's door plane
+  /// (MeasureHandleInImage(); extension of Klingbeil §III-B), with the box keypoints (α β γ) as
+  /// the fallback; false = the box keypoints only (the paper's method).
+  bool handle_from_image = true;
+  HandleImageOptions image;   ///< options of MeasureHandleInImage()
+  /// The silhouette's p1 / p2 are used for levers seen at most this far off the door normal
+  /// (|tan| of the horizontal view angle), for knobs at least this far (seen from the front the
+  /// rosette hides behind the knob and the view-dependent box keypoints do better); elsewhere the
+  /// box keypoints with the silhouette's kind. Chosen on fitting seeds 101–102 (p1_img error by
+  /// view angle against the box keypoints).
+  double image_lever_max_view_tangent = 0.9;
+  /// The kind (when not given) from the silhouette (MeasureHandleInImage) instead of the box's
+  /// metric size on the door plane. Off: on fitting seed 102 it turned 10 of 46 knobs into levers
+  /// (the metric rule: none; seed 101: even).
+  bool kind_from_image = false;
+  double image_knob_min_view_tangent = 0.5;
   /// A mask's plane is taken for the handle's door only when at least this fraction of the box
   /// pixels that are not the handle lie on it (the door around the handle); else the next mask.
   double min_on_plane_fraction = 0.3;
@@ -86,6 +104,7 @@ struct HandleInput {
 struct FeatureInputs {
   const Rig* rig = nullptr;              ///< required; depth is registered to rig->left
   cv::Mat depth_m;                       ///< CV_32F metres, NaN invalid; empty = none
+  cv::Mat image_bgr;                     ///< CV_8UC3 colour image of rig->left (the laser path measures the handle on it); empty = none
   std::optional<LaserScan> scan;         ///< needs rig->laser_from_camera
   std::vector<HandleInput> handles;      ///< handle boxes (after detection / context)
   std::vector<Detection> fronts;         ///< door / cabinet_door / refrigerator_door boxes (turn side, kind)

@@ -1,0 +1,94 @@
+// The handle itself in the colour image (extension of Klingbeil et al. §III-B for the laser
+// path, DESIGN §3.3/§3.4): the pixels of the handle box whose colour differs from the door face
+// around the box are the handle; their silhouette gives the kind (a lever's thin free end against
+// its rosette, a knob's round body, a bar's length), the lever's turn side (the rosette end), and
+// the Klingbeil Table I key points p1 / p2 in the image, back-projected through the door plane
+// (from the laser) at the handle's standoff from the door, instead of the box fractions α β γ.
+#pragma once
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+
+#include "ajar/core/camera.hpp"
+#include "ajar/core/output.hpp"
+#include "ajar/features/door_plane.hpp"
+#include "ajar/features/keypoints.hpp"
+
+namespace ajar::features {
+
+/// Options of MeasureHandleInImage().
+struct HandleImageOptions {
+  /// The door colour: pixels of a ring around the box, from ring_gap_px outside it, ring_width_px
+  /// wide (clipped to the front's box when known), pixels.
+  double ring_gap_px = 2.0;
+  double ring_width_px = 4.0;
+  /// A box pixel is the handle when its CIE Lab distance from the ring's median colour exceeds
+  /// max(min_colour_distance, colour_spread_factor × the ring's 90 % distance quantile) (texture).
+  double min_colour_distance = 14.0;
+  double colour_spread_factor = 1.5;
+  /// The handle pixels' bounding box must cover at least this fraction of the box's width and
+  /// height (else the handle does not stand out by colour: box keypoints), fraction.
+  double min_cover = 0.7;
+  int min_points = 12;  ///< fewer handle pixels → not measured
+  /// A horizontal handle's end is thin when the silhouette's height there (max over the end
+  /// window, `end_window` of its width) is below thin_end_ratio × its 90 % column height: one
+  /// thin end and one thick end = a lever's free end and rosette.
+  double thin_end_ratio = 0.65;
+  double end_window = 0.2;  ///< see thin_end_ratio, fraction of the silhouette's width
+  /// Elongated (length on the door plane > this × height) with no thin end: a bar pull; else a knob.
+  double elongated_ratio = 2.5;
+  /// Vertical on the door plane (height > this × width): a bar pull.
+  double vertical_ratio = 1.5;
+  /// Lever turn side from the silhouette (the thick end) instead of the side given (the door box).
+  bool turn_side_from_image = false;
+  double rosette_standoff_m = 0.008;   ///< the lever rosette's visible face in front of the door, metres
+  double push_point_from_tip_m = 0.02; ///< lever push point p2: this far from the free end along the arm, metres
+  /// When the handle does not stand out by colour, a bar's midpoint and a knob's centre are
+  /// measured on the box as its silhouette (the box's extent is the handle's); levers are not.
+  bool box_as_silhouette = true;
+  double pixel_sigma_px = 0.7;  ///< silhouette edge noise of p1_img, pixels
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// What the colour image shows of one handle.
+struct HandleImageMeasurement {
+  bool ok = false;
+  std::string reason;                    ///< empty when ok
+  HandleKind kind = HandleKind::kLever;  ///< given, or from the silhouette
+  bool kind_from_image = false;          ///< the silhouette decided the kind
+  std::optional<TurnSide> side_from_image;  ///< levers: the rosette end
+  Eigen::Vector2d p1_img = Eigen::Vector2d::Zero();  ///< Table I p1 in the image, pixels
+  std::optional<Eigen::Vector2d> p2_img;             ///< lever push point, pixels
+  Eigen::Matrix2d p1_cov_px2 = Eigen::Matrix2d::Identity();  ///< its uncertainty, pixels²
+  bool vertical = false;          ///< long side up on the door plane
+  bool truncated = false;         ///< not ok because the end that defines p1 lies at the image border
+  bool silhouette_is_box = false; ///< no colour contrast: the box taken as the silhouette (bars, knobs)
+  int handle_px = 0;              ///< pixels taken for the handle
+  double colour_threshold = 0.0;  ///< the Lab distance threshold used
+  double width_m = 0.0, height_m = 0.0;  ///< silhouette extent on the door plane at the standoff, metres
+};
+
+/// Segments the handle in the colour image `bgr` (CV_8UC3) inside `box` against the colour of the
+/// door face around it, and measures p1_img (p2_img for levers) from the silhouette with the door
+/// plane `plane` (handle frame from it and gravity; e.g. the laser's vertical door plane):
+/// lever: the rosette's horizontal centre (its pixels above and below the arm) on the door, moved
+/// the lever's standoff out along the normal, at the height of the arm's centre line; p2
+/// `push_point_from_tip_m` back from the arm's free end (oblique-view end correction); knob: the
+/// silhouette's box centre plus half the image displacement δ of a point moved the standoff out
+/// from the door (the silhouette is the rosette ∪ the knob, δ apart); bar: the midpoint of its two ends back-projected onto the plane at the
+/// standoff. `kind` empty = from the silhouette (one thin end: lever with the axis at the thick
+/// end; else elongated: bar; else knob; vertical: bar); when the silhouette cannot tell, `fallback_kind`.
+/// `standoff_of` gives the handle's standoff from the door per kind (metres). Failures (no
+/// colour contrast, the defining end at the image border: `truncated`) come back with ok = false
+/// and a reason. Throws std::invalid_argument on a wrong image type or bad options.
+HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCamera& camera, const Box2d& box,
+                                            const std::optional<Box2d>& front_box, const DoorPlane& plane,
+                                            const Eigen::Vector3d& gravity_in_camera,
+                                            const std::optional<HandleKind>& kind, HandleKind fallback_kind,
+                                            TurnSide side, const KeypointModel& standoff_of,
+                                            const HandleImageOptions& options = {});
+
+}  // namespace ajar::features

@@ -1,0 +1,377 @@
+#include "ajar/features/handle_image.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+#include <vector>
+
+namespace ajar::features {
+
+void HandleImageOptions::Validate() const {
+  if (!(ring_gap_px >= 0)) throw std::invalid_argument("HandleImageOptions.ring_gap_px must be >= 0");
+  if (!(ring_width_px >= 1)) throw std::invalid_argument("HandleImageOptions.ring_width_px must be >= 1");
+  if (!(min_colour_distance > 0)) throw std::invalid_argument("HandleImageOptions.min_colour_distance must be > 0");
+  if (!(colour_spread_factor >= 0)) throw std::invalid_argument("HandleImageOptions.colour_spread_factor must be >= 0");
+  if (!(min_cover >= 0 && min_cover <= 1)) throw std::invalid_argument("HandleImageOptions.min_cover must be in [0, 1]");
+  if (min_points < 3) throw std::invalid_argument("HandleImageOptions.min_points must be >= 3");
+  if (!(thin_end_ratio > 0 && thin_end_ratio < 1))
+    throw std::invalid_argument("HandleImageOptions.thin_end_ratio must be in (0, 1)");
+  if (!(end_window > 0 && end_window <= 0.5)) throw std::invalid_argument("HandleImageOptions.end_window must be in (0, 0.5]");
+  if (!(elongated_ratio >= 1)) throw std::invalid_argument("HandleImageOptions.elongated_ratio must be >= 1");
+  if (!(vertical_ratio >= 1)) throw std::invalid_argument("HandleImageOptions.vertical_ratio must be >= 1");
+  if (!(rosette_standoff_m >= 0)) throw std::invalid_argument("HandleImageOptions.rosette_standoff_m must be >= 0");
+  if (!(push_point_from_tip_m >= 0)) throw std::invalid_argument("HandleImageOptions.push_point_from_tip_m must be >= 0");
+  if (!(pixel_sigma_px > 0)) throw std::invalid_argument("HandleImageOptions.pixel_sigma_px must be > 0");
+}
+
+namespace {
+
+double Quantile(std::vector<double> v, double q) {
+  if (v.empty()) return 0.0;
+  const auto k = v.begin() + static_cast<std::ptrdiff_t>(std::clamp(q, 0.0, 1.0) * static_cast<double>(v.size() - 1));
+  std::nth_element(v.begin(), k, v.end());
+  return *k;
+}
+
+// Least-squares line y = c0 + c1 x (c1 = 0 with fewer than 2 distinct x).
+std::pair<double, double> FitLine(const std::vector<double>& x, const std::vector<double>& y) {
+  const double n = static_cast<double>(x.size());
+  if (x.empty()) return {0.0, 0.0};
+  double sx = 0, sy = 0, sxx = 0, sxy = 0;
+  for (std::size_t i = 0; i < x.size(); ++i) sx += x[i], sy += y[i], sxx += x[i] * x[i], sxy += x[i] * y[i];
+  const double den = n * sxx - sx * sx;
+  if (x.size() < 2 || std::abs(den) < 1e-9) return {sy / n, 0.0};
+  const double c1 = (n * sxy - sx * sy) / den;
+  return {(sy - c1 * sx) / n, c1};
+}
+
+}  // namespace
+
+HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCamera& cam, const Box2d& box,
+                                            const std::optional<Box2d>& front_box, const DoorPlane& plane,
+                                            const Eigen::Vector3d& gravity_in_camera,
+                                            const std::optional<HandleKind>& kind, HandleKind fallback_kind,
+                                            TurnSide side, const KeypointModel& model, const HandleImageOptions& o) {
+  o.Validate();
+  if (bgr.empty() || bgr.type() != CV_8UC3)
+    throw std::invalid_argument("MeasureHandleInImage: the image must be a non-empty 8-bit BGR image");
+  HandleImageMeasurement m;
+  m.kind = kind ? *kind : fallback_kind;
+  const auto R = HandleFrameRotation(plane.normal_in_cam, gravity_in_camera);
+  if (!R) {
+    m.reason = "the door plane is horizontal (no handle frame)";
+    return m;
+  }
+  const Eigen::Vector3d n = plane.normal_in_cam, ex = R->col(0), ey = R->col(1);
+  // The crop: the box and the ring around it.
+  const double reach = o.ring_gap_px + o.ring_width_px;
+  const int cu0 = std::max(0, static_cast<int>(std::floor(box.x - reach)));
+  const int cu1 = std::min(bgr.cols - 1, static_cast<int>(std::ceil(box.x + box.w + reach)));
+  const int cv0 = std::max(0, static_cast<int>(std::floor(box.y - reach)));
+  const int cv1 = std::min(bgr.rows - 1, static_cast<int>(std::ceil(box.y + box.h + reach)));
+  if (cu1 < cu0 || cv1 < cv0) {
+    m.reason = "the box lies outside the image";
+    return m;
+  }
+  cv::Mat lab;
+  bgr(cv::Rect(cu0, cv0, cu1 - cu0 + 1, cv1 - cv0 + 1)).convertTo(lab, CV_32FC3, 1.0 / 255.0);
+  cv::cvtColor(lab, lab, cv::COLOR_BGR2Lab);
+  auto inside = [&](int u, int v) { return u >= box.x && u <= box.x + box.w && v >= box.y && v <= box.y + box.h; };
+  auto out_dist = [&](int u, int v) {
+    const double dx = std::max({box.x - u, u - (box.x + box.w), 0.0}), dy = std::max({box.y - v, v - (box.y + box.h), 0.0});
+    return std::max(dx, dy);
+  };
+  auto in_front = [&](int u, int v) {
+    return !front_box || (u > front_box->x + 1 && u < front_box->x + front_box->w - 1 && v > front_box->y + 1 &&
+                          v < front_box->y + front_box->h - 1);
+  };
+  // The door colour: per-channel median of the ring (on the front when that leaves enough of it).
+  std::vector<cv::Vec3f> ring, ring_all;
+  for (int v = cv0; v <= cv1; ++v)
+    for (int u = cu0; u <= cu1; ++u) {
+      const double dd = out_dist(u, v);
+      if (dd < o.ring_gap_px || dd > reach) continue;
+      const cv::Vec3f c = lab.at<cv::Vec3f>(v - cv0, u - cu0);
+      ring_all.push_back(c);
+      if (in_front(u, v)) ring.push_back(c);
+    }
+  if (ring.size() < 10) ring = ring_all;
+  if (ring.size() < 10) {
+    m.reason = "no door face around the box (image border)";
+    return m;
+  }
+  cv::Vec3f door;
+  for (int k = 0; k < 3; ++k) {
+    std::vector<double> ch;
+    for (const auto& c : ring) ch.push_back(c[k]);
+    door[k] = static_cast<float>(Quantile(ch, 0.5));
+  }
+  std::vector<double> ring_d;
+  for (const auto& c : ring) ring_d.push_back(cv::norm(c - door));
+  const double tau = std::max(o.min_colour_distance, o.colour_spread_factor * Quantile(ring_d, 0.9));
+  m.colour_threshold = tau;
+  // Handle pixels: in the box and far from the door colour; small specks (texture) dropped.
+  const int bu0 = std::max(0, static_cast<int>(std::ceil(box.x))), bu1 = std::min(bgr.cols - 1, static_cast<int>(std::floor(box.x + box.w)));
+  const int bv0 = std::max(0, static_cast<int>(std::ceil(box.y))), bv1 = std::min(bgr.rows - 1, static_cast<int>(std::floor(box.y + box.h)));
+  if (bu1 < bu0 || bv1 < bv0) {
+    m.reason = "the box holds no pixel";
+    return m;
+  }
+  cv::Mat mask = cv::Mat::zeros(bv1 - bv0 + 1, bu1 - bu0 + 1, CV_8U);
+  for (int v = bv0; v <= bv1; ++v)
+    for (int u = bu0; u <= bu1; ++u)
+      if (inside(u, v) && cv::norm(lab.at<cv::Vec3f>(v - cv0, u - cu0) - door) > tau) mask.at<unsigned char>(v - bv0, u - bu0) = 255;
+  cv::Mat labels, stats, centroids;
+  const int nl = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
+  int largest = 0;
+  for (int l = 1; l < nl; ++l) largest = std::max(largest, stats.at<int>(l, cv::CC_STAT_AREA));
+  std::vector<char> keep(static_cast<std::size_t>(nl), 0);
+  for (int l = 1; l < nl; ++l) keep[static_cast<std::size_t>(l)] = stats.at<int>(l, cv::CC_STAT_AREA) >= std::max(3.0, 0.08 * largest);
+  struct Px {
+    int u, v;
+  };
+  std::vector<Px> px;
+  for (int v = bv0; v <= bv1; ++v)
+    for (int u = bu0; u <= bu1; ++u)
+      if (keep[static_cast<std::size_t>(labels.at<int>(v - bv0, u - bu0))]) px.push_back({u, v});
+  m.handle_px = static_cast<int>(px.size());
+  int u0 = 1 << 30, u1 = -(1 << 30), v0 = 1 << 30, v1 = -(1 << 30);
+  for (const auto& p : px) u0 = std::min(u0, p.u), u1 = std::max(u1, p.u), v0 = std::min(v0, p.v), v1 = std::max(v1, p.v);
+  const bool few = m.handle_px < o.min_points;
+  if (few || u1 - u0 + 1 < o.min_cover * box.w || v1 - v0 + 1 < o.min_cover * box.h) {
+    // No silhouette by colour. A bar's midpoint and a knob's centre need only its extent: the box
+    // itself (with box_as_silhouette); a lever needs its shape.
+    const HandleKind k = kind ? *kind : fallback_kind;
+    if (!o.box_as_silhouette || k == HandleKind::kLever) {
+      m.reason = few ? std::to_string(m.handle_px) + " pixels of the box differ from the door colour (need " +
+                           std::to_string(o.min_points) + "): the handle does not stand out from the door by colour"
+                     : "the handle does not stand out from the door by colour (its pixels cover " +
+                           std::to_string(static_cast<int>(std::lround(100.0 * (u1 - u0 + 1) / std::max(1.0, box.w)))) +
+                           " % x " +
+                           std::to_string(static_cast<int>(std::lround(100.0 * (v1 - v0 + 1) / std::max(1.0, box.h)))) +
+                           " % of the box)";
+      return m;
+    }
+    px.clear();
+    for (int v = bv0; v <= bv1; ++v)
+      for (int u = bu0; u <= bu1; ++u) px.push_back({u, v});
+    u0 = bu0, u1 = bu1, v0 = bv0, v1 = bv1;
+    m.silhouette_is_box = true;
+  }
+  // Column extents (top, bottom) and row extents (left, right) of the silhouette.
+  const int W = u1 - u0 + 1, H = v1 - v0 + 1;
+  std::vector<int> top(W, 1 << 30), bot(W, -(1 << 30)), left(H, 1 << 30), right(H, -(1 << 30));
+  for (const auto& p : px) {
+    const int i = p.u - u0, j = p.v - v0;
+    top[i] = std::min(top[i], p.v), bot[i] = std::max(bot[i], p.v);
+    left[j] = std::min(left[j], p.u), right[j] = std::max(right[j], p.u);
+  }
+  auto col_ext = [&](int i) { return bot[i] >= top[i] ? bot[i] - top[i] + 1.0 : 0.0; };
+  // On the door plane at a standoff: handle-frame (x, y) and the 3D point.
+  auto on_plane = [&](double u, double v, double h) { return IntersectRayPlane(cam.UnprojectToRay({u, v}), plane, h); };
+  const double so_generic = model.For(m.kind).offset_m;
+  {
+    double a0 = 1e9, a1 = -1e9, b0 = 1e9, b1 = -1e9;
+    for (const auto& p : px)
+      for (int k = 0; k < 4; ++k)
+        if (const auto X = on_plane(p.u + ((k & 1) ? 0.5 : -0.5), p.v + ((k & 2) ? 0.5 : -0.5), so_generic)) {
+          a0 = std::min(a0, ex.dot(*X)), a1 = std::max(a1, ex.dot(*X)), b0 = std::min(b0, ey.dot(*X)), b1 = std::max(b1, ey.dot(*X));
+        }
+    if (!(a1 > a0 && b1 > b0)) {
+      m.reason = "the handle pixels do not meet the door plane in front of the camera";
+      return m;
+    }
+    m.width_m = a1 - a0, m.height_m = b1 - b0;
+  }
+  m.vertical = m.height_m > o.vertical_ratio * m.width_m;
+  // Kind and turn side from the silhouette: a thin free end against a thick rosette end is a lever.
+  bool thin0 = false, thin1 = false;
+  std::vector<double> exts;
+  for (int i = 0; i < W; ++i)
+    if (col_ext(i) > 0) exts.push_back(col_ext(i));
+  const double h90 = Quantile(exts, 0.9);
+  {
+    const int nw = std::max(2, static_cast<int>(std::lround(o.end_window * W)));
+    double e0 = 0, e1 = 0;
+    for (int i = 0; i < std::min(nw, W); ++i) e0 = std::max(e0, col_ext(i)), e1 = std::max(e1, col_ext(W - 1 - i));
+    thin0 = e0 < o.thin_end_ratio * h90;
+    thin1 = e1 < o.thin_end_ratio * h90;
+  }
+  if (!kind && !m.silhouette_is_box) {
+    m.kind_from_image = true;
+    if (m.vertical) {
+      m.kind = HandleKind::kBar;
+    } else if (thin0 != thin1 && fallback_kind != HandleKind::kBar) {
+      m.kind = HandleKind::kLever;
+    } else if (!thin0 && !thin1 && m.width_m <= o.elongated_ratio * m.height_m) {
+      m.kind = HandleKind::kKnob;
+    } else {
+      m.kind = fallback_kind == HandleKind::kKnob ? HandleKind::kBar : fallback_kind;
+      m.kind_from_image = false;
+    }
+  }
+  if (m.kind == HandleKind::kLever && !m.vertical && thin0 != thin1) {
+    m.side_from_image = thin1 ? TurnSide::kAxisLeft : TurnSide::kAxisRight;
+    if (o.turn_side_from_image) side = *m.side_from_image;
+  }
+  const KeypointParams kp = model.For(m.kind);
+  const double so = kp.offset_m;
+  const bool at_u0 = u0 <= 0, at_u1 = u1 >= bgr.cols - 1, at_v0 = v0 <= 0, at_v1 = v1 >= bgr.rows - 1;
+  const std::string cut = "handle truncated by the image border (";
+  Eigen::Vector3d p1;
+  double extra_sigma_px = 0.0;  // model part of the p1_img uncertainty along u
+  switch (m.kind) {
+    case HandleKind::kBar: {
+      if (m.vertical ? (at_v0 || at_v1) : (at_u0 || at_u1)) {
+        m.truncated = true;
+        m.reason = cut + "an end of the bar is outside the image, so its midpoint is unknown)";
+        return m;
+      }
+      // Centre line over the middle 60 % (the feet stand near the ends), ends at the silhouette's extremes.
+      std::vector<double> s, c;
+      const int len = m.vertical ? H : W;
+      for (int k = static_cast<int>(0.2 * len); k <= static_cast<int>(0.8 * len); ++k) {
+        if (m.vertical ? right[k] < left[k] : bot[k] < top[k]) continue;
+        s.push_back(k);
+        c.push_back(m.vertical ? 0.5 * (left[k] + right[k]) : 0.5 * (top[k] + bot[k]));
+      }
+      if (s.empty()) {
+        m.reason = "the bar's silhouette has no middle";
+        return m;
+      }
+      const auto [c0, c1] = FitLine(s, c);
+      const double k0 = -0.5, k1 = len - 0.5;
+      const Eigen::Vector2d e0 = m.vertical ? Eigen::Vector2d(c0 + c1 * k0, v0 + k0) : Eigen::Vector2d(u0 + k0, c0 + c1 * k0);
+      const Eigen::Vector2d e1 = m.vertical ? Eigen::Vector2d(c0 + c1 * k1, v0 + k1) : Eigen::Vector2d(u0 + k1, c0 + c1 * k1);
+      const auto E0 = on_plane(e0.x(), e0.y(), so), E1 = on_plane(e1.x(), e1.y(), so);
+      if (!E0 || !E1) {
+        m.reason = "the bar's ends do not meet the door plane";
+        return m;
+      }
+      p1 = 0.5 * (*E0 + *E1);
+      break;
+    }
+    case HandleKind::kKnob: {
+      if (at_u0 || at_u1 || at_v0 || at_v1) {
+        m.truncated = true;
+        m.reason = cut + "knob centre not determined)";
+        return m;
+      }
+      // The view displaces the knob (standoff out) from its rosette (on the door) by δ in the image.
+      const auto A = on_plane(box.Centre().x(), box.Centre().y(), 0.0);
+      if (!A) {
+        m.reason = "the box centre does not meet the door plane";
+        return m;
+      }
+      // The silhouette is the union of the rosette (on the door) and the knob displaced from it by
+      // δ; with their radii alike, its bounding box spans both centres ± r: the knob centre is the
+      // box centre + δ / 2 (rosette hidden behind a larger knob: off by ≤ |δ| / 2).
+      const auto pa = cam.Project(*A), pc = cam.Project(*A + (so - o.rosette_standoff_m) * n);
+      Eigen::Vector2d c(0.5 * (u0 + u1), 0.5 * (v0 + v1));
+      if (pa && pc) {
+        const Eigen::Vector2d delta = *pc - *pa;
+        c += 0.5 * delta;
+        extra_sigma_px = 0.25 * delta.norm();
+      }
+      const double cx = c.x(), cy = c.y();
+      const auto C = on_plane(cx, cy, so);
+      if (!C) {
+        m.reason = "the knob centre does not meet the door plane";
+        return m;
+      }
+      p1 = *C;
+      break;
+    }
+    case HandleKind::kLever: {
+      const double dir = side == TurnSide::kAxisLeft ? 1.0 : -1.0;  // from the axis toward the free end (+u)
+      if (dir > 0 ? at_u0 : at_u1) {
+        m.truncated = true;
+        m.reason = cut + "the lever's axis end is outside the image)";
+        return m;
+      }
+      // The arm: from the free end, the columns no taller than the arm's thickness there (+ 1.5
+      // px); its centre line fitted on them (the rosette's chords start where they are taller).
+      const int nw = std::max(2, static_cast<int>(std::lround(o.end_window * W)));
+      std::vector<double> tip_ext;
+      for (int k = 0; k < std::min(nw, W); ++k)
+        if (const double e = col_ext(dir > 0 ? W - 1 - k : k); e > 0) tip_ext.push_back(e);
+      const double arm_th = Quantile(tip_ext, 0.5);
+      std::vector<double> s, c, th;
+      for (int k = 0; k < W; ++k) {
+        const int i = dir > 0 ? W - 1 - k : k;
+        if (col_ext(i) <= 0) continue;
+        if (col_ext(i) > arm_th + 1.5) break;
+        s.push_back(u0 + i), c.push_back(0.5 * (top[i] + bot[i])), th.push_back(col_ext(i));
+      }
+      if (s.size() < 2 || !(arm_th < o.thin_end_ratio * h90)) {
+        m.reason = "no lever arm in the silhouette (no thin end)";
+        return m;
+      }
+      const auto [c0, c1] = FitLine(s, c);
+      const double arm_half = 0.5 * Quantile(th, 0.5);
+      // The rosette: the pixels above and below the arm's band; its horizontal centre (the arm,
+      // in front of it, hides part of its lower or upper half, so not its vertical centre).
+      int ru0 = 1 << 30, ru1 = -(1 << 30), nr = 0;
+      for (const auto& p : px) {
+        if (std::abs(p.v - (c0 + c1 * p.u)) <= arm_half + 1.0) continue;
+        ru0 = std::min(ru0, p.u), ru1 = std::max(ru1, p.u), ++nr;
+      }
+      if (nr < 4) {
+        m.reason = "no rosette above or below the lever arm";
+        return m;
+      }
+      const double rcu = 0.5 * (ru0 + ru1);
+      const auto A = on_plane(rcu, c0 + c1 * rcu, o.rosette_standoff_m);
+      if (!A) {
+        m.reason = "the rosette does not meet the door plane";
+        return m;
+      }
+      // p1 on the axis at the standoff, at the height of the arm's centre line in the image.
+      {
+        const auto q = cam.Project(*A + (so - o.rosette_standoff_m) * n);
+        if (!q) {
+          m.reason = "the lever axis projects behind the camera";
+          return m;
+        }
+        const auto P = on_plane(q->x(), c0 + c1 * q->x(), so);
+        if (!P) {
+          m.reason = "the lever axis does not meet the door plane";
+          return m;
+        }
+        p1 = *P;
+      }
+      // p2: the free end on the arm's line, corrected for the oblique view (the extreme ray grazes
+      // an end corner r in front of or behind the centre line), push_point_from_tip_m back along x.
+      if (!(dir > 0 ? at_u1 : at_u0)) {
+        const double ut = dir > 0 ? u1 + 0.5 : u0 - 0.5;
+        if (const auto T = on_plane(ut, c0 + c1 * ut, so)) {
+          const Eigen::Vector3d ray = T->normalized();
+          const double r_m = arm_half * T->z() / cam.fx;
+          const double slant = r_m * std::abs(ray.dot(ex)) / std::max(1e-3, -ray.dot(n));
+          const double along = ex.dot(*T) - ex.dot(p1) - dir * slant - dir * o.push_point_from_tip_m;
+          if (along * dir > 0) m.p2_img = cam.Project(p1 + along * ex);
+        }
+      }
+      break;
+    }
+  }
+  const auto p1i = cam.Project(p1);
+  if (!p1i) {
+    m.reason = "the measured p1 lies behind the camera";
+    return m;
+  }
+  m.p1_img = *p1i;
+  // Uncertainty: the silhouette edges, the knob's radius model, and the standoff's spread (which
+  // moves the projected p1 in an oblique view).
+  m.p1_cov_px2 = Eigen::Matrix2d::Identity() * o.pixel_sigma_px * o.pixel_sigma_px;
+  m.p1_cov_px2(0, 0) += extra_sigma_px * extra_sigma_px;
+  if (const auto q = cam.Project(p1 + kp.sigma_offset_m * n)) {
+    const Eigen::Vector2d dq = *q - m.p1_img;
+    m.p1_cov_px2 += dq * dq.transpose();
+  }
+  m.ok = true;
+  return m;
+}
+
+}  // namespace ajar::features

@@ -1,0 +1,234 @@
+// MeasureHandleInImage() and the laser path's use of it on rendered synthetic frames (seeds
+// 311-313 and 321: not the fitting seeds 101-103, not the evaluation seed 5001) and on hand-drawn
+// images (a bar and a lever on a plain door, cut by the image border, without colour contrast).
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <opencv2/imgproc.hpp>
+#include <vector>
+
+#include "ajar/features/handle_image.hpp"
+#include "ajar/features/pipeline.hpp"
+#include "ajar/synth/generator.hpp"
+
+namespace ajar::features {
+namespace {
+
+// A model with the standoffs of the synthetic handles' midrange (lever 5-7 cm, knob 5-6.5 cm, bar 3-5.5 cm).
+KeypointModel Standoffs() {
+  KeypointModel m;
+  KeypointParams p;
+  p.offset_m = 0.06, p.sigma_offset_m = 0.006;
+  m.params[HandleKind::kLever] = p;
+  p.offset_m = 0.057, p.sigma_offset_m = 0.005;
+  m.params[HandleKind::kKnob] = p;
+  p.offset_m = 0.043, p.sigma_offset_m = 0.007;
+  m.params[HandleKind::kBar] = p;
+  return m;
+}
+
+// |tan| of the horizontal angle between the ray to p1 and the door normal.
+double ViewTangent(const Eigen::Vector3d& p1, const DoorPlane& plane, const Eigen::Vector3d& g) {
+  const auto R = HandleFrameRotation(plane.normal_in_cam, g);
+  const Eigen::Vector3d r = p1.normalized();
+  return std::abs(r.dot(R->col(0)) / (-r.dot(plane.normal_in_cam)));
+}
+
+TEST(HandleImage, RenderedHandlesOnTheTruthPlane) {
+  const KeypointModel model = Standoffs();
+  std::vector<double> err_bar, err_lever, err_knob;
+  int cases = 0, measured = 0;
+  for (auto [kind, seed] : {std::pair{synth::SceneKind::kDoor, 311u}, std::pair{synth::SceneKind::kCabinet, 312u},
+                            std::pair{synth::SceneKind::kDrawer, 313u}}) {
+    synth::SynthOptions o;
+    o.frames = 10;
+    o.seed = seed;
+    o.scene.kind = kind;
+    o.sensors = synth::ParseSensors("depth");
+    const synth::SynthRig rig = synth::MakeSynthRig(o);
+    for (int i = 0; i < o.frames; ++i) {
+      const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
+      if (!f.truth.objects || !f.truth.door || !f.truth.door->plane) continue;
+      for (const ObjectResult& t : *f.truth.objects) {
+        if (t.class_name != "handle" || !t.extra.value("target", false) || !t.box || !t.visible || *t.visible < 0.9 ||
+            t.extra.value("truncated", true) || !t.p1_img)
+          continue;
+        const Eigen::Vector4d pl = *f.truth.door->plane;
+        DoorPlane plane;
+        plane.normal_in_cam = pl.head<3>();
+        plane.d_m = pl[3];
+        const HandleKind k = ParseHandleKind(*t.type);
+        const TurnSide side = t.turn && *t.turn == "anticlockwise" ? TurnSide::kAxisRight : TurnSide::kAxisLeft;
+        const double s = ViewTangent(*t.p1, plane, rig.rig.gravity_in_camera);
+        // The pipeline's view limits: levers within tan 0.9, knobs beyond tan 0.5 of the normal.
+        if ((k == HandleKind::kLever && s > 0.9) || (k == HandleKind::kKnob && s < 0.5)) continue;
+        ++cases;
+        const HandleImageMeasurement m = MeasureHandleInImage(f.left.bgr, rig.rig.left, *t.box, std::nullopt, plane,
+                                                              rig.rig.gravity_in_camera, k, k, side, model);
+        if (!m.ok) continue;
+        ++measured;
+        EXPECT_EQ(m.kind, k);
+        const double e = (m.p1_img - *t.p1_img).norm();
+        (k == HandleKind::kBar ? err_bar : k == HandleKind::kLever ? err_lever : err_knob).push_back(e);
+        EXPECT_LT(e, 6.0) << *t.type << " in frame " << i << " of seed " << seed;
+      }
+    }
+  }
+  ASSERT_GE(cases, 15);
+  EXPECT_GE(measured, static_cast<int>(0.8 * cases));
+  auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return v.empty() ? 0.0 : v[v.size() / 2];
+  };
+  std::cout << measured << " of " << cases << " measured; p1_img median error: bar " << median(err_bar) << " px ("
+            << err_bar.size() << "), lever " << median(err_lever) << " px (" << err_lever.size() << "), knob "
+            << median(err_knob) << " px (" << err_knob.size() << ")\n";
+  ASSERT_GE(err_bar.size() + err_lever.size(), 8u);
+  std::vector<double> all = err_bar;
+  all.insert(all.end(), err_lever.begin(), err_lever.end());
+  all.insert(all.end(), err_knob.begin(), err_knob.end());
+  EXPECT_LT(median(all), 1.5);
+}
+
+// A plain door colour with a grey handle drawn on it, the door plane facing the camera.
+struct Drawn {
+  PinholeCamera cam;
+  DoorPlane plane{Eigen::Vector3d(0, 0, -1), 1.5};
+  Eigen::Vector3d g{0, 1, 0};
+  cv::Mat img;
+  Drawn() : img(cam.height, cam.width, CV_8UC3, cv::Scalar(40, 80, 140)) {}
+};
+
+TEST(HandleImage, DrawnBarMidpointTruncationAndNoContrast) {
+  Drawn d;
+  const KeypointModel model = Standoffs();
+  const cv::Rect bar(300, 200, 8, 90);
+  cv::rectangle(d.img, bar, cv::Scalar(190, 190, 195), cv::FILLED);
+  const Box2d box{bar.x - 0.5, bar.y - 0.5, double(bar.width), double(bar.height)};
+  const HandleImageMeasurement m =
+      MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt, HandleKind::kBar, TurnSide::kAxisLeft, model);
+  ASSERT_TRUE(m.ok) << m.reason;
+  EXPECT_EQ(m.kind, HandleKind::kBar);
+  EXPECT_TRUE(m.vertical);
+  EXPECT_EQ(m.handle_px, bar.area());
+  // The midpoint of the two ends on the plane 4.3 cm out: the rect's centre seen from the front (to
+  // within the off-centre perspective of the ends, < 0.3 px here).
+  EXPECT_NEAR(m.p1_img.x(), bar.x + 0.5 * (bar.width - 1), 0.3);
+  EXPECT_NEAR(m.p1_img.y(), bar.y + 0.5 * (bar.height - 1), 0.3);
+
+  // The same bar running off the top of the image: its midpoint is unknown.
+  Drawn d2;
+  const cv::Rect cut(300, 0, 8, 60);
+  cv::rectangle(d2.img, cut, cv::Scalar(190, 190, 195), cv::FILLED);
+  const HandleImageMeasurement t = MeasureHandleInImage(d2.img, d2.cam, Box2d{299.5, -0.5, 8, 60}, std::nullopt, d2.plane,
+                                                        d2.g, std::nullopt, HandleKind::kBar, TurnSide::kAxisLeft, model);
+  EXPECT_FALSE(t.ok);
+  EXPECT_TRUE(t.truncated);
+  EXPECT_NE(t.reason.find("truncated"), std::string::npos);
+
+  // No colour contrast: a lever cannot be measured (box keypoints), a bar's box is its silhouette.
+  Drawn d3;
+  const HandleImageMeasurement lv = MeasureHandleInImage(d3.img, d3.cam, Box2d{299.5, 199.5, 60, 20}, std::nullopt, d3.plane,
+                                                         d3.g, HandleKind::kLever, HandleKind::kLever, TurnSide::kAxisLeft, model);
+  EXPECT_FALSE(lv.ok);
+  EXPECT_FALSE(lv.truncated);
+  EXPECT_NE(lv.reason.find("colour"), std::string::npos);
+  const HandleImageMeasurement bx = MeasureHandleInImage(d3.img, d3.cam, box, std::nullopt, d3.plane, d3.g, HandleKind::kBar,
+                                                         HandleKind::kBar, TurnSide::kAxisLeft, model);
+  ASSERT_TRUE(bx.ok) << bx.reason;
+  EXPECT_TRUE(bx.silhouette_is_box);
+  EXPECT_NEAR(bx.p1_img.y(), bar.y + 0.5 * (bar.height - 1), 0.3);
+}
+
+TEST(HandleImage, DrawnLeverRosetteAndSide) {
+  // A lever seen from the front at the image centre: rosette disc at (320, 240), arm to the right.
+  Drawn d;
+  const KeypointModel model = Standoffs();
+  const cv::Scalar metal(170, 170, 175);
+  cv::circle(d.img, cv::Point(320, 240), 14, metal, cv::FILLED);
+  cv::rectangle(d.img, cv::Rect(315, 235, 70, 11), metal, cv::FILLED);  // arm rows 235-245, centre 240
+  const Box2d box{305.5, 225.5, 80, 30};
+  const HandleImageMeasurement m = MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
+                                                        HandleKind::kLever, TurnSide::kAxisLeft, model);
+  ASSERT_TRUE(m.ok) << m.reason;
+  EXPECT_EQ(m.kind, HandleKind::kLever);
+  ASSERT_TRUE(m.side_from_image);
+  EXPECT_EQ(*m.side_from_image, TurnSide::kAxisLeft);  // the thick end (rosette) on the left
+  // Frontal view near the principal point: p1 (6 cm out on the axis) projects onto the rosette
+  // centre, at the arm's height.
+  EXPECT_NEAR(m.p1_img.x(), 320.0, 1.0);
+  EXPECT_NEAR(m.p1_img.y(), 240.0, 0.6);
+  // The caller's side wrong (axis right): by default no arm at the left end, so not measured (the
+  // pipeline falls back to the box keypoints); with turn_side_from_image the rosette end is used.
+  const HandleImageMeasurement w = MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
+                                                        HandleKind::kLever, TurnSide::kAxisRight, model);
+  EXPECT_FALSE(w.ok);
+  HandleImageOptions o;
+  o.turn_side_from_image = true;
+  const HandleImageMeasurement s = MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
+                                                        HandleKind::kLever, TurnSide::kAxisRight, model, o);
+  ASSERT_TRUE(s.ok) << s.reason;
+  EXPECT_NEAR(s.p1_img.x(), m.p1_img.x(), 1e-9);
+  ASSERT_TRUE(s.p2_img);
+  EXPECT_GT(s.p2_img->x(), 360.0);  // toward the free end (x = 384), 2 cm = 6 px short of it at 1.5 m
+  EXPECT_LT(s.p2_img->x(), 384.0);
+}
+
+TEST(HandleImage, LaserPathOnRenderedFramesUsesTheSilhouette) {
+  synth::SynthOptions o;
+  o.frames = 8;
+  o.seed = 321;
+  o.scene.kind = synth::SceneKind::kCabinet;
+  o.sensors = synth::ParseSensors("depth,laser");
+  const synth::SynthRig rig = synth::MakeSynthRig(o);
+  const KeypointModel model = Standoffs();
+  int from_image = 0, measured = 0;
+  std::vector<double> err_on, err_off;
+  for (int i = 0; i < o.frames; ++i) {
+    const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
+    if (!f.truth.objects || !f.scan) continue;
+    FeatureInputs in;
+    in.rig = &rig.rig;
+    in.scan = f.scan;
+    in.image_bgr = f.left.bgr;
+    const ObjectResult* target = nullptr;
+    for (const ObjectResult& t : *f.truth.objects) {
+      if (t.class_name == "handle" && t.box && t.extra.value("target", false)) {
+        HandleInput h;
+        h.detection = Detection{"handle", 1.0, *t.box};
+        in.handles.push_back(h);
+        target = &t;
+      } else if (t.class_name != "handle" && t.box && t.extra.value("target", false)) {
+        in.fronts.push_back(Detection{t.class_name, 1.0, *t.box});
+      }
+    }
+    if (!target || in.handles.size() != 1) continue;
+    FeatureOptions fo;
+    fo.sensor = SensorMode::kLaser;
+    const FrameFeatures on = ExtractFeatures(in, model, fo);
+    fo.handle_from_image = false;
+    const FrameFeatures off = ExtractFeatures(in, model, fo);
+    const ObjectResult& a = on.objects[0];
+    const ObjectResult& b = off.objects[0];
+    EXPECT_EQ(a.status == "measured", b.status == "measured") << "frame " << i;
+    if (a.status != "measured") continue;
+    ++measured;
+    from_image += a.extra.value("keypoints_from", "") == "handle_image";
+    EXPECT_EQ(b.extra.value("keypoints_from", ""), "box");
+    err_on.push_back((*a.p1 - *target->p1).norm());
+    if (b.p1) err_off.push_back((*b.p1 - *target->p1).norm());
+  }
+  ASSERT_GE(measured, 3);
+  EXPECT_GE(from_image, 1);
+  double mean_on = 0, mean_off = 0;
+  for (double e : err_on) mean_on += e / err_on.size();
+  for (double e : err_off) mean_off += e / err_off.size();
+  std::cout << measured << " laser frames, " << from_image << " from the silhouette: mean p1 error " << 1000 * mean_on
+            << " mm (box keypoints " << 1000 * mean_off << " mm)\n";
+  EXPECT_LT(mean_on, 0.03);
+}
+
+}  // namespace
+}  // namespace ajar::features
