@@ -165,8 +165,8 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
   sub->add_flag("--kmr-mask-only", a->kmr_mask_only,
                 "Depth: only the KMR iiwa mask above the box (no fallback masks below / beside it)");
   sub->add_flag("--box-keypoints", a->box_keypoints,
-                "Depth: p1 / p2 from the box keypoints (alpha, beta, gamma) only, not measured on the handle's own "
-                "depth pixels");
+                "p1 / p2 from the box keypoints (alpha, beta, gamma) only, not measured on the handle's own "
+                "depth pixels (depth) or its silhouette in the colour image (laser)");
   sub->add_flag("--laser-raw-psi", a->laser_raw_psi,
                 "Laser: Klingbeil's Eq. 1 on the raw scan points of the neighbourhood Psi (not on the fitted door line)");
   sub->add_option("--kind-parallax", a->kind_parallax_m,
@@ -181,6 +181,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     opts.view_keypoints = !a->constant_keypoints;
     opts.depth_fallback_masks = !a->kmr_mask_only;
     opts.handle_from_depth = !a->box_keypoints;
+    opts.handle_from_image = !a->box_keypoints;
     opts.laser.psi_on_line = !a->laser_raw_psi;
     opts.kind_parallax_m = a->kind_parallax_m;
     if (!(a->kind_parallax_m > 0)) opts.lever_min_width_m = 0.10;
@@ -215,6 +216,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       r.height = img.rows;
       features::FeatureInputs in;
       in.rig = &rig;
+      in.image_bgr = img;
       if (item.depth) in.depth_m = LoadDepthMetres(*item.depth);
       if (item.scan) in.scan = LoadLaserScan(*item.scan);
       if (detector) {
