@@ -225,3 +225,49 @@ TEST(HandleDepth, PipelineMeasuresTheBarAndRejectsTopSurfaces) {
 
 }  // namespace
 }  // namespace ajar::features
+
+namespace ajar::features {
+namespace {
+
+// Knobs are flattened ellipsoids in the synthetic scenes (and flatter than spheres in general): the
+// profile 0.54 (fitted on fitting seeds 101-102) leaves no z bias on other seeds, the sphere's 2/3 one
+// of about -3 mm (p1 too close to the door).
+TEST(HandleDepth, KnobStandoffWithoutBias) {
+  synth::SynthOptions o;
+  o.frames = 16;
+  o.seed = 331;
+  o.scene.kind = synth::SceneKind::kCabinet;
+  o.sensors = synth::ParseSensors("depth");
+  const synth::SynthRig rig = synth::MakeSynthRig(o);
+  HandleDepthOptions sphere;
+  sphere.knob_profile = 2.0 / 3.0;
+  double sum = 0, sum_sphere = 0;
+  int n = 0;
+  for (int i = 0; i < o.frames; ++i) {
+    const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
+    if (!f.truth.objects || !f.truth.door || !f.truth.door->plane) continue;
+    for (const ObjectResult& t : *f.truth.objects) {
+      if (t.class_name != "handle" || !t.extra.value("target", false) || !t.box || !t.type || *t.type != "knob" ||
+          t.extra.value("truncated", true) || !t.task_frame)
+        continue;
+      const Eigen::Vector4d pl = *f.truth.door->plane;
+      DoorPlane plane;
+      plane.normal_in_cam = pl.head<3>();
+      plane.d_m = pl[3];
+      const auto a = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
+                                          HandleKind::kKnob, TurnSide::kAxisLeft, "cabinet_door");
+      const auto b = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
+                                          HandleKind::kKnob, TurnSide::kAxisLeft, "cabinet_door", sphere);
+      if (!a.ok || !b.ok) continue;
+      const Eigen::Vector3d z = t.task_frame->orientation.toRotationMatrix().col(2);
+      sum += z.dot(a.p1_in_cam - *t.p1), sum_sphere += z.dot(b.p1_in_cam - *t.p1), ++n;
+    }
+  }
+  ASSERT_GE(n, 5);
+  std::cout << n << " knobs: mean z error " << 1000 * sum / n << " mm (sphere profile " << 1000 * sum_sphere / n << " mm)\n";
+  EXPECT_LT(std::abs(sum / n), 0.0015);
+  EXPECT_LT(sum_sphere / n, sum / n);
+}
+
+}  // namespace
+}  // namespace ajar::features

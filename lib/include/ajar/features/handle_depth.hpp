@@ -51,9 +51,11 @@ struct HandleDepthOptions {
   double min_body_window_m = 0.008;  ///< see body_window_sigmas, metres
   /// Mean depth of the visible front of the body below its centre line, as a fraction of the
   /// body's half thickness r (measured across its long side in the image): π/4 for a round bar
-  /// seen from the front (levers, bar pulls), 2/3 for a sphere (knobs).
+  /// seen from the front (levers, bar pulls), 2/3 for a sphere. Knobs are flatter than a sphere
+  /// along the door normal: 2/3 · q for a knob q times as deep as wide; 0.54 (q ≈ 0.81) fitted on
+  /// fitting seeds 101–102, where 2/3 left a −3.2 mm z bias (median over 85 knobs).
   double round_profile = 0.7853981633974483;
-  double knob_profile = 0.6666666666666666;
+  double knob_profile = 0.54;
   /// Uncertainty of that profile (flat bars, flattened knobs), as a fraction of r.
   double profile_sigma = 0.2;
   /// Lever push point p2: this far from the free end of the arm along it, metres.
