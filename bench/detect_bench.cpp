@@ -1,6 +1,7 @@
 // Detector benchmarks (issue 4 target: median <= 30 ms per image at the model's input size through
 // OpenCV dnn). The committed model's cases are skipped with a message when models/ lacks it.
-//   BM_Detect_Committed       whole Detect(): pre + inference + post (counters give each part)
+//   BM_Detect_Committed/T     whole Detect(): pre + inference + post (counters give each part);
+//                             T = tiles_per_side (1 = one pass, 2 = full image + 2x2 tiles)
 //   BM_DnnForward_Committed   baseline: bare cv::dnn setInput + forward of the same blob
 //   BM_Preprocess_640x480     ToBgr8 + LetterboxBlob at 416 (vs blobFromImage, the baseline below)
 //   BM_Postprocess_3549       decode + class-aware NMS of a (1, 3549, 8) output (416 px NanoDet grid)
@@ -52,6 +53,7 @@ void BM_Detect_Committed(benchmark::State& state) {
   ajar::DetectorOptions o;
   o.model_path = kModel;
   o.score_threshold = 0.25;
+  o.tiles_per_side = static_cast<int>(state.range(0));
   ajar::Detector det(o);
   const cv::Mat img = BenchImage();
   double pre = 0, inf = 0, post = 0;
@@ -65,8 +67,9 @@ void BM_Detect_Committed(benchmark::State& state) {
   state.counters["inference_ms"] = inf / n;
   state.counters["post_ms"] = post / n;
   state.counters["input_px"] = det.input_width();
+  state.counters["passes"] = o.tiles_per_side > 1 ? 1 + o.tiles_per_side * o.tiles_per_side : 1;
 }
-BENCHMARK(BM_Detect_Committed)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK(BM_Detect_Committed)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
 
 void BM_DnnForward_Committed(benchmark::State& state) {
   if (!fs::exists(kModel)) {

@@ -109,8 +109,8 @@ except Exception as e:
 rows = ["| case | median | unit | counters |", "|---|---:|---|---|"]
 for x in b["benchmarks"]:
     if x.get("run_type") == "aggregate" and x.get("aggregate_name") == "median":
-        extra = ", ".join(f"{k} {x[k]:.2f}" for k in ("pre_ms", "inference_ms", "post_ms", "input_px") if k in x)
-        rows.append(f"| {x['run_name'].split('/')[0]} | {x['real_time']:.2f} | {x['time_unit']} | {extra} |")
+        extra = ", ".join(f"{k} {x[k]:.2f}" for k in ("pre_ms", "inference_ms", "post_ms", "input_px", "passes") if k in x)
+        rows.append(f"| {x['run_name'].replace('/min_time:2.000', '').replace('/real_time', '')} | {x['real_time']:.2f} | {x['time_unit']} | {extra} |")
     elif x.get("error_occurred"):
         rows.append(f"| {x['name'].split('/')[0]} | skipped | | {x.get('error_message', '')} |")
 ctx = b.get("context", {})
@@ -118,7 +118,7 @@ print("\n".join(rows))
 print()
 print(f"Median of 5 repetitions, wall time (Google Benchmark, {ctx.get('num_cpus', '?')} CPUs, OpenCV dnn CPU backend"
       f" with its default threads); load average before the run: {sys.argv[2]}. Detect = pre + inference + post;"
-      " DnnForward = bare setInput + forward (the baseline); Preprocess = ours vs LetterboxImage + blobFromImage.")
+      " BM_Detect_Committed/2 = with 2x2 tiles (5 passes); DnnForward = bare setInput + forward (the baseline); Preprocess = ours vs LetterboxImage + blobFromImage.")
 PY
 )
   BENCH_CMD="${CMDS[-1]}"
@@ -139,7 +139,7 @@ ms = None
 if os.path.exists(sys.argv[2]):
     try:
         for x in json.load(open(sys.argv[2]))["benchmarks"]:
-            if x.get("run_name", "").startswith("BM_Detect_Committed") and x.get("aggregate_name") == "median":
+            if x.get("run_name", "").startswith("BM_Detect_Committed/1/") and x.get("aggregate_name") == "median":
                 ms = x["real_time"]
     except Exception:
         pass
