@@ -42,6 +42,8 @@ struct HandleImageOptions {
   /// Vertical on the door plane (height > this × width): a bar pull.
   double vertical_ratio = 1.5;
   /// Lever turn side from the silhouette (the thick end) instead of the side given (the door box).
+  /// Off: on fitting seeds 101-102 (truth boxes) it turned 2 levers the door box had right, and
+  /// gained none.
   bool turn_side_from_image = false;
   double rosette_standoff_m = 0.008;   ///< the lever rosette's visible face in front of the door, metres
   double push_point_from_tip_m = 0.02; ///< lever push point p2: this far from the free end along the arm, metres
