@@ -5,6 +5,7 @@
 
 #include "test_util.hpp"
 
+#include <iostream>
 #include <random>
 
 namespace ajar::stereo {
@@ -121,6 +122,53 @@ TEST(Geometry, ArmarTaskFrameIsRightHanded) {
   EXPECT_LT((R.col(2) - Eigen::Vector3d(0, 0, -1)).norm(), 1e-12);
   EXPECT_GT(R.col(0).x(), 0.99);
   EXPECT_FALSE(ArmarTaskFrame({0, 0, 1}, {0, 0, 1}, {0, 0, 2}));
+}
+
+// Seeded property: for random round bars (radius 6–12 mm, 12 cm long, 0.5–2 m away on the optical
+// axis, any orientation whose end face reaches along the image direction, |v·a| >= 0.3), the
+// silhouette extreme of the end (found by brute force over the end face's rim in the pinhole
+// image) is moved toward the axis end: residual below a quarter of the uncorrected error r (the
+// formula is an approximation; see its declaration).
+TEST(Geometry, BarAxisEndFromRimRecoversTheAxisEnd) {
+  std::mt19937 rng(606);
+  std::uniform_real_distribution<double> u(-1.0, 1.0), ur(0.006, 0.012), uz(0.5, 2.0);
+  const double L = 0.12;
+  int tested = 0;
+  double worst = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    const Eigen::Vector3d tip(0.0, 0.0, uz(rng));
+    Eigen::Vector3d a(u(rng), u(rng), u(rng));
+    if (a.norm() < 0.1) continue;
+    a.normalize();
+    const Eigen::Vector3d v = tip.normalized();
+    if (std::abs(v.dot(a)) > std::cos(20.0 * M_PI / 180.0) || std::abs(v.dot(a)) < 0.3) continue;
+    const double r = ur(rng);
+    const Eigen::Vector3d other = tip - L * a;
+    const Eigen::Vector3d e1 = a.unitOrthogonal(), e2 = a.cross(e1);
+    auto proj = [](const Eigen::Vector3d& p) { return Eigen::Vector2d(p.x() / p.z(), p.y() / p.z()); };
+    const Eigen::Vector2d dimg = (proj(tip) - proj(other)).normalized();
+    Eigen::Vector3d best = tip;
+    double best_s = -1e9;
+    for (int k = 0; k < 3600; ++k) {
+      const double th = 2 * M_PI * k / 3600.0;
+      const Eigen::Vector3d p = tip + r * (std::cos(th) * e1 + std::sin(th) * e2);
+      const double s = proj(p).dot(dimg);
+      if (s > best_s) best_s = s, best = p;
+    }
+    EXPECT_NEAR((best - tip).norm(), r, 1e-9);  // the silhouette point is on the rim
+    const Eigen::Vector3d est = BarAxisEndFromRim(other, best, r, Eigen::Vector3d::Zero());
+    const double across = L * std::sqrt(1.0 - v.dot(a) * v.dot(a));
+    EXPECT_LT((est - tip).norm(), 0.25 * r) << "trial " << trial << " across " << across;
+    worst = std::max(worst, (est - tip).norm() / r);
+    ++tested;
+  }
+  EXPECT_GT(tested, 100);
+  std::cout << "BarAxisEndFromRim: " << tested << " bars, worst residual " << worst << " r (uncorrected: r)\n";
+  // Across the viewing ray: moved away from the viewer by r; r = 0: unchanged.
+  EXPECT_LT((BarAxisEndFromRim(Eigen::Vector3d(0.1, 0, 1), Eigen::Vector3d(0, 0, 1), 0.01, Eigen::Vector3d::Zero()) -
+             Eigen::Vector3d(0, 0, 1.01)).norm(), 1e-12);
+  EXPECT_EQ(BarAxisEndFromRim(Eigen::Vector3d(0.1, 0, 1.1), Eigen::Vector3d(0, 0, 1), 0.0, Eigen::Vector3d::Zero()),
+            Eigen::Vector3d(0, 0, 1));
 }
 
 TEST(Geometry, ApertureAngle) {

@@ -199,6 +199,7 @@ TEST(HandleTracker, MidpointCovarianceFollowsTheTriangulation) {
   const Rig rig = test::StereoTestRig();
   HandleTrackerOptions o;
   o.measured_sigma_m = 1e-6;  // propagation alone
+  o.shape_sigma_factor = 0.0;
   o.pixel_sigma_px = 1.0;
   std::mt19937 rng(77);
   std::uniform_real_distribution<double> ux(-0.1, 0.1);

@@ -143,4 +143,15 @@ double LineAngle(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return std::acos(std::clamp(c, 0.0, 1.0));
 }
 
+Eigen::Vector3d BarAxisEndFromRim(const Eigen::Vector3d& other_end, const Eigen::Vector3d& tip_silhouette, double radius_m,
+                                  const Eigen::Vector3d& viewpoint, int side) {
+  const Eigen::Vector3d d = tip_silhouette - other_end, v0 = tip_silhouette - viewpoint;
+  if (!(radius_m > 0) || d.norm() < 1e-12 || v0.norm() < 1e-12) return tip_silhouette;
+  const Eigen::Vector3d a = d.normalized(), v = v0.normalized();
+  const Eigen::Vector3d vperp = v - v.dot(a) * a;
+  if (vperp.norm() < 1e-9) return tip_silhouette;
+  const double sgn = side != 0 ? (side > 0 ? 1.0 : -1.0) : (v.dot(a) >= 0 ? 1.0 : -1.0);
+  return tip_silhouette + sgn * radius_m * vperp.normalized();
+}
+
 }  // namespace ajar::stereo

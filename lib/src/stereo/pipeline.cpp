@@ -1,6 +1,8 @@
 // ARMAR §III-B sequence pipeline. See ajar/stereo/pipeline.hpp.
 #include "ajar/stereo/pipeline.hpp"
 
+#include <Eigen/Eigenvalues>
+#include <cmath>
 #include <stdexcept>
 
 namespace ajar::stereo {
@@ -9,6 +11,10 @@ void StereoPipelineOptions::Validate() const {
   tracker.Validate();
   axis.Validate();
   if (axis_window < 1) throw std::invalid_argument("StereoPipelineOptions.axis_window must be >= 1");
+  if (!(handle_axis_sigma_rad >= 0 && std::isfinite(handle_axis_sigma_rad)))
+    throw std::invalid_argument("StereoPipelineOptions.handle_axis_sigma_rad must be >= 0");
+  if (!(midpoint_model_sigma_m > 0 && std::isfinite(midpoint_model_sigma_m)))
+    throw std::invalid_argument("StereoPipelineOptions.midpoint_model_sigma_m must be > 0");
 }
 
 StereoPipeline::StereoPipeline(Rig rig, StereoPipelineOptions options)
@@ -118,9 +124,21 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
               out.track.far_end = *out.track.far_end - out.track.far_end_radius_m * w;
             }
           }
-          if (out.track.far_end && off && tracker_.options().midpoint_from_far_end) out.track.mp = *out.track.far_end - *off * x;
-          else if (out.track.status == "measured" && out.track.ip && off && !tracker_.options().midpoint_from_far_end)
+          if (out.track.far_end && off && tracker_.options().midpoint_from_far_end) {
+            out.track.mp = *out.track.far_end - *off * x;
+            if (out.track.status == "measured" && out.track.far_end_covariance.trace() > 0) {
+              // Covariance of far_end − off·x: the far end's (pixels through the triangulation),
+              // the direction's error (σ_x across x, times the offset) and the model term.
+              const double sx = *off * options_.handle_axis_sigma_rad, sm = options_.midpoint_model_sigma_m;
+              out.track.position_covariance = out.track.far_end_covariance +
+                                              sx * sx * (Eigen::Matrix3d::Identity() - x * x.transpose()) +
+                                              sm * sm * Eigen::Matrix3d::Identity();
+              out.track.sigma_m = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.track.position_covariance).eigenvalues().maxCoeff());
+              tracker_.RefineLastMidpoint(*out.track.mp, out.track.position_covariance);
+            }
+          } else if (out.track.status == "measured" && out.track.ip && off && !tracker_.options().midpoint_from_far_end) {
             out.track.mp = *out.track.ip + *off * x;
+          }
           out.track.handle_axis = x;
         }
       }

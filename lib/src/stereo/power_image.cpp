@@ -351,6 +351,11 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     // On the main axis through the centroid (the handle's centre line), at the mean projection
     // of the pixels within 1 px of each extreme; pixel centres lie half a pixel inside the boundary.
     double sp = a.smax.x() / std::max(1, a.nmax) + 0.5, sm = a.smin.x() / std::max(1, a.nmin) - 0.5;
+    // Across the axis: the ends lie on the centre line of the blob's own outer quarter at each end
+    // (the lever's centre line at its tip), not on the main axis through the whole blob's centroid,
+    // which the rosette and neck at the other end pull sideways.
+    const double lat_plus = power.ends_on_local_centre_line && a.ntp > 0 ? a.tp / a.ntp : 0.0;
+    const double lat_minus = power.ends_on_local_centre_line && a.ntm > 0 ? a.tm / a.ntm : 0.0;
     if (b.accepted) {
       // Sub-pixel: where the colour-distance profile along lines parallel to the main axis (within
       // ±σ2 of it) crosses half the blob's mean contrast, searched ±1.5 px around each end
@@ -370,11 +375,11 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
         }
         return v;
       };
-      auto refine = [&](double s0, double dir) {
+      auto refine = [&](double s0, double dir, double lateral) {
         double acc_s = 0;
         int cnt = 0;
         const double w = std::max(0.0, std::min(1.0, b.sigma2_px));
-        for (double o : {-w, 0.0, w}) {
+        for (double o : {lateral - w, lateral, lateral + w}) {
           double prev = -1, prev_t = 0;
           for (double t = -1.5; t <= 1.5 + 1e-9; t += 0.25) {
             const double v = dist_at(c + (s0 + dir * t) * e + o * nrm);
@@ -390,8 +395,8 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
         }
         return cnt ? acc_s / cnt : s0;
       };
-      sp = refine(sp, +1.0);
-      sm = refine(sm, -1.0);
+      sp = refine(sp, +1.0, lat_plus);
+      sm = refine(sm, -1.0, lat_minus);
     }
     auto width = [](double t, double t2, int k) {
       if (k < 2) return 0.0;
@@ -400,8 +405,9 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     };
     b.width_plus_px = width(a.tp, a.tp2, a.ntp);
     b.width_minus_px = width(a.tm, a.tm2, a.ntm);
-    b.end_plus = b.centroid + sp * b.main_axis;
-    b.end_minus = b.centroid + sm * b.main_axis;
+    const Eigen::Vector2d across(-b.main_axis.y(), b.main_axis.x());
+    b.end_plus = b.centroid + sp * b.main_axis + lat_plus * across;
+    b.end_minus = b.centroid + sm * b.main_axis + lat_minus * across;
     b.moment_end_plus = b.centroid + std::sqrt(3.0) * b.sigma1_px * b.main_axis;
     b.moment_end_minus = b.centroid - std::sqrt(3.0) * b.sigma1_px * b.main_axis;
   }

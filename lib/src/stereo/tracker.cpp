@@ -32,6 +32,7 @@ void HandleTrackerOptions::Validate() const {
   if (!(sigma_growth_m_per_frame >= 0 && sigma_growth_rad_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.sigma_growth_* must be >= 0");
   if (!(reacquire_area_factor == 0 || reacquire_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.reacquire_area_factor must be 0 or >= 1");
   if (!(reacquire_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_colour_dist must be >= 0");
+  if (!(shape_sigma_factor >= 0 && std::isfinite(shape_sigma_factor))) throw std::invalid_argument("HandleTrackerOptions.shape_sigma_factor must be >= 0");
 }
 
 Eigen::Matrix<double, 6, 6> HandleTrack::Covariance() const {
@@ -79,7 +80,11 @@ struct HandleTracker::Measurement {
   Eigen::Vector3d colour = Eigen::Vector3d::Zero();
   std::optional<Eigen::Vector2d> ip_img_right, other_img_right;
   std::optional<Eigen::Vector3d> ip, other;
-  double other_radius_m = 0;
+  double other_radius_m = 0, other_radius_px = 0;
+  bool rim_corrected = false;  // m.other moved from the silhouette end onto the bar's axis
+  double rim_radius_m = 0;     // the radius used for it
+  int rim_side = 0;            // sign(v·a) of it, kept for the covariance's derivatives
+  double length_raw_m = 0;     // |far end − I_p| of the silhouette ends (before the rim correction)
 
   /// The left-image fields from the chosen blob and its interest point (mono and stereo paths).
   void SetLeftImage(const PowerBlob& blob, const InterestPoint& ip_left) {
@@ -115,12 +120,17 @@ void HandleTracker::Reset() {
   init_region_.reset();
   vel_img_.setZero();
   vel_3d_.setZero();
+  vel_3d_valid_ = false;
   cov_mp_.setZero();
   ip_.reset();
   mp_.reset();
   axis_.reset();
   unmeasured_ = 0;
   lengths_m_.clear();
+  raw_lengths_m_.clear();
+  radii_m_.clear();
+  learned_length_m_.reset();
+  learned_radius_m_.reset();
   areas_px_.clear();
   learned_offset_m_ = options_.midpoint_offset_m;
   learned_area_px_ = 0;
@@ -134,6 +144,11 @@ void HandleTracker::SetGammaR(const Eigen::Vector2d& gamma_r_img) {
 }
 
 std::optional<double> HandleTracker::midpoint_offset_m() const { return learned_offset_m_; }
+
+Eigen::Vector3d HandleTracker::MidBaseline() const {
+  if (!rig_.right_from_left) return Eigen::Vector3d::Zero();
+  return 0.5 * (rig_.right_from_left->inverse().translation());  // left centre = origin
+}
 
 std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& left, const cv::Mat& right,
                                                                  const SearchRegion& region, bool whole_image,
@@ -298,6 +313,18 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   m.other = TriangulateStereo(rig_, il.other_px, other_right);
   if (m.other && m.other->z() > 0)
     m.other_radius_m = 0.5 * (il.other_px == bl.end_plus ? bl.width_plus_px : bl.width_minus_px) * m.other->z() / rig_.left.fx;
+  m.other_radius_px = 0.5 * (il.other_px == bl.end_plus ? bl.width_plus_px : bl.width_minus_px);
+  // Not for blobs across the rows (vertical bars: M_p is the midpoint of both ends).
+  m.rim_corrected = options_.tip_rim_correction && m.ip && m.other && m.other_radius_m > 0 && il.ip_px != il.other_px &&
+                    std::abs(bl.main_axis.y()) <= options_.vertical_blob_axis_y;
+  if (m.ip && m.other) m.length_raw_m = (*m.other - *m.ip).norm();
+  // The bar's radius: the median of the first measurements once learned (a cylinder's image width
+  // does not change with the view; a wider tip means the blob took in the neck or a shadow).
+  m.rim_radius_m = learned_radius_m_.value_or(m.other_radius_m);
+  if (m.rim_corrected) {
+    m.rim_side = (*m.other - MidBaseline()).dot(*m.other - *m.ip) >= 0 ? 1 : -1;
+    m.other = BarAxisEndFromRim(*m.ip, *m.other, m.rim_radius_m, MidBaseline(), m.rim_side);
+  }
   if (!m.ip) {
     out.reason = "triangulation failed";
     return std::nullopt;
@@ -314,8 +341,10 @@ Eigen::Matrix3d HandleTracker::MidpointCovariance(const Measurement& m, const Ha
   auto mp_of = [&](const std::array<Eigen::Vector2d, 4>& px) -> std::optional<Eigen::Vector3d> {
     const auto ip = TriangulateStereo(rig_, px[0], px[1]);
     if (!ip || !has_axis) return ip;
-    const auto ot = TriangulateStereo(rig_, px[2], px[3]);
+    auto ot = TriangulateStereo(rig_, px[2], px[3]);
     if (!ot || (*ot - *ip).norm() < 1e-6) return std::nullopt;
+    if (m.rim_corrected && ot->z() > 0)
+      ot = BarAxisEndFromRim(*ip, *ot, m.rim_radius_m, MidBaseline(), m.rim_side);
     if (out.vertical_bar) return Eigen::Vector3d(0.5 * (*ip + *ot));
     const Eigen::Vector3d axis = (*ot - *ip).normalized();
     return options_.midpoint_from_far_end ? Eigen::Vector3d(*ot - off * axis) : Eigen::Vector3d(*ip + off * axis);
@@ -337,6 +366,42 @@ Eigen::Matrix3d HandleTracker::MidpointCovariance(const Measurement& m, const Ha
   }
   const double s = options_.pixel_sigma_px, f = options_.measured_sigma_m;
   return s * s * jjt + f * f * Eigen::Matrix3d::Identity();
+}
+
+Eigen::Matrix3d HandleTracker::FarEndCovariance(const Measurement& m) const {
+  if (!m.ip || !m.other || !m.ip_img_right || !m.other_img_right) return Eigen::Matrix3d::Zero();
+  auto far_of = [&](const std::array<Eigen::Vector2d, 4>& px) -> std::optional<Eigen::Vector3d> {
+    auto ot = TriangulateStereo(rig_, px[2], px[3]);
+    if (!ot) return std::nullopt;
+    if (m.rim_corrected && ot->z() > 0) {
+      const auto ip = TriangulateStereo(rig_, px[0], px[1]);
+      if (!ip || (*ot - *ip).norm() < 1e-6) return std::nullopt;
+      ot = BarAxisEndFromRim(*ip, *ot, m.rim_radius_m, MidBaseline(), m.rim_side);
+    }
+    return ot;
+  };
+  const std::array<Eigen::Vector2d, 4> px = {m.ip_img, *m.ip_img_right, m.other_img, *m.other_img_right};
+  const double h = 0.25;  // px, central differences
+  Eigen::Matrix3d jjt = Eigen::Matrix3d::Zero();
+  for (int k = 0; k < 4; ++k) {
+    for (int c = 0; c < 2; ++c) {
+      std::array<Eigen::Vector2d, 4> a = px, b = px;
+      a[k][c] += h;
+      b[k][c] -= h;
+      const auto pa = far_of(a), pb = far_of(b);
+      if (!pa || !pb) return Eigen::Matrix3d::Zero();
+      const Eigen::Vector3d j = (*pa - *pb) / (2 * h);
+      jjt += j * j.transpose();
+    }
+  }
+  return options_.pixel_sigma_px * options_.pixel_sigma_px * jjt;
+}
+
+void HandleTracker::RefineLastMidpoint(const Eigen::Vector3d& mp, const Eigen::Matrix3d& covariance) {
+  if (unmeasured_ != 0 || !mp_) return;
+  if (vel_3d_valid_) vel_3d_ += mp - *mp_;  // the velocity was taken from the unrefined M_p of this frame
+  mp_ = mp;
+  cov_mp_ = covariance;
 }
 
 HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_bgr) {
@@ -427,7 +492,8 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     }
     // Velocities only from consecutive measurements.
     vel_img_ = (had && unmeasured_ == 0) ? Eigen::Vector2d(m->ip_img - prev_ip) : Eigen::Vector2d::Zero();
-    vel_3d_ = (had && unmeasured_ == 0 && prev_mp && out.mp) ? Eigen::Vector3d(*out.mp - *prev_mp) : Eigen::Vector3d::Zero();
+    vel_3d_valid_ = had && unmeasured_ == 0 && prev_mp && out.mp;
+    vel_3d_ = vel_3d_valid_ ? Eigen::Vector3d(*out.mp - *prev_mp) : Eigen::Vector3d::Zero();
     ip_img_ = m->ip_img;
     centre_img_ = m->centre_img;
     half_length_px_ = m->half_length_px;
@@ -438,7 +504,34 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     initialised_ = true;
     init_region_.reset();
     unmeasured_ = 0;
+    // The handle's shape, learned over the first measurements: the silhouette length (I_p to far
+    // end) and the far end's radius. A measurement that departs from it has lost or gained part
+    // of the handle (an occluding leaf edge, a merged shadow or neck): its ends moved by about the
+    // departure, which enters the covariance (HandleTrackerOptions::shape_sigma_factor).
+    double shape_sigma = 0;
+    if (m->ip && m->other && m->length_raw_m > 0 && m->other_radius_m > 0) {
+      if (static_cast<int>(raw_lengths_m_.size()) < options_.learn_frames) {
+        raw_lengths_m_.push_back(m->length_raw_m);
+        radii_m_.push_back(m->other_radius_m);
+      }
+      if (static_cast<int>(raw_lengths_m_.size()) >= std::min(3, options_.learn_frames)) {
+        auto median = [](std::vector<double> v) {
+          std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+          return v[v.size() / 2];
+        };
+        learned_length_m_ = median(raw_lengths_m_);
+        learned_radius_m_ = median(radii_m_);
+        const double dl = m->length_raw_m - *learned_length_m_, dr = 2.0 * (m->other_radius_m - *learned_radius_m_);
+        shape_sigma = options_.shape_sigma_factor * std::sqrt(dl * dl + dr * dr);
+      }
+    }
     out.position_covariance = MidpointCovariance(*m, out);
+    out.far_end_covariance = FarEndCovariance(*m);
+    out.shape_sigma_m = shape_sigma;
+    if (shape_sigma > 0) {
+      out.position_covariance += shape_sigma * shape_sigma * Eigen::Matrix3d::Identity();
+      if (out.far_end_covariance.trace() > 0) out.far_end_covariance += shape_sigma * shape_sigma * Eigen::Matrix3d::Identity();
+    }
     cov_mp_ = out.position_covariance;
     out.sigma_m = out.position_covariance.trace() > 0 ? std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.position_covariance).eigenvalues().maxCoeff())
                                                       : options_.measured_sigma_m;

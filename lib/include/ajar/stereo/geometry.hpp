@@ -90,4 +90,22 @@ double LineDistanceAt(const Line3d& a, const Line3d& b, const Eigen::Vector3d& a
 /// Angle (radians, [0, π/2]) between two line directions, sign-free.
 double LineAngle(const Eigen::Vector3d& a, const Eigen::Vector3d& b);
 
+/// The axis end of a round bar (radius `radius_m`, flat end) from the image extreme of its end
+/// (beyond ARMAR §II-C, whose blob ends are silhouette points). The image extreme along the bar's
+/// image direction is a point of the end face's rim in the plane of the viewing ray v (from
+/// `viewpoint`) and the bar axis a = (tip_silhouette − other_end)/|…|, on the side that extends
+/// the image: toward the viewer when the end points away from it (v·a > 0), away otherwise.
+/// Returns tip_silhouette + sign(v·a) · r · (v − (v·a)a)/|…|: an approximation (the exact extreme
+/// also depends on the image plane's orientation; seeded test: the residual stays below 1/4 of the
+/// uncorrected error r for ends on the optical axis with |v·a| >= 0.3). Chosen over the exact
+/// first-order rim point on the development seeds 101, 1, 7, where the bar direction comes from
+/// the rosette-side end (≈ 20° off) and the exact form moved M_p more (median 11.8 vs 8.4 mm).
+/// Also for a bar across the viewing ray (end face edge-on): each camera of a stereo pair then
+/// sees the rim on its own side, and the triangulated end is ≈ r too near. For a stereo
+/// point of a near-parallel rig `viewpoint` is the middle of the baseline. Frames: any, all
+/// arguments in the same one. Unchanged when r <= 0 or v ∥ a.
+/// `side` = +1 / −1 forces sign(v·a) (derivatives of the result near v·a = 0); 0 = from v·a.
+Eigen::Vector3d BarAxisEndFromRim(const Eigen::Vector3d& other_end, const Eigen::Vector3d& tip_silhouette, double radius_m,
+                                  const Eigen::Vector3d& viewpoint, int side = 0);
+
 }  // namespace ajar::stereo

@@ -29,6 +29,14 @@ struct StereoPipelineOptions {
   /// rim) onto the lever's centre line by its measured radius (beyond the paper). Off: on the
   /// development seeds 101/1/7 it changed the median M_p error 13.9/9.3/11.3 → 15.6/7.5/15.6 mm.
   bool correct_tip_rim = false;
+  /// Covariance of the M_p taken along the handle direction from N_p (measured frames):
+  /// far_end_covariance + (offset · handle_axis_sigma_rad)² across the direction +
+  /// midpoint_model_sigma_m² · I. σ of the direction (N_p and hinge-direction error), radians;
+  /// 2° (the direction's median error on the development seeds 101, 1, 7: 1.3–3.4°), fitted with
+  /// the tracker's pixel σ (HandleTrackerOptions::pixel_sigma_px) for an honest NEES.
+  double handle_axis_sigma_rad = 0.035;
+  /// Isotropic model σ of that M_p (the far end's rim model, the lever's shape), metres.
+  double midpoint_model_sigma_m = 0.001;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };

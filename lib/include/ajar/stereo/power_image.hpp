@@ -48,6 +48,10 @@ struct PowerImageOptions {
   /// (black, bronze) handles on light doors stand out as well as bright metal on dark furniture.
   /// false = Eq. 1 on the raw colour (ARMAR's bright-metal assumption).
   bool subtract_background = true;
+  /// Beyond the paper: each blob end lies on the centre line of the blob's outer quarter at that
+  /// end (mean coordinate across the main axis) instead of on the main axis through the whole
+  /// blob's centroid (false): a lever's rosette and neck pull that line off the lever's tip.
+  bool ends_on_local_centre_line = true;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -77,8 +81,9 @@ struct PowerBlob {
   double eigen_ratio = 1.0;           ///< σ1/σ2 of the power-weighted covariance M_Bk (Eq. 2)
   Eigen::Vector2d main_axis = Eigen::Vector2d::UnitX();  ///< e1 of M_Bk, unit (sign arbitrary)
   double sigma1_px = 0.0, sigma2_px = 0.0;  ///< square roots of the eigenvalues, pixels
-  /// Extreme points along ±main_axis: the mean of the blob pixels within 1 px of the extreme
-  /// projection (on the blob's centre line). end_plus is along +main_axis.
+  /// Extreme points along ±main_axis: the mean projection of the blob pixels within 1 px of the
+  /// extreme (sub-pixel refined), on the centre line of the outer quarter at that end
+  /// (PowerImageOptions::ends_on_local_centre_line). end_plus is along +main_axis.
   Eigen::Vector2d end_plus = Eigen::Vector2d::Zero(), end_minus = Eigen::Vector2d::Zero();
   /// Moment ends centroid ± √(3 σ1²)·e1 (exact for a uniform bar): sub-pixel and consistent
   /// between the two views, so their left/right difference is the disparity of the ends.

@@ -55,7 +55,20 @@ struct HandleTrackerOptions {
   /// instead of from I_p. The I_p end of a lever blob includes the rosette and the neck, which
   /// stand out beyond the lever's own end in oblique views; the tip is clean.
   bool midpoint_from_far_end = true;
+  /// Beyond the paper: the far end triangulated from the two silhouette ends is moved onto the
+  /// lever's axis. A round bar's image extreme lies on the rim of its end face, off the axis by
+  /// the bar's radius (measured: half the blob's width at that end) in the plane of the viewing
+  /// ray and the bar: toward the viewer when the end points away from it. Uncorrected, the tip
+  /// (and M_p) comes out ≈ r·sin(angle) too near (development seeds 101, 1, 7: 4–10 mm).
+  bool tip_rim_correction = true;
   int learn_frames = 10;         ///< frames used to learn the offset and the blob's appearance
+  /// Shape consistency (beyond the paper): once the silhouette length (I_p to far end) and the
+  /// far end's radius are learned (median of the first `learn_frames` stereo measurements), a
+  /// measurement departing from them by ΔL and Δr adds (this · √(ΔL² + (2Δr)²))² · I to its
+  /// covariances: a leaf edge cutting the lever or a merged neck or shadow moves the ends by about
+  /// that much, which the pixel σ does not describe. Default fitted on the development seeds (see
+  /// pixel_sigma_px); 1 = the whole departure.
+  double shape_sigma_factor = 0.4;
   /// Isotropic σ added to the propagated M_p covariance of a measurement (model error: the
   /// offset tip → M_p, the lever's curvature), metres. Before the pixel propagation this was the
   /// whole (fixed) covariance, 5 mm.
@@ -63,11 +76,14 @@ struct HandleTrackerOptions {
   /// σ of each image coordinate of a blob end (left and right views, independent), pixels: the
   /// measured M_p covariance is pixel_sigma_px² · J Jᵀ with J the Jacobian of M_p (triangulation
   /// of both ends, ARMAR's offset along the handle) w.r.t. the eight end coordinates (central
-  /// differences), plus measured_sigma_m² · I. Default from the development seeds 101, 1, 7
-  /// (3×3 supersampled renders, eval/stereo_eval.cpp): σ = 1 px gave a median NEES of 6.67 over
-  /// measured in-view frames; 1 · √(6.67 / 2.37) ≈ 1.7 px brings it to the χ²(3) median 2.37
-  /// (the median, not the mean: a few gross segmentation errors dominate the mean).
-  double pixel_sigma_px = 1.7;
+  /// differences), plus measured_sigma_m² · I and the shape term (shape_sigma_factor); the far
+  /// end's covariance likewise. Default fitted on the development seeds 101, 1, 7 only (3×3
+  /// supersampled renders, eval/stereo_eval.cpp, StereoPipeline M_p along the direction from N_p)
+  /// together with shape_sigma_factor and StereoPipelineOptions::handle_axis_sigma_rad /
+  /// midpoint_model_sigma_m: 0.8 px, 0.4, 0.035 rad, 1 mm give NEES mean 2.90, median 1.72, 96 %
+  /// inside the 95 % ellipsoid over the measured in-view frames (χ²(3): 3, 2.37, 95 %). (Before
+  /// the rim correction, the local end centre lines and the shape term: 1.7 px by the median.)
+  double pixel_sigma_px = 0.8;
   double measured_sigma_rad = 0.05;         ///< σ of a measured orientation, radians
   /// Predicted: an isotropic σ of this times the frames since the measurement is added (in
   /// quadrature) to the last measurement's covariance, metres per frame.
@@ -106,6 +122,11 @@ struct HandleTrack {
   /// triangulation (HandleTrackerOptions::pixel_sigma_px); predicted = the last one plus the
   /// growth. Zero when unknown (mono, not acquired).
   Eigen::Matrix3d position_covariance = Eigen::Matrix3d::Zero();
+  /// Covariance of far_end (measured stereo, m²): pixel_sigma_px² · J Jᵀ with J the Jacobian of
+  /// the (rim-corrected) far end w.r.t. the blob ends' image coordinates. Zero when unknown. For
+  /// an M_p taken along an externally known handle direction (StereoPipeline).
+  Eigen::Matrix3d far_end_covariance = Eigen::Matrix3d::Zero();
+  double shape_sigma_m = 0.0;    ///< the shape-consistency σ in the covariances (HandleTrackerOptions::shape_sigma_factor), metres
   double sigma_rad = 0.0;        ///< current orientation σ, radians
   // Diagnostics for drawing.
   SearchRegion searched;                       ///< the left search region (radius 0 = whole image)
@@ -137,6 +158,11 @@ class HandleTracker {
   /// Changes Γ_R (left image, from the door centre toward the hinge) once the hinge side is known.
   void SetGammaR(const Eigen::Vector2d& gamma_r_img);
 
+  /// Replaces the last measurement's M_p and its covariance by a refined one (camera frame; the
+  /// StereoPipeline's M_p along the handle direction from N_p), so that predictions through an
+  /// occlusion continue from it. Call right after the Update that measured it; ignored otherwise.
+  void RefineLastMidpoint(const Eigen::Vector3d& mp, const Eigen::Matrix3d& covariance);
+
   /// The options in use.
   const HandleTrackerOptions& options() const { return options_; }
   /// The learned I_p → M_p offset (metres), once known.
@@ -148,6 +174,10 @@ class HandleTracker {
                                      bool whole_image, HandleTrack& out);
   /// Covariance of the measured M_p propagated from the end pixels (HandleTrackerOptions::pixel_sigma_px).
   Eigen::Matrix3d MidpointCovariance(const Measurement& m, const HandleTrack& out) const;
+  /// The midpoint of the baseline (left camera frame): the stereo viewpoint of a triangulated point.
+  Eigen::Vector3d MidBaseline() const;
+  /// Covariance of the measured (rim-corrected) far end (HandleTrack::far_end_covariance).
+  Eigen::Matrix3d FarEndCovariance(const Measurement& m) const;
 
   Rig rig_;
   HandleTrackerOptions options_;
@@ -159,10 +189,13 @@ class HandleTracker {
   double half_length_px_ = 0.0;
   std::optional<Eigen::Vector3d> ip_, mp_, axis_;
   Eigen::Vector3d vel_3d_ = Eigen::Vector3d::Zero();
+  bool vel_3d_valid_ = false;  // vel_3d_ from two consecutive measurements
   Eigen::Matrix3d cov_mp_ = Eigen::Matrix3d::Zero();  // M_p covariance of the last measurement
   int unmeasured_ = 0;
   bool vertical_bar_ = false;
   std::vector<double> lengths_m_;
+  std::vector<double> raw_lengths_m_, radii_m_;  // silhouette length, far-end radius (first measurements)
+  std::optional<double> learned_length_m_, learned_radius_m_;
   std::vector<double> areas_px_;
   std::optional<double> learned_offset_m_;
   double learned_area_px_ = 0.0;
