@@ -5,7 +5,9 @@
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -37,6 +39,10 @@ void DoorAxisOptions::Validate() const {
     throw std::invalid_argument("DoorAxisOptions.min_hinge_distance_m/max_hinge_distance_m: need 0 <= min < max");
   if (!(handle_exclusion_px >= 0)) throw std::invalid_argument("DoorAxisOptions.handle_exclusion_px must be >= 0");
   if (!(handle_standoff_m >= 0)) throw std::invalid_argument("DoorAxisOptions.handle_standoff_m must be >= 0");
+  if (!(min_hinge_contrast >= 0)) throw std::invalid_argument("DoorAxisOptions.min_hinge_contrast must be >= 0");
+  if (!(leaf_search_px >= 0)) throw std::invalid_argument("DoorAxisOptions.leaf_search_px must be >= 0");
+  if (!(leaf_search_threshold_scale > 0 && leaf_search_threshold_scale <= 1))
+    throw std::invalid_argument("DoorAxisOptions.leaf_search_threshold_scale must be in (0, 1]");
 }
 
 HingeSide ParseHingeSide(const std::string& s) {
@@ -51,20 +57,52 @@ struct Fit {
   Eigen::Vector2d c, d;  // centre, unit direction
   double tmin = 0, tmax = 0, rms = 0;
   int n = 0;
+  int pol = 0;  // +1: brighter toward (-d.y, d.x); -1: darker; 0: not yet decided
 };
 
-// Total least squares over the points within `band` of the line (c, d) and in [t0, t1].
-bool RefineLine(const std::vector<Eigen::Vector2d>& pts, Fit& f, double band, double t0, double t1) {
+// Edge pixel: sub-pixel position and the intensity gradient there (toward brighter).
+struct EdgePoint {
+  Eigen::Vector2d p, g;
+};
+
+// Minimum |cos| between an edge pixel's gradient and the line normal for the pixel to support
+// the line (30°): pixels of a crossing or of texture do not pull the fit.
+constexpr double kGradientAlignCos = 0.866;
+
+// Total least squares over the edge pixels within `band` of the line (c, d) and in [t0, t1]
+// whose gradient is aligned with the line normal and has the line's polarity. A fit with
+// pol = 0 first takes the polarity of the pixels within 1 px of the line (summed gradient), so
+// the two edges of a thin dark or bright stripe (a door gap) become two lines of opposite
+// polarity instead of one line between them.
+bool RefineLine(const std::vector<EdgePoint>& pts, Fit& f, double band, double t0, double t1) {
   double sw = 0;
   Eigen::Vector2d m = Eigen::Vector2d::Zero();
   Eigen::Matrix2d S = Eigen::Matrix2d::Zero();
   std::vector<Eigen::Vector2d> in;
   const Eigen::Vector2d nrm(-f.d.y(), f.d.x());
-  for (const Eigen::Vector2d& q : pts) {
-    const Eigen::Vector2d r = q - f.c;
+  auto near = [&](const EdgePoint& e) {
+    const Eigen::Vector2d r = e.p - f.c;
     const double t = r.dot(f.d);
-    if (t < t0 || t > t1) continue;
-    if (std::abs(r.dot(nrm)) > band) continue;
+    return t >= t0 && t <= t1 && std::abs(r.dot(nrm)) <= band;
+  };
+  if (f.pol == 0) {
+    // Vote with the pixels on the (Hough) line itself, not the whole band: the opposite edge of a
+    // 2 px gap lies inside the band and may be the stronger one.
+    double pos = 0, neg = 0;
+    for (const EdgePoint& e : pts) {
+      if (!near(e) || std::abs((e.p - f.c).dot(nrm)) > 1.0) continue;
+      const double gn = e.g.dot(nrm);
+      if (std::abs(gn) < kGradientAlignCos * e.g.norm()) continue;
+      (gn > 0 ? pos : neg) += std::abs(gn);
+    }
+    if (pos == 0 && neg == 0) return false;
+    f.pol = pos >= neg ? 1 : -1;
+  }
+  for (const EdgePoint& e : pts) {
+    if (!near(e)) continue;
+    const double gn = e.g.dot(nrm) * f.pol;
+    if (gn < kGradientAlignCos * e.g.norm()) continue;
+    const Eigen::Vector2d& q = e.p;
     in.push_back(q);
     m += q;
     sw += 1;
@@ -91,6 +129,112 @@ bool RefineLine(const std::vector<Eigen::Vector2d>& pts, Fit& f, double band, do
   f.rms = std::sqrt(ss / in.size());
   return true;
 }
+// Edge pixels like Canny (L2 Sobel magnitude, hysteresis between `low` and `high`, 8-connected),
+// but the non-maximum suppression compares the signed derivative along the dominant axis, so an
+// edge is suppressed only by a stronger neighbour of its own polarity. Canny's suppression on the
+// magnitude removes the weaker of two opposite edges 1–3 px apart — the leaf side of the dark or
+// bright gap between a door leaf and its frame, which is exactly the hinge edge.
+cv::Mat PolarityEdges(const cv::Mat& gx, const cv::Mat& gy, double low, double high) {
+  const int rows = gx.rows, cols = gx.cols;
+  cv::Mat weak = cv::Mat::zeros(rows, cols, CV_8U), strong = cv::Mat::zeros(rows, cols, CV_8U);
+  const float lo2 = static_cast<float>(low * low), hi2 = static_cast<float>(high * high);
+  for (int y = 1; y < rows - 1; ++y) {
+    const float* ax = gx.ptr<float>(y);
+    const float* ay = gy.ptr<float>(y);
+    const float* ay_up = gy.ptr<float>(y - 1);
+    const float* ay_dn = gy.ptr<float>(y + 1);
+    uchar* w = weak.ptr<uchar>(y);
+    uchar* st = strong.ptr<uchar>(y);
+    for (int x = 1; x < cols - 1; ++x) {
+      const float m2 = ax[x] * ax[x] + ay[x] * ay[x];
+      if (m2 < lo2) continue;
+      const bool horiz = std::abs(ax[x]) >= std::abs(ay[x]);
+      const float s = horiz ? ax[x] : ay[x];
+      const float sg = s > 0 ? 1.0f : -1.0f;
+      const float v = sg * s, prev = sg * (horiz ? ax[x - 1] : ay_up[x]), next = sg * (horiz ? ax[x + 1] : ay_dn[x]);
+      if (!(v >= prev && v > next)) continue;
+      w[x] = 255;
+      if (m2 >= hi2) st[x] = 255;
+    }
+  }
+  // Hysteresis: grow the strong pixels through 8-connected weak ones (as Canny does).
+  cv::Mat edges = cv::Mat::zeros(rows, cols, CV_8U);
+  std::vector<cv::Point> stack;
+  for (int y = 0; y < rows; ++y) {
+    const uchar* st = strong.ptr<uchar>(y);
+    for (int x = 0; x < cols; ++x)
+      if (st[x] && !edges.at<uchar>(y, x)) {
+        edges.at<uchar>(y, x) = 255;
+        stack.emplace_back(x, y);
+        while (!stack.empty()) {
+          const cv::Point q = stack.back();
+          stack.pop_back();
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int xx = q.x + dx, yy = q.y + dy;
+              if (xx < 0 || yy < 0 || xx >= cols || yy >= rows) continue;
+              if (weak.at<uchar>(yy, xx) && !edges.at<uchar>(yy, xx)) {
+                edges.at<uchar>(yy, xx) = 255;
+                stack.emplace_back(xx, yy);
+              }
+            }
+        }
+      }
+  }
+  return edges;
+}
+
+// Sub-pixel position of the step edge at Canny pixel p along the image axis x (horiz) or y: the
+// centroid of the first differences I(j+1) − I(j), each placed at j + ½, over the run of
+// differences of the edge's sign around p (at most kCentroidHalfWindow px either side). For an
+// area-sampled step (pixel = coverage-weighted mean, as a camera pixel or a supersampled render)
+// the centroid is exactly the crossing of the edge with the pixel row or column, whatever its
+// sub-pixel phase, and for a symmetric blur it is unbiased; the run stops at a difference of the
+// other sign, so the opposite edge of a thin stripe 1–2 px away (a door gap) does not pull it.
+// The parabola through the Sobel magnitude used before depends on the phase (pixel locking,
+// ±0.1–0.25 px here) and differs between the left and right views of the same edge — 0.1 px of
+// disparity is 10 mm of depth at 2.2 m with a 9 cm baseline. Returns the offset from p.
+constexpr int kCentroidHalfWindow = 3;
+// sRGB-encoded 8-bit level → linear light (×255). A pixel integrates light linearly; the image
+// stores it gamma-encoded, so coverage is linear only after decoding (up to 0.1 px otherwise on
+// a high-contrast edge).
+const std::array<double, 256>& SrgbToLinearLut() {
+  static const std::array<double, 256> lut = [] {
+    std::array<double, 256> t{};
+    for (int i = 0; i < 256; ++i) {
+      const double c = i / 255.0;
+      t[i] = 255.0 * (c <= 0.04045 ? c / 12.92 : std::pow((c + 0.055) / 1.055, 2.4));
+    }
+    return t;
+  }();
+  return lut;
+}
+
+std::optional<double> CentroidOffset(const cv::Mat& gray, const cv::Point& p, bool horiz, double grad) {
+  const int n = horiz ? gray.cols : gray.rows;
+  const int c = horiz ? p.x : p.y;
+  if (c - kCentroidHalfWindow < 0 || c + kCentroidHalfWindow >= n || grad == 0) return std::nullopt;
+  const std::array<double, 256>& lin = SrgbToLinearLut();
+  auto at = [&](int k) { return lin[horiz ? gray.at<uchar>(p.y, k) : gray.at<uchar>(k, p.x)]; };
+  const double sgn = grad > 0 ? 1.0 : -1.0;
+  // Differences at c − ½ (index c − 1 → c) and c + ½ (c → c + 1), extended outward while of the edge's sign.
+  // The run is the single hump of the difference profile: it grows outward while the differences
+  // keep the sign and do not increase, so a second step of the same sign a few pixels away (the
+  // leaf edge and the casing corner beyond it) starts a new hump and is left out.
+  double sw = 0, sx = 0;
+  for (int dir : {-1, 1}) {
+    double prev = std::numeric_limits<double>::infinity();
+    for (int j = dir < 0 ? c - 1 : c; j >= c - kCentroidHalfWindow && j + 1 <= c + kCentroidHalfWindow; j += dir) {
+      const double d = sgn * (at(j + 1) - at(j));
+      if (d <= 0 || d > prev) break;
+      prev = d;
+      sw += d;
+      sx += d * (j + 0.5 - c);
+    }
+  }
+  if (sw <= 0) return std::nullopt;
+  return std::clamp(sx / sw, -1.0, 1.0);
+}
 }  // namespace
 
 std::vector<LineSegment2d> DetectLineSegments(const cv::Mat& image, const std::vector<ExclusionCircle>& exclude,
@@ -100,8 +244,10 @@ std::vector<LineSegment2d> DetectLineSegments(const cv::Mat& image, const std::v
   cv::Mat gray;
   if (image.channels() == 3) cv::cvtColor(image, gray, cv::COLOR_BGR2GRAY);
   else gray = image;
-  cv::Mat edges;
-  cv::Canny(gray, edges, o.canny_low, o.canny_high, 3, true);
+  cv::Mat gx, gy;
+  cv::Sobel(gray, gx, CV_32F, 1, 0, 3);
+  cv::Sobel(gray, gy, CV_32F, 0, 1, 3);
+  cv::Mat edges = PolarityEdges(gx, gy, o.canny_low, o.canny_high);
   for (const ExclusionCircle& e : exclude)
     cv::circle(edges, cv::Point(cvRound(e.centre_px.x()), cvRound(e.centre_px.y())), static_cast<int>(std::ceil(e.radius_px)),
                cv::Scalar(0), cv::FILLED);
@@ -109,31 +255,17 @@ std::vector<LineSegment2d> DetectLineSegments(const cv::Mat& image, const std::v
   cv::HoughLinesP(edges, hough, 1.0, CV_PI / 360.0, o.hough_votes, o.min_length_px, o.max_gap_px);
   std::vector<cv::Point> ipts;
   cv::findNonZero(edges, ipts);
-  // Sub-pixel edge positions: parabola through the gradient magnitude across the edge (along
-  // the dominant gradient axis). Without it the integer Canny pixels bias the disparity of a
-  // line by up to a pixel (≈ 5 cm at 1.5 m with a 9 cm baseline).
-  cv::Mat gx, gy;
-  cv::Sobel(gray, gx, CV_32F, 1, 0, 3);
-  cv::Sobel(gray, gy, CV_32F, 0, 1, 3);
-  cv::Mat mag;
-  cv::magnitude(gx, gy, mag);
-  std::vector<Eigen::Vector2d> pts;
+  std::vector<EdgePoint> pts;
   pts.reserve(ipts.size());
   for (const cv::Point& p : ipts) {
     Eigen::Vector2d q(p.x, p.y);
-    if (p.x > 0 && p.y > 0 && p.x < gray.cols - 1 && p.y < gray.rows - 1) {
-      const bool horiz = std::abs(gx.at<float>(p)) >= std::abs(gy.at<float>(p));
-      const float m0 = mag.at<float>(p);
-      const float mm = horiz ? mag.at<float>(p.y, p.x - 1) : mag.at<float>(p.y - 1, p.x);
-      const float mp = horiz ? mag.at<float>(p.y, p.x + 1) : mag.at<float>(p.y + 1, p.x);
-      const float den = mm - 2 * m0 + mp;
-      if (den < 0) {
-        const double off = std::clamp(0.5 * (mm - mp) / den, -0.5, 0.5);
-        if (horiz) q.x() += off;
-        else q.y() += off;
-      }
+    const Eigen::Vector2d g(gx.at<float>(p), gy.at<float>(p));
+    const bool horiz = std::abs(g.x()) >= std::abs(g.y());
+    if (const auto off = CentroidOffset(gray, p, horiz, horiz ? g.x() : g.y())) {
+      if (horiz) q.x() += *off;
+      else q.y() += *off;
     }
-    pts.push_back(q);
+    pts.push_back({q, g});
   }
   std::vector<Fit> fits;
   for (const cv::Vec4i& h : hough) {
@@ -154,6 +286,7 @@ std::vector<LineSegment2d> DetectLineSegments(const cv::Mat& image, const std::v
     bool dup = false;
     for (Fit& k : kept) {
       if (std::abs(f.d.dot(k.d)) < std::cos(o.merge_angle_rad)) continue;
+      if (f.pol * (f.d.dot(k.d) > 0 ? 1 : -1) != k.pol) continue;  // opposite edges of a stripe stay apart
       const Eigen::Vector2d n(-k.d.y(), k.d.x());
       const Eigen::Vector2d fa = f.c + f.tmin * f.d, fb = f.c + f.tmax * f.d;
       if (std::abs((fa - k.c).dot(n)) > o.merge_dist_px || std::abs((fb - k.c).dot(n)) > o.merge_dist_px) continue;
@@ -193,6 +326,8 @@ std::vector<LineSegment2d> DetectLineSegments(const cv::Mat& image, const std::v
       gr += gray.at<uchar>(cvRound(qr.y()), cvRound(qr.x()));
       ++cnt;
     }
+    // Fit polarity is relative to (-f.d.y, f.d.x); the segment's "left" normal n is relative to d.
+    s.polarity = n.dot(Eigen::Vector2d(-f.d.y(), f.d.x())) > 0 ? f.pol : -f.pol;
     s.grey_left = cnt ? gl / cnt : 0;
     s.grey_right = cnt ? gr / cnt : 0;
     s.support_px = f.n;
@@ -237,6 +372,7 @@ std::vector<StereoLine> MatchStereoLines(const Rig& rig, const std::vector<LineS
       const LineSegment2d& R = right[j];
       const double ang = std::acos(std::clamp(std::abs(L.Direction().dot(R.Direction())), 0.0, 1.0));
       if (ang > o.max_angle_rad) continue;
+      if (L.polarity != R.polarity) continue;  // the same physical edge has the same contrast sign
       const double grey = std::abs(L.grey_left - R.grey_left) + std::abs(L.grey_right - R.grey_right);
       if (grey > 2 * o.max_grey_diff) continue;
       const double ry0 = std::min(R.a.y(), R.b.y()), ry1 = std::max(R.a.y(), R.b.y());
@@ -327,17 +463,24 @@ DoorAxis EstimateDoorAxis(const Rig& rig, const cv::Mat& left_bgr, const cv::Mat
   right_dir.normalize();
   struct Cand {
     int idx;
-    double dist, side;
+    double dist, side;  // 3D horizontal distance from I_p, signed side along the camera's right
+    double img_dist;    // left image: distance from I_p's pixel to the segment's line
   };
-  std::vector<Cand> cands;
-  for (int k = 0; k < static_cast<int>(out.lines.size()); ++k) {
-    const StereoLine& sl = out.lines[k];
-    if (LineAngle(sl.line.direction, up) > options.max_tilt_rad) continue;
-    if ((sl.end_b - sl.end_a).norm() < options.min_axis_length_m) continue;
+  auto gate = [&](const StereoLine& sl, int k) -> std::optional<Cand> {
+    if (LineAngle(sl.line.direction, up) > options.max_tilt_rad) return std::nullopt;
+    if ((sl.end_b - sl.end_a).norm() < options.min_axis_length_m) return std::nullopt;
+    if (std::abs(sl.left.grey_left - sl.left.grey_right) < options.min_hinge_contrast ||
+        std::abs(sl.right.grey_left - sl.right.grey_right) < options.min_hinge_contrast)
+      return std::nullopt;
     const Eigen::Vector3d v = sl.line.point - handle.ip;
     const Eigen::Vector3d h = v - v.dot(up) * up;
-    cands.push_back({k, h.norm(), h.dot(right_dir)});
-  }
+    const Eigen::Vector2d d2 = sl.left.Direction();
+    const double img_dist = std::abs((handle.ip_img - sl.left.a).dot(Eigen::Vector2d(-d2.y(), d2.x())));
+    return Cand{k, h.norm(), h.dot(right_dir), img_dist};
+  };
+  std::vector<Cand> cands;
+  for (int k = 0; k < static_cast<int>(out.lines.size()); ++k)
+    if (const auto q = gate(out.lines[k], k)) cands.push_back(*q);
   if (cands.empty()) {
     out.reason = "no near-vertical 3D line (" + std::to_string(out.lines.size()) + " stereo lines)";
     return out;
@@ -360,11 +503,116 @@ DoorAxis EstimateDoorAxis(const Rig& rig, const cv::Mat& left_bgr, const cv::Mat
     else side = cands[nl].dist > cands[nr].dist ? HingeSide::kLeft : HingeSide::kRight;
   }
   out.hinge_side = side == HingeSide::kLeft ? "left" : "right";
-  const int c = nearest(side == HingeSide::kLeft ? -1.0 : 1.0, options.min_hinge_distance_m);
+  // The hinge edge is the leaf's boundary on the hinge side: the first vertical edge met in the
+  // left image going from the handle toward the hinge (the leaf is one surface from the handle to
+  // that edge). Choosing it by image order rather than by 3D distance matters because the 3D line
+  // positions are the least reliable part (ARMAR: "not suitable to compute 3D intersections"):
+  // the casing's inner edge lies 5–10 px beyond the leaf edge in the image but only a few mm
+  // farther in 3D, so a 3D-nearest rule picks it or the leaf edge by chance, 20–40 mm off the
+  // hinge along the door normal. The 3D distances only gate the candidates.
+  int c = -1;
+  {
+    const double sign = side == HingeSide::kLeft ? -1.0 : 1.0;
+    for (int k = 0; k < static_cast<int>(cands.size()); ++k) {
+      const Cand& q = cands[k];
+      if (q.side * sign <= 0 || q.dist < options.min_hinge_distance_m || q.dist > options.max_hinge_distance_m) continue;
+      if (c < 0 || q.img_dist < cands[c].img_dist) c = k;
+    }
+  }
   if (c < 0) {
     out.reason = "no near-vertical 3D edge on the " + out.hinge_side + " between " +
                  std::to_string(options.min_hinge_distance_m) + " and " + std::to_string(options.max_hinge_distance_m) + " m";
     return out;
+  }
+  // Second pass: the leaf's own edge may be too weak for the first pass (leaf vs the casing's side
+  // face: 8–10 levels in the renders) while the casing's front edge a few pixels beyond it is
+  // strong, so the first pass may have found only the latter. Search a strip of
+  // `leaf_search_px` on the handle side of the chosen edge, in both images, with the edge
+  // thresholds scaled by `leaf_search_threshold_scale`; a gated stereo line there that is nearer
+  // to the handle (image order, as above) replaces the choice.
+  if (options.leaf_search_px > 0) {
+    const int ih = left_bgr.rows, iw = left_bgr.cols;
+    auto strip = [&](const LineSegment2d& s, const Eigen::Vector2d& handle_px, const cv::Mat& img,
+                     const std::vector<ExclusionCircle>& ex) {
+      const double xmin = std::min(s.a.x(), s.b.x()), xmax = std::max(s.a.x(), s.b.x());
+      const bool handle_right = handle_px.x() > 0.5 * (xmin + xmax);
+      const int margin = 4;
+      int x0 = static_cast<int>(std::floor(handle_right ? xmin - 2 : xmin - options.leaf_search_px)) - margin;
+      int x1 = static_cast<int>(std::ceil(handle_right ? xmax + options.leaf_search_px : xmax + 2)) + margin;
+      x0 = std::clamp(x0, 0, iw - 1);
+      x1 = std::clamp(x1, x0 + 1, iw);
+      std::vector<LineSegment2d> segs;
+      if (x1 - x0 < 8) return segs;
+      const cv::Rect rect(x0, 0, x1 - x0, ih);
+      LineDetectOptions weak = options.lines;
+      weak.canny_low *= options.leaf_search_threshold_scale;
+      weak.canny_high *= options.leaf_search_threshold_scale;
+      std::vector<ExclusionCircle> ex_roi = ex;
+      for (ExclusionCircle& e : ex_roi) e.centre_px -= Eigen::Vector2d(x0, 0);
+      segs = DetectLineSegments(img(rect), ex_roi, weak);
+      for (LineSegment2d& q : segs) {
+        q.a += Eigen::Vector2d(x0, 0);
+        q.b += Eigen::Vector2d(x0, 0);
+      }
+      return segs;
+    };
+    const StereoLine first = out.lines[cands[c].idx];
+    // Grey level of the leaf: the band just beyond the strip on the handle side of the first choice.
+    auto side_grey = [](const LineSegment2d& sg, const Eigen::Vector2d& toward) {
+      const Eigen::Vector2d d = sg.Direction(), n(d.y(), -d.x());  // n: the grey_left side
+      return (toward - sg.a).dot(n) > 0 ? std::pair(sg.grey_left, sg.grey_right) : std::pair(sg.grey_right, sg.grey_left);
+    };
+    cv::Mat gray_l;
+    if (left_bgr.channels() == 3) cv::cvtColor(left_bgr, gray_l, cv::COLOR_BGR2GRAY);
+    else gray_l = left_bgr;
+    double leaf_grey = -1;
+    {
+      const Eigen::Vector2d d = first.left.Direction();
+      Eigen::Vector2d n(d.y(), -d.x());
+      if ((handle.ip_img - first.left.a).dot(n) < 0) n = -n;
+      std::vector<double> v;
+      for (int k = 1; k < 20; ++k)
+        for (double off = options.leaf_search_px + 2; off <= options.leaf_search_px + 8; off += 1) {
+          const Eigen::Vector2d q = first.left.a + (first.left.b - first.left.a) * (k / 20.0) + off * n;
+          if (q.x() < 0 || q.y() < 0 || q.x() > iw - 1 || q.y() > ih - 1) continue;
+          if ((q - handle.ip_img).norm() < rex) continue;
+          v.push_back(gray_l.at<uchar>(cvRound(q.y()), cvRound(q.x())));
+        }
+      if (!v.empty()) {
+        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+        leaf_grey = v[v.size() / 2];
+      }
+    }
+    // The first choice bounds the leaf already when its handle side looks like the leaf.
+    const bool first_is_leaf = leaf_grey >= 0 && std::abs(side_grey(first.left, handle.ip_img).first - leaf_grey) <
+                                                     options.min_hinge_contrast;
+    std::optional<Eigen::Vector2d> ip_right;
+    if (const auto pr = rig.right->Project(*rig.right_from_left * handle.ip)) ip_right = *pr;
+    if (ip_right && leaf_grey >= 0 && !first_is_leaf) {
+      const auto sl_left = strip(first.left, handle.ip_img, left_bgr, exl);
+      const auto sl_right = strip(first.right, *ip_right, right_bgr, exr);
+      const std::vector<StereoLine> weak_lines = MatchStereoLines(rig, sl_left, sl_right, mo);
+      const double sign = side == HingeSide::kLeft ? -1.0 : 1.0;
+      int best = -1;
+      std::optional<Cand> best_c;
+      for (int k = 0; k < static_cast<int>(weak_lines.size()); ++k) {
+        const auto q = gate(weak_lines[k], k);
+        if (!q || q->side * sign <= 0 || q->dist < options.min_hinge_distance_m || q->dist > options.max_hinge_distance_m) continue;
+        if (q->img_dist > cands[c].img_dist - 0.5) continue;  // only edges nearer to the handle
+        const auto [inner, outer] = side_grey(weak_lines[k].left, handle.ip_img);
+        if (std::abs(inner - leaf_grey) >= options.min_hinge_contrast) continue;  // leaf on its handle side …
+        if (std::abs(outer - leaf_grey) < options.min_hinge_contrast) continue;   // … and not beyond it
+        if (!best_c || q->img_dist < best_c->img_dist) {
+          best = k;
+          best_c = q;
+        }
+      }
+      if (best >= 0) {
+        out.lines.push_back(weak_lines[best]);
+        cands.push_back(Cand{static_cast<int>(out.lines.size()) - 1, best_c->dist, best_c->side, best_c->img_dist});
+        c = static_cast<int>(cands.size()) - 1;
+      }
+    }
   }
   const StereoLine& sl = out.lines[cands[c].idx];
   out.axis_line = cands[c].idx;

@@ -25,6 +25,11 @@ struct LineSegment2d {
   /// Mean grey level 3 px to the left / right of the segment (seen along a → b): its appearance
   /// for left/right matching (parallel door, casing and wall edges differ in their two sides).
   double grey_left = 0.0, grey_right = 0.0;
+  /// Contrast sign of the edge: +1 when the image is brighter on the `grey_left` side, −1 when
+  /// darker, 0 unknown. The segment is fitted only to edge pixels of this polarity, so the two
+  /// edges of a thin stripe (the dark gap between a door leaf and its frame) are separate
+  /// segments, and left/right matching pairs only segments of equal polarity.
+  int polarity = 0;
   double Length() const { return (b - a).norm(); }
   Eigen::Vector2d Direction() const { return (b - a).normalized(); }
 };
@@ -97,6 +102,16 @@ struct DoorAxisOptions {
   double min_hinge_distance_m = 0.35;      ///< horizontal distance from I_p to the hinge edge, lower bound
   double max_hinge_distance_m = 1.3;       ///< upper bound
   double handle_exclusion_px = 25.0;       ///< radius added around the handle blob when ignoring edges
+  /// The hinge edge bounds the leaf: its two sides (LineSegment2d::grey_left/right, 3 px off the
+  /// line, in both images) must differ by at least this many 8-bit grey levels. A texture line
+  /// inside the leaf (wood grain) has the leaf on both sides and would otherwise be taken as the
+  /// first edge from the handle.
+  double min_hinge_contrast = 6.0;
+  /// Second pass for a weak leaf edge next to a strong casing edge: width (px) of the strip on the
+  /// handle side of the first choice searched again with the edge thresholds (canny_low/high)
+  /// scaled by `leaf_search_threshold_scale`; 0 turns the pass off.
+  double leaf_search_px = 12.0;
+  double leaf_search_threshold_scale = 1.0 / 3.0;
   /// The handle's standoff from the door face, metres (a model offset like ARMAR's M_p offset):
   /// Eq. 4 is evaluated at I_p moved back onto the face, so N_p is the face normal rather than
   /// the normal of the plane through the axis and the proud I_p. 0 = literal Eq. 4.
