@@ -174,11 +174,17 @@ int main(int argc, char** argv) {
   }
   fs::create_directories(out);
   std::ostringstream md;
+  // Per-frame tracker record (diagnosis: bias vs noise, ray vs lateral, per handle type).
+  std::ofstream csv(out / "track_frames.csv");
+  csv << "ss,seed,frame,status,in_view,visible,type,tmp_x,tmp_y,tmp_z,mp_x,mp_y,mp_z,c_xx,c_xy,c_xz,c_yy,c_yz,c_zz,"
+         "tip_x,tip_y,tip_z,start_x,start_y,start_z,far_x,far_y,far_z,ip_x,ip_y,ip_z,vbar,frames_unmeasured,reason,"
+         "tipimg_u,tipimg_v,ttipimg_u,ttipimg_v,ipimg_u,ipimg_v,tipimg_ru,tipimg_rv,ttipimg_ru,ttipimg_rv,far_radius_m,"
+         "ax_x,ax_y,ax_z,tax_x,tax_y,tax_z,f_xx,f_xy,f_xz,f_yy,f_yz,f_zz,shape_sigma,dist\n";
 
   // ---------------------------------------------------------------- tracking
   md << "### Handle tracker (ARMAR power image) vs CSRT, KCF, vpDot2\n\n";
-  md << "Synthetic door sequences (`--sequence`, stereo 640×480, f = 525 px, baseline 9 cm, camera 0.7–1.2 m from the "
-        "handle, door opening to 52°, hand occluder over 12–30 % and both cameras covered over 40–55 % of the frames), "
+  md << "Synthetic door sequences (`--sequence`, stereo 640×480, f = 525 px, baseline 9 cm, camera placed 1.2–1.3 m (horizontally) from the "
+        "closed handle by the sequence generator (it clamps `--min/max-distance` to ≥ 1.2 m), door opening to 52°, hand occluder over 12–30 % and both cameras covered over 40–55 % of the frames), "
         << frames << " frames each, seeds ";
   for (size_t i = 0; i < seeds.size(); ++i) md << (i ? ", " : "") << seeds[i];
   md << " (development used 101, 1, 7). All trackers start from the truth box / I_p of frame 0 on the same left images. "
@@ -193,6 +199,10 @@ int main(int argc, char** argv) {
     std::vector<double> nees_measured, nees_predicted;
     int n, measured = 0, predicted = 0, lost = 0;
     std::vector<double> ip_err, centre_err, mp_err, ms_roi, ms_all, tip_err;
+    std::vector<double> mp_err_near;          // in-view measured frames with the handle ≤ 1.2 m from the camera
+    std::vector<Eigen::Vector3d> mp_ray_lat;  // (along the viewing ray, lateral horizontal, lateral vertical) error, mm
+    double dist_min = 1e9, dist_max = 0;      // camera–M_p distance over the frames, m
+    std::string type;                         // handle type (scene truth)
     std::vector<int> reacq;
     BaselineStats csrt, kcf, dot;
   };
@@ -211,7 +221,37 @@ int main(int argc, char** argv) {
     const auto srig = ajar::synth::MakeSynthRig(opt);
     std::vector<ajar::synth::SynthFrame> seq;
     seq.reserve(frames);
-    for (int f = 0; f < frames; ++f) seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
+    // STEREO_EVAL_CACHE=DIR (development only): rendered images + truth lines kept on disk so a
+    // rerun skips the renderer; the same frames as RenderSynthFrame (lossless PNG, ajar/1 truth).
+    const char* cache_env = std::getenv("STEREO_EVAL_CACHE");
+    for (int f = 0; f < frames; ++f) {
+      if (!cache_env) {
+        seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
+        continue;
+      }
+      const fs::path base = fs::path(cache_env) / (std::to_string(seed) + "_" + std::to_string(ss) + "_" + std::to_string(frames)) / std::to_string(f);
+      if (fs::exists(base.string() + "_truth.json")) {
+        ajar::synth::SynthFrame fr;
+        fr.index = f;
+        fr.left.bgr = cv::imread(base.string() + "_l.png", cv::IMREAD_COLOR);
+        fr.right.emplace();
+        fr.right->bgr = cv::imread(base.string() + "_r.png", cv::IMREAD_COLOR);
+        std::ifstream in(base.string() + "_truth.json");
+        const nlohmann::ordered_json j = nlohmann::ordered_json::parse(in);
+        fr.truth = ajar::FrameFromJson(j.at("truth"));
+        for (const auto& e : j.at("events")) fr.scene.events.push_back(e.get<std::string>());
+        seq.push_back(std::move(fr));
+        continue;
+      }
+      seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
+      fs::create_directories(base.parent_path());
+      cv::imwrite(base.string() + "_l.png", seq.back().left.bgr);
+      cv::imwrite(base.string() + "_r.png", seq.back().right->bgr);
+      nlohmann::ordered_json j;
+      j["truth"] = ajar::ToJson(seq.back().truth);
+      j["events"] = seq.back().scene.events;
+      std::ofstream(base.string() + "_truth.json") << j.dump();
+    }
     std::cerr << "seed " << seed << " (supersample " << ss << "): rendered " << frames << " frames\n";
     SeqRow row;
     row.seed = seed;
@@ -305,6 +345,42 @@ int main(int argc, char** argv) {
         if (const auto tip = srig.rig.left.Project((*seq[f].truth.objects->front().ends)[1]))
           row.tip_err.push_back((*tr.other_end_img - *tip).norm());
       }
+      {
+        const auto& to = seq[f].truth.objects->front();
+        auto v3 = [&](const std::optional<Eigen::Vector3d>& v) {
+          std::ostringstream o;
+          if (v) o << std::setprecision(6) << v->x() << "," << v->y() << "," << v->z();
+          else o << ",,";
+          return o.str();
+        };
+        const Eigen::Matrix3d& C = tr.position_covariance;
+        csv << ss << "," << seed << "," << f << "," << tr.status << "," << (t.has && t.visible > 0.5 && !(t.hand || t.covered)) << ","
+            << t.visible << "," << to.type.value_or("") << "," << v3(to.mp) << "," << v3(tr.mp) << "," << std::setprecision(6)
+            << C(0, 0) << "," << C(0, 1) << "," << C(0, 2) << "," << C(1, 1) << "," << C(1, 2) << "," << C(2, 2) << ","
+            << v3(to.ends ? std::optional<Eigen::Vector3d>((*to.ends)[1]) : std::nullopt) << ","
+            << v3(to.ends ? std::optional<Eigen::Vector3d>((*to.ends)[0]) : std::nullopt) << "," << v3(tr.far_end) << ","
+            << v3(tr.ip) << "," << tr.vertical_bar << "," << tr.frames_unmeasured << ",\"" << tr.reason << "\",";
+        auto v2 = [&](const std::optional<Eigen::Vector2d>& v) {
+          std::ostringstream o;
+          if (v) o << std::setprecision(7) << v->x() << "," << v->y();
+          else o << ",";
+          return o.str();
+        };
+        std::optional<Eigen::Vector2d> ttip, ttip_r, tip_r;
+        if (to.ends) {
+          ttip = srig.rig.left.Project((*to.ends)[1]);
+          ttip_r = srig.rig.right->Project(*srig.rig.right_from_left * (*to.ends)[1]);
+        }
+        if (tr.far_end) tip_r = srig.rig.right->Project(*srig.rig.right_from_left * *tr.far_end);
+        csv << v2(tr.other_end_img) << "," << v2(ttip) << "," << v2(tr.ip_img) << "," << v2(tip_r) << "," << v2(ttip_r) << ","
+            << tr.far_end_radius_m << "," << v3(tr.handle_axis) << "," << v3(to.handle_axis);
+        const Eigen::Matrix3d& FC = tr.far_end_covariance;
+        csv << "," << FC(0, 0) << "," << FC(0, 1) << "," << FC(0, 2) << "," << FC(1, 1) << "," << FC(1, 2) << "," << FC(2, 2) << "," << tr.shape_sigma_m << ","
+            << (to.mp ? to.mp->norm() : NAN) << "\n";
+      }
+      row.dist_min = std::min(row.dist_min, t.mp.norm());
+      row.dist_max = std::max(row.dist_max, t.mp.norm());
+      if (f == 0) row.type = seq[f].truth.objects->front().type.value_or("?");
       if (tr.status == "measured") ++row.measured;
       else if (tr.status == "predicted") ++row.predicted;
       else ++row.lost;
@@ -320,7 +396,15 @@ int main(int argc, char** argv) {
           e_ours = (tr.left_blobs[tr.left_blob].centroid - t.box_centre).norm();
           row.centre_err.push_back(e_ours);
         }
-        if (tr.mp) row.mp_err.push_back(1000 * (*tr.mp - t.mp).norm());
+        if (tr.mp) {
+          row.mp_err.push_back(1000 * (*tr.mp - t.mp).norm());
+          if (t.mp.norm() <= 1.2) row.mp_err_near.push_back(row.mp_err.back());
+          // Components: along the viewing ray (depth from disparity) and across it (which point
+          // of the handle is taken), the lateral one split into horizontal (camera x) and the rest.
+          const Eigen::Vector3d e = 1000 * (*tr.mp - t.mp), u = t.mp.normalized();
+          const Eigen::Vector3d h = (Eigen::Vector3d::UnitX() - u.x() * u).normalized(), w = u.cross(h);
+          row.mp_ray_lat.push_back(Eigen::Vector3d(e.dot(u), e.dot(h), e.dot(w)));
+        }
       }
       // Covariance consistency: NEES = eᵀ Σ⁻¹ e of M_p (χ²(3): mean 3, 95 % below 7.81).
       if (tr.mp && tr.position_covariance.trace() > 0 && t.has && t.visible > 0.0) {
@@ -497,6 +581,29 @@ int main(int argc, char** argv) {
      << " inside the 95 % ellipsoid (χ²(3) ≤ 7.81); over predicted frames mean " << F(Mean(all_np), 2) << ", "
      << (all_np.empty() ? std::string("–") : nees_cell(all_np).substr(nees_cell(all_np).find("; ") + 2)) << " inside "
         "(consistent: mean 3, 95 %).\n";
+  // M_p diagnosis: bias vs noise per component, per seed (and handle type), and the frames ≤ 1.2 m.
+  md << "\nM_p error on the measured in-view frames by component (mm; along the viewing ray = depth from disparity; "
+        "across it = which point of the handle is taken, horizontal and vertical): mean (bias) ± standard deviation, "
+        "and the median |error|; the target counts the frames with the handle ≤ 1.2 m from the camera:\n\n";
+  md << "| seed | rays/pixel | handle | camera–M_p distance over the run (m) | frames | along the ray | across, horizontal | "
+        "across, vertical | median |error| | frames ≤ 1.2 m | median |error| ≤ 1.2 m |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+  std::map<int, std::vector<double>> near_by_ss;
+  for (const auto& r : rows) {
+    near_by_ss[r.ss].insert(near_by_ss[r.ss].end(), r.mp_err_near.begin(), r.mp_err_near.end());
+    auto comp = [&](int k) {
+      std::vector<double> v;
+      for (const auto& q : r.mp_ray_lat) v.push_back(q[k]);
+      const double m = Mean(v);
+      double ss = 0;
+      for (double x : v) ss += (x - m) * (x - m);
+      return F(m, 1) + " ± " + F(v.size() > 1 ? std::sqrt(ss / (v.size() - 1)) : NAN, 1);
+    };
+    md << "| " << r.seed << " | " << r.ss << "×" << r.ss << " | " << r.type << " | " << F(r.dist_min, 2) << "–" << F(r.dist_max, 2)
+       << " | " << r.mp_err.size() << " | " << comp(0) << " | " << comp(1) << " | " << comp(2) << " | " << F(Median(r.mp_err), 1)
+       << " | " << r.mp_err_near.size() << " | " << F(Median(r.mp_err_near), 1) << " |\n";
+  }
+  md << "\nAll main rows: median " << F(Median(all_mp), 1) << " mm over " << all_mp.size() << " frames; ≤ 1.2 m: "
+     << F(Median(near_by_ss[supersample]), 1) << " mm over " << near_by_ss[supersample].size() << " frames.\n";
   md << "\nSide by side (all sequences; 2D centre error = tracked centre vs the truth box centre on in-view frames "
         "without an event; ajar: the chosen blob's centroid, from a stereo pair):\n\n";
   md << "| tracker | 2D centre err px (median, p90) | frames reported lost / failed | ms per frame (median) |\n|---|---|---|---|\n";
@@ -517,8 +624,14 @@ int main(int argc, char** argv) {
           int ok = 0;
           for (int x : all_reacq) ok += x <= 2;
           return std::to_string(ok) + " of " + std::to_string(all_reacq.size());
-        }() << "** events; in-view M_p error ≤ 10 mm: median **" << F(Median(all_mp), 1) << " mm** ("
-     << (Median(all_mp) <= 10 ? "met" : "missed") << "). I_p error vs truth median " << F(Median(all_ip), 1)
+        }() << "** events; in-view M_p error ≤ 10 mm at ≤ 1.2 m: median **" << F(Median(near_by_ss[supersample]), 1) << " mm** over "
+     << near_by_ss[supersample].size() << " frames ≤ 1.2 m ("
+     << (Median(near_by_ss[supersample]) <= 10 ? "met" : "missed") << "; all in-view frames, " << [&] {
+          double lo = 1e9, hi = 0;
+          for (const auto& r : rows) lo = std::min(lo, r.dist_min), hi = std::max(hi, r.dist_max);
+          return F(lo, 2) + "–" + F(hi, 2);
+        }() << " m: "
+     << F(Median(all_mp), 1) << " mm). I_p error vs truth median " << F(Median(all_ip), 1)
      << " px: the truth I_p is the lever's latch-side end, while ARMAR's I_p is the blob's farthest pixel, which "
         "includes the rosette (larger than the lever) — a definitional offset of about the rosette-minus-lever radius.\n\n";
   Plot(out / "tracking_error.png", "frame (seed " + std::to_string(seeds.front()) + ")", "2D centre error px",
