@@ -159,12 +159,14 @@ def coverage_row(name, rows):
     matched = [r for r in rows if r["matched"]]
     meas = [r for r in rows if r["measured"]]
     nt = [r for r in rows if not r["truncated"]]
+    fv = [r for r in rows if r["visible"] is not None and r["visible"] >= 0.99]
     reach = [r for r in rows if r["laser_reach"]]
+    reach_nt = [r for r in reach if not r["truncated"]]
     cov = f"{fmt(100 * len(reach) / n)} %" if n and any(r["laser_reach"] is not None for r in rows) else "n/a"
     nees = np.array([r["nees"] for r in reach if r["measured"] and "nees" in r])
     nees_s = f"{fmt(float(np.mean(nees)), 2)} / {fmt(100 * float(np.mean(nees < CHI2_3_95)))} %" if len(nees) else "n/a"
     return (f"| {name} | {rate(rows)} | {fmt(100 * len(matched) / n) if n else 'n/a'} % | {rate(matched)} | {rate(meas)} | "
-            f"{rate(nt)} | {rate(reach)} | {cov} | {nees_s} |")
+            f"{rate(nt)} | {rate(fv)} | {rate(reach)} | {rate(reach_nt)} | {cov} | {nees_s} |")
 
 
 def fmt(x, d=1):
@@ -209,11 +211,14 @@ def main():
     md.append("")
     md.append("Within 2 cm over different sets of target handles (misses count in every set; \"matched\": a box with IoU ≥ 0.5 "
               "to the truth box, i.e. the detection recall for detector boxes; \"not truncated\": the handle's projection does "
-              "not reach past the image border; \"front crosses the scan plane\": the truth front's face spans the laser's "
-              "horizontal scan plane, the handles a 2D laser can measure at all, with their share of all targets):")
+              "not reach past the image border (truth `truncated`); \"fully visible\": truth `visible` ≥ 0.99 (visible pixels over "
+              "the pixels the handle would cover with no occluder and an unbounded image, so both border truncation and "
+              "occlusion lower it); \"front crosses the scan plane\": the truth front's face spans the laser's "
+              "horizontal scan plane, the handles a 2D laser can measure at all, with their share of all targets; \"… and not "
+              "truncated\": of those, the handles not cut by the image border):")
     md.append("")
-    md.append("| run | all targets | matched (recall) | of matched | of measured | not truncated | front crosses the scan plane | scan-plane coverage | NEES mean / in 95 % there |")
-    md.append("|---|---|---|---|---|---|---|---|---|")
+    md.append("| run | all targets | matched (recall) | of matched | of measured | not truncated | fully visible | front crosses the scan plane | … and not truncated | scan-plane coverage | NEES mean / in 95 % there |")
+    md.append("|---|---|---|---|---|---|---|---|---|---|---|")
     for name, rows in rows_by.items():
         md.append(coverage_row(name, rows))
     md.append("")

@@ -44,6 +44,9 @@ run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/
   --kmr-mask-only --out "$WORK/depth_truth_kmrmask.jsonl" -q || true
 RUNS+=(--run "depth, truth boxes, KMR mask only=$WORK/depth_truth_kmrmask.jsonl")
 run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/truth.jsonl" --sensor laser \
+  --box-keypoints --out "$WORK/laser_truth_boxkp.jsonl" -q || true
+RUNS+=(--run "laser, truth boxes, box keypoints α β γ=$WORK/laser_truth_boxkp.jsonl")
+run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes "truth=$DATA/truth.jsonl" --sensor laser \
   --laser-raw-psi --out "$WORK/laser_truth_rawpsi.jsonl" -q || true
 RUNS+=(--run "laser, truth boxes, raw Ψ (Klingbeil Eq. 1)=$WORK/laser_truth_rawpsi.jsonl")
 HAVE_MODEL=0
@@ -103,6 +106,11 @@ MACHINE="$(uname -srm); $(nproc) CPU cores ($(grep -m1 'model name' /proc/cpuinf
   echo "vertical or not around the handle rejected), refined on the front around the handle; p1 / p2 measured on the"
   echo "handle's own depth pixels standing out of that plane (standoff, thickness, Klingbeil Table I points; box keypoints"
   echo "α β γ as the fallback). Laser: door line on the scan points inside the front's box, Eq. 1 t* on the fitted line;"
+  echo "p1_img / p2_img measured on the handle's silhouette in the colour image against the door colour (bars: midpoint"
+  echo "of the ends on the laser's door plane; levers seen within 42° of the normal: rosette centre moved out by the"
+  echo "standoff, at the arm's height; knobs seen more than 27° off the normal: silhouette centre + half the parallax),"
+  echo "view-dependent box keypoints α β γ elsewhere and where the handle does not stand out by colour (view limits chosen"
+  echo "on fitting seeds 101–102);"
   echo "fronts that do not reach the scan plane and handles cut by the image border get a status and reason, not a frame."
   echo "The targets are checked against \"all targets\" (every miss counts); the other columns say where the misses are."
   echo
