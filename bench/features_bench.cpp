@@ -5,6 +5,7 @@
 #include <Eigen/Geometry>
 #include <cmath>
 #include <limits>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "ajar/context/clustering.hpp"
@@ -18,6 +19,7 @@ using namespace ajar;  // NOLINT: benchmark translation unit, not a header
 struct Frame {
   Rig rig;
   cv::Mat depth;
+  cv::Mat image;  // colour: a plain door with a grey lever (rosette at the right end, arm to the left)
   LaserScan scan;
   features::KeypointModel model;
   std::vector<features::HandleInput> handles;
@@ -65,6 +67,9 @@ const Frame& GetFrame() {
       const double t = std::abs(den) > 1e-9 ? -c / den : -1;
       fr.scan.ranges_m.push_back(t > 0 && t < 5.6 ? t + 0.01 * N(rng) : std::numeric_limits<double>::quiet_NaN());
     }
+    fr.image = cv::Mat(480, 640, CV_8UC3, cv::Scalar(40, 80, 140));
+    cv::circle(fr.image, cv::Point(430, 310), 9, cv::Scalar(180, 180, 185), cv::FILLED);
+    cv::rectangle(fr.image, cv::Rect(381, 306, 55, 9), cv::Scalar(180, 180, 185), cv::FILLED);
     features::HandleInput h;
     h.detection = Detection{"handle", 0.9, Box2d{380, 300, 60, 20}};
     fr.handles = {h};
@@ -79,7 +84,7 @@ void RunFeatures(benchmark::State& state, features::SensorMode mode) {
   features::FeatureInputs in;
   in.rig = &f.rig;
   if (mode == features::SensorMode::kDepth) in.depth_m = f.depth;
-  else in.scan = f.scan;
+  else in.scan = f.scan, in.image_bgr = f.image;
   in.handles = f.handles;
   in.fronts = f.fronts;
   features::FeatureOptions o;
@@ -89,6 +94,8 @@ void RunFeatures(benchmark::State& state, features::SensorMode mode) {
     if (out.objects.empty() || out.objects[0].status != "measured") state.SkipWithError("not measured");
     else if (mode == features::SensorMode::kDepth && out.objects[0].extra.value("keypoints_from", "") != "handle_depth")
       state.SkipWithError("depth keypoints not measured on the handle");
+    else if (mode == features::SensorMode::kLaser && out.objects[0].extra.value("keypoints_from", "") != "handle_image")
+      state.SkipWithError("laser keypoints not measured on the handle's silhouette");
     benchmark::DoNotOptimize(out);
   }
 }
