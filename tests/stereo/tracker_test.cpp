@@ -238,6 +238,97 @@ TEST(HandleTracker, MidpointCovarianceFollowsTheTriangulation) {
   }
 }
 
+// A bar with a disc (the rosette) hanging off one end: the far end stays on the bar's own centre
+// line (seeded positions), while the main axis through the whole blob's centroid misses it.
+TEST(PowerImage, EndsLieOnTheLocalCentreLineNotOnTheMainAxis) {
+  std::mt19937 rng(61);
+  std::uniform_real_distribution<double> u(-0.5, 0.5);
+  for (int trial = 0; trial < 5; ++trial) {
+    const double y0 = 240.0 + u(rng) * 40.0, x0 = 200.0 + u(rng) * 40.0, len = 120.0 + u(rng) * 20.0, half = 4.0;
+    auto draw = [&](bool disc) {
+      cv::Mat img(480, 640, CV_8UC3, cv::Scalar(90, 100, 110));
+      std::vector<cv::Point> poly;
+      for (const auto& q : {cv::Point2d(x0, y0 - half), cv::Point2d(x0 + len, y0 - half), cv::Point2d(x0 + len, y0 + half),
+                            cv::Point2d(x0, y0 + half)})
+        poly.emplace_back(cvRound(q.x * 16), cvRound(q.y * 16));  // OpenCV and DESIGN §2: pixel centres at integers
+      cv::fillConvexPoly(img, poly, cv::Scalar(240, 240, 240), cv::LINE_AA, 4);
+      if (disc) cv::circle(img, cv::Point(cvRound((x0 + 6) * 16), cvRound((y0 + 12) * 16)), 16 * 15, cv::Scalar(240, 240, 240), cv::FILLED, cv::LINE_AA, 4);
+      return img;
+    };
+    for (bool local : {true, false}) {
+      PowerImageOptions po;
+      po.ends_on_local_centre_line = local;
+      const auto blobs = FindPowerBlobs(draw(true), SearchRegion{}, po);
+      ASSERT_FALSE(blobs.empty());
+      ASSERT_TRUE(blobs[0].accepted) << blobs[0].rejected_by;
+      const Eigen::Vector2d tip = blobs[0].end_plus.x() > blobs[0].end_minus.x() ? blobs[0].end_plus : blobs[0].end_minus;
+      if (local) {
+        EXPECT_NEAR(tip.y(), y0, 0.5) << "trial " << trial;
+        EXPECT_NEAR(tip.x(), x0 + len, 1.0) << "trial " << trial;
+      } else {
+        EXPECT_GT(std::abs(tip.y() - y0), 1.0) << "trial " << trial << ": the main axis through the centroid";
+      }
+    }
+  }
+}
+
+// Shape consistency: once the bar's length and tip radius are learned, a measurement of a bar cut
+// short (a leaf edge over its tip) carries a covariance grown by (shape_sigma_factor · ΔL)².
+TEST(HandleTracker, ShortenedBarGetsTheShapeTermInItsCovariance) {
+  const Rig rig = test::StereoTestRig();
+  HandleTrackerOptions o;
+  Scene s;
+  HandleTracker tracker(rig, o);
+  HandleTrack t;
+  for (int f = 0; f < 6; ++f)
+    t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, 30 + f),
+                       DrawBar(*rig.right, *rig.right_from_left, s.ip, s.tip, 40 + f));
+  ASSERT_EQ(t.status, "measured") << t.reason;
+  EXPECT_LT(t.shape_sigma_m, 0.002) << "consistent frames: no shape term to speak of";
+  const Eigen::Vector3d cut = s.ip + 0.7 * (s.tip - s.ip);  // 30 % of the bar hidden
+  const HandleTrack c = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, cut, 50),
+                                       DrawBar(*rig.right, *rig.right_from_left, s.ip, cut, 51));
+  ASSERT_EQ(c.status, "measured") << c.reason;
+  const double dl = 0.3 * (s.tip - s.ip).norm();
+  EXPECT_NEAR(c.shape_sigma_m, o.shape_sigma_factor * dl, 0.3 * o.shape_sigma_factor * dl);
+  EXPECT_GT(c.position_covariance.trace(), t.position_covariance.trace() + 2.5 * std::pow(0.7 * o.shape_sigma_factor * dl, 2));
+  EXPECT_GT(c.far_end_covariance.trace(), 2.5 * std::pow(0.7 * o.shape_sigma_factor * dl, 2));
+}
+
+// RefineLastMidpoint: predictions through a covered interval continue from the refined M_p, with
+// the refined covariance plus the growth.
+TEST(HandleTracker, PredictionsContinueFromTheRefinedMidpoint) {
+  const Rig rig = test::StereoTestRig();
+  HandleTrackerOptions o;
+  Scene s;
+  HandleTracker tracker(rig, o);
+  HandleTrack t;
+  // As the StereoPipeline does: every measurement refined (here by a fixed offset).
+  const Eigen::Vector3d delta(0.01, -0.004, 0.02);
+  const Eigen::Matrix3d cov = Eigen::Vector3d(1e-5, 2e-5, 4e-5).asDiagonal();
+  Eigen::Vector3d refined = Eigen::Vector3d::Zero();
+  for (int f = 0; f < 3; ++f) {
+    t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, 60 + f),
+                       DrawBar(*rig.right, *rig.right_from_left, s.ip, s.tip, 70 + f));
+    ASSERT_EQ(t.status, "measured") << t.reason;
+    ASSERT_TRUE(t.mp);
+    refined = *t.mp + delta;
+    tracker.RefineLastMidpoint(refined, cov);
+  }
+  const cv::Mat dark(rig.left.height, rig.left.width, CV_8UC3, cv::Scalar(30, 30, 30));
+  const HandleTrack p = tracker.Update(dark, dark);
+  ASSERT_EQ(p.status, "predicted");
+  ASSERT_TRUE(p.mp);
+  // Static bar: the velocity is the frame-to-frame noise of the measurement (well below 1 mm).
+  EXPECT_LT((*p.mp - refined).norm(), 0.002);
+  const double g = o.sigma_growth_m_per_frame;
+  EXPECT_LT((p.position_covariance - (cov + g * g * Eigen::Matrix3d::Identity())).norm(), 1e-12);
+  // Not right after a measurement: ignored.
+  tracker.RefineLastMidpoint(Eigen::Vector3d::Zero(), Eigen::Matrix3d::Identity());
+  const HandleTrack p2 = tracker.Update(dark, dark);
+  EXPECT_GT(p2.mp->norm(), 0.5);
+}
+
 TEST(HandleTracker, MonoModeGives2dOnly) {
   Rig mono;
   HandleTracker tracker(mono);

@@ -224,6 +224,7 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     Eigen::Vector2d smin = Eigen::Vector2d::Zero(), smax = Eigen::Vector2d::Zero();
     int nmin = 0, nmax = 0;
     double tp = 0, tp2 = 0, tm = 0, tm2 = 0;  // perpendicular coordinate near the + / − ends
+    double sp1 = 0, sp2 = 0, stp = 0, sm1 = 0, sm2 = 0, stm = 0;  // Σs, Σs², Σs·t there (local centre line)
     int ntp = 0, ntm = 0;
   };
   std::vector<Acc> acc(n);
@@ -325,11 +326,17 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
           if (s >= a.pmax - q) {
             a.tp += t;
             a.tp2 += t * t;
+            a.sp1 += s;
+            a.sp2 += s * s;
+            a.stp += s * t;
             ++a.ntp;
           }
           if (s <= a.pmin + q) {
             a.tm += t;
             a.tm2 += t * t;
+            a.sm1 += s;
+            a.sm2 += s * s;
+            a.stm += s * t;
             ++a.ntm;
           }
           if (s >= a.pmax - 1.0) {
@@ -354,8 +361,27 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     // Across the axis: the ends lie on the centre line of the blob's own outer quarter at each end
     // (the lever's centre line at its tip), not on the main axis through the whole blob's centroid,
     // which the rosette and neck at the other end pull sideways.
-    const double lat_plus = power.ends_on_local_centre_line && a.ntp > 0 ? a.tp / a.ntp : 0.0;
-    const double lat_minus = power.ends_on_local_centre_line && a.ntm > 0 ? a.tm / a.ntm : 0.0;
+    // The centre line there: least-squares line t = α + β·s through the outer quarter's pixels
+    // (the quarter is cut across the tilted main axis, so its mean t is not the line at the end),
+    // evaluated at the end; its residual spread is the bar's width (below).
+    struct LocalLine {
+      double at_end = 0, width = 0;
+    };
+    auto local_line = [](double S, double SS, double T, double TT, double ST, int k, double s_end) {
+      LocalLine r;
+      if (k < 3) return r;
+      const double den = k * SS - S * S;
+      const double beta = std::abs(den) > 1e-9 ? (k * ST - S * T) / den : 0.0, alpha = (T - beta * S) / k;
+      r.at_end = alpha + beta * s_end;
+      // Residual variance: Σ(t − α − βs)² / k (uniform bar: var = W²/12).
+      const double res = (TT - 2 * alpha * T - 2 * beta * ST + k * alpha * alpha + 2 * alpha * beta * S + beta * beta * SS) / k;
+      r.width = std::sqrt(std::max(0.0, 12.0 * res));
+      return r;
+    };
+    const LocalLine line_plus = local_line(a.sp1, a.sp2, a.tp, a.tp2, a.stp, a.ntp, sp);
+    const LocalLine line_minus = local_line(a.sm1, a.sm2, a.tm, a.tm2, a.stm, a.ntm, sm);
+    const double lat_plus = power.ends_on_local_centre_line ? line_plus.at_end : 0.0;
+    const double lat_minus = power.ends_on_local_centre_line ? line_minus.at_end : 0.0;
     if (b.accepted) {
       // Sub-pixel: where the colour-distance profile along lines parallel to the main axis (within
       // ±σ2 of it) crosses half the blob's mean contrast, searched ±1.5 px around each end
@@ -403,8 +429,8 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
       const double m = t / k;
       return std::sqrt(std::max(0.0, 12.0 * (t2 / k - m * m)));  // uniform bar: var = W²/12
     };
-    b.width_plus_px = width(a.tp, a.tp2, a.ntp);
-    b.width_minus_px = width(a.tm, a.tm2, a.ntm);
+    b.width_plus_px = power.ends_on_local_centre_line && a.ntp >= 3 ? line_plus.width : width(a.tp, a.tp2, a.ntp);
+    b.width_minus_px = power.ends_on_local_centre_line && a.ntm >= 3 ? line_minus.width : width(a.tm, a.tm2, a.ntm);
     const Eigen::Vector2d across(-b.main_axis.y(), b.main_axis.x());
     b.end_plus = b.centroid + sp * b.main_axis + lat_plus * across;
     b.end_minus = b.centroid + sm * b.main_axis + lat_minus * across;
