@@ -36,7 +36,10 @@ struct LineSegment2d {
 
 /// Line detection parameters (ARMAR §III-B "hough transformation coupled with a linear regression").
 struct LineDetectOptions {
-  double canny_low = 30.0, canny_high = 90.0;  ///< Canny hysteresis thresholds (8-bit gradient units)
+  /// Edge hysteresis thresholds on the L2 Sobel magnitude (8-bit gradient units), as Canny's; the
+  /// non-maximum suppression is per polarity (an edge is suppressed only by a stronger neighbour
+  /// of the same contrast sign), so both edges of a 1–3 px door gap survive.
+  double canny_low = 30.0, canny_high = 90.0;
   int hough_votes = 50;                        ///< HoughLinesP accumulator threshold
   double min_length_px = 60.0;                 ///< shortest kept segment, pixels
   double max_gap_px = 6.0;                     ///< HoughLinesP maximum gap, pixels
@@ -55,7 +58,9 @@ struct ExclusionCircle {
 };
 
 /// Line segments of a BGR (or grey) image, edges inside `exclude` removed, least-squares refined
-/// and merged; longest first.
+/// and merged; longest first. Edge pixels are placed at the centroid of the first differences
+/// across the edge in linear light (sRGB decoded), which is exact for area-sampled steps at any
+/// sub-pixel phase; each segment is fitted to pixels of one polarity (LineSegment2d::polarity).
 std::vector<LineSegment2d> DetectLineSegments(const cv::Mat& image, const std::vector<ExclusionCircle>& exclude = {},
                                               const LineDetectOptions& options = {});
 
@@ -142,7 +147,12 @@ struct DoorAxis {
   std::vector<Eigen::Vector3d> corners;
 };
 
-/// Door axis from one stereo pair (ARMAR §III-B). `gravity_in_camera` comes from the rig.
+/// Door axis from one stereo pair (ARMAR §III-B). `gravity_in_camera` comes from the rig. The
+/// hinge is the leaf's own edge on the hinge side: among the gated near-vertical stereo lines
+/// (tilt, length, side contrast, 3D distance from I_p), the first met in the left image going
+/// from the handle toward the hinge (image order: the 3D line positions are too noisy to tell the
+/// leaf edge from the casing edge a few mm behind it), then a second, more sensitive pass in a
+/// strip next to it when its handle side does not look like the leaf.
 DoorAxis EstimateDoorAxis(const Rig& rig, const cv::Mat& left_bgr, const cv::Mat& right_bgr,
                           const HandleObservation& handle, const DoorAxisOptions& options = {});
 
