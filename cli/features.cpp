@@ -42,6 +42,7 @@ struct FeaturesArgs {
   std::string draw;
   std::string model;
   double score_threshold = 0.25;
+  int detector_tiles = 1;
   bool no_context = false;
   bool constant_keypoints = false;
   bool kmr_mask_only = false;
@@ -159,6 +160,10 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
   sub->add_option("--prior", a->prior, "Location prior for --boxes detect (default models/handle_prior.json)");
   sub->add_option("--model", a->model, "Detector ONNX model for --boxes detect (default models/handle_detector.onnx)");
   sub->add_option("--score-threshold", a->score_threshold, "Detector score threshold after NMS")->capture_default_str();
+  sub->add_option("--detector-tiles", a->detector_tiles,
+                  "With --boxes detect: also detect handles in NxN magnified tiles (ajar detect --tiles; 1 = off)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 8));
   sub->add_flag("--no-context", a->no_context, "With --boxes detect: skip the prior / k-means / two-handle context");
   sub->add_flag("--constant-keypoints", a->constant_keypoints,
                 "Use the paper's constant alpha, beta, gamma (no view-dependent keypoint model)");
@@ -204,6 +209,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
         throw std::runtime_error("--boxes detect: no detector model (models/handle_detector.onnx); give --model or use --boxes truth=FILE");
       dopt.score_threshold = a->score_threshold;
       dopt.keep_raw = !a->no_context;
+      dopt.tiles_per_side = a->detector_tiles;
       detector = std::make_unique<Detector>(dopt);
       const std::string prior_file = FindModelFile(a->prior, "handle_prior.json");
       if (!prior_file.empty()) prior = context::LoadLocationPrior(prior_file);

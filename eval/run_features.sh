@@ -56,6 +56,11 @@ if [ -f models/handle_detector.onnx ]; then
     run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes detect --sensor "$sensor" \
       --out "$WORK/${sensor}_detect.jsonl" -q || true
     RUNS+=(--run "${sensor}, detector boxes=$WORK/${sensor}_detect.jsonl")
+    # detector with 2x2 magnified tiles for handles (ajar detect --tiles 2; on dev seed 101, depth:
+    # detection recall 44 -> 62 %, within 2 cm over all targets 36.1 -> 49.0 %)
+    run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes detect --sensor "$sensor" \
+      --detector-tiles 2 --out "$WORK/${sensor}_detect_tiles2.jsonl" -q || true
+    RUNS+=(--run "${sensor}, detector boxes, 2x2 tiles=$WORK/${sensor}_detect_tiles2.jsonl")
   done
 fi
 
