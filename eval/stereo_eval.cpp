@@ -333,6 +333,12 @@ int main(int argc, char** argv) {
         for (size_t k = 0; k < std::min<size_t>(3, bs.size()); ++k)
           std::cerr << " [" << bs[k].area_px << " " << bs[k].eigen_ratio << " " << bs[k].rejected_by << " c " << bs[k].centroid.transpose() << " col " << bs[k].mean_bgr.transpose() << "]";
         std::cerr << " truth " << t.box_centre.transpose() << "\n";
+        if (std::getenv("STEREO_EVAL_DEBUG_BLOBS")) {
+          const ajar::stereo::SearchRegion rr{t.box_centre, std::atof(std::getenv("STEREO_EVAL_DEBUG_BLOBS"))};
+          const auto bg = ajar::stereo::MedianColour(seq[f].left.bgr, ajar::stereo::SearchRegionRect(seq[f].left.bgr, rr));
+          for (const auto& b : ajar::stereo::FindPowerBlobs(seq[f].left.bgr, rr, po.tracker.power, po.tracker.ranges, bg))
+            if (b.area_px > 30) std::cerr << "   blob " << b.area_px << " ratio " << b.eigen_ratio << " rim " << b.rim_px << " '" << b.rejected_by << "' c " << b.centroid.transpose() << " col " << b.mean_bgr.transpose() << "\n";
+        }
       }
       if (std::getenv("STEREO_EVAL_DEBUG") && f < 4 && tr.other_end_img && tr.far_end && tr.mp) {
         const auto& to2 = seq[f].truth.objects->front();
@@ -574,9 +580,18 @@ int main(int argc, char** argv) {
   md << "\nRows with " << supersample << "×" << supersample << " rays per pixel are the main result (pixel-area "
         "integration, `--supersample " << supersample << "`); ";
   for (const auto& [k, v] : mp_by_ss) md << k << "×" << k << ": M_p median " << F(Median(v), 1) << " mm; ";
-  md << "aggregates and baselines below use the main rows. M_p covariance (tracker: pixel σ "
-     << (pixel_sigma >= 0 ? pixel_sigma : ajar::stereo::HandleTrackerOptions{}.pixel_sigma_px)
-     << " px per end coordinate propagated through the triangulation, + 2 mm isotropic; predicted: + 5 mm per frame): "
+  {
+    const ajar::stereo::StereoPipelineOptions dpo;
+    md << "aggregates and baselines below use the main rows. M_p covariance (M_p = far end − offset · handle direction "
+          "from N_p: the far end's, pixel σ "
+       << (pixel_sigma >= 0 ? pixel_sigma : dpo.tracker.pixel_sigma_px)
+       << " px per end coordinate propagated through the triangulation and the rim correction, + the shape term ("
+       << dpo.tracker.shape_sigma_factor << " × the departure from the learned length and radius), + (offset · "
+       << dpo.handle_axis_sigma_rad << " rad)² across the direction, + " << 1000 * dpo.midpoint_model_sigma_m
+       << " mm isotropic; constants fitted on development seeds 101, 1, 7 only; predicted: + "
+       << 1000 * dpo.tracker.sigma_growth_m_per_frame << " mm per frame): ";
+  }
+  md << ""
         "NEES over measured in-view frames mean " << F(Mean(all_nm), 2) << ", median " << F(Median(all_nm), 2) << " (χ²(3): 3, 2.37), " << nees_cell(all_nm).substr(nees_cell(all_nm).find("; ") + 2)
      << " inside the 95 % ellipsoid (χ²(3) ≤ 7.81); over predicted frames mean " << F(Mean(all_np), 2) << ", "
      << (all_np.empty() ? std::string("–") : nees_cell(all_np).substr(nees_cell(all_np).find("; ") + 2)) << " inside "
@@ -713,14 +728,14 @@ int main(int argc, char** argv) {
        << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_full) << " | " << fr.rejected
        << " | " << (below ? "yes" : "no") << " |\n";
   }
-  md << "\n(Covariance mode: vision = the tracker's M_p covariance (end pixels' σ propagated through the triangulation, "
+  md << "\n(Covariance mode: vision = the pipeline's M_p covariance (as in the tracker section above; "
         "+ 5 mm per predicted frame in quadrature); force σ = 8 mm / √(samples), isotropic; lag-aware: + (|v|·τ)² along "
         "the hand velocity v (least-squares line over the last 8 samples), τ = mean age of the averaged samples. "
         "Gate: the vision frame is dropped when the squared Mahalanobis distance of the two origins under the summed "
         "position covariances exceeds the 99 % χ²₃ quantile, 11.34 — `FusionOptions::gate_chi2`. Gate and lag term were "
         "decided on development seeds 101, 1, 7 (`ajar_eval_stereo OUT --seeds 101,1,7 --compare-supersample 0 --skip-axis 1`), "
         "not on these: there the gate lowered the covariance-mode mean error on all three and the lag term raised it on all "
-        "three (the lag is a bias, not noise, and more weight on the overconfident vision σ costs more than it gains), so "
+        "three (the lag is a bias, not noise; checked again there with the fitted vision covariance of this run), so "
         "the recommended configuration is the gate with the σ/√n force covariance.)\n\n";
   FusionRun plot_run;
   if (!fusion_runs.empty()) plot_run = fusion_runs.front().second;

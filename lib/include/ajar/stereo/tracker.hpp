@@ -80,7 +80,7 @@ struct HandleTrackerOptions {
   /// end's covariance likewise. Default fitted on the development seeds 101, 1, 7 only (3×3
   /// supersampled renders, eval/stereo_eval.cpp, StereoPipeline M_p along the direction from N_p)
   /// together with shape_sigma_factor and StereoPipelineOptions::handle_axis_sigma_rad /
-  /// midpoint_model_sigma_m: 0.8 px, 0.4, 0.035 rad, 1 mm give NEES mean 2.90, median 1.72, 96 %
+  /// midpoint_model_sigma_m: 0.8 px, 0.4, 0.035 rad, 1 mm give NEES mean 2.70, median 1.21, 91 %
   /// inside the 95 % ellipsoid over the measured in-view frames (χ²(3): 3, 2.37, 95 %). (Before
   /// the rim correction, the local end centre lines and the shape term: 1.7 px by the median.)
   double pixel_sigma_px = 0.8;
