@@ -641,7 +641,9 @@ int main(int argc, char** argv) {
           return std::to_string(ok) + " of " + std::to_string(all_reacq.size());
         }() << "** events; in-view M_p error ≤ 10 mm at ≤ 1.2 m: median **" << F(Median(near_by_ss[supersample]), 1) << " mm** over "
      << near_by_ss[supersample].size() << " frames ≤ 1.2 m ("
-     << (Median(near_by_ss[supersample]) <= 10 ? "met" : "missed") << "; all in-view frames, " << [&] {
+     << (near_by_ss[supersample].empty() ? "not evaluable on these sequences: no measured in-view frame ≤ 1.2 m"
+                                          : (Median(near_by_ss[supersample]) <= 10 ? "met" : "missed"))
+     << "; all in-view frames, " << [&] {
           double lo = 1e9, hi = 0;
           for (const auto& r : rows) lo = std::min(lo, r.dist_min), hi = std::max(hi, r.dist_max);
           return F(lo, 2) + "–" + F(hi, 2);
