@@ -214,6 +214,20 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
   cv::Mat labels;
   const int n = cv::connectedComponents(bin, labels, 8, CV_32S);
   if (n <= 1) return blobs;
+  // Sums over the pixels of one end's outer quarter, in main-axis coordinates s (along) and t
+  // (across): the local centre line t = α + β·s and the bar's width there come from them.
+  struct EndSums {
+    double t = 0, t2 = 0, s = 0, s2 = 0, st = 0;  // Σt, Σt², Σs, Σs², Σs·t
+    int n = 0;
+    void Add(double si, double ti) {
+      t += ti;
+      t2 += ti * ti;
+      s += si;
+      s2 += si * si;
+      st += si * ti;
+      ++n;
+    }
+  };
   struct Acc {
     double w = 0, wx = 0, wy = 0, wxx = 0, wxy = 0, wyy = 0;
     double pw = 0;  // Σ power
@@ -223,9 +237,7 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     double pmin = 1e300, pmax = -1e300;
     Eigen::Vector2d smin = Eigen::Vector2d::Zero(), smax = Eigen::Vector2d::Zero();
     int nmin = 0, nmax = 0;
-    double tp = 0, tp2 = 0, tm = 0, tm2 = 0;  // perpendicular coordinate near the + / − ends
-    double sp1 = 0, sp2 = 0, stp = 0, sm1 = 0, sm2 = 0, stm = 0;  // Σs, Σs², Σs·t there (local centre line)
-    int ntp = 0, ntm = 0;
+    EndSums plus, minus;  // the outer quarters at the + / − ends
   };
   std::vector<Acc> acc(n);
   const float inv_peak = static_cast<float>(1.0 / peak);
@@ -323,22 +335,8 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
           // Width near each end (the outer quarter of the length): the lever's own thickness.
           const double t = -axis[l].y() * (x - cen[l].x()) + axis[l].x() * (y - cen[l].y());
           const double q = 0.25 * (a.pmax - a.pmin);
-          if (s >= a.pmax - q) {
-            a.tp += t;
-            a.tp2 += t * t;
-            a.sp1 += s;
-            a.sp2 += s * s;
-            a.stp += s * t;
-            ++a.ntp;
-          }
-          if (s <= a.pmin + q) {
-            a.tm += t;
-            a.tm2 += t * t;
-            a.sm1 += s;
-            a.sm2 += s * s;
-            a.stm += s * t;
-            ++a.ntm;
-          }
+          if (s >= a.pmax - q) a.plus.Add(s, t);
+          if (s <= a.pmin + q) a.minus.Add(s, t);
           if (s >= a.pmax - 1.0) {
             a.smax.x() += s;
             ++a.nmax;
@@ -367,7 +365,9 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     struct LocalLine {
       double at_end = 0, width = 0;
     };
-    auto local_line = [](double S, double SS, double T, double TT, double ST, int k, double s_end) {
+    auto local_line = [](const EndSums& e, double s_end) {
+      const double S = e.s, SS = e.s2, T = e.t, TT = e.t2, ST = e.st;
+      const int k = e.n;
       LocalLine r;
       if (k < 3) return r;
       const double den = k * SS - S * S;
@@ -378,8 +378,8 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
       r.width = std::sqrt(std::max(0.0, 12.0 * res));
       return r;
     };
-    const LocalLine line_plus = local_line(a.sp1, a.sp2, a.tp, a.tp2, a.stp, a.ntp, sp);
-    const LocalLine line_minus = local_line(a.sm1, a.sm2, a.tm, a.tm2, a.stm, a.ntm, sm);
+    const LocalLine line_plus = local_line(a.plus, sp);
+    const LocalLine line_minus = local_line(a.minus, sm);
     const double lat_plus = power.ends_on_local_centre_line ? line_plus.at_end : 0.0;
     const double lat_minus = power.ends_on_local_centre_line ? line_minus.at_end : 0.0;
     if (b.accepted) {
@@ -424,13 +424,13 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
       sp = refine(sp, +1.0, lat_plus);
       sm = refine(sm, -1.0, lat_minus);
     }
-    auto width = [](double t, double t2, int k) {
-      if (k < 2) return 0.0;
-      const double m = t / k;
-      return std::sqrt(std::max(0.0, 12.0 * (t2 / k - m * m)));  // uniform bar: var = W²/12
+    auto width = [](const EndSums& e) {
+      if (e.n < 2) return 0.0;
+      const double m = e.t / e.n;
+      return std::sqrt(std::max(0.0, 12.0 * (e.t2 / e.n - m * m)));  // uniform bar: var = W²/12
     };
-    b.width_plus_px = power.ends_on_local_centre_line && a.ntp >= 3 ? line_plus.width : width(a.tp, a.tp2, a.ntp);
-    b.width_minus_px = power.ends_on_local_centre_line && a.ntm >= 3 ? line_minus.width : width(a.tm, a.tm2, a.ntm);
+    b.width_plus_px = power.ends_on_local_centre_line && a.plus.n >= 3 ? line_plus.width : width(a.plus);
+    b.width_minus_px = power.ends_on_local_centre_line && a.minus.n >= 3 ? line_minus.width : width(a.minus);
     const Eigen::Vector2d across(-b.main_axis.y(), b.main_axis.x());
     b.end_plus = b.centroid + sp * b.main_axis + lat_plus * across;
     b.end_minus = b.centroid + sm * b.main_axis + lat_minus * across;
