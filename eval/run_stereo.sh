@@ -28,6 +28,13 @@ echo "+ $RUN" >&2
 T0=$(date +%s)
 $RUN > "$WORK/stereo_eval.stdout"
 T1=$(date +%s)
+# Close placement: the sequence generator keeps the camera >= 1.2 m from the handle by default, so
+# the main rows have no frame <= 1.2 m (the M_p target's range); the same seeds with the camera
+# allowed from 0.8 m (SequenceOptions::min_camera_distance_m), tracker and fusion only.
+NEAR_MIN=${STEREO_EVAL_NEAR_MIN_DISTANCE:-0.8}
+RUN_NEAR="$BIN $WORK/near --frames $FRAMES --seeds $SEEDS --supersample $SS --compare-supersample 0 --skip-axis 1 --seq-min-distance $NEAR_MIN"
+echo "+ $RUN_NEAR" >&2
+$RUN_NEAR > "$WORK/near.stdout"
 cp "$WORK/tracking_error.png" eval/figures/stereo_tracking_error.png
 cp "$WORK/fusion_error.png" eval/figures/stereo_fusion_error.png
 BENCH=""
@@ -39,6 +46,14 @@ fi
   echo "## Stereo: power-image tracker, line-plane door axis, task-frame fusion (issue 6)"
   echo
   cat "$WORK/stereo_eval.md"
+  echo "### Close placement: camera from $NEAR_MIN m (the M_p target's ≤ 1.2 m range)"
+  echo
+  echo "The same seeds and renderer with \`SequenceOptions::min_camera_distance_m = $NEAR_MIN\` (default 1.2; a"
+  echo "seed whose close placements all collide with the leaf's sweep falls back to the usual range). Tracker"
+  echo "rows and the M_p diagnosis only (the camera-distance note in the text above describes the main rows):"
+  echo
+  awk '/^\| seed \| rays\/pixel \| frames/{p=1} p{print} /^Targets:/{exit}' "$WORK/near/stereo_eval.md"
+  echo
   if [ -n "$BENCH" ]; then
     echo "### Benchmark (Google Benchmark medians of 5 repetitions, same process)"
     echo
@@ -52,6 +67,7 @@ fi
   echo '```'
   echo "$COMPILE"
   echo "$RUN"
+  echo "$RUN_NEAR"
   echo "$BUILD/bench/ajar_bench --benchmark_filter='BM_Stereo|BM_Csrt|BM_Kcf' --benchmark_repetitions=5 --benchmark_report_aggregates_only=true"
   echo '```'
   echo

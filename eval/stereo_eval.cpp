@@ -148,7 +148,7 @@ struct BaselineStats {
 int main(int argc, char** argv) {
   if (argc < 2) {
     std::cerr << "usage: stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N] [--supersample N] "
-                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1]\n";
+                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1] [--seq-min-distance M]\n";
     return 2;
   }
   const fs::path out = argv[1];
@@ -156,6 +156,7 @@ int main(int argc, char** argv) {
   int supersample = 3, compare_ss = 1;  // main renders N×N rays per pixel; the comparison rows (0 = none)
   double pixel_sigma = -1;              // < 0: the tracker's default (HandleTrackerOptions::pixel_sigma_px)
   bool skip_axis = false;
+  double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   for (int i = 2; i + 1 < argc; i += 2) {
     const std::string k = argv[i];
@@ -165,6 +166,7 @@ int main(int argc, char** argv) {
     else if (k == "--compare-supersample") compare_ss = std::stoi(argv[i + 1]);
     else if (k == "--pixel-sigma") pixel_sigma = std::stod(argv[i + 1]);
     else if (k == "--skip-axis") skip_axis = std::stoi(argv[i + 1]) != 0;
+    else if (k == "--seq-min-distance") seq_min_distance = std::stod(argv[i + 1]);
     else if (k == "--seeds") {
       seeds.clear();
       std::stringstream ss(argv[i + 1]);
@@ -217,7 +219,8 @@ int main(int argc, char** argv) {
   for (int ss : ss_list)
   for (std::uint64_t seed : seeds) {
     const bool main_ss = ss == supersample;
-    const auto opt = SeqOptions(frames, seed, 0.7, 1.2, 1.5, true, ss);
+    auto opt = SeqOptions(frames, seed, 0.7, 1.2, 1.5, true, ss);
+    opt.sequence.min_camera_distance_m = seq_min_distance;
     const auto srig = ajar::synth::MakeSynthRig(opt);
     std::vector<ajar::synth::SynthFrame> seq;
     seq.reserve(frames);
@@ -229,7 +232,9 @@ int main(int argc, char** argv) {
         seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
         continue;
       }
-      const fs::path base = fs::path(cache_env) / (std::to_string(seed) + "_" + std::to_string(ss) + "_" + std::to_string(frames)) / std::to_string(f);
+      const fs::path base = fs::path(cache_env) / (std::to_string(seed) + "_" + std::to_string(ss) + "_" + std::to_string(frames) +
+                                                           (seq_min_distance != 1.2 ? "_d" + std::to_string(seq_min_distance) : "")) /
+                          std::to_string(f);
       if (fs::exists(base.string() + "_truth.json")) {
         ajar::synth::SynthFrame fr;
         fr.index = f;

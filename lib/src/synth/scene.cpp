@@ -727,6 +727,8 @@ void SequenceOptions::Validate() const {
     Bad("min_bearing_rad/max_bearing_rad", "need 0 <= min <= max <= 1.2 rad");
   if (!(camera_motion_probability >= 0 && camera_motion_probability <= 1))
     Bad("camera_motion_probability", "must be in [0, 1]");
+  if (!(min_camera_distance_m >= 0.3 && min_camera_distance_m <= max_camera_distance_m && max_camera_distance_m <= 6.0))
+    Bad("min_camera_distance_m/max_camera_distance_m", "need 0.3 <= min <= max <= 6 m");
 }
 
 Scene MakeScene(const SceneOptions& options, const SequenceOptions& sequence, const SynthRig& rig, std::uint64_t seed,
@@ -787,7 +789,8 @@ Scene MakeScene(const SceneOptions& options, const SequenceOptions& sequence, co
   double yaw_drift = 0.0;
   const bool moving = seq.Bernoulli(sequence.camera_motion_probability);
   for (int attempt = 0; attempt < 300; ++attempt) {
-    const double dist = seq.Uniform(std::max(options.min_distance_m, 1.2), std::max(options.max_distance_m, 1.3));
+    const double dist = seq.Uniform(std::max(options.min_distance_m, sequence.min_camera_distance_m),
+                                    std::max(options.max_distance_m, sequence.max_camera_distance_m));
     const double alpha = latch_side == 0.0 ? seq.Uniform(-options.max_yaw_rad, options.max_yaw_rad)
                                            : -latch_side * seq.Uniform(sequence.min_bearing_rad, sequence.max_bearing_rad);
     const Vector3d dir(std::sin(alpha), std::cos(alpha), 0);

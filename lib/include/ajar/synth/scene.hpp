@@ -144,6 +144,12 @@ struct SequenceOptions {
   /// The camera stands on the latch side, its bearing from the handle this far off the wall
   /// normal (so that the opening leaf turns the handle away from it and hides it at large angles).
   double min_bearing_rad = 0.45, max_bearing_rad = 0.7;
+  /// Floors of the horizontal camera-to-handle distance of a sequence: it is drawn from
+  /// [max(SceneOptions::min_distance_m, min_camera_distance_m), max(max_distance_m,
+  /// max_camera_distance_m)], metres. The defaults keep the camera outside the opening leaf's sweep
+  /// with room to spare; closer cameras (e.g. 0.9 m, for the tracker's ≤ 1.2 m figures) need more of
+  /// the 300 placement attempts and may end at the fallback 1.6 m in front of the door.
+  double min_camera_distance_m = 1.2, max_camera_distance_m = 1.3;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
