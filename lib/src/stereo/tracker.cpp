@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <optional>
 #include <stdexcept>
 
 #include "ajar/stereo/geometry.hpp"
@@ -71,6 +72,27 @@ std::optional<Eigen::Vector2d> MatchAlongEpipolar(const cv::Mat& left, const cv:
   const double off = den > 0 ? 0.5 * (a - c) / den : 0.0;
   // Keep the left pixel's fractional offset relative to the patch centre.
   return Eigen::Vector2d(gx + (best - range) + off + (left_px.x() - lx), left_px.y() + (gy - ly) * 0.0 + (guess_px.y() - left_px.y()));
+}
+
+/// Σ_k J_k J_kᵀ over the first `n` of the four end pixels (both coordinates each), J_k the central
+/// difference (step 0.25 px) of the 3D point `f` makes of them; nullopt when `f` fails at a step.
+/// Times σ_px², it is the first-order covariance of f for independent pixel noise.
+template <typename F>
+std::optional<Eigen::Matrix3d> PixelJacobianOuter(const std::array<Eigen::Vector2d, 4>& px, int n, const F& f) {
+  const double h = 0.25;  // px, central differences
+  Eigen::Matrix3d jjt = Eigen::Matrix3d::Zero();
+  for (int k = 0; k < n; ++k) {
+    for (int c = 0; c < 2; ++c) {
+      std::array<Eigen::Vector2d, 4> a = px, b = px;
+      a[k][c] += h;
+      b[k][c] -= h;
+      const auto pa = f(a), pb = f(b);
+      if (!pa || !pb) return std::nullopt;
+      const Eigen::Vector3d j = (*pa - *pb) / (2 * h);
+      jjt += j * j.transpose();
+    }
+  }
+  return jjt;
 }
 }  // namespace
 
@@ -351,21 +373,10 @@ Eigen::Matrix3d HandleTracker::MidpointCovariance(const Measurement& m, const Ha
   };
   std::array<Eigen::Vector2d, 4> px = {m.ip_img, *m.ip_img_right, has_axis ? m.other_img : m.ip_img,
                                        has_axis ? *m.other_img_right : *m.ip_img_right};
-  const double h = 0.25;  // px, central differences
-  Eigen::Matrix3d jjt = Eigen::Matrix3d::Zero();
-  for (int k = 0; k < (has_axis ? 4 : 2); ++k) {
-    for (int c = 0; c < 2; ++c) {
-      std::array<Eigen::Vector2d, 4> a = px, b = px;
-      a[k][c] += h;
-      b[k][c] -= h;
-      const auto pa = mp_of(a), pb = mp_of(b);
-      if (!pa || !pb) return Eigen::Matrix3d::Zero();
-      const Eigen::Vector3d j = (*pa - *pb) / (2 * h);
-      jjt += j * j.transpose();
-    }
-  }
+  const auto jjt = PixelJacobianOuter(px, has_axis ? 4 : 2, mp_of);
+  if (!jjt) return Eigen::Matrix3d::Zero();  // M_p undefined at a perturbed pixel
   const double s = options_.pixel_sigma_px, f = options_.measured_sigma_m;
-  return s * s * jjt + f * f * Eigen::Matrix3d::Identity();
+  return s * s * *jjt + f * f * Eigen::Matrix3d::Identity();
 }
 
 Eigen::Matrix3d HandleTracker::FarEndCovariance(const Measurement& m) const {
@@ -381,20 +392,8 @@ Eigen::Matrix3d HandleTracker::FarEndCovariance(const Measurement& m) const {
     return ot;
   };
   const std::array<Eigen::Vector2d, 4> px = {m.ip_img, *m.ip_img_right, m.other_img, *m.other_img_right};
-  const double h = 0.25;  // px, central differences
-  Eigen::Matrix3d jjt = Eigen::Matrix3d::Zero();
-  for (int k = 0; k < 4; ++k) {
-    for (int c = 0; c < 2; ++c) {
-      std::array<Eigen::Vector2d, 4> a = px, b = px;
-      a[k][c] += h;
-      b[k][c] -= h;
-      const auto pa = far_of(a), pb = far_of(b);
-      if (!pa || !pb) return Eigen::Matrix3d::Zero();
-      const Eigen::Vector3d j = (*pa - *pb) / (2 * h);
-      jjt += j * j.transpose();
-    }
-  }
-  return options_.pixel_sigma_px * options_.pixel_sigma_px * jjt;
+  const auto jjt = PixelJacobianOuter(px, 4, far_of);
+  return jjt ? Eigen::Matrix3d(options_.pixel_sigma_px * options_.pixel_sigma_px * *jjt) : Eigen::Matrix3d::Zero();
 }
 
 void HandleTracker::RefineLastMidpoint(const Eigen::Vector3d& mp, const Eigen::Matrix3d& covariance) {
