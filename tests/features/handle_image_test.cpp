@@ -230,5 +230,54 @@ TEST(HandleImage, LaserPathOnRenderedFramesUsesTheSilhouette) {
   EXPECT_LT(mean_on, 0.03);
 }
 
+// Kind of door handles on the laser path with the knob-width line and the silhouette's lower end
+// against the fixed width rule (rendered door scenes, synth seed 341: not a fitting seed, not
+// the evaluation seed 5001).
+TEST(HandleImage, LaserKindOfDoorHandles) {
+  synth::SynthOptions o;
+  o.frames = 30;
+  o.seed = 341;
+  o.scene.kind = synth::SceneKind::kDoor;
+  o.sensors = synth::ParseSensors("depth,laser");
+  const synth::SynthRig rig = synth::MakeSynthRig(o);
+  const KeypointModel model = Standoffs();
+  int n = 0, right_new = 0, right_old = 0;
+  for (int i = 0; i < o.frames; ++i) {
+    const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
+    if (!f.truth.objects || !f.scan) continue;
+    FeatureInputs in;
+    in.rig = &rig.rig;
+    in.scan = f.scan;
+    in.image_bgr = f.left.bgr;
+    const ObjectResult* target = nullptr;
+    for (const ObjectResult& t : *f.truth.objects) {
+      if (t.class_name == "handle" && t.box && t.extra.value("target", false)) {
+        HandleInput h;
+        h.detection = Detection{"handle", 1.0, *t.box};
+        in.handles.push_back(h);
+        target = &t;
+      } else if (t.class_name != "handle" && t.box && t.extra.value("target", false)) {
+        in.fronts.push_back(Detection{t.class_name, 1.0, *t.box});
+      }
+    }
+    if (!target || in.handles.size() != 1 || target->type == "bar") continue;
+    FeatureOptions fo;
+    fo.sensor = SensorMode::kLaser;
+    const FrameFeatures a = ExtractFeatures(in, model, fo);
+    fo.kind_knob_line = false;
+    fo.kind_image_min_tan = 0;
+    const FrameFeatures b = ExtractFeatures(in, model, fo);
+    if (a.objects[0].status != "measured" || b.objects[0].status != "measured") continue;
+    ++n;
+    right_new += a.objects[0].type == target->type;
+    right_old += b.objects[0].type == target->type;
+  }
+  std::cout << n << " door handles measured by the laser: kind right " << right_new << " (fixed width rule " << right_old
+            << ")\n";
+  ASSERT_GE(n, 10);
+  EXPECT_GE(right_new, right_old);
+  EXPECT_GE(right_new, 0.85 * n);
+}
+
 }  // namespace
 }  // namespace ajar::features

@@ -130,5 +130,27 @@ TEST(Keypoints, TurnSideAndKind) {
   EXPECT_THROW(ParseHandleKind("x"), std::invalid_argument);
 }
 
+// Seeded property test of the knob-width line: boxes scattered around a knob's width in a view
+// stay knobs, boxes beyond the margin are levers on doors and bars on other fronts, tall boxes bars.
+TEST(Keypoints, KindFromTheKnobWidthLine) {
+  const KnobWidthLine line;
+  std::mt19937_64 rng(47);
+  std::uniform_real_distribution<double> view(-3.5, 3.5), rel(-1.0, 1.0), extra(0.001, 0.1);
+  for (int i = 0; i < 500; ++i) {
+    const double s = view(rng);
+    const double knob_w = line.At(s) + 0.95 * line.margin_m * rel(rng);
+    EXPECT_EQ(InferHandleKindKnobLine(knob_w, 0.8 * knob_w, s, "door"), HandleKind::kKnob) << "s " << s << " w " << knob_w;
+    const double wide = line.At(s) + line.margin_m + extra(rng);
+    EXPECT_EQ(InferHandleKindKnobLine(wide, 0.06, s, "door"), HandleKind::kLever);
+    EXPECT_EQ(InferHandleKindKnobLine(wide, 0.06, s, "cabinet_door"), HandleKind::kBar);
+    EXPECT_EQ(InferHandleKindKnobLine(0.03, 0.03 * (1.5 + extra(rng)), s, "door"), HandleKind::kBar);
+  }
+  // A knob 60 deg off its axis is as wide as a lever seen head-on: the fixed width rule calls it a lever.
+  const double s50 = std::tan(60 * M_PI / 180), w50 = line.At(s50);
+  EXPECT_EQ(InferHandleKindKnobLine(w50, 0.065, s50, "door"), HandleKind::kKnob);
+  EXPECT_EQ(InferHandleKindMetric(w50 - 0.05 * s50, 0.065, "door", 0.085, 0.0), HandleKind::kLever);
+  EXPECT_EQ(InferHandleKindKnobLine(w50, 0.065, 0.0, "door"), HandleKind::kLever);
+}
+
 }  // namespace
 }  // namespace ajar::features

@@ -197,6 +197,11 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
     for (int i = 0; i < std::min(nw, W); ++i) e0 = std::max(e0, col_ext(i)), e1 = std::max(e1, col_ext(W - 1 - i));
     thin0 = e0 < o.thin_end_ratio * h90;
     thin1 = e1 < o.thin_end_ratio * h90;
+    double waist = h90;
+    for (int i = static_cast<int>(0.2 * W); i <= static_cast<int>(0.8 * W) && i < W; ++i) waist = std::min(waist, col_ext(i));
+    if (h90 > 0) m.end_ratio_left = e0 / h90, m.end_ratio_right = e1 / h90, m.waist_ratio = waist / h90;
+    const double m_per_row = m.height_m / std::max(1, H);
+    m.end_height_left_m = e0 * m_per_row, m.end_height_right_m = e1 * m_per_row;
   }
   if (!kind && !m.silhouette_is_box) {
     m.kind_from_image = true;

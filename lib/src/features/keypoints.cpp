@@ -239,6 +239,15 @@ HandleKind InferHandleKindMetric(double width_m, double height_m, const std::str
   return HandleKind::kKnob;
 }
 
+double KnobWidthLine::At(double s) const { return width_m + width_per_tan_m * std::min(std::abs(s), max_tan); }
+
+HandleKind InferHandleKindKnobLine(double width_m, double height_m, double view_tan, const std::string& front_class,
+                                   const KnobWidthLine& line) {
+  if (height_m > 1.5 * width_m) return HandleKind::kBar;
+  if (width_m > line.At(view_tan) + line.margin_m) return front_class == "door" ? HandleKind::kLever : HandleKind::kBar;
+  return HandleKind::kKnob;
+}
+
 std::optional<Detection> EnclosingFront(const Box2d& hb, const std::vector<Detection>& fronts) {
   std::optional<Detection> best;
   double best_frac = 0.5;

@@ -22,6 +22,8 @@ void FeatureOptions::Validate() const {
   if (!(max_front_tilt_rad >= 0)) throw std::invalid_argument("FeatureOptions.max_front_tilt_rad must be >= 0");
   if (!(min_on_plane_fraction >= 0 && min_on_plane_fraction <= 1))
     throw std::invalid_argument("FeatureOptions.min_on_plane_fraction must be in [0, 1]");
+  if (!(knob_line.width_m > 0 && knob_line.width_per_tan_m >= 0 && knob_line.max_tan > 0 && knob_line.margin_m >= 0))
+    throw std::invalid_argument("FeatureOptions.knob_line: width_m must be > 0, width_per_tan_m >= 0, max_tan > 0, margin_m >= 0");
   handle.Validate();
   image.Validate();
 }
@@ -312,7 +314,7 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   // The handle's silhouette in the colour image against the laser's door plane: p1_img / p2_img,
   // kind and lever turn side; the box keypoints α β γ where it does not stand out by colour.
   if (o.handle_from_image && !in.image_bgr.empty()) {
-    const HandleImageMeasurement hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
+    HandleImageMeasurement hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
                                                            in.rig->gravity_in_camera,
                                                            o.kind_from_image ? hc.given_kind : std::optional<HandleKind>(hc.kind()),
                                                            hc.kind(), hc.side,
@@ -321,6 +323,24 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
     if (const auto Rh = HandleFrameRotation(door.plane.normal_in_cam, in.rig->gravity_in_camera))
       view = ViewOf(cam.UnprojectToRay(box.Centre()), *Rh);
     const double s_abs = view ? std::abs(view->s) : 0.0;
+    // A door handle seen from its free end's side, no wider than a knob there: the silhouette's
+    // lower end tells the lever's arm from a knob (see kind_image_min_tan).
+    const double lower_end_m = std::min(hm.end_height_left_m, hm.end_height_right_m);
+    if (!hc.given_kind && !o.kind_from_image && o.kind_image_min_tan > 0 && hc.front_class == "door" && view &&
+        !hm.silhouette_is_box && lower_end_m > 0 && !hm.vertical) {
+      const double s_free = hc.side == TurnSide::kAxisLeft ? view->s : -view->s;  // > 0: seen from the axis side
+      const auto size = MetricSize(cam, box, door.plane, 0.03);
+      if (s_free < -o.kind_image_min_tan && size && size->first <= o.knob_line.At(view->s) + o.knob_line.margin_m) {
+        const HandleKind k = lower_end_m < o.kind_image_lever_end_m ? HandleKind::kLever : HandleKind::kKnob;
+        if (k != hm.kind) {
+          hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane, in.rig->gravity_in_camera, k, k,
+                                    hc.side, model, o.image);
+          kp = ComputeKeypoints(box, k, hc.side, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt);
+          kpar = model.For(k);
+          m.kind = k;
+        }
+      }
+    }
     const bool use_points = hm.ok && (hm.kind == HandleKind::kLever   ? s_abs <= o.image_lever_max_view_tangent
                                       : hm.kind == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
                                                                       : true);
@@ -348,7 +368,7 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   }
   m.kp = kp;
   if (!m.image)
-    if (const auto cut = BoxTruncation(box, hc.kind(), hc.side, cam.width, cam.height)) {
+    if (const auto cut = BoxTruncation(box, m.kind.value_or(hc.kind()), hc.side, cam.width, cam.height)) {
       m.reason = "laser: " + *cut;
       return m;
     }
@@ -412,10 +432,14 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
       // The box's width on the door minus the parallax of the parts at the door (rosette) against
       // those ~5 cm out (knob, arm) in an oblique view: o.kind_parallax_m · |s| (chosen on the
       // fitting seeds 101-103: knob/lever right 95.7 % against 93.0 % without it).
-      if (!h.kind && plane && (!view || std::abs(view->s) < 2.0))
+      if (!h.kind && plane && o.kind_knob_line) {
+        if (const auto size = MetricSize(cam, box, *plane, 0.03))
+          kind = InferHandleKindKnobLine(size->first, size->second, view ? view->s : 0.0, front_class, o.knob_line);
+      } else if (!h.kind && plane && (!view || std::abs(view->s) < 2.0)) {
         if (const auto size = MetricSize(cam, box, *plane, 0.03))
           kind = InferHandleKindMetric(size->first - o.kind_parallax_m * (view ? std::abs(view->s) : 0.0), size->second,
                                        front_class, o.lever_min_width_m, o.kind_parallax_m > 0 ? 0.0 : 1.0);
+      }
       return ComputeKeypoints(box, kind, side, model, o.box_sigma_px, view);
     };
     const Keypoints kp = make(std::nullopt, nullptr);

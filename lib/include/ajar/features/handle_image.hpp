@@ -71,6 +71,14 @@ struct HandleImageMeasurement {
   int handle_px = 0;              ///< pixels taken for the handle
   double colour_threshold = 0.0;  ///< the Lab distance threshold used
   double width_m = 0.0, height_m = 0.0;  ///< silhouette extent on the door plane at the standoff, metres
+  /// Shape of the silhouette along u (its column heights over their 90 % quantile): the tallest
+  /// column in the left / right end window (`end_window` of its width) and the lowest column in
+  /// the middle 60 %. A lever: one thin end; a knob seen from the side: a thin waist (the neck)
+  /// between two tall ends (rosette, knob).
+  double end_ratio_left = 0.0, end_ratio_right = 0.0, waist_ratio = 0.0;
+  /// The same end heights in metres on the door plane (column pixels × the silhouette's height_m
+  /// per pixel row).
+  double end_height_left_m = 0.0, end_height_right_m = 0.0;
 };
 
 /// Segments the handle in the colour image `bgr` (CV_8UC3) inside `box` against the colour of the

@@ -125,6 +125,28 @@ HandleKind InferHandleKind(const Box2d& handle_box, const std::string& front_cla
 HandleKind InferHandleKindMetric(double width_m, double height_m, const std::string& front_class,
                                  double lever_min_width_m = 0.10, double lever_min_aspect = 1.0);
 
+/// The width a knob's box shows on the door plane in a view (its silhouette is the rosette on the
+/// door and the knob ~5 cm out, so the parallax widens it with the view's |tan|), and the margin
+/// above it from which a box is taken for a lever (doors) or a bar (other fronts).
+struct KnobWidthLine {
+  double width_m = 0.053;          ///< knob box width on the door plane (at 3 cm standoff) seen frontally, metres
+  double width_per_tan_m = 0.070;  ///< its growth per unit |tan| of the horizontal view angle, metres
+  double max_tan = 3.0;            ///< |tan| clamped here (beyond, the box is too foreshortened to tell)
+  double margin_m = 0.02;          ///< wider than the line by more than this: lever / bar, metres
+  /// The expected knob width at horizontal view tangent `s`, metres.
+  double At(double s) const;
+};
+
+/// Kind of a handle from its box's metric size on the door plane and the view (extension of
+/// DESIGN §3.3): taller than 1.5 × its width → bar; wider than the knob line
+/// `line.At(s) + line.margin_m` → lever on a "door", bar elsewhere; else knob. Unlike
+/// InferHandleKindMetric() (a fixed width less a parallax term) it follows a knob's width as the
+/// view turns oblique (a knob seen 50° off its axis is as wide on the door as a lever head-on).
+/// The line's constants were fitted on synthetic fitting seeds 101–102 and 201–202 (knob boxes on
+/// the laser door plane: residual sd 5 mm).
+HandleKind InferHandleKindKnobLine(double width_m, double height_m, double view_tan, const std::string& front_class,
+                                   const KnobWidthLine& line = {});
+
 /// The front (door, cabinet_door, refrigerator_door) box that contains most of the handle box,
 /// or std::nullopt when none covers at least half of it.
 std::optional<Detection> EnclosingFront(const Box2d& handle_box, const std::vector<Detection>& fronts);

@@ -89,6 +89,21 @@ struct FeatureOptions {
   /// with lever_min_width_m 0.10 and width > height.
   double kind_parallax_m = 0.05;
   double lever_min_width_m = 0.085;  ///< see kind_parallax_m
+  /// The kind (when not given) from the box's metric width on the door plane against the width a
+  /// knob shows in that view (InferHandleKindKnobLine: the knob's width grows with the view's
+  /// |tan|); false = the fixed width less kind_parallax_m × |tan| above. On fitting seeds 101–102
+  /// and 201–202 (laser door plane, door fronts crossing the scan plane) it typed 0 of 137 knobs
+  /// as levers (the fixed rule: 10, all seen > 45° off the normal) and 28 vs 19 of 367 levers as knobs.
+  bool kind_knob_line = true;
+  KnobWidthLine knob_line;  ///< see kind_knob_line
+  /// Laser, doors, kind not given: a lever seen from its free end's side (view tangent, signed
+  /// toward the free end, below −kind_image_min_tan) shows the parallax shortening it to a knob's
+  /// width; there, when its box is not wider than the knob line + margin, the silhouette's lower
+  /// end (HandleImageMeasurement::end_height_*_m) decides: below kind_image_lever_end_m it is a
+  /// lever's arm, else a knob (rosette and knob both tall). Chosen on fitting seeds 101–102 and
+  /// 201–202 (levers typed as knobs there 28 → 12, knobs as levers 0 → 1); ≤ 0 disables.
+  double kind_image_min_tan = 0.6;
+  double kind_image_lever_end_m = 0.05;  ///< see kind_image_min_tan
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
