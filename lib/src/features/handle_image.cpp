@@ -23,6 +23,7 @@ void HandleImageOptions::Validate() const {
   if (!(rosette_standoff_m >= 0)) throw std::invalid_argument("HandleImageOptions.rosette_standoff_m must be >= 0");
   if (!(push_point_from_tip_m >= 0)) throw std::invalid_argument("HandleImageOptions.push_point_from_tip_m must be >= 0");
   if (!(pixel_sigma_px > 0)) throw std::invalid_argument("HandleImageOptions.pixel_sigma_px must be > 0");
+  if (!(lever_view_sigma >= 0)) throw std::invalid_argument("HandleImageOptions.lever_view_sigma must be >= 0");
 }
 
 namespace {
@@ -327,6 +328,11 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
         return m;
       }
       const double rcu = 0.5 * (ru0 + ru1);
+      {
+        const Eigen::Vector3d r = cam.UnprojectToRay({rcu, c0 + c1 * rcu}).normalized();
+        const double tan_view = std::abs(r.dot(ex)) / std::max(1e-3, -r.dot(n));
+        extra_sigma_px = o.lever_view_sigma * std::min(tan_view, 3.0) * W;
+      }
       const auto A = on_plane(rcu, c0 + c1 * rcu, o.rosette_standoff_m);
       if (!A) {
         m.reason = "the rosette does not meet the door plane";

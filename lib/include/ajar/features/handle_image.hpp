@@ -51,6 +51,12 @@ struct HandleImageOptions {
   /// measured on the box as its silhouette (the box's extent is the handle's); levers are not.
   bool box_as_silhouette = true;
   double pixel_sigma_px = 0.7;  ///< silhouette edge noise of p1_img, pixels
+  /// Levers: the rosette centre's error along u grows with the view's obliquity (the neck and the
+  /// arm cover the rosette): σ_u² += (this × |tan| of the horizontal view angle × the silhouette's
+  /// width in pixels)². Fitted on fitting seeds 101–102 and 201–202 (lever p1_img u errors: robust
+  /// sd 0.41 / 1.05 / 1.98 px at |tan| < 0.3 / 0.3–0.6 / 0.6–1; 0.7 px alone held 85 % of them
+  /// within 1.96 σ, with this term 95 %).
+  double lever_view_sigma = 0.05;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
