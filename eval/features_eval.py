@@ -222,6 +222,26 @@ def main():
     for name, rows in rows_by.items():
         md.append(coverage_row(name, rows))
     md.append("")
+    # The laser's two populations, each with its denominator stated (a horizontal 2D scan can only
+    # measure fronts that cross its plane; the target is checked on both).
+    laser_rows = [(n, r) for n, r in rows_by.items() if n.startswith("laser")]
+    if laser_rows and any(x["laser_reach"] is not None for _, r in laser_rows for x in r):
+        md.append("Laser runs by population (within 2 cm; the denominator of each cell is stated: \"all targets\" = every "
+                  "target handle, \"crossing\" = targets whose truth front spans the laser's scan plane, the only ones a 2D "
+                  "laser can measure; \"not crossing\": how many of those fronts still got a laser frame instead of "
+                  "`lost`, and how many of these are within 2 cm):")
+        md.append("")
+        md.append("| run | within 2 cm, all targets | within 2 cm, fronts crossing the scan plane | fronts not crossing: measured / within 2 cm / of |")
+        md.append("|---|---|---|---|")
+        for name, rows in laser_rows:
+            ok = lambda r: r["measured"] and r.get("p1_mm", 1e9) < 20.0
+            cr = [r for r in rows if r["laser_reach"]]
+            nc = [r for r in rows if r["laser_reach"] is False]
+            n_ok, c = sum(map(ok, rows)), sum(map(ok, cr))
+            md.append(f"| {name} | {fmt(100 * n_ok / len(rows))} % ({n_ok}/{len(rows)}) | "
+                      f"{fmt(100 * c / len(cr)) if cr else 'n/a'} % ({c}/{len(cr)}) | "
+                      f"{sum(r['measured'] for r in nc)} / {sum(map(ok, nc))} / {len(nc)} |")
+        md.append("")
     md.append("Per handle type (p1 mean mm, MAE x / y / z mm, within 2 cm, turn accuracy for levers, type inferred correctly):")
     md.append("")
     md.append("| run | type | handles | p1 mean | MAE x / y / z | within 2 cm | turn acc. | type acc. | p1_img error median (px) |")

@@ -117,7 +117,13 @@ MACHINE="$(uname -srm); $(nproc) CPU cores ($(grep -m1 'model name' /proc/cpuinf
   echo "view-dependent box keypoints α β γ elsewhere and where the handle does not stand out by colour (view limits chosen"
   echo "on fitting seeds 101–102);"
   echo "fronts that do not reach the scan plane and handles cut by the image border get a status and reason, not a frame."
+  echo "Handle kind (when not given): the box's metric width on the door plane against the width a knob shows in that view"
+  echo "(knob-width line, fitted on dev seeds 101–102, 201–202); door handles seen from the lever's free-end side, no wider"
+  echo "than a knob there: the silhouette's lower end (a lever's arm is thin, a knob's two ends are tall)."
   echo "The targets are checked against \"all targets\" (every miss counts); the other columns say where the misses are."
+  echo "Laser: a horizontal 2D scan can only measure fronts that cross its plane, so the laser rows state two denominators,"
+  echo "all targets and the fronts crossing the scan plane (table \"Laser runs by population\"); both are reported, the"
+  echo "first is the issue's target as written."
   echo
   cat "$WORK/tables.md"
   echo "All visible handles (not only the target):"
