@@ -24,6 +24,8 @@ void HandleImageOptions::Validate() const {
   if (!(push_point_from_tip_m >= 0)) throw std::invalid_argument("HandleImageOptions.push_point_from_tip_m must be >= 0");
   if (!(pixel_sigma_px > 0)) throw std::invalid_argument("HandleImageOptions.pixel_sigma_px must be > 0");
   if (!(lever_view_sigma >= 0)) throw std::invalid_argument("HandleImageOptions.lever_view_sigma must be >= 0");
+  if (!(lever_arm_radius_m >= 0 && lever_rosette_radius_m >= 0 && lever_axis_end_sigma_m >= 0))
+    throw std::invalid_argument("HandleImageOptions lever radii and lever_axis_end_sigma_m must be >= 0");
 }
 
 namespace {
@@ -227,6 +229,7 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
   const std::string cut = "handle truncated by the image border (";
   Eigen::Vector3d p1;
   double extra_sigma_px = 0.0;  // model part of the p1_img uncertainty along u
+  Eigen::Matrix2d extra_cov = Eigen::Matrix2d::Zero();  // further model parts, pixels²
   switch (m.kind) {
     case HandleKind::kBar: {
       if (m.vertical ? (at_v0 || at_v1) : (at_u0 || at_u1)) {
@@ -316,6 +319,50 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
       }
       const auto [c0, c1] = FitLine(s, c);
       const double arm_half = 0.5 * Quantile(th, 0.5);
+      // Oblique view: p1 from the axis-side end of the silhouette (see lever_axis_end_min_view_tangent).
+      std::optional<Eigen::Vector3d> p1_end;
+      double axis_end_s_free = 0.0;
+      {
+        const double ue = dir > 0 ? u0 - 0.5 : u1 + 0.5, ve = c0 + c1 * ue;
+        const Eigen::Vector3d r = cam.UnprojectToRay({ue, ve}).normalized();
+        const double s_free = dir * r.dot(ex) / std::max(1e-3, -r.dot(n));  // > 0: the camera on the axis side
+        axis_end_s_free = s_free;
+        if (o.lever_axis_end_min_view_tangent > 0 && std::abs(s_free) > o.lever_axis_end_min_view_tangent) {
+          const double ra = o.lever_arm_radius_m, rr = o.lever_rosette_radius_m;
+          // The arm's start cap: its front rim seen from the free end's side, its centre line else.
+          const double ha = s_free < 0 ? so + ra : so;
+          const auto XA = on_plane(ue, ve, ha);
+          // The rosette's rim: its front face seen from the free end's side, at the door else.
+          const double hb = s_free < 0 ? o.rosette_standoff_m : 0.0;
+          const auto XB = on_plane(ue, ve, hb);
+          if (XA && XB) {
+            const Eigen::Vector3d e = dir * ex;
+            const Eigen::Vector3d pa = *XA + ra * e - (ha - so) * n, pb = *XB + rr * e + (so - hb) * n;
+            p1_end = e.dot(pa) >= e.dot(pb) ? pa : pb;
+            // At the height of the arm's centre line where it passes the axis (the rim's own row
+            // is off by the vertical parallax between the door and the standoff).
+            for (int it = 0; it < 2 && p1_end; ++it) {
+              const auto q = cam.Project(*p1_end);
+              const auto P = q ? on_plane(q->x(), c0 + c1 * q->x(), so) : std::nullopt;
+              if (!P) p1_end.reset();
+              else p1_end = *P + (e.dot(*p1_end) - e.dot(*P)) * e;
+            }
+          }
+        }
+      }
+      if (p1_end) {
+        p1 = *p1_end;
+        m.lever_from_axis_end = true;
+        extra_sigma_px = 0.0;
+        // The radii's spread along the door, and the arm line's height at the axis (from the
+        // free end's side the arm points toward the camera and its line is extrapolated far).
+        const double sy = axis_end_s_free < 0 ? o.lever_axis_end_sigma_y_far_m : o.lever_axis_end_sigma_y_m;
+        for (const auto& [dir3, sg] : {std::pair<Eigen::Vector3d, double>{ex, o.lever_axis_end_sigma_m}, {ey, sy}})
+          if (const auto q = cam.Project(p1 + sg * dir3), q0 = cam.Project(p1); q && q0) {
+            const Eigen::Vector2d dq = *q - *q0;
+            extra_cov += dq * dq.transpose();
+          }
+      }
       // The rosette: the pixels above and below the arm's band; its horizontal centre (the arm,
       // in front of it, hides part of its lower or upper half, so not its vertical centre).
       int ru0 = 1 << 30, ru1 = -(1 << 30), nr = 0;
@@ -323,23 +370,23 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
         if (std::abs(p.v - (c0 + c1 * p.u)) <= arm_half + 1.0) continue;
         ru0 = std::min(ru0, p.u), ru1 = std::max(ru1, p.u), ++nr;
       }
-      if (nr < 4) {
+      if (nr < 4 && !p1_end) {
         m.reason = "no rosette above or below the lever arm";
         return m;
       }
       const double rcu = 0.5 * (ru0 + ru1);
-      {
+      if (!p1_end) {
         const Eigen::Vector3d r = cam.UnprojectToRay({rcu, c0 + c1 * rcu}).normalized();
         const double tan_view = std::abs(r.dot(ex)) / std::max(1e-3, -r.dot(n));
         extra_sigma_px = o.lever_view_sigma * std::min(tan_view, 3.0) * W;
       }
       const auto A = on_plane(rcu, c0 + c1 * rcu, o.rosette_standoff_m);
-      if (!A) {
+      if (!A && !p1_end) {
         m.reason = "the rosette does not meet the door plane";
         return m;
       }
       // p1 on the axis at the standoff, at the height of the arm's centre line in the image.
-      {
+      if (!p1_end) {
         const auto q = cam.Project(*A + (so - o.rosette_standoff_m) * n);
         if (!q) {
           m.reason = "the lever axis projects behind the camera";
@@ -377,6 +424,7 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
   // moves the projected p1 in an oblique view).
   m.p1_cov_px2 = Eigen::Matrix2d::Identity() * o.pixel_sigma_px * o.pixel_sigma_px;
   m.p1_cov_px2(0, 0) += extra_sigma_px * extra_sigma_px;
+  m.p1_cov_px2 += extra_cov;
   if (const auto q = cam.Project(p1 + kp.sigma_offset_m * n)) {
     const Eigen::Vector2d dq = *q - m.p1_img;
     m.p1_cov_px2 += dq * dq.transpose();

@@ -341,7 +341,7 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
         }
       }
     }
-    const bool use_points = hm.ok && (hm.kind == HandleKind::kLever   ? s_abs <= o.image_lever_max_view_tangent
+    const bool use_points = hm.ok && (hm.kind == HandleKind::kLever   ? s_abs <= o.image_lever_max_view_tangent || hm.lever_from_axis_end
                                       : hm.kind == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
                                                                       : true);
     if (hm.ok && !use_points) {

@@ -57,6 +57,22 @@ struct HandleImageOptions {
   /// sd 0.41 / 1.05 / 1.98 px at |tan| < 0.3 / 0.3–0.6 / 0.6–1; 0.7 px alone held 85 % of them
   /// within 1.96 σ, with this term 95 %).
   double lever_view_sigma = 0.05;
+  /// Levers seen more than this far off the door normal (|tan| of the horizontal view angle): p1
+  /// from the silhouette's axis-side end instead of the rosette centre (the neck and the arm's
+  /// parallax hide and stretch the rosette). That end is the arm's start cap (`lever_arm_radius_m`
+  /// behind the axis, at the standoff; its front rim when seen from the free end's side) or the
+  /// rosette's rim (`lever_rosette_radius_m` from the axis, on the door), whichever lies farther
+  /// out in the image: p1 is the candidate nearer the free end. ≤ 0 = always the rosette centre.
+  double lever_axis_end_min_view_tangent = 0.9;
+  double lever_arm_radius_m = 0.010;      ///< see lever_axis_end_min_view_tangent (synthetic levers: 8–12 mm)
+  double lever_rosette_radius_m = 0.024;  ///< see lever_axis_end_min_view_tangent (discs 22–30 mm, plates 18–24 mm half-width)
+  /// p1 covariance of the axis-end estimate: along the door (the radii's spread) and in height (the
+  /// arm line at the axis; far = seen from the free end's side, where the line is extrapolated along
+  /// an arm pointing at the camera). Fitted on fitting seeds 101–102, 201–202 (errors of the levers
+  /// seen beyond 42°: along the door sd 4–8 mm, height sd 3.5 mm, 11 mm from the free end's side).
+  double lever_axis_end_sigma_m = 0.006;
+  double lever_axis_end_sigma_y_m = 0.0035;     ///< see lever_axis_end_sigma_m
+  double lever_axis_end_sigma_y_far_m = 0.011;  ///< see lever_axis_end_sigma_m
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -74,6 +90,7 @@ struct HandleImageMeasurement {
   bool vertical = false;          ///< long side up on the door plane
   bool truncated = false;         ///< not ok because the end that defines p1 lies at the image border
   bool silhouette_is_box = false; ///< no colour contrast: the box taken as the silhouette (bars, knobs)
+  bool lever_from_axis_end = false; ///< lever p1 from the silhouette's axis-side end (oblique view), not the rosette centre
   int handle_px = 0;              ///< pixels taken for the handle
   double colour_threshold = 0.0;  ///< the Lab distance threshold used
   double width_m = 0.0, height_m = 0.0;  ///< silhouette extent on the door plane at the standoff, metres
