@@ -241,7 +241,7 @@ TEST(HandleImage, LaserKindOfDoorHandles) {
   o.sensors = synth::ParseSensors("depth,laser");
   const synth::SynthRig rig = synth::MakeSynthRig(o);
   const KeypointModel model = Standoffs();
-  int n = 0, right_new = 0, right_old = 0;
+  int n = 0, right_new = 0, right_old = 0, grown = 0;
   for (int i = 0; i < o.frames; ++i) {
     const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
     if (!f.truth.objects || !f.scan) continue;
@@ -264,6 +264,16 @@ TEST(HandleImage, LaserKindOfDoorHandles) {
     FeatureOptions fo;
     fo.sensor = SensorMode::kLaser;
     const FrameFeatures a = ExtractFeatures(in, model, fo);
+    // A close kind call only ever adds the two-kind spread to the position covariance.
+    fo.kind_ambiguity_weight = 0;
+    const FrameFeatures a0 = ExtractFeatures(in, model, fo);
+    if (a.objects[0].task_frame && a0.objects[0].task_frame) {
+      const double tr = a.objects[0].task_frame->covariance->topLeftCorner<3, 3>().trace();
+      const double tr0 = a0.objects[0].task_frame->covariance->topLeftCorner<3, 3>().trace();
+      EXPECT_GE(tr, tr0 - 1e-12);
+      grown += tr > tr0 + 1e-12;
+      EXPECT_EQ(*a.objects[0].p1, *a0.objects[0].p1);
+    }
     fo.kind_knob_line = false;
     fo.kind_image_min_tan = 0;
     const FrameFeatures b = ExtractFeatures(in, model, fo);
@@ -273,7 +283,7 @@ TEST(HandleImage, LaserKindOfDoorHandles) {
     right_old += b.objects[0].type == target->type;
   }
   std::cout << n << " door handles measured by the laser: kind right " << right_new << " (fixed width rule " << right_old
-            << ")\n";
+            << "), " << grown << " close kind calls with the two-kind covariance\n";
   ASSERT_GE(n, 10);
   EXPECT_GE(right_new, right_old);
   EXPECT_GE(right_new, 0.85 * n);

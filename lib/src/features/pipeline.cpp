@@ -22,6 +22,8 @@ void FeatureOptions::Validate() const {
   if (!(max_front_tilt_rad >= 0)) throw std::invalid_argument("FeatureOptions.max_front_tilt_rad must be >= 0");
   if (!(min_on_plane_fraction >= 0 && min_on_plane_fraction <= 1))
     throw std::invalid_argument("FeatureOptions.min_on_plane_fraction must be in [0, 1]");
+  if (!(kind_ambiguity_weight >= 0 && kind_ambiguity_weight < 1 && kind_ambiguity_band_m >= 0))
+    throw std::invalid_argument("FeatureOptions.kind_ambiguity_weight must be in [0, 1) and kind_ambiguity_band_m >= 0");
   if (!(knob_line.width_m > 0 && knob_line.width_per_tan_m >= 0 && knob_line.max_tan > 0 && knob_line.margin_m >= 0))
     throw std::invalid_argument("FeatureOptions.knob_line: width_m must be > 0, width_per_tan_m >= 0, max_tan > 0, margin_m >= 0");
   handle.Validate();
@@ -311,6 +313,8 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   }
   Keypoints kp = KeypointsOnPlane(make, cam, box, door.plane, in.rig->gravity_in_camera, o.view_keypoints);
   KeypointParams kpar = params();
+  std::optional<Eigen::Vector2d> alt_p1_img;  // p1_img of the other kind when the kind was a close call
+  double alt_offset_m = 0.0;
   // The handle's silhouette in the colour image against the laser's door plane: p1_img / p2_img,
   // kind and lever turn side; the box keypoints α β γ where it does not stand out by colour.
   if (o.handle_from_image && !in.image_bgr.empty()) {
@@ -326,12 +330,14 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
     // A door handle seen from its free end's side, no wider than a knob there: the silhouette's
     // lower end tells the lever's arm from a knob (see kind_image_min_tan).
     const double lower_end_m = std::min(hm.end_height_left_m, hm.end_height_right_m);
+    bool zone_decided = false;
     if (!hc.given_kind && !o.kind_from_image && o.kind_image_min_tan > 0 && hc.front_class == "door" && view &&
         !hm.silhouette_is_box && lower_end_m > 0 && !hm.vertical) {
       const double s_free = hc.side == TurnSide::kAxisLeft ? view->s : -view->s;  // > 0: seen from the axis side
       const auto size = MetricSize(cam, box, door.plane, 0.03);
       if (s_free < -o.kind_image_min_tan && size && size->first <= o.knob_line.At(view->s) + o.knob_line.margin_m) {
         const HandleKind k = lower_end_m < o.kind_image_lever_end_m ? HandleKind::kLever : HandleKind::kKnob;
+        zone_decided = true;
         if (k != hm.kind) {
           hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane, in.rig->gravity_in_camera, k, k,
                                     hc.side, model, o.image);
@@ -344,6 +350,30 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
     const bool use_points = hm.ok && (hm.kind == HandleKind::kLever   ? s_abs <= o.image_lever_max_view_tangent || hm.lever_from_axis_end
                                       : hm.kind == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
                                                                       : true);
+    // A kind decided near its boundary (the width within kind_ambiguity_band_m of the knob line's
+    // margin, or by the silhouette's lower end): the other kind's p1 enters the covariance.
+    if (!hc.given_kind && !o.kind_from_image && o.kind_ambiguity_weight > 0 && view && !hm.vertical) {
+      const HandleKind cur = hm.ok || hm.kind_from_image ? hm.kind : m.kind.value_or(hc.kind());
+      const bool door_front = hc.front_class == "door";
+      std::optional<HandleKind> other;
+      if (cur == HandleKind::kKnob) other = door_front ? HandleKind::kLever : HandleKind::kBar;
+      else if ((cur == HandleKind::kLever && door_front) || (cur == HandleKind::kBar && !door_front)) other = HandleKind::kKnob;
+      const auto size = MetricSize(cam, box, door.plane, 0.03);
+      if (other && size &&
+          (zone_decided ||
+           std::abs(size->first - o.knob_line.At(view->s) - o.knob_line.margin_m) < o.kind_ambiguity_band_m)) {
+        const HandleImageMeasurement h2 = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
+                                                               in.rig->gravity_in_camera, *other, *other, hc.side, model,
+                                                               o.image);
+        const bool use2 = h2.ok && (*other == HandleKind::kLever ? s_abs <= o.image_lever_max_view_tangent || h2.lever_from_axis_end
+                                    : *other == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
+                                                                  : true);
+        if (use2) alt_p1_img = h2.p1_img;
+        else if (!h2.truncated)
+          alt_p1_img = ComputeKeypoints(box, *other, hc.side, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt).p1_img;
+        alt_offset_m = model.For(*other).offset_m;
+      }
+    }
     if (hm.ok && !use_points) {
       // The silhouette's kind (and side), the box keypoints' points.
       const TurnSide sd = hm.side_from_image && o.image.turn_side_from_image ? *hm.side_from_image : hc.side;
@@ -392,6 +422,16 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   }
   m.frame = *frame;
   m.frame.position = p1.p_in_cam;
+  // A close kind call: the frame is a two-kind mixture (weight w for the other kind), its position
+  // covariance grows by w (1 − w) d dᵀ, d the other kind's p1 − this p1.
+  if (alt_p1_img && m.frame.covariance) {
+    const LaserPoint pa = FuseRayWithScan(cam.UnprojectToRay(*alt_p1_img), pts, door, L, alt_offset_m, o.laser);
+    if (pa.ok) {
+      const Eigen::Vector3d d = pa.p_in_cam - p1.p_in_cam;
+      const double w = o.kind_ambiguity_weight;
+      m.frame.covariance->topLeftCorner<3, 3>() += w * (1 - w) * d * d.transpose();
+    }
+  }
   m.plane = plane;
   if (kp.p2_img) {
     const LaserPoint p2 = FuseRayWithScan(cam.UnprojectToRay(*kp.p2_img), pts, door, L, kpar.offset_m, o.laser);

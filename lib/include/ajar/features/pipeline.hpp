@@ -104,6 +104,13 @@ struct FeatureOptions {
   /// 201–202 (levers typed as knobs there 28 → 12, knobs as levers 0 → 1); ≤ 0 disables.
   double kind_image_min_tan = 0.6;
   double kind_image_lever_end_m = 0.05;  ///< see kind_image_min_tan
+  /// Laser, kind not given: a close kind call — the box width within kind_ambiguity_band_m of the
+  /// knob line's margin, or decided by the silhouette's lower end — makes the frame a two-kind
+  /// mixture: the position covariance grows by w (1 − w) d dᵀ, d the other kind's p1 minus this
+  /// one, w = kind_ambiguity_weight (0 disables). 0.25 / 1 cm chosen on fitting seeds 101–102,
+  /// 201–202 (the wrong kinds there carried NEES 15–600 with the measurement noise alone).
+  double kind_ambiguity_weight = 0.25;
+  double kind_ambiguity_band_m = 0.01;  ///< see kind_ambiguity_weight
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
