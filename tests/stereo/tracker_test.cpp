@@ -152,6 +152,85 @@ TEST(PowerImage, BlobRunningThroughTheRegionRimIsRejected) {
   EXPECT_EQ(blobs[strip].rejected_by, "border");
 }
 
+// The room seen past an open leaf's edge next to the handle: a region of another colour that also
+// stands out from the door, touching the bar's end and running through the search region's rim.
+void DrawAdjacentRegion(cv::Mat& img, const Eigen::Vector2d& bar_end, const cv::Scalar& colour) {
+  const int x = static_cast<int>(std::lround(bar_end.x()));
+  cv::rectangle(img, cv::Rect(x - 40, 0, 40, img.rows), colour, cv::FILLED);
+}
+
+TEST(PowerImage, ColourGateSplitsTheHandleFromAnAdjacentRegionOfAnotherColour) {
+  // Seeded: bar and region colours, bar position and length. Without the gate the bar merges with
+  // the region into one blob reaching the rim ("border"); with a gate at the bar's colour the bar
+  // is an accepted blob with its own ends.
+  std::mt19937 rng(61);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int trial = 0; trial < 8; ++trial) {
+    const int len = 70 + static_cast<int>(60 * u(rng)), thick = 10 + static_cast<int>(6 * u(rng));
+    const int cx = 300 + static_cast<int>(40 * u(rng)), cy = 220 + static_cast<int>(40 * u(rng));
+    cv::Mat img(480, 640, CV_8UC3, cv::Scalar(110, 150, 170));
+    cv::Mat noise(img.size(), CV_8UC3);
+    cv::RNG(200 + trial).fill(noise, cv::RNG::NORMAL, 0, 2);
+    img += noise;
+    const cv::Scalar bar(40 + 30 * u(rng), 45 + 30 * u(rng), 50 + 30 * u(rng));     // dark metal
+    const cv::Scalar room(200 + 40 * u(rng), 190 + 40 * u(rng), 180 + 40 * u(rng));  // bright room
+    const int x0 = cx - len / 2;
+    cv::rectangle(img, cv::Rect(x0, cy - thick / 2, len, thick), bar, cv::FILLED);
+    DrawAdjacentRegion(img, Eigen::Vector2d(x0, cy), room);
+    const SearchRegion region{Eigen::Vector2d(cx, cy), 0.5 * len + 40};
+    auto bar_blob = [&](const std::vector<PowerBlob>& blobs) -> const PowerBlob* {
+      for (const PowerBlob& b : blobs)
+        if (b.accepted && std::abs(b.centroid.x() - (x0 + 0.5 * (len - 1))) < 2 && std::abs(b.centroid.y() - cy) < 2) return &b;
+      return nullptr;
+    };
+    EXPECT_EQ(bar_blob(FindPowerBlobs(img, region)), nullptr) << trial;
+    const ColourGate gate{Eigen::Vector3d(bar[0], bar[1], bar[2]), 30.0};
+    const PowerBlob* b = bar_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
+    ASSERT_NE(b, nullptr) << trial;
+    // Pixel edges of the drawn bar: x0 − 0.5 and x0 + len − 0.5 (pixel centres at integers).
+    const double lo = std::min(b->end_plus.x(), b->end_minus.x()), hi = std::max(b->end_plus.x(), b->end_minus.x());
+    EXPECT_NEAR(lo, x0 - 0.5, 1.0) << trial;
+    EXPECT_NEAR(hi, x0 + len - 0.5, 1.0) << trial;
+    EXPECT_LT(b->colour_spread, 10.0) << trial;  // one colour + noise σ 2 per channel
+  }
+}
+
+TEST(HandleTracker, ReacquiresAHandleMergedWithAnAdjacentRegionByItsLearnedColour) {
+  // After a covered interval the bar's hinge-side end touches a bright region in both views (the
+  // room past the open leaf's edge): the plain segmentation merges them into one rim-touching blob;
+  // the colour-gated segmentation (learned colour) re-acquires the bar at once. Off: not measured.
+  const Rig rig = test::StereoTestRig();
+  for (const bool gate : {true, false}) {
+    HandleTrackerOptions o;
+    o.reacquire_by_colour = gate;
+    HandleTracker tracker(rig, o);
+    const Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+    int measured_after = 0;
+    for (int f = 0; f < 22; ++f) {
+      const bool hidden = f >= 10 && f < 16;
+      cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 10 + f, !hidden);
+      cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 100 + f, !hidden);
+      if (f >= 16) {
+        // The bar's tip (thick/2 wider than the end point) touches the region.
+        DrawAdjacentRegion(l, *rig.left.Project(tip), cv::Scalar(60, 90, 200));
+        DrawAdjacentRegion(r, *rig.right->Project(*rig.right_from_left * tip), cv::Scalar(60, 90, 200));
+      }
+      const HandleTrack t = tracker.Update(l, r);
+      if (f < 10) ASSERT_EQ(t.status, "measured") << f << " " << t.reason;
+      if (f >= 16 && t.status == "measured") {
+        ++measured_after;
+        if (gate) {
+          ASSERT_TRUE(t.mp);
+          EXPECT_LT((*t.mp - 0.5 * (ip + tip)).norm(), 0.015) << f;
+        }
+      }
+      if (gate && f == 16) EXPECT_EQ(t.status, "measured") << t.reason;
+    }
+    if (gate) EXPECT_EQ(measured_after, 6);
+    else EXPECT_EQ(measured_after, 0) << "the plain segmentation should merge the bar with the region";
+  }
+}
+
 TEST(HandleTracker, ReacquiresByWholeImageSearchAfterTheHandleMoved) {
   const Rig rig = test::StereoTestRig();
   HandleTrackerOptions o;

@@ -97,7 +97,8 @@ cv::Rect SearchRegionRect(const cv::Mat& image, const SearchRegion& region) { re
 
 std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& region, const PowerImageOptions& power,
                                       const BlobRanges& ranges, const std::optional<Eigen::Vector3d>& background_bgr,
-                                      const std::optional<double>& contrast_threshold, double* used_threshold) {
+                                      const std::optional<double>& contrast_threshold, double* used_threshold,
+                                      const std::optional<ColourGate>& gate) {
   if (bgr.empty() || bgr.type() != CV_8UC3) throw std::invalid_argument("FindPowerBlobs: need a non-empty CV_8UC3 BGR image");
   power.Validate();
   ranges.Validate();
@@ -198,6 +199,19 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
   }
   cv::Mat bin;
   cv::compare(p, thr, bin, cv::CMP_GT);
+  if (gate) {
+    const float gb = static_cast<float>(gate->bgr[0]), gg = static_cast<float>(gate->bgr[1]), gr = static_cast<float>(gate->bgr[2]);
+    const float g2 = static_cast<float>(gate->max_dist_levels * gate->max_dist_levels);
+    for (int y = 0; y < bin.rows; ++y) {
+      uchar* row = bin.ptr<uchar>(y);
+      const uchar* src = bgr.ptr<uchar>(roi.y + y) + 3 * roi.x;
+      for (int x = 0; x < bin.cols; ++x) {
+        if (!row[x]) continue;
+        const float b = src[3 * x] - gb, g = src[3 * x + 1] - gg, r = src[3 * x + 2] - gr;
+        if (b * b + g * g + r * r > g2) row[x] = 0;
+      }
+    }
+  }
   if (power.close_radius_px > 0) {
     const int k = 2 * power.close_radius_px + 1;
     cv::morphologyEx(bin, bin, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(k, k)));
@@ -234,6 +248,7 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     double dsum = 0;  // Σ colour distance
     int px = 0, rim = 0;
     Eigen::Vector3d bgr = Eigen::Vector3d::Zero();
+    double bgr2 = 0;  // Σ |colour|²
     double pmin = 1e300, pmax = -1e300;
     Eigen::Vector2d smin = Eigen::Vector2d::Zero(), smax = Eigen::Vector2d::Zero();
     int nmin = 0, nmax = 0;
@@ -261,7 +276,9 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
       a.wyy += w * Y * Y;
       a.pw += pn;
       a.dsum += distance_of(pr[x]);
-      a.bgr += Eigen::Vector3d(src[3 * x], src[3 * x + 1], src[3 * x + 2]);
+      const Eigen::Vector3d c(src[3 * x], src[3 * x + 1], src[3 * x + 2]);
+      a.bgr += c;
+      a.bgr2 += c.squaredNorm();
       ++a.px;
       const int gx = roi.x + x, gy = roi.y + y;
       bool rim = gx == 0 || gy == 0 || gx == full.width - 1 || gy == full.height - 1;
@@ -291,6 +308,7 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     b.area_px = a.px;
     b.energy_density = a.pw / a.px;
     b.mean_bgr = a.bgr / a.px;
+    b.colour_spread = std::sqrt(std::max(0.0, a.bgr2 / a.px - b.mean_bgr.squaredNorm()));
     b.rim_px = a.rim;
     b.eigen_ratio = l1 / l2;
     b.main_axis = eig.eigenvectors().col(1).normalized();

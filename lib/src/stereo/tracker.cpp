@@ -34,6 +34,10 @@ void HandleTrackerOptions::Validate() const {
   if (!(reacquire_area_factor == 0 || reacquire_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.reacquire_area_factor must be 0 or >= 1");
   if (!(reacquire_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_colour_dist must be >= 0");
   if (!(shape_sigma_factor >= 0 && std::isfinite(shape_sigma_factor))) throw std::invalid_argument("HandleTrackerOptions.shape_sigma_factor must be >= 0");
+  if (!(reacquire_gate_max_axis_change_rad >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_axis_change_rad must be >= 0");
+  if (!(reacquire_gate_max_length_change >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_length_change must be >= 0");
+  if (!(reacquire_gate_spread_factor >= 0 && reacquire_gate_min_levels > 0))
+    throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_spread_factor must be >= 0 and reacquire_gate_min_levels > 0");
 }
 
 Eigen::Matrix<double, 6, 6> HandleTrack::Covariance() const {
@@ -100,6 +104,8 @@ struct HandleTracker::Measurement {
   Eigen::Vector2d ip_img, other_img, centre_img;
   double half_length_px = 0, area_px = 0;
   Eigen::Vector3d colour = Eigen::Vector3d::Zero();
+  double colour_spread = 0;
+  bool gated = false;  // from the colour-gated segmentation
   std::optional<Eigen::Vector2d> ip_img_right, other_img_right;
   std::optional<Eigen::Vector3d> ip, other;
   double other_radius_m = 0, other_radius_px = 0;
@@ -116,6 +122,7 @@ struct HandleTracker::Measurement {
     half_length_px = 0.5 * (ip_left.other_px - ip_left.ip_px).norm();
     area_px = blob.area_px;
     colour = blob.mean_bgr;
+    colour_spread = blob.colour_spread;
   }
 };
 
@@ -157,7 +164,9 @@ void HandleTracker::Reset() {
   learned_offset_m_ = options_.midpoint_offset_m;
   learned_area_px_ = 0;
   colours_.clear();
+  spreads_.clear();
   learned_colour_.reset();
+  learned_spread_ = 0;
 }
 
 void HandleTracker::SetGammaR(const Eigen::Vector2d& gamma_r_img) {
@@ -174,7 +183,7 @@ Eigen::Vector3d HandleTracker::MidBaseline() const {
 
 std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& left, const cv::Mat& right,
                                                                  const SearchRegion& region, bool whole_image,
-                                                                 HandleTrack& out) {
+                                                                 HandleTrack& out, const std::optional<ColourGate>& gate) {
   out.searched = whole_image ? SearchRegion{} : region;
   // Candidate left blobs, each with the region it was segmented in (its background colour and
   // threshold are reused for the right image, so both views are segmented alike).
@@ -185,6 +194,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     double threshold;
   };
   std::vector<Cand> cands;
+  const size_t first_blob = out.left_blobs.size();
   // Once the handle's appearance is learned, a candidate must resemble it in area and mean colour
   // (a door edge or the escutcheon must not take over after an occlusion).
   auto plausible = [&](const PowerBlob& b) {
@@ -201,12 +211,12 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   auto search = [&](const SearchRegion& r) {
     const Eigen::Vector3d bg = MedianColour(left, SearchRegionRect(left, r));
     double thr = 0;
-    const std::vector<PowerBlob> blobs = FindPowerBlobs(left, r, options_.power, options_.ranges, bg, std::nullopt, &thr);
+    const std::vector<PowerBlob> blobs = FindPowerBlobs(left, r, options_.power, options_.ranges, bg, std::nullopt, &thr, gate);
     for (const PowerBlob& b : blobs) {
-      // Overlapping tiles find the same blob: keep the first.
+      // Overlapping tiles find the same blob: keep the first (of this attempt).
       bool dup = false;
-      for (const PowerBlob& q : out.left_blobs)
-        if (q.accepted && (q.centroid - b.centroid).norm() < 3.0 && std::abs(q.area_px - b.area_px) < 0.3 * b.area_px) dup = true;
+      for (size_t qi = first_blob; qi < out.left_blobs.size(); ++qi)
+        if (const PowerBlob& q = out.left_blobs[qi]; q.accepted && (q.centroid - b.centroid).norm() < 3.0 && std::abs(q.area_px - b.area_px) < 0.3 * b.area_px) dup = true;
       if (dup || (whole_image && !b.accepted)) continue;  // whole image: keep the accepted blobs only
       out.left_blobs.push_back(b);
       if (plausible(b)) cands.push_back({static_cast<int>(out.left_blobs.size()) - 1, r, bg, thr});
@@ -242,6 +252,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     const PowerBlob& b = out.left_blobs[order.front()];
     out.left_blob = order.front();
     m.SetLeftImage(b, BlobInterestPoint(b, options_.gamma_r_img, options_.round_below_eigen_ratio));
+    m.gated = gate.has_value();
     return m;
   }
   // Right search region: the candidate's region moved along the epipolar direction over the depth range.
@@ -264,7 +275,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     SearchRegion rregion;
     rregion.centre_px = (whole_image ? b.centroid : c.region.centre_px) + Eigen::Vector2d(sign * d, 0.0);
     rregion.radius_px = (whole_image ? 0.5 * (b.end_plus - b.end_minus).norm() + 20.0 : c.region.radius_px) + span;
-    std::vector<PowerBlob> rb = FindPowerBlobs(right, rregion, options_.power, options_.ranges, c.background, c.threshold);
+    std::vector<PowerBlob> rb = FindPowerBlobs(right, rregion, options_.power, options_.ranges, c.background, c.threshold, nullptr, gate);
     lcands = {b};
     matches = MatchBlobs(rig_, lcands, rb, options_.match);
     if (!matches.empty()) {
@@ -351,6 +362,17 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     out.reason = "triangulation failed";
     return std::nullopt;
   }
+  if (gate && learned_length_m_ && options_.reacquire_gate_max_length_change > 0 &&
+      std::abs(m.length_raw_m - *learned_length_m_) > options_.reacquire_gate_max_length_change * *learned_length_m_) {
+    out.reason = "colour-gated blob is not the learned length";
+    return std::nullopt;
+  }
+  if (gate && axis_ && m.other && options_.reacquire_gate_max_axis_change_rad > 0 && (*m.other - *m.ip).norm() > 1e-3 &&
+      (*m.other - *m.ip).normalized().dot(*axis_) < std::cos(options_.reacquire_gate_max_axis_change_rad)) {
+    out.reason = "colour-gated blob is not along the last handle direction";
+    return std::nullopt;
+  }
+  m.gated = gate.has_value();
   return m;
 }
 
@@ -423,7 +445,15 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   } else {
     whole = true;
   }
-  std::optional<Measurement> m = Measure(left_bgr, right, region, whole, out);
+  std::optional<Measurement> m = Measure(left_bgr, right, region, whole, out, std::nullopt);
+  if (!m && initialised_ && options_.reacquire_by_colour && learned_colour_) {
+    // Re-segment with the learned colour (a handle merged with an adjacent region of another colour).
+    const std::string first_reason = out.reason;
+    const ColourGate g{*learned_colour_, std::max(options_.reacquire_gate_min_levels,
+                                                  options_.reacquire_gate_spread_factor * learned_spread_)};
+    m = Measure(left_bgr, right, region, whole, out, g);
+    if (!m) out.reason = first_reason + "; with the colour gate: " + out.reason;
+  }
   if (m) {
     const bool had = initialised_;
     const Eigen::Vector2d prev_ip = ip_img_;
@@ -464,18 +494,28 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         out.mp = m->ip;  // round blob (knob): I_p = M_p
       }
     }
-    {
-      // Appearance over the last `learn_frames` measurements (it changes as the door swings; after
-      // a gap of several frames it starts again from this measurement).
+    if (!m->gated) {
+      // Appearance over the last `learn_frames` measurements (not from a colour-gated segmentation,
+      // whose blob has the learned colour by construction: a hand or a shadow merged with part of the
+      // handle would move the model toward itself). It changes as the door swings; after a gap of
+      // several frames it starts again from this measurement.
       if (unmeasured_ > options_.full_search_after_frames) {
         areas_px_.clear();
         colours_.clear();
+        spreads_.clear();
       }
       areas_px_.push_back(m->area_px);
       colours_.push_back(m->colour);
+      spreads_.push_back(m->colour_spread);
       if (static_cast<int>(areas_px_.size()) > options_.learn_frames) {
         areas_px_.erase(areas_px_.begin());
         colours_.erase(colours_.begin());
+        spreads_.erase(spreads_.begin());
+      }
+      {
+        std::vector<double> v = spreads_;
+        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+        learned_spread_ = v[v.size() / 2];
       }
       std::vector<double> s = areas_px_;
       std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());

@@ -89,6 +89,9 @@ struct PowerBlob {
   /// between the two views, so their left/right difference is the disparity of the ends.
   Eigen::Vector2d moment_end_plus = Eigen::Vector2d::Zero(), moment_end_minus = Eigen::Vector2d::Zero();
   Eigen::Vector3d mean_bgr = Eigen::Vector3d::Zero();  ///< mean colour of the blob's pixels (appearance)
+  /// RMS distance of the blob's pixel colours from mean_bgr, 8-bit levels (the appearance's spread:
+  /// highlights and shading across a metal handle).
+  double colour_spread = 0.0;
   /// Width across the main axis over the outer quarter of the length at each end (√12 · σ of the
   /// perpendicular coordinate), pixels: the lever's own thickness at its tip.
   double width_plus_px = 0.0, width_minus_px = 0.0;
@@ -113,6 +116,16 @@ cv::Mat PowerImage(const cv::Mat& bgr, const cv::Rect& roi, int exponent_n,
 /// Per-channel median colour (B, G, R) of `roi` (every `step`-th pixel both ways).
 Eigen::Vector3d MedianColour(const cv::Mat& bgr, const cv::Rect& roi, int step = 2);
 
+/// Beyond the paper: a colour gate on the binarised power image. Only pixels whose colour lies
+/// within `max_dist_levels` (Euclidean, 8-bit BGR) of `bgr` stay in the mask, so a handle of a
+/// known colour separates from an adjacent region of another colour that also stands out from the
+/// background (the room behind an open leaf's edge). Used by the tracker to re-segment with the
+/// learned handle colour (HandleTrackerOptions::reacquire_by_colour).
+struct ColourGate {
+  Eigen::Vector3d bgr = Eigen::Vector3d::Zero();  ///< reference colour, 8-bit BGR
+  double max_dist_levels = 40.0;                  ///< largest colour distance kept, 8-bit levels
+};
+
 /// Segments the blobs of one image inside `region`: power image, linear normalisation,
 /// adaptive threshold, connected components (8-connected), features and rejection ranges.
 /// Returns every blob (accepted or not), sorted by decreasing area·δ. Empty when the region has
@@ -120,11 +133,13 @@ Eigen::Vector3d MedianColour(const cv::Mat& bgr, const cv::Rect& roi, int step =
 /// `background_bgr` overrides the region's median colour (the tracker passes the left region's
 /// to the right image so both views are segmented alike); `contrast_threshold` likewise overrides
 /// the kRobust threshold t_d (8-bit levels), and `used_threshold`, when given, receives it.
+/// `gate`, when given, removes the pixels of other colours from the mask before the closing
+/// (ColourGate); the threshold is still computed over the whole region.
 std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& region,
                                       const PowerImageOptions& power = {}, const BlobRanges& ranges = {},
                                       const std::optional<Eigen::Vector3d>& background_bgr = std::nullopt,
                                       const std::optional<double>& contrast_threshold = std::nullopt,
-                                      double* used_threshold = nullptr);
+                                      double* used_threshold = nullptr, const std::optional<ColourGate>& gate = std::nullopt);
 
 /// The pixel rectangle of a search region clipped to the image (the whole image for radius <= 0).
 cv::Rect SearchRegionRect(const cv::Mat& image, const SearchRegion& region);

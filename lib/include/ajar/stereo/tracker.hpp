@@ -94,6 +94,23 @@ struct HandleTrackerOptions {
   double reacquire_area_factor = 4.0;
   /// … and a mean colour within this distance of the learned one, 8-bit BGR levels (0 = any).
   double reacquire_colour_dist = 45.0;
+  /// Beyond the paper: when no plausible blob pair is found, the search region is segmented once
+  /// more with a colour gate at the learned handle colour (ColourGate): pixels farther than
+  /// max(reacquire_gate_min_levels, reacquire_gate_spread_factor · the learned colour spread) from
+  /// it leave the mask, which splits a handle from an adjacent region of another colour that also
+  /// stands out (the room behind the open leaf's edge next to the handle, which otherwise merges
+  /// with the handle into one blob reaching the region's rim). Both views get the same gate.
+  bool reacquire_by_colour = true;
+  double reacquire_gate_spread_factor = 2.0;  ///< gate radius in units of the learned colour spread (RMS, levels)
+  double reacquire_gate_min_levels = 20.0;    ///< smallest gate radius, 8-bit levels
+  /// A stereo measurement from the colour-gated segmentation is kept only when its silhouette
+  /// length (I_p to far end, metres) is within this fraction of the learned one (the gate can
+  /// keep a fragment of the handle: its shaded half, the part beside a highlight). 0 = no check.
+  double reacquire_gate_max_length_change = 0.3;
+  /// … and when its 3D direction (I_p to far end) is within this angle of the last measured one
+  /// (a door turns the handle about the vertical by less between two measurements; a hand or
+  /// an edge gated with part of the handle lies across it). Radians; 0 = no check.
+  double reacquire_gate_max_axis_change_rad = 0.8;
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
   /// own ends (the patch straddles the door behind the proud lever: biased disparity).
   bool right_ends_by_patch = false;
@@ -170,8 +187,10 @@ class HandleTracker {
 
  private:
   struct Measurement;
+  /// One segmentation and matching attempt; `gate` restricts both views' masks to a colour.
+  /// Appends its blobs to out.left_blobs.
   std::optional<Measurement> Measure(const cv::Mat& left, const cv::Mat& right, const SearchRegion& region,
-                                     bool whole_image, HandleTrack& out);
+                                     bool whole_image, HandleTrack& out, const std::optional<ColourGate>& gate);
   /// Covariance of the measured M_p propagated from the end pixels (HandleTrackerOptions::pixel_sigma_px).
   Eigen::Matrix3d MidpointCovariance(const Measurement& m, const HandleTrack& out) const;
   /// The midpoint of the baseline (left camera frame): the stereo viewpoint of a triangulated point.
@@ -200,7 +219,9 @@ class HandleTracker {
   std::optional<double> learned_offset_m_;
   double learned_area_px_ = 0.0;
   std::vector<Eigen::Vector3d> colours_;
+  std::vector<double> spreads_;  // colour spread of the measured blobs (appearance window)
   std::optional<Eigen::Vector3d> learned_colour_;
+  double learned_spread_ = 0.0;
 };
 
 }  // namespace ajar::stereo
