@@ -52,6 +52,8 @@ struct DetectArgs {
   int max_detections = 100, input_size = 0, threads = 0, tiles = 1;
   double tile_overlap = 0.15;
   std::vector<std::string> tile_classes = {"handle"};
+  std::string tile_merge = "fusion";
+  double fusion_iou = 0.45;
   bool agnostic = false;
 };
 
@@ -102,6 +104,14 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   sub->add_option("--tile-classes", a->tile_classes, "Classes taken from the tiles, comma-separated")
       ->capture_default_str()
       ->delimiter(',');
+  sub->add_option("--tile-merge", a->tile_merge,
+                  "How the tile classes' boxes of all passes are merged: fusion (weighted boxes fusion, "
+                  "averages the boxes of one object) or nms")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"fusion", "nms"}));
+  sub->add_option("--fusion-iou", a->fusion_iou, "IoU at which a box joins a fused box (--tile-merge fusion)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.01, 1.0));
 
   sub->callback([a, &flags, &exit_code] {
     DetectorOptions o;
@@ -118,6 +128,8 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     o.tiles_per_side = a->tiles;
     o.tile_overlap = a->tile_overlap;
     o.tile_classes = a->tile_classes;
+    o.tile_merge = ParseTileMerge(a->tile_merge);
+    o.fusion_iou = a->fusion_iou;
     Detector detector(o);  // throws with the file named; main() prints it and exits 2
     if (!flags.quiet) {
       std::cerr << "detect: model " << o.model_path.string() << "\n";

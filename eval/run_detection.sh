@@ -60,25 +60,30 @@ if [ "$TILES" -gt 1 ]; then
   TJ=()
   for split in $SPLITS; do
     [ -d "$DATA/$split/images" ] || continue
-    run "$AJAR" detect "$DATA/$split/images" --model "$MODEL" --threshold "$THRESH" --nms-iou "$NMS_IOU" \
-      --max-detections "$MAX_DET" --tiles "$TILES" --out "$WORK/${split}_tiles$TILES.jsonl" 2> "$WORK/${split}_tiles$TILES.log" || true
-    run "$EVAL" --detections "$WORK/${split}_tiles$TILES.jsonl" --labels "$DATA/$split/labels" --split "$split" \
-      --operating-threshold "$OPERATING" --json "$WORK/${split}_tiles$TILES.json" --md "$WORK/${split}_tiles$TILES.md" > /dev/null
-    TJ+=("$split" "$WORK/$split.json" "$WORK/$split.log" "$WORK/${split}_tiles$TILES.json" "$WORK/${split}_tiles$TILES.log")
+    TJ+=("$split" "-" "$WORK/$split.json" "$WORK/$split.log")
+    for merge in nms fusion; do  # fusion = the default (DetectorOptions::tile_merge)
+      T="$WORK/${split}_tiles${TILES}_$merge"
+      run "$AJAR" detect "$DATA/$split/images" --model "$MODEL" --threshold "$THRESH" --nms-iou "$NMS_IOU" \
+        --max-detections "$MAX_DET" --tiles "$TILES" --tile-merge "$merge" --out "$T.jsonl" 2> "$T.log" || true
+      run "$EVAL" --detections "$T.jsonl" --labels "$DATA/$split/labels" --split "$split" \
+        --operating-threshold "$OPERATING" --json "$T.json" --md "$T.md" > /dev/null
+      TJ+=("$split" "$merge" "$T.json" "$T.log")
+    done
   done
   TILE_MD=$(/usr/bin/python3 - "$TILES" "${TJ[@]}" <<'PY'
 import json, re, sys
 n = int(sys.argv[1]); a = sys.argv[2:]
-print(f"| split | passes | door | handle | cabinet_door | refrigerator_door | mAP | handle max recall | recognition | median ms/image (ajar detect) |")
-print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
-for i in range(0, len(a), 5):
-    split = a[i]
-    for jf, lf, passes in ((a[i + 1], a[i + 2], 1), (a[i + 3], a[i + 4], 1 + n * n)):
-        j = json.load(open(jf))
-        ap = {c["class"]: c for c in j["classes"]}
-        m = re.search(r"median ([0-9.]+) ms per image", open(lf).read())
-        print(f"| {split} | {passes} | " + " | ".join(f"{ap[c]['ap']:.3f}" for c in ("door", "handle", "cabinet_door", "refrigerator_door"))
-              + f" | **{j['map']:.3f}** | {ap['handle']['max_recall']:.3f} | {j['recognition']['rate']:.3f} | {m.group(1) if m else '?'} |")
+print(f"| split | passes | handle boxes merged by | door | handle | cabinet_door | refrigerator_door | mAP | handle max recall | recognition | median ms/image (ajar detect) |")
+print("|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+for i in range(0, len(a), 4):
+    split, merge, jf, lf = a[i:i + 4]
+    passes = 1 if merge == "-" else 1 + n * n
+    how = {"-": "NMS (one pass)", "nms": "NMS", "fusion": "box fusion (default)"}[merge]
+    j = json.load(open(jf))
+    ap = {c["class"]: c for c in j["classes"]}
+    m = re.search(r"median ([0-9.]+) ms per image", open(lf).read())
+    print(f"| {split} | {passes} | {how} | " + " | ".join(f"{ap[c]['ap']:.3f}" for c in ("door", "handle", "cabinet_door", "refrigerator_door"))
+          + f" | **{j['map']:.3f}** | {ap['handle']['max_recall']:.3f} | {j['recognition']['rate']:.3f} | {m.group(1) if m else '?'} |")
 PY
 )
 fi
@@ -124,7 +129,7 @@ PY
   BENCH_CMD="${CMDS[-1]}"
 fi
 
-TARGETS=$(/usr/bin/python3 - "$WORK/test.json" "$WORK/bench.json" <<'PY'
+TARGETS=$(/usr/bin/python3 - "$WORK/test.json" "$WORK/bench.json" "$WORK/test_tiles${TILES}_fusion.json" "$TILES" <<'PY'
 import json, os, sys
 def ok(v, t, higher=True):
     if v is None: return "not measured"
@@ -148,6 +153,11 @@ print(f"| handle AP@0.5 on test >= 0.55 | {h if h is None else f'{h:.3f}'} | {ok
 m = t["map"]
 print(f"| 4-class mAP@0.5 on test >= 0.45 (YOLOv3 baseline 45 %) | {m if m is None else f'{m:.3f}'} | {ok(m, 0.45)} |")
 print(f"| median ms per image (Detect, input size of the model) <= 30 | {ms if ms is None else f'{ms:.1f}'} | {ok(ms, 30.0, False)} |")
+if int(sys.argv[4]) > 1 and os.path.exists(sys.argv[3]):
+    tt = json.load(open(sys.argv[3])); n = sys.argv[4]
+    ht = next((c["ap"] for c in tt["classes"] if c["class"] == "handle"), None)
+    print(f"| handle AP@0.5 on test >= 0.55, with {n}×{n} tiles + box fusion | {ht:.3f} | {ok(ht, 0.55)} |")
+    print(f"| 4-class mAP@0.5 on test >= 0.45, with {n}×{n} tiles + box fusion | {tt['map']:.3f} | {ok(tt['map'], 0.45)} |")
 PY
 )
 
@@ -175,9 +185,12 @@ MODEL_INFO="\`$MODEL\` ($(du -h "$MODEL" | cut -f1), sha256 $(sha256sum "$MODEL"
     echo "### Tiled inference (\`ajar detect --tiles $TILES\`)"
     echo
     echo "Full image plus $TILES×$TILES overlapping tiles (overlap 0.15 of the image side), each letterboxed"
-    echo "to the model's input and so magnified; only handle boxes are taken from the tiles, and all"
-    echo "candidates go through one class-aware NMS. Same model, same protocol; the time is the CLI's"
-    echo "median over the split (all passes), taken while this evaluation ran."
+    echo "to the model's input and so magnified; only handle boxes are taken from the tiles. The handle"
+    echo "candidates of all passes are merged either by class-aware NMS or, the default"
+    echo "(\`--tile-merge fusion\`), by weighted boxes fusion (Solovyev et al. 2021, highest member score,"
+    echo "IoU ≥ 0.45; chosen on val), which averages the full-pass and tile boxes of one handle; the other"
+    echo "classes always go through NMS. Same model, same protocol; the time is the CLI's median over the"
+    echo "split (all passes), taken while this evaluation ran."
     echo
     echo "$TILE_MD"
     echo

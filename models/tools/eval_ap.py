@@ -3,7 +3,7 @@
 on a DoorDetect split, run through OpenCV dnn (cv2.dnn.readNetFromONNX), plus the median
 inference time.
 
-  /usr/bin/python3 models/tools/eval_ap.py --split test [--model models/handle_detector.onnx] [--tiles 2]
+  /usr/bin/python3 models/tools/eval_ap.py --split test [--model models/handle_detector.onnx] [--tiles 2 [--tile-merge fusion|nms]]
 
 Protocol: letterbox (top-left, pad 114), RGB, 1/255; score threshold 0.01; class-aware NMS
 (cv2.dnn.NMSBoxes per class, IoU 0.5); at most 100 detections per image (highest scores).
@@ -88,11 +88,35 @@ def tile_span(k, n, overlap, extent):
     return max(0, a), min(extent, b)
 
 
+def weighted_box_fusion(boxes, scores, iou_thr):
+    """Weighted boxes fusion, 'max' confidence (Solovyev et al. 2021), one class: candidates by
+    decreasing score (stable) join the cluster whose fused box they overlap most when IoU >= iou_thr;
+    fused box = score-weighted mean, score = the first member's (as WeightedBoxFusion in
+    lib/src/detect/detector.cpp). Returns [(x1, y1, x2, y2, score)] by decreasing score."""
+    order = np.argsort(-scores, kind="stable")
+    fused, wsum, bsum, seed = [], [], [], []
+    for i in order:
+        if fused:
+            ious = iou_matrix([boxes[i]], np.array(fused))[0]
+            j = int(np.argmax(ious))
+            if ious[j] >= iou_thr:
+                wsum[j] += float(scores[i])
+                bsum[j] = bsum[j] + float(scores[i]) * boxes[i].astype(np.float64)
+                fused[j] = bsum[j] / wsum[j]
+                continue
+        fused.append(boxes[i].astype(np.float64))
+        wsum.append(float(scores[i]))
+        bsum.append(float(scores[i]) * boxes[i].astype(np.float64))
+        seed.append(float(scores[i]))
+    return [(*f.tolist(), s) for f, s in zip(fused, seed)]
+
+
 def detect_tiled(net, img, size, score_thr=0.01, tiles=1, overlap=0.15, tile_classes=(1,),
-                 iou=0.5, max_det=100):
+                 iou=0.5, max_det=100, merge="fusion", fusion_iou=0.45):
     """Full-image pass plus tiles x tiles overlapping tiles (tile passes keep only tile_classes);
-    the candidates of all passes, in original pixels, go through one class-aware NMS
-    (the C++ Detector with DetectorOptions::tiles_per_side)."""
+    the candidates of all passes, in original pixels, go through one class-aware NMS, or, with
+    merge="fusion", the tile classes through weighted_box_fusion and the others through NMS
+    (the C++ Detector with DetectorOptions::tiles_per_side and tile_merge)."""
     H, W = img.shape[:2]
     views = [(img, 0, 0, None)]
     for ty in range(tiles if tiles > 1 else 0):
@@ -113,8 +137,17 @@ def detect_tiled(net, img, size, score_thr=0.01, tiles=1, overlap=0.15, tile_cla
             s[:, ~mask] = 0
         boxes.append(out[:, :4] / r + np.array([ox, oy, ox, oy], np.float32))
         scores.append(s)
-    return postprocess(np.concatenate([np.concatenate(boxes), np.concatenate(scores)], 1), 1.0,
-                       score_thr, iou, max_det)
+    boxes, scores = np.concatenate(boxes), np.concatenate(scores)
+    if merge == "nms" or tiles <= 1:
+        return postprocess(np.concatenate([boxes, scores], 1), 1.0, score_thr, iou, max_det)
+    nms_scores = scores.copy()
+    nms_scores[:, list(tile_classes)] = 0
+    dets = postprocess(np.concatenate([boxes, nms_scores], 1), 1.0, score_thr, iou, max_det)
+    for c in tile_classes:
+        keep = np.nonzero(scores[:, c] > score_thr)[0]
+        dets += [(*d, c) for d in weighted_box_fusion(boxes[keep], scores[keep, c], fusion_iou)]
+    dets.sort(key=lambda d: -d[4])
+    return dets[:max_det]
 
 
 def iou_matrix(a, b):
@@ -190,7 +223,7 @@ def evaluate(all_dets, gts, ncls=4, iou_thr=0.5):
             "images": len(gts)}
 
 
-def run_cv2(model, split, size, score_thr=0.01, threads=2, time_runs=50, tiles=1):
+def run_cv2(model, split, size, score_thr=0.01, threads=2, time_runs=50, tiles=1, merge="fusion"):
     cv2.setNumThreads(threads)
     net = cv2.dnn.readNetFromONNX(model)
     data = load_split(split)
@@ -198,7 +231,7 @@ def run_cv2(model, split, size, score_thr=0.01, threads=2, time_runs=50, tiles=1
     for ip, gb, gc in data:
         img = cv2.imread(ip)
         if tiles > 1:
-            dets.append(detect_tiled(net, img, size, score_thr, tiles))
+            dets.append(detect_tiled(net, img, size, score_thr, tiles, merge=merge))
         else:
             blob, r = letterbox(img, size)
             net.setInput(blob, "images")
@@ -207,6 +240,7 @@ def run_cv2(model, split, size, score_thr=0.01, threads=2, time_runs=50, tiles=1
         gts.append((gb, gc))
     res = evaluate(dets, gts)
     res["tiles_per_side"] = tiles
+    res["tile_merge"] = merge if tiles > 1 else None
     # timing: net.forward only, on the first image's blob, after 5 warm-up runs
     blob, _ = letterbox(cv2.imread(data[0][0]), size)
     for _ in range(5):
@@ -233,6 +267,8 @@ def main():
     ap.add_argument("--size", type=int, default=0, help="input size (default from sidecar json)")
     ap.add_argument("--score", type=float, default=0.01)
     ap.add_argument("--json", default=None, help="write the result here")
+    ap.add_argument("--tile-merge", default="fusion", choices=["fusion", "nms"],
+                    help="how the tiles' handle boxes join the full pass: weighted boxes fusion or NMS")
     ap.add_argument("--tiles", type=int, default=1,
                     help="also detect handles in TILES x TILES overlapping tiles (1 = full image only)")
     a = ap.parse_args()
@@ -240,7 +276,7 @@ def main():
     if not size:
         side = os.path.splitext(a.model)[0] + ".json"
         size = json.load(open(side))["input_size"] if os.path.exists(side) else 416
-    res = run_cv2(a.model, a.split, size, a.score, tiles=a.tiles)
+    res = run_cv2(a.model, a.split, size, a.score, tiles=a.tiles, merge=a.tile_merge)
     print(json.dumps(res, indent=1))
     if a.json:
         json.dump(res, open(a.json, "w"), indent=1)

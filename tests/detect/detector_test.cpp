@@ -593,3 +593,151 @@ TEST(Tiling, OnlyTileClassesComeFromTheTiles) {
   o.tile_overlap = 1.0;
   EXPECT_THROW(Detector{o}, std::invalid_argument);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Weighted boxes fusion (DetectorOptions::tile_merge = kBoxFusion)
+
+TEST(BoxFusion, OneObjectsBoxesAverageByScoreAndKeepTheTopScore) {
+  std::mt19937 rng(23);
+  std::uniform_real_distribution<double> pos(20, 300), side(12, 60);
+  std::normal_distribution<double> jitter(0.0, 1.0);
+  std::uniform_real_distribution<float> score(0.05f, 0.95f);
+  double fused_err = 0, top_err = 0;
+  const int trials = 60;
+  for (int t = 0; t < trials; ++t) {
+    const double x = pos(rng), y = pos(rng), w = side(rng), h = side(rng);
+    const double sd = 0.04 * std::min(w, h);  // small enough that every copy overlaps the mean > 0.45
+    std::vector<ajar::DetectionCandidate> c;
+    const int copies = 2 + t % 6;
+    for (int i = 0; i < copies; ++i)
+      c.push_back({i, 1, score(rng), x + sd * jitter(rng), y + sd * jitter(rng), x + w + sd * jitter(rng),
+                   y + h + sd * jitter(rng)});
+    c.push_back({100, 1, 0.5f, x + 400, y, x + 400 + w, y + h});  // same class, elsewhere
+    c.push_back({101, 0, 0.99f, x, y, x + w, y + h});             // a class that is not fused
+    const auto fused = ajar::WeightedBoxFusion(c, 0.45, {false, true});
+    ASSERT_EQ(fused.size(), 2u) << "trial " << t;
+    for (const auto& f : fused) EXPECT_EQ(f.class_id, 1);
+    // the object's cluster: the score-weighted mean of its copies, with the highest copy score
+    double ws = 0, x1 = 0, y1 = 0, x2 = 0, y2 = 0;
+    float top = 0;
+    int top_i = 0;
+    for (int i = 0; i < copies; ++i) {
+      ws += c[i].score, x1 += c[i].score * c[i].x1, y1 += c[i].score * c[i].y1;
+      x2 += c[i].score * c[i].x2, y2 += c[i].score * c[i].y2;
+      if (c[i].score > top) top = c[i].score, top_i = i;
+    }
+    const auto& obj = fused[0].x1 < x + 200 ? fused[0] : fused[1];
+    EXPECT_FLOAT_EQ(obj.score, top);
+    EXPECT_EQ(obj.anchor, top_i);
+    EXPECT_NEAR(obj.x1, x1 / ws, 1e-9);
+    EXPECT_NEAR(obj.y2, y2 / ws, 1e-9);
+    const auto& far = fused[0].x1 < x + 200 ? fused[1] : fused[0];
+    EXPECT_DOUBLE_EQ(far.x1, x + 400);  // a lone box is kept as it is
+    auto err = [&](double a1, double b1, double a2, double b2) {
+      return std::abs(a1 - x) + std::abs(b1 - y) + std::abs(a2 - x - w) + std::abs(b2 - y - h);
+    };
+    fused_err += err(obj.x1, obj.y1, obj.x2, obj.y2);
+    top_err += err(c[top_i].x1, c[top_i].y1, c[top_i].x2, c[top_i].y2);
+  }
+  // averaging independent corner noise localises better than the top-scoring copy alone
+  EXPECT_LT(fused_err, 0.8 * top_err);
+}
+
+TEST(BoxFusion, SeparateObjectsStaySeparateAndOrderIsByScore) {
+  // Two boxes with IoU 1/3 (< 0.45) stay apart; at a threshold below 1/3 they fuse.
+  std::vector<ajar::DetectionCandidate> c = {{0, 0, 0.6f, 0, 0, 20, 10}, {1, 0, 0.8f, 10, 0, 30, 10}};
+  auto f = ajar::WeightedBoxFusion(c, 0.45, {true});
+  ASSERT_EQ(f.size(), 2u);
+  EXPECT_EQ(f[0].anchor, 1);  // highest score first
+  EXPECT_EQ(f[1].anchor, 0);
+  f = ajar::WeightedBoxFusion(c, 0.3, {true});
+  ASSERT_EQ(f.size(), 1u);
+  EXPECT_FLOAT_EQ(f[0].score, 0.8f);
+  EXPECT_NEAR(f[0].x1, (0.8 * 10 + 0.6 * 0) / 1.4, 1e-6);
+  EXPECT_TRUE(ajar::WeightedBoxFusion(c, 0.45, {false}).empty());
+  EXPECT_TRUE(ajar::WeightedBoxFusion({}, 0.45, {true}).empty());
+}
+
+TEST(Tiling, BoxFusionAndNmsBothFindTheBlockAndFusionLeavesNoMoreBoxes) {
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.score_threshold = 0.3;
+  o.tiles_per_side = 3;
+  std::mt19937 rng(29);
+  std::uniform_int_distribution<int> pos(40, 216);
+  for (int t = 0; t < 6; ++t) {
+    const int centre = pos(rng);
+    const cv::Mat img = SmallHandleScene(centre);
+    o.tile_merge = ajar::TileMerge::kNms;
+    const auto nms = Detector(o).Detect(img).detections;
+    o.tile_merge = ajar::TileMerge::kBoxFusion;
+    const auto fused = Detector(o).Detect(img).detections;
+    EXPECT_TRUE(HandleNear(nms, centre, centre, 12.0)) << centre;
+    EXPECT_TRUE(HandleNear(fused, centre, centre, 12.0)) << centre;
+    EXPECT_LE(fused.size(), nms.size()) << centre;
+    for (std::size_t i = 1; i < fused.size(); ++i) EXPECT_GE(fused[i - 1].score, fused[i].score);
+  }
+  EXPECT_EQ(ajar::ParseTileMerge("fusion"), ajar::TileMerge::kBoxFusion);
+  EXPECT_EQ(ajar::ToString(ajar::TileMerge::kNms), "nms");
+  EXPECT_THROW(ajar::ParseTileMerge("wbf"), std::invalid_argument);
+  o.fusion_iou = 0.0;
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+}
+
+namespace {
+// The definition, by brute force: every candidate is compared with every cluster.
+std::vector<ajar::DetectionCandidate> LinearFusion(std::vector<ajar::DetectionCandidate> c, double thr) {
+  std::stable_sort(c.begin(), c.end(), [](const auto& a, const auto& b) { return a.score > b.score; });
+  struct Cl {
+    ajar::DetectionCandidate f;
+    double w, x1, y1, x2, y2;
+  };
+  std::vector<Cl> cl;
+  for (const auto& a : c) {
+    int best = -1;
+    double bi = -1;
+    for (int k = 0; k < static_cast<int>(cl.size()); ++k) {
+      const auto& b = cl[k].f;
+      const double iw = std::max(0.0, std::min(a.x2, b.x2) - std::max(a.x1, b.x1));
+      const double ih = std::max(0.0, std::min(a.y2, b.y2) - std::max(a.y1, b.y1));
+      const double in = iw * ih, u = (a.x2 - a.x1) * (a.y2 - a.y1) + (b.x2 - b.x1) * (b.y2 - b.y1) - in;
+      if (in / std::max(u, 1e-9) > bi) bi = in / std::max(u, 1e-9), best = k;
+    }
+    if (best >= 0 && bi >= thr) {
+      Cl& k = cl[best];
+      k.w += a.score, k.x1 += a.score * a.x1, k.y1 += a.score * a.y1, k.x2 += a.score * a.x2, k.y2 += a.score * a.y2;
+      k.f.x1 = k.x1 / k.w, k.f.y1 = k.y1 / k.w, k.f.x2 = k.x2 / k.w, k.f.y2 = k.y2 / k.w;
+    } else {
+      cl.push_back({a, a.score, a.score * a.x1, a.score * a.y1, a.score * a.x2, a.score * a.y2});
+    }
+  }
+  std::vector<ajar::DetectionCandidate> out;
+  for (const auto& k : cl) out.push_back(k.f);
+  return out;
+}
+}  // namespace
+
+TEST(BoxFusion, GridIndexGivesTheSameClustersAsTheLinearScan) {
+  std::mt19937 rng(31);
+  std::uniform_real_distribution<double> pos(-50, 700), small(4, 40), large(100, 3000);
+  std::uniform_real_distribution<float> score(0.01f, 1.0f);
+  std::bernoulli_distribution big(0.05);
+  for (int trial = 0; trial < 25; ++trial) {
+    std::vector<ajar::DetectionCandidate> c;
+    for (int i = 0; i < 600; ++i) {
+      const double x = pos(rng), y = pos(rng);
+      const double w = big(rng) ? large(rng) : small(rng), h = big(rng) ? large(rng) : small(rng);
+      c.push_back({i, 0, score(rng), x, y, x + w, y + h});
+      if (i % 7 == 0) c.push_back({i, 0, score(rng), x + 1, y - 1, x + w + 1, y + h});  // near-duplicates
+    }
+    const double thr = trial % 2 ? 0.45 : 0.3;
+    const auto ours = ajar::WeightedBoxFusion(c, thr, {true});
+    auto ref = LinearFusion(c, thr);
+    std::stable_sort(ref.begin(), ref.end(), [](const auto& a, const auto& b) { return a.score > b.score; });
+    ASSERT_EQ(ours.size(), ref.size()) << "trial " << trial;
+    for (std::size_t k = 0; k < ref.size(); ++k) {
+      ASSERT_EQ(ours[k].anchor, ref[k].anchor) << "trial " << trial << " cluster " << k;
+      ASSERT_NEAR(ours[k].x1, ref[k].x1, 1e-9);
+      ASSERT_NEAR(ours[k].y2, ref[k].y2, 1e-9);
+    }
+  }
+}

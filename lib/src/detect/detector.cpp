@@ -14,6 +14,7 @@
 #include <utility>
 #include <sstream>
 #include <stdexcept>
+#include <unordered_map>
 
 namespace ajar {
 
@@ -36,6 +37,14 @@ OutputLayout ParseOutputLayout(const std::string& name) {
   throw std::invalid_argument("unknown output layout '" + name + "' (expected auto, ajar, yolov5 or yolov8)");
 }
 
+std::string ToString(TileMerge merge) { return merge == TileMerge::kNms ? "nms" : "fusion"; }
+
+TileMerge ParseTileMerge(const std::string& name) {
+  for (auto m : {TileMerge::kNms, TileMerge::kBoxFusion})
+    if (name == ToString(m)) return m;
+  throw std::invalid_argument("unknown tile merge '" + name + "' (expected nms or fusion)");
+}
+
 void DetectorOptions::Validate() const {
   auto bad = [](const std::string& field, const std::string& why) {
     throw std::invalid_argument("DetectorOptions." + field + ": " + why);
@@ -53,6 +62,7 @@ void DetectorOptions::Validate() const {
     if (c.empty()) bad("classes", "contains an empty class name");
   if (tiles_per_side < 1 || tiles_per_side > 8) bad("tiles_per_side", std::to_string(tiles_per_side) + " is not in 1..8 (1 = no tiling)");
   if (!(tile_overlap >= 0.0 && tile_overlap < 1.0)) bad("tile_overlap", std::to_string(tile_overlap) + " is not in [0, 1)");
+  if (!(fusion_iou > 0.0 && fusion_iou <= 1.0)) bad("fusion_iou", std::to_string(fusion_iou) + " is not in (0, 1]");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -317,6 +327,117 @@ std::vector<int> NonMaximumSuppression(const std::vector<DetectionCandidate>& ca
   }
   std::stable_sort(kept.begin(), kept.end(), [&](int a, int b) { return candidates[a].score > candidates[b].score; });
   return kept;
+}
+
+// Hand-written: neither OpenCV (cv::dnn has NMSBoxes and softNMSBoxes only) nor any other Debian
+// library provides weighted boxes fusion.
+std::vector<DetectionCandidate> WeightedBoxFusion(const std::vector<DetectionCandidate>& candidates, double iou_threshold,
+                                                  const std::vector<bool>& fuse_class) {
+  struct Cluster {
+    DetectionCandidate fused;                      // current box; score, anchor, class of the first member
+    double w = 0, x1 = 0, y1 = 0, x2 = 0, y2 = 0;  // score-weighted corner sums
+    std::array<int, 4> cells{};                    // grid cells covered by `fused`: gx0, gy0, gx1, gy1
+  };
+  std::vector<std::vector<int>> by_class;
+  for (int i = 0; i < static_cast<int>(candidates.size()); ++i) {
+    const int c = candidates[i].class_id;
+    if (c < 0 || c >= static_cast<int>(fuse_class.size()) || !fuse_class[c]) continue;
+    if (c >= static_cast<int>(by_class.size())) by_class.resize(c + 1);
+    by_class[c].push_back(i);
+  }
+  // Boxes that overlap at all share a grid cell, so each candidate is compared only with the
+  // clusters registered in the cells its box covers: the same result as comparing with every
+  // cluster (ties still go to the lowest cluster index), but at an eval threshold of 0.01 (~10^4
+  // candidates, ~10^3 clusters per image with tiles) it cut the fusion from ~130 ms to a few ms.
+  constexpr double kCell = 32.0;  // px
+  auto cell = [](double v) { return v == v ? static_cast<int>(std::floor(std::clamp(v, -1e6, 1e6) / kCell)) : 0; };
+  auto cells_of = [&](const DetectionCandidate& b) {
+    return std::array<int, 4>{cell(b.x1), cell(b.y1), cell(std::max(b.x1, b.x2)), cell(std::max(b.y1, b.y2))};
+  };
+  auto key = [](int gx, int gy) { return (static_cast<std::int64_t>(gx) << 32) ^ static_cast<std::uint32_t>(gy); };
+  std::unordered_map<std::int64_t, std::vector<int>> grid;
+  auto visit = [&](const std::array<int, 4>& c, auto&& f) {
+    const std::int64_t n = (static_cast<std::int64_t>(c[2]) - c[0] + 1) * (static_cast<std::int64_t>(c[3]) - c[1] + 1);
+    if (n > 4096) return false;  // a huge box: the caller falls back to the linear scan
+    for (int gy = c[1]; gy <= c[3]; ++gy)
+      for (int gx = c[0]; gx <= c[2]; ++gx) f(grid[key(gx, gy)]);
+    return true;
+  };
+  auto iou = [](const DetectionCandidate& a, const DetectionCandidate& b) {
+    const double iw = std::max(0.0, std::min(a.x2, b.x2) - std::max(a.x1, b.x1));
+    const double ih = std::max(0.0, std::min(a.y2, b.y2) - std::max(a.y1, b.y1));
+    const double inter = iw * ih;
+    const double area_a = std::max(0.0, a.x2 - a.x1) * std::max(0.0, a.y2 - a.y1);
+    const double area_b = std::max(0.0, b.x2 - b.x1) * std::max(0.0, b.y2 - b.y1);
+    return inter / std::max(area_a + area_b - inter, 1e-9);
+  };
+
+  std::vector<DetectionCandidate> out;
+  std::vector<Cluster> clusters;
+  std::vector<int> seen;  // last candidate that looked at each cluster (dedup across cells)
+  std::vector<int> huge;  // clusters too large for the grid: always compared
+  for (auto& g : by_class) {
+    std::stable_sort(g.begin(), g.end(), [&](int a, int b) { return candidates[a].score > candidates[b].score; });
+    clusters.clear();
+    grid.clear();
+    seen.clear();
+    huge.clear();
+    auto enter = [&](int k) {
+      if (!visit(clusters[k].cells, [&](std::vector<int>& v) { v.push_back(k); })) huge.push_back(k);
+    };
+    auto leave = [&](int k) {
+      if (!visit(clusters[k].cells, [&](std::vector<int>& v) { v.erase(std::find(v.begin(), v.end(), k)); }))
+        huge.erase(std::find(huge.begin(), huge.end(), k));
+    };
+    for (int i : g) {
+      const DetectionCandidate& a = candidates[i];
+      int best = -1;
+      double best_iou = -1.0;
+      auto consider = [&](int k) {
+        if (seen[k] == i) return;
+        seen[k] = i;
+        const double v = iou(a, clusters[k].fused);
+        if (v > best_iou || (v == best_iou && k < best)) best_iou = v, best = k;  // first of equal maxima
+      };
+      const bool gridded = visit(cells_of(a), [&](std::vector<int>& v) {
+        for (int k : v) consider(k);
+      });
+      if (gridded) {
+        for (int k : huge) consider(k);
+      } else {
+        for (int k = 0; k < static_cast<int>(clusters.size()); ++k) consider(k);
+      }
+      // A box overlapping no cluster has IoU 0 with all of them, as in the linear scan.
+      if (best < 0 && !clusters.empty()) best_iou = 0.0, best = 0;
+      const double w = a.score;
+      if (best >= 0 && best_iou >= iou_threshold) {
+        Cluster& cl = clusters[best];
+        cl.w += w;
+        cl.x1 += w * a.x1, cl.y1 += w * a.y1, cl.x2 += w * a.x2, cl.y2 += w * a.y2;
+        if (cl.w > 0) {  // scores are > score_threshold >= 0, so only a caller's zero scores skip this
+          cl.fused.x1 = cl.x1 / cl.w, cl.fused.y1 = cl.y1 / cl.w, cl.fused.x2 = cl.x2 / cl.w, cl.fused.y2 = cl.y2 / cl.w;
+          const auto moved = cells_of(cl.fused);
+          if (moved != cl.cells) {
+            leave(best);
+            cl.cells = moved;
+            enter(best);
+          }
+        }
+        continue;
+      }
+      Cluster cl;
+      cl.fused = a;
+      cl.w = w;
+      cl.x1 = w * a.x1, cl.y1 = w * a.y1, cl.x2 = w * a.x2, cl.y2 = w * a.y2;
+      cl.cells = cells_of(a);
+      clusters.push_back(cl);
+      seen.push_back(-1);
+      enter(static_cast<int>(clusters.size()) - 1);
+    }
+    for (const auto& cl : clusters) out.push_back(cl.fused);
+  }
+  std::stable_sort(out.begin(), out.end(), [](const auto& a, const auto& b) { return a.score > b.score; });
+  return out;
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -748,10 +869,28 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
     Detection d;
     inside[i] = to_detection(cand[i], d);
   }
+  // Survivors by decreasing score: NMS over all candidates, or, with tiles and box fusion, NMS over
+  // the other classes plus the fused boxes of the tile classes.
+  std::vector<DetectionCandidate> kept;
+  const bool fuse = r.passes > 1 && o.tile_merge == TileMerge::kBoxFusion;
+  if (fuse) {
+    std::vector<DetectionCandidate> rest;
+    std::vector<bool> rest_inside;
+    for (std::size_t i = 0; i < cand.size(); ++i) {
+      if (m.tile_class_enabled[cand[i].class_id]) continue;
+      rest.push_back(cand[i]);
+      rest_inside.push_back(inside[i]);
+    }
+    for (int i : NonMaximumSuppression(rest, o.nms_iou, o.class_aware_nms, o.max_detections, rest_inside)) kept.push_back(rest[i]);
+    for (const auto& f : WeightedBoxFusion(cand, o.fusion_iou, m.tile_class_enabled)) kept.push_back(f);
+    std::stable_sort(kept.begin(), kept.end(), [](const auto& a, const auto& b) { return a.score > b.score; });
+  } else {
+    for (int i : NonMaximumSuppression(cand, o.nms_iou, o.class_aware_nms, o.max_detections, inside)) kept.push_back(cand[i]);
+  }
   int dropped = 0;
-  for (int i : NonMaximumSuppression(cand, o.nms_iou, o.class_aware_nms, o.max_detections, inside)) {
+  for (const auto& c : kept) {
     Detection d;
-    if (!to_detection(cand[i], d)) {
+    if (!to_detection(c, d)) {
       ++dropped;
       continue;
     }
