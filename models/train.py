@@ -324,6 +324,9 @@ def main():
                     help="probability of a handle-centred 1.3-2.6x zoom window (see Data.zoom)")
     ap.add_argument("--warmup", type=int, default=200)
     ap.add_argument("--eval-every-min", type=float, default=10.0)
+    ap.add_argument("--init", default=None,
+                    help="start from this state dict (e.g. a previous run's best_ema.pt) instead of the "
+                         "converted COCO weights: for fine-tuning experiments; the recipe does not use it")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--freeze-stem", type=int, default=5, help="number of stem convs to freeze (0-5)")
     ap.add_argument("--threads", type=int, default=2)
@@ -350,6 +353,9 @@ def main():
         return
 
     model = AjarNanoDet().to(dev)
+    if a.init:
+        model.load_state_dict(torch.load(a.init, map_location=dev))
+        log(f"initialised from {a.init}")
     # freeze the stride-2/4 stem (conv, max-pool and the first CSP block at 104x104): low-level
     # filters, and it saves most of the costly high-resolution backward pass
     frozen = [f"convolution{s}" for s in ("", "_1", "_2", "_3", "_4")][:a.freeze_stem]
