@@ -148,7 +148,7 @@ struct BaselineStats {
 int main(int argc, char** argv) {
   if (argc < 2) {
     std::cerr << "usage: stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N] [--supersample N] "
-                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1] [--seq-min-distance M] [--reacquire-by-colour 0|1] [--gate-spread-factor K]\n";
+                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1] [--seq-min-distance M] [--reacquire-by-colour 0|1] [--gate-spread-factor K] [--half-contrast-boundary-only 0|1]\n";
     return 2;
   }
   const fs::path out = argv[1];
@@ -158,6 +158,7 @@ int main(int argc, char** argv) {
   bool skip_axis = false;
   bool reacquire_by_colour = ajar::stereo::HandleTrackerOptions{}.reacquire_by_colour;  // before/after comparisons on dev seeds
   double gate_spread_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_spread_factor;
+  bool half_contrast_boundary_only = ajar::stereo::PowerImageOptions{}.half_contrast_boundary_only;
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   for (int i = 2; i + 1 < argc; i += 2) {
@@ -171,6 +172,7 @@ int main(int argc, char** argv) {
     else if (k == "--seq-min-distance") seq_min_distance = std::stod(argv[i + 1]);
     else if (k == "--reacquire-by-colour") reacquire_by_colour = std::stoi(argv[i + 1]) != 0;
     else if (k == "--gate-spread-factor") gate_spread_factor = std::stod(argv[i + 1]);
+    else if (k == "--half-contrast-boundary-only") half_contrast_boundary_only = std::stoi(argv[i + 1]) != 0;
     else if (k == "--seeds") {
       seeds.clear();
       std::stringstream ss(argv[i + 1]);
@@ -271,6 +273,7 @@ int main(int argc, char** argv) {
     if (pixel_sigma >= 0) po.tracker.pixel_sigma_px = pixel_sigma;
     po.tracker.reacquire_by_colour = reacquire_by_colour;
     po.tracker.reacquire_gate_spread_factor = gate_spread_factor;
+    po.tracker.power.half_contrast_boundary_only = half_contrast_boundary_only;
     po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
     // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
     const auto& tobj = seq[0].truth.objects->front();

@@ -231,6 +231,44 @@ TEST(HandleTracker, ReacquiresAHandleMergedWithAnAdjacentRegionByItsLearnedColou
   }
 }
 
+TEST(PowerImage, DimFaceOfATwoToneBarCountsForItsEndsAndWidth) {
+  // A flat lever seen from above: a lit top face (high contrast) over a shaded front face (low
+  // contrast, but above the threshold). Seeded sizes and contrasts. Its ends lie on the centre line
+  // of the whole bar and its end width is the whole height; leaving out every pixel below half the
+  // mean contrast (half_contrast_boundary_only = false) puts them on the lit face.
+  std::mt19937 rng(83);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int trial = 0; trial < 6; ++trial) {
+    const int len = 80 + static_cast<int>(40 * u(rng)), top = 4 + static_cast<int>(3 * u(rng)), front = 6 + static_cast<int>(4 * u(rng));
+    const int x0 = 280, y0 = 230;
+    cv::Mat img(480, 640, CV_8UC3, cv::Scalar(48, 75, 114));
+    cv::Mat noise(img.size(), CV_8UC3);
+    cv::RNG(300 + trial).fill(noise, cv::RNG::NORMAL, 0, 2);
+    img += noise;
+    const double dim = 22 + 6 * u(rng);  // the shaded face's colour distance from the door, levels
+    cv::rectangle(img, cv::Rect(x0, y0, len, top), cv::Scalar(76, 137, 168), cv::FILLED);
+    cv::rectangle(img, cv::Rect(x0, y0 + top, len, front), cv::Scalar(48, 75 + dim, 114), cv::FILLED);
+    const double centre_y = y0 + 0.5 * (top + front) - 0.5, height = top + front;
+    const SearchRegion region{Eigen::Vector2d(x0 + len / 2, y0 + 5), 0.5 * len + 40};
+    for (const bool boundary_only : {true, false}) {
+      PowerImageOptions po;
+      po.half_contrast_boundary_only = boundary_only;
+      const auto blobs = FindPowerBlobs(img, region, po);
+      ASSERT_FALSE(blobs.empty());
+      const PowerBlob& b = blobs.front();
+      ASSERT_TRUE(b.accepted) << b.rejected_by;
+      ASSERT_GT(b.area_px, 0.9 * len * height) << trial;  // the dim face is in the mask either way
+      const double err = std::max(std::abs(b.end_plus.y() - centre_y), std::abs(b.end_minus.y() - centre_y));
+      if (boundary_only) {
+        EXPECT_LT(err, 1.0) << trial;
+        EXPECT_NEAR(b.width_plus_px, height, 1.5) << trial;
+      } else {
+        EXPECT_GT(err, 0.25 * front) << trial;  // on the lit face
+      }
+    }
+  }
+}
+
 TEST(HandleTracker, ReacquiresByWholeImageSearchAfterTheHandleMoved) {
   const Rig rig = test::StereoTestRig();
   HandleTrackerOptions o;

@@ -344,7 +344,12 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
         // Ends at the half-contrast level between the threshold and the blob's mean contrast:
         // partly covered boundary pixels (blur, anti-aliasing) above the threshold but below half
         // contrast do not extend the ends.
-        if (p.at<float>(y, x) < plevel[l]) continue;
+        if (p.at<float>(y, x) < plevel[l]) {
+          const bool boundary = !power.half_contrast_boundary_only || x == 0 || y == 0 || x + 1 == p.cols ||
+                                y + 1 == p.rows || lr[x - 1] != l || lr[x + 1] != l || labels.ptr<int>(y - 1)[x] != l ||
+                                labels.ptr<int>(y + 1)[x] != l;
+          if (boundary) continue;
+        }
         const double s = axis[l].x() * (x - cen[l].x()) + axis[l].y() * (y - cen[l].y());
         if (pass == 0) {
           a.pmin = std::min(a.pmin, s);

@@ -52,6 +52,13 @@ struct PowerImageOptions {
   /// end (mean coordinate across the main axis) instead of on the main axis through the whole
   /// blob's centroid (false): a lever's rosette and neck pull that line off the lever's tip.
   bool ends_on_local_centre_line = true;
+  /// The blob's ends and its end quarters (centre line, width) leave out pixels below half the
+  /// blob's mean contrast (partly covered boundary pixels). true: only pixels on the blob's
+  /// boundary (a 4-neighbour outside the blob) are left out, so a whole dim face of a two-tone
+  /// handle (a flat lever's shaded side below its lit top face) still counts; false: every pixel
+  /// below half contrast is left out, which moves the end onto the lit face (development seed 60:
+  /// the tip 5 px above the bar's centre line, M_p 11 mm high).
+  bool half_contrast_boundary_only = true;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
