@@ -148,7 +148,7 @@ struct BaselineStats {
 int main(int argc, char** argv) {
   if (argc < 2) {
     std::cerr << "usage: stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N] [--supersample N] "
-                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1] [--seq-min-distance M] [--reacquire-by-colour 0|1] [--gate-spread-factor K] [--half-contrast-boundary-only 0|1]\n";
+                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1] [--seq-min-distance M] [--reacquire-by-colour 0|1] [--gate-spread-factor K] [--half-contrast-boundary-only 0|1] [--roi-radius-m M|0]\n";
     return 2;
   }
   const fs::path out = argv[1];
@@ -159,6 +159,7 @@ int main(int argc, char** argv) {
   bool reacquire_by_colour = ajar::stereo::HandleTrackerOptions{}.reacquire_by_colour;  // before/after comparisons on dev seeds
   double gate_spread_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_spread_factor;
   bool half_contrast_boundary_only = ajar::stereo::PowerImageOptions{}.half_contrast_boundary_only;
+  double roi_radius_m = -1;  // < 0: the tracker's default (HandleTrackerOptions::roi_radius_m); 0 = fixed pixel radius
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   for (int i = 2; i + 1 < argc; i += 2) {
@@ -173,6 +174,7 @@ int main(int argc, char** argv) {
     else if (k == "--reacquire-by-colour") reacquire_by_colour = std::stoi(argv[i + 1]) != 0;
     else if (k == "--gate-spread-factor") gate_spread_factor = std::stod(argv[i + 1]);
     else if (k == "--half-contrast-boundary-only") half_contrast_boundary_only = std::stoi(argv[i + 1]) != 0;
+    else if (k == "--roi-radius-m") roi_radius_m = std::stod(argv[i + 1]);
     else if (k == "--seeds") {
       seeds.clear();
       std::stringstream ss(argv[i + 1]);
@@ -274,6 +276,10 @@ int main(int argc, char** argv) {
     po.tracker.reacquire_by_colour = reacquire_by_colour;
     po.tracker.reacquire_gate_spread_factor = gate_spread_factor;
     po.tracker.power.half_contrast_boundary_only = half_contrast_boundary_only;
+    if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
+      po.tracker.roi_radius_m = roi_radius_m;
+      po.tracker.roi_growth_m_per_frame = roi_radius_m * 15.0 / 40.0;
+    }
     po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
     // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
     const auto& tobj = seq[0].truth.objects->front();

@@ -269,6 +269,28 @@ TEST(PowerImage, DimFaceOfATwoToneBarCountsForItsEndsAndWidth) {
   }
 }
 
+TEST(HandleTracker, RangeAwareSearchRadiusKeepsItsMetricSize) {
+  // roi_radius_m: the search circle's radius (without the handle's half length) is the metric
+  // radius at the measured depth when that exceeds the fixed pixel radius; 0 = the fixed radius.
+  const Rig rig = test::StereoTestRig();
+  for (const double z : {0.6, 1.0}) {
+    for (const double radius_m : {0.0, 0.1}) {
+      HandleTrackerOptions o;
+      o.roi_radius_m = radius_m;
+      HandleTracker tracker(rig, o);
+      const Eigen::Vector3d ip(0.05 * z, 0.1 * z, z), tip(-0.07 * z, 0.1 * z, z);
+      HandleTrack t;
+      for (int f = 0; f < 2; ++f)
+        t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 10 + f),
+                           DrawBar(*rig.right, *rig.right_from_left, ip, tip, 100 + f));
+      ASSERT_EQ(t.status, "measured") << t.reason;
+      const double half_length = 0.5 * (*t.other_end_img - t.ip_img).norm();
+      const double expected = std::max(o.roi_radius_px, radius_m * rig.left.fx / t.mp->z());
+      EXPECT_NEAR(t.searched.radius_px - half_length, expected, 0.5) << "z " << z << " radius_m " << radius_m;
+    }
+  }
+}
+
 TEST(HandleTracker, ReacquiresByWholeImageSearchAfterTheHandleMoved) {
   const Rig rig = test::StereoTestRig();
   HandleTrackerOptions o;

@@ -17,6 +17,7 @@ void HandleTrackerOptions::Validate() const {
   ranges.Validate();
   match.Validate();
   if (!(roi_radius_px > 0)) throw std::invalid_argument("HandleTrackerOptions.roi_radius_px must be > 0");
+  if (!(roi_radius_m >= 0 && roi_growth_m_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_radius_m/roi_growth_m_per_frame must be >= 0");
   if (!(roi_growth_px_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_growth_px_per_frame must be >= 0");
   if (!(vertical_bar_max_tilt_rad >= 0 && vertical_bar_max_tilt_rad < 1.5)) throw std::invalid_argument("HandleTrackerOptions.vertical_bar_max_tilt_rad must be in [0, 1.5)");
   if (!(max_handle_length_m > 0 && max_handle_width_m > 0)) throw std::invalid_argument("HandleTrackerOptions.max_handle_length_m/_width_m must be > 0");
@@ -436,7 +437,13 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   bool whole = false;
   if (initialised_) {
     const Eigen::Vector2d pred_centre = centre_img_ + vel_img_;
-    region = SearchRegion{pred_centre, options_.roi_radius_px + half_length_px_ + options_.roi_growth_px_per_frame * unmeasured_};
+    double radius_px = options_.roi_radius_px, growth_px = options_.roi_growth_px_per_frame;
+    if (mp_ && mp_->z() > 0.05) {  // range-aware: the metric radius at the predicted depth
+      const double px_per_m = rig_.left.fx / mp_->z();
+      radius_px = std::max(radius_px, options_.roi_radius_m * px_per_m);
+      growth_px = std::max(growth_px, options_.roi_growth_m_per_frame * px_per_m);
+    }
+    region = SearchRegion{pred_centre, radius_px + half_length_px_ + growth_px * unmeasured_};
     whole = unmeasured_ >= options_.full_search_after_frames && options_.full_search_after_frames >= 0 &&
             unmeasured_ > 0;
     if (options_.full_search_after_frames == 0) whole = true;

@@ -32,6 +32,17 @@ struct HandleTrackerOptions {
   /// prediction grows by `roi_growth_px_per_frame` per unmeasured frame. 0 = always the whole image.
   int full_search_after_frames = 3;
   double roi_growth_px_per_frame = 15.0;  ///< growth of the search radius per unmeasured frame, pixels
+  /// Range-aware search radius (beyond the paper's fixed radius): once a stereo measurement gave
+  /// the handle's depth z, the radius is max(roi_radius_px, roi_radius_m · f / z) and the growth
+  /// max(roi_growth_px_per_frame, roi_growth_m_per_frame · f / z) (f: left focal length, pixels),
+  /// so the circle keeps its metric size when the camera comes close (the image motion of a
+  /// handle moving by so many centimetres grows as 1 / z). Metres; 0 (default) = the paper's fixed
+  /// pixel radius. 0.099 m and 0.037 m per frame equal 40 px and 15 px per frame at 1.3 m with
+  /// f = 525 px; on the development seeds 101, 1, 7 with the camera from 0.8 m they changed nothing
+  /// that matters (lost frames 23 -> 24, M_p median 6.6 -> 6.9 mm, re-acquisition 4 of 5 either
+  /// way): the losses there come from the segmentation and the appearance gate, not the radius.
+  double roi_radius_m = 0.0;
+  double roi_growth_m_per_frame = 0.0;  ///< see roi_radius_m, metres per unmeasured frame
   /// Whole-image search: overlapping circles of this radius (at least 1.3 × the handle's last
   /// half length + 10 px) on a grid of 2/3 of it, each segmented with its own background colour and
   /// threshold. Pixels.
