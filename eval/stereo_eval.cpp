@@ -148,7 +148,7 @@ struct BaselineStats {
 int main(int argc, char** argv) {
   if (argc < 2) {
     std::cerr << "usage: stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N] [--supersample N] "
-                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1] [--seq-min-distance M] [--reacquire-by-colour 0|1] [--gate-spread-factor K] [--half-contrast-boundary-only 0|1] [--roi-radius-m M|0]\n";
+                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1] [--seq-min-distance M] [--reacquire-by-colour 0|1] [--gate-spread-factor K] [--gated-sigma-m M] [--gated-axial-fraction K] [--half-contrast-boundary-only 0|1] [--roi-radius-m M|0]\n";
     return 2;
   }
   const fs::path out = argv[1];
@@ -158,6 +158,8 @@ int main(int argc, char** argv) {
   bool skip_axis = false;
   bool reacquire_by_colour = ajar::stereo::HandleTrackerOptions{}.reacquire_by_colour;  // before/after comparisons on dev seeds
   double gate_spread_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_spread_factor;
+  double gated_sigma_m = ajar::stereo::HandleTrackerOptions{}.gated_sigma_m;
+  double gated_axial_fraction = ajar::stereo::HandleTrackerOptions{}.gated_axial_length_fraction;
   bool half_contrast_boundary_only = ajar::stereo::PowerImageOptions{}.half_contrast_boundary_only;
   double roi_radius_m = -1;  // < 0: the tracker's default (HandleTrackerOptions::roi_radius_m); 0 = fixed pixel radius
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
@@ -173,6 +175,8 @@ int main(int argc, char** argv) {
     else if (k == "--seq-min-distance") seq_min_distance = std::stod(argv[i + 1]);
     else if (k == "--reacquire-by-colour") reacquire_by_colour = std::stoi(argv[i + 1]) != 0;
     else if (k == "--gate-spread-factor") gate_spread_factor = std::stod(argv[i + 1]);
+    else if (k == "--gated-sigma-m") gated_sigma_m = std::stod(argv[i + 1]);
+    else if (k == "--gated-axial-fraction") gated_axial_fraction = std::stod(argv[i + 1]);
     else if (k == "--half-contrast-boundary-only") half_contrast_boundary_only = std::stoi(argv[i + 1]) != 0;
     else if (k == "--roi-radius-m") roi_radius_m = std::stod(argv[i + 1]);
     else if (k == "--seeds") {
@@ -189,7 +193,7 @@ int main(int argc, char** argv) {
   csv << "ss,seed,frame,status,in_view,visible,type,tmp_x,tmp_y,tmp_z,mp_x,mp_y,mp_z,c_xx,c_xy,c_xz,c_yy,c_yz,c_zz,"
          "tip_x,tip_y,tip_z,start_x,start_y,start_z,far_x,far_y,far_z,ip_x,ip_y,ip_z,vbar,frames_unmeasured,reason,"
          "tipimg_u,tipimg_v,ttipimg_u,ttipimg_v,ipimg_u,ipimg_v,tipimg_ru,tipimg_rv,ttipimg_ru,ttipimg_rv,far_radius_m,"
-         "ax_x,ax_y,ax_z,tax_x,tax_y,tax_z,f_xx,f_xy,f_xz,f_yy,f_yz,f_zz,shape_sigma,dist\n";
+         "ax_x,ax_y,ax_z,tax_x,tax_y,tax_z,f_xx,f_xy,f_xz,f_yy,f_yz,f_zz,shape_sigma,dist,gated,length_change,gated_axial_sigma,gate_sigma\n";
 
   // ---------------------------------------------------------------- tracking
   md << "### Handle tracker (ARMAR power image) vs CSRT, KCF, vpDot2\n\n";
@@ -206,7 +210,7 @@ int main(int argc, char** argv) {
   struct SeqRow {
     std::uint64_t seed;
     int ss = 1;
-    std::vector<double> nees_measured, nees_predicted;
+    std::vector<double> nees_measured, nees_predicted, nees_gated;  // gated: measured in view through the colour gate
     int n, measured = 0, predicted = 0, lost = 0;
     std::vector<double> ip_err, centre_err, mp_err, ms_roi, ms_all, tip_err;
     std::vector<double> mp_err_near;          // in-view measured frames with the handle ≤ 1.2 m from the camera
@@ -275,6 +279,8 @@ int main(int argc, char** argv) {
     if (pixel_sigma >= 0) po.tracker.pixel_sigma_px = pixel_sigma;
     po.tracker.reacquire_by_colour = reacquire_by_colour;
     po.tracker.reacquire_gate_spread_factor = gate_spread_factor;
+    po.tracker.gated_sigma_m = gated_sigma_m;
+    po.tracker.gated_axial_length_fraction = gated_axial_fraction;
     po.tracker.power.half_contrast_boundary_only = half_contrast_boundary_only;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
       po.tracker.roi_radius_m = roi_radius_m;
@@ -402,7 +408,8 @@ int main(int argc, char** argv) {
             << tr.far_end_radius_m << "," << v3(tr.handle_axis) << "," << v3(to.handle_axis);
         const Eigen::Matrix3d& FC = tr.far_end_covariance;
         csv << "," << FC(0, 0) << "," << FC(0, 1) << "," << FC(0, 2) << "," << FC(1, 1) << "," << FC(1, 2) << "," << FC(2, 2) << "," << tr.shape_sigma_m << ","
-            << (to.mp ? to.mp->norm() : NAN) << "\n";
+            << (to.mp ? to.mp->norm() : NAN) << "," << tr.colour_gated << "," << tr.length_change_m << "," << tr.gated_axial_sigma_m
+            << "," << tr.gate_sigma_m << "\n";
       }
       row.dist_min = std::min(row.dist_min, t.mp.norm());
       row.dist_max = std::max(row.dist_max, t.mp.norm());
@@ -437,6 +444,7 @@ int main(int argc, char** argv) {
         const Eigen::Vector3d e = *tr.mp - t.mp;
         const double nees = e.dot(tr.position_covariance.ldlt().solve(e));
         if (tr.status == "measured" && in_view) row.nees_measured.push_back(nees);
+        if (tr.status == "measured" && in_view && tr.colour_gated) row.nees_gated.push_back(nees);
         else if (tr.status == "predicted") row.nees_predicted.push_back(nees);
       }
       if (main_ss) plot_ours.push_back(e_ours);
@@ -562,7 +570,7 @@ int main(int argc, char** argv) {
     for (double x : v) in += x <= 7.815;
     return F(Mean(v), 2) + ", " + F(Median(v), 2) + "; " + F(100.0 * in / v.size(), 0) + " %";
   };
-  std::vector<double> all_nm, all_np;
+  std::vector<double> all_nm, all_np, all_ng;
   std::map<int, std::vector<double>> mp_by_ss;
   std::map<int, std::vector<int>> reacq_by_ss;
   std::vector<double> all_ip, all_c, all_mp, all_roi, all_csrt_e, all_kcf_e, all_dot_e, all_csrt_ms, all_kcf_ms, all_dot_ms;
@@ -581,6 +589,7 @@ int main(int argc, char** argv) {
     if (r.ss != supersample) continue;  // the aggregates below: main rows only
     all_nm.insert(all_nm.end(), r.nees_measured.begin(), r.nees_measured.end());
     all_np.insert(all_np.end(), r.nees_predicted.begin(), r.nees_predicted.end());
+    all_ng.insert(all_ng.end(), r.nees_gated.begin(), r.nees_gated.end());
     all_ip.insert(all_ip.end(), r.ip_err.begin(), r.ip_err.end());
     all_c.insert(all_c.end(), r.centre_err.begin(), r.centre_err.end());
     all_mp.insert(all_mp.end(), r.mp_err.begin(), r.mp_err.end());
@@ -611,11 +620,17 @@ int main(int argc, char** argv) {
        << " mm isotropic; constants fitted on development seeds 101, 1, 7 only; predicted: + "
        << 1000 * dpo.tracker.sigma_growth_m_per_frame << " mm per frame): ";
   }
+  const ajar::stereo::StereoPipelineOptions dpo_gate;
   md << ""
         "NEES over measured in-view frames mean " << F(Mean(all_nm), 2) << ", median " << F(Median(all_nm), 2) << " (χ²(3): 3, 2.37), " << nees_cell(all_nm).substr(nees_cell(all_nm).find("; ") + 2)
      << " inside the 95 % ellipsoid (χ²(3) ≤ 7.81); over predicted frames mean " << F(Mean(all_np), 2) << ", "
      << (all_np.empty() ? std::string("–") : nees_cell(all_np).substr(nees_cell(all_np).find("; ") + 2)) << " inside "
-        "(consistent: mean 3, 95 %).\n";
+        "(consistent: mean 3, 95 %). Of the measured in-view frames, " << all_ng.size() << " came through the colour gate "
+        "(HandleTrack::colour_gated; their covariance adds (" << dpo_gate.tracker.gated_axial_length_fraction << " × the learned length)² along the "
+        "handle and (" << 1000 * dpo_gate.tracker.gated_sigma_m << " mm)² isotropic, fitted on development seeds only; this run "
+     << gated_axial_fraction << " and " << 1000 * gated_sigma_m << " mm): NEES "
+     << (all_ng.empty() ? std::string("–") : "mean " + F(Mean(all_ng), 2) + ", median " + F(Median(all_ng), 2) + ", " +
+                                                 nees_cell(all_ng).substr(nees_cell(all_ng).find("; ") + 2) + " inside") << ".\n";
   // M_p diagnosis: bias vs noise per component, per seed (and handle type), and the frames ≤ 1.2 m.
   md << "\nM_p error on the measured in-view frames by component (mm; along the viewing ray = depth from disparity; "
         "across it = which point of the handle is taken, horizontal and vertical): mean (bias) ± standard deviation, "

@@ -10,6 +10,7 @@
 #include <random>
 
 #include "ajar/stereo/geometry.hpp"
+#include "ajar/stereo/pipeline.hpp"
 
 namespace ajar::stereo {
 namespace {
@@ -228,6 +229,82 @@ TEST(HandleTracker, ReacquiresAHandleMergedWithAnAdjacentRegionByItsLearnedColou
     }
     if (gate) EXPECT_EQ(measured_after, 6);
     else EXPECT_EQ(measured_after, 0) << "the plain segmentation should merge the bar with the region";
+  }
+}
+
+TEST(HandleTracker, ColourGatedMeasurementGetsTheGateTermInItsCovariance) {
+  // Seeded bar positions and noise. Four trackers see the same learning frames; on the last frame
+  // `gated` (gate term on) and `gated_off` (gate term 0) see the bar merged with an adjacent region
+  // (measured through the colour gate), `plain` (gate term on) and `reference` (gate term 0) the
+  // same bar geometry alone (ungated). The gated covariance is the one without the term plus
+  // σ_g² I + (fraction · L)² a aᵀ and larger than the ungated one; the ungated one does not depend
+  // on the gate options.
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(73);
+  std::uniform_real_distribution<double> u(-1, 1);
+  const HandleTrackerOptions with_term;  // defaults: the fitted gate term
+  ASSERT_GT(with_term.gated_sigma_m, 0.0);
+  ASSERT_GT(with_term.gated_axial_length_fraction, 0.0);
+  HandleTrackerOptions without_term;
+  without_term.gated_sigma_m = 0;
+  without_term.gated_axial_length_fraction = 0;
+  for (int trial = 0; trial < 4; ++trial) {
+    const Eigen::Vector3d ip(0.05 + 0.03 * u(rng), 0.1 + 0.04 * u(rng), 1.0 + 0.1 * u(rng));
+    const Eigen::Vector3d tip = ip + Eigen::Vector3d(-0.12 - 0.02 * u(rng), 0.01 * u(rng), 0.02 * u(rng));
+    HandleTracker gated(rig, with_term), gated_off(rig, without_term), plain(rig, with_term), reference(rig, without_term);
+    HandleTrack tg, tg0, tp, tr;
+    for (int f = 0; f < 11; ++f) {
+      const unsigned sd = 1000 * trial + 10 * f;
+      const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, sd);
+      const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, sd + 1);
+      cv::Mat lg = l.clone(), rg = r.clone();
+      if (f == 10) {
+        DrawAdjacentRegion(lg, *rig.left.Project(tip), cv::Scalar(60, 90, 200));
+        DrawAdjacentRegion(rg, *rig.right->Project(*rig.right_from_left * tip), cv::Scalar(60, 90, 200));
+      }
+      tg = gated.Update(lg, rg);
+      tg0 = gated_off.Update(lg, rg);
+      tp = plain.Update(l, r);
+      tr = reference.Update(l, r);
+      ASSERT_EQ(tp.status, "measured") << trial << " " << f << " " << tp.reason;
+      ASSERT_EQ(tg.status, "measured") << trial << " " << f << " " << tg.reason;
+    }
+    ASSERT_TRUE(tg.colour_gated) << trial;
+    ASSERT_TRUE(tg0.colour_gated) << trial;
+    EXPECT_FALSE(tp.colour_gated) << trial;
+    EXPECT_EQ(tg.gate_sigma_m, with_term.gated_sigma_m);
+    EXPECT_EQ(tp.gate_sigma_m, 0.0);
+    EXPECT_EQ(tp.gated_axial_sigma_m, 0.0);
+    // Along the handle: the fraction of the learned silhouette length (≈ the bar's length).
+    const double bar = (tip - ip).norm();
+    EXPECT_NEAR(tg.gated_axial_sigma_m, with_term.gated_axial_length_fraction * bar, 0.25 * with_term.gated_axial_length_fraction * bar) << trial;
+    ASSERT_TRUE(tg.handle_axis && tg.mp && tg0.mp);
+    EXPECT_EQ(*tg.mp, *tg0.mp);  // the term changes the covariance only
+    const Eigen::Vector3d a = *tg.handle_axis;
+    const Eigen::Matrix3d term = tg.gate_sigma_m * tg.gate_sigma_m * Eigen::Matrix3d::Identity() +
+                                 tg.gated_axial_sigma_m * tg.gated_axial_sigma_m * a * a.transpose();
+    EXPECT_TRUE((tg.position_covariance - tg0.position_covariance).isApprox(term, 1e-9)) << trial;
+    EXPECT_TRUE((tg.far_end_covariance - tg0.far_end_covariance).isApprox(term, 1e-9)) << trial;
+    // Larger than the ungated measurement of the same bar: by at least most of the term.
+    ASSERT_GT(tp.position_covariance.trace(), 0) << trial;
+    EXPECT_GT(tg.position_covariance.trace(), tp.position_covariance.trace() + 0.8 * term.trace()) << trial;
+    EXPECT_GT(a.dot(tg.position_covariance * a), a.dot(tp.position_covariance * a) + 0.8 * a.dot(term * a)) << trial;
+    EXPECT_GT(tg.sigma_m, tp.sigma_m) << trial;
+    // The ajar/1 object marks the gated measurement.
+    StereoFrame fg, fp;
+    fg.track = tg;
+    fp.track = tp;
+    const ObjectResult og = ToObjectResult(fg), op = ToObjectResult(fp);
+    ASSERT_TRUE(og.extra.contains("colour_gated"));
+    EXPECT_TRUE(og.extra["colour_gated"].get<bool>());
+    EXPECT_DOUBLE_EQ(og.extra["gated_axial_sigma_m"].get<double>(), tg.gated_axial_sigma_m);
+    EXPECT_FALSE(op.extra.contains("colour_gated"));
+    // Ungated: the gate options change nothing.
+    EXPECT_FALSE(tr.colour_gated);
+    EXPECT_EQ(tp.position_covariance, tr.position_covariance) << trial;
+    EXPECT_EQ(tp.far_end_covariance, tr.far_end_covariance) << trial;
+    ASSERT_TRUE(tp.mp && tr.mp);
+    EXPECT_EQ(*tp.mp, *tr.mp);
   }
 }
 
@@ -482,6 +559,9 @@ TEST(HandleTracker, InitBoxAndValidation) {
   HandleTrackerOptions bad;
   bad.roi_radius_px = -1;
   EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad), std::invalid_argument);
+  HandleTrackerOptions bad_gate;
+  bad_gate.gated_sigma_m = -0.01;
+  EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad_gate), std::invalid_argument);
   const Rig rig = test::StereoTestRig();
   HandleTracker tracker(rig);
   Scene s;

@@ -130,7 +130,15 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
               // Covariance of far_end − off·x: the far end's (pixels through the triangulation),
               // the direction's error (σ_x across x, times the offset) and the model term.
               const double sx = *off * options_.handle_axis_sigma_rad, sm = options_.midpoint_model_sigma_m;
-              out.track.position_covariance = out.track.far_end_covariance +
+              // A colour-gated measurement: the tracker's gate term lies along its own (I_p to far
+              // end) direction; M_p = far end − off·x moves along x, so the term goes along x here.
+              Eigen::Matrix3d far_cov = out.track.far_end_covariance;
+              if (out.track.colour_gated && out.track.handle_axis) {
+                const Eigen::Vector3d a = *out.track.handle_axis;
+                const double ga = out.track.gated_axial_sigma_m;
+                far_cov += ga * ga * (x * x.transpose() - a * a.transpose());
+              }
+              out.track.position_covariance = far_cov +
                                               sx * sx * (Eigen::Matrix3d::Identity() - x * x.transpose()) +
                                               sm * sm * Eigen::Matrix3d::Identity();
               out.track.sigma_m = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.track.position_covariance).eigenvalues().maxCoeff());
@@ -166,6 +174,13 @@ ObjectResult ToObjectResult(const StereoFrame& f) {
     o.task_frame = p;
   }
   o.extra["frames_unmeasured"] = f.track.frames_unmeasured;
+  if (f.track.status == "measured" && f.track.colour_gated) {
+    // Measured through the colour gate (HandleTrackerOptions::reacquire_by_colour): its covariance
+    // includes the gate term.
+    o.extra["colour_gated"] = true;
+    o.extra["gate_sigma_m"] = f.track.gate_sigma_m;
+    o.extra["gated_axial_sigma_m"] = f.track.gated_axial_sigma_m;
+  }
   return o;
 }
 

@@ -36,6 +36,8 @@ void HandleTrackerOptions::Validate() const {
   if (!(reacquire_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_colour_dist must be >= 0");
   if (!(shape_sigma_factor >= 0 && std::isfinite(shape_sigma_factor))) throw std::invalid_argument("HandleTrackerOptions.shape_sigma_factor must be >= 0");
   if (!(reacquire_gate_max_axis_change_rad >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_axis_change_rad must be >= 0");
+  if (!(gated_axial_length_fraction >= 0 && std::isfinite(gated_axial_length_fraction) && gated_sigma_m >= 0 && std::isfinite(gated_sigma_m)))
+    throw std::invalid_argument("HandleTrackerOptions.gated_axial_length_fraction and gated_sigma_m must be >= 0");
   if (!(reacquire_gate_max_length_change >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_length_change must be >= 0");
   if (!(reacquire_gate_spread_factor >= 0 && reacquire_gate_min_levels > 0))
     throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_spread_factor must be >= 0 and reacquire_gate_min_levels > 0");
@@ -569,6 +571,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         learned_radius_m_ = median(radii_m_);
         const double dl = m->length_raw_m - *learned_length_m_, dr = 2.0 * (m->other_radius_m - *learned_radius_m_);
         shape_sigma = options_.shape_sigma_factor * std::sqrt(dl * dl + dr * dr);
+        out.length_change_m = dl;
       }
     }
     out.position_covariance = MidpointCovariance(*m, out);
@@ -577,6 +580,19 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     if (shape_sigma > 0) {
       out.position_covariance += shape_sigma * shape_sigma * Eigen::Matrix3d::Identity();
       if (out.far_end_covariance.trace() > 0) out.far_end_covariance += shape_sigma * shape_sigma * Eigen::Matrix3d::Identity();
+    }
+    out.colour_gated = m->gated;
+    if (m->gated) {
+      // The gate's own uncertainty: a fragment's far end may lie anywhere along the handle (a
+      // fraction of the learned length, along it), plus a fitted isotropic part.
+      Eigen::Matrix3d g = options_.gated_sigma_m * options_.gated_sigma_m * Eigen::Matrix3d::Identity();
+      out.gate_sigma_m = options_.gated_sigma_m;
+      if (out.handle_axis && learned_length_m_) {
+        out.gated_axial_sigma_m = options_.gated_axial_length_fraction * *learned_length_m_;
+        g += out.gated_axial_sigma_m * out.gated_axial_sigma_m * (*out.handle_axis) * out.handle_axis->transpose();
+      }
+      if (out.position_covariance.trace() > 0) out.position_covariance += g;
+      if (out.far_end_covariance.trace() > 0) out.far_end_covariance += g;
     }
     cov_mp_ = out.position_covariance;
     out.sigma_m = out.position_covariance.trace() > 0 ? std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.position_covariance).eigenvalues().maxCoeff())

@@ -31,7 +31,8 @@ struct StereoPipelineOptions {
   bool correct_tip_rim = false;
   /// Covariance of the M_p taken along the handle direction from N_p (measured frames):
   /// far_end_covariance + (offset · handle_axis_sigma_rad)² across the direction +
-  /// midpoint_model_sigma_m² · I. σ of the direction (N_p and hinge-direction error), radians;
+  /// midpoint_model_sigma_m² · I; a colour-gated measurement's axial gate term
+  /// (HandleTrack::gated_axial_sigma_m) moves from the tracker's direction onto this one. σ of the direction (N_p and hinge-direction error), radians;
   /// 2° (the direction's median error on the development seeds 101, 1, 7: 1.3–3.4°), fitted with
   /// the tracker's pixel σ (HandleTrackerOptions::pixel_sigma_px) for an honest NEES.
   double handle_axis_sigma_rad = 0.035;
@@ -75,7 +76,8 @@ class StereoPipeline {
 };
 
 /// The `ajar/1` object of a pipeline frame (DESIGN §5: ip_img, ip, mp, handle_axis, status,
-/// task_frame with the tracker's covariance; source "stereo" or "tracker").
+/// task_frame with the tracker's covariance; source "stereo" or "tracker"; extra: frames_unmeasured,
+/// and colour_gated, gate_sigma_m, gated_axial_sigma_m on a measurement through the colour gate).
 ObjectResult ToObjectResult(const StereoFrame& frame);
 /// The `ajar/1` door block of a pipeline frame (hinge_point, hinge_direction, plane, angle_rad,
 /// normal_at_handle); std::nullopt until an axis is known.

@@ -122,6 +122,22 @@ struct HandleTrackerOptions {
   /// (a door turns the handle about the vertical by less between two measurements; a hand or
   /// an edge gated with part of the handle lies across it). Radians; 0 = no check.
   double reacquire_gate_max_axis_change_rad = 0.8;
+  /// Extra covariance of a colour-gated measurement (beyond the paper): (gated_axial_length_fraction
+  /// · L)² along the measured handle direction, L = the learned silhouette length (metres), plus
+  /// gated_sigma_m² · I, added to both the M_p and the far-end covariance; ungated measurements are
+  /// unchanged. The gate keeps fragments (the shaded half of the bar, the part beside a highlight)
+  /// and cannot tell the fragment's ends apart by shape, so its far end may lie anywhere along the
+  /// handle (up to a whole length off when the ends are taken the wrong way round), while its
+  /// length check (reacquire_gate_max_length_change) passes. Fitted on the development seeds
+  /// 101, 1, 7, 19, 27, 63, 16, 60, 98, 116 only (23 gated measured in-view frames, 3×3
+  /// renders, by the median NEES with ≥ 95 % inside; StereoPipeline puts the axial part along
+  /// its own handle direction): 0.6 and 6 mm take the gated frames' M_p NEES from mean 113,
+  /// median 13.3, 39 % inside the 95 % ellipsoid to median 2.35, 96 % inside (χ²(3): 2.37,
+  /// 95 %; the mean stays 7.5 from one frame on another object, 0.96 m off); (k · |ΔL|)² along
+  /// the handle with the length change ΔL instead fitted worse (k = 1, 10 mm: median 2.72, 78 %
+  /// inside): the along-axis errors (up to 110 mm, 0.8 L) do not follow ΔL. 0 = none.
+  double gated_axial_length_fraction = 0.6;
+  double gated_sigma_m = 0.006;  ///< see gated_axial_length_fraction, metres
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
   /// own ends (the patch straddles the door behind the proud lever: biased disparity).
   bool right_ends_by_patch = false;
@@ -154,6 +170,13 @@ struct HandleTrack {
   /// the (rim-corrected) far end w.r.t. the blob ends' image coordinates. Zero when unknown. For
   /// an M_p taken along an externally known handle direction (StereoPipeline).
   Eigen::Matrix3d far_end_covariance = Eigen::Matrix3d::Zero();
+  /// The measurement came from the colour-gated re-segmentation (HandleTrackerOptions::reacquire_by_colour);
+  /// its covariances include the gate term (gate_sigma_m, gated_axial_sigma_m).
+  bool colour_gated = false;
+  double gate_sigma_m = 0.0;         ///< isotropic σ of the gate term (HandleTrackerOptions::gated_sigma_m), metres
+  double gated_axial_sigma_m = 0.0;  ///< σ of the gate term along the handle direction (gated_axial_length_fraction · the learned length), metres
+  /// Measured: the silhouette length (I_p to far end) minus the learned one, metres (0 until learned).
+  double length_change_m = 0.0;
   double shape_sigma_m = 0.0;    ///< the shape-consistency σ in the covariances (HandleTrackerOptions::shape_sigma_factor), metres
   double sigma_rad = 0.0;        ///< current orientation σ, radians
   // Diagnostics for drawing.
