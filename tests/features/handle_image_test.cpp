@@ -176,6 +176,28 @@ TEST(HandleImage, DrawnLeverRosetteAndSide) {
   EXPECT_LT(s.p2_img->x(), 384.0);
 }
 
+namespace {
+// Laser inputs of a rendered frame with its truth boxes: the target handle and the target fronts.
+// Returns the target handle's truth (nullptr when the frame has none).
+const ObjectResult* TruthBoxInputs(const synth::SynthFrame& f, const synth::SynthRig& rig, FeatureInputs& in) {
+  in.rig = &rig.rig;
+  in.scan = f.scan;
+  in.image_bgr = f.left.bgr;
+  const ObjectResult* target = nullptr;
+  for (const ObjectResult& t : *f.truth.objects) {
+    if (t.class_name == "handle" && t.box && t.extra.value("target", false)) {
+      HandleInput h;
+      h.detection = Detection{"handle", 1.0, *t.box};
+      in.handles.push_back(h);
+      target = &t;
+    } else if (t.class_name != "handle" && t.box && t.extra.value("target", false)) {
+      in.fronts.push_back(Detection{t.class_name, 1.0, *t.box});
+    }
+  }
+  return target;
+}
+}  // namespace
+
 TEST(HandleImage, LaserPathOnRenderedFramesUsesTheSilhouette) {
   synth::SynthOptions o;
   o.frames = 8;
@@ -190,20 +212,7 @@ TEST(HandleImage, LaserPathOnRenderedFramesUsesTheSilhouette) {
     const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
     if (!f.truth.objects || !f.scan) continue;
     FeatureInputs in;
-    in.rig = &rig.rig;
-    in.scan = f.scan;
-    in.image_bgr = f.left.bgr;
-    const ObjectResult* target = nullptr;
-    for (const ObjectResult& t : *f.truth.objects) {
-      if (t.class_name == "handle" && t.box && t.extra.value("target", false)) {
-        HandleInput h;
-        h.detection = Detection{"handle", 1.0, *t.box};
-        in.handles.push_back(h);
-        target = &t;
-      } else if (t.class_name != "handle" && t.box && t.extra.value("target", false)) {
-        in.fronts.push_back(Detection{t.class_name, 1.0, *t.box});
-      }
-    }
+    const ObjectResult* target = TruthBoxInputs(f, rig, in);
     if (!target || in.handles.size() != 1) continue;
     FeatureOptions fo;
     fo.sensor = SensorMode::kLaser;
@@ -246,20 +255,7 @@ TEST(HandleImage, LaserKindOfDoorHandles) {
     const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
     if (!f.truth.objects || !f.scan) continue;
     FeatureInputs in;
-    in.rig = &rig.rig;
-    in.scan = f.scan;
-    in.image_bgr = f.left.bgr;
-    const ObjectResult* target = nullptr;
-    for (const ObjectResult& t : *f.truth.objects) {
-      if (t.class_name == "handle" && t.box && t.extra.value("target", false)) {
-        HandleInput h;
-        h.detection = Detection{"handle", 1.0, *t.box};
-        in.handles.push_back(h);
-        target = &t;
-      } else if (t.class_name != "handle" && t.box && t.extra.value("target", false)) {
-        in.fronts.push_back(Detection{t.class_name, 1.0, *t.box});
-      }
-    }
+    const ObjectResult* target = TruthBoxInputs(f, rig, in);
     if (!target || in.handles.size() != 1 || target->type == "bar") continue;
     FeatureOptions fo;
     fo.sensor = SensorMode::kLaser;
