@@ -131,10 +131,10 @@ fi
 
 TARGETS=$(/usr/bin/python3 - "$WORK/test.json" "$WORK/bench.json" "$WORK/test_tiles${TILES}_fusion.json" "$TILES" <<'PY'
 import json, os, sys
-def ok(v, t, higher=True):
+def ok(v, t, higher=True, digits=3):
     if v is None: return "not measured"
     good = v >= t if higher else v <= t
-    return ("met" if good else f"missed by {abs(v - t):.3f}")
+    return ("met" if good else f"missed by {abs(v - t):.{digits}f}")
 try:
     t = json.load(open(sys.argv[1]))
 except Exception:
@@ -152,7 +152,7 @@ print("| target (issue 4) | value | |\n|---|---:|---|")
 print(f"| handle AP@0.5 on test >= 0.55 | {h if h is None else f'{h:.3f}'} | {ok(h, 0.55)} |")
 m = t["map"]
 print(f"| 4-class mAP@0.5 on test >= 0.45 (YOLOv3 baseline 45 %) | {m if m is None else f'{m:.3f}'} | {ok(m, 0.45)} |")
-print(f"| median ms per image (Detect, input size of the model) <= 30 | {ms if ms is None else f'{ms:.1f}'} | {ok(ms, 30.0, False)} |")
+print(f"| median ms per image (Detect, input size of the model) <= 30 | {ms if ms is None else f'{ms:.1f}'} | {ok(ms, 30.0, False, 1)} |")
 if int(sys.argv[4]) > 1 and os.path.exists(sys.argv[3]):
     tt = json.load(open(sys.argv[3])); n = sys.argv[4]
     ht = next((c["ap"] for c in tt["classes"] if c["class"] == "handle"), None)
