@@ -347,9 +347,15 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
         }
       }
     }
-    const bool use_points = hm.ok && (hm.kind == HandleKind::kLever   ? s_abs <= o.image_lever_max_view_tangent || hm.lever_from_axis_end
-                                      : hm.kind == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
-                                                                      : true);
+    // Whether a silhouette of kind k gives the keypoints (else the box keypoints α β γ do): levers
+    // up to image_lever_max_view_tangent (beyond it from the axis-side end), knobs from
+    // image_knob_min_view_tangent on, bars always.
+    auto silhouette_points = [&](const HandleImageMeasurement& h, HandleKind k) {
+      return h.ok && (k == HandleKind::kLever  ? s_abs <= o.image_lever_max_view_tangent || h.lever_from_axis_end
+                      : k == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
+                                               : true);
+    };
+    const bool use_points = silhouette_points(hm, hm.kind);
     // A kind decided near its boundary (the width within kind_ambiguity_band_m of the knob line's
     // margin, or by the silhouette's lower end): the other kind's p1 enters the covariance.
     if (!hc.given_kind && !o.kind_from_image && o.kind_ambiguity_weight > 0 && view && !hm.vertical) {
@@ -365,10 +371,7 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
         const HandleImageMeasurement h2 = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
                                                                in.rig->gravity_in_camera, *other, *other, hc.side, model,
                                                                o.image);
-        const bool use2 = h2.ok && (*other == HandleKind::kLever ? s_abs <= o.image_lever_max_view_tangent || h2.lever_from_axis_end
-                                    : *other == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
-                                                                  : true);
-        if (use2) alt_p1_img = h2.p1_img;
+        if (silhouette_points(h2, *other)) alt_p1_img = h2.p1_img;
         else if (!h2.truncated)
           alt_p1_img = ComputeKeypoints(box, *other, hc.side, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt).p1_img;
         alt_offset_m = model.For(*other).offset_m;
