@@ -140,6 +140,10 @@ void Plot(const fs::path& path, const std::string& title, const std::string& yla
 
 struct BaselineStats {
   std::vector<double> err_px, ms;
+  std::vector<double> ms_ok;         // update() reported success (the tracker still follows a target)
+  std::vector<double> area_px;       // reported box area on those frames (CSRT's cost grows with it)
+  std::vector<double> pair_ours_px;  // in-view frames where both this tracker and ajar report a position:
+  std::vector<double> pair_base_px;  //   ajar's and this tracker's 2D centre error on the same frames
   int lost = 0, frames = 0;
 };
 
@@ -458,9 +462,17 @@ int main(int argc, char** argv) {
         ++st.frames;
         double e = NAN;
         if (!ok) ++st.lost;
-        else if (in_view) {
+        else {
+          st.ms_ok.push_back(st.ms.back());
+          st.area_px.push_back(static_cast<double>(r.area()));
+        }
+        if (ok && in_view) {
           e = (Eigen::Vector2d(r.x + 0.5 * r.width - 0.5, r.y + 0.5 * r.height - 0.5) - t.box_centre).norm();
           st.err_px.push_back(e);
+          if (std::isfinite(e_ours)) {
+            st.pair_ours_px.push_back(e_ours);
+            st.pair_base_px.push_back(e);
+          }
         }
         if (plot && main_ss) plot->push_back(e);
       };
@@ -485,10 +497,15 @@ int main(int argc, char** argv) {
           }
         }
         row.dot.ms.push_back(Ms(b, Clock::now()));
+        if (ok) row.dot.ms_ok.push_back(row.dot.ms.back());
         if (!ok) ++row.dot.lost;
         else if (in_view) {
           e = (Eigen::Vector2d(dot.getCog().get_u(), dot.getCog().get_v()) - t.box_centre).norm();
           row.dot.err_px.push_back(e);
+          if (std::isfinite(e_ours)) {
+            row.dot.pair_ours_px.push_back(e_ours);
+            row.dot.pair_base_px.push_back(e);
+          }
         }
         if (main_ss) plot_dot.push_back(e);
       }
@@ -576,6 +593,13 @@ int main(int argc, char** argv) {
   std::vector<double> all_ip, all_c, all_mp, all_roi, all_csrt_e, all_kcf_e, all_dot_e, all_csrt_ms, all_kcf_ms, all_dot_ms;
   std::vector<int> all_reacq;
   int csrt_lost = 0, kcf_lost = 0, dot_lost = 0, base_frames = 0;
+  BaselineStats agg_csrt, agg_kcf, agg_dot;  // the main rows' ms_ok / area / paired errors, all seeds
+  auto append = [](BaselineStats& a, const BaselineStats& b) {
+    a.ms_ok.insert(a.ms_ok.end(), b.ms_ok.begin(), b.ms_ok.end());
+    a.area_px.insert(a.area_px.end(), b.area_px.begin(), b.area_px.end());
+    a.pair_ours_px.insert(a.pair_ours_px.end(), b.pair_ours_px.begin(), b.pair_ours_px.end());
+    a.pair_base_px.insert(a.pair_base_px.end(), b.pair_base_px.begin(), b.pair_base_px.end());
+  };
   for (const auto& r : rows) {
     std::string re;
     for (int x : r.reacq) re += (re.empty() ? "" : ", ") + std::to_string(x);
@@ -601,6 +625,9 @@ int main(int argc, char** argv) {
     all_csrt_ms.insert(all_csrt_ms.end(), r.csrt.ms.begin(), r.csrt.ms.end());
     all_kcf_ms.insert(all_kcf_ms.end(), r.kcf.ms.begin(), r.kcf.ms.end());
     all_dot_ms.insert(all_dot_ms.end(), r.dot.ms.begin(), r.dot.ms.end());
+    append(agg_csrt, r.csrt);
+    append(agg_kcf, r.kcf);
+    append(agg_dot, r.dot);
     csrt_lost += r.csrt.lost;
     kcf_lost += r.kcf.lost;
     dot_lost += r.dot.lost;
@@ -655,22 +682,35 @@ int main(int argc, char** argv) {
   md << "\nAll main rows: median " << F(Median(all_mp), 1) << " mm over " << all_mp.size() << " frames; ≤ 1.2 m: "
      << F(Median(near_by_ss[supersample]), 1) << " mm over " << near_by_ss[supersample].size() << " frames.\n";
   md << "\nSide by side (all sequences; 2D centre error = tracked centre vs the truth box centre on in-view frames "
-        "without an event; ajar: the chosen blob's centroid, from a stereo pair):\n\n";
-  md << "| tracker | 2D centre err px (median, p90) | frames reported lost / failed | ms per frame (median) |\n|---|---|---|---|\n";
-  md << "| ajar HandleTracker (ROI, stereo pair) | " << F(Median(all_c), 1) << ", " << F(P90(all_c), 1) << " | "
+        "without an event; ajar: the chosen blob's centroid, from a stereo pair). Each tracker's own median is over the frames "
+        "it reports a position on, so a tracker that drops the hard frames looks better there; the paired column compares "
+        "ajar and the baseline on the same frames (in-view, both report a position). Time: all frames, and only the frames "
+        "where the baseline's update() still succeeds (a CSRT that has drifted onto a small patch gets cheaper):\n\n";
+  md << "| tracker | 2D centre err px, own frames (median, p90) | in-view frames with a position | paired frames: ajar / baseline 2D err px (median) | "
+        "frames reported lost / failed | ms per frame, all (median) | ms per frame while update() succeeds (median) | box area px² (median) |\n"
+        "|---|---|---|---|---|---|---|---|\n";
+  const int in_view_ours = static_cast<int>(all_c.size());
+  md << "| ajar HandleTracker (ROI, stereo pair) | " << F(Median(all_c), 1) << ", " << F(P90(all_c), 1) << " | " << in_view_ours << " | – | "
      << [&] { int l = 0; for (auto& r : rows) l += r.lost; return l; }() << " lost (predicted: "
-     << [&] { int l = 0; for (auto& r : rows) l += r.predicted; return l; }() << ") | " << F(Median(all_roi), 3) << " |\n";
-  md << "| OpenCV CSRT (left image) | " << F(Median(all_csrt_e), 1) << ", " << F(P90(all_csrt_e), 1) << " | " << csrt_lost << " / "
-     << base_frames << " | " << F(Median(all_csrt_ms), 3) << " |\n";
-  md << "| OpenCV KCF (left image) | " << F(Median(all_kcf_e), 1) << ", " << F(P90(all_kcf_e), 1) << " | " << kcf_lost << " / "
-     << base_frames << " | " << F(Median(all_kcf_ms), 3) << " |\n";
-  md << "| ViSP vpDot2 (left image) | " << F(Median(all_dot_e), 1) << ", " << F(P90(all_dot_e), 1) << " | " << dot_lost << " / "
-     << base_frames << " | " << F(Median(all_dot_ms), 3) << " |\n\n";
+     << [&] { int l = 0; for (auto& r : rows) l += r.predicted; return l; }() << ") | " << F(Median(all_roi), 3) << " | – | – |\n";
+  auto base_row = [&](const char* name, const std::vector<double>& e, const BaselineStats& a, int lost, const std::vector<double>& ms) {
+    md << "| " << name << " | " << F(Median(e), 1) << ", " << F(P90(e), 1) << " | " << e.size() << " | " << F(Median(a.pair_ours_px), 1)
+       << " / " << F(Median(a.pair_base_px), 1) << " (" << a.pair_base_px.size() << " frames) | " << lost << " / " << base_frames << " | "
+       << F(Median(ms), 3) << " | " << F(Median(a.ms_ok), 3) << " | " << (a.area_px.empty() ? std::string("–") : F(Median(a.area_px), 0)) << " |\n";
+  };
+  base_row("OpenCV CSRT (left image)", all_csrt_e, agg_csrt, csrt_lost, all_csrt_ms);
+  base_row("OpenCV KCF (left image)", all_kcf_e, agg_kcf, kcf_lost, all_kcf_ms);
+  base_row("ViSP vpDot2 (left image)", all_dot_e, agg_dot, dot_lost, all_dot_ms);
+  md << "\n";
   const double speedup = Median(all_csrt_ms) / Median(all_roi);
+  const double speedup_ok = Median(agg_csrt.ms_ok) / Median(all_roi);
+  const bool err_ok = Median(agg_csrt.pair_ours_px) <= Median(agg_csrt.pair_base_px);
   md << "Targets: median ≤ 1 ms per pair in ROI mode: **" << F(Median(all_roi), 3) << " ms** ("
-     << (Median(all_roi) <= 1.0 ? "met" : "missed") << "); ≥ 10× faster than CSRT: **" << F(speedup, 1) << "×** ("
-     << (speedup >= 10 ? "met" : "missed") << ") with " << (Median(all_c) <= Median(all_csrt_e) ? "lower or equal" : "higher")
-     << " 2D error; re-acquired within 2 frames: **" << [&] {
+     << (Median(all_roi) <= 1.0 ? "met" : "missed") << "); ≥ 10× faster than CSRT: **" << F(speedup, 1) << "×** over all frames ("
+     << (speedup >= 10 ? "met" : "missed") << "), " << F(speedup_ok, 1) << "× over the frames CSRT still tracks, with "
+     << (err_ok ? "lower or equal" : "higher") << " 2D error on the same frames (" << F(Median(agg_csrt.pair_ours_px), 1) << " vs "
+     << F(Median(agg_csrt.pair_base_px), 1) << " px; own frames " << F(Median(all_c), 1) << " vs " << F(Median(all_csrt_e), 1)
+     << " px); re-acquired within 2 frames: **" << [&] {
           int ok = 0;
           for (int x : all_reacq) ok += x <= 2;
           return std::to_string(ok) + " of " + std::to_string(all_reacq.size());
