@@ -54,6 +54,8 @@ struct DetectArgs {
   std::vector<std::string> tile_classes = {"handle"};
   std::string tile_merge = "fusion";
   double fusion_iou = 0.45;
+  std::string rescorer;
+  double rescorer_alpha = -1.0;
   bool agnostic = false;
 };
 
@@ -113,6 +115,13 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       ->capture_default_str()
       ->check(CLI::Range(0.01, 1.0));
 
+  sub->add_option("--rescorer", a->rescorer,
+                  "Second-stage handle re-scorer: ONNX classifier on a crop around each handle box, score =\n"
+                  "det^(1-alpha) * p^alpha (e.g. models/handle_rescorer.onnx; crop and alpha from its .json)");
+  sub->add_option("--rescorer-alpha", a->rescorer_alpha, "Exponent alpha in [0, 1] (< 0 = the re-scorer's sidecar)")
+      ->capture_default_str()
+      ->check(CLI::Range(-1.0, 1.0));
+
   sub->callback([a, &flags, &exit_code] {
     DetectorOptions o;
     o.model_path = a->model.empty() ? FindDefaultModel() : std::filesystem::path(a->model);
@@ -130,6 +139,8 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     o.tile_classes = a->tile_classes;
     o.tile_merge = ParseTileMerge(a->tile_merge);
     o.fusion_iou = a->fusion_iou;
+    o.rescorer_path = a->rescorer;
+    o.rescorer_alpha = a->rescorer_alpha;
     Detector detector(o);  // throws with the file named; main() prints it and exits 2
     if (!flags.quiet) {
       std::cerr << "detect: model " << o.model_path.string() << "\n";
@@ -137,7 +148,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     }
     if (!a->draw.empty()) std::filesystem::create_directories(a->draw);
 
-    std::vector<double> total_ms, pre_ms, inf_ms, post_ms;
+    std::vector<double> total_ms, pre_ms, inf_ms, post_ms, rescore_ms;
     std::set<std::string> drawn;
     const auto t0 = std::chrono::steady_clock::now();
     exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
@@ -147,6 +158,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       pre_ms.push_back(r.preprocess_ms);
       inf_ms.push_back(r.inference_ms);
       post_ms.push_back(r.postprocess_ms);
+      rescore_ms.push_back(r.rescore_ms);
       FrameResult f;
       f.width = img.cols;
       f.height = img.rows;
@@ -165,12 +177,15 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!flags.quiet && !total_ms.empty()) {
       char line[256];
+      char rescore[64] = "";
+      if (!a->rescorer.empty()) std::snprintf(rescore, sizeof(rescore), ", re-score %.1f", Median(rescore_ms));
       std::snprintf(line, sizeof(line),
                     "detect: %zu images in %.2f s = %.1f images/s; median %.1f ms per image "
-                    "(pre %.1f, inference %.1f, post %.1f ms) at %dx%d x %d passes, layout %s\n",
+                    "(pre %.1f, inference %.1f, post %.1f%s ms) at %dx%d x %d passes, layout %s\n",
                     total_ms.size(), wall_s, total_ms.size() / std::max(wall_s, 1e-9), Median(total_ms),
-                    Median(pre_ms), Median(inf_ms), Median(post_ms), detector.input_width(), detector.input_height(),
-                    a->tiles > 1 ? 1 + a->tiles * a->tiles : 1, ToString(detector.layout()).c_str());
+                    Median(pre_ms), Median(inf_ms), Median(post_ms), rescore, detector.input_width(),
+                    detector.input_height(), a->tiles > 1 ? 1 + a->tiles * a->tiles : 1,
+                    ToString(detector.layout()).c_str());
       std::cerr << line;
     }
   });

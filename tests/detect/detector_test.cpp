@@ -741,3 +741,174 @@ TEST(BoxFusion, GridIndexGivesTheSameClustersAsTheLinearScan) {
     }
   }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Second-stage re-scorer (DetectorOptions::rescorer_path). tiny_rescorer.onnx
+// (tests/detect/make_tiny_rescorer.py) outputs the mean red value / 255 of its 16 px RGB crop.
+
+namespace {
+const fs::path kRescorer = fs::path(AJAR_SOURCE_DIR) / "tests" / "detect" / "data" / "tiny_rescorer.onnx";
+
+// The mean red / 255 of the re-scorer crop, from the crop itself (what the tiny model computes).
+double MeanRed(const cv::Mat& bgr, const ajar::Box2d& box) {
+  const cv::Mat c = ajar::RescorerCrop(bgr, box, ajar::RescorerCropSpec{16, 2.0, 8.0});
+  return cv::mean(c)[2] / 255.0;
+}
+}  // namespace
+
+TEST(Rescorer, CropIsTheContextSquareAroundTheBoxResampled) {
+  // G = x, R = y: the crop's pixel (u, v) must sample image x = x0 + u / k, y = y0 + v / k with
+  // x0 = cx - side / 2, k = size / side, side = max(context * longer box side, min side).
+  cv::Mat img(200, 256, CV_8UC3);
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x) img.at<cv::Vec3b>(y, x) = cv::Vec3b(0, static_cast<uchar>(x), static_cast<uchar>(y));
+  const ajar::RescorerCropSpec spec{16, 2.0, 8.0};
+  const ajar::Box2d box{100, 50, 20, 10};  // centre (110, 55), side 40, k = 0.4
+  const cv::Mat c = ajar::RescorerCrop(img, box, spec);
+  ASSERT_EQ(c.rows, 16);
+  ASSERT_EQ(c.cols, 16);
+  ASSERT_EQ(c.type(), CV_8UC3);
+  for (int v = 0; v < 16; ++v)
+    for (int u = 0; u < 16; ++u) {
+      EXPECT_NEAR(c.at<cv::Vec3b>(v, u)[1], 90 + u * 2.5, 1.0) << u << "," << v;
+      EXPECT_NEAR(c.at<cv::Vec3b>(v, u)[2], 35 + v * 2.5, 1.0) << u << "," << v;
+    }
+  // A tiny box gets the minimum side (8 px: k = 2); beyond the image the crop is grey 114.
+  const cv::Mat t = ajar::RescorerCrop(img, ajar::Box2d{254, 100, 2, 2}, spec);  // centre 255, x0 = 251
+  EXPECT_NEAR(t.at<cv::Vec3b>(0, 0)[1], 251, 1.0);
+  EXPECT_NEAR(t.at<cv::Vec3b>(0, 5)[1], 253.5, 1.0);
+  EXPECT_EQ(t.at<cv::Vec3b>(8, 15), cv::Vec3b(114, 114, 114)) << "x = 258.5 lies past the last column (255)";
+  // The box is clipped to the image before the square is taken.
+  const cv::Mat a = ajar::RescorerCrop(img, ajar::Box2d{-40, 50, 60, 10}, spec);  // clipped to x 0..20
+  EXPECT_NEAR(a.at<cv::Vec3b>(8, 8)[1], -10 + 8 * 2.5, 1.0);  // side 40 around centre 10: x0 = -10
+  EXPECT_THROW(ajar::RescorerCrop(cv::Mat(), box, spec), std::invalid_argument);
+}
+
+TEST(Rescorer, CombineIsTheWeightedGeometricMean) {
+  EXPECT_DOUBLE_EQ(ajar::CombineRescore(0.4, 0.9, 0.0), 0.4);
+  EXPECT_DOUBLE_EQ(ajar::CombineRescore(0.4, 0.9, 1.0), 0.9);
+  EXPECT_NEAR(ajar::CombineRescore(0.4, 0.9, 0.5), 0.6, 1e-12);
+  EXPECT_NEAR(ajar::CombineRescore(0.5, 0.25, 0.25), std::pow(0.5, 0.75) * std::pow(0.25, 0.25), 1e-12);
+  EXPECT_GT(ajar::CombineRescore(0.5, 0.0, 0.5), 0.0) << "clamped, not zero";
+}
+
+TEST(Rescorer, HandleScoresChangeAsTheClassifierSaysAndOthersStay) {
+  const cv::Mat img = Scene();
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.score_threshold = 0.05;
+  const DetectionResult base = Detector(o).Detect(img);
+  int base_handles = 0;
+  for (const auto& d : base.detections) base_handles += d.class_name == "handle";
+  ASSERT_GT(base_handles, 1) << "the scene should give several handle boxes";
+  EXPECT_EQ(base.rescored, 0);
+
+  for (double alpha : {-1.0, 0.0, 0.3, 1.0}) {  // -1 = the sidecar's 0.5
+    o.rescorer_path = kRescorer;
+    o.rescorer_alpha = alpha;
+    const DetectionResult r = Detector(o).Detect(img);
+    const double a = alpha < 0 ? 0.5 : alpha;
+    EXPECT_EQ(r.rescored, base_handles);
+    // every base box is found again with its predicted score (or dropped below the threshold)
+    int found = 0;
+    for (const auto& b : base.detections) {
+      double want = b.score;
+      if (b.class_name == "handle") want = ajar::CombineRescore(b.score, MeanRed(img, b.box), a);
+      const auto it = std::find_if(r.detections.begin(), r.detections.end(), [&](const ajar::Detection& d) {
+        return d.class_name == b.class_name && d.box.x == b.box.x && d.box.y == b.box.y && d.box.w == b.box.w;
+      });
+      if (want <= o.score_threshold) {
+        EXPECT_EQ(it, r.detections.end()) << "alpha " << a << ": a box re-scored to " << want << " must go";
+        continue;
+      }
+      ASSERT_NE(it, r.detections.end()) << "alpha " << a << ": " << b.class_name << " box lost";
+      EXPECT_NEAR(it->score, want, 1e-5) << "alpha " << a << " " << b.class_name;
+      ++found;
+    }
+    EXPECT_EQ(found, static_cast<int>(r.detections.size())) << "no new boxes";
+    for (std::size_t i = 1; i < r.detections.size(); ++i) EXPECT_GE(r.detections[i - 1].score, r.detections[i].score);
+    if (a == 0.0) {
+      EXPECT_EQ(r.detections.size(), base.detections.size());
+    }
+  }
+  // the red door block: a crop of pure red would score ~220/255, the grey background 128/255,
+  // the green handle 40/255 — the combination follows the classifier, whatever the detector said
+  o.rescorer_alpha = 1.0;
+  for (const auto& d : Detector(o).Detect(img).detections)
+    if (d.class_name == "handle") {
+      EXPECT_LT(d.score, 128.0 / 255.0 + 0.02);
+    }
+}
+
+TEST(Rescorer, FlipAverageMeansTheCropAndItsMirror) {
+  // tiny_rescorer_ramp.onnx: p(crop) = mean R * x / 15, whose mean with the mirrored crop is mean R / 2;
+  // without the mirror (flip_average false) p would weigh the right side of the crop only.
+  const cv::Mat img = Scene();
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.score_threshold = 0.05;
+  const DetectionResult base = Detector(o).Detect(img);
+  o.rescorer_path = fs::path(AJAR_SOURCE_DIR) / "tests" / "detect" / "data" / "tiny_rescorer_ramp.onnx";
+  o.rescorer_alpha = 1.0;
+  const DetectionResult r = Detector(o).Detect(img);
+  int checked = 0;
+  for (const auto& b : base.detections) {
+    if (b.class_name != "handle") continue;
+    const double want = 0.5 * MeanRed(img, b.box);
+    const auto it = std::find_if(r.detections.begin(), r.detections.end(), [&](const ajar::Detection& d) {
+      return d.class_name == "handle" && d.box.x == b.box.x && d.box.y == b.box.y && d.box.w == b.box.w;
+    });
+    if (want <= o.score_threshold) continue;
+    ASSERT_NE(it, r.detections.end());
+    EXPECT_NEAR(it->score, want, 1e-5);
+    ++checked;
+  }
+  EXPECT_GT(checked, 1);
+}
+
+TEST(Rescorer, MissingOrCorruptRescorerAndSidecarAreClearErrors) {
+  const fs::path dir = ajar::test::TempDir("detect_rescorer_bad");
+  const std::string good_side = R"({"crop_size": 16, "context": 2.0, "min_side_px": 8, "alpha": 0.5})";
+  auto expect_error = [](const fs::path& rescorer, const std::string& file, const std::string& what) {
+    DetectorOptions o = Options("tiny_ajar.onnx");
+    o.rescorer_path = rescorer;
+    try {
+      Detector d(o);
+      ADD_FAILURE() << rescorer << ": expected an error";
+    } catch (const std::runtime_error& e) {
+      const std::string msg = e.what();
+      EXPECT_NE(msg.find(file), std::string::npos) << msg;
+      EXPECT_NE(msg.find(what), std::string::npos) << msg;
+    }
+  };
+  expect_error(dir / "nope.onnx", (dir / "nope.onnx").string(), "not found");
+  ajar::test::WriteFile(dir / "garbage.json", good_side);
+  expect_error(ajar::test::WriteFile(dir / "garbage.onnx", std::string(3000, '\x7f') + "not a protobuf"),
+               (dir / "garbage.onnx").string(), "cannot load ONNX re-scorer");
+  fs::copy_file(kRescorer, dir / "noside.onnx", fs::copy_options::overwrite_existing);
+  expect_error(dir / "noside.onnx", (dir / "noside.json").string(), "sidecar not found");
+  fs::copy_file(kRescorer, dir / "badalpha.onnx", fs::copy_options::overwrite_existing);
+  ajar::test::WriteFile(dir / "badalpha.json", R"({"crop_size": 16, "context": 2.0, "min_side_px": 8, "alpha": 1.5})");
+  expect_error(dir / "badalpha.onnx", (dir / "badalpha.json").string(), "'alpha'");
+  fs::copy_file(kRescorer, dir / "badjson.onnx", fs::copy_options::overwrite_existing);
+  ajar::test::WriteFile(dir / "badjson.json", "{crop_size: ");
+  expect_error(dir / "badjson.onnx", (dir / "badjson.json").string(), "cannot parse");
+  fs::copy_file(kRescorer, dir / "badflip.onnx", fs::copy_options::overwrite_existing);
+  ajar::test::WriteFile(dir / "badflip.json",
+                        R"({"crop_size": 16, "context": 2.0, "min_side_px": 8, "alpha": 0.5, "flip_average": 1})");
+  expect_error(dir / "badflip.onnx", (dir / "badflip.json").string(), "'flip_average'");
+  // a crop size the model does not take (its pooling is fixed at 16)
+  fs::copy_file(kRescorer, dir / "size.onnx", fs::copy_options::overwrite_existing);
+  ajar::test::WriteFile(dir / "size.json", R"({"crop_size": 32, "context": 2.0, "min_side_px": 8, "alpha": 0.5})");
+  expect_error(dir / "size.onnx", (dir / "size.onnx").string(), "one probability");
+  // the detector itself as a "re-scorer": wrong input and output
+  fs::copy_file(kData / "tiny_ajar.onnx", dir / "det.onnx", fs::copy_options::overwrite_existing);
+  ajar::test::WriteFile(dir / "det.json", good_side);
+  expect_error(dir / "det.onnx", (dir / "det.onnx").string(), "re-scorer");
+
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.rescorer_path = kRescorer;
+  o.rescorer_alpha = 1.5;
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+  o.rescorer_alpha = -1.0;
+  o.rescorer_class = "knocker";
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+}

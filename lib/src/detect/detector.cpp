@@ -63,6 +63,8 @@ void DetectorOptions::Validate() const {
   if (tiles_per_side < 1 || tiles_per_side > 8) bad("tiles_per_side", std::to_string(tiles_per_side) + " is not in 1..8 (1 = no tiling)");
   if (!(tile_overlap >= 0.0 && tile_overlap < 1.0)) bad("tile_overlap", std::to_string(tile_overlap) + " is not in [0, 1)");
   if (!(fusion_iou > 0.0 && fusion_iou <= 1.0)) bad("fusion_iou", std::to_string(fusion_iou) + " is not in (0, 1]");
+  if (!(rescorer_alpha <= 1.0)) bad("rescorer_alpha", std::to_string(rescorer_alpha) + " is above 1 (or NaN); give [0, 1], or < 0 for the sidecar's");
+  if (!rescorer_path.empty() && rescorer_class.empty()) bad("rescorer_class", "empty; name the class to re-score");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -168,6 +170,32 @@ cv::Mat ToBgr8(const cv::Mat& image, std::vector<std::string>* notes) {
                                 " channels (expected 1, 3 or 4)");
   }
   return img;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Second-stage re-scorer
+
+cv::Mat RescorerCrop(const cv::Mat& bgr8, const Box2d& box, const RescorerCropSpec& spec) {
+  if (bgr8.empty() || bgr8.type() != CV_8UC3) throw std::invalid_argument("RescorerCrop: expected a non-empty CV_8UC3 image");
+  if (spec.size_px < 1 || !(spec.context > 0.0) || !(spec.min_side_px >= 0.0))
+    throw std::invalid_argument("RescorerCrop: size_px >= 1, context > 0 and min_side_px >= 0 required");
+  const double W = bgr8.cols, H = bgr8.rows;
+  const double x1 = std::clamp(box.x, 0.0, W), x2 = std::clamp(box.x + box.w, 0.0, W);
+  const double y1 = std::clamp(box.y, 0.0, H), y2 = std::clamp(box.y + box.h, 0.0, H);
+  const double cx = 0.5 * (x1 + x2), cy = 0.5 * (y1 + y2);
+  const double side = std::max(spec.context * std::max(x2 - x1, y2 - y1), spec.min_side_px);
+  if (!(side > 0.0)) throw std::invalid_argument("RescorerCrop: empty crop (zero box and min_side_px 0)");
+  const double k = spec.size_px / side;
+  const cv::Matx23d m(k, 0, -k * (cx - 0.5 * side), 0, k, -k * (cy - 0.5 * side));
+  cv::Mat out;
+  cv::warpAffine(bgr8, out, m, cv::Size(spec.size_px, spec.size_px), cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+                 cv::Scalar::all(114));
+  return out;
+}
+
+double CombineRescore(double detector_score, double probability, double alpha) {
+  const double s = std::max(detector_score, 1e-12), p = std::max(probability, 1e-12);
+  return std::pow(s, 1.0 - alpha) * std::pow(p, alpha);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -624,6 +652,14 @@ struct Detector::Impl {
   std::vector<bool> class_enabled;
   std::vector<bool> tile_class_enabled;  ///< classes kept from tile passes
   std::vector<std::string> notes;
+  // Second-stage re-scorer (empty net = off).
+  cv::dnn::Net rescorer;
+  RescorerCropSpec crop;
+  double alpha = 0.0;
+  std::string rescore_class;
+
+  void LoadRescorer(const std::filesystem::path& path, double alpha_option, const std::string& cls);
+  void Rescore(const cv::Mat& bgr, DetectionResult& r);
 
   cv::Mat Forward(const cv::Mat& blob) {
     net.setInput(blob, input_name);
@@ -782,6 +818,131 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
     m.notes.push_back("tiling: " + std::to_string(m.options.tiles_per_side) + "x" + std::to_string(m.options.tiles_per_side) +
                       " tiles + full image, overlap " + std::to_string(m.options.tile_overlap));
   }
+  if (!m.options.rescorer_path.empty()) {
+    if (std::find(m.names.begin(), m.names.end(), m.options.rescorer_class) == m.names.end())
+      throw std::invalid_argument("unknown re-scorer class '" + m.options.rescorer_class +
+                                  "' (DetectorOptions.rescorer_class); the model has: " + JoinNames(m.names));
+    m.LoadRescorer(m.options.rescorer_path, m.options.rescorer_alpha, m.options.rescorer_class);
+  }
+}
+
+void Detector::Impl::LoadRescorer(const std::filesystem::path& path, double alpha_option, const std::string& cls) {
+  std::error_code ec;
+  const std::string f = path.string();
+  if (!std::filesystem::exists(path, ec)) throw std::runtime_error(f + ": re-scorer model file not found");
+  if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(f + ": is a directory, not an ONNX re-scorer");
+  if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(f + ": re-scorer model file is empty");
+  const auto side_path = std::filesystem::path(path).replace_extension(".json");
+  const std::string sf = side_path.string();
+  if (!std::filesystem::exists(side_path, ec))
+    throw std::runtime_error(sf + ": re-scorer sidecar not found (it gives crop_size, context, min_side_px, alpha)");
+  nlohmann::json side;
+  try {
+    std::ifstream in(side_path);
+    side = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(sf + ": cannot parse re-scorer sidecar JSON: " + e.what());
+  }
+  auto number = [&](const char* key, double lo, double hi) {
+    if (!side.is_object() || !side.contains(key) || !side[key].is_number())
+      throw std::runtime_error(sf + ": re-scorer sidecar needs a number '" + key + "'");
+    const double v = side[key].get<double>();
+    if (!(v >= lo && v <= hi))
+      throw std::runtime_error(sf + ": '" + key + "' = " + std::to_string(v) + " is not in [" + std::to_string(lo) + ", " +
+                               std::to_string(hi) + "]");
+    return v;
+  };
+  const double size = number("crop_size", 4, 1024);
+  if (size != std::floor(size)) throw std::runtime_error(sf + ": 'crop_size' must be an integer");
+  crop.size_px = static_cast<int>(size);
+  crop.context = number("context", 0.1, 100);
+  crop.min_side_px = number("min_side_px", 0, 1e5);
+  alpha = alpha_option >= 0.0 ? alpha_option : number("alpha", 0, 1);
+  if (side.contains("flip_average")) {
+    if (!side["flip_average"].is_boolean()) throw std::runtime_error(sf + ": 'flip_average' must be true or false");
+    crop.flip_average = side["flip_average"].get<bool>();
+  }
+  rescore_class = cls;
+  try {
+    rescorer = cv::dnn::readNetFromONNX(f);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(f + ": cannot load ONNX re-scorer (corrupt, or an operator OpenCV " CV_VERSION
+                             " does not support): " + e.msg);
+  }
+  if (rescorer.empty()) throw std::runtime_error(f + ": cannot load ONNX re-scorer (empty network)");
+  rescorer.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
+  rescorer.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+  // Check pass: one grey crop must give exactly one probability in [0, 1].
+  const cv::Mat grey(crop.size_px, crop.size_px, CV_8UC3, cv::Scalar::all(114));
+  cv::Mat out;
+  try {
+    rescorer.setInput(cv::dnn::blobFromImage(grey, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false, CV_32F));
+    out = rescorer.forward();
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(f + ": re-scorer forward pass on a " + std::to_string(crop.size_px) + " px crop failed: " + e.msg);
+  }
+  if (out.total() != 1 || out.depth() != CV_32F || !(out.ptr<float>()[0] >= 0.0f && out.ptr<float>()[0] <= 1.0f))
+    throw std::runtime_error(f + ": re-scorer must output one probability in [0, 1] per crop; got shape " +
+                             ShapeString(ShapeOf(out)));
+  notes.push_back("re-scorer: " + f + " (" + std::to_string(crop.size_px) + " px crops, context " +
+                  std::to_string(crop.context) + (crop.flip_average ? ", mean with the mirrored crop" : "") + ", alpha " + std::to_string(alpha) + ", class " + cls + ")");
+}
+
+void Detector::Impl::Rescore(const cv::Mat& bgr, DetectionResult& r) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::vector<int> which;
+  for (int i = 0; i < static_cast<int>(r.detections.size()); ++i)
+    if (r.detections[i].class_name == rescore_class) which.push_back(i);
+  if (which.empty()) return;
+  const int n = static_cast<int>(which.size()), S = crop.size_px;
+  const int views = crop.flip_average ? 2 : 1;  // crop k at k, its mirror at n + k
+  const int shape[] = {views * n, 3, S, S};
+  cv::Mat blob(4, shape, CV_32F);
+  const std::size_t plane = static_cast<std::size_t>(S) * S;
+  for (int k = 0; k < n; ++k) {
+    const cv::Mat c = RescorerCrop(bgr, r.detections[which[k]].box, crop);
+    for (int v = 0; v < views; ++v) {
+      float* rp = blob.ptr<float>() + static_cast<std::size_t>(k + v * n) * 3 * plane;  // RGB planes, pixel / 255
+      for (int y = 0; y < S; ++y) {
+        const std::uint8_t* src = c.ptr<std::uint8_t>(y);
+        for (int x = 0; x < S; ++x, src += 3) {
+          const std::size_t o = static_cast<std::size_t>(y) * S + (v ? S - 1 - x : x);
+          rp[o] = src[2] / 255.0f;
+          rp[plane + o] = src[1] / 255.0f;
+          rp[2 * plane + o] = src[0] / 255.0f;
+        }
+      }
+    }
+  }
+  cv::Mat out;
+  try {
+    rescorer.setInput(blob);
+    out = rescorer.forward();
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(options.rescorer_path.string() + ": re-scorer forward pass failed: " + e.msg);
+  }
+  if (static_cast<int>(out.total()) != views * n || out.depth() != CV_32F)
+    throw std::runtime_error(options.rescorer_path.string() + ": re-scorer gave " + std::to_string(out.total()) +
+                             " values for " + std::to_string(views * n) + " crops");
+  const float* prob = out.ptr<float>();
+  std::vector<bool> drop(r.detections.size(), false);
+  int dropped = 0;
+  for (int k = 0; k < n; ++k) {
+    Detection& d = r.detections[which[k]];
+    const double p = views == 2 ? 0.5 * (static_cast<double>(prob[k]) + prob[n + k]) : prob[k];
+    d.score = CombineRescore(d.score, p, alpha);
+    if (!(d.score > options.score_threshold)) drop[which[k]] = true, ++dropped;
+  }
+  std::vector<Detection> kept;
+  kept.reserve(r.detections.size());
+  for (std::size_t i = 0; i < r.detections.size(); ++i)
+    if (!drop[i]) kept.push_back(std::move(r.detections[i]));
+  std::stable_sort(kept.begin(), kept.end(), [](const Detection& a, const Detection& b) { return a.score > b.score; });
+  r.detections = std::move(kept);
+  r.rescored = n;
+  if (dropped)
+    r.diagnostics.push_back(std::to_string(dropped) + " re-scored " + rescore_class + " boxes fell to the score threshold");
+  r.rescore_ms = MsSince(t0);
 }
 
 Detector::~Detector() = default;
@@ -898,6 +1059,9 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
     if (static_cast<int>(r.detections.size()) >= o.max_detections) break;
   }
   if (dropped) r.diagnostics.push_back(std::to_string(dropped) + " boxes empty after clipping to the image were dropped");
+  r.postprocess_ms += MsSince(t0);
+  if (!m.rescorer.empty()) m.Rescore(bgr, r);
+  t0 = std::chrono::steady_clock::now();
   if (o.keep_raw) {
     std::vector<int> order;
     for (int i = 0; i < static_cast<int>(all.size()); ++i)

@@ -75,6 +75,19 @@ struct DetectorOptions {
   TileMerge tile_merge = TileMerge::kBoxFusion;
   /// A candidate joins the fused box it overlaps most when their IoU is >= this (WeightedBoxFusion).
   double fusion_iou = 0.45;
+  /// Second-stage re-scorer (issue 4): an ONNX binary classifier (models/handle_rescorer.onnx, made
+  /// by models/tools/train_rescorer.py) run on a crop around every final detection of
+  /// `rescorer_class` (RescorerCrop); its probability p replaces the score s by the weighted
+  /// geometric mean CombineRescore(s, p, α) = s^(1−α) · p^α, and a box must still score above
+  /// score_threshold. The two-stage "propose, then classify the region" scheme of R-CNN (Girshick et
+  /// al., CVPR 2014) with the detector as the proposer. Crop size, context and α come from the
+  /// model's `<stem>.json` sidecar. Empty = off.
+  std::filesystem::path rescorer_path;
+  /// α in [0, 1] of CombineRescore (0 = detector score only, 1 = classifier only); < 0 = the
+  /// sidecar's `alpha`.
+  double rescorer_alpha = -1.0;
+  /// The class re-scored (its other classes pass unchanged). Unknown to the model = an error.
+  std::string rescorer_class = "handle";
 
   /// Throws std::invalid_argument naming the first bad field.
   void Validate() const;
@@ -151,6 +164,26 @@ std::vector<int> NonMaximumSuppression(const std::vector<DetectionCandidate>& ca
 std::vector<DetectionCandidate> WeightedBoxFusion(const std::vector<DetectionCandidate>& candidates, double iou_threshold,
                                                   const std::vector<bool>& fuse_class);
 
+/// Geometry of a re-scorer crop (DetectorOptions::rescorer_path), from the re-scorer's sidecar.
+struct RescorerCropSpec {
+  int size_px = 48;          ///< the crop is size_px × size_px (the classifier's input)
+  double context = 2.0;      ///< crop side = context × the longer side of the box (image px)
+  double min_side_px = 16;   ///< but at least this many image px
+  /// p = mean of the classifier on the crop and on its left-right mirror (test-time flip; sidecar
+  /// `flip_average`, default false). Doubles the classifier's batch.
+  bool flip_average = false;
+};
+
+/// The re-scorer's input crop of an 8-bit BGR image around `box` (image pixels; clipped to the image
+/// first): the square of side max(context · max(w, h), min_side_px) centred on the box, mapped to
+/// size_px × size_px by cv::warpAffine (bilinear; outside the image grey 114), as crop() in
+/// models/tools/train_rescorer.py. Returns 8-bit BGR.
+cv::Mat RescorerCrop(const cv::Mat& bgr8, const Box2d& box, const RescorerCropSpec& spec);
+
+/// The re-scored score s^(1−α) · p^α (weighted geometric mean of the detector score s and the
+/// classifier probability p, both clamped to >= 1e-12), α in [0, 1].
+double CombineRescore(double detector_score, double probability, double alpha);
+
 /// What Detector::Detect found in one image, with timings and diagnostics.
 struct DetectionResult {
   std::vector<Detection> detections;  ///< after NMS, highest score first, boxes in original pixels, clipped
@@ -160,8 +193,10 @@ struct DetectionResult {
   Letterbox letterbox;
   int passes = 1;                     ///< forward passes run (1 + tiles_per_side² with tiling)
   double preprocess_ms = 0, inference_ms = 0, postprocess_ms = 0;  ///< summed over the passes
+  int rescored = 0;        ///< detections the re-scorer classified (0 without one)
+  double rescore_ms = 0;   ///< crops + classifier forward pass + combination
   std::vector<std::string> diagnostics;  ///< conversions applied, boxes dropped after clipping
-  double TotalMs() const { return preprocess_ms + inference_ms + postprocess_ms; }
+  double TotalMs() const { return preprocess_ms + inference_ms + postprocess_ms + rescore_ms; }
 };
 
 /// An ONNX detector loaded into OpenCV dnn. State lasts between calls (the network), so it is a
