@@ -15,6 +15,7 @@ EVAL="$BUILD/eval/ajar_eval_detection"
 BENCH="$BUILD/bench/ajar_bench"
 DATA=${DOORDETECT:-../shared/datasets/doordetect}
 MODEL=${AJAR_EVAL_MODEL:-models/handle_detector.onnx}
+RESCORER=${AJAR_EVAL_RESCORER:-models/handle_rescorer.onnx}  # the optional re-scorer row; absent = no row
 SPLITS=${DETECTION_EVAL_SPLITS:-test val}
 WORK=out/eval/detection
 SECTION=eval/sections/10_detection.md
@@ -61,10 +62,14 @@ if [ "$TILES" -gt 1 ]; then
   for split in $SPLITS; do
     [ -d "$DATA/$split/images" ] || continue
     TJ+=("$split" "-" "$WORK/$split.json" "$WORK/$split.log")
-    for merge in nms fusion; do  # fusion = the default (DetectorOptions::tile_merge)
+    MERGES="nms fusion"
+    [ -f "$RESCORER" ] && MERGES+=" rescore"  # fusion + the second-stage handle re-scorer (optional)
+    for merge in $MERGES; do  # fusion = the default (DetectorOptions::tile_merge)
       T="$WORK/${split}_tiles${TILES}_$merge"
+      EXTRA=(--tile-merge "$merge")
+      [ "$merge" = rescore ] && EXTRA=(--tile-merge fusion --rescorer "$RESCORER")
       run "$AJAR" detect "$DATA/$split/images" --model "$MODEL" --threshold "$THRESH" --nms-iou "$NMS_IOU" \
-        --max-detections "$MAX_DET" --tiles "$TILES" --tile-merge "$merge" --out "$T.jsonl" 2> "$T.log" || true
+        --max-detections "$MAX_DET" --tiles "$TILES" "${EXTRA[@]}" --out "$T.jsonl" 2> "$T.log" || true
       run "$EVAL" --detections "$T.jsonl" --labels "$DATA/$split/labels" --split "$split" \
         --operating-threshold "$OPERATING" --json "$T.json" --md "$T.md" > /dev/null
       TJ+=("$split" "$merge" "$T.json" "$T.log")
@@ -78,12 +83,15 @@ print("|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|")
 for i in range(0, len(a), 4):
     split, merge, jf, lf = a[i:i + 4]
     passes = 1 if merge == "-" else 1 + n * n
-    how = {"-": "NMS (one pass)", "nms": "NMS", "fusion": "box fusion (default)"}[merge]
+    how = {"-": "NMS (one pass)", "nms": "NMS", "fusion": "box fusion (default)",
+           "rescore": "box fusion + re-scorer (`--rescorer`)"}[merge]
     j = json.load(open(jf))
     ap = {c["class"]: c for c in j["classes"]}
     m = re.search(r"median ([0-9.]+) ms per image", open(lf).read())
+    rs = re.search(r"re-score ([0-9.]+) ms", open(lf).read())
     print(f"| {split} | {passes} | {how} | " + " | ".join(f"{ap[c]['ap']:.3f}" for c in ("door", "handle", "cabinet_door", "refrigerator_door"))
-          + f" | **{j['map']:.3f}** | {ap['handle']['max_recall']:.3f} | {j['recognition']['rate']:.3f} | {m.group(1) if m else '?'} |")
+          + f" | **{j['map']:.3f}** | {ap['handle']['max_recall']:.3f} | {j['recognition']['rate']:.3f} | {m.group(1) if m else '?'}"
+          + (f" (re-score {rs.group(1)})" if rs else "") + " |")
 PY
 )
 fi
@@ -190,7 +198,9 @@ MODEL_INFO="\`$MODEL\` ($(du -h "$MODEL" | cut -f1), sha256 $(sha256sum "$MODEL"
     echo "(\`--tile-merge fusion\`), by weighted boxes fusion (Solovyev et al. 2021, highest member score,"
     echo "IoU ≥ 0.45; chosen on val), which averages the full-pass and tile boxes of one handle; the other"
     echo "classes always go through NMS. Same model, same protocol; the time is the CLI's median over the"
-    echo "split (all passes), taken while this evaluation ran."
+    echo "split (all passes), taken while this evaluation ran. The re-scorer row (when \`$RESCORER\` exists)"
+    echo "adds the second-stage handle classifier on a crop around each fused handle box"
+    echo "(score = det^(1-α) · p^α, α and the crop from its sidecar; model card \`models/README.md\`); off by default."
     echo
     echo "$TILE_MD"
     echo
