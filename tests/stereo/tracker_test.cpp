@@ -395,6 +395,93 @@ TEST(HandleTracker, ReacquiresByWholeImageSearchAfterTheHandleMoved) {
   EXPECT_LE(first_after, 2);
 }
 
+// Prediction-gated re-acquisition (HandleTrackerOptions::predicted_gate): a bar tracked just
+// above the bottom image border moves during a cover so that the border cuts it along its length
+// (rim pixels on the image border: the ordinary and colour-gated passes reject it as "border").
+// Seeded: the bar's height, its jump during the cover and the image noise vary.
+TEST(HandleTracker, ReacquiresABarCutByTheImageBorderNearThePrediction) {
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(606);
+  for (int trial = 0; trial < 3; ++trial) {
+    std::uniform_real_distribution<double> v0(466.0, 469.0), jump(6.0, 9.0), dx(-0.01, 0.01);
+    const double z = 1.0, row0 = v0(rng), row1 = row0 + jump(rng);  // bar centre rows before / after
+    const double shift = dx(rng);
+    auto bar_at = [&](double row, Eigen::Vector3d& ip, Eigen::Vector3d& tip) {
+      const double y = (row - rig.left.cy) / rig.left.fy * z;
+      ip = Eigen::Vector3d(0.05 + shift, y, z);
+      tip = Eigen::Vector3d(-0.07 + shift, y, z);
+    };
+    for (const bool on : {true, false}) {
+      HandleTrackerOptions o;
+      o.predicted_gate = on;
+      HandleTracker tracker(rig, o);
+      int first_after = -1;
+      for (int f = 0; f < 20; ++f) {
+        const bool hidden = f >= 10 && f < 16;  // covered cameras for 6 frames
+        Eigen::Vector3d ip, tip;
+        bar_at(f < 10 ? row0 : row1, ip, tip);
+        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 700 + 31 * trial + f, !hidden);
+        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 800 + 31 * trial + f, !hidden);
+        const HandleTrack t = tracker.Update(l, r);
+        if (f < 10) ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+        if (f >= 16 && first_after < 0 && t.status == "measured") {
+          first_after = f - 16;
+          EXPECT_TRUE(t.prediction_gated) << trial;
+          EXPECT_GE(t.prediction_d2, 0.0);
+          EXPECT_LE(t.prediction_d2, o.predicted_gate_chi2);
+          ASSERT_TRUE(t.mp);
+          EXPECT_LT((*t.mp - 0.5 * (ip + tip)).norm(), 0.02) << trial << " " << t.mp->transpose();
+        }
+      }
+      if (on) {
+        EXPECT_GE(first_after, 0) << trial;
+        EXPECT_LE(first_after, 2) << trial;
+      } else {
+        EXPECT_EQ(first_after, -1) << trial << ": the border rejection should have kept the cut bar out";
+      }
+    }
+  }
+}
+
+// The same cover, but afterwards only a look-alike bar cut by the top image border is in view,
+// about 0.9 m from the predicted handle: the prediction gate rejects it (with an unbounded χ² it
+// would be taken).
+TEST(HandleTracker, PredictionGateRejectsABlobFarFromThePrediction) {
+  const Rig rig = test::StereoTestRig();
+  const double z = 1.0;
+  auto bar_at = [&](double row, Eigen::Vector3d& ip, Eigen::Vector3d& tip) {
+    const double y = (row - rig.left.cy) / rig.left.fy * z;
+    ip = Eigen::Vector3d(0.05, y, z);
+    tip = Eigen::Vector3d(-0.07, y, z);
+  };
+  for (const double chi2 : {HandleTrackerOptions{}.predicted_gate_chi2, 1e12}) {
+    HandleTrackerOptions o;
+    o.predicted_gate_chi2 = chi2;
+    HandleTracker tracker(rig, o);
+    int measured_after = 0;
+    std::string reason;
+    for (int f = 0; f < 20; ++f) {
+      const bool hidden = f >= 10 && f < 16;
+      Eigen::Vector3d ip, tip;
+      bar_at(f < 10 ? 468.0 : 1.5, ip, tip);  // after the cover: the distractor at the top border
+      const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 900 + f, !hidden);
+      const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 950 + f, !hidden);
+      const HandleTrack t = tracker.Update(l, r);
+      if (f < 10) ASSERT_EQ(t.status, "measured") << f << " " << t.reason;
+      if (f >= 16) {
+        measured_after += t.status == "measured";
+        if (t.status != "measured") reason = t.reason;
+      }
+    }
+    if (chi2 < 1e6) {
+      EXPECT_EQ(measured_after, 0);
+      EXPECT_NE(reason.find("consistent with the prediction"), std::string::npos) << reason;
+    } else {
+      EXPECT_GT(measured_after, 0) << "without the χ² bound the look-alike should pass (the test would not test the gate)";
+    }
+  }
+}
+
 TEST(HandleTracker, VerticalBarMidpointIsTheMiddleOfItsEnds) {
   Rig rig = test::StereoTestRig();
   rig.gravity_in_camera = Eigen::Vector3d(0, 1, 0);

@@ -281,7 +281,7 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
       a.bgr2 += c.squaredNorm();
       ++a.px;
       const int gx = roi.x + x, gy = roi.y + y;
-      bool rim = gx == 0 || gy == 0 || gx == full.width - 1 || gy == full.height - 1;
+      bool rim = ranges.image_border_is_rim && (gx == 0 || gy == 0 || gx == full.width - 1 || gy == full.height - 1);
       if (circle) {
         const double dx = gx - region.centre_px.x();
         rim = rim || dx * dx + dy * dy > rim_r2;

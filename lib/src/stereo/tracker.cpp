@@ -39,6 +39,11 @@ void HandleTrackerOptions::Validate() const {
   if (!(gated_axial_length_fraction >= 0 && std::isfinite(gated_axial_length_fraction) && gated_sigma_m >= 0 && std::isfinite(gated_sigma_m)))
     throw std::invalid_argument("HandleTrackerOptions.gated_axial_length_fraction and gated_sigma_m must be >= 0");
   if (!(reacquire_gate_max_length_change >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_length_change must be >= 0");
+  if (!(predicted_gate_chi2 > 0 && std::isfinite(predicted_gate_chi2))) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_chi2 must be > 0");
+  if (!(predicted_gate_sigma_m >= 0 && std::isfinite(predicted_gate_sigma_m))) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_sigma_m must be >= 0");
+  if (!(predicted_gate_area_factor == 0 || predicted_gate_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_area_factor must be 0 or >= 1");
+  if (!(predicted_gate_tile_radius_px == 0 || predicted_gate_tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_tile_radius_px must be 0 or >= 20");
+  if (!(predicted_gate_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_colour_dist must be >= 0");
   if (!(reacquire_gate_spread_factor >= 0 && reacquire_gate_min_levels > 0))
     throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_spread_factor must be >= 0 and reacquire_gate_min_levels > 0");
 }
@@ -109,6 +114,9 @@ struct HandleTracker::Measurement {
   Eigen::Vector3d colour = Eigen::Vector3d::Zero();
   double colour_spread = 0;
   bool gated = false;  // from the colour-gated segmentation
+  bool loose = false;  // from the prediction-gated pass
+  double d2 = -1;      // squared Mahalanobis distance of the pair's centroid from the prediction (-1: not computed)
+  std::optional<Eigen::Vector3d> centre3d;  // triangulated blob-pair centroid
   std::optional<Eigen::Vector2d> ip_img_right, other_img_right;
   std::optional<Eigen::Vector3d> ip, other;
   double other_radius_m = 0, other_radius_px = 0;
@@ -154,6 +162,7 @@ void HandleTracker::Reset() {
   vel_3d_.setZero();
   vel_3d_valid_ = false;
   cov_mp_.setZero();
+  centre_offset_.reset();
   ip_.reset();
   mp_.reset();
   axis_.reset();
@@ -184,10 +193,28 @@ Eigen::Vector3d HandleTracker::MidBaseline() const {
   return 0.5 * (rig_.right_from_left->inverse().translation());  // left centre = origin
 }
 
+std::optional<double> HandleTracker::PredictionD2(const Eigen::Vector3d& centroid) const {
+  if (!stereo_ || !initialised_ || !mp_ || !centre_offset_ || !(cov_mp_.trace() > 0)) return std::nullopt;
+  // This frame's prediction (as the predict step of Update makes it): damped velocity, covariance
+  // grown over the frames since the last measurement.
+  const Eigen::Vector3d pred = *mp_ + options_.velocity_damping * vel_3d_ + *centre_offset_;
+  const double g = options_.sigma_growth_m_per_frame * (unmeasured_ + 1), sc = options_.predicted_gate_sigma_m;
+  const Eigen::Matrix3d P = cov_mp_ + (g * g + sc * sc) * Eigen::Matrix3d::Identity();
+  const Eigen::Vector3d e = centroid - pred;
+  return e.dot(P.ldlt().solve(e));
+}
+
 std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& left, const cv::Mat& right,
                                                                  const SearchRegion& region, bool whole_image,
-                                                                 HandleTrack& out, const std::optional<ColourGate>& gate) {
+                                                                 HandleTrack& out, const std::optional<ColourGate>& gate,
+                                                                 bool loose) {
   out.searched = whole_image ? SearchRegion{} : region;
+  BlobRanges ranges = options_.ranges;
+  if (loose && options_.predicted_gate_image_border) ranges.image_border_is_rim = false;
+  const double area_factor = loose ? options_.predicted_gate_area_factor : options_.reacquire_area_factor;
+  const double colour_dist = loose ? options_.predicted_gate_colour_dist : options_.reacquire_colour_dist;
+  const bool check_prediction = options_.predicted_gate && (loose || options_.predicted_gate_all_passes);
+  bool inconsistent = false;  // a pair was dropped by the prediction gate
   // Candidate left blobs, each with the region it was segmented in (its background colour and
   // threshold are reused for the right image, so both views are segmented alike).
   struct Cand {
@@ -202,19 +229,18 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   // (a door edge or the escutcheon must not take over after an occlusion).
   auto plausible = [&](const PowerBlob& b) {
     if (!b.accepted) return false;
-    if (initialised_ && learned_area_px_ > 0 && options_.reacquire_area_factor > 0) {
+    if (initialised_ && learned_area_px_ > 0 && area_factor > 0) {
       const double r = std::max(b.area_px, learned_area_px_) / std::max(1.0, std::min(b.area_px, learned_area_px_));
-      if (r > options_.reacquire_area_factor) return false;
+      if (r > area_factor) return false;
     }
-    if (initialised_ && learned_colour_ && options_.reacquire_colour_dist > 0 &&
-        (b.mean_bgr - *learned_colour_).norm() > options_.reacquire_colour_dist)
+    if (initialised_ && learned_colour_ && colour_dist > 0 && (b.mean_bgr - *learned_colour_).norm() > colour_dist)
       return false;
     return true;
   };
   auto search = [&](const SearchRegion& r) {
     const Eigen::Vector3d bg = MedianColour(left, SearchRegionRect(left, r));
     double thr = 0;
-    const std::vector<PowerBlob> blobs = FindPowerBlobs(left, r, options_.power, options_.ranges, bg, std::nullopt, &thr, gate);
+    const std::vector<PowerBlob> blobs = FindPowerBlobs(left, r, options_.power, ranges, bg, std::nullopt, &thr, gate);
     for (const PowerBlob& b : blobs) {
       // Overlapping tiles find the same blob: keep the first (of this attempt).
       bool dup = false;
@@ -230,7 +256,8 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   } else {
     // Whole image: overlapping circles on a grid, each with its own background and threshold (a
     // single image-wide median colour and threshold would not separate the handle from its door).
-    const double R = std::max(options_.tile_radius_px, 1.3 * (half_length_px_ + 10.0));
+    const double R = std::max(loose && options_.predicted_gate_tile_radius_px > 0 ? options_.predicted_gate_tile_radius_px : options_.tile_radius_px,
+                              1.3 * (half_length_px_ + 10.0));
     const double step = 2.0 * R / 3.0;
     for (double y = 0.5 * step; y < left.rows + 0.5 * step; y += step)
       for (double x = 0.5 * step; x < left.cols + 0.5 * step; x += step)
@@ -278,7 +305,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     SearchRegion rregion;
     rregion.centre_px = (whole_image ? b.centroid : c.region.centre_px) + Eigen::Vector2d(sign * d, 0.0);
     rregion.radius_px = (whole_image ? 0.5 * (b.end_plus - b.end_minus).norm() + 20.0 : c.region.radius_px) + span;
-    std::vector<PowerBlob> rb = FindPowerBlobs(right, rregion, options_.power, options_.ranges, c.background, c.threshold, nullptr, gate);
+    std::vector<PowerBlob> rb = FindPowerBlobs(right, rregion, options_.power, ranges, c.background, c.threshold, nullptr, gate);
     lcands = {b};
     matches = MatchBlobs(rig_, lcands, rb, options_.match);
     if (!matches.empty()) {
@@ -293,6 +320,20 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
           continue;
         }
       }
+      // Prediction gate: the pair's centroid within χ² of the predicted one (the looser pass must
+      // have a prediction to be checked against).
+      m.d2 = -1;
+      m.centre3d.reset();
+      if (X) {
+        m.centre3d = *X;
+        if (const auto d2 = PredictionD2(*X)) m.d2 = *d2;
+      }
+      if (check_prediction && (m.d2 < 0 ? loose : m.d2 > options_.predicted_gate_chi2)) {
+        inconsistent = true;
+        matches.clear();
+        if (k == 0) out.right_blobs = std::move(rb);
+        continue;
+      }
       best = &matches.front();
       chosen = &c;
       out.right_blobs = std::move(rb);
@@ -301,7 +342,8 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     }
   }
   if (!best) {
-    out.reason = out.right_blobs.empty() ? "no blob in the right image" : "no left/right blob pair (K_min, epipolar)";
+    out.reason = inconsistent ? "no blob pair consistent with the prediction (Mahalanobis gate)"
+                 : out.right_blobs.empty() ? "no blob in the right image" : "no left/right blob pair (K_min, epipolar)";
     return std::nullopt;
   }
   std::vector<int> lidx{chosen->blob};
@@ -370,12 +412,29 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     out.reason = "colour-gated blob is not the learned length";
     return std::nullopt;
   }
-  if (gate && axis_ && m.other && options_.reacquire_gate_max_axis_change_rad > 0 && (*m.other - *m.ip).norm() > 1e-3 &&
+  if (loose) {
+    // The gate once more on the triangulated ends (their midpoint, near the centroid; I_p alone
+    // when the far end did not triangulate): a pair whose centroids agree with the prediction may
+    // still have mismatched ends (a depth far off).
+    const auto d2 = PredictionD2(m.other ? Eigen::Vector3d(0.5 * (*m.ip + *m.other)) : *m.ip);
+    if (!d2 || *d2 > options_.predicted_gate_chi2) {
+      out.reason = "prediction-gated blob's ends are not consistent with the prediction (Mahalanobis gate)";
+      return std::nullopt;
+    }
+    m.d2 = std::max(m.d2, *d2);
+  }
+  if (loose && learned_length_m_ && options_.reacquire_gate_max_length_change > 0 &&
+      m.length_raw_m > (1.0 + options_.reacquire_gate_max_length_change) * *learned_length_m_) {
+    out.reason = "prediction-gated blob is longer than the learned length";
+    return std::nullopt;
+  }
+  if ((gate || loose) && axis_ && m.other && options_.reacquire_gate_max_axis_change_rad > 0 && (*m.other - *m.ip).norm() > 1e-3 &&
       (*m.other - *m.ip).normalized().dot(*axis_) < std::cos(options_.reacquire_gate_max_axis_change_rad)) {
-    out.reason = "colour-gated blob is not along the last handle direction";
+    out.reason = gate ? "colour-gated blob is not along the last handle direction" : "prediction-gated blob is not along the last handle direction";
     return std::nullopt;
   }
   m.gated = gate.has_value();
+  m.loose = loose;
   return m;
 }
 
@@ -424,8 +483,19 @@ Eigen::Matrix3d HandleTracker::FarEndCovariance(const Measurement& m) const {
 void HandleTracker::RefineLastMidpoint(const Eigen::Vector3d& mp, const Eigen::Matrix3d& covariance) {
   if (unmeasured_ != 0 || !mp_) return;
   if (vel_3d_valid_) vel_3d_ += mp - *mp_;  // the velocity was taken from the unrefined M_p of this frame
+  if (centre_offset_) *centre_offset_ += *mp_ - mp;  // centroid − M_p for the refined M_p
   mp_ = mp;
   cov_mp_ = covariance;
+}
+
+void HandleTracker::AdvancePrediction() {
+  ++unmeasured_;
+  vel_img_ *= options_.velocity_damping;
+  vel_3d_ *= options_.velocity_damping;
+  ip_img_ += vel_img_;
+  centre_img_ += vel_img_;
+  if (ip_) ip_ = *ip_ + vel_3d_;
+  if (mp_) mp_ = *mp_ + vel_3d_;
 }
 
 HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_bgr) {
@@ -462,6 +532,12 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
                                                   options_.reacquire_gate_spread_factor * learned_spread_)};
     m = Measure(left_bgr, right, region, whole, out, g);
     if (!m) out.reason = first_reason + "; with the colour gate: " + out.reason;
+  }
+  if (!m && initialised_ && options_.predicted_gate && stereo_ && !right.empty() && mp_ && centre_offset_ && cov_mp_.trace() > 0) {
+    // Looser appearance gates, checked against the prediction (HandleTrackerOptions::predicted_gate).
+    const std::string before = out.reason;
+    m = Measure(left_bgr, right, region, whole, out, std::nullopt, true);
+    if (!m) out.reason = before + "; prediction-gated: " + out.reason;
   }
   if (m) {
     const bool had = initialised_;
@@ -503,7 +579,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         out.mp = m->ip;  // round blob (knob): I_p = M_p
       }
     }
-    if (!m->gated) {
+    if (!m->gated && !m->loose) {
       // Appearance over the last `learn_frames` measurements (not from a colour-gated segmentation,
       // whose blob has the learned colour by construction: a hand or a shadow merged with part of the
       // handle would move the model toward itself). It changes as the door swings; after a gap of
@@ -582,6 +658,8 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
       if (out.far_end_covariance.trace() > 0) out.far_end_covariance += shape_sigma * shape_sigma * Eigen::Matrix3d::Identity();
     }
     out.colour_gated = m->gated;
+    out.prediction_gated = m->loose;
+    out.prediction_d2 = m->d2;
     if (m->gated) {
       // The gate's own uncertainty: a fragment's far end may lie anywhere along the handle (a
       // fraction of the learned length, along it), plus a fitted isotropic part.
@@ -595,6 +673,8 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
       if (out.far_end_covariance.trace() > 0) out.far_end_covariance += g;
     }
     cov_mp_ = out.position_covariance;
+    centre_offset_.reset();
+    if (m->centre3d && out.mp) centre_offset_ = *m->centre3d - *out.mp;
     out.sigma_m = out.position_covariance.trace() > 0 ? std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.position_covariance).eigenvalues().maxCoeff())
                                                       : options_.measured_sigma_m;
     out.sigma_rad = options_.measured_sigma_rad;
@@ -607,13 +687,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     if (out.reason.empty()) out.reason = "not acquired yet";
     return out;
   }
-  ++unmeasured_;
-  vel_img_ *= options_.velocity_damping;
-  vel_3d_ *= options_.velocity_damping;
-  ip_img_ += vel_img_;
-  centre_img_ += vel_img_;
-  if (ip_) ip_ = *ip_ + vel_3d_;
-  if (mp_) mp_ = *mp_ + vel_3d_;
+  AdvancePrediction();
   out.initialised = true;
   out.frames_unmeasured = unmeasured_;
   out.status = unmeasured_ > options_.lost_after_frames ? "lost" : "predicted";

@@ -76,6 +76,11 @@ struct BlobRanges {
   /// image border) are rejected ("border"): walls, leaf edges and casings run through the region,
   /// a handle lies inside it. <= 0 disables.
   double max_rim_px_per_sqrt_area = 0.5;
+  /// Whether pixels on the image border count as rim pixels for max_rim_px_per_sqrt_area (true,
+  /// default: the image border is a rim like the region's circle). false (beyond the paper; the
+  /// tracker's prediction-gated pass, HandleTrackerOptions::predicted_gate_image_border): only the
+  /// searched circle's rim counts, so a handle cut by the image border stays a candidate.
+  bool image_border_is_rim = true;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };

@@ -138,6 +138,49 @@ struct HandleTrackerOptions {
   /// inside): the along-axis errors (up to 110 mm, 0.8 L) do not follow ΔL. 0 = none.
   double gated_axial_length_fraction = 0.6;
   double gated_sigma_m = 0.006;  ///< see gated_axial_length_fraction, metres
+  /// Prediction-gated re-acquisition (beyond the paper; ARMAR §III-B uses the prediction "only to
+  /// limit the search region"). When neither the ordinary nor the colour-gated segmentation gave a
+  /// measurement, the region is segmented once more with looser appearance gates
+  /// (predicted_gate_area_factor, predicted_gate_colour_dist; with predicted_gate_image_border a
+  /// blob cut by the image border stays a candidate), and a blob pair is then kept only when its
+  /// triangulated centroid X agrees with the prediction: the squared Mahalanobis distance
+  /// d² = (X − X̂)ᵀ (P̂ + σ_c² I)⁻¹ (X − X̂) ≤ predicted_gate_chi2, with X̂ = the predicted M_p plus
+  /// the last measured offset centroid − M_p, P̂ = the predicted M_p covariance (the last
+  /// measurement's plus (sigma_growth_m_per_frame · frames)² · I, HandleTrack::position_covariance)
+  /// and σ_c = predicted_gate_sigma_m (the centroid–M_p offset changes as the handle turns or is
+  /// cut); the midpoint of its triangulated ends must pass the same test. Besides the gate, its 3D direction must lie within reacquire_gate_max_axis_change_rad of
+  /// the last one and its silhouette may be shorter (cut by the border) but not longer than the
+  /// learned length by more than reacquire_gate_max_length_change (a hand gated with the handle).
+  /// Its measurements do not update the learned appearance (a cut or brighter blob); the
+  /// prediction continues from them. Stereo only, once a measurement gave M_p and its covariance.
+  /// Development seeds 101, 1, 7, 19, 27, 63, 16, 60, 98, 116 (3×3 renders, 120 frames; camera
+  /// from 1.2 m) and 101, 1, 7 with the camera from 0.8 m, all defaults of this block vs off: lost
+  /// frames 74 -> 37 and 23 -> 11, in-view frames without a measurement 254 -> 243 and 72 -> 51,
+  /// M_p median over the frames measured either way unchanged (9.6 and 6.3 mm; the new frames
+  /// 15.9 and 12.8 mm), M_p errors > 100 mm 37 -> 37 and 9 -> 11 frames, events re-acquired
+  /// within 2 frames 18 of 20 -> 19 of 20 and 4 of 6 -> 6 of 6 (seed 116's second cover: never ->
+  /// 1 frame; 60's: 7 -> 9 frames). Keeping the tracker's state unchanged by these measurements
+  /// instead (reported only) kept the lost frames at 74 and 23 and left the close seed 101's
+  /// cover at 12 frames (a wrong blob 1.3 m off); the gate on all passes
+  /// (predicted_gate_all_passes) removed that blob but lost 18 frames on seed 27. false = off.
+  bool predicted_gate = true;
+  /// χ²(3) bound of the gate (16.27 = the 99.9 % quantile: an honest covariance rejects 1 in 1000
+  /// correct re-acquisitions).
+  double predicted_gate_chi2 = 16.27;
+  double predicted_gate_sigma_m = 0.02;     ///< σ_c of the centroid–M_p offset, metres (see predicted_gate)
+  double predicted_gate_area_factor = 8.0;  ///< area factor of the gated pass (see reacquire_area_factor); 0 = any
+  double predicted_gate_colour_dist = 90.0; ///< colour distance of the gated pass, 8-bit BGR levels (see reacquire_colour_dist); 0 = any
+  /// The gated pass does not count the image border as a rim (BlobRanges::image_border_is_rim =
+  /// false): a handle cut by the border (after a cover, with the camera close) is a candidate.
+  bool predicted_gate_image_border = true;
+  /// Whole-image search of the gated pass: tiles of this radius (at least 1.3 × the handle's last
+  /// half length + 10 px) instead of tile_radius_px, so each tile's background colour is that of
+  /// the handle's own surroundings (a thin, turned leaf between a wall and the room: a large tile
+  /// merges the handle with the leaf's edge). Pixels; 0 = tile_radius_px.
+  double predicted_gate_tile_radius_px = 60.0;
+  /// The Mahalanobis check also on the ordinary and colour-gated passes' blob pairs (a wrong blob
+  /// far from the prediction is then never taken). false: only the looser pass is checked.
+  bool predicted_gate_all_passes = false;
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
   /// own ends (the patch straddles the door behind the proud lever: biased disparity).
   bool right_ends_by_patch = false;
@@ -175,6 +218,12 @@ struct HandleTrack {
   bool colour_gated = false;
   double gate_sigma_m = 0.0;         ///< isotropic σ of the gate term (HandleTrackerOptions::gated_sigma_m), metres
   double gated_axial_sigma_m = 0.0;  ///< σ of the gate term along the handle direction (gated_axial_length_fraction · the learned length), metres
+  /// The measurement came from the prediction-gated pass (HandleTrackerOptions::predicted_gate).
+  bool prediction_gated = false;
+  /// Squared Mahalanobis distance of the chosen blob pair's centroid (prediction-gated: the larger
+  /// of it and its ends' midpoint's) from the prediction (HandleTrackerOptions::predicted_gate;
+  /// χ²(3)); negative when not computed.
+  double prediction_d2 = -1.0;
   /// Measured: the silhouette length (I_p to far end) minus the learned one, metres (0 until learned).
   double length_change_m = 0.0;
   double shape_sigma_m = 0.0;    ///< the shape-consistency σ in the covariances (HandleTrackerOptions::shape_sigma_factor), metres
@@ -223,8 +272,15 @@ class HandleTracker {
   struct Measurement;
   /// One segmentation and matching attempt; `gate` restricts both views' masks to a colour.
   /// Appends its blobs to out.left_blobs.
+  /// `loose`: the prediction-gated pass (HandleTrackerOptions::predicted_gate).
   std::optional<Measurement> Measure(const cv::Mat& left, const cv::Mat& right, const SearchRegion& region,
-                                     bool whole_image, HandleTrack& out, const std::optional<ColourGate>& gate);
+                                     bool whole_image, HandleTrack& out, const std::optional<ColourGate>& gate,
+                                     bool loose = false);
+  /// Squared Mahalanobis distance of a triangulated blob centroid from the prediction, nullopt
+  /// when no prediction with a covariance exists (HandleTrackerOptions::predicted_gate).
+  std::optional<double> PredictionD2(const Eigen::Vector3d& centroid) const;
+  /// The state change of a frame without a measurement (damped velocities, grown gap).
+  void AdvancePrediction();
   /// Covariance of the measured M_p propagated from the end pixels (HandleTrackerOptions::pixel_sigma_px).
   Eigen::Matrix3d MidpointCovariance(const Measurement& m, const HandleTrack& out) const;
   /// The midpoint of the baseline (left camera frame): the stereo viewpoint of a triangulated point.
@@ -244,6 +300,7 @@ class HandleTracker {
   Eigen::Vector3d vel_3d_ = Eigen::Vector3d::Zero();
   bool vel_3d_valid_ = false;  // vel_3d_ from two consecutive measurements
   Eigen::Matrix3d cov_mp_ = Eigen::Matrix3d::Zero();  // M_p covariance of the last measurement
+  std::optional<Eigen::Vector3d> centre_offset_;  // last measured blob-pair centroid − M_p (camera frame; predicted_gate)
   int unmeasured_ = 0;
   bool vertical_bar_ = false;
   std::vector<double> lengths_m_;
