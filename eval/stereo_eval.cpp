@@ -144,6 +144,7 @@ struct BaselineStats {
   std::vector<double> area_px;       // reported box area on those frames (CSRT's cost grows with it)
   std::vector<double> pair_ours_px;  // in-view frames where both this tracker and ajar report a position:
   std::vector<double> pair_base_px;  //   ajar's and this tracker's 2D centre error on the same frames
+  std::vector<double> pair_ours_ext_px;  // ajar's blob extent centre on the same frames
   int lost = 0, frames = 0;
 };
 
@@ -217,6 +218,7 @@ int main(int argc, char** argv) {
     std::vector<double> nees_measured, nees_predicted, nees_gated;  // gated: measured in view through the colour gate
     int n, measured = 0, predicted = 0, lost = 0;
     std::vector<double> ip_err, centre_err, mp_err, ms_roi, ms_all, tip_err;
+    std::vector<double> extent_err;  // blob extent centre (midpoint of the ends) vs the truth box centre, px
     std::vector<double> mp_err_near;          // in-view measured frames with the handle ≤ 1.2 m from the camera
     std::vector<Eigen::Vector3d> mp_ray_lat;  // (along the viewing ray, lateral horizontal, lateral vertical) error, mm
     double dist_min = 1e9, dist_max = 0;      // camera–M_p distance over the frames, m
@@ -426,12 +428,17 @@ int main(int argc, char** argv) {
         event_end.reset();
       }
       const bool in_view = t.has && t.visible > 0.5 && !event;
-      double e_ours = NAN;
+      double e_ours = NAN, e_ours_ext = NAN;
       if (in_view && tr.status == "measured") {
         row.ip_err.push_back((tr.ip_img - t.ip_img).norm());
         if (tr.left_blob >= 0) {
-          e_ours = (tr.left_blobs[tr.left_blob].centroid - t.box_centre).norm();
+          const auto& lb = tr.left_blobs[tr.left_blob];
+          e_ours = (lb.centroid - t.box_centre).norm();
           row.centre_err.push_back(e_ours);
+          // The centre of the blob's extent along its main axis (midpoint of its two ends): the same
+          // kind of point as a box centre (the power-weighted centroid of a lever + rosette is not).
+          e_ours_ext = (0.5 * (lb.end_plus + lb.end_minus) - t.box_centre).norm();
+          row.extent_err.push_back(e_ours_ext);
         }
         if (tr.mp) {
           row.mp_err.push_back(1000 * (*tr.mp - t.mp).norm());
@@ -471,6 +478,7 @@ int main(int argc, char** argv) {
           st.err_px.push_back(e);
           if (std::isfinite(e_ours)) {
             st.pair_ours_px.push_back(e_ours);
+            st.pair_ours_ext_px.push_back(e_ours_ext);
             st.pair_base_px.push_back(e);
           }
         }
@@ -504,6 +512,7 @@ int main(int argc, char** argv) {
           row.dot.err_px.push_back(e);
           if (std::isfinite(e_ours)) {
             row.dot.pair_ours_px.push_back(e_ours);
+            row.dot.pair_ours_ext_px.push_back(e_ours_ext);
             row.dot.pair_base_px.push_back(e);
           }
         }
@@ -591,6 +600,7 @@ int main(int argc, char** argv) {
   std::map<int, std::vector<double>> mp_by_ss;
   std::map<int, std::vector<int>> reacq_by_ss;
   std::vector<double> all_ip, all_c, all_mp, all_roi, all_csrt_e, all_kcf_e, all_dot_e, all_csrt_ms, all_kcf_ms, all_dot_ms;
+  std::vector<double> all_ext;
   std::vector<int> all_reacq;
   int csrt_lost = 0, kcf_lost = 0, dot_lost = 0, base_frames = 0;
   BaselineStats agg_csrt, agg_kcf, agg_dot;  // the main rows' ms_ok / area / paired errors, all seeds
@@ -599,6 +609,7 @@ int main(int argc, char** argv) {
     a.area_px.insert(a.area_px.end(), b.area_px.begin(), b.area_px.end());
     a.pair_ours_px.insert(a.pair_ours_px.end(), b.pair_ours_px.begin(), b.pair_ours_px.end());
     a.pair_base_px.insert(a.pair_base_px.end(), b.pair_base_px.begin(), b.pair_base_px.end());
+    a.pair_ours_ext_px.insert(a.pair_ours_ext_px.end(), b.pair_ours_ext_px.begin(), b.pair_ours_ext_px.end());
   };
   for (const auto& r : rows) {
     std::string re;
@@ -616,6 +627,7 @@ int main(int argc, char** argv) {
     all_ng.insert(all_ng.end(), r.nees_gated.begin(), r.nees_gated.end());
     all_ip.insert(all_ip.end(), r.ip_err.begin(), r.ip_err.end());
     all_c.insert(all_c.end(), r.centre_err.begin(), r.centre_err.end());
+    all_ext.insert(all_ext.end(), r.extent_err.begin(), r.extent_err.end());
     all_mp.insert(all_mp.end(), r.mp_err.begin(), r.mp_err.end());
     all_roi.insert(all_roi.end(), r.ms_roi.begin(), r.ms_roi.end());
     all_reacq.insert(all_reacq.end(), r.reacq.begin(), r.reacq.end());
@@ -682,20 +694,23 @@ int main(int argc, char** argv) {
   md << "\nAll main rows: median " << F(Median(all_mp), 1) << " mm over " << all_mp.size() << " frames; ≤ 1.2 m: "
      << F(Median(near_by_ss[supersample]), 1) << " mm over " << near_by_ss[supersample].size() << " frames.\n";
   md << "\nSide by side (all sequences; 2D centre error = tracked centre vs the truth box centre on in-view frames "
-        "without an event; ajar: the chosen blob's centroid, from a stereo pair). Each tracker's own median is over the frames "
+        "without an event; ajar: the chosen blob's power-weighted centroid, or the centre of its extent (midpoint of its two "
+        "ends along the main axis: the same kind of point as a box centre), from a stereo pair). Each tracker's own median is over the frames "
         "it reports a position on, so a tracker that drops the hard frames looks better there; the paired column compares "
         "ajar and the baseline on the same frames (in-view, both report a position). Time: all frames, and only the frames "
         "where the baseline's update() still succeeds (a CSRT that has drifted onto a small patch gets cheaper):\n\n";
-  md << "| tracker | 2D centre err px, own frames (median, p90) | in-view frames with a position | paired frames: ajar / baseline 2D err px (median) | "
+  md << "| tracker | 2D centre err px, own frames (median, p90) | in-view frames with a position | paired frames: ajar centroid / ajar extent centre / baseline 2D err px (median) | "
         "frames reported lost / failed | ms per frame, all (median) | ms per frame while update() succeeds (median) | box area px² (median) |\n"
         "|---|---|---|---|---|---|---|---|\n";
   const int in_view_ours = static_cast<int>(all_c.size());
   md << "| ajar HandleTracker (ROI, stereo pair) | " << F(Median(all_c), 1) << ", " << F(P90(all_c), 1) << " | " << in_view_ours << " | – | "
      << [&] { int l = 0; for (auto& r : rows) l += r.lost; return l; }() << " lost (predicted: "
      << [&] { int l = 0; for (auto& r : rows) l += r.predicted; return l; }() << ") | " << F(Median(all_roi), 3) << " | – | – |\n";
+  md << "| ajar HandleTracker, blob extent centre | " << F(Median(all_ext), 1) << ", " << F(P90(all_ext), 1) << " | " << all_ext.size()
+     << " | – | (same run) | – | – | – |\n";
   auto base_row = [&](const char* name, const std::vector<double>& e, const BaselineStats& a, int lost, const std::vector<double>& ms) {
     md << "| " << name << " | " << F(Median(e), 1) << ", " << F(P90(e), 1) << " | " << e.size() << " | " << F(Median(a.pair_ours_px), 1)
-       << " / " << F(Median(a.pair_base_px), 1) << " (" << a.pair_base_px.size() << " frames) | " << lost << " / " << base_frames << " | "
+       << " / " << F(Median(a.pair_ours_ext_px), 1) << " / " << F(Median(a.pair_base_px), 1) << " (" << a.pair_base_px.size() << " frames) | " << lost << " / " << base_frames << " | "
        << F(Median(ms), 3) << " | " << F(Median(a.ms_ok), 3) << " | " << (a.area_px.empty() ? std::string("–") : F(Median(a.area_px), 0)) << " |\n";
   };
   base_row("OpenCV CSRT (left image)", all_csrt_e, agg_csrt, csrt_lost, all_csrt_ms);
@@ -704,13 +719,14 @@ int main(int argc, char** argv) {
   md << "\n";
   const double speedup = Median(all_csrt_ms) / Median(all_roi);
   const double speedup_ok = Median(agg_csrt.ms_ok) / Median(all_roi);
-  const bool err_ok = Median(agg_csrt.pair_ours_px) <= Median(agg_csrt.pair_base_px);
+  const bool err_ok = Median(agg_csrt.pair_ours_ext_px) <= Median(agg_csrt.pair_base_px);
   md << "Targets: median ≤ 1 ms per pair in ROI mode: **" << F(Median(all_roi), 3) << " ms** ("
      << (Median(all_roi) <= 1.0 ? "met" : "missed") << "); ≥ 10× faster than CSRT: **" << F(speedup, 1) << "×** over all frames ("
      << (speedup >= 10 ? "met" : "missed") << "), " << F(speedup_ok, 1) << "× over the frames CSRT still tracks, with "
-     << (err_ok ? "lower or equal" : "higher") << " 2D error on the same frames (" << F(Median(agg_csrt.pair_ours_px), 1) << " vs "
-     << F(Median(agg_csrt.pair_base_px), 1) << " px; own frames " << F(Median(all_c), 1) << " vs " << F(Median(all_csrt_e), 1)
-     << " px); re-acquired within 2 frames: **" << [&] {
+     << (err_ok ? "lower or equal" : "higher") << " 2D error on the same frames (box-centre-like points: ajar's extent centre "
+     << F(Median(agg_csrt.pair_ours_ext_px), 1) << " vs CSRT's box centre " << F(Median(agg_csrt.pair_base_px), 1)
+     << " px; ajar's centroid " << F(Median(agg_csrt.pair_ours_px), 1) << " px; own frames: extent centre " << F(Median(all_ext), 1)
+     << ", centroid " << F(Median(all_c), 1) << " vs " << F(Median(all_csrt_e), 1) << " px); re-acquired within 2 frames: **" << [&] {
           int ok = 0;
           for (int x : all_reacq) ok += x <= 2;
           return std::to_string(ok) + " of " + std::to_string(all_reacq.size());
