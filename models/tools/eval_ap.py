@@ -28,6 +28,21 @@ DATA = os.environ.get("DOORDETECT", "/work/shared/datasets/doordetect")
 HERE = os.path.dirname(os.path.abspath(__file__))
 
 
+def read_yolo_labels(path, w, h):
+    """YOLO label file (class cx cy w h, normalised) -> ([x1, y1, x2, y2] in pixels of a w x h image, classes);
+    a missing file is an image without labels."""
+    boxes, cls = [], []
+    if os.path.exists(path):
+        for line in open(path):
+            p = line.split()
+            if len(p) < 5:
+                continue
+            c, cx, cy, bw, bh = int(p[0]), *map(float, p[1:5])
+            boxes.append([(cx - bw / 2) * w, (cy - bh / 2) * h, (cx + bw / 2) * w, (cy + bh / 2) * h])
+            cls.append(c)
+    return boxes, cls
+
+
 def load_split(split, root=DATA):
     """[(image_path, boxes float32 (n,4) xyxy pixels, classes int (n,))]"""
     out = []
@@ -36,15 +51,7 @@ def load_split(split, root=DATA):
         lp = os.path.join(root, split, "labels", stem + ".txt")
         img = cv2.imread(ip)
         h, w = img.shape[:2]
-        boxes, cls = [], []
-        if os.path.exists(lp):
-            for line in open(lp):
-                p = line.split()
-                if len(p) < 5:
-                    continue
-                c, cx, cy, bw, bh = int(p[0]), *map(float, p[1:5])
-                boxes.append([(cx - bw / 2) * w, (cy - bh / 2) * h, (cx + bw / 2) * w, (cy + bh / 2) * h])
-                cls.append(c)
+        boxes, cls = read_yolo_labels(lp, w, h)
         out.append((ip, np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64)))
     return out
 

@@ -90,15 +90,7 @@ def cache_candidates(split, model, threads=2, ajar=None):
         h, w = j["height"], j["width"]
         stem = os.path.splitext(os.path.basename(ip))[0]
         lp = os.path.join(E.DATA, split, "labels", stem + ".txt")
-        boxes, cls = [], []
-        if os.path.exists(lp):
-            for ln in open(lp):
-                p = ln.split()
-                if len(p) < 5:
-                    continue
-                c, cx, cy, bw, bh = int(p[0]), *map(float, p[1:5])
-                boxes.append([(cx - bw / 2) * w, (cy - bh / 2) * h, (cx + bw / 2) * w, (cy + bh / 2) * h])
-                cls.append(c)
+        boxes, cls = E.read_yolo_labels(lp, w, h)
         dets = [(d["box"][0], d["box"][1], d["box"][0] + d["box"][2], d["box"][1] + d["box"][3], d["score"],
                  E.CLASSES.index(d["class"])) for d in j["detections"]]
         out.append((ip, (h, w), np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64), dets))
