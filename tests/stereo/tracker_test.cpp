@@ -482,6 +482,51 @@ TEST(HandleTracker, PredictionGateRejectsABlobFarFromThePrediction) {
   }
 }
 
+// A long cover (25 frames): without a cap the gate's covariance grows by sigma_growth_m_per_frame
+// per frame (±0.5 m at χ² 16.27), so a look-alike cut by the top image border 0.28–0.40 m from the
+// predicted handle passes it; with predicted_gate_max_sigma_m (±0.22 m at the default) it does not.
+// Seeded: the distractor's distance and the image noise vary.
+TEST(HandleTracker, CappedPredictionGateRejectsADistractorAfterALongCover) {
+  const Rig rig = test::StereoTestRig();
+  const double z = 1.0;
+  std::mt19937 rng(909);
+  std::uniform_real_distribution<double> dist(0.28, 0.40);
+  auto bar_at = [&](double row, Eigen::Vector3d& ip, Eigen::Vector3d& tip) {
+    const double y = (row - rig.left.cy) / rig.left.fy * z;
+    ip = Eigen::Vector3d(0.05, y, z);
+    tip = Eigen::Vector3d(-0.07, y, z);
+  };
+  for (int trial = 0; trial < 3; ++trial) {
+    const double d = dist(rng), row_distractor = 1.5, row_handle = row_distractor + d * rig.left.fy / z;
+    for (const double cap : {HandleTrackerOptions{}.predicted_gate_max_sigma_m, 0.0}) {
+      HandleTrackerOptions o;
+      o.predicted_gate_max_sigma_m = cap;
+      HandleTracker tracker(rig, o);
+      int measured_after = 0;
+      std::string reason;
+      for (int f = 0; f < 40; ++f) {
+        const bool hidden = f >= 10 && f < 35;
+        Eigen::Vector3d ip, tip;
+        bar_at(f < 10 ? row_handle : row_distractor, ip, tip);
+        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 1100 + 53 * trial + f, !hidden);
+        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 1200 + 53 * trial + f, !hidden);
+        const HandleTrack t = tracker.Update(l, r);
+        if (f < 10) ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+        if (f >= 35) {
+          measured_after += t.status == "measured";
+          if (t.status != "measured") reason = t.reason;
+        }
+      }
+      if (cap > 0) {
+        EXPECT_EQ(measured_after, 0) << trial << " d " << d;
+        EXPECT_NE(reason.find("consistent with the prediction"), std::string::npos) << reason;
+      } else {
+        EXPECT_GT(measured_after, 0) << trial << " d " << d << ": without the cap the look-alike should pass (the test would not test the cap)";
+      }
+    }
+  }
+}
+
 TEST(HandleTracker, VerticalBarMidpointIsTheMiddleOfItsEnds) {
   Rig rig = test::StereoTestRig();
   rig.gravity_in_camera = Eigen::Vector3d(0, 1, 0);

@@ -41,6 +41,7 @@ void HandleTrackerOptions::Validate() const {
   if (!(reacquire_gate_max_length_change >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_length_change must be >= 0");
   if (!(predicted_gate_chi2 > 0 && std::isfinite(predicted_gate_chi2))) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_chi2 must be > 0");
   if (!(predicted_gate_sigma_m >= 0 && std::isfinite(predicted_gate_sigma_m))) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_sigma_m must be >= 0");
+  if (!(predicted_gate_max_sigma_m >= 0 && std::isfinite(predicted_gate_max_sigma_m))) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_max_sigma_m must be >= 0");
   if (!(predicted_gate_area_factor == 0 || predicted_gate_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_area_factor must be 0 or >= 1");
   if (!(predicted_gate_tile_radius_px == 0 || predicted_gate_tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_tile_radius_px must be 0 or >= 20");
   if (!(predicted_gate_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_colour_dist must be >= 0");
@@ -188,18 +189,36 @@ void HandleTracker::SetGammaR(const Eigen::Vector2d& gamma_r_img) {
 
 std::optional<double> HandleTracker::midpoint_offset_m() const { return learned_offset_m_; }
 
+Eigen::Vector3d HandleTracker::MidpointFromEnds(const Eigen::Vector3d& ip, const Eigen::Vector3d& other, double offset_m,
+                                                bool* vertical) const {
+  const Eigen::Vector3d axis = (other - ip).normalized();
+  const Eigen::Vector3d up = -rig_.gravity_in_camera.normalized();
+  const bool v = std::abs(axis.dot(up)) > std::cos(options_.vertical_bar_max_tilt_rad);
+  if (vertical) *vertical = v;
+  // A vertical bar pull: M_p is the midpoint of its two ends (no I_p, no Γ_R end).
+  if (v) return 0.5 * (ip + other);
+  return options_.midpoint_from_far_end ? Eigen::Vector3d(other - offset_m * axis) : Eigen::Vector3d(ip + offset_m * axis);
+}
+
 Eigen::Vector3d HandleTracker::MidBaseline() const {
   if (!rig_.right_from_left) return Eigen::Vector3d::Zero();
   return 0.5 * (rig_.right_from_left->inverse().translation());  // left centre = origin
 }
 
-std::optional<double> HandleTracker::PredictionD2(const Eigen::Vector3d& centroid) const {
+std::optional<double> HandleTracker::PredictionD2(const Eigen::Vector3d& centroid, bool centroid_offset) const {
   if (!stereo_ || !initialised_ || !mp_ || !centre_offset_ || !(cov_mp_.trace() > 0)) return std::nullopt;
   // This frame's prediction (as the predict step of Update makes it): damped velocity, covariance
-  // grown over the frames since the last measurement.
-  const Eigen::Vector3d pred = *mp_ + options_.velocity_damping * vel_3d_ + *centre_offset_;
+  // grown over the frames since the last measurement, capped (predicted_gate_max_sigma_m).
+  Eigen::Vector3d pred = *mp_ + options_.velocity_damping * vel_3d_;
+  if (centroid_offset) pred += *centre_offset_;
   const double g = options_.sigma_growth_m_per_frame * (unmeasured_ + 1), sc = options_.predicted_gate_sigma_m;
-  const Eigen::Matrix3d P = cov_mp_ + (g * g + sc * sc) * Eigen::Matrix3d::Identity();
+  Eigen::Matrix3d P = cov_mp_ + g * g * Eigen::Matrix3d::Identity();
+  if (const double smax = options_.predicted_gate_max_sigma_m; smax > 0) {
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> es(P);
+    const Eigen::Vector3d ev = es.eigenvalues().cwiseMin(smax * smax);
+    P = es.eigenvectors() * ev.asDiagonal() * es.eigenvectors().transpose();
+  }
+  P += sc * sc * Eigen::Matrix3d::Identity();
   const Eigen::Vector3d e = centroid - pred;
   return e.dot(P.ldlt().solve(e));
 }
@@ -422,6 +441,18 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       return std::nullopt;
     }
     m.d2 = std::max(m.d2, *d2);
+    if (options_.predicted_gate_check_midpoint) {
+      // The M_p this measurement would report (HandleTrack::mp), against the predicted M_p.
+      const bool has_axis = m.other && (*m.other - *m.ip).norm() > 1e-3;
+      const Eigen::Vector3d mp =
+          has_axis ? MidpointFromEnds(*m.ip, *m.other, learned_offset_m_.value_or(0.5 * (*m.other - *m.ip).norm()), nullptr) : *m.ip;
+      const auto d2m = PredictionD2(mp, false);
+      if (!d2m || *d2m > options_.predicted_gate_chi2) {
+        out.reason = "prediction-gated blob's M_p is not consistent with the predicted M_p (Mahalanobis gate)";
+        return std::nullopt;
+      }
+      m.d2 = std::max(m.d2, *d2m);
+    }
   }
   if (loose && learned_length_m_ && options_.reacquire_gate_max_length_change > 0 &&
       m.length_raw_m > (1.0 + options_.reacquire_gate_max_length_change) * *learned_length_m_) {
@@ -567,14 +598,9 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         out.far_end = m->other;
         out.far_end_radius_m = m->other_radius_m;
         const double off = learned_offset_m_.value_or(0.5 * length);
-        const Eigen::Vector3d up = -rig_.gravity_in_camera.normalized();
-        if (std::abs(axis->dot(up)) > std::cos(options_.vertical_bar_max_tilt_rad)) {
-          // A vertical bar pull: M_p is the midpoint of its two ends (no I_p, no Γ_R end).
-          out.mp = 0.5 * (*m->ip + *m->other);
-          out.vertical_bar = true;
-        } else {
-          out.mp = options_.midpoint_from_far_end ? Eigen::Vector3d(*m->other - off * (*axis)) : Eigen::Vector3d(*m->ip + off * (*axis));
-        }
+        bool vertical = false;
+        out.mp = MidpointFromEnds(*m->ip, *m->other, off, &vertical);
+        out.vertical_bar = vertical;
       } else {
         out.mp = m->ip;  // round blob (knob): I_p = M_p
       }

@@ -168,6 +168,27 @@ struct HandleTrackerOptions {
   /// correct re-acquisitions).
   double predicted_gate_chi2 = 16.27;
   double predicted_gate_sigma_m = 0.02;     ///< σ_c of the centroid–M_p offset, metres (see predicted_gate)
+  /// Cap of the gate's prediction covariance (beyond the paper): P̂'s eigenvalues are clamped at
+  /// predicted_gate_max_sigma_m² before σ_c² is added, so the gate stops growing once the
+  /// prediction is this uncertain (with sigma_growth_m_per_frame = 5 mm it would otherwise widen
+  /// by 5 mm per unmeasured frame without bound: ±0.4 m at χ² 16.27 after 19 frames, where any
+  /// blob pair of the right shape passes). A handle still moving after a long cover then needs
+  /// the ordinary passes. Chosen on the development seeds only (101, 1, 7, 19, 27, 63, 16, 60, 98,
+  /// 116; 3×3 renders, 120 frames): the correct re-acquisition furthest from its prediction after
+  /// a long cover (seed 116: 140 mm after 19 frames) needs √χ² · σ > 0.14 m, σ > 35 mm; the wrong
+  /// one the uncapped gate let through (seed 1 frame 107: a blob 0.6 m from the prediction after 34
+  /// frames, M_p 811 mm off) is rejected for σ < 150 mm; 50 mm lies between. Against no cap (with
+  /// predicted_gate_check_midpoint): M_p errors > 100 mm 37 -> 36 (from 1.2 m) and 11 -> 11 (0.8 m),
+  /// events re-acquired within 2 frames unchanged (19 of 20, 6 of 6), M_p median unchanged;
+  /// lost frames 37 -> 50 (seed 1's last 13 frames stay lost instead of being predicted from the
+  /// wrong blob, 0.8 m off). Metres; 0 = no cap.
+  double predicted_gate_max_sigma_m = 0.05;
+  /// The reported M_p of a prediction-gated measurement (computed from its I_p and far end as
+  /// HandleTrack::mp is) must also lie within predicted_gate_chi2 of the predicted M_p (damped
+  /// velocity, no centroid offset) under the same covariance: a pair whose centroids and ends'
+  /// midpoint agree with the prediction may still have one end triangulated far off, which moves
+  /// M_p along the wrong direction. false = only the centroid and ends' midpoint are checked.
+  bool predicted_gate_check_midpoint = true;
   double predicted_gate_area_factor = 8.0;  ///< area factor of the gated pass (see reacquire_area_factor); 0 = any
   double predicted_gate_colour_dist = 90.0; ///< colour distance of the gated pass, 8-bit BGR levels (see reacquire_colour_dist); 0 = any
   /// The gated pass does not count the image border as a rim (BlobRanges::image_border_is_rim =
@@ -220,8 +241,9 @@ struct HandleTrack {
   double gated_axial_sigma_m = 0.0;  ///< σ of the gate term along the handle direction (gated_axial_length_fraction · the learned length), metres
   /// The measurement came from the prediction-gated pass (HandleTrackerOptions::predicted_gate).
   bool prediction_gated = false;
-  /// Squared Mahalanobis distance of the chosen blob pair's centroid (prediction-gated: the larger
-  /// of it and its ends' midpoint's) from the prediction (HandleTrackerOptions::predicted_gate;
+  /// Squared Mahalanobis distance of the chosen blob pair's centroid (prediction-gated: the largest
+  /// of it, its ends' midpoint's and, with predicted_gate_check_midpoint, its M_p's from the
+  /// predicted M_p) from the prediction (HandleTrackerOptions::predicted_gate;
   /// χ²(3)); negative when not computed.
   double prediction_d2 = -1.0;
   /// Measured: the silhouette length (I_p to far end) minus the learned one, metres (0 until learned).
@@ -278,7 +300,12 @@ class HandleTracker {
                                      bool loose = false);
   /// Squared Mahalanobis distance of a triangulated blob centroid from the prediction, nullopt
   /// when no prediction with a covariance exists (HandleTrackerOptions::predicted_gate).
-  std::optional<double> PredictionD2(const Eigen::Vector3d& centroid) const;
+  /// `centroid_offset` = false: the distance of an M_p from the predicted M_p (no centroid offset).
+  std::optional<double> PredictionD2(const Eigen::Vector3d& centroid, bool centroid_offset = true) const;
+  /// M_p from the triangulated I_p and far end as HandleTrack::mp reports it (vertical bar:
+  /// midpoint of the ends; otherwise `offset_m` along the handle from I_p or the far end);
+  /// `vertical` set when the bar is vertical (HandleTrackerOptions::vertical_bar_max_tilt_rad).
+  Eigen::Vector3d MidpointFromEnds(const Eigen::Vector3d& ip, const Eigen::Vector3d& other, double offset_m, bool* vertical) const;
   /// The state change of a frame without a measurement (damped velocities, grown gap).
   void AdvancePrediction();
   /// Covariance of the measured M_p propagated from the end pixels (HandleTrackerOptions::pixel_sigma_px).
