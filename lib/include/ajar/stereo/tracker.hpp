@@ -158,8 +158,8 @@ struct HandleTrackerOptions {
   /// frames 74 -> 37 and 23 -> 11, in-view frames without a measurement 254 -> 243 and 72 -> 51,
   /// M_p median over the frames measured either way unchanged (9.6 and 6.3 mm; the new frames
   /// 15.9 and 12.8 mm), M_p errors > 100 mm 37 -> 37 and 9 -> 11 frames, events re-acquired
-  /// within 2 frames 18 of 20 -> 19 of 20 and 4 of 6 -> 6 of 6 (seed 116's second cover: never ->
-  /// 1 frame; 60's: 7 -> 9 frames). Keeping the tracker's state unchanged by these measurements
+  /// within 2 frames 18 of 20 -> 18 of 20 (other events: seed 116's second cover never -> 1
+  /// frame, 60's 7 -> 9, 101's first 0 -> 3) and 4 of 6 -> 6 of 6. Keeping the tracker's state unchanged by these measurements
   /// instead (reported only) kept the lost frames at 74 and 23 and left the close seed 101's
   /// cover at 12 frames (a wrong blob 1.3 m off); the gate on all passes
   /// (predicted_gate_all_passes) removed that blob but lost 18 frames on seed 27. false = off.
