@@ -21,6 +21,7 @@ struct StereoArgs {
   std::string frames_dir, rig, init = "auto", hinge = "auto", out = "-", draw, handle = "lever";
   double roi_radius_px = 40.0;
   int lost_after = 30;
+  bool prediction_gate = stereo::HandleTrackerOptions{}.predicted_gate;  // HandleTrackerOptions::predicted_gate
 };
 
 /// Parses "x,y,w,h" (pixels) or "auto" (std::nullopt); throws std::invalid_argument otherwise.
@@ -49,6 +50,7 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   o.axis_every_frame = axis_every_frame;
   o.tracker.roi_radius_px = a.roi_radius_px;
   o.tracker.lost_after_frames = a.lost_after;
+  o.tracker.predicted_gate = a.prediction_gate;
   // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round.
   if (a.handle == "knob") {
     o.tracker.ranges.min_eigen_ratio = 1.0;
@@ -90,6 +92,10 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
   sub.add_option("--draw", a.draw, "Folder for pictures: blobs, I_p, re-projected axis, task frame");
   sub.add_option("--roi-radius", a.roi_radius_px, "Tracker search radius around the prediction, pixels")->capture_default_str();
   sub.add_option("--lost-after", a.lost_after, "Unmeasured frames before status lost")->capture_default_str();
+  sub.add_option("--prediction-gate", a.prediction_gate,
+                 "Re-acquire with looser appearance gates when the candidate agrees with the prediction (chi2 on the "
+                 "predicted M_p): true | false")
+      ->capture_default_str();
   sub.add_option("--handle", a.handle,
                  "Handle kind for the blob rejection ranges: lever (and bar pulls; elongated, sigma1/sigma2 >= 1.5), "
                  "knob (round-ish with its rosette, <= 3) or any")

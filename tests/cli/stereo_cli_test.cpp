@@ -134,4 +134,7 @@ TEST(StereoCli, TrackBadInputsFailWithClearMessages) {
   const auto b = ajar::test::RunCli("track " + Sequence().string() + "/frames --init 1,2,x");
   EXPECT_NE(b.code, 0);
   EXPECT_NE(b.err.find("--init"), std::string::npos) << b.err;
+  const auto g = ajar::test::RunCli("track " + Sequence().string() + "/frames --prediction-gate maybe");
+  EXPECT_NE(g.code, 0);
+  EXPECT_NE(g.err.find("Could not convert"), std::string::npos) << g.err;  // the option exists, the value is bad
 }
