@@ -643,6 +643,47 @@ TEST(HandleTracker, ShortenedBarGetsTheShapeTermInItsCovariance) {
   EXPECT_GT(c.far_end_covariance.trace(), 2.5 * std::pow(0.7 * o.shape_sigma_factor * dl, 2));
 }
 
+// area_disparity: one view's bar is cut short at the tip (the leaf hides it in that view only),
+// so the silhouette tip of the right blob is another physical point than the left one's and
+// its disparity is biased; the area disparity of the bar's halves is not. Oblique bars, 23–37°
+// from the rows (the rows alone do not fix the disparity of a horizontal, uniform bar; above
+// ≈ 45° the tracker takes the vertical-bar path), seeded poses.
+TEST(HandleTracker, AreaDisparityIsUnbiasedWhenTheRightViewCutsTheTip) {
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(20261212);
+  std::uniform_real_distribution<double> depth(0.8, 1.2), tilt(0.4, 0.65), length(0.10, 0.14), slope(-0.4, 0.4),
+      cut(0.65, 0.8);
+  for (int trial = 0; trial < 8; ++trial) {
+    const double z = depth(rng), a = tilt(rng), len = length(rng);
+    const Eigen::Vector3d ip(0.05, 0.05, z);
+    const Eigen::Vector3d dir = Eigen::Vector3d(-std::cos(a), std::sin(a), slope(rng)).normalized();
+    // Odd trials: the left view is the one cut short (the far end is then its visible end).
+    const bool cut_left = trial % 2 == 1;
+    const Eigen::Vector3d full = ip + len * dir, short_tip = ip + cut(rng) * len * dir;
+    const Eigen::Vector3d tip = cut_left ? short_tip : full;
+    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 200 + trial);
+    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, cut_left ? full : short_tip, 300 + trial);
+    // The depth error of a 1 px disparity error at a point: z² / (f·B).
+    auto px1 = [&](const Eigen::Vector3d& p) { return p.z() * p.z() / (rig.left.fx * rig.BaselineM()); };
+    double err[2] = {0, 0};
+    for (int on = 0; on < 2; ++on) {
+      HandleTrackerOptions o;
+      o.area_disparity = on == 1;
+      HandleTracker tracker(rig, o);
+      const HandleTrack t = tracker.Update(l, r);
+      ASSERT_EQ(t.status, "measured") << trial << " " << on << " " << t.reason;
+      ASSERT_TRUE(t.far_end && t.ip) << trial;
+      // Depth error of the far end (the rim correction moves it by the bar's radius at most).
+      err[on] = std::abs(t.far_end->z() - tip.z());
+      if (on == 1) {
+        EXPECT_LT(std::abs(t.ip->z() - ip.z()), px1(ip)) << trial;
+      }
+    }
+    EXPECT_GT(err[0], 3.0 * px1(tip)) << trial << ": the silhouette ends should be biased here";
+    EXPECT_LT(err[1], px1(tip)) << trial << " (silhouette ends: " << err[0] << " m)";
+  }
+}
+
 // RefineLastMidpoint: predictions through a covered interval continue from the refined M_p, with
 // the refined covariance plus the growth.
 TEST(HandleTracker, PredictionsContinueFromTheRefinedMidpoint) {
@@ -694,6 +735,9 @@ TEST(HandleTracker, InitBoxAndValidation) {
   HandleTrackerOptions bad_gate;
   bad_gate.gated_sigma_m = -0.01;
   EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad_gate), std::invalid_argument);
+  HandleTrackerOptions bad_range;
+  bad_range.area_disparity_range_px = 0.5;
+  EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad_range), std::invalid_argument);
   const Rig rig = test::StereoTestRig();
   HandleTracker tracker(rig);
   Scene s;

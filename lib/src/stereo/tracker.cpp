@@ -5,8 +5,11 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <stdexcept>
+#include <utility>
+#include <vector>
 
 #include "ajar/stereo/geometry.hpp"
 
@@ -47,6 +50,8 @@ void HandleTrackerOptions::Validate() const {
   if (!(predicted_gate_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_colour_dist must be >= 0");
   if (!(reacquire_gate_spread_factor >= 0 && reacquire_gate_min_levels > 0))
     throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_spread_factor must be >= 0 and reacquire_gate_min_levels > 0");
+  if (!(area_disparity_range_px >= 1 && area_disparity_range_px <= 200))
+    throw std::invalid_argument("HandleTrackerOptions.area_disparity_range_px must be in [1, 200]");
 }
 
 Eigen::Matrix<double, 6, 6> HandleTrack::Covariance() const {
@@ -85,6 +90,63 @@ std::optional<Eigen::Vector2d> MatchAlongEpipolar(const cv::Mat& left, const cv:
   const double off = den > 0 ? 0.5 * (a - c) / den : 0.0;
   // Keep the left pixel's fractional offset relative to the patch centre.
   return Eigen::Vector2d(gx + (best - range) + off + (left_px.x() - lx), left_px.y() + (gy - ly) * 0.0 + (guess_px.y() - left_px.y()));
+}
+
+/// Area disparity of one part of the left blob (HandleTrackerOptions::area_disparity): the pixels
+/// within `half_width` of the segment a–b (pixels), whose colour distance from `background` is
+/// above `threshold` and whose projection on the segment lies in [s0, s1] (pixels from a), are
+/// compared (mean absolute grey difference) with the right image shifted along the rows by
+/// dy (rounded) and by each integer disparity in guess ± range; sub-pixel by a parabola through
+/// the minimum. `left` may be either view and `right` the other (then the shift is right→left).
+/// Returns (disparity, mean projection s of the pixels used, pixel count, the minimum mean
+/// absolute difference), nullopt with fewer than 8 pixels or a minimum at the border of the range.
+std::optional<std::array<double, 4>> PartDisparity(const cv::Mat& left, const cv::Mat& right, const Eigen::Vector2d& a,
+                                                      const Eigen::Vector2d& b, double half_width, const Eigen::Vector3d& background,
+                                                      double threshold, double s0, double s1, double guess, double dy, int range) {
+  const double len = (b - a).norm();
+  if (len < 1e-6) return std::nullopt;
+  const Eigen::Vector2d e = (b - a) / len;
+  const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x(), b.x()) - half_width)));
+  const int x1 = std::min(left.cols - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + half_width)));
+  const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y(), b.y()) - half_width)));
+  const int y1 = std::min(left.rows - 1, static_cast<int>(std::ceil(std::max(a.y(), b.y()) + half_width)));
+  const double thr2 = threshold * threshold;
+  std::vector<cv::Point> px;
+  double s_sum = 0;
+  for (int y = y0; y <= y1; ++y) {
+    const uchar* p = left.ptr<uchar>(y);
+    for (int x = x0; x <= x1; ++x) {
+      const Eigen::Vector2d q = Eigen::Vector2d(x, y) - a;
+      const double s = q.dot(e);
+      if (s < s0 || s > s1 || std::abs(q.x() * e.y() - q.y() * e.x()) > half_width) continue;
+      const double db = p[3 * x] - background.x(), dg = p[3 * x + 1] - background.y(), dr = p[3 * x + 2] - background.z();
+      if (db * db + dg * dg + dr * dr <= thr2) continue;
+      px.emplace_back(x, y);
+      s_sum += s;
+    }
+  }
+  if (px.size() < 8) return std::nullopt;
+  const int g = cvRound(guess), iy = cvRound(dy);
+  std::vector<double> cost(2 * range + 1, std::numeric_limits<double>::infinity());
+  for (int k = -range; k <= range; ++k) {
+    double c = 0;
+    int n = 0;
+    for (const cv::Point& q : px) {
+      const int rx = q.x + g + k, ry = q.y + iy;
+      if (rx < 0 || ry < 0 || rx >= right.cols || ry >= right.rows) continue;
+      const uchar* l = left.ptr<uchar>(q.y) + 3 * q.x;
+      const uchar* r = right.ptr<uchar>(ry) + 3 * rx;
+      c += std::abs((static_cast<int>(l[0]) + l[1] + l[2]) - (static_cast<int>(r[0]) + r[1] + r[2]));
+      ++n;
+    }
+    if (n >= static_cast<int>(px.size()) / 2) cost[k + range] = c / n;
+  }
+  const int best = static_cast<int>(std::min_element(cost.begin(), cost.end()) - cost.begin());
+  if (best == 0 || best == 2 * range || !std::isfinite(cost[best - 1]) || !std::isfinite(cost[best + 1])) return std::nullopt;
+  const double ca = cost[best - 1], cb = cost[best], cc = cost[best + 1];
+  const double den = ca - 2 * cb + cc;
+  const double off = den > 0 ? 0.5 * (ca - cc) / den : 0.0;
+  return std::array<double, 4>{g + (best - range) + off, s_sum / px.size(), static_cast<double>(px.size()), cb};
 }
 
 /// Σ_k J_k J_kᵀ over the first `n` of the four end pixels (both coordinates each), J_k the central
@@ -403,6 +465,51 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     const Eigen::Vector2d dx(br.centroid.x() - bl.centroid.x(), 0.0);
     ip_right = il.ip_px + dx;
     other_right = il.other_px + dx;
+  }
+  const Eigen::Vector3d tr = rig_.right_from_left->translation();
+  if (options_.area_disparity && !options_.right_ends_by_patch && il.ip_px != il.other_px &&
+      std::abs(bl.main_axis.y()) <= options_.vertical_blob_axis_y && std::abs(tr.y()) <= 0.1 * std::abs(tr.x())) {
+    // Column disparity of the ends from the two halves' area disparities (affine along the bar).
+    const double len = (il.other_px - il.ip_px).norm();
+    const double hw = 0.5 * std::max({bl.width_plus_px, bl.width_minus_px, 4.0 * bl.sigma2_px}) + 1.0;
+    const int range = static_cast<int>(std::ceil(options_.area_disparity_range_px));
+    const double pad = 2.0;  // pixels beyond the ends (the silhouette ends are sub-pixel)
+    // Each half is matched both ways (left pixels into the right image, right pixels into the
+    // left) and the direction with the lower residual is kept: where a part is hidden (leaf,
+    // image border) in one view, that view's pixels all have their correspondence in the other
+    // (low residual), while the other view's set has pixels without one (they bias the SAD).
+    // Rows of the right image on the epipolar line (x_rightᵀ F x_left = 0) at a column.
+    const Eigen::Matrix3d F = FundamentalMatrix(rig_);
+    auto epi_y = [&](const Eigen::Vector2d& lp, double xr) {
+      const Eigen::Vector3d l = F * lp.homogeneous();
+      return std::abs(l.y()) > 1e-12 ? -(l.x() * xr + l.z()) / l.y() : lp.y();
+    };
+    const Eigen::Vector2d mid = 0.5 * (il.ip_px + il.other_px);
+    const double dy = epi_y(mid, mid.x() + d0.x()) - mid.y();
+    auto half = [&](double s0, double s1) -> std::optional<std::array<double, 2>> {
+      const Eigen::Vector2d dv(d0.x(), dy);
+      const Eigen::Vector2d ar = il.ip_px + dv, brr = il.other_px + dv;  // the segment in the right image
+      const auto ql = PartDisparity(left, right, il.ip_px, il.other_px, hw, chosen->background, chosen->threshold, s0, s1, d0.x(), dy, range);
+      const auto q = PartDisparity(right, left, ar, brr, hw, chosen->background, chosen->threshold, s0, s1, -d0.x(), -dy, range);
+      if (q && (!ql || (*q)[3] < (*ql)[3])) {
+        const double d = -(*q)[0];
+        const Eigen::Vector2d e = (il.other_px - il.ip_px) / len;
+        return std::array<double, 2>{d, (*q)[1] + (d0.x() - d) * e.x()};  // s of the matched pixels in the left image
+      }
+      if (!ql) return std::nullopt;
+      return std::array<double, 2>{(*ql)[0], (*ql)[1]};
+    };
+    const auto h0 = half(-pad, 0.5 * len), h1 = half(0.5 * len, len + pad);
+    auto at = [&](double s) {
+      if (h0 && h1 && (*h1)[1] - (*h0)[1] > 1.0) return (*h0)[0] + ((*h1)[0] - (*h0)[0]) * (s - (*h0)[1]) / ((*h1)[1] - (*h0)[1]);
+      return h0 ? (*h0)[0] : (*h1)[0];
+    };
+    if (h0 || h1) {
+      ip_right.x() = il.ip_px.x() + at(0.0);
+      other_right.x() = il.other_px.x() + at(len);
+      ip_right.y() = epi_y(il.ip_px, ip_right.x());
+      other_right.y() = epi_y(il.other_px, other_right.x());
+    }
   }
   m.ip_img_right = ip_right;
   m.other_img_right = other_right;

@@ -205,6 +205,27 @@ struct HandleTrackerOptions {
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
   /// own ends (the patch straddles the door behind the proud lever: biased disparity).
   bool right_ends_by_patch = false;
+  /// Area-based disparity of the ends (instead of the disparity of the blob's silhouette ends,
+  /// which are different physical points when the leaf or the image border cuts the handle
+  /// differently in the two views): the left blob's pixels (colour distance from the region's
+  /// background above its threshold) are split into the halves at either end and each half is
+  /// correlated (mean absolute grey difference, SAD) along the image rows of the right image,
+  /// ±area_disparity_range_px around the blob pair's centroid disparity, sub-pixel by a parabola
+  /// through the minimum. The ends keep their left-image pixels and right-image rows; their
+  /// column disparity is the affine fit through the two halves' disparities (exact for a 3D line:
+  /// inverse depth is affine in the image), their right-image rows on the epipolar line. Each
+  /// half is matched both ways (left pixels into the right image and right into the left) and
+  /// the direction with the lower residual kept (the view in which a part is hidden has no
+  /// pixels without a correspondence). tip_rim_correction still applies to the far end.
+  /// Horizontal-baseline rigs only (|t_y| ≤ 0.1·|t_x|); not for vertical bars
+  /// (vertical_blob_axis_y). false: silhouette ends (the default). Development seeds (101, 1, 7,
+  /// 19, 27, 63, 16, 60, 98, 116; 3×3 rays, 120 frames), off → on: in-view measured M_p errors
+  /// > 100 mm 36 → 19 (frames with the handle partly hidden: median 110 → 45 mm), but the
+  /// median over all 353 → 362 measured frames 10.0 → 22.1 mm (fully visible: 8.1 → 19.7 mm,
+  /// ≈ 16 mm too near along the ray): off by default.
+  bool area_disparity = false;
+  /// Search half-range of area_disparity around the centroid disparity, pixels (>= 1).
+  double area_disparity_range_px = 12.0;
   /// A blob whose image main axis has |e1.y| above this (within ≈ 45° of vertical) takes its
   /// depth from the centroid disparity (columns) instead of its ends' disparity.
   double vertical_blob_axis_y = 0.7;
