@@ -898,20 +898,16 @@ void Detector::Impl::Rescore(const cv::Mat& bgr, DetectionResult& r) {
   const int views = crop.flip_average ? 2 : 1;  // crop k at k, its mirror at n + k
   const int shape[] = {views * n, 3, S, S};
   cv::Mat blob(4, shape, CV_32F);
-  const std::size_t plane = static_cast<std::size_t>(S) * S;
+  // Each S × S crop (and its mirror) through the detector's own packing (RGB planes, pixel / 255):
+  // a letterbox of an S × S image onto S × S is the identity.
+  const Letterbox identity = ComputeLetterbox(S, S, S, S);
+  const std::size_t per_crop = static_cast<std::size_t>(3) * S * S;
   for (int k = 0; k < n; ++k) {
-    const cv::Mat c = RescorerCrop(bgr, r.detections[which[k]].box, crop);
+    cv::Mat c = RescorerCrop(bgr, r.detections[which[k]].box, crop);
     for (int v = 0; v < views; ++v) {
-      float* rp = blob.ptr<float>() + static_cast<std::size_t>(k + v * n) * 3 * plane;  // RGB planes, pixel / 255
-      for (int y = 0; y < S; ++y) {
-        const std::uint8_t* src = c.ptr<std::uint8_t>(y);
-        for (int x = 0; x < S; ++x, src += 3) {
-          const std::size_t o = static_cast<std::size_t>(y) * S + (v ? S - 1 - x : x);
-          rp[o] = src[2] / 255.0f;
-          rp[plane + o] = src[1] / 255.0f;
-          rp[2 * plane + o] = src[0] / 255.0f;
-        }
-      }
+      if (v == 1) cv::flip(c, c, 1);
+      const cv::Mat one = LetterboxBlob(c, identity);
+      std::copy_n(one.ptr<float>(), per_crop, blob.ptr<float>() + static_cast<std::size_t>(k + v * n) * per_crop);
     }
   }
   cv::Mat out;
