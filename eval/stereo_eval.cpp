@@ -2,7 +2,8 @@
 // stereo sequences with hand occlusion and covered cameras; door axis vs image noise; vision/force
 // task-frame fusion with a simulated noisy hand trajectory. Writes a markdown fragment, CSVs and
 // PNG plots. Built and run by eval/run_stereo.sh.
-//   stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N]
+//   ajar_eval_stereo OUT_DIR [options]   (--help lists them, with examples)
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -151,12 +152,18 @@ struct BaselineStats {
 }  // namespace
 
 int main(int argc, char** argv) {
-  if (argc < 2) {
-    std::cerr << "usage: stereo_eval OUT_DIR [--frames N] [--seeds a,b,c] [--axis-frames N] [--supersample N] "
-                 "[--compare-supersample N|0] [--pixel-sigma PX] [--skip-axis 1] [--seq-min-distance M] [--reacquire-by-colour 0|1] [--gate-spread-factor K] [--gated-sigma-m M] [--gated-axial-fraction K] [--half-contrast-boundary-only 0|1] [--roi-radius-m M|0]\n";
-    return 2;
-  }
-  const fs::path out = argv[1];
+  CLI::App app{
+      "Stereo evaluation (issue 6, DESIGN §6): the power-image handle tracker vs OpenCV CSRT/KCF and ViSP vpDot2\n"
+      "on synthetic stereo door sequences with hand occlusion and covered cameras; the line-plane door axis vs\n"
+      "image noise; vision/force task-frame fusion with a simulated noisy hand trajectory. Writes OUT_DIR/\n"
+      "stereo_eval.md (the report section), track_frames.csv (one row per frame) and PNG plots.\n\n"
+      "Examples:\n"
+      "  ajar_eval_stereo out/eval/stereo                      # the evaluation seeds (as eval/run_stereo.sh)\n"
+      "  ajar_eval_stereo /tmp/dev --seeds 101,1,7 --compare-supersample 0 --skip-axis 1   # development\n"
+      "  ajar_eval_stereo /tmp/near --seq-min-distance 0.8      # cameras from 0.8 m\n"
+      "Rendered sequences are cached in $STEREO_EVAL_CACHE when it is set.",
+      "ajar_eval_stereo"};
+  std::string out_str;
   int frames = 120, axis_frames = 8;
   int supersample = 3, compare_ss = 1;  // main renders N×N rays per pixel; the comparison rows (0 = none)
   double pixel_sigma = -1;              // < 0: the tracker's default (HandleTrackerOptions::pixel_sigma_px)
@@ -169,28 +176,33 @@ int main(int argc, char** argv) {
   double roi_radius_m = -1;  // < 0: the tracker's default (HandleTrackerOptions::roi_radius_m); 0 = fixed pixel radius
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
-  for (int i = 2; i + 1 < argc; i += 2) {
-    const std::string k = argv[i];
-    if (k == "--frames") frames = std::stoi(argv[i + 1]);
-    else if (k == "--axis-frames") axis_frames = std::stoi(argv[i + 1]);
-    else if (k == "--supersample") supersample = std::stoi(argv[i + 1]);
-    else if (k == "--compare-supersample") compare_ss = std::stoi(argv[i + 1]);
-    else if (k == "--pixel-sigma") pixel_sigma = std::stod(argv[i + 1]);
-    else if (k == "--skip-axis") skip_axis = std::stoi(argv[i + 1]) != 0;
-    else if (k == "--seq-min-distance") seq_min_distance = std::stod(argv[i + 1]);
-    else if (k == "--reacquire-by-colour") reacquire_by_colour = std::stoi(argv[i + 1]) != 0;
-    else if (k == "--gate-spread-factor") gate_spread_factor = std::stod(argv[i + 1]);
-    else if (k == "--gated-sigma-m") gated_sigma_m = std::stod(argv[i + 1]);
-    else if (k == "--gated-axial-fraction") gated_axial_fraction = std::stod(argv[i + 1]);
-    else if (k == "--half-contrast-boundary-only") half_contrast_boundary_only = std::stoi(argv[i + 1]) != 0;
-    else if (k == "--roi-radius-m") roi_radius_m = std::stod(argv[i + 1]);
-    else if (k == "--seeds") {
-      seeds.clear();
-      std::stringstream ss(argv[i + 1]);
-      std::string t;
-      while (std::getline(ss, t, ',')) seeds.push_back(std::stoull(t));
-    }
-  }
+  app.add_option("OUT_DIR", out_str, "Output folder (created)")->required();
+  app.add_option("--frames", frames, "Frames per tracker sequence")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--seeds", seeds, "Sequence seeds (never the development seeds for reported figures)")
+      ->delimiter(',')->capture_default_str();
+  app.add_option("--axis-frames", axis_frames, "Frames per seed in the door-axis noise study")->capture_default_str();
+  app.add_option("--supersample", supersample, "Rays per pixel side of the main rows (pixel-area integration)")
+      ->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--compare-supersample", compare_ss, "Rays per pixel side of the comparison rows (0 = none)")
+      ->capture_default_str();
+  app.add_option("--pixel-sigma", pixel_sigma, "Tracker pixel sigma, px (< 0: the tracker's default)")->capture_default_str();
+  app.add_option("--skip-axis", skip_axis, "1: skip the door-axis noise study")->capture_default_str();
+  app.add_option("--seq-min-distance", seq_min_distance, "Closest camera placement of the tracker sequences, m")
+      ->capture_default_str();
+  app.add_option("--reacquire-by-colour", reacquire_by_colour, "HandleTrackerOptions::reacquire_by_colour")
+      ->capture_default_str();
+  app.add_option("--gate-spread-factor", gate_spread_factor, "HandleTrackerOptions::reacquire_gate_spread_factor")
+      ->capture_default_str();
+  app.add_option("--gated-sigma-m", gated_sigma_m, "HandleTrackerOptions::gated_sigma_m, m")->capture_default_str();
+  app.add_option("--gated-axial-fraction", gated_axial_fraction, "HandleTrackerOptions::gated_axial_length_fraction")
+      ->capture_default_str();
+  app.add_option("--half-contrast-boundary-only", half_contrast_boundary_only,
+                 "PowerImageOptions::half_contrast_boundary_only")
+      ->capture_default_str();
+  app.add_option("--roi-radius-m", roi_radius_m, "ROI radius, m (< 0: the tracker's default; 0 = fixed pixel radius)")
+      ->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  const fs::path out = out_str;
   fs::create_directories(out);
   std::ostringstream md;
   // Per-frame tracker record (diagnosis: bias vs noise, ray vs lateral, per handle type).
