@@ -22,6 +22,8 @@ struct StereoArgs {
   double roi_radius_px = 40.0;
   int lost_after = 30;
   bool prediction_gate = stereo::HandleTrackerOptions{}.predicted_gate;  // HandleTrackerOptions::predicted_gate
+  double motion_bound_m = stereo::HandleTrackerOptions{}.motion_gate_radius_m;             // HandleTrackerOptions::motion_gate_radius_m
+  double motion_speed_m = stereo::HandleTrackerOptions{}.motion_gate_speed_m_per_frame;    // ... ::motion_gate_speed_m_per_frame
 };
 
 /// Parses "x,y,w,h" (pixels) or "auto" (std::nullopt); throws std::invalid_argument otherwise.
@@ -51,6 +53,8 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   o.tracker.roi_radius_px = a.roi_radius_px;
   o.tracker.lost_after_frames = a.lost_after;
   o.tracker.predicted_gate = a.prediction_gate;
+  o.tracker.motion_gate_radius_m = a.motion_bound_m;
+  o.tracker.motion_gate_speed_m_per_frame = a.motion_speed_m;
   // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round.
   if (a.handle == "knob") {
     o.tracker.ranges.min_eigen_ratio = 1.0;
@@ -96,6 +100,15 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "Re-acquire with looser appearance gates when the candidate agrees with the prediction (chi2 on the "
                  "predicted M_p): true | false")
       ->capture_default_str();
+  sub.add_option("--motion-bound", a.motion_bound_m,
+                 "A blob pair farther than this + --motion-speed x frames from the last measured handle (3D) is not "
+                 "the handle, metres; 0 = no bound")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
+  sub.add_option("--motion-speed", a.motion_speed_m,
+                 "Fastest handle motion relative to the camera for --motion-bound, metres per frame")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);
   sub.add_option("--handle", a.handle,
                  "Handle kind for the blob rejection ranges: lever (and bar pulls; elongated, sigma1/sigma2 >= 1.5), "
                  "knob (round-ish with its rosette, <= 3) or any")

@@ -174,6 +174,7 @@ int main(int argc, char** argv) {
   double gated_axial_fraction = ajar::stereo::HandleTrackerOptions{}.gated_axial_length_fraction;
   bool half_contrast_boundary_only = ajar::stereo::PowerImageOptions{}.half_contrast_boundary_only;
   double roi_radius_m = -1;  // < 0: the tracker's default (HandleTrackerOptions::roi_radius_m); 0 = fixed pixel radius
+  double motion_gate_radius_m = ajar::stereo::HandleTrackerOptions{}.motion_gate_radius_m;  // 0 = no motion bound
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   app.add_option("OUT_DIR", out_str, "Output folder (created)")->required();
@@ -200,6 +201,8 @@ int main(int argc, char** argv) {
                  "PowerImageOptions::half_contrast_boundary_only")
       ->capture_default_str();
   app.add_option("--roi-radius-m", roi_radius_m, "ROI radius, m (< 0: the tracker's default; 0 = fixed pixel radius)")
+      ->capture_default_str();
+  app.add_option("--motion-gate-radius-m", motion_gate_radius_m, "HandleTrackerOptions::motion_gate_radius_m, m (0 = no motion bound)")
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   const fs::path out = out_str;
@@ -300,6 +303,7 @@ int main(int argc, char** argv) {
     po.tracker.gated_sigma_m = gated_sigma_m;
     po.tracker.gated_axial_length_fraction = gated_axial_fraction;
     po.tracker.power.half_contrast_boundary_only = half_contrast_boundary_only;
+    po.tracker.motion_gate_radius_m = motion_gate_radius_m;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
       po.tracker.roi_radius_m = roi_radius_m;
       po.tracker.roi_growth_m_per_frame = roi_radius_m * 15.0 / 40.0;

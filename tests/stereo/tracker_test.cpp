@@ -457,6 +457,7 @@ TEST(HandleTracker, PredictionGateRejectsABlobFarFromThePrediction) {
   for (const double chi2 : {HandleTrackerOptions{}.predicted_gate_chi2, 1e12}) {
     HandleTrackerOptions o;
     o.predicted_gate_chi2 = chi2;
+    o.motion_gate_radius_m = 0;  // the prediction gate alone (the motion bound would also reject the look-alike)
     HandleTracker tracker(rig, o);
     int measured_after = 0;
     std::string reason;
@@ -522,6 +523,48 @@ TEST(HandleTracker, CappedPredictionGateRejectsADistractorAfterALongCover) {
         EXPECT_NE(reason.find("consistent with the prediction"), std::string::npos) << reason;
       } else {
         EXPECT_GT(measured_after, 0) << trial << " d " << d << ": without the cap the look-alike should pass (the test would not test the cap)";
+      }
+    }
+  }
+}
+
+// Motion bound (HandleTrackerOptions::motion_gate_radius_m): after a cover the handle is gone and
+// a look-alike bar appears where it was in the image but 0.4–0.6 m farther away (the whole-image
+// search after the cover bounds nothing along the viewing ray). It lies beyond the bound (0.1 m +
+// 30 mm per frame over 7 frames = 0.31 m) and is not taken; without the bound it is. Seeded: the
+// look-alike's depth and the image noise vary.
+TEST(HandleTracker, MotionBoundRejectsALookAlikeFarAlongTheRay) {
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(1313);
+  std::uniform_real_distribution<double> depth(1.4, 1.6);
+  const Eigen::Vector3d ip0(0.05, 0.1, 1.0), tip0(-0.07, 0.1, 1.0);
+  for (int trial = 0; trial < 3; ++trial) {
+    const double z = depth(rng);
+    const Eigen::Vector3d ip = ip0 * z, tip = tip0 * z;  // same image position, z metres away
+    for (const double radius : {HandleTrackerOptions{}.motion_gate_radius_m, 0.0}) {
+      HandleTrackerOptions o;
+      o.motion_gate_radius_m = radius;
+      HandleTracker tracker(rig, o);
+      int measured_after = 0;
+      std::string reason;
+      for (int f = 0; f < 20; ++f) {
+        const bool hidden = f >= 10 && f < 16;
+        const Eigen::Vector3d& a = f < 10 ? ip0 : ip;
+        const Eigen::Vector3d& b = f < 10 ? tip0 : tip;
+        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, 1500 + 41 * trial + f, !hidden);
+        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, a, b, 1600 + 41 * trial + f, !hidden);
+        const HandleTrack t = tracker.Update(l, r);
+        if (f < 10) ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+        if (f >= 16) {
+          measured_after += t.status == "measured";
+          if (t.status != "measured") reason = t.reason;
+        }
+      }
+      if (radius > 0) {
+        EXPECT_EQ(measured_after, 0) << trial << " z " << z;
+        EXPECT_NE(reason.find("motion bound"), std::string::npos) << reason;
+      } else {
+        EXPECT_GT(measured_after, 0) << trial << " z " << z << ": without the bound the look-alike should pass (the test would not test the bound)";
       }
     }
   }

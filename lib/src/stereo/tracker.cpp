@@ -23,6 +23,8 @@ void HandleTrackerOptions::Validate() const {
   if (!(roi_radius_m >= 0 && roi_growth_m_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_radius_m/roi_growth_m_per_frame must be >= 0");
   if (!(roi_growth_px_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_growth_px_per_frame must be >= 0");
   if (!(vertical_bar_max_tilt_rad >= 0 && vertical_bar_max_tilt_rad < 1.5)) throw std::invalid_argument("HandleTrackerOptions.vertical_bar_max_tilt_rad must be in [0, 1.5)");
+  if (!(motion_gate_radius_m >= 0 && motion_gate_speed_m_per_frame >= 0))
+    throw std::invalid_argument("HandleTrackerOptions.motion_gate_radius_m/motion_gate_speed_m_per_frame must be >= 0");
   if (!(max_handle_length_m > 0 && max_handle_width_m > 0)) throw std::invalid_argument("HandleTrackerOptions.max_handle_length_m/_width_m must be > 0");
   if (!(round_below_eigen_ratio >= 1)) throw std::invalid_argument("HandleTrackerOptions.round_below_eigen_ratio must be >= 1");
   if (!(tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.tile_radius_px must be >= 20");
@@ -226,6 +228,7 @@ void HandleTracker::Reset() {
   vel_3d_valid_ = false;
   cov_mp_.setZero();
   centre_offset_.reset();
+  last_centre3d_.reset();
   ip_.reset();
   mp_.reset();
   axis_.reset();
@@ -296,6 +299,10 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   const double colour_dist = loose ? options_.predicted_gate_colour_dist : options_.reacquire_colour_dist;
   const bool check_prediction = options_.predicted_gate && (loose || options_.predicted_gate_all_passes);
   bool inconsistent = false;  // a pair was dropped by the prediction gate
+  bool too_far = false;       // a pair was dropped by the motion bound
+  // Motion bound (HandleTrackerOptions::motion_gate_radius_m): frames since the last measurement = unmeasured_ + 1.
+  const double motion_bound_m = options_.motion_gate_radius_m + options_.motion_gate_speed_m_per_frame * (unmeasured_ + 1);
+  const bool check_motion = options_.motion_gate_radius_m > 0 && initialised_ && last_centre3d_.has_value();
   // Candidate left blobs, each with the region it was segmented in (its background colour and
   // threshold are reused for the right image, so both views are segmented alike).
   struct Cand {
@@ -401,6 +408,13 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
           continue;
         }
       }
+      // Motion bound: the pair's centroid within reach of the last measured one.
+      if (check_motion && X && (*X - *last_centre3d_).norm() > motion_bound_m) {
+        too_far = true;
+        matches.clear();
+        if (k == 0) out.right_blobs = std::move(rb);
+        continue;
+      }
       // Prediction gate: the pair's centroid within χ² of the predicted one (the looser pass must
       // have a prediction to be checked against).
       m.d2 = -1;
@@ -424,6 +438,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   }
   if (!best) {
     out.reason = inconsistent ? "no blob pair consistent with the prediction (Mahalanobis gate)"
+                 : too_far ? "no blob pair within the motion bound of the last measurement"
                  : out.right_blobs.empty() ? "no blob in the right image" : "no left/right blob pair (K_min, epipolar)";
     return std::nullopt;
   }
@@ -808,6 +823,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     cov_mp_ = out.position_covariance;
     centre_offset_.reset();
     if (m->centre3d && out.mp) centre_offset_ = *m->centre3d - *out.mp;
+    last_centre3d_ = m->centre3d;
     out.sigma_m = out.position_covariance.trace() > 0 ? std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.position_covariance).eigenvalues().maxCoeff())
                                                       : options_.measured_sigma_m;
     out.sigma_rad = options_.measured_sigma_rad;

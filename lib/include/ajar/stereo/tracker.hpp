@@ -202,6 +202,28 @@ struct HandleTrackerOptions {
   /// The Mahalanobis check also on the ordinary and colour-gated passes' blob pairs (a wrong blob
   /// far from the prediction is then never taken). false: only the looser pass is checked.
   bool predicted_gate_all_passes = false;
+  /// Motion bound (beyond the paper; a maximum-velocity validation gate): a stereo blob pair whose
+  /// triangulated centroid lies farther than motion_gate_radius_m + motion_gate_speed_m_per_frame ·
+  /// n from the last measured centroid (n = frames since that measurement) is not the handle, in
+  /// every pass. The image-space search region (ARMAR's circle; the whole image after
+  /// full_search_after_frames) bounds the handle's motion across the viewing ray only: a blob
+  /// elsewhere in the scene, or a wrong left/right pairing, can triangulate metres away along it,
+  /// and a track re-acquired on such a blob then follows it. The handle moves with the leaf (and
+  /// the camera with the robot), whose speed is bounded. Development seeds (101, 1, 7, 19, 27, 63,
+  /// 16, 60, 98, 116; camera static): the true M_p moves ≤ 9.6 mm per frame, so 30 mm per frame
+  /// is 3× that; 0.1 m covers the centroid's own jitter (a cut or colour-gated fragment's centroid
+  /// moves by up to half the handle). Metres and metres per frame (the tracker has no clock: at
+  /// 15 Hz 30 mm per frame is 0.45 m/s). Same seeds (3×3 renders, 120 frames), off → on: in-view
+  /// measured M_p errors > 100 mm 36 → 31 (seed 27: a blob 0.8 m off after a cover and the
+  /// wrong track after it are gone; its vision mean error in the fusion study 433 → 74 mm), lost
+  /// frames 50 → 68 (seed 27 stays lost instead of following that blob), M_p median 10.1 → 10.0
+  /// mm, events re-acquired within 2 frames 18 of 20 either way; camera from 0.8 m (seeds 101,
+  /// 1, 7): > 100 mm 11 → 8, lost 11 → 19, 6 of 6 events either way. Tried and dropped (same
+  /// seeds): the bound also on the pair's M_p (> 100 mm 31 → 37: after a wrong measurement it
+  /// rejects the correct ones, seed 19 re-acquired after 3 frames instead of 0) and the
+  /// prediction's velocity clamped to the speed (31 → 36). motion_gate_radius_m = 0: no bound.
+  double motion_gate_radius_m = 0.1;
+  double motion_gate_speed_m_per_frame = 0.03;  ///< see motion_gate_radius_m
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
   /// own ends (the patch straddles the door behind the proud lever: biased disparity).
   bool right_ends_by_patch = false;
@@ -349,6 +371,7 @@ class HandleTracker {
   bool vel_3d_valid_ = false;  // vel_3d_ from two consecutive measurements
   Eigen::Matrix3d cov_mp_ = Eigen::Matrix3d::Zero();  // M_p covariance of the last measurement
   std::optional<Eigen::Vector3d> centre_offset_;  // last measured blob-pair centroid − M_p (camera frame; predicted_gate)
+  std::optional<Eigen::Vector3d> last_centre3d_;  // last measured blob-pair centroid (camera frame; motion_gate_radius_m)
   int unmeasured_ = 0;
   bool vertical_bar_ = false;
   std::vector<double> lengths_m_;
