@@ -570,6 +570,40 @@ TEST(HandleTracker, MotionBoundRejectsALookAlikeFarAlongTheRay) {
   }
 }
 
+// A pair whose ends do not correspond (here the right view's bar is cut short at the tip by
+// 40–50 % of its length: the tip's disparity is 20–25 px too small, ≈ 1–2 m too far at 1 m) is
+// not a measurement: the far end would triangulate more than max_handle_length_m from the pair's
+// centroid. Seeded: the cut and the image noise vary.
+TEST(HandleTracker, PairWithMismatchedEndsIsNotAMeasurement) {
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(2121);
+  std::uniform_real_distribution<double> cut(0.4, 0.5);
+  const Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+  for (int trial = 0; trial < 3; ++trial) {
+    const double c = cut(rng);
+    HandleTrackerOptions o;
+    o.motion_gate_radius_m = 0;  // the centroid also moves ≈ 0.4 m in depth: the motion bound alone would reject it
+    HandleTracker tracker(rig, o);
+    for (int f = 0; f < 7; ++f) {
+      const bool cut_right = f >= 5;
+      const Eigen::Vector3d tip_r = cut_right ? Eigen::Vector3d(tip + c * (ip - tip)) : tip;
+      const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 2200 + 29 * trial + f);
+      const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip_r, 2300 + 29 * trial + f);
+      const HandleTrack t = tracker.Update(l, r);
+      if (!cut_right) {
+        ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+        continue;
+      }
+      if (t.status == "measured") {
+        ASSERT_TRUE(t.far_end);
+        EXPECT_LT((*t.far_end - tip).norm(), 0.1) << trial << " " << f << ": far end " << t.far_end->transpose();
+      } else {
+        EXPECT_NE(t.reason.find("mismatched ends"), std::string::npos) << trial << " " << f << " " << t.reason;
+      }
+    }
+  }
+}
+
 TEST(HandleTracker, VerticalBarMidpointIsTheMiddleOfItsEnds) {
   Rig rig = test::StereoTestRig();
   rig.gravity_in_camera = Eigen::Vector3d(0, 1, 0);

@@ -548,6 +548,16 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     out.reason = "triangulation failed";
     return std::nullopt;
   }
+  // Self-consistency of the pair: both triangulated ends lie on the handle, so within
+  // max_handle_length_m of each other and of the pair's triangulated centroid. Mismatched end
+  // correspondences (another blob's silhouette, a cut end) can put an end metres away along its
+  // ray while the centroids agree.
+  if (m.centre3d && ((*m.ip - *m.centre3d).norm() > options_.max_handle_length_m ||
+                     (m.other && ((*m.other - *m.centre3d).norm() > options_.max_handle_length_m ||
+                                  (*m.other - *m.ip).norm() > options_.max_handle_length_m)))) {
+    out.reason = "blob pair's ends triangulate off the handle (mismatched ends)";
+    return std::nullopt;
+  }
   if (gate && learned_length_m_ && options_.reacquire_gate_max_length_change > 0 &&
       std::abs(m.length_raw_m - *learned_length_m_) > options_.reacquire_gate_max_length_change * *learned_length_m_) {
     out.reason = "colour-gated blob is not the learned length";

@@ -49,6 +49,11 @@ struct HandleTrackerOptions {
   double tile_radius_px = 120.0;
   /// Stereo: a blob pair longer (end to end) or wider (4 σ2) than this at its triangulated depth
   /// is not a handle (door edges, casings, hinges), metres. Levers are 9–14 cm, bar pulls ≤ 42 cm.
+  /// Also the pair's self-consistency: its triangulated ends must lie within max_handle_length_m
+  /// of each other and of the pair's triangulated centroid (mismatched end correspondences put an
+  /// end metres away along its ray while the centroids agree). Development seeds (3×3, 120
+  /// frames, camera from 1.2 m / 0.8 m), without → with this check: M_p errors > 100 mm 31 → 32
+  /// and 8 → 7 (from 0.8 m, seed 1: a measurement 0.8 m off is gone; the track then stays lost).
   double max_handle_length_m = 0.5;
   double max_handle_width_m = 0.1;
   /// A stereo handle whose 3D direction is within this angle of vertical (gravity) is a vertical
