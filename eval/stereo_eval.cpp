@@ -11,6 +11,7 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <limits>
 #include <map>
 #include <numeric>
 #include <opencv2/imgcodecs.hpp>
@@ -349,6 +350,8 @@ int main(int argc, char** argv) {
       }
     }
     std::optional<int> event_end;
+    bool visible_after_event = false;  // the handle was in view (visible > 0.5) since event_end
+    constexpr int kNever = std::numeric_limits<int>::max();  // an event after which the handle was in view but never measured
     bool prev_event = false;
     std::vector<ajar::fusion::TimedPosition> hand;
     std::mt19937 rng(static_cast<unsigned>(seed));
@@ -360,7 +363,11 @@ int main(int argc, char** argv) {
     for (int f = 0; f < frames; ++f) {
       const Truth t = GetTruth(seq[f]);
       const bool event = t.hand || t.covered;
-      if (prev_event && !event) event_end = f;
+      if (prev_event && !event) {
+        if (event_end && visible_after_event) row.reacq.push_back(kNever);  // the previous one was never re-acquired
+        event_end = f;
+        visible_after_event = false;
+      }
       prev_event = event;
       const auto a = Clock::now();
       const ajar::stereo::StereoFrame sf = pipeline.Update(seq[f].left.bgr, seq[f].right->bgr);
@@ -439,10 +446,12 @@ int main(int argc, char** argv) {
       if (tr.status == "measured") ++row.measured;
       else if (tr.status == "predicted") ++row.predicted;
       else ++row.lost;
+      if (event_end && !event && t.has && t.visible > 0.5) visible_after_event = true;
       if (event_end && tr.status == "measured" && t.visible > 0.5) {
         row.reacq.push_back(f - *event_end);
         event_end.reset();
       }
+      if (f == frames - 1 && event_end && visible_after_event) row.reacq.push_back(kNever);
       const bool in_view = t.has && t.visible > 0.5 && !event;
       double e_ours = NAN, e_ours_ext = NAN;
       if (in_view && tr.status == "measured") {
@@ -629,7 +638,7 @@ int main(int argc, char** argv) {
   };
   for (const auto& r : rows) {
     std::string re;
-    for (int x : r.reacq) re += (re.empty() ? "" : ", ") + std::to_string(x);
+    for (int x : r.reacq) re += (re.empty() ? "" : ", ") + (x == std::numeric_limits<int>::max() ? std::string("never") : std::to_string(x));
     mp_by_ss[r.ss].insert(mp_by_ss[r.ss].end(), r.mp_err.begin(), r.mp_err.end());
     reacq_by_ss[r.ss].insert(reacq_by_ss[r.ss].end(), r.reacq.begin(), r.reacq.end());
     md << "| " << r.seed << " | " << r.ss << "×" << r.ss << " | " << r.n << " | " << r.measured << " / " << r.predicted << " / " << r.lost << " | "
@@ -661,6 +670,9 @@ int main(int argc, char** argv) {
     dot_lost += r.dot.lost;
     base_frames += r.csrt.frames;
   }
+  md << "\nRe-acquired after: frames from the end of each occlusion or cover to the first measurement with the handle "
+        "visible (> 50 %); never = the handle was in view again but not measured before the next event or the end of the "
+        "sequence (counted as a miss in the target line).\n";
   md << "\nRows with " << supersample << "×" << supersample << " rays per pixel are the main result (pixel-area "
         "integration, `--supersample " << supersample << "`); ";
   for (const auto& [k, v] : mp_by_ss) md << k << "×" << k << ": M_p median " << F(Median(v), 1) << " mm; ";
