@@ -3,19 +3,42 @@
 
 #include <unistd.h>
 
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <string>
+#include <system_error>
+#include <vector>
 
 #include "ajar/core/rig.hpp"
 
 namespace ajar::test {
 
-/// A fresh empty folder under the system temp dir (unique per process and name).
+namespace detail {
+/// The folders made by TempDir, removed when the test executable exits (set AJAR_KEEP_TEST_DIRS=1
+/// to keep them for a look).
+struct TempDirRegistry {
+  std::vector<std::filesystem::path> dirs;
+  ~TempDirRegistry() {
+    if (std::getenv("AJAR_KEEP_TEST_DIRS")) return;
+    for (const auto& d : dirs) {
+      std::error_code ec;
+      std::filesystem::remove_all(d, ec);
+    }
+  }
+};
+inline TempDirRegistry& TempDirs() {
+  static TempDirRegistry registry;
+  return registry;
+}
+}  // namespace detail
+
+/// A fresh empty folder under the system temp dir (unique per process and name), removed at exit.
 inline std::filesystem::path TempDir(const std::string& name) {
   const auto dir = std::filesystem::temp_directory_path() / ("ajar_test_" + name + "_" + std::to_string(::getpid()));
   std::filesystem::remove_all(dir);
   std::filesystem::create_directories(dir);
+  detail::TempDirs().dirs.push_back(dir);
   return dir;
 }
 
