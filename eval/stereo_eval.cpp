@@ -447,7 +447,12 @@ int main(int argc, char** argv) {
       else if (tr.status == "predicted") ++row.predicted;
       else ++row.lost;
       if (event_end && !event && t.has && t.visible > 0.5) visible_after_event = true;
-      if (event_end && tr.status == "measured" && t.visible > 0.5) {
+      // Re-acquired = measured on the handle: the tracked blob's extent centre (midpoint of its two
+      // ends) inside the truth box grown by 10 px (a measurement on another blob does not count).
+      const Eigen::Vector2d ext_c = tr.other_end_img ? Eigen::Vector2d(0.5 * (tr.ip_img + *tr.other_end_img)) : tr.ip_img;
+      const bool on_handle = t.has && ext_c.x() >= t.box.x - 10 && ext_c.x() <= t.box.x + t.box.w + 10 &&
+                             ext_c.y() >= t.box.y - 10 && ext_c.y() <= t.box.y + t.box.h + 10;
+      if (event_end && tr.status == "measured" && t.visible > 0.5 && on_handle) {
         row.reacq.push_back(f - *event_end);
         event_end.reset();
       }
@@ -670,8 +675,8 @@ int main(int argc, char** argv) {
     dot_lost += r.dot.lost;
     base_frames += r.csrt.frames;
   }
-  md << "\nRe-acquired after: frames from the end of each occlusion or cover to the first measurement with the handle "
-        "visible (> 50 %); never = the handle was in view again but not measured before the next event or the end of the "
+  md << "\nRe-acquired after: frames from the end of each occlusion or cover to the first measurement on the handle "
+        "(the tracked blob's extent centre inside the truth box grown by 10 px) with the handle visible (> 50 %); never = the handle was in view again but not measured before the next event or the end of the "
         "sequence (counted as a miss in the target line).\n";
   md << "\nRows with " << supersample << "×" << supersample << " rays per pixel are the main result (pixel-area "
         "integration, `--supersample " << supersample << "`); ";
