@@ -176,6 +176,8 @@ int main(int argc, char** argv) {
   bool half_contrast_boundary_only = ajar::stereo::PowerImageOptions{}.half_contrast_boundary_only;
   double roi_radius_m = -1;  // < 0: the tracker's default (HandleTrackerOptions::roi_radius_m); 0 = fixed pixel radius
   double motion_gate_radius_m = ajar::stereo::HandleTrackerOptions{}.motion_gate_radius_m;  // 0 = no motion bound
+  double reacquire_colour_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_colour_dist;
+  double reacquire_area_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_area_factor;
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   app.add_option("OUT_DIR", out_str, "Output folder (created)")->required();
@@ -205,6 +207,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--motion-gate-radius-m", motion_gate_radius_m, "HandleTrackerOptions::motion_gate_radius_m, m (0 = no motion bound)")
       ->capture_default_str();
+  app.add_option("--reacquire-colour-dist", reacquire_colour_dist, "HandleTrackerOptions::reacquire_colour_dist, 8-bit levels")
+      ->capture_default_str();
+  app.add_option("--reacquire-area-factor", reacquire_area_factor, "HandleTrackerOptions::reacquire_area_factor")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   const fs::path out = out_str;
   fs::create_directories(out);
@@ -214,7 +220,8 @@ int main(int argc, char** argv) {
   csv << "ss,seed,frame,status,in_view,visible,type,tmp_x,tmp_y,tmp_z,mp_x,mp_y,mp_z,c_xx,c_xy,c_xz,c_yy,c_yz,c_zz,"
          "tip_x,tip_y,tip_z,start_x,start_y,start_z,far_x,far_y,far_z,ip_x,ip_y,ip_z,vbar,frames_unmeasured,reason,"
          "tipimg_u,tipimg_v,ttipimg_u,ttipimg_v,ipimg_u,ipimg_v,tipimg_ru,tipimg_rv,ttipimg_ru,ttipimg_rv,far_radius_m,"
-         "ax_x,ax_y,ax_z,tax_x,tax_y,tax_z,f_xx,f_xy,f_xz,f_yy,f_yz,f_zz,shape_sigma,dist,gated,length_change,gated_axial_sigma,gate_sigma\n";
+         "ax_x,ax_y,ax_z,tax_x,tax_y,tax_z,f_xx,f_xy,f_xz,f_yy,f_yz,f_zz,shape_sigma,dist,gated,length_change,gated_axial_sigma,gate_sigma,"
+         "n_left_blobs,nb_dist_px,nb_area,nb_eigen_ratio,nb_rim_px,nb_accepted,nb_rejected_by\n";
 
   // ---------------------------------------------------------------- tracking
   md << "### Handle tracker (ARMAR power image) vs CSRT, KCF, vpDot2\n\n";
@@ -305,6 +312,8 @@ int main(int argc, char** argv) {
     po.tracker.gated_axial_length_fraction = gated_axial_fraction;
     po.tracker.power.half_contrast_boundary_only = half_contrast_boundary_only;
     po.tracker.motion_gate_radius_m = motion_gate_radius_m;
+    po.tracker.reacquire_colour_dist = reacquire_colour_dist;
+    po.tracker.reacquire_area_factor = reacquire_area_factor;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
       po.tracker.roi_radius_m = roi_radius_m;
       po.tracker.roi_growth_m_per_frame = roi_radius_m * 15.0 / 40.0;
@@ -438,7 +447,21 @@ int main(int argc, char** argv) {
         const Eigen::Matrix3d& FC = tr.far_end_covariance;
         csv << "," << FC(0, 0) << "," << FC(0, 1) << "," << FC(0, 2) << "," << FC(1, 1) << "," << FC(1, 2) << "," << FC(2, 2) << "," << tr.shape_sigma_m << ","
             << (to.mp ? to.mp->norm() : NAN) << "," << tr.colour_gated << "," << tr.length_change_m << "," << tr.gated_axial_sigma_m
-            << "," << tr.gate_sigma_m << "\n";
+            << "," << tr.gate_sigma_m;
+        // The left blob nearest the truth box centre (diagnosis of frames where the handle is in view
+        // but not measured: which rejection range, or none, kept it out).
+        const ajar::stereo::PowerBlob* nb = nullptr;
+        double nb_d = 1e9;
+        if (t.has)
+          for (const auto& b : tr.left_blobs)
+            if ((b.centroid - t.box_centre).norm() < nb_d) {
+              nb_d = (b.centroid - t.box_centre).norm();
+              nb = &b;
+            }
+        csv << "," << tr.left_blobs.size();
+        if (nb) csv << "," << nb_d << "," << nb->area_px << "," << nb->eigen_ratio << "," << nb->rim_px << "," << nb->accepted << "," << nb->rejected_by;
+        else csv << ",,,,,,";
+        csv << "\n";
       }
       row.dist_min = std::min(row.dist_min, t.mp.norm());
       row.dist_max = std::max(row.dist_max, t.mp.norm());

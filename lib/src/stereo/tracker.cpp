@@ -315,14 +315,20 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   const size_t first_blob = out.left_blobs.size();
   // Once the handle's appearance is learned, a candidate must resemble it in area and mean colour
   // (a door edge or the escutcheon must not take over after an occlusion).
+  int unlike_area = 0, unlike_colour = 0;  // blobs within the ranges but unlike the learned appearance
   auto plausible = [&](const PowerBlob& b) {
     if (!b.accepted) return false;
     if (initialised_ && learned_area_px_ > 0 && area_factor > 0) {
       const double r = std::max(b.area_px, learned_area_px_) / std::max(1.0, std::min(b.area_px, learned_area_px_));
-      if (r > area_factor) return false;
+      if (r > area_factor) {
+        ++unlike_area;
+        return false;
+      }
     }
-    if (initialised_ && learned_colour_ && colour_dist > 0 && (b.mean_bgr - *learned_colour_).norm() > colour_dist)
+    if (initialised_ && learned_colour_ && colour_dist > 0 && (b.mean_bgr - *learned_colour_).norm() > colour_dist) {
+      ++unlike_colour;
       return false;
+    }
     return true;
   };
   auto search = [&](const SearchRegion& r) {
@@ -358,7 +364,11 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     return (b.centroid - region.centre_px).norm();
   };
   if (cands.empty()) {
-    out.reason = out.left_blobs.empty() ? "no bright region (covered or occluded)" : "no blob passes the rejection ranges";
+    out.reason = out.left_blobs.empty()                ? "no bright region (covered or occluded)"
+                 : unlike_area + unlike_colour == 0 ? "no blob passes the rejection ranges"
+                                                    : "no blob within the rejection ranges has the learned appearance (" +
+                                                          std::to_string(unlike_area) + " by area, " + std::to_string(unlike_colour) +
+                                                          " by colour)";
     return std::nullopt;
   }
   std::stable_sort(cands.begin(), cands.end(), [&](const Cand& a, const Cand& b) { return cost(a) < cost(b); });
