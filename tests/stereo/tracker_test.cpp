@@ -443,6 +443,35 @@ TEST(HandleTracker, ReacquiresABarCutByTheImageBorderNearThePrediction) {
   }
 }
 
+// Tracks a bar (ends a0, b0) for `shown` frames, covers both cameras for `hidden` frames, then
+// shows a look-alike (ends a1, b1) for `after` frames. Every frame before the cover must be
+// measured; returns how many frames after the cover were measured and the last reason of one
+// that was not. Seeded image noise (left_seed + frame, right_seed + frame).
+struct AfterCover {
+  int measured = 0;
+  std::string reason;
+};
+AfterCover TrackCoverAndSwap(const Rig& rig, const HandleTrackerOptions& o, const Eigen::Vector3d& a0, const Eigen::Vector3d& b0,
+                             const Eigen::Vector3d& a1, const Eigen::Vector3d& b1, int shown, int hidden, int after,
+                             unsigned left_seed, unsigned right_seed) {
+  HandleTracker tracker(rig, o);
+  AfterCover res;
+  for (int f = 0; f < shown + hidden + after; ++f) {
+    const bool before = f < shown, covered = !before && f < shown + hidden;
+    const Eigen::Vector3d& a = before ? a0 : a1;
+    const Eigen::Vector3d& b = before ? b0 : b1;
+    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, left_seed + f, !covered);
+    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, a, b, right_seed + f, !covered);
+    const HandleTrack t = tracker.Update(l, r);
+    if (before) EXPECT_EQ(t.status, "measured") << f << " " << t.reason;
+    if (f >= shown + hidden) {
+      res.measured += t.status == "measured";
+      if (t.status != "measured") res.reason = t.reason;
+    }
+  }
+  return res;
+}
+
 // The same cover, but afterwards only a look-alike bar cut by the top image border is in view,
 // about 0.9 m from the predicted handle: the prediction gate rejects it (with an unbounded χ² it
 // would be taken).
@@ -458,22 +487,12 @@ TEST(HandleTracker, PredictionGateRejectsABlobFarFromThePrediction) {
     HandleTrackerOptions o;
     o.predicted_gate_chi2 = chi2;
     o.motion_gate_radius_m = 0;  // the prediction gate alone (the motion bound would also reject the look-alike)
-    HandleTracker tracker(rig, o);
-    int measured_after = 0;
-    std::string reason;
-    for (int f = 0; f < 20; ++f) {
-      const bool hidden = f >= 10 && f < 16;
-      Eigen::Vector3d ip, tip;
-      bar_at(f < 10 ? 468.0 : 1.5, ip, tip);  // after the cover: the distractor at the top border
-      const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 900 + f, !hidden);
-      const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 950 + f, !hidden);
-      const HandleTrack t = tracker.Update(l, r);
-      if (f < 10) ASSERT_EQ(t.status, "measured") << f << " " << t.reason;
-      if (f >= 16) {
-        measured_after += t.status == "measured";
-        if (t.status != "measured") reason = t.reason;
-      }
-    }
+    Eigen::Vector3d ip0, tip0, ip1, tip1;
+    bar_at(468.0, ip0, tip0);
+    bar_at(1.5, ip1, tip1);  // after the cover: the distractor at the top border
+    const AfterCover r = TrackCoverAndSwap(rig, o, ip0, tip0, ip1, tip1, 10, 6, 4, 900, 950);
+    const int measured_after = r.measured;
+    const std::string& reason = r.reason;
     if (chi2 < 1e6) {
       EXPECT_EQ(measured_after, 0);
       EXPECT_NE(reason.find("consistent with the prediction"), std::string::npos) << reason;
@@ -502,22 +521,12 @@ TEST(HandleTracker, CappedPredictionGateRejectsADistractorAfterALongCover) {
     for (const double cap : {HandleTrackerOptions{}.predicted_gate_max_sigma_m, 0.0}) {
       HandleTrackerOptions o;
       o.predicted_gate_max_sigma_m = cap;
-      HandleTracker tracker(rig, o);
-      int measured_after = 0;
-      std::string reason;
-      for (int f = 0; f < 40; ++f) {
-        const bool hidden = f >= 10 && f < 35;
-        Eigen::Vector3d ip, tip;
-        bar_at(f < 10 ? row_handle : row_distractor, ip, tip);
-        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 1100 + 53 * trial + f, !hidden);
-        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 1200 + 53 * trial + f, !hidden);
-        const HandleTrack t = tracker.Update(l, r);
-        if (f < 10) ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
-        if (f >= 35) {
-          measured_after += t.status == "measured";
-          if (t.status != "measured") reason = t.reason;
-        }
-      }
+      Eigen::Vector3d ip0, tip0, ip1, tip1;
+      bar_at(row_handle, ip0, tip0);
+      bar_at(row_distractor, ip1, tip1);
+      const AfterCover r = TrackCoverAndSwap(rig, o, ip0, tip0, ip1, tip1, 10, 25, 5, 1100 + 53 * trial, 1200 + 53 * trial);
+      const int measured_after = r.measured;
+      const std::string& reason = r.reason;
       if (cap > 0) {
         EXPECT_EQ(measured_after, 0) << trial << " d " << d;
         EXPECT_NE(reason.find("consistent with the prediction"), std::string::npos) << reason;
@@ -544,22 +553,9 @@ TEST(HandleTracker, MotionBoundRejectsALookAlikeFarAlongTheRay) {
     for (const double radius : {HandleTrackerOptions{}.motion_gate_radius_m, 0.0}) {
       HandleTrackerOptions o;
       o.motion_gate_radius_m = radius;
-      HandleTracker tracker(rig, o);
-      int measured_after = 0;
-      std::string reason;
-      for (int f = 0; f < 20; ++f) {
-        const bool hidden = f >= 10 && f < 16;
-        const Eigen::Vector3d& a = f < 10 ? ip0 : ip;
-        const Eigen::Vector3d& b = f < 10 ? tip0 : tip;
-        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, 1500 + 41 * trial + f, !hidden);
-        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, a, b, 1600 + 41 * trial + f, !hidden);
-        const HandleTrack t = tracker.Update(l, r);
-        if (f < 10) ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
-        if (f >= 16) {
-          measured_after += t.status == "measured";
-          if (t.status != "measured") reason = t.reason;
-        }
-      }
+      const AfterCover r = TrackCoverAndSwap(rig, o, ip0, tip0, ip, tip, 10, 6, 4, 1500 + 41 * trial, 1600 + 41 * trial);
+      const int measured_after = r.measured;
+      const std::string& reason = r.reason;
       if (radius > 0) {
         EXPECT_EQ(measured_after, 0) << trial << " z " << z;
         EXPECT_NE(reason.find("motion bound"), std::string::npos) << reason;
