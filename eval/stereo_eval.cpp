@@ -221,7 +221,8 @@ int main(int argc, char** argv) {
          "tip_x,tip_y,tip_z,start_x,start_y,start_z,far_x,far_y,far_z,ip_x,ip_y,ip_z,vbar,frames_unmeasured,reason,"
          "tipimg_u,tipimg_v,ttipimg_u,ttipimg_v,ipimg_u,ipimg_v,tipimg_ru,tipimg_rv,ttipimg_ru,ttipimg_rv,far_radius_m,"
          "ax_x,ax_y,ax_z,tax_x,tax_y,tax_z,f_xx,f_xy,f_xz,f_yy,f_yz,f_zz,shape_sigma,dist,gated,length_change,gated_axial_sigma,gate_sigma,"
-         "n_left_blobs,nb_dist_px,nb_area,nb_eigen_ratio,nb_rim_px,nb_accepted,nb_rejected_by\n";
+         "n_left_blobs,nb_dist_px,nb_area,nb_eigen_ratio,nb_rim_px,nb_accepted,nb_rejected_by,"
+         "n_right_blobs,rb_dist_px,rb_area,rb_eigen_ratio,rb_accepted,rb_rejected_by,rb_dy_px,rb_area_ratio\n";
 
   // ---------------------------------------------------------------- tracking
   md << "### Handle tracker (ARMAR power image) vs CSRT, KCF, vpDot2\n\n";
@@ -461,6 +462,26 @@ int main(int argc, char** argv) {
         csv << "," << tr.left_blobs.size();
         if (nb) csv << "," << nb_d << "," << nb->area_px << "," << nb->eigen_ratio << "," << nb->rim_px << "," << nb->accepted << "," << nb->rejected_by;
         else csv << ",,,,,,";
+        // The right blob nearest the truth M_p projected into the right image (left/right pairing):
+        // its row offset from the left one and the pair's area ratio.
+        const ajar::stereo::PowerBlob* rb = nullptr;
+        double rb_d = 1e9;
+        std::optional<Eigen::Vector2d> tmp_r;
+        if (t.has) tmp_r = srig.rig.right->Project(*srig.rig.right_from_left * t.mp);
+        if (tmp_r)
+          for (const auto& b : tr.right_blobs)
+            if ((b.centroid - *tmp_r).norm() < rb_d) {
+              rb_d = (b.centroid - *tmp_r).norm();
+              rb = &b;
+            }
+        csv << "," << tr.right_blobs.size();
+        if (rb) {
+          csv << "," << rb_d << "," << rb->area_px << "," << rb->eigen_ratio << "," << rb->accepted << "," << rb->rejected_by << ",";
+          if (nb) csv << rb->centroid.y() - nb->centroid.y() << "," << std::max(rb->area_px, nb->area_px) / std::max(1.0, std::min(rb->area_px, nb->area_px));
+          else csv << ",";
+        } else {
+          csv << ",,,,,,,";
+        }
         csv << "\n";
       }
       row.dist_min = std::min(row.dist_min, t.mp.norm());
