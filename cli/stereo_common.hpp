@@ -70,7 +70,8 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   BatchArgs batch;
   batch.inputs = {a.frames_dir};
   batch.out = a.out;
-  return RunBatch(batch, flags, "stereo pairs", [&](const InputItem& item) {
+  int n_measured = 0, n_predicted = 0, n_lost = 0, longest_gap = 0;
+  const int code = RunBatch(batch, flags, "stereo pairs", [&](const InputItem& item) {
     FrameResult r;
     const cv::Mat left = LoadImageBgr(item.image);
     if (!item.right) throw std::runtime_error(item.image.string() + ": no right image (" + item.stem + "_right.*)");
@@ -78,6 +79,8 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     r.width = left.cols;
     r.height = left.rows;
     const stereo::StereoFrame f = pipeline.Update(left, right);
+    (f.track.status == "measured" ? n_measured : f.track.status == "predicted" ? n_predicted : n_lost)++;
+    longest_gap = std::max(longest_gap, f.track.frames_unmeasured);
     r.objects = std::vector<ObjectResult>{stereo::ToObjectResult(f)};
     if (auto d = stereo::ToDoorResult(f)) r.door = *d;
     if (f.axis_step && !f.axis_step->ok) r.extra["axis_reason"] = f.axis_step->reason;
@@ -85,6 +88,10 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
       cv::imwrite((std::filesystem::path(a.draw) / (item.stem + ".png")).string(), stereo::DrawStereoFrame(left, rig.left, f));
     return r;
   });
+  if (!flags.quiet)
+    std::cerr << "handle: " << n_measured << " measured, " << n_predicted << " predicted, " << n_lost
+              << " lost; longest run without a measurement " << longest_gap << " frames\n";
+  return code;
 }
 
 /// Registers the options shared by track and axis.

@@ -93,6 +93,15 @@ TEST(StereoCli, TrackStatusesFollowVisibilityAndMpIsNearTheTruth) {
     if (covered_end > 0 && static_cast<int>(f) >= covered_end && reacquired_after < 0 && status == "measured")
       reacquired_after = static_cast<int>(f) - covered_end;
   }
+  // The summary on stderr counts the statuses of the written lines.
+  int n[3] = {0, 0, 0};
+  for (const json& l : lines) {
+    const std::string st = l["objects"][0]["status"];
+    ++n[st == "measured" ? 0 : st == "predicted" ? 1 : 2];
+  }
+  const std::string summary = "handle: " + std::to_string(n[0]) + " measured, " + std::to_string(n[1]) + " predicted, " +
+                              std::to_string(n[2]) + " lost";
+  EXPECT_NE(r.err.find(summary), std::string::npos) << summary << " in: " << r.err;
   // Fully visible, no event: measured (at least 90 % of those frames).
   EXPECT_GE(in_view_measured, static_cast<int>(std::ceil(0.9 * in_view))) << in_view_measured << " of " << in_view;
   // Re-acquired within 2 frames after the cameras are uncovered.
