@@ -409,32 +409,26 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     if (!matches.empty()) {
       // Metric size of the pair (depth of the centroids): a handle, not a door edge or a casing.
       const auto X = TriangulateStereo(rig_, b.centroid, rb[matches.front().right].centroid);
+      bool drop = false;  // the pair is not the handle: try the next candidate
       if (X && X->z() > 0) {
         const double px_to_m = X->z() / rig_.left.fx;
         const double length_m = (b.end_plus - b.end_minus).norm() * px_to_m, width_m = 4.0 * b.sigma2_px * px_to_m;
-        if (length_m > options_.max_handle_length_m || width_m > options_.max_handle_width_m) {
-          matches.clear();
-          if (k == 0) out.right_blobs = std::move(rb);
-          continue;
-        }
+        drop = length_m > options_.max_handle_length_m || width_m > options_.max_handle_width_m;
       }
       // Motion bound: the pair's centroid within reach of the last measured one.
-      if (check_motion && X && (*X - *last_centre3d_).norm() > motion_bound_m) {
-        too_far = true;
-        matches.clear();
-        if (k == 0) out.right_blobs = std::move(rb);
-        continue;
+      if (!drop && check_motion && X && (*X - *last_centre3d_).norm() > motion_bound_m) drop = too_far = true;
+      if (!drop) {
+        // Prediction gate: the pair's centroid within χ² of the predicted one (the looser pass
+        // must have a prediction to be checked against).
+        m.d2 = -1;
+        m.centre3d.reset();
+        if (X) {
+          m.centre3d = *X;
+          if (const auto d2 = PredictionD2(*X)) m.d2 = *d2;
+        }
+        if (check_prediction && (m.d2 < 0 ? loose : m.d2 > options_.predicted_gate_chi2)) drop = inconsistent = true;
       }
-      // Prediction gate: the pair's centroid within χ² of the predicted one (the looser pass must
-      // have a prediction to be checked against).
-      m.d2 = -1;
-      m.centre3d.reset();
-      if (X) {
-        m.centre3d = *X;
-        if (const auto d2 = PredictionD2(*X)) m.d2 = *d2;
-      }
-      if (check_prediction && (m.d2 < 0 ? loose : m.d2 > options_.predicted_gate_chi2)) {
-        inconsistent = true;
+      if (drop) {
         matches.clear();
         if (k == 0) out.right_blobs = std::move(rb);
         continue;
