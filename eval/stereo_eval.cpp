@@ -451,29 +451,22 @@ int main(int argc, char** argv) {
             << "," << tr.gate_sigma_m;
         // The left blob nearest the truth box centre (diagnosis of frames where the handle is in view
         // but not measured: which rejection range, or none, kept it out).
-        const ajar::stereo::PowerBlob* nb = nullptr;
-        double nb_d = 1e9;
-        if (t.has)
-          for (const auto& b : tr.left_blobs)
-            if ((b.centroid - t.box_centre).norm() < nb_d) {
-              nb_d = (b.centroid - t.box_centre).norm();
-              nb = &b;
-            }
+        // The blob of `blobs` nearest `p` and its distance (nullptr when there is none).
+        auto nearest = [](const std::vector<ajar::stereo::PowerBlob>& blobs, const std::optional<Eigen::Vector2d>& p) {
+          std::pair<const ajar::stereo::PowerBlob*, double> best{nullptr, 1e9};
+          if (p)
+            for (const auto& b : blobs)
+              if (const double dist = (b.centroid - *p).norm(); dist < best.second) best = {&b, dist};
+          return best;
+        };
+        const auto [nb, nb_d] = nearest(tr.left_blobs, t.has ? std::optional<Eigen::Vector2d>(t.box_centre) : std::nullopt);
         csv << "," << tr.left_blobs.size();
         if (nb) csv << "," << nb_d << "," << nb->area_px << "," << nb->eigen_ratio << "," << nb->rim_px << "," << nb->accepted << "," << nb->rejected_by;
         else csv << ",,,,,,";
         // The right blob nearest the truth M_p projected into the right image (left/right pairing):
         // its row offset from the left one and the pair's area ratio.
-        const ajar::stereo::PowerBlob* rb = nullptr;
-        double rb_d = 1e9;
-        std::optional<Eigen::Vector2d> tmp_r;
-        if (t.has) tmp_r = srig.rig.right->Project(*srig.rig.right_from_left * t.mp);
-        if (tmp_r)
-          for (const auto& b : tr.right_blobs)
-            if ((b.centroid - *tmp_r).norm() < rb_d) {
-              rb_d = (b.centroid - *tmp_r).norm();
-              rb = &b;
-            }
+        const auto [rb, rb_d] =
+            nearest(tr.right_blobs, t.has ? srig.rig.right->Project(*srig.rig.right_from_left * t.mp) : std::nullopt);
         csv << "," << tr.right_blobs.size();
         if (rb) {
           csv << "," << rb_d << "," << rb->area_px << "," << rb->eigen_ratio << "," << rb->accepted << "," << rb->rejected_by << ",";
