@@ -24,6 +24,7 @@ struct StereoArgs {
   bool prediction_gate = stereo::HandleTrackerOptions{}.predicted_gate;  // HandleTrackerOptions::predicted_gate
   double motion_bound_m = stereo::HandleTrackerOptions{}.motion_gate_radius_m;             // HandleTrackerOptions::motion_gate_radius_m
   double motion_speed_m = stereo::HandleTrackerOptions{}.motion_gate_speed_m_per_frame;    // ... ::motion_gate_speed_m_per_frame
+  bool hinge_prediction = stereo::HandleTrackerOptions{}.hinge_prediction;                 // HandleTrackerOptions::hinge_prediction
 };
 
 /// Parses "x,y,w,h" (pixels) or "auto" (std::nullopt); throws std::invalid_argument otherwise.
@@ -55,6 +56,7 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   o.tracker.predicted_gate = a.prediction_gate;
   o.tracker.motion_gate_radius_m = a.motion_bound_m;
   o.tracker.motion_gate_speed_m_per_frame = a.motion_speed_m;
+  o.tracker.hinge_prediction = a.hinge_prediction;
   // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round.
   if (a.handle == "knob") {
     o.tracker.ranges.min_eigen_ratio = 1.0;
@@ -116,6 +118,10 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "Fastest handle motion relative to the camera for --motion-bound, metres per frame")
       ->capture_default_str()
       ->check(CLI::NonNegativeNumber);
+  sub.add_option("--hinge-prediction", a.hinge_prediction,
+                 "Predict an unmeasured handle by turning it about the door axis at the fitted angular rate (else "
+                 "the damped linear velocity): true | false")
+      ->capture_default_str();
   sub.add_option("--handle", a.handle,
                  "Handle kind for the blob rejection ranges: lever (and bar pulls; elongated, sigma1/sigma2 >= 1.5), "
                  "knob (round-ish with its rosette, <= 3) or any")

@@ -178,6 +178,7 @@ int main(int argc, char** argv) {
   double motion_gate_radius_m = ajar::stereo::HandleTrackerOptions{}.motion_gate_radius_m;  // 0 = no motion bound
   double reacquire_colour_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_colour_dist;
   double reacquire_area_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_area_factor;
+  bool hinge_prediction = ajar::stereo::HandleTrackerOptions{}.hinge_prediction;
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   app.add_option("OUT_DIR", out_str, "Output folder (created)")->required();
@@ -210,6 +211,8 @@ int main(int argc, char** argv) {
   app.add_option("--reacquire-colour-dist", reacquire_colour_dist, "HandleTrackerOptions::reacquire_colour_dist, 8-bit levels")
       ->capture_default_str();
   app.add_option("--reacquire-area-factor", reacquire_area_factor, "HandleTrackerOptions::reacquire_area_factor")
+      ->capture_default_str();
+  app.add_option("--hinge-prediction", hinge_prediction, "HandleTrackerOptions::hinge_prediction (true | false)")
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   const fs::path out = out_str;
@@ -244,6 +247,7 @@ int main(int argc, char** argv) {
     std::vector<double> ip_err, centre_err, mp_err, ms_roi, ms_all, tip_err;
     std::vector<double> extent_err;  // blob extent centre (midpoint of the ends) vs the truth box centre, px
     std::vector<double> mp_err_near;          // in-view measured frames with the handle ≤ 1.2 m from the camera
+    std::vector<double> mp_err_hidden;        // predicted frames while a hand or a cover hides the handle, mm
     std::vector<Eigen::Vector3d> mp_ray_lat;  // (along the viewing ray, lateral horizontal, lateral vertical) error, mm
     double dist_min = 1e9, dist_max = 0;      // camera–M_p distance over the frames, m
     std::string type;                         // handle type (scene truth)
@@ -315,6 +319,7 @@ int main(int argc, char** argv) {
     po.tracker.motion_gate_radius_m = motion_gate_radius_m;
     po.tracker.reacquire_colour_dist = reacquire_colour_dist;
     po.tracker.reacquire_area_factor = reacquire_area_factor;
+    po.tracker.hinge_prediction = hinge_prediction;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
       po.tracker.roi_radius_m = roi_radius_m;
       po.tracker.roi_growth_m_per_frame = roi_radius_m * 15.0 / 40.0;
@@ -495,6 +500,7 @@ int main(int argc, char** argv) {
       }
       if (f == frames - 1 && event_end && visible_after_event) row.reacq.push_back(kNever);
       const bool in_view = t.has && t.visible > 0.5 && !event;
+      if (event && tr.status == "predicted" && tr.mp && t.mp.norm() > 0) row.mp_err_hidden.push_back(1000 * (*tr.mp - t.mp).norm());
       double e_ours = NAN, e_ours_ext = NAN;
       if (in_view && tr.status == "measured") {
         row.ip_err.push_back((tr.ip_img - t.ip_img).norm());
@@ -763,6 +769,22 @@ int main(int argc, char** argv) {
   }
   md << "\nAll main rows: median " << F(Median(all_mp), 1) << " mm over " << all_mp.size() << " frames; ≤ 1.2 m: "
      << F(Median(near_by_ss[supersample]), 1) << " mm over " << near_by_ss[supersample].size() << " frames.\n";
+  {
+    // The prediction through the events (HandleTrackerOptions::hinge_prediction): its error where
+    // nothing can be measured, per seed of the main rows.
+    std::vector<double> hid;
+    std::string per_seed;
+    for (const auto& r : rows) {
+      if (r.ss != supersample) continue;
+      hid.insert(hid.end(), r.mp_err_hidden.begin(), r.mp_err_hidden.end());
+      per_seed += (per_seed.empty() ? "" : ", ") + std::to_string(r.seed) + ": " + F(Median(r.mp_err_hidden), 1) + " / " +
+                  F(P90(r.mp_err_hidden), 1) + " (" + std::to_string(r.mp_err_hidden.size()) + ")";
+    }
+    md << "\nPredicted M_p while a hand or the cover hides the handle (`predicted` frames during the events; hinge "
+          "prediction " << (hinge_prediction ? "on" : "off") << ", HandleTrackerOptions::hinge_prediction): median "
+       << F(Median(hid), 1) << " mm, p90 " << F(P90(hid), 1) << " mm over " << hid.size()
+       << " frames; per seed median / p90 (frames): " << per_seed << ".\n";
+  }
   md << "\nSide by side (all sequences; 2D centre error = tracked centre vs the truth box centre on in-view frames "
         "without an event; ajar: the chosen blob's power-weighted centroid, or the centre of its extent (midpoint of its two "
         "ends along the main axis: the same kind of point as a box centre), from a stereo pair). Each tracker's own median is over the frames "

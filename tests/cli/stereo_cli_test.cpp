@@ -146,6 +146,9 @@ TEST(StereoCli, TrackBadInputsFailWithClearMessages) {
   const auto g = ajar::test::RunCli("track " + Sequence().string() + "/frames --prediction-gate maybe");
   EXPECT_NE(g.code, 0);
   EXPECT_NE(g.err.find("Could not convert"), std::string::npos) << g.err;  // the option exists, the value is bad
+  const auto hp = ajar::test::RunCli("track " + Sequence().string() + "/frames --hinge-prediction sometimes");
+  EXPECT_NE(hp.code, 0);
+  EXPECT_NE(hp.err.find("Could not convert"), std::string::npos) << hp.err;
   const auto mb = ajar::test::RunCli("track " + Sequence().string() + "/frames --motion-bound -1");
   EXPECT_NE(mb.code, 0);
   EXPECT_NE(mb.err.find("--motion-bound"), std::string::npos) << mb.err;

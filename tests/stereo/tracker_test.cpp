@@ -791,6 +791,77 @@ TEST(HandleTracker, PredictionsContinueFromTheRefinedMidpoint) {
   EXPECT_GT(p2.mp->norm(), 0.5);
 }
 
+// A bar on a leaf turning about a vertical hinge at a constant rate, measured for 8 frames, then
+// hidden for 8 (a cover): with the hinge axis known, the prediction turns with the leaf.
+struct SwingRun {
+  double worst_predicted_error_m = 0;  // largest |predicted M_p − true M_p| over the hidden frames
+  int reacquired_after = -1;           // frames after the cover until the next measurement
+};
+
+SwingRun RunSwing(bool hinge_model, double rate_rad_per_frame, double hinge_x_m, unsigned seed, bool drawer = false) {
+  const Rig rig = test::StereoTestRig();
+  HandleTrackerOptions o;
+  o.hinge_prediction = hinge_model;
+  HandleTracker tracker(rig, o);
+  // Leaf plane z = 1.1 m when closed; hinge on the left at x = hinge_x_m; the lever lies 6 cm in
+  // front of the leaf (toward the camera), its latch-side end (I_p) at x = 0.05, its tip toward the hinge.
+  // A drawer is given an axis behind it: its pull toward the camera is radial to that axis.
+  const Eigen::Vector3d hinge = drawer ? Eigen::Vector3d(0.01, 0.0, 1.6) : Eigen::Vector3d(hinge_x_m, 0.0, 1.1), up(0, -1, 0);
+  const Eigen::Vector3d ip0(0.05, 0.1, 1.04), tip0(-0.07, 0.1, 1.04);
+  tracker.SetHingeAxis(Line3d{hinge, up});
+  SwingRun run;
+  for (int f = 0; f < 24; ++f) {
+    Eigen::Vector3d ip, tip;
+    if (drawer) {  // a drawer pulled straight toward the camera: no rotation about the axis
+      const Eigen::Vector3d d(0, 0, -0.012 * f);
+      ip = ip0 + d, tip = tip0 + d;
+    } else {
+      // Opening toward the camera: the latch side comes closer (rotation about up by −angle).
+      const Eigen::AngleAxisd R(-rate_rad_per_frame * f, up);
+      ip = hinge + R * (ip0 - hinge), tip = hinge + R * (tip0 - hinge);
+    }
+    const bool hidden = f >= 8 && f < 16;
+    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, seed + f, !hidden);
+    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, seed + 100 + f, !hidden);
+    const HandleTrack t = tracker.Update(l, r);
+    if (f < 8) EXPECT_EQ(t.status, "measured") << f << " " << t.reason;
+    if (hidden) {
+      EXPECT_EQ(t.status, "predicted") << f;
+      if (t.mp) run.worst_predicted_error_m = std::max(run.worst_predicted_error_m, (*t.mp - 0.5 * (ip + tip)).norm());
+    }
+    if (f >= 16 && run.reacquired_after < 0 && t.status == "measured") run.reacquired_after = f - 16;
+  }
+  return run;
+}
+
+TEST(HandleTracker, HingePredictionTurnsWithTheLeafThroughACover) {
+  std::mt19937 rng(4242);
+  for (int trial = 0; trial < 3; ++trial) {
+    const double rate = std::uniform_real_distribution<double>(0.012, 0.022)(rng);
+    const double hinge_x = std::uniform_real_distribution<double>(-0.75, -0.6)(rng);
+    const SwingRun with = RunSwing(true, rate, hinge_x, 300 + 10 * trial);
+    const SwingRun without = RunSwing(false, rate, hinge_x, 300 + 10 * trial);
+    // The leaf turns 8 × rate (0.1–0.18 rad) at ~0.7 m while hidden: ~7–12 cm of handle motion.
+    EXPECT_LT(with.worst_predicted_error_m, 0.02) << trial << " rate " << rate;
+    EXPECT_GT(without.worst_predicted_error_m, 0.05) << trial << " rate " << rate;
+    EXPECT_EQ(with.reacquired_after, 0) << trial;
+  }
+}
+
+TEST(HandleTracker, HingePredictionFallsBackToTheVelocityOffTheAxis) {
+  // A drawer: its distance from the given axis changes (by 8.4 cm over the window), so the hinge
+  // model must not apply and the prediction is the linear one, exactly as with the model off.
+  const SwingRun with = RunSwing(true, 0.0, 0.0, 500, true);
+  const SwingRun without = RunSwing(false, 0.0, 0.0, 500, true);
+  EXPECT_DOUBLE_EQ(with.worst_predicted_error_m, without.worst_predicted_error_m);
+  EXPECT_GT(with.worst_predicted_error_m, 0.0);
+  EXPECT_THROW(HandleTracker(test::StereoTestRig()).SetHingeAxis(Line3d{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()}),
+               std::invalid_argument);
+  HandleTrackerOptions bad;
+  bad.hinge_rate_window_frames = 1;
+  EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad), std::invalid_argument);
+}
+
 TEST(HandleTracker, MonoModeGives2dOnly) {
   Rig mono;
   HandleTracker tracker(mono);

@@ -82,6 +82,7 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
     out.axis_step = std::move(a);
   }
   out.hinge_side = hinge_side_;
+  if (axis_) tracker_.SetHingeAxis(*axis_);  // the hinge motion model of the tracker's prediction
   if (axis_ && out.track.ip) {
     Line3d ax = *axis_;
     ax.point += (*out.track.ip - ax.point).dot(ax.direction) * ax.direction;  // at handle height

@@ -31,6 +31,14 @@ void HandleTrackerOptions::Validate() const {
   if (full_search_after_frames < 0) throw std::invalid_argument("HandleTrackerOptions.full_search_after_frames must be >= 0");
   if (lost_after_frames < 1) throw std::invalid_argument("HandleTrackerOptions.lost_after_frames must be >= 1");
   if (!(velocity_damping >= 0 && velocity_damping <= 1)) throw std::invalid_argument("HandleTrackerOptions.velocity_damping must be in [0, 1]");
+  if (hinge_rate_window_frames < 2) throw std::invalid_argument("HandleTrackerOptions.hinge_rate_window_frames must be >= 2");
+  if (hinge_min_measurements < 2) throw std::invalid_argument("HandleTrackerOptions.hinge_min_measurements must be >= 2");
+  if (!(hinge_max_fit_residual_m > 0 && std::isfinite(hinge_max_fit_residual_m)))
+    throw std::invalid_argument("HandleTrackerOptions.hinge_max_fit_residual_m must be > 0");
+  if (!(hinge_max_radius_change_m > 0 && std::isfinite(hinge_max_radius_change_m)))
+    throw std::invalid_argument("HandleTrackerOptions.hinge_max_radius_change_m must be > 0");
+  if (!(hinge_max_rate_rad_per_frame > 0 && std::isfinite(hinge_max_rate_rad_per_frame)))
+    throw std::invalid_argument("HandleTrackerOptions.hinge_max_rate_rad_per_frame must be > 0");
   if (!(gamma_r_img.norm() > 0)) throw std::invalid_argument("HandleTrackerOptions.gamma_r_img must be non-zero");
   if (midpoint_offset_m && !(*midpoint_offset_m >= 0)) throw std::invalid_argument("HandleTrackerOptions.midpoint_offset_m must be >= 0");
   if (learn_frames < 1) throw std::invalid_argument("HandleTrackerOptions.learn_frames must be >= 1");
@@ -233,6 +241,10 @@ void HandleTracker::Reset() {
   mp_.reset();
   axis_.reset();
   unmeasured_ = 0;
+  hinge_axis_.reset();
+  frame_ = 0;
+  measured_mps_.clear();
+  last_.reset();
   lengths_m_.clear();
   raw_lengths_m_.clear();
   radii_m_.clear();
@@ -253,6 +265,64 @@ void HandleTracker::SetGammaR(const Eigen::Vector2d& gamma_r_img) {
 }
 
 std::optional<double> HandleTracker::midpoint_offset_m() const { return learned_offset_m_; }
+
+void HandleTracker::SetHingeAxis(const Line3d& axis) {
+  if (!axis.point.allFinite() || !axis.direction.allFinite() || !(axis.direction.norm() > 1e-9))
+    throw std::invalid_argument("HandleTracker::SetHingeAxis: the axis needs a finite point and a non-zero direction");
+  hinge_axis_ = Line3d{axis.point, axis.direction.normalized()};
+}
+
+std::optional<Eigen::Isometry3d> HandleTracker::HingeMotion(int frames_ahead) const {
+  if (!options_.hinge_prediction || !hinge_axis_ || !last_ || !last_->mp || measured_mps_.size() < 2) return std::nullopt;
+  const Eigen::Vector3d p = hinge_axis_->point, d = hinge_axis_->direction;
+  // A basis of the plane normal to the axis; angles about the axis in it.
+  Eigen::Vector3d u = d.unitOrthogonal(), w = d.cross(u);
+  const int last_frame = measured_mps_.back().first;
+  std::vector<double> f, th;
+  double rmin = std::numeric_limits<double>::infinity(), rmax = -rmin;
+  for (const auto& [frame, mp] : measured_mps_) {
+    if (frame < last_frame - options_.hinge_rate_window_frames) continue;
+    const Eigen::Vector3d r = (mp - p) - (mp - p).dot(d) * d;
+    const double rn = r.norm();
+    if (!(rn > 1e-3)) return std::nullopt;  // on the axis: no angle
+    rmin = std::min(rmin, rn);
+    rmax = std::max(rmax, rn);
+    double a = std::atan2(r.dot(w), r.dot(u));
+    if (!th.empty()) a = th.back() + std::remainder(a - th.back(), 2.0 * M_PI);  // unwrap
+    f.push_back(frame);
+    th.push_back(a);
+  }
+  if (static_cast<int>(f.size()) < options_.hinge_min_measurements || rmax - rmin > options_.hinge_max_radius_change_m)
+    return std::nullopt;
+  // Least-squares slope of angle over frame number.
+  double fm = 0, tm = 0;
+  for (size_t i = 0; i < f.size(); ++i) fm += f[i], tm += th[i];
+  fm /= f.size();
+  tm /= f.size();
+  double sff = 0, sft = 0;
+  for (size_t i = 0; i < f.size(); ++i) sff += (f[i] - fm) * (f[i] - fm), sft += (f[i] - fm) * (th[i] - tm);
+  if (!(sff > 0)) return std::nullopt;
+  // Not a steady turn (a wrong measurement in the window, a jerk): the linear prediction instead.
+  const double slope = sft / sff;
+  double ss = 0;
+  for (size_t i = 0; i < f.size(); ++i) {
+    const double e = th[i] - (tm + slope * (f[i] - fm));
+    ss += e * e;
+  }
+  if (std::sqrt(ss / f.size()) * 0.5 * (rmin + rmax) > options_.hinge_max_fit_residual_m) return std::nullopt;
+  const double lim = options_.hinge_max_rate_rad_per_frame;
+  const double omega = std::clamp(slope, -lim, lim);
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.linear() = Eigen::AngleAxisd(omega * frames_ahead, d).toRotationMatrix();
+  T.translation() = p - T.linear() * p;
+  return T;
+}
+
+Eigen::Vector2d HandleTracker::ImageShift(const Eigen::Isometry3d& motion, const Eigen::Vector3d& point) const {
+  const auto a = rig_.left.Project(point);
+  const auto b = rig_.left.Project(motion * point);
+  return a && b ? Eigen::Vector2d(*b - *a) : Eigen::Vector2d::Zero();
+}
 
 Eigen::Vector3d HandleTracker::MidpointFromEnds(const Eigen::Vector3d& ip, const Eigen::Vector3d& other, double offset_m,
                                                 bool* vertical) const {
@@ -276,6 +346,10 @@ std::optional<double> HandleTracker::PredictionD2(const Eigen::Vector3d& centroi
   // grown over the frames since the last measurement, capped (predicted_gate_max_sigma_m).
   Eigen::Vector3d pred = *mp_ + options_.velocity_damping * vel_3d_;
   if (centroid_offset) pred += *centre_offset_;
+  if (const auto T = HingeMotion(unmeasured_ + 1)) {
+    pred = *T * *last_->mp;
+    if (centroid_offset) pred += T->linear() * *centre_offset_;
+  }
   const double g = options_.sigma_growth_m_per_frame * (unmeasured_ + 1), sc = options_.predicted_gate_sigma_m;
   Eigen::Matrix3d P = cov_mp_ + g * g * Eigen::Matrix3d::Identity();
   if (const double smax = options_.predicted_gate_max_sigma_m; smax > 0) {
@@ -651,6 +725,8 @@ void HandleTracker::RefineLastMidpoint(const Eigen::Vector3d& mp, const Eigen::M
   if (unmeasured_ != 0 || !mp_) return;
   if (vel_3d_valid_) vel_3d_ += mp - *mp_;  // the velocity was taken from the unrefined M_p of this frame
   if (centre_offset_) *centre_offset_ += *mp_ - mp;  // centroid − M_p for the refined M_p
+  if (!measured_mps_.empty() && measured_mps_.back().first == frame_) measured_mps_.back().second = mp;
+  if (last_) last_->mp = mp;
   mp_ = mp;
   cov_mp_ = covariance;
 }
@@ -659,6 +735,15 @@ void HandleTracker::AdvancePrediction() {
   ++unmeasured_;
   vel_img_ *= options_.velocity_damping;
   vel_3d_ *= options_.velocity_damping;
+  if (const auto T = HingeMotion(unmeasured_)) {
+    // The last measurement turned about the hinge (HandleTrackerOptions::hinge_prediction).
+    mp_ = *T * *last_->mp;
+    if (last_->ip) ip_ = *T * *last_->ip;
+    if (last_->axis) axis_ = T->linear() * *last_->axis;
+    ip_img_ = last_->ip_img + ImageShift(*T, last_->ip.value_or(*last_->mp));
+    centre_img_ = last_->centre_img + ImageShift(*T, last_->centre3d.value_or(*last_->mp));
+    return;
+  }
   ip_img_ += vel_img_;
   centre_img_ += vel_img_;
   if (ip_) ip_ = *ip_ + vel_3d_;
@@ -670,12 +755,16 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   if (!right_bgr.empty() && right_bgr.type() != CV_8UC3)
     throw std::invalid_argument("HandleTracker::Update: the right image must be CV_8UC3");
   HandleTrack out;
+  ++frame_;
   const cv::Mat right = stereo_ ? right_bgr : cv::Mat();
-  // Prediction: previous + velocity (ARMAR: "the predicted trajectory, only to limit the search region").
+  // Prediction: previous + velocity (ARMAR: "the predicted trajectory, only to limit the search
+  // region"), or the hinge motion (HandleTrackerOptions::hinge_prediction).
   SearchRegion region{};
   bool whole = false;
   if (initialised_) {
-    const Eigen::Vector2d pred_centre = centre_img_ + vel_img_;
+    Eigen::Vector2d pred_centre = centre_img_ + vel_img_;
+    if (const auto T = HingeMotion(unmeasured_ + 1))
+      pred_centre = last_->centre_img + ImageShift(*T, last_->centre3d.value_or(*last_->mp));
     double radius_px = options_.roi_radius_px, growth_px = options_.roi_growth_px_per_frame;
     if (mp_ && mp_->z() > 0.05) {  // range-aware: the metric radius at the predicted depth
       const double px_per_m = rig_.left.fx / mp_->z();
@@ -838,6 +927,14 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     centre_offset_.reset();
     if (m->centre3d && out.mp) centre_offset_ = *m->centre3d - *out.mp;
     last_centre3d_ = m->centre3d;
+    last_ = LastMeasurement{ip_img_, centre_img_, ip_, mp_, axis_, m->centre3d};
+    if (out.mp && stereo_) {
+      measured_mps_.emplace_back(frame_, *out.mp);
+      const int keep_from = frame_ - options_.hinge_rate_window_frames;
+      measured_mps_.erase(std::remove_if(measured_mps_.begin(), measured_mps_.end(),
+                                         [&](const auto& e) { return e.first < keep_from; }),
+                          measured_mps_.end());
+    }
     out.sigma_m = out.position_covariance.trace() > 0 ? std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.position_covariance).eigenvalues().maxCoeff())
                                                       : options_.measured_sigma_m;
     out.sigma_rad = options_.measured_sigma_rad;

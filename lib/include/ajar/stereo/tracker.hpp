@@ -13,6 +13,7 @@
 
 #include "ajar/core/output.hpp"
 #include "ajar/core/rig.hpp"
+#include "ajar/stereo/geometry.hpp"
 #include "ajar/stereo/power_image.hpp"
 
 namespace ajar::stereo {
@@ -61,6 +62,33 @@ struct HandleTrackerOptions {
   double vertical_bar_max_tilt_rad = 0.5;
   int lost_after_frames = 30;    ///< consecutive unmeasured frames after which the status is `lost`
   double velocity_damping = 0.7; ///< the image/3D velocity is multiplied by this per predicted frame
+  /// Hinge motion model for the prediction (beyond the paper's "previous + velocity"; ARMAR knows
+  /// the door as a revolute joint from its world model). Once the hinge axis is known
+  /// (HandleTracker::SetHingeAxis; the StereoPipeline passes its door axis), a frame without a
+  /// measurement turns the last measured handle (I_p, M_p, blob centroid, direction) about the
+  /// axis by ω·n, with n the frames since that measurement and ω (rad per frame) the
+  /// least-squares slope of the measured M_p's angle about the axis over the last
+  /// hinge_rate_window_frames frames; the search circle is centred on the turned centroid's
+  /// projection and the prediction gate uses the turned M_p. A leaf keeps swinging while a hand or
+  /// a cover hides the handle, so the damped linear velocity (velocity_damping) stops the
+  /// prediction after two or three frames while the handle moves on. Falls back to the linear
+  /// prediction when fewer than hinge_min_measurements measurements lie in the window, when their
+  /// distance from the axis varies by more than hinge_max_radius_change_m (not a rotation about
+  /// that axis: a drawer, a wrong axis), or when their angles depart from the fitted line by more
+  /// than hinge_max_fit_residual_m (RMS, as arc length: a wrong measurement in the window, a
+  /// jerk). Development seeds (101, 1, 7, 19, 27, 63, 16, 60, 98, 116; 3×3 renders, 120 frames),
+  /// off → on: predicted M_p while a hand or the cover hides the handle, median 57.7 → 18.9 mm,
+  /// p90 113.2 → 69.2 mm over 357 / 356 frames; in-view predicted frames' mean error per seed
+  /// unchanged on 6 seeds, 27: 85 → 10, 60: 137 → 16, 116: 108 → 57, 7: 72 → 101 mm (a different
+  /// wrong blob late in the run); events re-acquired within 2 frames 18 of 20 either way; measured
+  /// M_p median 10.0 mm either way. Without the residual check (a wrong measurement in the window
+  /// gives a wild ω) seed 7's figure was 165 mm. false = off.
+  bool hinge_prediction = true;
+  int hinge_rate_window_frames = 10;          ///< frames back over which ω is fitted (see hinge_prediction)
+  int hinge_min_measurements = 3;             ///< see hinge_prediction
+  double hinge_max_radius_change_m = 0.03;    ///< see hinge_prediction, metres
+  double hinge_max_fit_residual_m = 0.015;    ///< see hinge_prediction, metres
+  double hinge_max_rate_rad_per_frame = 0.1;  ///< |ω| is clamped to this, radians per frame
   /// Γ_R in the left image: unit direction from the door centre toward the hinge axis (ARMAR
   /// §II-C); I_p is the blob end opposite to it. Default: hinge on the left, (-1, 0).
   Eigen::Vector2d gamma_r_img = Eigen::Vector2d(-1.0, 0.0);
@@ -333,6 +361,11 @@ class HandleTracker {
   /// occlusion continue from it. Call right after the Update that measured it; ignored otherwise.
   void RefineLastMidpoint(const Eigen::Vector3d& mp, const Eigen::Matrix3d& covariance);
 
+  /// Sets the door's hinge axis (camera frame; any point on it, unit direction) for the hinge
+  /// motion model of the prediction (HandleTrackerOptions::hinge_prediction). Throws
+  /// std::invalid_argument on a non-finite point or a zero direction.
+  void SetHingeAxis(const Line3d& axis_camera);
+
   /// The options in use.
   const HandleTrackerOptions& options() const { return options_; }
   /// The learned I_p → M_p offset (metres), once known.
@@ -354,8 +387,13 @@ class HandleTracker {
   /// midpoint of the ends; otherwise `offset_m` along the handle from I_p or the far end);
   /// `vertical` set when the bar is vertical (HandleTrackerOptions::vertical_bar_max_tilt_rad).
   Eigen::Vector3d MidpointFromEnds(const Eigen::Vector3d& ip, const Eigen::Vector3d& other, double offset_m, bool* vertical) const;
-  /// The state change of a frame without a measurement (damped velocities, grown gap).
+  /// The state change of a frame without a measurement (damped velocities or the hinge motion, grown gap).
   void AdvancePrediction();
+  /// The hinge motion (camera frame) that carries the last measurement `frames_ahead` frames on
+  /// (HandleTrackerOptions::hinge_prediction); nullopt when the model does not apply.
+  std::optional<Eigen::Isometry3d> HingeMotion(int frames_ahead) const;
+  /// Left-image displacement of a camera-frame point moved by `motion` (0 when either projection fails).
+  Eigen::Vector2d ImageShift(const Eigen::Isometry3d& motion, const Eigen::Vector3d& point_camera) const;
   /// Covariance of the measured M_p propagated from the end pixels (HandleTrackerOptions::pixel_sigma_px).
   Eigen::Matrix3d MidpointCovariance(const Measurement& m, const HandleTrack& out) const;
   /// The midpoint of the baseline (left camera frame): the stereo viewpoint of a triangulated point.
@@ -378,6 +416,15 @@ class HandleTracker {
   std::optional<Eigen::Vector3d> centre_offset_;  // last measured blob-pair centroid − M_p (camera frame; predicted_gate)
   std::optional<Eigen::Vector3d> last_centre3d_;  // last measured blob-pair centroid (camera frame; motion_gate_radius_m)
   int unmeasured_ = 0;
+  // Hinge motion model (HandleTrackerOptions::hinge_prediction).
+  std::optional<Line3d> hinge_axis_;
+  int frame_ = 0;  // Update calls since the last Reset
+  std::vector<std::pair<int, Eigen::Vector3d>> measured_mps_;  // (frame, measured M_p), recent ones
+  struct LastMeasurement {
+    Eigen::Vector2d ip_img, centre_img;
+    std::optional<Eigen::Vector3d> ip, mp, axis, centre3d;
+  };
+  std::optional<LastMeasurement> last_;  // as measured (refined M_p), for the hinge prediction
   bool vertical_bar_ = false;
   std::vector<double> lengths_m_;
   std::vector<double> raw_lengths_m_, radii_m_;  // silhouette length, far-end radius (first measurements)
