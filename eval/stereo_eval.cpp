@@ -234,7 +234,7 @@ int main(int argc, char** argv) {
         << frames << " frames each, seeds ";
   for (size_t i = 0; i < seeds.size(); ++i) md << (i ? ", " : "") << seeds[i];
   md << " (development used 101, 1, 7). All trackers start from the truth box / I_p of frame 0 on the same left images. "
-        "ajar runs the StereoPipeline (tracker + door axis from the first 5 pairs, N_p, task frame) with the hinge side (Γ_R) "
+        "ajar runs the StereoPipeline (tracker + door axis from the first 5 pairs, N_p, task frame; an unmeasured handle is predicted by turning it about that axis, HandleTrackerOptions::hinge_prediction) with the hinge side (Γ_R) "
         "and the model offset tip → M_p taken from the scene model (ARMAR takes both from its world model); its times are "
         "per stereo pair (both images) on the frames without the axis step, the baselines' per left image.\n\n";
   std::vector<int> ss_list = {supersample};
