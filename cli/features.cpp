@@ -48,6 +48,7 @@ struct FeaturesArgs {
   bool kmr_mask_only = false;
   bool box_keypoints = false;
   bool laser_raw_psi = false;
+  bool no_cut_bars = false;
   double kind_parallax_m = 0.05;
 };
 
@@ -174,6 +175,9 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                 "depth pixels (depth) or its silhouette in the colour image (laser)");
   sub->add_flag("--laser-raw-psi", a->laser_raw_psi,
                 "Laser: Klingbeil's Eq. 1 on the raw scan points of the neighbourhood Psi (not on the fitted door line)");
+  sub->add_flag("--no-cut-bars", a->no_cut_bars,
+                "A bar pull cut by the image border gets status lost (default: p1 = its visible part's midpoint, "
+                "with the unknown hidden length in the covariance along the bar; cut_by_image_border: true)");
   sub->add_option("--kind-parallax", a->kind_parallax_m,
                  "Box keypoints: metres per unit view tangent taken off the box width before the lever/knob decision "
                  "(0 = the width as is, with the 10 cm / wider-than-high rule)")
@@ -188,6 +192,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     opts.handle_from_depth = !a->box_keypoints;
     opts.handle_from_image = !a->box_keypoints;
     opts.laser.psi_on_line = !a->laser_raw_psi;
+    opts.handle.measure_cut_bars = opts.image.measure_cut_bars = !a->no_cut_bars;
     opts.kind_parallax_m = a->kind_parallax_m;
     if (!(a->kind_parallax_m > 0)) opts.lever_min_width_m = 0.10;
     const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");

@@ -129,11 +129,27 @@ TEST(HandleDepth, FlatBarOnAPlaneAndTruncation) {
   EXPECT_GT(m.OnPlaneFraction(), 0.9);
   EXPECT_GT(m.p1_cov_px2(0, 0), 0.0);
 
-  // The same bar cut by the bottom of the image: its midpoint is not measurable.
+  // The same bar cut by the bottom of the image: p1 = the visible part's midpoint, with the unknown
+  // hidden length as its σ along the bar (HandleDepthOptions::measure_cut_bars) ...
   const cv::Rect cut(300, 420, 6, 100);
   const cv::Mat depth2 = PlaneWithBar(cam, plane, cut, 0.04, rng);
   const Box2d box2{cut.x - 0.5, cut.y - 0.5, 6.0, 480 - cut.y + 0.0};
-  const HandleDepthMeasurement t = MeasureHandleInDepth(depth2, cam, box2, plane, g, std::nullopt, TurnSide::kAxisLeft, "door");
+  const HandleDepthMeasurement c = MeasureHandleInDepth(depth2, cam, box2, plane, g, std::nullopt, TurnSide::kAxisLeft, "door");
+  ASSERT_TRUE(c.ok) << c.reason;
+  EXPECT_TRUE(c.cut_by_border);
+  EXPECT_FALSE(c.truncated);
+  EXPECT_NEAR(c.p1_img.y(), 0.5 * (cut.y + 479), 1.0);  // rows 420..479
+  // σ along the bar = (0.6 m − visible length) / (2√3), in pixels at the bar's depth; across it unchanged.
+  const double visible_m = (*IntersectRayPlane(cam.UnprojectToRay({303, 479.5}), plane, 0.04) -
+                            *IntersectRayPlane(cam.UnprojectToRay({303, 419.5}), plane, 0.04)).norm();
+  const double sigma_px = (0.6 - visible_m) / (2.0 * std::sqrt(3.0)) * 60.0 / visible_m;
+  EXPECT_NEAR(std::sqrt(c.p1_cov_px2(1, 1)), sigma_px, 0.15 * sigma_px);
+  EXPECT_LT(c.p1_cov_px2(0, 0), 1.0);
+  // ... or, with that off, no measurement and the reason.
+  HandleDepthOptions strict;
+  strict.measure_cut_bars = false;
+  const HandleDepthMeasurement t =
+      MeasureHandleInDepth(depth2, cam, box2, plane, g, std::nullopt, TurnSide::kAxisLeft, "door", strict);
   EXPECT_FALSE(t.ok);
   EXPECT_TRUE(t.truncated);
   EXPECT_NE(t.reason.find("image border"), std::string::npos) << t.reason;

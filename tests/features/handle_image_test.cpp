@@ -118,12 +118,26 @@ TEST(HandleImage, DrawnBarMidpointTruncationAndNoContrast) {
   EXPECT_NEAR(m.p1_img.x(), bar.x + 0.5 * (bar.width - 1), 0.3);
   EXPECT_NEAR(m.p1_img.y(), bar.y + 0.5 * (bar.height - 1), 0.3);
 
-  // The same bar running off the top of the image: its midpoint is unknown.
+  // The same bar running off the top of the image: p1 = the visible part's midpoint, the unknown
+  // hidden length as its σ along the bar (HandleImageOptions::measure_cut_bars) ...
   Drawn d2;
   const cv::Rect cut(300, 0, 8, 60);
   cv::rectangle(d2.img, cut, cv::Scalar(190, 190, 195), cv::FILLED);
-  const HandleImageMeasurement t = MeasureHandleInImage(d2.img, d2.cam, Box2d{299.5, -0.5, 8, 60}, std::nullopt, d2.plane,
+  const HandleImageMeasurement c = MeasureHandleInImage(d2.img, d2.cam, Box2d{299.5, -0.5, 8, 60}, std::nullopt, d2.plane,
                                                         d2.g, std::nullopt, HandleKind::kBar, TurnSide::kAxisLeft, model);
+  ASSERT_TRUE(c.ok) << c.reason;
+  EXPECT_TRUE(c.cut_by_border);
+  EXPECT_NEAR(c.p1_img.y(), 29.5, 0.5);
+  const double visible_m = (*IntersectRayPlane(d2.cam.UnprojectToRay({303.5, 59.5}), d2.plane, 0.043) -
+                            *IntersectRayPlane(d2.cam.UnprojectToRay({303.5, -0.5}), d2.plane, 0.043)).norm();
+  const double sigma_px = (0.6 - visible_m) / (2.0 * std::sqrt(3.0)) * 60.0 / visible_m;
+  EXPECT_NEAR(std::sqrt(c.p1_cov_px2(1, 1)), sigma_px, 0.05 * sigma_px);
+  EXPECT_LT(c.p1_cov_px2(0, 0), 4.0);
+  // ... or, with that off, no measurement and the reason.
+  HandleImageOptions strict;
+  strict.measure_cut_bars = false;
+  const HandleImageMeasurement t = MeasureHandleInImage(d2.img, d2.cam, Box2d{299.5, -0.5, 8, 60}, std::nullopt, d2.plane,
+                                                        d2.g, std::nullopt, HandleKind::kBar, TurnSide::kAxisLeft, model, strict);
   EXPECT_FALSE(t.ok);
   EXPECT_TRUE(t.truncated);
   EXPECT_NE(t.reason.find("truncated"), std::string::npos);

@@ -18,6 +18,7 @@ void HandleDepthOptions::Validate() const {
   if (!(max_standoff_m > min_standoff_m))
     throw std::invalid_argument("HandleDepthOptions.max_standoff_m must be > min_standoff_m");
   if (min_points < 3) throw std::invalid_argument("HandleDepthOptions.min_points must be >= 3");
+  if (!(bar_max_length_m > 0 && std::isfinite(bar_max_length_m))) throw std::invalid_argument("HandleDepthOptions.bar_max_length_m must be > 0");
   if (!(body_window_sigmas > 0)) throw std::invalid_argument("HandleDepthOptions.body_window_sigmas must be > 0");
   if (!(min_body_window_m > 0)) throw std::invalid_argument("HandleDepthOptions.min_body_window_m must be > 0");
   if (!(round_profile >= 0 && round_profile <= 1)) throw std::invalid_argument("HandleDepthOptions.round_profile must be in [0, 1]");
@@ -282,7 +283,7 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
   const bool cut_u0 = e.u0 <= 0, cut_u1 = e.u1 >= depth.cols - 1, cut_v0 = e.v0 <= 0, cut_v1 = e.v1 >= depth.rows - 1;
   double a1 = 0.5 * (e.a0 + e.a1), b1 = 0.5 * (e.b0 + e.b1);
   std::optional<double> a2;
-  double sigma_a_model = 0;
+  double sigma_a_model = 0, sigma_b_model = 0;
   const std::string cut_reason = "handle truncated by the image border (";
   // A horizontal elongated handle: lever or bar pull.
   // Turn side from the rosette: at the axis end the box holds the rosette above and below the
@@ -322,9 +323,17 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
       break;
     case HandleKind::kBar:
       if (m.vertical ? (cut_v0 || cut_v1) : (cut_u0 || cut_u1)) {
-        m.truncated = true;
-        m.reason = cut_reason + "an end of the bar is outside the image, so its midpoint is unknown)";
-        return m;
+        if (!o.measure_cut_bars) {
+          m.truncated = true;
+          m.reason = cut_reason + "an end of the bar is outside the image, so its midpoint is unknown)";
+          return m;
+        }
+        // The visible part's midpoint; the hidden length enters the σ along the bar (see
+        // HandleDepthOptions::measure_cut_bars).
+        m.cut_by_border = true;
+        const double visible = m.vertical ? e.b1 - e.b0 : e.a1 - e.a0;
+        const double hidden_sigma = std::max(0.0, o.bar_max_length_m - visible) / (2.0 * std::sqrt(3.0));
+        (m.vertical ? sigma_b_model : sigma_a_model) = hidden_sigma;
       }
       if (m.vertical) a1 = Median(e.a);
       else b1 = Median(e.b);
@@ -362,7 +371,7 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
   }
   // In-plane uncertainty: half a pixel footprint at each extent (quantisation) plus the lever's
   // axis model, mapped to pixels by the local projection Jacobian.
-  const double sa = std::hypot(0.5 * px_m, sigma_a_model), sb = 0.5 * px_m;
+  const double sa = std::hypot(0.5 * px_m, sigma_a_model), sb = std::hypot(0.5 * px_m, sigma_b_model);
   Eigen::Matrix2d J;
   const auto pa = cam.Project(m.p1_in_cam + 1e-3 * ex), pb = cam.Project(m.p1_in_cam + 1e-3 * ey);
   if (!pa || !pb) {

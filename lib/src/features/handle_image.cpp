@@ -11,6 +11,7 @@ namespace ajar::features {
 void HandleImageOptions::Validate() const {
   if (!(ring_gap_px >= 0)) throw std::invalid_argument("HandleImageOptions.ring_gap_px must be >= 0");
   if (!(ring_width_px >= 1)) throw std::invalid_argument("HandleImageOptions.ring_width_px must be >= 1");
+  if (!(bar_max_length_m > 0 && std::isfinite(bar_max_length_m))) throw std::invalid_argument("HandleImageOptions.bar_max_length_m must be > 0");
   if (!(min_colour_distance > 0)) throw std::invalid_argument("HandleImageOptions.min_colour_distance must be > 0");
   if (!(colour_spread_factor >= 0)) throw std::invalid_argument("HandleImageOptions.colour_spread_factor must be >= 0");
   if (!(min_cover >= 0 && min_cover <= 1)) throw std::invalid_argument("HandleImageOptions.min_cover must be in [0, 1]");
@@ -232,7 +233,8 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
   Eigen::Matrix2d extra_cov = Eigen::Matrix2d::Zero();  // further model parts, pixels²
   switch (m.kind) {
     case HandleKind::kBar: {
-      if (m.vertical ? (at_v0 || at_v1) : (at_u0 || at_u1)) {
+      const bool bar_cut = m.vertical ? (at_v0 || at_v1) : (at_u0 || at_u1);
+      if (bar_cut && !o.measure_cut_bars) {
         m.truncated = true;
         m.reason = cut + "an end of the bar is outside the image, so its midpoint is unknown)";
         return m;
@@ -259,6 +261,16 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
         return m;
       }
       p1 = 0.5 * (*E0 + *E1);
+      if (bar_cut) {
+        // The visible part's midpoint; the hidden length as a σ along the bar (HandleImageOptions::measure_cut_bars).
+        m.cut_by_border = true;
+        const double visible_m = (*E1 - *E0).norm(), visible_px = (e1 - e0).norm();
+        if (visible_px > 1.0 && visible_m > 0) {
+          const double sigma_px = std::max(0.0, o.bar_max_length_m - visible_m) / (2.0 * std::sqrt(3.0)) * visible_px / visible_m;
+          const Eigen::Vector2d d = (e1 - e0) / visible_px;
+          extra_cov += sigma_px * sigma_px * d * d.transpose();
+        }
+      }
       break;
     }
     case HandleKind::kKnob: {

@@ -528,12 +528,14 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
       if (m.image) {
         obj.extra["handle_px"] = m.image->handle_px;
         obj.extra["kind_from_image"] = m.image->kind_from_image;
+        if (m.image->cut_by_border) obj.extra["cut_by_image_border"] = true;
         if (m.image->side_from_image) obj.extra["turn_from_image"] = TurnDirection(*m.image->side_from_image);
       }
       if (m.handle) {
         obj.extra["handle_standoff_m"] = m.handle->standoff_m;
         obj.extra["handle_thickness_m"] = m.handle->thickness_m;
         obj.extra["handle_length_m"] = m.handle->length_m;
+        if (m.handle->cut_by_border) obj.extra["cut_by_image_border"] = true;
         obj.extra["handle_px"] = m.handle->body_px;
         if (m.handle->rosette_contrast) obj.extra["rosette_contrast"] = *m.handle->rosette_contrast;
         if (m.handle->rosette_step_m) obj.extra["rosette_step_m"] = *m.handle->rosette_step_m;

@@ -68,6 +68,15 @@ struct HandleDepthOptions {
   /// The ends are measured on body pixels no more than max(min_body_window_m / 2, this many σ(z))
   /// below the centre line (a lever's neck seen obliquely lies below it and would extend the arm).
   double extent_below_sigmas = 1.0;
+  /// A bar pull cut by the image border at an end of its long side: p1 = the midpoint of its
+  /// visible part (a point on the bar, where a gripper can take it) with the unknown hidden length
+  /// in the covariance along the bar (HandleDepthMeasurement::cut_by_border), instead of no
+  /// measurement. The hidden part is taken as h ~ U[0, bar_max_length_m − visible length]; p1
+  /// then lies h/2 short of the true midpoint, so the along-bar σ is the RMS of h/2,
+  /// (bar_max_length_m − visible) / (2√3). Beyond the paper (KMR iiwa §II-D, Klingbeil Table I
+  /// define the bar's p1 as its midpoint). false: such a bar is `lost` with a reason.
+  bool measure_cut_bars = true;
+  double bar_max_length_m = 0.6;  ///< longest bar pull expected, metres (see measure_cut_bars)
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -93,6 +102,9 @@ struct HandleDepthMeasurement {
   std::optional<double> rosette_step_m;      ///< the mean standoff difference itself (left − right end), metres
   bool no_rosette = false;                   ///< the test could have seen a rosette and saw none
   bool truncated = false;         ///< not ok because the end that defines p1 lies at the image border
+  /// A bar measured although an end of it lies at the image border (HandleDepthOptions::measure_cut_bars):
+  /// p1 is the visible part's midpoint, its covariance holds the unknown hidden length.
+  bool cut_by_border = false;
   int handle_px = 0;              ///< pixels standing out of the plane (the connected region)
   int handle_px_in_box = 0;       ///< of those, inside the grown box
   int body_px = 0;                ///< of those, on the body

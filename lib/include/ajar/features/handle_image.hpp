@@ -73,6 +73,12 @@ struct HandleImageOptions {
   double lever_axis_end_sigma_m = 0.006;
   double lever_axis_end_sigma_y_m = 0.0035;     ///< see lever_axis_end_sigma_m
   double lever_axis_end_sigma_y_far_m = 0.011;  ///< see lever_axis_end_sigma_m
+  /// A bar pull cut by the image border at an end of its long side: p1 = the midpoint of its
+  /// visible silhouette on the door plane, with the unknown hidden length in the covariance along
+  /// the bar (as HandleDepthOptions::measure_cut_bars: σ = (bar_max_length_m − visible) / (2√3)),
+  /// instead of no measurement. false: such a bar is `lost` with a reason.
+  bool measure_cut_bars = true;
+  double bar_max_length_m = 0.6;  ///< longest bar pull expected, metres (see measure_cut_bars)
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -89,6 +95,8 @@ struct HandleImageMeasurement {
   Eigen::Matrix2d p1_cov_px2 = Eigen::Matrix2d::Identity();  ///< its uncertainty, pixels²
   bool vertical = false;          ///< long side up on the door plane
   bool truncated = false;         ///< not ok because the end that defines p1 lies at the image border
+  /// A bar measured although an end of it lies at the image border (HandleImageOptions::measure_cut_bars).
+  bool cut_by_border = false;
   bool silhouette_is_box = false; ///< no colour contrast: the box taken as the silhouette (bars, knobs)
   bool lever_from_axis_end = false; ///< lever p1 from the silhouette's axis-side end (oblique view), not the rosette centre
   int handle_px = 0;              ///< pixels taken for the handle
