@@ -179,6 +179,7 @@ int main(int argc, char** argv) {
   double reacquire_colour_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_colour_dist;
   double reacquire_area_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_area_factor;
   bool hinge_prediction = ajar::stereo::HandleTrackerOptions{}.hinge_prediction;
+  double midpoint_model_sigma_m = ajar::stereo::StereoPipelineOptions{}.midpoint_model_sigma_m;
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   app.add_option("OUT_DIR", out_str, "Output folder (created)")->required();
@@ -213,6 +214,8 @@ int main(int argc, char** argv) {
   app.add_option("--reacquire-area-factor", reacquire_area_factor, "HandleTrackerOptions::reacquire_area_factor")
       ->capture_default_str();
   app.add_option("--hinge-prediction", hinge_prediction, "HandleTrackerOptions::hinge_prediction (true | false)")
+      ->capture_default_str();
+  app.add_option("--midpoint-model-sigma-m", midpoint_model_sigma_m, "StereoPipelineOptions::midpoint_model_sigma_m, m")
       ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   const fs::path out = out_str;
@@ -320,6 +323,7 @@ int main(int argc, char** argv) {
     po.tracker.reacquire_colour_dist = reacquire_colour_dist;
     po.tracker.reacquire_area_factor = reacquire_area_factor;
     po.tracker.hinge_prediction = hinge_prediction;
+    po.midpoint_model_sigma_m = midpoint_model_sigma_m;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
       po.tracker.roi_radius_m = roi_radius_m;
       po.tracker.roi_growth_m_per_frame = roi_radius_m * 15.0 / 40.0;
