@@ -276,7 +276,7 @@ std::optional<Eigen::Isometry3d> HandleTracker::HingeMotion(int frames_ahead) co
   if (!options_.hinge_prediction || !hinge_axis_ || !last_ || !last_->mp || measured_mps_.size() < 2) return std::nullopt;
   const Eigen::Vector3d p = hinge_axis_->point, d = hinge_axis_->direction;
   // A basis of the plane normal to the axis; angles about the axis in it.
-  Eigen::Vector3d u = d.unitOrthogonal(), w = d.cross(u);
+  const Eigen::Vector3d u = d.unitOrthogonal(), w = d.cross(u);
   const int last_frame = measured_mps_.back().first;
   std::vector<double> f, th;
   double rmin = std::numeric_limits<double>::infinity(), rmax = -rmin;
