@@ -36,7 +36,7 @@ bench: build
 eval: build
 	scripts/eval.sh $(BUILD)
 
-model: deps
+model: build
 	models/train.sh
 
 clean:

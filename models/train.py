@@ -37,14 +37,53 @@ def log(*a):
 
 
 # ----------------------------------------------------------------------------- data
+def load_synth(folder, min_handle_px=12, min_visible=0.3):
+    """Frames rendered by `ajar synth` (DIR/truth.jsonl + DIR/frames/*.png) as training items
+    [(image_path, boxes (n,4) xyxy, classes (n,))] with the DoorDetect class names (drawer fronts
+    are `cabinet_door` in the renderer's truth). Handles hidden below `min_visible` of their
+    pixels or smaller than `min_handle_px` visible pixels are left out (as a labeller would)."""
+    out = []
+    with open(os.path.join(folder, "truth.jsonl")) as f:
+        for line in f:
+            d = json.loads(line)
+            if d.get("error"):
+                continue
+            W, H = d["width"], d["height"]
+            boxes, cls = [], []
+            for o in d.get("objects", []):
+                if o.get("class") not in eval_ap.CLASSES or not o.get("box"):
+                    continue
+                if o["class"] == "handle" and (o.get("visible", 1.0) < min_visible or o.get("visible_px", 1e9) < min_handle_px):
+                    continue
+                x, y, w, h = o["box"]
+                x0, y0, x1, y1 = max(0.0, x), max(0.0, y), min(float(W), x + w), min(float(H), y + h)
+                if x1 - x0 < 2 or y1 - y0 < 2:
+                    continue
+                boxes.append([x0, y0, x1, y1])
+                cls.append(eval_ap.CLASSES.index(o["class"]))
+            out.append((os.path.join(folder, d["image"]), np.array(boxes, np.float32).reshape(-1, 4),
+                        np.array(cls, np.int64)))
+    return out
+
+
 class Data:
-    def __init__(self, split, size):
+    def __init__(self, split, size, extra=()):
         self.items = eval_ap.load_split(split)
+        self.n_real = len(self.items)
+        self.items += list(extra)
+        self.p_synth = 0.0
         self.imgs = [cv2.imread(p) for p, _, _ in self.items]
         self.size = size
 
     def __len__(self):
         return len(self.items)
+
+    def draw(self, rng):
+        """A random item: a rendered one with probability p_synth when there are any."""
+        n_synth = len(self.items) - self.n_real
+        if n_synth and rng.random() < self.p_synth:
+            return self.n_real + int(rng.integers(n_synth))
+        return int(rng.integers(self.n_real))
 
     def scaled(self, i, scale):
         img = self.imgs[i]
@@ -122,7 +161,7 @@ class Data:
     def sample(self, i, rng, p_mosaic, p_zoom=0.0):
         u = rng.random()
         if u < p_mosaic:
-            idx = [i] + [int(rng.integers(len(self))) for _ in range(3)]
+            idx = [i] + [self.draw(rng) for _ in range(3)]
             img, b, c = self.mosaic(idx, rng)
         elif u < p_mosaic + p_zoom:
             img, b, c = self.zoom(i, rng)
@@ -334,6 +373,9 @@ def main():
     ap.add_argument("--work", default=os.path.join(cache_dir(), "train"))
     ap.add_argument("--out", default=HERE, help="where the model files go")
     ap.add_argument("--no-final-eval", action="store_true")
+    ap.add_argument("--synth", default="", help="comma list of `ajar synth` folders mixed into the training data")
+    ap.add_argument("--synth-prob", type=float, default=0.25,
+                    help="with --synth: probability that a training sample (or mosaic anchor) is a rendered frame")
     a = ap.parse_args()
 
     t_start = time.time()
@@ -344,6 +386,7 @@ def main():
     torch.manual_seed(a.seed)
     rng = np.random.default_rng(a.seed)
     os.makedirs(a.work, exist_ok=True)
+    os.makedirs(a.out, exist_ok=True)
     dev = torch.device(a.device)
     if a.export_only:
         summ = os.path.join(a.work, "train_summary.json")
@@ -363,9 +406,11 @@ def main():
         for p in model.base.convs[k].parameters():
             p.requires_grad_(False)
     log(f"frozen: {frozen}")
-    train = Data("train", a.size)
+    synth = [it for d in a.synth.split(",") if d for it in load_synth(d)]
+    train = Data("train", a.size, synth)
+    train.p_synth = a.synth_prob
     val = Data("val", a.size)
-    log(f"train {len(train)} images, {sum(len(c) for _, _, c in train.items)} boxes; val {len(val)}")
+    log(f"train {train.n_real} images + {len(synth)} rendered, {sum(len(c) for _, _, c in train.items)} boxes; val {len(val)}")
 
     new = [p for n, p in model.named_parameters() if n.startswith(("cls.", "reg.")) and p.requires_grad]
     new_ids = {id(p) for p in new}
@@ -386,7 +431,7 @@ def main():
     run_loss = None
     done = False
     while not done:
-        order = rng.permutation(len(train))
+        order = rng.permutation(train.n_real)
         for bi in range(0, len(order) - a.batch + 1, a.batch):
             frac = (time.time() - t0) / budget
             if frac >= 1:
@@ -398,7 +443,10 @@ def main():
                 g["lr"] = lr * g["lr_mult"]
             imgs, targets = [], []
             for i in order[bi:bi + a.batch]:
-                im, b, c = train.sample(int(i), rng, a.mosaic, a.zoom)
+                i = int(i)
+                if synth and rng.random() < a.synth_prob:  # a rendered frame instead (no draw without --synth)
+                    i = train.n_real + int(rng.integers(len(synth)))
+                im, b, c = train.sample(i, rng, a.mosaic, a.zoom)
                 imgs.append(im)
                 targets.append((torch.from_numpy(b).to(dev), torch.from_numpy(c).to(dev)))
             x = to_tensor(imgs).to(dev)
@@ -439,7 +487,7 @@ def main():
         torch.save(ema.m.state_dict(), ckpt)
     log(f"training done: {it} iterations, {epoch} full epochs + part, {train_min:.1f} min")
 
-    metrics_train = {"iterations": it, "epochs": round(it * a.batch / len(train), 2),
+    metrics_train = {"iterations": it, "epochs": round(it * a.batch / train.n_real, 2), "synth_frames": len(synth), "synth_prob": a.synth_prob if synth else 0.0,
                      "batch": a.batch, "train_size": a.size, "budget_min": a.budget_min,
                      "train_wall_min": round(train_min, 2), "seed": a.seed,
                      "lr": a.lr, "device": a.device, "threads": a.threads}
