@@ -242,6 +242,7 @@ void HandleTracker::Reset() {
   axis_.reset();
   unmeasured_ = 0;
   hinge_axis_.reset();
+  hinge_this_frame_.reset();
   frame_ = 0;
   measured_mps_.clear();
   last_.reset();
@@ -344,11 +345,13 @@ std::optional<double> HandleTracker::PredictionD2(const Eigen::Vector3d& centroi
   if (!stereo_ || !initialised_ || !mp_ || !centre_offset_ || !(cov_mp_.trace() > 0)) return std::nullopt;
   // This frame's prediction (as the predict step of Update makes it): damped velocity, covariance
   // grown over the frames since the last measurement, capped (predicted_gate_max_sigma_m).
-  Eigen::Vector3d pred = *mp_ + options_.velocity_damping * vel_3d_;
-  if (centroid_offset) pred += *centre_offset_;
-  if (const auto T = HingeMotion(unmeasured_ + 1)) {
-    pred = *T * *last_->mp;
-    if (centroid_offset) pred += T->linear() * *centre_offset_;
+  Eigen::Vector3d pred;
+  if (hinge_this_frame_) {
+    pred = *hinge_this_frame_ * *last_->mp;
+    if (centroid_offset) pred += hinge_this_frame_->linear() * *centre_offset_;
+  } else {
+    pred = *mp_ + options_.velocity_damping * vel_3d_;
+    if (centroid_offset) pred += *centre_offset_;
   }
   const double g = options_.sigma_growth_m_per_frame * (unmeasured_ + 1), sc = options_.predicted_gate_sigma_m;
   Eigen::Matrix3d P = cov_mp_ + g * g * Eigen::Matrix3d::Identity();
@@ -735,7 +738,7 @@ void HandleTracker::AdvancePrediction() {
   ++unmeasured_;
   vel_img_ *= options_.velocity_damping;
   vel_3d_ *= options_.velocity_damping;
-  if (const auto T = HingeMotion(unmeasured_)) {
+  if (const auto& T = hinge_this_frame_) {  // = HingeMotion(unmeasured_), the frames since the measurement
     // The last measurement turned about the hinge (HandleTrackerOptions::hinge_prediction).
     mp_ = *T * *last_->mp;
     if (last_->ip) ip_ = *T * *last_->ip;
@@ -756,6 +759,9 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     throw std::invalid_argument("HandleTracker::Update: the right image must be CV_8UC3");
   HandleTrack out;
   ++frame_;
+  // This frame's hinge motion, fitted once (the search circle, the prediction gate and the
+  // prediction step all use it; HandleTrackerOptions::hinge_prediction).
+  hinge_this_frame_ = initialised_ ? HingeMotion(unmeasured_ + 1) : std::nullopt;
   const cv::Mat right = stereo_ ? right_bgr : cv::Mat();
   // Prediction: previous + velocity (ARMAR: "the predicted trajectory, only to limit the search
   // region"), or the hinge motion (HandleTrackerOptions::hinge_prediction).
@@ -763,8 +769,8 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   bool whole = false;
   if (initialised_) {
     Eigen::Vector2d pred_centre = centre_img_ + vel_img_;
-    if (const auto T = HingeMotion(unmeasured_ + 1))
-      pred_centre = last_->centre_img + ImageShift(*T, last_->centre3d.value_or(*last_->mp));
+    if (hinge_this_frame_)
+      pred_centre = last_->centre_img + ImageShift(*hinge_this_frame_, last_->centre3d.value_or(*last_->mp));
     double radius_px = options_.roi_radius_px, growth_px = options_.roi_growth_px_per_frame;
     if (mp_ && mp_->z() > 0.05) {  // range-aware: the metric radius at the predicted depth
       const double px_per_m = rig_.left.fx / mp_->z();

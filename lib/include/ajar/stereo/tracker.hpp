@@ -425,6 +425,7 @@ class HandleTracker {
     std::optional<Eigen::Vector3d> ip, mp, axis, centre3d;
   };
   std::optional<LastMeasurement> last_;  // as measured (refined M_p), for the hinge prediction
+  std::optional<Eigen::Isometry3d> hinge_this_frame_;  // HingeMotion(frames since the measurement + 1), set by Update
   bool vertical_bar_ = false;
   std::vector<double> lengths_m_;
   std::vector<double> raw_lengths_m_, radii_m_;  // silhouette length, far-end radius (first measurements)
