@@ -332,8 +332,7 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
         // HandleDepthOptions::measure_cut_bars).
         m.cut_by_border = true;
         const double visible = m.vertical ? e.b1 - e.b0 : e.a1 - e.a0;
-        const double hidden_sigma = std::max(0.0, o.bar_max_length_m - visible) / (2.0 * std::sqrt(3.0));
-        (m.vertical ? sigma_b_model : sigma_a_model) = hidden_sigma;
+        (m.vertical ? sigma_b_model : sigma_a_model) = CutBarMidpointSigma(o.bar_max_length_m, visible);
       }
       if (m.vertical) a1 = Median(e.a);
       else b1 = Median(e.b);

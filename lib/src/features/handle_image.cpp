@@ -266,7 +266,7 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
         m.cut_by_border = true;
         const double visible_m = (*E1 - *E0).norm(), visible_px = (e1 - e0).norm();
         if (visible_px > 1.0 && visible_m > 0) {
-          const double sigma_px = std::max(0.0, o.bar_max_length_m - visible_m) / (2.0 * std::sqrt(3.0)) * visible_px / visible_m;
+          const double sigma_px = CutBarMidpointSigma(o.bar_max_length_m, visible_m) * visible_px / visible_m;
           const Eigen::Vector2d d = (e1 - e0) / visible_px;
           extra_cov += sigma_px * sigma_px * d * d.transpose();
         }

@@ -12,6 +12,10 @@
 
 namespace ajar::features {
 
+double CutBarMidpointSigma(double bar_max_length_m, double visible_m) {
+  return std::max(0.0, bar_max_length_m - visible_m) / (2.0 * std::sqrt(3.0));
+}
+
 std::string HandleKindName(HandleKind kind) {
   switch (kind) {
     case HandleKind::kLever: return "lever";

@@ -19,6 +19,12 @@ namespace ajar::features {
 enum class HandleKind { kLever, kKnob, kBar };
 /// "lever" | "knob" | "bar".
 std::string HandleKindName(HandleKind kind);
+/// σ along the bar of a bar pull's p1 taken as the midpoint of its visible part when the image
+/// border hides one end (HandleDepthOptions::measure_cut_bars, HandleImageOptions::measure_cut_bars):
+/// the hidden length h ~ U[0, bar_max_length_m − visible_m] puts p1 h/2 short of the true
+/// midpoint, so σ = RMS(h/2) = (bar_max_length_m − visible_m) / (2√3), 0 when the visible part is
+/// already that long. Metres. Beyond the paper (Klingbeil Table I: the bar's p1 is its midpoint).
+double CutBarMidpointSigma(double bar_max_length_m, double visible_m);
 /// Parses "lever" | "knob" | "bar"; throws std::invalid_argument otherwise.
 HandleKind ParseHandleKind(const std::string& name);
 
