@@ -4,6 +4,7 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <sstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -44,6 +45,7 @@ struct FeaturesArgs {
   double score_threshold = 0.25;
   int detector_tiles = 1;
   bool no_context = false;
+  std::string context = "prior";
   bool constant_keypoints = false;
   bool kmr_mask_only = false;
   bool box_keypoints = false;
@@ -87,7 +89,7 @@ struct DetectedBoxes {
 };
 
 DetectedBoxes DetectWithContext(Detector& det, const cv::Mat& img, const Rig& rig,
-                                const std::optional<context::LocationPrior>& prior, bool use_context) {
+                                const std::optional<context::LocationPrior>& prior, const context::ContextOptions& copt) {
   const DetectionResult res = det.Detect(img);
   DetectedBoxes out;
   std::vector<Detection> nms_handles, raw_handles;
@@ -97,8 +99,6 @@ DetectedBoxes DetectWithContext(Detector& det, const cv::Mat& img, const Rig& ri
   }
   for (const auto& d : res.raw)
     if (d.class_name == "handle") raw_handles.push_back(d);
-  context::ContextOptions copt;
-  if (!use_context) copt.use_prior = copt.use_kmeans = copt.use_band = false;
   const std::vector<Detection> handles =
       context::ApplyContext(nms_handles, raw_handles, copt, prior ? &*prior : nullptr, &rig, img.cols, img.rows);
   for (const auto& h : handles) {
@@ -165,7 +165,14 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                   "With --boxes detect: also detect handles in NxN magnified tiles (ajar detect --tiles; 1 = off)")
       ->capture_default_str()
       ->check(CLI::Range(1, 8));
-  sub->add_flag("--no-context", a->no_context, "With --boxes detect: skip the prior / k-means / two-handle context");
+  sub->add_option("--context", a->context,
+                  "With --boxes detect: the context steps to run (Klingbeil III-A), a comma list of prior (height "
+                  "prior when the rig knows its height, else the image location prior), kmeans, band "
+                  "(at most two handles at one height); 'none' = the detector's NMS boxes as they are. Default: the prior "
+                  "alone (k-means and the band lost target handles on rendered and DoorDetect images; eval/report.md); "
+                  "prior,kmeans,band = Klingbeil's full recipe")
+      ->capture_default_str();
+  sub->add_flag("--no-context", a->no_context, "With --boxes detect: no context step at all (= --context none)");
   sub->add_flag("--constant-keypoints", a->constant_keypoints,
                 "Use the paper's constant alpha, beta, gamma (no view-dependent keypoint model)");
   sub->add_flag("--kmr-mask-only", a->kmr_mask_only,
@@ -184,6 +191,17 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       ->capture_default_str();
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, &flags, &exit_code] {
+    context::ContextOptions copt;
+    copt.use_prior = copt.use_kmeans = copt.use_band = false;
+    if (!a->no_context && a->context != "none") {
+      std::stringstream ss(a->context);
+      for (std::string step; std::getline(ss, step, ',');) {
+        if (step == "prior") copt.use_prior = true;
+        else if (step == "kmeans") copt.use_kmeans = true;
+        else if (step == "band") copt.use_band = true;
+        else throw CLI::ValidationError("--context", "unknown step '" + step + "' (expected prior, kmeans, band or none)");
+      }
+    }
     const Rig rig = LoadRig(a->rig);
     features::FeatureOptions opts;
     opts.sensor = features::ParseSensorMode(a->sensor);
@@ -213,7 +231,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       if (dopt.model_path.empty())
         throw std::runtime_error("--boxes detect: no detector model (models/handle_detector.onnx); give --model or use --boxes truth=FILE");
       dopt.score_threshold = a->score_threshold;
-      dopt.keep_raw = !a->no_context;
+      dopt.keep_raw = copt.use_kmeans;
       dopt.tiles_per_side = a->detector_tiles;
       detector = std::make_unique<Detector>(dopt);
       const std::string prior_file = FindModelFile(a->prior, "handle_prior.json");
@@ -231,7 +249,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       if (item.depth) in.depth_m = LoadDepthMetres(*item.depth);
       if (item.scan) in.scan = LoadLaserScan(*item.scan);
       if (detector) {
-        DetectedBoxes db = DetectWithContext(*detector, img, rig, prior, !a->no_context);
+        DetectedBoxes db = DetectWithContext(*detector, img, rig, prior, copt);
         in.handles = std::move(db.handles);
         in.fronts = std::move(db.fronts);
         r.detections = std::move(db.detections);

@@ -61,6 +61,10 @@ if [ -f models/handle_detector.onnx ]; then
     run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes detect --sensor "$sensor" \
       --detector-tiles 2 --out "$WORK/${sensor}_detect_tiles2.jsonl" -q || true
     RUNS+=(--run "${sensor}, detector boxes, 2x2 tiles=$WORK/${sensor}_detect_tiles2.jsonl")
+    # Klingbeil's full context (prior + k-means + two-handle band) instead of the default prior alone
+    run "$AJAR" features "$DATA/frames" --rig "$DATA/rig.yaml" --boxes detect --sensor "$sensor" \
+      --context prior,kmeans,band --out "$WORK/${sensor}_detect_fullctx.jsonl" -q || true
+    RUNS+=(--run "${sensor}, detector boxes, prior + k-means + band=$WORK/${sensor}_detect_fullctx.jsonl")
   done
 fi
 
@@ -124,6 +128,10 @@ MACHINE="$(uname -srm); $(nproc) CPU cores ($(grep -m1 'model name' /proc/cpuinf
   echo "Laser: a horizontal 2D scan can only measure fronts that cross its plane, so the laser rows state two denominators,"
   echo "all targets and the fronts crossing the scan plane (table \"Laser runs by population\"); both are reported, the"
   echo "first is the issue's target as written."
+  echo "Detector boxes: \`ajar features --boxes detect\` with the default context, the score prior alone"
+  echo "(\`--context prior\`: the height prior, as the rig gives the camera height); the rows \"prior + k-means + band\""
+  echo "run Klingbeil's full context (\`--context prior,kmeans,band\`, the default before the eighth session), which"
+  echo "widens thin bar boxes (k-means) and keeps at most two handles at one height (band)."
   echo
   cat "$WORK/tables.md"
   echo "All visible handles (not only the target):"

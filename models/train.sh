@@ -19,13 +19,20 @@ export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 # 1. fetch + convert + verify the pretrained COCO NanoDet (prints max abs diff)
 "$PY" "$here/tools/tfjs_nanodet.py" \
     --image "$(ls "${DOORDETECT:-/work/shared/datasets/doordetect}"/val/images/*.jpg | head -n 1)"
-# 2. rendered door / cabinet / drawer frames mixed into the training data (ajar synth; seed 7001,
-#    never used by an evaluation; about 3 min for 1200 frames)
+# 2. rendered door / cabinet / drawer frames mixed into the training data (ajar synth; seeds 7001
+#    and 7002, never used by an evaluation; 7002 with 2x2 rays per pixel, so both aliased and
+#    area-integrated edges are seen; about 3 + 5 min for 2 x 1200 frames)
 AJAR=${AJAR_BIN:-$here/../build/cli/ajar}
 [ -x "$AJAR" ] || { echo "train.sh: $AJAR not found: build first (make build) or set AJAR_BIN" >&2; exit 1; }
+render() {  # render DIR SEED EXTRA...: skipped when DIR already holds the 1200 frames
+    d=$1; s=$2; shift 2
+    if [ ! -f "$d/truth.jsonl" ] || [ "$(wc -l < "$d/truth.jsonl")" -ne 1200 ]; then
+        "$AJAR" synth --out "$d" --frames 1200 --seed "$s" --kind mixed -q "$@"
+    fi
+}
 SYN="$AJAR_CACHE/synth_train_7001_1200"
-if [ ! -f "$SYN/truth.jsonl" ] || [ "$(wc -l < "$SYN/truth.jsonl")" -ne 1200 ]; then
-    "$AJAR" synth --out "$SYN" --frames 1200 --seed 7001 --kind mixed -q
-fi
+SYN2="$AJAR_CACHE/synth_train_7002_1200_ss2"
+render "$SYN" 7001
+render "$SYN2" 7002 --supersample 2
 # 3. train, export, check, evaluate
-exec "$PY" "$here/train.py" --budget-min 80 --size 512 --export-sizes 416,512 --synth "$SYN" --synth-prob 0.25 "$@"
+exec "$PY" "$here/train.py" --budget-min 80 --size 512 --export-sizes 416,512 --synth "$SYN,$SYN2" --synth-prob 0.3 "$@"

@@ -67,3 +67,11 @@ TEST(Cli, MissingInputPathIsAnErrorLineNotACrash) {
   EXPECT_NE(r.out.find("no such file or folder"), std::string::npos) << r.out;
   EXPECT_NE(r.out.find("\"width\":8"), std::string::npos) << r.out;
 }
+
+TEST(Cli, FeaturesContextStepsAreChecked) {
+  const auto r = ajar::test::RunCli("features nosuchdir --rig nosuch.yaml --context prior,bogus");
+  EXPECT_NE(r.code, 0);
+  EXPECT_NE(r.err.find("unknown step 'bogus'"), std::string::npos) << r.err;
+  const auto h = ajar::test::RunCli("features --help");
+  EXPECT_NE(h.out.find("--context"), std::string::npos) << h.out;
+}

@@ -68,10 +68,17 @@ std::vector<Detection> ClustersToDetections(const std::vector<DetectionCluster>&
 namespace ajar::context {
 
 /// Which context steps ApplyContext() runs (Klingbeil §III-A), for use and for the ablation.
+/// Defaults: the prior re-weighting only. Measured with ajar's detector (eval/report.md, features
+/// and context-ablation sections): k-means widens thin bar boxes (the weighted mean takes in
+/// the larger raw candidates) and the band search drops every handle beyond two at one height
+/// (cabinets with several fronts), so on rendered development frames (seeds 201, 202; depth)
+/// the full recipe put 77.9 / 82.3 % of the target handles within 2 cm against 86.8 / 89.7 %
+/// with the prior alone, and on DoorDetect test it lowers handle AP@0.5 from 0.279 to 0.083.
+/// Set use_kmeans and use_band for Klingbeil's full recipe (one door, at most two handles).
 struct ContextOptions {
   bool use_prior = true;    ///< re-weight scores: height prior when the rig knows its height, else the location prior
-  bool use_kmeans = true;   ///< k-means over the raw candidates seeded at the NMS boxes
-  bool use_band = true;     ///< at most two handles, the second in the band of the first
+  bool use_kmeans = false;  ///< k-means over the raw candidates seeded at the NMS boxes
+  bool use_band = false;    ///< at most two handles, the second in the band of the first
   KMeansOptions kmeans;
   BandSearchOptions band;
   /// Throws std::invalid_argument naming the bad field.
