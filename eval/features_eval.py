@@ -12,6 +12,7 @@ import argparse
 import json
 import math
 import os
+import re
 import sys
 
 import numpy as np
@@ -273,7 +274,7 @@ def main():
         for r in rows:
             if not r["measured"]:
                 key = (r["reason"] or ("unmatched" if not r["matched"] else "?")).split(" (")[0]
-                key = "".join(c for c in key if not c.isdigit()).strip()
+                key = re.sub(r"\d+(\.\d+)?", "N", key).strip()  # group "has 1 points" with "has 0 points"
                 reasons[key] = reasons.get(key, 0) + 1
         if reasons:
             md.append(f"Not measured in `{name}`: " + "; ".join(f"{k} ({v})" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])) + ".")
