@@ -285,5 +285,51 @@ TEST(HandleDepth, KnobStandoffWithoutBias) {
   EXPECT_LT(sum_sphere / n, sum / n);
 }
 
+
+// Levers: r from the lower quartile of the arm's column runs (HandleDepthOptions::
+// thickness_run_quantile) instead of the median, whose columns through the neck and the rosette
+// made r too large and the standoff too small, the more so the more obliquely the door is seen.
+TEST(HandleDepth, LeverStandoffFromTheArmRuns) {
+  synth::SynthOptions o;
+  o.frames = 24;
+  o.seed = 332;
+  o.scene.kind = synth::SceneKind::kDoor;
+  o.sensors = synth::ParseSensors("depth");
+  const synth::SynthRig rig = synth::MakeSynthRig(o);
+  HandleDepthOptions median_runs;
+  median_runs.thickness_run_quantile = 0.5;
+  double sum = 0, sum_median = 0;
+  int n = 0;
+  for (int i = 0; i < o.frames; ++i) {
+    const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
+    if (!f.truth.objects || !f.truth.door || !f.truth.door->plane) continue;
+    for (const ObjectResult& t : *f.truth.objects) {
+      if (t.class_name != "handle" || !t.extra.value("target", false) || !t.box || !t.type || *t.type != "lever" ||
+          t.extra.value("truncated", true) || !t.task_frame || !t.turn)
+        continue;
+      const Eigen::Vector4d pl = *f.truth.door->plane;
+      DoorPlane plane;
+      plane.normal_in_cam = pl.head<3>();
+      plane.d_m = pl[3];
+      const TurnSide side = *t.turn == "anticlockwise" ? TurnSide::kAxisRight : TurnSide::kAxisLeft;
+      const auto a = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
+                                          HandleKind::kLever, side, "door");
+      const auto b = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
+                                          HandleKind::kLever, side, "door", median_runs);
+      if (!a.ok || !b.ok) continue;
+      const Eigen::Vector3d normal = plane.normal_in_cam;
+      sum += normal.dot(a.p1_in_cam - *t.p1), sum_median += normal.dot(b.p1_in_cam - *t.p1), ++n;
+    }
+  }
+  ASSERT_GE(n, 8);
+  std::cout << n << " levers: mean error along the door normal " << 1000 * sum / n << " mm (median runs "
+            << 1000 * sum_median / n << " mm)\n";
+  EXPECT_LT(std::abs(sum / n), std::abs(sum_median / n));
+  EXPECT_LT(std::abs(sum / n), 0.0025);
+  HandleDepthOptions bad;
+  bad.thickness_run_quantile = 0.0;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace ajar::features

@@ -15,6 +15,8 @@ void HandleDepthOptions::Validate() const {
   if (!(min_standoff_m > 0)) throw std::invalid_argument("HandleDepthOptions.min_standoff_m must be > 0");
   if (!(noise_sigmas >= 0)) throw std::invalid_argument("HandleDepthOptions.noise_sigmas must be >= 0");
   if (!(depth_noise_per_m >= 0)) throw std::invalid_argument("HandleDepthOptions.depth_noise_per_m must be >= 0");
+  if (!(thickness_run_quantile > 0 && thickness_run_quantile <= 1))
+    throw std::invalid_argument("HandleDepthOptions.thickness_run_quantile must be in (0, 1]");
   if (!(max_standoff_m > min_standoff_m))
     throw std::invalid_argument("HandleDepthOptions.max_standoff_m must be > min_standoff_m");
   if (min_points < 3) throw std::invalid_argument("HandleDepthOptions.min_points must be >= 3");
@@ -202,9 +204,9 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
     return m;
   }
   m.vertical = (e.b1 - e.b0) > (e.a1 - e.a0);
-  // Half thickness r from the image: the median run of handle pixels across the long side
+  // Runs of handle pixels across the long side
   // (columns for a horizontal handle, rows for a vertical one), at the handle's depth.
-  auto median_run = [&](bool rows) {
+  auto run_quantile = [&](bool rows, double q) {
     std::map<int, std::pair<int, int>> runs;
     for (const auto& p : px) {
       const int key = rows ? p.v : p.u, val = rows ? p.u : p.v;
@@ -213,9 +215,12 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
     }
     std::vector<double> len;
     for (const auto& [k, r] : runs) len.push_back(r.second - r.first + 1.0);
-    return Median(len);
+    return q == 0.5 ? Median(len) : Quantile(len, q);
   };
-  const double row_run = median_run(true), col_run = median_run(false);
+  // The kind test below uses the median run; r (the profile correction) the lower quantile.
+  const double row_run = run_quantile(true, 0.5), col_run = run_quantile(false, 0.5);
+  const double row_run_q = run_quantile(true, o.thickness_run_quantile);
+  const double col_run_q = run_quantile(false, o.thickness_run_quantile);
   const double px_m = z_med / cam.fx;
   const double ext_u = e.u1 - e.u0 + 1.0, ext_v = e.v1 - e.v0 + 1.0;
   // Kind (when not given) from the measured 3D points (not the footprints, which stretch for a
@@ -236,7 +241,7 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
   } else {
     m.kind = HandleKind::kKnob;
   }
-  const double r_px = m.kind == HandleKind::kKnob ? 0.5 * std::min(ext_u, ext_v) : 0.5 * (m.vertical ? row_run : col_run);
+  const double r_px = m.kind == HandleKind::kKnob ? 0.5 * std::min(ext_u, ext_v) : 0.5 * (m.vertical ? row_run_q : col_run_q);
   const double r = r_px * px_m;
   m.thickness_m = 2 * r;
   // The body: handle pixels within noise + r of the mode (the visible half of a round body
