@@ -96,6 +96,17 @@ TEST(Pipeline, DepthLaserAndAuto) {
     EXPECT_NE(w.objects[0].reason->find("does not reach the scan plane"), std::string::npos) << *w.objects[0].reason;
     EXPECT_FALSE(w.objects[0].p1);
     EXPECT_FALSE(w.objects[0].task_frame);
+    // A detector's door box that stops 6 px short of the bottom border: taken as cut by the
+    // border (LaserFusionOptions::front_border_margin_px), so the laser measures; without the
+    // margin its bottom edge would count as the door's and lie above the scan plane.
+    FeatureInputs short_box = s.in;
+    short_box.fronts = {Detection{"door", 0.9, Box2d{150, -0.5, 300, 474}}};
+    const FrameFeatures sb = ExtractFeatures(short_box, s.model, o);
+    EXPECT_EQ(sb.objects[0].status, "measured") << sb.objects[0].reason.value_or("");
+    FeatureOptions no_margin = o;
+    no_margin.laser.front_border_margin_px = 0;
+    const FrameFeatures sb0 = ExtractFeatures(short_box, s.model, no_margin);
+    EXPECT_EQ(sb0.objects[0].status, "lost");
     // The same with the depth image: auto uses the depth and measures it.
     wall.depth_m = s.depth;
     FeatureOptions autoo = o;

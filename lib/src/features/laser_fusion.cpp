@@ -20,6 +20,7 @@ void LaserFusionOptions::Validate() const {
   if (min_psi_points < 1) throw std::invalid_argument("LaserFusionOptions.min_psi_points must be >= 1");
   if (!(door_window_m > 0)) throw std::invalid_argument("LaserFusionOptions.door_window_m must be > 0");
   if (!(laser_sigma_m > 0)) throw std::invalid_argument("LaserFusionOptions.laser_sigma_m must be > 0");
+  if (!(front_border_margin_px >= 0)) throw std::invalid_argument("LaserFusionOptions.front_border_margin_px must be >= 0");
   line.Validate();
 }
 

@@ -299,7 +299,8 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   // its bottom edge inside the image, that edge (on the scanned vertical plane, below the handle)
   // must not lie above the scan plane (a wall cabinet, an upper drawer: the scan shows the wall or
   // another front there).
-  if (front_box && front_box->y + front_box->h < cam.height - 1.5 && std::isfinite(o.laser.max_front_bottom_above_scan_m)) {
+  if (front_box && front_box->y + front_box->h < cam.height - 1.5 - o.laser.front_border_margin_px &&
+      std::isfinite(o.laser.max_front_bottom_above_scan_m)) {
     const Eigen::Vector2d bottom(box.Centre().x(), front_box->y + front_box->h);
     if (const auto pb = IntersectRayPlane(cam.UnprojectToRay(bottom), door.plane)) {
       const double above = (L * *pb).z();

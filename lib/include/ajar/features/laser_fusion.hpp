@@ -52,6 +52,10 @@ struct LaserFusionOptions {
   /// −this below the scan plane (default: not at least 3 cm below it) does not cross it: no laser
   /// frame, a status and reason instead; metres, NaN disables.
   double max_front_bottom_above_scan_m = -0.03;
+  /// A front box ending within this many pixels of the image's bottom row counts as cut by the
+  /// border (its bottom edge unknown, so the test above is not made): a detector's door box
+  /// often stops a few pixels short of a border the door runs past (dev seed 201: 475 of 480).
+  double front_border_margin_px = 10.0;
   /// Eq. 1 on the door line: the points of Ψ projected onto the RANSAC + least-squares door line,
   /// so t* is the ray's intersection with the shifted line (the line's fit averages the 1 cm range
   /// noise of all its inliers, and a Ψ cut by the leaf's edge does not bias it); Ψ must still hold
