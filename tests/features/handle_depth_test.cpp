@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <iostream>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "ajar/features/handle_depth.hpp"
@@ -248,37 +249,47 @@ namespace {
 // Knobs are flattened ellipsoids in the synthetic scenes (and flatter than spheres in general): the
 // profile 0.54 (fitted on fitting seeds 101-102) leaves no z bias on other seeds, the sphere's 2/3 one
 // of about -3 mm (p1 too close to the door).
-TEST(HandleDepth, KnobStandoffWithoutBias) {
+// Calls fn(frame, truth handle, truth door plane) for each target handle of `type` (visible in
+// full, not truncated, with a task frame) in `frames` rendered depth frames of `kind`, `seed`.
+template <class Fn>
+void ForEachTargetHandle(synth::SceneKind kind, std::uint64_t seed, int frames, const std::string& type, Fn fn) {
   synth::SynthOptions o;
-  o.frames = 16;
-  o.seed = 331;
-  o.scene.kind = synth::SceneKind::kCabinet;
+  o.frames = frames;
+  o.seed = seed;
+  o.scene.kind = kind;
   o.sensors = synth::ParseSensors("depth");
   const synth::SynthRig rig = synth::MakeSynthRig(o);
-  HandleDepthOptions sphere;
-  sphere.knob_profile = 2.0 / 3.0;
-  double sum = 0, sum_sphere = 0;
-  int n = 0;
   for (int i = 0; i < o.frames; ++i) {
     const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
     if (!f.truth.objects || !f.truth.door || !f.truth.door->plane) continue;
     for (const ObjectResult& t : *f.truth.objects) {
-      if (t.class_name != "handle" || !t.extra.value("target", false) || !t.box || !t.type || *t.type != "knob" ||
+      if (t.class_name != "handle" || !t.extra.value("target", false) || !t.box || !t.type || *t.type != type ||
           t.extra.value("truncated", true) || !t.task_frame)
         continue;
       const Eigen::Vector4d pl = *f.truth.door->plane;
       DoorPlane plane;
       plane.normal_in_cam = pl.head<3>();
       plane.d_m = pl[3];
-      const auto a = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
-                                          HandleKind::kKnob, TurnSide::kAxisLeft, "cabinet_door");
-      const auto b = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
-                                          HandleKind::kKnob, TurnSide::kAxisLeft, "cabinet_door", sphere);
-      if (!a.ok || !b.ok) continue;
-      const Eigen::Vector3d z = t.task_frame->orientation.toRotationMatrix().col(2);
-      sum += z.dot(a.p1_in_cam - *t.p1), sum_sphere += z.dot(b.p1_in_cam - *t.p1), ++n;
+      fn(f, rig, t, plane);
     }
   }
+}
+
+TEST(HandleDepth, KnobStandoffWithoutBias) {
+  HandleDepthOptions sphere;
+  sphere.knob_profile = 2.0 / 3.0;
+  double sum = 0, sum_sphere = 0;
+  int n = 0;
+  ForEachTargetHandle(synth::SceneKind::kCabinet, 331, 16, "knob",
+                      [&](const synth::SynthFrame& f, const synth::SynthRig& rig, const ObjectResult& t, const DoorPlane& plane) {
+    const auto a = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
+                                        HandleKind::kKnob, TurnSide::kAxisLeft, "cabinet_door");
+    const auto b = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
+                                        HandleKind::kKnob, TurnSide::kAxisLeft, "cabinet_door", sphere);
+    if (!a.ok || !b.ok) return;
+    const Eigen::Vector3d z = t.task_frame->orientation.toRotationMatrix().col(2);
+    sum += z.dot(a.p1_in_cam - *t.p1), sum_sphere += z.dot(b.p1_in_cam - *t.p1), ++n;
+  });
   ASSERT_GE(n, 5);
   std::cout << n << " knobs: mean z error " << 1000 * sum / n << " mm (sphere profile " << 1000 * sum_sphere / n << " mm)\n";
   EXPECT_LT(std::abs(sum / n), 0.0015);
@@ -290,37 +301,22 @@ TEST(HandleDepth, KnobStandoffWithoutBias) {
 // thickness_run_quantile) instead of the median, whose columns through the neck and the rosette
 // made r too large and the standoff too small, the more so the more obliquely the door is seen.
 TEST(HandleDepth, LeverStandoffFromTheArmRuns) {
-  synth::SynthOptions o;
-  o.frames = 24;
-  o.seed = 332;
-  o.scene.kind = synth::SceneKind::kDoor;
-  o.sensors = synth::ParseSensors("depth");
-  const synth::SynthRig rig = synth::MakeSynthRig(o);
   HandleDepthOptions median_runs;
   median_runs.thickness_run_quantile = 0.5;
   double sum = 0, sum_median = 0;
   int n = 0;
-  for (int i = 0; i < o.frames; ++i) {
-    const synth::SynthFrame f = synth::RenderSynthFrame(o, rig, i);
-    if (!f.truth.objects || !f.truth.door || !f.truth.door->plane) continue;
-    for (const ObjectResult& t : *f.truth.objects) {
-      if (t.class_name != "handle" || !t.extra.value("target", false) || !t.box || !t.type || *t.type != "lever" ||
-          t.extra.value("truncated", true) || !t.task_frame || !t.turn)
-        continue;
-      const Eigen::Vector4d pl = *f.truth.door->plane;
-      DoorPlane plane;
-      plane.normal_in_cam = pl.head<3>();
-      plane.d_m = pl[3];
-      const TurnSide side = *t.turn == "anticlockwise" ? TurnSide::kAxisRight : TurnSide::kAxisLeft;
-      const auto a = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
-                                          HandleKind::kLever, side, "door");
-      const auto b = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
-                                          HandleKind::kLever, side, "door", median_runs);
-      if (!a.ok || !b.ok) continue;
-      const Eigen::Vector3d normal = plane.normal_in_cam;
-      sum += normal.dot(a.p1_in_cam - *t.p1), sum_median += normal.dot(b.p1_in_cam - *t.p1), ++n;
-    }
-  }
+  ForEachTargetHandle(synth::SceneKind::kDoor, 332, 24, "lever",
+                      [&](const synth::SynthFrame& f, const synth::SynthRig& rig, const ObjectResult& t, const DoorPlane& plane) {
+    if (!t.turn) return;
+    const TurnSide side = *t.turn == "anticlockwise" ? TurnSide::kAxisRight : TurnSide::kAxisLeft;
+    const auto a = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
+                                        HandleKind::kLever, side, "door");
+    const auto b = MeasureHandleInDepth(f.left.depth_m, rig.rig.left, *t.box, plane, rig.rig.gravity_in_camera,
+                                        HandleKind::kLever, side, "door", median_runs);
+    if (!a.ok || !b.ok) return;
+    const Eigen::Vector3d normal = plane.normal_in_cam;
+    sum += normal.dot(a.p1_in_cam - *t.p1), sum_median += normal.dot(b.p1_in_cam - *t.p1), ++n;
+  });
   ASSERT_GE(n, 8);
   std::cout << n << " levers: mean error along the door normal " << 1000 * sum / n << " mm (median runs "
             << 1000 * sum_median / n << " mm)\n";
