@@ -73,7 +73,8 @@ namespace ajar::context {
 /// the larger raw candidates) and the band search drops every handle beyond two at one height
 /// (cabinets with several fronts), so on rendered development frames (seeds 201, 202; depth)
 /// the full recipe put 77.9 / 82.3 % of the target handles within 2 cm against 86.8 / 89.7 %
-/// with the prior alone, and on DoorDetect test it lowers handle AP@0.5 from 0.279 to 0.083.
+/// with the prior alone, and on DoorDetect test it lowers handle AP@0.5 from 0.279 to 0.083
+/// (seventh-session detector; 0.270 to 0.079 with the eighth-session one).
 /// Set use_kmeans and use_band for Klingbeil's full recipe (one door, at most two handles).
 struct ContextOptions {
   bool use_prior = true;    ///< re-weight scores: height prior when the rig knows its height, else the location prior

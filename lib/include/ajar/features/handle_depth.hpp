@@ -55,17 +55,17 @@ struct HandleDepthOptions {
   /// along the door normal: 2/3 · q for a knob q times as deep as wide; 0.54 (q ≈ 0.81) fitted on
   /// fitting seeds 101–102, where 2/3 left a −3.2 mm z bias (median over 85 knobs).
   double round_profile = 0.7853981633974483;
+  double knob_profile = 0.54;
+  /// Uncertainty of that profile (flat bars, flattened knobs), as a fraction of r.
+  double profile_sigma = 0.2;
   /// The half thickness r is half this quantile of the runs of handle pixels across the long
   /// side (one run per image column of a horizontal handle, per row of a vertical one), in
   /// metres at the handle's depth. Runs through the neck or the rosette beside the arm are longer
   /// than the arm's own (more of them the more obliquely the handle is seen), so a quantile below
   /// the median keeps r to the arm. 0.25 chosen on development seeds 201–202 (depth, truth
   /// boxes; median 0.5 before): levers seen 66–90° off the normal had their standoff −7.2 mm low
-  /// (→ −4.0), within 2 cm 96.1 / 97.0 % → 97.1 / 97.8 %; 0.2 gave the same, 0.15 misjudged knobs.
+  /// (→ −3.7), within 2 cm 96.1 / 97.0 % → 97.1 / 97.8 %; 0.2 gave the same, 0.15 misjudged knobs.
   double thickness_run_quantile = 0.25;
-  double knob_profile = 0.54;
-  /// Uncertainty of that profile (flat bars, flattened knobs), as a fraction of r.
-  double profile_sigma = 0.2;
   /// Lever push point p2: this far from the free end of the arm along it, metres.
   double push_point_from_tip_m = 0.02;
   /// Kind from the handle's extent on the door (when not given): longer than `elongated_ratio` ×
