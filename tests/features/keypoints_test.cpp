@@ -126,6 +126,12 @@ TEST(Keypoints, TurnSideAndKind) {
   ASSERT_TRUE(f);
   EXPECT_EQ(f->class_name, "cabinet_door");  // the smaller enclosing front
   EXPECT_FALSE(EnclosingFront({600, 10, 10, 10}, fronts));
+  // A "front" box about the size of the handle is the handle itself: the door is taken.
+  const std::vector<Detection> with_self = {{"door", 0.9, door}, {"cabinet_door", 0.3, {349, 199, 42, 17}}};
+  const auto g = EnclosingFront({350, 200, 40, 15}, with_self);
+  ASSERT_TRUE(g);
+  EXPECT_EQ(g->class_name, "door");
+  EXPECT_EQ(EnclosingFront({350, 200, 40, 15}, with_self, 0.0)->class_name, "cabinet_door");
   EXPECT_EQ(ParseHandleKind("bar"), HandleKind::kBar);
   EXPECT_THROW(ParseHandleKind("x"), std::invalid_argument);
 }

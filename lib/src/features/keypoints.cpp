@@ -252,10 +252,11 @@ HandleKind InferHandleKindKnobLine(double width_m, double height_m, double view_
   return HandleKind::kKnob;
 }
 
-std::optional<Detection> EnclosingFront(const Box2d& hb, const std::vector<Detection>& fronts) {
+std::optional<Detection> EnclosingFront(const Box2d& hb, const std::vector<Detection>& fronts, double min_area_ratio) {
   std::optional<Detection> best;
   double best_frac = 0.5;
   for (const auto& f : fronts) {
+    if (f.box.Area() < min_area_ratio * hb.Area()) continue;  // the handle itself, boxed as a front
     const double ix = std::max(0.0, std::min(hb.x + hb.w, f.box.x + f.box.w) - std::max(hb.x, f.box.x));
     const double iy = std::max(0.0, std::min(hb.y + hb.h, f.box.y + f.box.h) - std::max(hb.y, f.box.y));
     const double frac = hb.Area() > 0 ? ix * iy / hb.Area() : 0.0;

@@ -154,7 +154,11 @@ HandleKind InferHandleKindKnobLine(double width_m, double height_m, double view_
                                    const KnobWidthLine& line = {});
 
 /// The front (door, cabinet_door, refrigerator_door) box that contains most of the handle box,
-/// or std::nullopt when none covers at least half of it.
-std::optional<Detection> EnclosingFront(const Box2d& handle_box, const std::vector<Detection>& fronts);
+/// or std::nullopt when none covers at least half of it. Fronts smaller than `min_area_ratio` ×
+/// the handle box are passed over: such a box is the detector calling the handle itself a front
+/// (dev seed 201: a 21×113 px "cabinet_door" on a 23×119 px bar pull); real fronts are ≥ 25× their
+/// handle on the rendered and DoorDetect images.
+std::optional<Detection> EnclosingFront(const Box2d& handle_box, const std::vector<Detection>& fronts,
+                                        double min_area_ratio = 3.0);
 
 }  // namespace ajar::features
