@@ -204,23 +204,21 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
     return m;
   }
   m.vertical = (e.b1 - e.b0) > (e.a1 - e.a0);
-  // Runs of handle pixels across the long side
-  // (columns for a horizontal handle, rows for a vertical one), at the handle's depth.
-  auto run_quantile = [&](bool rows, double q) {
+  // Runs of handle pixels across the long side (one per column of a horizontal handle, per row
+  // of a vertical one), at the handle's depth: the kind test below uses their median, r (the
+  // profile correction) the lower quantile HandleDepthOptions::thickness_run_quantile.
+  std::vector<double> runs_px;
+  {
     std::map<int, std::pair<int, int>> runs;
     for (const auto& p : px) {
-      const int key = rows ? p.v : p.u, val = rows ? p.u : p.v;
+      const int key = m.vertical ? p.v : p.u, val = m.vertical ? p.u : p.v;
       auto [it, fresh] = runs.try_emplace(key, val, val);
       if (!fresh) it->second.first = std::min(it->second.first, val), it->second.second = std::max(it->second.second, val);
     }
-    std::vector<double> len;
-    for (const auto& [k, r] : runs) len.push_back(r.second - r.first + 1.0);
-    return q == 0.5 ? Median(len) : Quantile(len, q);
-  };
-  // The kind test below uses the median run; r (the profile correction) the lower quantile.
-  const double row_run = run_quantile(true, 0.5), col_run = run_quantile(false, 0.5);
-  const double row_run_q = run_quantile(true, o.thickness_run_quantile);
-  const double col_run_q = run_quantile(false, o.thickness_run_quantile);
+    for (const auto& [k, r] : runs) runs_px.push_back(r.second - r.first + 1.0);
+  }
+  const double run_median = Median(runs_px);
+  const double run_q = o.thickness_run_quantile == 0.5 ? run_median : Quantile(runs_px, o.thickness_run_quantile);
   const double px_m = z_med / cam.fx;
   const double ext_u = e.u1 - e.u0 + 1.0, ext_v = e.v1 - e.v0 + 1.0;
   // Kind (when not given) from the measured 3D points (not the footprints, which stretch for a
@@ -233,7 +231,7 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
       for (const auto& p : px) along.push_back(m.vertical ? p.b3 : p.a3);
     m.length_m = Quantile(along, 0.9) - Quantile(along, 0.1);
   }
-  const double run_thickness_m = px_m * (m.vertical ? row_run : col_run);
+  const double run_thickness_m = px_m * run_median;
   if (kind) {
     m.kind = *kind;
   } else if (m.length_m > o.elongated_ratio * run_thickness_m) {
@@ -241,7 +239,7 @@ HandleDepthMeasurement MeasureHandleInDepth(const cv::Mat& depth, const PinholeC
   } else {
     m.kind = HandleKind::kKnob;
   }
-  const double r_px = m.kind == HandleKind::kKnob ? 0.5 * std::min(ext_u, ext_v) : 0.5 * (m.vertical ? row_run_q : col_run_q);
+  const double r_px = m.kind == HandleKind::kKnob ? 0.5 * std::min(ext_u, ext_v) : 0.5 * run_q;
   const double r = r_px * px_m;
   m.thickness_m = 2 * r;
   // The body: handle pixels within noise + r of the mode (the visible half of a round body
