@@ -246,8 +246,38 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       features::FeatureInputs in;
       in.rig = &rig;
       in.image_bgr = img;
-      if (item.depth) in.depth_m = LoadDepthMetres(*item.depth);
-      if (item.scan) in.scan = LoadLaserScan(*item.scan);
+      // Only the siblings the sensor uses are read. With --sensor auto, one that cannot be read is
+      // a warning on the line and the other sensor carries on; both unreadable fail the input.
+      const bool want_depth = opts.sensor != features::SensorMode::kLaser;
+      const bool want_scan = opts.sensor != features::SensorMode::kDepth;
+      std::vector<std::string> sibling_errors;
+      auto sibling = [&](const std::optional<fs::path>& path, auto&& load) {
+        if (!path) return;
+        try {
+          load(*path);
+        } catch (const std::exception& e) {
+          if (opts.sensor != features::SensorMode::kAuto) throw;
+          sibling_errors.push_back(e.what());
+        }
+      };
+      if (want_depth)
+        sibling(item.depth, [&](const fs::path& p) {
+          cv::Mat d = LoadDepthMetres(p);
+          if (d.cols != img.cols || d.rows != img.rows)
+            throw std::runtime_error(p.string() + ": depth image is " + std::to_string(d.cols) + "x" + std::to_string(d.rows) +
+                                     " but the colour image is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
+                                     " (the depth must be registered to the colour camera, pixel for pixel)");
+          in.depth_m = std::move(d);
+        });
+      if (want_scan) sibling(item.scan, [&](const fs::path& p) { in.scan = LoadLaserScan(p); });
+      if (!sibling_errors.empty()) {
+        if (in.depth_m.empty() && !in.scan) {
+          std::string all = sibling_errors.front();
+          for (std::size_t i = 1; i < sibling_errors.size(); ++i) all += "; " + sibling_errors[i];
+          throw std::runtime_error(all);
+        }
+        r.extra["warnings"] = sibling_errors;
+      }
       if (detector) {
         DetectedBoxes db = DetectWithContext(*detector, img, rig, prior, copt);
         in.handles = std::move(db.handles);

@@ -3,6 +3,7 @@
 
 #include <cstdlib>
 #include <fstream>
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
 
@@ -49,8 +50,9 @@ TEST(Cli, PriorAndKeypointsFit) {
   EXPECT_NE(RunAjar("keypoints fit " + (dir / "missing.jsonl").string() + " --out " + (dir / "x.json").string()), 0);
 }
 
-TEST(Cli, FeaturesOnAnRgbdFrame) {
-  const auto dir = test::TempDir("cli_features");
+// A 640x480 RGB-D frame (frames/000000.png + _depth.png: a plane 1.5 m away with normal n), a door
+// box and a handle box in truth.jsonl, and rig.yaml; returns n.
+Eigen::Vector3d WriteRgbdFrame(const std::filesystem::path& dir) {
   std::filesystem::create_directories(dir / "frames");
   Rig rig;
   rig.camera_height_m = 1.3;
@@ -68,6 +70,12 @@ TEST(Cli, FeaturesOnAnRgbdFrame) {
   door.box = Box2d{150, 0, 300, 470};
   f.objects = std::vector<ObjectResult>{h, door};
   std::ofstream(dir / "truth.jsonl") << ToJson(f).dump() << '\n';
+  return n;
+}
+
+TEST(Cli, FeaturesOnAnRgbdFrame) {
+  const auto dir = test::TempDir("cli_features");
+  const Eigen::Vector3d n = WriteRgbdFrame(dir);
   const auto out = dir / "features.jsonl";
   ASSERT_EQ(RunAjar("features " + (dir / "frames").string() + " --rig " + (dir / "rig.yaml").string() + " --boxes truth=" +
                 (dir / "truth.jsonl").string() + " --sensor depth --out " + out.string() + " --draw " + (dir / "draw").string()),
@@ -85,6 +93,63 @@ TEST(Cli, FeaturesOnAnRgbdFrame) {
   ASSERT_TRUE(lines[0].door && lines[0].door->plane);
   // Bad --boxes value and a stem without truth fail with an error line / non-zero exit.
   EXPECT_NE(RunAjar("features " + (dir / "frames").string() + " --rig " + (dir / "rig.yaml").string() + " --boxes nonsense"), 0);
+}
+
+// Only the siblings the sensor uses are read: a corrupt scan does not stop --sensor depth, fails
+// --sensor laser naming the file, and is a warning with --sensor auto (the depth carries on); a
+// depth image of the wrong size is an error naming it and both sizes.
+TEST(Cli, FeaturesReadsOnlyTheSiblingsItsSensorUses) {
+  const auto dir = test::TempDir("cli_features_siblings");
+  WriteRgbdFrame(dir);
+  test::WriteFile(dir / "frames/000000_scan.csv", "angle_rad,range_m\n0.1,abc\n");
+  const std::string base = "features " + (dir / "frames").string() + " --rig " + (dir / "rig.yaml").string() +
+                           " --boxes truth=" + (dir / "truth.jsonl").string();
+  auto run = [&](const std::string& sensor) {
+    const auto out = dir / ("out_" + sensor + ".jsonl");
+    const int code = RunAjar(base + " --sensor " + sensor + " --out " + out.string());
+    std::ifstream in(out);
+    std::string line;
+    std::getline(in, line);
+    return std::make_pair(code, nlohmann::json::parse(line));
+  };
+  {
+    const auto [code, j] = run("depth");
+    EXPECT_EQ(code, 0);
+    EXPECT_TRUE(j["error"].is_null()) << j.dump();
+    EXPECT_EQ(j["objects"][0]["status"], "measured") << j.dump();
+    EXPECT_FALSE(j.contains("warnings"));
+  }
+  {
+    const auto [code, j] = run("laser");
+    EXPECT_NE(code, 0);
+    ASSERT_TRUE(j["error"].is_string()) << j.dump();
+    EXPECT_NE(j["error"].get<std::string>().find("000000_scan.csv: line 2: range_m is not a number"), std::string::npos) << j.dump();
+  }
+  {
+    const auto [code, j] = run("auto");
+    EXPECT_EQ(code, 0);
+    EXPECT_EQ(j["objects"][0]["status"], "measured") << j.dump();
+    EXPECT_EQ(j["objects"][0]["source"], "depth");
+    ASSERT_TRUE(j.contains("warnings") && j["warnings"].size() == 1u) << j.dump();
+    EXPECT_NE(j["warnings"][0].get<std::string>().find("000000_scan.csv"), std::string::npos);
+  }
+  cv::imwrite((dir / "frames/000000_depth.png").string(), cv::Mat(24, 32, CV_16UC1, cv::Scalar(1500)));
+  {
+    const auto [code, j] = run("depth");
+    EXPECT_NE(code, 0);
+    ASSERT_TRUE(j["error"].is_string()) << j.dump();
+    EXPECT_NE(j["error"].get<std::string>().find("000000_depth.png: depth image is 32x24 but the colour image is 640x480"),
+              std::string::npos)
+        << j.dump();
+  }
+  {
+    const auto [code, j] = run("auto");  // both siblings unreadable: the input fails, both named
+    EXPECT_NE(code, 0);
+    ASSERT_TRUE(j["error"].is_string()) << j.dump();
+    const std::string e = j["error"].get<std::string>();
+    EXPECT_NE(e.find("000000_depth.png"), std::string::npos) << e;
+    EXPECT_NE(e.find("000000_scan.csv"), std::string::npos) << e;
+  }
 }
 
 }  // namespace

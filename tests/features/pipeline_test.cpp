@@ -173,6 +173,18 @@ TEST(Pipeline, DepthLaserAndAuto) {
   FeatureInputs none;
   EXPECT_THROW(ExtractFeatures(none, s.model, o), std::invalid_argument);
   EXPECT_THROW(ParseSensorMode("sonar"), std::invalid_argument);
+  // A depth or colour image of another size than the rig's left camera is an error, not a lost handle.
+  FeatureInputs small = s.in;
+  small.depth_m = cv::Mat(240, 320, CV_32FC1, cv::Scalar(1.5f));
+  try {
+    ExtractFeatures(small, s.model, o);
+    ADD_FAILURE() << "a 320x240 depth image with a 640x480 rig must throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("depth image is 320x240 but the rig's left camera is 640x480"), std::string::npos) << e.what();
+  }
+  small.depth_m = cv::Mat();
+  small.image_bgr = cv::Mat(480, 641, CV_8UC3, cv::Scalar::all(100));
+  EXPECT_THROW(ExtractFeatures(small, s.model, o), std::invalid_argument);
 }
 
 }  // namespace

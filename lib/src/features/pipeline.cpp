@@ -455,6 +455,14 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
   if (!in.depth_m.empty() && in.depth_m.type() != CV_32FC1)
     throw std::invalid_argument("ExtractFeatures: depth must be CV_32FC1 metres");
   const PinholeCamera& cam = in.rig->left;
+  auto size_check = [&](const cv::Mat& m, const char* what) {
+    if (!m.empty() && (m.cols != cam.width || m.rows != cam.height))
+      throw std::invalid_argument(std::string("ExtractFeatures: the ") + what + " is " + std::to_string(m.cols) + "x" +
+                                  std::to_string(m.rows) + " but the rig's left camera is " + std::to_string(cam.width) + "x" +
+                                  std::to_string(cam.height));
+  };
+  size_check(in.depth_m, "depth image");
+  size_check(in.image_bgr, "colour image");
   std::vector<Eigen::Vector2d> scan_pts;
   if (in.scan) scan_pts = in.scan->PointsInLaser();
   FrameFeatures out;

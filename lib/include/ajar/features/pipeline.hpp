@@ -125,8 +125,8 @@ struct HandleInput {
 /// Everything one frame offers.
 struct FeatureInputs {
   const Rig* rig = nullptr;              ///< required; depth is registered to rig->left
-  cv::Mat depth_m;                       ///< CV_32F metres, NaN invalid; empty = none
-  cv::Mat image_bgr;                     ///< CV_8UC3 colour image of rig->left (the laser path measures the handle on it); empty = none
+  cv::Mat depth_m;                       ///< CV_32F metres, NaN invalid, registered to rig->left (its size); empty = none
+  cv::Mat image_bgr;                     ///< CV_8UC3 colour image of rig->left, its size (the laser path measures the handle on it); empty = none
   std::optional<LaserScan> scan;         ///< needs rig->laser_from_camera
   std::vector<HandleInput> handles;      ///< handle boxes (after detection / context)
   std::vector<Detection> fronts;         ///< door / cabinet_door / refrigerator_door boxes (turn side, kind)
@@ -141,7 +141,8 @@ struct FrameFeatures {
 /// Runs keypoints, plane/laser fusion and the task frame for every handle. A handle whose 3D
 /// step fails keeps its keypoints and gets status "lost" with a reason, and no p1/p2/v1/frame
 /// (DESIGN §5: unknown is null, never made up). Throws std::invalid_argument on bad options,
-/// a missing rig or a depth image of the wrong type.
+/// a missing rig, a depth image of the wrong type, or a depth or colour image whose size is not
+/// the rig's left camera size.
 FrameFeatures ExtractFeatures(const FeatureInputs& inputs, const KeypointModel& model, const FeatureOptions& options = {});
 
 }  // namespace ajar::features
