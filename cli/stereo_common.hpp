@@ -58,13 +58,10 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   o.tracker.motion_gate_speed_m_per_frame = a.motion_speed_m;
   o.tracker.hinge_prediction = a.hinge_prediction;
   // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round.
-  if (a.handle == "knob") {
-    o.tracker.ranges.min_eigen_ratio = 1.0;
-    o.tracker.ranges.max_eigen_ratio = 3.0;
-  } else if (a.handle == "any") {
-    o.tracker.ranges.min_eigen_ratio = 1.0;
-  } else if (a.handle != "lever") {
-    throw std::invalid_argument("--handle '" + a.handle + "': expected lever, knob or any");
+  try {
+    stereo::SetHandleKindRanges(o.tracker, a.handle);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument("--handle: " + std::string(e.what()));
   }
   stereo::StereoPipeline pipeline(rig, o);
   if (const auto box = ParseInitBox(a.init)) pipeline.InitBox(*box);
@@ -78,6 +75,14 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     const cv::Mat left = LoadImageBgr(item.image);
     if (!item.right) throw std::runtime_error(item.image.string() + ": no right image (" + item.stem + "_right.*)");
     const cv::Mat right = LoadImageBgr(*item.right);
+    auto size_check = [](const cv::Mat& m, const PinholeCamera& c, const std::filesystem::path& p, const char* which) {
+      if (m.cols != c.width || m.rows != c.height)
+        throw std::runtime_error(p.string() + ": image is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
+                                 " but the rig's " + which + " camera is " + std::to_string(c.width) + "x" +
+                                 std::to_string(c.height));
+    };
+    size_check(left, rig.left, item.image, "left");
+    if (rig.right) size_check(right, *rig.right, *item.right, "right");
     r.width = left.cols;
     r.height = left.rows;
     const stereo::StereoFrame f = pipeline.Update(left, right);

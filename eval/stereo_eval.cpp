@@ -56,7 +56,8 @@ std::string F(double x, int p = 2) {
 double Deg(double r) { return r * 180.0 / M_PI; }
 
 struct Truth {
-  bool has = false;
+  bool has = false;     // the handle has a box (in the image)
+  bool has_ip = false;  // and a truth I_p (levers and knobs; a bar pull has none: ARMAR's I_p is a lever's)
   Eigen::Vector2d ip_img, box_centre;
   ajar::Box2d box;
   Eigen::Vector3d mp, ip, axis;
@@ -64,6 +65,7 @@ struct Truth {
   bool hand = false, covered = false;
   Eigen::Vector3d hinge_point, hinge_dir, normal;
   std::string hinge_side;
+  std::string type;  // lever | knob | bar
 };
 
 Truth GetTruth(const ajar::synth::SynthFrame& f) {
@@ -71,8 +73,10 @@ Truth GetTruth(const ajar::synth::SynthFrame& f) {
   const auto& objs = *f.truth.objects;
   const ajar::ObjectResult& o = objs.front();
   t.visible = o.visible.value_or(0);
-  t.has = o.ip_img.has_value() && o.box.has_value();
+  t.has = o.box.has_value();
+  t.has_ip = t.has && o.ip_img.has_value();
   if (o.ip_img) t.ip_img = *o.ip_img;
+  t.type = o.type.value_or("lever");
   if (o.box) {
     t.box = *o.box;
     t.box_centre = o.box->Centre();
@@ -174,6 +178,7 @@ int main(int argc, char** argv) {
   double gated_sigma_m = ajar::stereo::HandleTrackerOptions{}.gated_sigma_m;
   double gated_axial_fraction = ajar::stereo::HandleTrackerOptions{}.gated_axial_length_fraction;
   bool half_contrast_boundary_only = ajar::stereo::PowerImageOptions{}.half_contrast_boundary_only;
+  double hysteresis_low_ratio = ajar::stereo::PowerImageOptions{}.hysteresis_low_ratio;
   double roi_radius_m = -1;  // < 0: the tracker's default (HandleTrackerOptions::roi_radius_m); 0 = fixed pixel radius
   double motion_gate_radius_m = ajar::stereo::HandleTrackerOptions{}.motion_gate_radius_m;  // 0 = no motion bound
   double reacquire_colour_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_colour_dist;
@@ -204,6 +209,8 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--half-contrast-boundary-only", half_contrast_boundary_only,
                  "PowerImageOptions::half_contrast_boundary_only")
+      ->capture_default_str();
+  app.add_option("--hysteresis-low-ratio", hysteresis_low_ratio, "PowerImageOptions::hysteresis_low_ratio (0 = off)")
       ->capture_default_str();
   app.add_option("--roi-radius-m", roi_radius_m, "ROI radius, m (< 0: the tracker's default; 0 = fixed pixel radius)")
       ->capture_default_str();
@@ -319,6 +326,7 @@ int main(int argc, char** argv) {
     po.tracker.gated_sigma_m = gated_sigma_m;
     po.tracker.gated_axial_length_fraction = gated_axial_fraction;
     po.tracker.power.half_contrast_boundary_only = half_contrast_boundary_only;
+    po.tracker.power.hysteresis_low_ratio = hysteresis_low_ratio;
     po.tracker.motion_gate_radius_m = motion_gate_radius_m;
     po.tracker.reacquire_colour_dist = reacquire_colour_dist;
     po.tracker.reacquire_area_factor = reacquire_area_factor;
@@ -328,6 +336,9 @@ int main(int argc, char** argv) {
       po.tracker.roi_radius_m = roi_radius_m;
       po.tracker.roi_growth_m_per_frame = roi_radius_m * 15.0 / 40.0;
     }
+    // The handle kind from the scene model, as a user gives `ajar track --handle` (the blob
+    // rejection range of Eq. 3; before the ninth session every sequence ran with the lever range).
+    ajar::stereo::SetHandleKindRanges(po.tracker, t0.type);
     po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
     // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
     const auto& tobj = seq[0].truth.objects->front();
@@ -507,7 +518,7 @@ int main(int argc, char** argv) {
       if (event && tr.status == "predicted" && tr.mp && t.mp.norm() > 0) row.mp_err_hidden.push_back(1000 * (*tr.mp - t.mp).norm());
       double e_ours = NAN, e_ours_ext = NAN;
       if (in_view && tr.status == "measured") {
-        row.ip_err.push_back((tr.ip_img - t.ip_img).norm());
+        if (t.has_ip) row.ip_err.push_back((tr.ip_img - t.ip_img).norm());
         if (tr.left_blob >= 0) {
           const auto& lb = tr.left_blobs[tr.left_blob];
           e_ours = (lb.centroid - t.box_centre).norm();

@@ -6,9 +6,11 @@
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
@@ -152,4 +154,36 @@ TEST(StereoCli, TrackBadInputsFailWithClearMessages) {
   const auto mb = ajar::test::RunCli("track " + Sequence().string() + "/frames --motion-bound -1");
   EXPECT_NE(mb.code, 0);
   EXPECT_NE(mb.err.find("--motion-bound"), std::string::npos) << mb.err;
+}
+
+// A stereo pair whose images do not have the rig's sizes fails with a line naming the file (it is
+// not a "covered camera"), a missing or corrupt right image likewise, and the other pairs go on.
+TEST(StereoCli, TrackPairsOfTheWrongSizeAreErrorsNamingTheFile) {
+  const fs::path src = Sequence();
+  const fs::path d = ajar::test::TempDir("cli_stereo_bad");
+  fs::create_directories(d / "frames");
+  for (int i = 0; i < 6; ++i)
+    for (const char* side : {"", "_right"}) {
+      char name[32];
+      std::snprintf(name, sizeof(name), "%06d%s.png", i, side);
+      fs::copy_file(src / "frames" / name, d / "frames" / name, fs::copy_options::overwrite_existing);
+    }
+  const cv::Mat tiny(1, 1, CV_8UC3, cv::Scalar::all(90));
+  ASSERT_TRUE(cv::imwrite((d / "frames/000002.png").string(), tiny));
+  ASSERT_TRUE(cv::imwrite((d / "frames/000003_right.png").string(), cv::Mat(100, 100, CV_8UC3, cv::Scalar::all(90))));
+  std::ofstream(d / "frames/000004_right.png") << "not a png";
+  const auto out = d / "track.jsonl";
+  const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --rig " + (src / "rig.yaml").string() +
+                                    " --quiet --out " + out.string());
+  EXPECT_NE(r.code, 0);
+  const auto lines = ReadLines(out);
+  ASSERT_EQ(lines.size(), 6u);
+  auto error = [&](int i) { return lines[i]["error"].is_string() ? lines[i]["error"].get<std::string>() : std::string(); };
+  EXPECT_NE(error(2).find("000002.png: image is 1x1 but the rig's left camera is"), std::string::npos) << error(2);
+  EXPECT_NE(error(3).find("000003_right.png: image is 100x100 but the rig's right camera is"), std::string::npos) << error(3);
+  EXPECT_NE(error(4).find("000004_right.png: cannot decode"), std::string::npos) << error(4);
+  for (int i : {0, 1, 5}) {
+    EXPECT_TRUE(lines[i]["error"].is_null()) << lines[i].dump();
+    EXPECT_EQ(lines[i]["objects"].size(), 1u);
+  }
 }

@@ -138,6 +138,42 @@ TEST(PowerImage, RobustThresholdKeepsTheWholeBarWherePeakRelativeKeepsTheHighlig
   EXPECT_LT(largest, 0.3 * bar_area);
 }
 
+// A vertical bar lit from above on a textured door: its contrast fades from 150 to 30 levels down
+// its length (threshold 50 levels). One threshold keeps the lit part only; hysteresis (PowerImageOptions::
+// hysteresis_low_ratio) grows the blob down the bar through the weak pixels that connect to it.
+TEST(PowerImage, HysteresisKeepsTheShadedPartOfAVerticalBar) {
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 5.0);
+  cv::Mat img(240, 320, CV_8UC3);
+  const cv::Vec3d door(40, 60, 90);
+  for (int y = 0; y < img.rows; ++y)
+    for (int x = 0; x < img.cols; ++x)
+      for (int c = 0; c < 3; ++c) img.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uchar>(door[c] + noise(rng));
+  const int top = 60, len = 120, x0 = 154, w = 12;
+  for (int y = top; y < top + len; ++y) {
+    const double contrast = 150.0 - 120.0 * (y - top) / (len - 1.0);  // colour distance from the door
+    const cv::Vec3d bar = door + contrast / std::sqrt(3.0) * cv::Vec3d(1, 1, 1);
+    for (int x = x0; x < x0 + w; ++x)
+      for (int c = 0; c < 3; ++c) img.at<cv::Vec3b>(y, x)[c] = cv::saturate_cast<uchar>(bar[c] + noise(rng));
+  }
+  const SearchRegion roi{Eigen::Vector2d(160, 120), 100};
+  auto longest = [&](const PowerImageOptions& o) {
+    double best = 0;
+    for (const PowerBlob& b : FindPowerBlobs(img, roi, o)) best = std::max(best, (b.end_plus - b.end_minus).norm());
+    return best;
+  };
+  PowerImageOptions one;
+  one.min_contrast = 50;  // the threshold: the bar's lower 20 px (contrast 30-50) fall below it
+  PowerImageOptions hyst = one;
+  hyst.hysteresis_low_ratio = 0.5;
+  const double l1 = longest(one), lh = longest(hyst);
+  EXPECT_LT(l1, 0.9 * len) << "one threshold";
+  EXPECT_GT(lh, 0.95 * len) << "hysteresis";
+  EXPECT_LT(lh, 1.1 * len);
+  hyst.hysteresis_low_ratio = 1.0;
+  EXPECT_THROW(hyst.Validate(), std::invalid_argument);
+}
+
 TEST(PowerImage, BlobRunningThroughTheRegionRimIsRejected) {
   cv::Mat img = DrawChromeBar(320, 240, 100, 12, 4);
   cv::rectangle(img, cv::Rect(180, 0, 14, 480), cv::Scalar(230, 235, 240), cv::FILLED);  // a casing strip
@@ -873,6 +909,15 @@ TEST(HandleTracker, MonoModeGives2dOnly) {
 }
 
 TEST(HandleTracker, InitBoxAndValidation) {
+  {  // images of another size than the rig's cameras, or of another type: errors, not a covered camera
+    const Rig rig = test::StereoTestRig();
+    HandleTracker t(rig);
+    const cv::Mat good(rig.left.height, rig.left.width, CV_8UC3, cv::Scalar::all(60));
+    EXPECT_THROW(t.Update(cv::Mat(1, 1, CV_8UC3, cv::Scalar::all(60)), good), std::invalid_argument);
+    EXPECT_THROW(t.Update(good, cv::Mat(100, 100, CV_8UC3, cv::Scalar::all(60))), std::invalid_argument);
+    EXPECT_THROW(t.Update(cv::Mat(rig.left.height, rig.left.width, CV_8UC1, cv::Scalar::all(60)), good), std::invalid_argument);
+    EXPECT_NO_THROW(t.Update(good, good));
+  }
   HandleTrackerOptions bad;
   bad.roi_radius_px = -1;
   EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad), std::invalid_argument);

@@ -19,6 +19,8 @@ void PowerImageOptions::Validate() const {
   if (!(robust_k > 0)) throw std::invalid_argument("PowerImageOptions.robust_k must be > 0");
   if (!(min_contrast >= 0 && min_contrast < 442)) throw std::invalid_argument("PowerImageOptions.min_contrast must be in [0, 442) levels");
   if (close_radius_px < 0 || close_radius_px > 10) throw std::invalid_argument("PowerImageOptions.close_radius_px must be in [0, 10]");
+  if (!(hysteresis_low_ratio >= 0 && hysteresis_low_ratio < 1))
+    throw std::invalid_argument("PowerImageOptions.hysteresis_low_ratio must be in [0, 1)");
 }
 
 void BlobRanges::Validate() const {
@@ -199,6 +201,27 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
   }
   cv::Mat bin;
   cv::compare(p, thr, bin, cv::CMP_GT);
+  if (power.hysteresis_low_ratio > 0) {
+    // Weak pixels (above the low threshold) are kept where their 8-connected weak region holds a
+    // strong one. Written here because OpenCV's hysteresis lives inside cv::Canny on gradients only.
+    const double low_d = power.hysteresis_low_ratio * thr_d;
+    const float low = static_cast<float>(std::pow(low_d * low_d / kFull, power.exponent_n));
+    cv::Mat weak, weak_labels;
+    cv::compare(p, low, weak, cv::CMP_GT);
+    const int nw = cv::connectedComponents(weak, weak_labels, 8, CV_32S);
+    std::vector<char> strong(static_cast<std::size_t>(nw), 0);
+    for (int y = 0; y < bin.rows; ++y) {
+      const uchar* b = bin.ptr<uchar>(y);
+      const int* l = weak_labels.ptr<int>(y);
+      for (int x = 0; x < bin.cols; ++x)
+        if (b[x]) strong[static_cast<std::size_t>(l[x])] = 1;
+    }
+    for (int y = 0; y < bin.rows; ++y) {
+      uchar* b = bin.ptr<uchar>(y);
+      const int* l = weak_labels.ptr<int>(y);
+      for (int x = 0; x < bin.cols; ++x) b[x] = (l[x] > 0 && strong[static_cast<std::size_t>(l[x])]) ? 255 : 0;
+    }
+  }
   if (gate) {
     const float gb = static_cast<float>(gate->bgr[0]), gg = static_cast<float>(gate->bgr[1]), gr = static_cast<float>(gate->bgr[2]);
     const float g2 = static_cast<float>(gate->max_dist_levels * gate->max_dist_levels);

@@ -210,6 +210,22 @@ struct HandleTracker::Measurement {
   }
 };
 
+void SetHandleKindRanges(HandleTrackerOptions& options, const std::string& kind) {
+  const BlobRanges defaults;
+  if (kind == "lever" || kind == "bar") {
+    options.ranges.min_eigen_ratio = defaults.min_eigen_ratio;
+    options.ranges.max_eigen_ratio = defaults.max_eigen_ratio;
+  } else if (kind == "knob") {
+    options.ranges.min_eigen_ratio = 1.0;
+    options.ranges.max_eigen_ratio = 3.0;
+  } else if (kind == "any") {
+    options.ranges.min_eigen_ratio = 1.0;
+    options.ranges.max_eigen_ratio = defaults.max_eigen_ratio;
+  } else {
+    throw std::invalid_argument("handle kind '" + kind + "': expected lever, bar, knob or any");
+  }
+}
+
 HandleTracker::HandleTracker(Rig rig, HandleTrackerOptions options) : rig_(std::move(rig)), options_(std::move(options)) {
   options_.Validate();
   rig_.Validate();
@@ -757,6 +773,14 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   if (left_bgr.type() != CV_8UC3) throw std::invalid_argument("HandleTracker::Update: the left image must be CV_8UC3");
   if (!right_bgr.empty() && right_bgr.type() != CV_8UC3)
     throw std::invalid_argument("HandleTracker::Update: the right image must be CV_8UC3");
+  auto size_check = [](const cv::Mat& m, const PinholeCamera& c, const char* which) {
+    if (m.cols != c.width || m.rows != c.height)
+      throw std::invalid_argument(std::string("HandleTracker::Update: the ") + which + " image is " + std::to_string(m.cols) +
+                                  "x" + std::to_string(m.rows) + " but the rig's " + which + " camera is " +
+                                  std::to_string(c.width) + "x" + std::to_string(c.height));
+  };
+  size_check(left_bgr, rig_.left, "left");
+  if (stereo_ && !right_bgr.empty()) size_check(right_bgr, *rig_.right, "right");
   HandleTrack out;
   ++frame_;
   // This frame's hinge motion, fitted once (the search circle, the prediction gate and the

@@ -37,6 +37,12 @@ struct PowerImageOptions {
   /// Binary closing of the thresholded mask with a (2r+1)² square, pixels (fills the dark
   /// reflection stripes of chrome bars). 0 = none.
   int close_radius_px = 1;
+  /// Hysteresis thresholding (beyond the paper; Canny's two thresholds applied to the power
+  /// image): pixels above `hysteresis_low_ratio` × the threshold's colour distance join the mask
+  /// where they connect (8-neighbour) to a pixel above the threshold. A handle shaded along its
+  /// length (a vertical bar lit from above) stays one blob instead of its lit part alone, whose
+  /// midpoint would sit high. 0 = one threshold (the paper), else in (0, 1).
+  double hysteresis_low_ratio = 0.0;
   /// Blob geometry (centroid, covariance M_Bk of Eq. 2, ends) with uniform pixel weights instead
   /// of the power (beyond the paper: a highlight otherwise pulls the centroid and makes the two
   /// views' ends inconsistent). The energy density δ always uses the power.

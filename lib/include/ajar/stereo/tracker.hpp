@@ -288,6 +288,13 @@ struct HandleTrackerOptions {
   void Validate() const;
 };
 
+/// Sets the blob rejection range of Eq. 3's eigenvalue ratio σ1/σ2 for a handle kind (ARMAR §II-C
+/// rejects blobs by range; the paper's handles are levers): "lever" (and bar pulls; elongated,
+/// σ1/σ2 >= 1.5, the defaults), "knob" (round-ish with its rosette, 1 to 3) or "any" (>= 1).
+/// Throws std::invalid_argument on another name. `ajar track --handle` and the stereo evaluation
+/// (from the scene model's handle type) use it.
+void SetHandleKindRanges(HandleTrackerOptions& options, const std::string& kind);
+
 /// One tracker output (one stereo pair or mono frame).
 struct HandleTrack {
   std::string status = "lost";   ///< measured | predicted | lost
