@@ -564,3 +564,24 @@ TEST(SynthRenderTest, SupersamplingIntegratesEdgeCoverage) {
 }
 
 }  // namespace
+
+// Property (seeded): a sequence frames its handle at the first frame even when the handle is far
+// below a high camera, where the usual 1.2-1.3 m placements cannot see it (the placement then
+// stands farther back; before the ninth session such a sequence never showed its handle).
+TEST(SynthSequenceTest, TheFirstFrameShowsTheHandleUnderAHighCamera) {
+  int framed = 0, seeds = 0;
+  for (std::uint64_t seed = 1; seed <= 24; ++seed) {
+    SynthOptions o = Options(SceneKind::kDoor, 60, seed, "mono");
+    o.sequence.enabled = true;
+    o.rig.camera_height_m = 2.1;
+    const SynthRig rig = ajar::synth::MakeSynthRig(o);
+    const ajar::synth::Scene s = ajar::synth::MakeScene(o.scene, o.sequence, rig, seed, 0, o.frames);
+    const Vector3d p = rig.CameraFromWorld(s.world_from_base) * s.handles.front().p1_world;
+    ASSERT_GT(p.z(), 0.2) << "seed " << seed;
+    const auto uv = rig.rig.left.Project(p);
+    ++seeds;
+    if (uv && uv->x() > 0 && uv->y() > 0 && uv->x() < rig.rig.left.width - 1 && uv->y() < rig.rig.left.height - 1) ++framed;
+    else ADD_FAILURE() << "seed " << seed << ": the handle projects at " << uv.value_or(Eigen::Vector2d(-1, -1)).transpose();
+  }
+  EXPECT_EQ(framed, seeds);
+}

@@ -1,6 +1,7 @@
 #include "ajar/synth/scene.hpp"
 
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <stdexcept>
 
@@ -641,12 +642,18 @@ void BuildLayout(Scene& s, SceneKind kind, std::uint64_t layout_seed, const Scen
   AddLights(s, rng);
 }
 
-bool ProjectsInside(const SynthRig& rig, const Isometry3d& world_from_base, const Vector3d& p_world, double margin) {
+// How far inside the left image p_world projects: the distance to the nearest image border, pixels
+// (negative outside; -1e9 behind the camera).
+double InsideMarginPx(const SynthRig& rig, const Isometry3d& world_from_base, const Vector3d& p_world) {
   const Vector3d p = rig.CameraFromWorld(world_from_base) * p_world;
-  if (p.z() < 0.2) return false;
+  if (p.z() < 0.2) return -1e9;
   const auto uv = rig.rig.left.Project(p);
-  return uv && uv->x() > margin && uv->y() > margin && uv->x() < rig.rig.left.width - 1 - margin &&
-         uv->y() < rig.rig.left.height - 1 - margin;
+  if (!uv) return -1e9;
+  return std::min({uv->x(), uv->y(), rig.rig.left.width - 1 - uv->x(), rig.rig.left.height - 1 - uv->y()});
+}
+
+bool ProjectsInside(const SynthRig& rig, const Isometry3d& world_from_base, const Vector3d& p_world, double margin) {
+  return InsideMarginPx(rig, world_from_base, p_world) > margin;
 }
 
 Isometry3d BasePose(const Vector3d& cam_xy, double yaw) {
@@ -788,9 +795,16 @@ Scene MakeScene(const SceneOptions& options, const SequenceOptions& sequence, co
   Vector3d drift = Vector3d::Zero();
   double yaw_drift = 0.0;
   const bool moving = seq.Bernoulli(sequence.camera_motion_probability);
-  for (int attempt = 0; attempt < 300; ++attempt) {
-    const double dist = seq.Uniform(std::max(options.min_distance_m, sequence.min_camera_distance_m),
-                                    std::max(options.max_distance_m, sequence.max_camera_distance_m));
+  double best_score = -std::numeric_limits<double>::infinity();
+  Vector3d best_drift = Vector3d::Zero();
+  double best_yaw_drift = 0.0;
+  const double d_lo = std::max(options.min_distance_m, sequence.min_camera_distance_m);
+  const double d_hi = std::max(options.max_distance_m, sequence.max_camera_distance_m);
+  for (int attempt = 0; attempt < 600; ++attempt) {
+    // After 300 placements none of which frames the handle (a handle far below a high camera
+    // cannot be seen from the closest distances), stand farther back, up to 1.5 m beyond the range.
+    const double widen = attempt < 300 ? 0.0 : 1.5 * (attempt - 299) / 300.0;
+    const double dist = attempt < 300 ? seq.Uniform(d_lo, d_hi) : seq.Uniform(d_hi, d_hi + widen);
     const double alpha = latch_side == 0.0 ? seq.Uniform(-options.max_yaw_rad, options.max_yaw_rad)
                                            : -latch_side * seq.Uniform(sequence.min_bearing_rad, sequence.max_bearing_rad);
     const Vector3d dir(std::sin(alpha), std::cos(alpha), 0);
@@ -803,10 +817,19 @@ Scene MakeScene(const SceneOptions& options, const SequenceOptions& sequence, co
     const double yaw_d = seq.Uniform(-0.08, 0.08);
     yaw_drift = moving ? yaw_d : 0.0;
     if (!ClearOfSweep(open_end, cam_xy, true) || !ClearOfSweep(open_end, cam_xy + drift, true)) continue;
-    pose0 = pose;
     const Isometry3d pose_end = BasePose(cam_xy + drift, std::atan2(to_aim.y(), to_aim.x()) + yaw_drift);
-    if (ProjectsInside(rig, pose, start, 40.0) && ProjectsInside(rig, pose_end, end, 10.0)) break;
+    const double m_start = InsideMarginPx(rig, pose, start), m_end = InsideMarginPx(rig, pose_end, end);
+    if (m_start > 40.0 && m_end > 10.0) {
+      pose0 = pose, best_drift = drift, best_yaw_drift = yaw_drift;
+      break;
+    }
+    // No placement frames the handle yet: keep the one that comes closest (a handle far below a
+    // high camera, say), so the sequence still shows as much of it as the distance range allows.
+    const double score = std::min(m_start - 40.0, m_end - 10.0);
+    if (score > best_score) best_score = score, pose0 = pose, best_drift = drift, best_yaw_drift = yaw_drift;
   }
+  drift = best_drift;
+  yaw_drift = best_yaw_drift;
   const double yaw0 = std::atan2(pose0.linear()(1, 0), pose0.linear()(0, 0));
   s.world_from_base = BasePose(pose0.translation() + ease * drift, yaw0 + ease * yaw_drift);
   const bool events = sequence.events && frame_count >= 10;

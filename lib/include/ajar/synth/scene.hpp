@@ -148,7 +148,9 @@ struct SequenceOptions {
   /// [max(SceneOptions::min_distance_m, min_camera_distance_m), max(max_distance_m,
   /// max_camera_distance_m)], metres. The defaults keep the camera outside the opening leaf's sweep
   /// with room to spare; closer cameras (e.g. 0.9 m, for the tracker's ≤ 1.2 m figures) need more of
-  /// the 300 placement attempts and may end at the fallback 1.6 m in front of the door.
+  /// the 300 placement attempts. When none of those frames the handle at the first and last frame
+  /// (a handle far below a high camera), up to 300 more stand farther back, to 1.5 m beyond the
+  /// range; failing those too, the placement that came closest is used.
   double min_camera_distance_m = 1.2, max_camera_distance_m = 1.3;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
