@@ -134,14 +134,7 @@ def build_train_set(a, rng):
                 if E.iou_matrix([jb], [gbx])[0, 0] < a.reg_iou:
                     continue
                 add(jb, 1, -1.0)
-        sizes = (g[:, 2:] - g[:, :2]) if len(g) else np.array([[30.0, 40.0]])
-        for _ in range(a.random_neg):  # random handle-sized crops away from labelled handles
-            wh = sizes[rng.integers(len(sizes))] * np.exp(rng.uniform(-0.7, 0.7, 2))
-            wh = np.clip(wh, 6, [W / 2, H / 2])
-            x = rng.uniform(0, W - wh[0]); y = rng.uniform(0, H - wh[1])
-            rb = [x, y, x + wh[0], y + wh[1]]
-            if len(g) and E.iou_matrix([rb], g).max() > 0.1:
-                continue
+        for rb in RS.random_negatives(rng, g, W, H, a.random_neg):  # handle-sized crops away from handles
             add(rb, 2, -1.0)
     Y = np.array(Y, np.float32); M = np.array(M, np.float32); kind = np.array(kind)
     print(f"train set: {len(X)} crops; class positives {int((Y == 1).sum())}, negatives {int((Y == 0).sum())}, "
@@ -157,11 +150,7 @@ def augment(rng, xb, tb):
     flip = rng.random(len(xb)) < 0.5
     xb[flip] = xb[flip, :, ::-1]
     tb[flip] = mirror_deltas(tb[flip])
-    c = rng.uniform(0.7, 1.3, (len(xb), 1, 1, 1))
-    b = rng.uniform(-30, 30, (len(xb), 1, 1, 1))
-    col = rng.uniform(-10, 10, (len(xb), 1, 1, 3))
-    m = xb.mean((1, 2, 3), keepdims=True)
-    return np.clip((xb - m) * c + m + b + col, 0, 255), tb
+    return RS.photometric(rng, xb), tb
 
 
 def train(a):
@@ -217,17 +206,6 @@ def train(a):
     model.eval()
     torch.save({"state": model.state_dict(), "args": vars(a)}, a.ckpt)
     print(f"saved {a.ckpt}; training {time.time() - t0:.0f} s", flush=True)
-    return model
-
-
-def load_model(a):
-    import torch
-    ck = torch.load(a.ckpt)
-    for k in ("size", "context", "min_side", "width"):
-        setattr(a, k, ck["args"][k])
-    model = make_model(a.size, a.width)
-    model.load_state_dict(ck["state"])
-    model.eval()
     return model
 
 
@@ -289,7 +267,7 @@ def handle_ap(rec, res, alpha, refine, nms_iou, score_thr=0.01):
 
 
 def evaluate(a, split):
-    model = load_model(a)
+    model = RS.load_model(a, make_model)
     rec = RS.cache_candidates(split, a.model, a.threads, a.ajar)
     res = run(model, rec, a)
     lab = RS.label_candidates(rec)
@@ -368,7 +346,7 @@ def figure(a, split, path):
 
 def export(a):
     import torch
-    model = load_model(a)
+    model = RS.load_model(a, make_model)
     x = torch.rand(4, 3, a.size, a.size)
     torch.onnx.export(model, x, a.onnx, opset_version=11, input_names=["crops"], output_names=["out"],
                       dynamic_axes={"crops": {0: "n"}, "out": {0: "n"}})
@@ -378,61 +356,26 @@ def export(a):
             "output": "out N x 5: p (sigmoid), then the box deltas (labelled - candidate) / side, x1 y1 x2 y2",
             "score": "det_score^(1-alpha) * p^alpha", "refine": True, "nms_iou": a.nms_iou, "opset": 11}
     json.dump(side, open(os.path.splitext(a.onnx)[0] + ".json", "w"), indent=1)
-    net = cv2.dnn.readNetFromONNX(a.onnx)
-    worst = 0.0
-    for n in (1, 7, 64):
-        xb = torch.rand(n, 3, a.size, a.size)
-        with torch.no_grad():
-            ref = model(xb).numpy()
-        net.setInput(xb.numpy())
-        worst = max(worst, float(np.abs(net.forward().reshape(ref.shape) - ref).max()))
-    crops = []
-    for ip, hw, gb, gc, dets in RS.cache_candidates("val", a.model, a.threads, a.ajar)[:4]:
-        img = cv2.imread(ip)
-        crops += [RS.crop(img, d[:4], a.context, a.size, a.min_side) for d in dets if d[5] == HANDLE]
-    xb = RS.to_blob(crops)
-    with torch.no_grad():
-        ref = model(torch.from_numpy(xb)).numpy()
-    net.setInput(xb)
-    real = float(np.abs(net.forward().reshape(ref.shape) - ref).max())
+    worst, real, ref = RS.check_opencv(model, a)
     print(f"exported {a.onnx} ({os.path.getsize(a.onnx)} bytes); OpenCV {cv2.__version__} dnn vs PyTorch max abs "
-          f"diff {worst:.2e} (random input, batches 1, 7, 64), {real:.2e} on {len(xb)} val crops", flush=True)
+          f"diff {worst:.2e} (random input, batches 1, 7, 64), {real:.2e} on {len(ref)} val crops", flush=True)
 
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("step", choices=["oracle", "figure", "train", "eval", "export", "all"])
-    ap.add_argument("--model", default=os.path.join(HERE, "..", "handle_detector.onnx"))
-    ap.add_argument("--split", default="val")
-    ap.add_argument("--ajar", default=None, help="the ajar CLI that makes the candidates (default build/cli/ajar)")
-    ap.add_argument("--size", type=int, default=48, help="crop side S, px (multiple of 16)")
-    ap.add_argument("--context", type=float, default=3.0, help="crop side / longer box side")
-    ap.add_argument("--min-side", type=float, default=16.0, help="smallest crop side in image px")
-    ap.add_argument("--width", type=int, default=16, help="channels of the first conv block")
-    ap.add_argument("--epochs", type=int, default=10)
-    ap.add_argument("--batch", type=int, default=128)
-    ap.add_argument("--lr", type=float, default=3e-3)
-    ap.add_argument("--pos-jitter", type=int, default=4, help="jittered copies per labelled handle")
+    RS.add_common_args(ap)
     ap.add_argument("--jitter-shift", type=float, default=0.25, help="centre jitter, fraction of the box size")
     ap.add_argument("--jitter-scale", type=float, default=0.3, help="size jitter, log scale")
-    ap.add_argument("--random-neg", type=int, default=8, help="random negative crops per image")
     ap.add_argument("--cls-iou", type=float, default=0.5, help="classifier positive: IoU >= this with a labelled handle")
     ap.add_argument("--cls-ignore-lo", type=float, default=0.3, help="classifier ignores IoU in [this, cls-iou)")
     ap.add_argument("--reg-iou", type=float, default=0.25, help="box target for candidates with IoU >= this")
     ap.add_argument("--box-weight", type=float, default=5.0)
     ap.add_argument("--l1-beta", type=float, default=0.02, help="smooth L1 beta, in crop sides")
-    ap.add_argument("--neg-per-pos", type=float, default=2.0)
-    ap.add_argument("--hard-power", type=float, default=1.0)
-    ap.add_argument("--seed", type=int, default=1)
-    ap.add_argument("--threads", type=int, default=2)
-    ap.add_argument("--budget-min", type=float, default=25)
     ap.add_argument("--refine-fractions", default="0,0.25,0.5,1", help="fractions of the predicted deltas applied (eval)")
-    ap.add_argument("--alpha", type=float, default=0.2, help="exponent written to the sidecar")
     ap.add_argument("--nms-iou", type=float, default=0.5, help="NMS over the refined handle boxes (sidecar)")
-    ap.add_argument("--flip-average", type=int, default=1)
     ap.add_argument("--ckpt", default=os.path.join(RS.CACHE, "refiner.pt"))
-    ap.add_argument("--onnx", default=os.path.join(HERE, "..", "handle_refiner.onnx"))
-    ap.add_argument("--json", default=None)
+    ap.add_argument("--onnx", default=os.path.join(RS.CACHE, "handle_refiner.onnx"), help="not adopted: outside models/ by default")
     ap.add_argument("--figure", default=os.path.join(HERE, "..", "..", "eval", "figures", "handle_iou_0.3_0.5_val.jpg"))
     a = ap.parse_args()
     a.refine_fractions = [float(x) for x in a.refine_fractions.split(",")]
@@ -440,14 +383,7 @@ def main():
         oracle(a, a.split)
     if a.step == "figure":
         figure(a, a.split, a.figure)
-    if a.step in ("train", "all"):
-        train(a)
-    if a.step in ("eval", "all"):
-        res = evaluate(a, a.split)
-        if a.json:
-            json.dump(res, open(a.json, "w"), indent=1)
-    if a.step in ("export", "all"):
-        export(a)
+    RS.run_steps(a, train, evaluate, export)
 
 
 if __name__ == "__main__":

@@ -139,6 +139,22 @@ def jitter_box(rng, box, shift, scale):
     return [cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2]
 
 
+def random_negatives(rng, g, W, H, n):
+    """n draws of handle-sized boxes (sizes of the labelled handles g, or 30 x 40 px, times e^±0.7)
+    in a W x H image; those overlapping a labelled handle (IoU > 0.1) are dropped."""
+    sizes = (g[:, 2:] - g[:, :2]) if len(g) else np.array([[30.0, 40.0]])
+    out = []
+    for _ in range(n):
+        wh = sizes[rng.integers(len(sizes))] * np.exp(rng.uniform(-0.7, 0.7, 2))
+        wh = np.clip(wh, 6, [W / 2, H / 2])
+        x = rng.uniform(0, W - wh[0]); y = rng.uniform(0, H - wh[1])
+        rb = [x, y, x + wh[0], y + wh[1]]
+        if len(g) and E.iou_matrix([rb], g).max() > 0.1:
+            continue
+        out.append(rb)
+    return out
+
+
 def build_train_set(a, rng):
     """Crops (N,S,S,3) uint8 and labels (N,) float32 from DoorDetect train."""
     rec = label_candidates(cache_candidates("train", a.model, a.threads, a.ajar))
@@ -161,15 +177,7 @@ def build_train_set(a, rng):
                     continue
                 X.append(crop(img, jb, a.context, a.size, a.min_side)); Y.append(1.0); kind.append(1)
                 score.append(-1.0)
-        # random handle-sized crops away from labelled handles
-        sizes = (g[:, 2:] - g[:, :2]) if len(g) else np.array([[30.0, 40.0]])
-        for _ in range(a.random_neg):
-            wh = sizes[rng.integers(len(sizes))] * np.exp(rng.uniform(-0.7, 0.7, 2))
-            wh = np.clip(wh, 6, [W / 2, H / 2])
-            x = rng.uniform(0, W - wh[0]); y = rng.uniform(0, H - wh[1])
-            rb = [x, y, x + wh[0], y + wh[1]]
-            if len(g) and E.iou_matrix([rb], g).max() > 0.1:
-                continue
+        for rb in random_negatives(rng, g, W, H, a.random_neg):
             X.append(crop(img, rb, a.context, a.size, a.min_side)); Y.append(0.0); kind.append(2)
             score.append(-1.0)
     print(f"train set: {len(X)} crops; detector candidates {n_pos_cand} hits / {n_neg_cand} misses; "
@@ -182,6 +190,11 @@ def augment(rng, xb):
     xb = xb.astype(np.float32)
     flip = rng.random(len(xb)) < 0.5
     xb[flip] = xb[flip, :, ::-1]
+    return photometric(rng, xb)
+
+
+def photometric(rng, xb):
+    """float NHWC batch: random contrast 0.7-1.3 about the mean, brightness ±30, colour shift ±10."""
     c = rng.uniform(0.7, 1.3, (len(xb), 1, 1, 1))
     b = rng.uniform(-30, 30, (len(xb), 1, 1, 1))
     col = rng.uniform(-10, 10, (len(xb), 1, 1, 3))
@@ -243,12 +256,14 @@ def train(a):
     return model
 
 
-def load_model(a):
+def load_model(a, factory=None):
+    """The checkpoint a.ckpt; its crop geometry overrides a's. factory(size, width) builds the network
+    (default: make_model)."""
     import torch
     ck = torch.load(a.ckpt)
     for k in ("size", "context", "min_side", "width"):  # the crop geometry the classifier was trained on
         setattr(a, k, ck["args"][k])
-    model = make_model(a.size, a.width)
+    model = (factory or make_model)(a.size, a.width)
     model.load_state_dict(ck["state"])
     model.eval()
     return model
@@ -324,6 +339,16 @@ def export(a):
             "score": "det_score^(1-alpha) * p^alpha, p = prob (flip_average: mean of prob on the crop and on "
                      "its left-right mirror)", "opset": 11}
     json.dump(side, open(os.path.splitext(a.onnx)[0] + ".json", "w"), indent=1)
+    worst, real, ref = check_opencv(model, a)
+    print(f"exported {a.onnx} ({os.path.getsize(a.onnx)} bytes); OpenCV {cv2.__version__} dnn vs PyTorch "
+          f"max abs diff {worst:.2e} (random input, batches 1, 7, 64), {real:.2e} on {len(ref)} val crops "
+          f"(p from {ref[..., 0].min():.3f} to {ref[..., 0].max():.3f})", flush=True)
+
+
+def check_opencv(model, a):
+    """OpenCV dnn (a.onnx) against PyTorch: max abs difference on random batches of 1, 7, 64 crops and
+    on the handle candidates of the first 4 val images; returns (random, real, PyTorch output)."""
+    import torch
     net = cv2.dnn.readNetFromONNX(a.onnx)
     worst = 0.0
     for n in (1, 7, 64):
@@ -333,7 +358,6 @@ def export(a):
         net.setInput(xb.numpy())
         got = net.forward()
         worst = max(worst, float(np.abs(got.reshape(ref.shape) - ref).max()))
-    # and on real crops: the handle candidates of the first val images
     crops = []
     for ip, boxes, *_ in label_candidates(cache_candidates("val", a.model, a.threads, a.ajar))[:4]:
         img = cv2.imread(ip)
@@ -343,15 +367,12 @@ def export(a):
         ref = model(torch.from_numpy(xb)).numpy()
     net.setInput(xb)
     got = net.forward().reshape(ref.shape)
-    real = float(np.abs(got - ref).max())
-    print(f"exported {a.onnx} ({os.path.getsize(a.onnx)} bytes); OpenCV {cv2.__version__} dnn vs PyTorch "
-          f"max abs diff {worst:.2e} (random input, batches 1, 7, 64), {real:.2e} on {len(xb)} val crops "
-          f"(p from {ref.min():.3f} to {ref.max():.3f})", flush=True)
+    return worst, float(np.abs(got - ref).max()), ref
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("step", choices=["candidates", "train", "eval", "export", "all"])
+def add_common_args(ap):
+    """The options the re-scorer and the refiner (train_refiner.py) share: candidates, crop geometry,
+    network width and the training loop."""
     ap.add_argument("--model", default=os.path.join(HERE, "..", "handle_detector.onnx"))
     ap.add_argument("--split", default="val")
     ap.add_argument("--ajar", default=None, help="the ajar CLI that makes the candidates (default build/cli/ajar)")
@@ -364,30 +385,41 @@ def main():
     ap.add_argument("--lr", type=float, default=3e-3)
     ap.add_argument("--pos-jitter", type=int, default=4, help="jittered copies per labelled handle")
     ap.add_argument("--random-neg", type=int, default=8, help="random negative crops per image")
-    ap.add_argument("--ignore-lo", type=float, default=0.5, help="candidates with IoU in [this, 0.5) are left out")
     ap.add_argument("--neg-per-pos", type=float, default=2.0, help="negatives drawn per positive each epoch")
     ap.add_argument("--hard-power", type=float, default=1.0, help="negative sampling weight (det score + 0.02)^this")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--budget-min", type=float, default=25)
-    ap.add_argument("--alphas", default="0.1,0.15,0.2,0.25,0.3,0.4,0.5,1")
     ap.add_argument("--alpha", type=float, default=0.2, help="exponent written to the sidecar")
     ap.add_argument("--flip-average", type=int, default=1, help="1: p = mean over the crop and its mirror")
+    ap.add_argument("--json", default=None)
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("step", choices=["candidates", "train", "eval", "export", "all"])
+    add_common_args(ap)
+    ap.add_argument("--ignore-lo", type=float, default=0.5, help="candidates with IoU in [this, 0.5) are left out")
+    ap.add_argument("--alphas", default="0.1,0.15,0.2,0.25,0.3,0.4,0.5,1")
     ap.add_argument("--ckpt", default=os.path.join(CACHE, "rescorer.pt"))
     ap.add_argument("--onnx", default=os.path.join(HERE, "..", "handle_rescorer.onnx"))
-    ap.add_argument("--json", default=None)
     a = ap.parse_args()
     a.alphas = [float(x) for x in a.alphas.split(",")]
     if a.step == "candidates":
         cache_candidates(a.split, a.model, a.threads, a.ajar)
+    run_steps(a, train, evaluate, export)
+
+
+def run_steps(a, train_fn, evaluate_fn, export_fn):
+    """The train / eval (JSON to a.json) / export steps of a.step ("all" = the three in order)."""
     if a.step in ("train", "all"):
-        train(a)
+        train_fn(a)
     if a.step in ("eval", "all"):
-        res = evaluate(a, a.split)
+        res = evaluate_fn(a, a.split)
         if a.json:
             json.dump(res, open(a.json, "w"), indent=1)
     if a.step in ("export", "all"):
-        export(a)
+        export_fn(a)
 
 
 if __name__ == "__main__":
