@@ -128,8 +128,8 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "the damped linear velocity): true | false")
       ->capture_default_str();
   sub.add_option("--handle", a.handle,
-                 "Handle kind for the blob rejection ranges: lever (and bar pulls; elongated, sigma1/sigma2 >= 1.5), "
-                 "knob (round-ish with its rosette, <= 3) or any")
+                 "Handle kind: lever (and bar pulls; elongated blobs, sigma1/sigma2 >= 1.5), knob (round-ish with its "
+                 "rosette, <= 3; mp = midpoint of the blob's ends, not the lever model along the door face) or any")
       ->capture_default_str();
 }
 

@@ -908,6 +908,22 @@ TEST(HandleTracker, MonoModeGives2dOnly) {
   EXPECT_LT((t.ip_img - *mono.left.Project(s.ip)).norm(), 1.5);
 }
 
+TEST(HandleTracker, HandleKindSetsTheRangesAndTheKnobModel) {
+  HandleTrackerOptions o;
+  SetHandleKindRanges(o, "knob");
+  EXPECT_TRUE(o.knob);
+  EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, 1.0);
+  EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, 3.0);
+  SetHandleKindRanges(o, "lever");  // back to the defaults, and the lever model
+  EXPECT_FALSE(o.knob);
+  EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, BlobRanges{}.min_eigen_ratio);
+  EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, BlobRanges{}.max_eigen_ratio);
+  SetHandleKindRanges(o, "any");
+  EXPECT_FALSE(o.knob);
+  EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, 1.0);
+  EXPECT_THROW(SetHandleKindRanges(o, "handlebar"), std::invalid_argument);
+}
+
 TEST(HandleTracker, InitBoxAndValidation) {
   {  // images of another size than the rig's cameras, or of another type: errors, not a covered camera
     const Rig rig = test::StereoTestRig();

@@ -114,7 +114,10 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
           x.normalize();
           if (x.dot(*out.track.handle_axis) < 0) x = -x;
           const std::optional<double> off = tracker_.midpoint_offset_m();
-          if (out.track.far_end && options_.correct_tip_rim && out.track.far_end_radius_m > 0) {
+          // A knob (HandleTrackerOptions::knob) is not a lever: its M_p stays the tracker's, and x
+          // only orients the task frame.
+          const bool lever_model = !tracker_.options().knob;
+          if (lever_model && out.track.far_end && options_.correct_tip_rim && out.track.far_end_radius_m > 0) {
             // The silhouette's far end is a point of the end cap's rim, not the centre line's end:
             // for an end disc of radius r with normal x seen along v, the rim point farthest along
             // the lever's image direction is r·w, w = sign(cos α)(cos α·x − v)/sin α, cos α = x·v.
@@ -125,7 +128,7 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
               out.track.far_end = *out.track.far_end - out.track.far_end_radius_m * w;
             }
           }
-          if (out.track.far_end && off && tracker_.options().midpoint_from_far_end) {
+          if (lever_model && out.track.far_end && off && tracker_.options().midpoint_from_far_end) {
             out.track.mp = *out.track.far_end - *off * x;
             if (out.track.status == "measured" && out.track.far_end_covariance.trace() > 0) {
               // Covariance of far_end − off·x: the far end's (pixels through the triangulation),
@@ -145,7 +148,8 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
               out.track.sigma_m = std::sqrt(Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(out.track.position_covariance).eigenvalues().maxCoeff());
               tracker_.RefineLastMidpoint(*out.track.mp, out.track.position_covariance);
             }
-          } else if (out.track.status == "measured" && out.track.ip && off && !tracker_.options().midpoint_from_far_end) {
+          } else if (lever_model && out.track.status == "measured" && out.track.ip && off &&
+                     !tracker_.options().midpoint_from_far_end) {
             out.track.mp = *out.track.ip + *off * x;
           }
           out.track.handle_axis = x;

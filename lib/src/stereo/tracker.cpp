@@ -212,6 +212,7 @@ struct HandleTracker::Measurement {
 
 void SetHandleKindRanges(HandleTrackerOptions& options, const std::string& kind) {
   const BlobRanges defaults;
+  options.knob = kind == "knob";
   if (kind == "lever" || kind == "bar") {
     options.ranges.min_eigen_ratio = defaults.min_eigen_ratio;
     options.ranges.max_eigen_ratio = defaults.max_eigen_ratio;

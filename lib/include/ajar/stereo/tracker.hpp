@@ -99,6 +99,13 @@ struct HandleTrackerOptions {
   /// instead of from I_p. The I_p end of a lever blob includes the rosette and the neck, which
   /// stand out beyond the lever's own end in oblique views; the tip is clean.
   bool midpoint_from_far_end = true;
+  /// The tracked handle is a knob (SetHandleKindRanges "knob"): its blob (knob, neck, rosette) runs
+  /// along the door normal, so StereoPipeline's lever model (handle direction up × N_p, M_p moved
+  /// along it from the rim-corrected far end) does not apply; M_p stays the midpoint of the blob's
+  /// triangulated ends and only the task frame's x axis is taken as up × N_p (a knob is round).
+  /// Development seeds 205/211/212 (ninth session): median in-view M_p error 45 / 36 / 53 mm with
+  /// the lever model, 17 / 19 / 24 mm for the midpoint of the ends.
+  bool knob = false;
   /// Beyond the paper: the far end triangulated from the two silhouette ends is moved onto the
   /// lever's axis. A round bar's image extreme lies on the rim of its end face, off the axis by
   /// the bar's radius (measured: half the blob's width at that end) in the plane of the viewing
