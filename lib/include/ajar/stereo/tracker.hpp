@@ -104,7 +104,7 @@ struct HandleTrackerOptions {
   /// along it from the rim-corrected far end) does not apply; M_p stays the midpoint of the blob's
   /// triangulated ends and only the task frame's x axis is taken as up × N_p (a knob is round).
   /// Development seeds 205/211/212 (ninth session): median in-view M_p error 45 / 36 / 53 mm with
-  /// the lever model, 17 / 19 / 24 mm for the midpoint of the ends.
+  /// the lever model, 16.6 / 20.0 / 24.3 mm with the midpoint of the ends (ajar_eval_stereo).
   bool knob = false;
   /// Beyond the paper: the far end triangulated from the two silhouette ends is moved onto the
   /// lever's axis. A round bar's image extreme lies on the rim of its end face, off the axis by
