@@ -59,7 +59,7 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   o.tracker.hinge_prediction = a.hinge_prediction;
   // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round.
   try {
-    stereo::SetHandleKindRanges(o.tracker, a.handle);
+    stereo::SetHandleKind(o.tracker, a.handle);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument("--handle: " + std::string(e.what()));
   }
@@ -128,7 +128,7 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "the damped linear velocity): true | false")
       ->capture_default_str();
   sub.add_option("--handle", a.handle,
-                 "Handle kind: lever (and bar pulls; elongated blobs, sigma1/sigma2 >= 1.5), knob (round-ish with its "
+                 "Handle kind: lever or bar (elongated blobs, sigma1/sigma2 >= 1.5), knob (round-ish with its "
                  "rosette, <= 3; mp = midpoint of the blob's ends, not the lever model along the door face) or any")
       ->capture_default_str();
 }

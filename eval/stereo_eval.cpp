@@ -338,7 +338,7 @@ int main(int argc, char** argv) {
     }
     // The handle kind from the scene model, as a user gives `ajar track --handle` (the blob
     // rejection range of Eq. 3; before the ninth session every sequence ran with the lever range).
-    ajar::stereo::SetHandleKindRanges(po.tracker, t0.type);
+    ajar::stereo::SetHandleKind(po.tracker, t0.type);
     po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
     // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
     const auto& tobj = seq[0].truth.objects->front();

@@ -910,18 +910,21 @@ TEST(HandleTracker, MonoModeGives2dOnly) {
 
 TEST(HandleTracker, HandleKindSetsTheRangesAndTheKnobModel) {
   HandleTrackerOptions o;
-  SetHandleKindRanges(o, "knob");
+  SetHandleKind(o, "knob");
   EXPECT_TRUE(o.knob);
   EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, 1.0);
   EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, 3.0);
-  SetHandleKindRanges(o, "lever");  // back to the defaults, and the lever model
+  SetHandleKind(o, "lever");  // back to the defaults, and the lever model
   EXPECT_FALSE(o.knob);
   EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, BlobRanges{}.min_eigen_ratio);
   EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, BlobRanges{}.max_eigen_ratio);
-  SetHandleKindRanges(o, "any");
+  SetHandleKind(o, "any");
   EXPECT_FALSE(o.knob);
   EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, 1.0);
-  EXPECT_THROW(SetHandleKindRanges(o, "handlebar"), std::invalid_argument);
+  SetHandleKind(o, "knob");
+  EXPECT_THROW(SetHandleKind(o, "handlebar"), std::invalid_argument);
+  EXPECT_TRUE(o.knob) << "a bad name leaves the options unchanged";
+  EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, 3.0);
 }
 
 TEST(HandleTracker, InitBoxAndValidation) {

@@ -210,7 +210,9 @@ struct HandleTracker::Measurement {
   }
 };
 
-void SetHandleKindRanges(HandleTrackerOptions& options, const std::string& kind) {
+void SetHandleKind(HandleTrackerOptions& options, const std::string& kind) {
+  if (kind != "lever" && kind != "bar" && kind != "knob" && kind != "any")
+    throw std::invalid_argument("handle kind '" + kind + "': expected lever, bar, knob or any");
   const BlobRanges defaults;
   options.knob = kind == "knob";
   if (kind == "lever" || kind == "bar") {
@@ -219,11 +221,9 @@ void SetHandleKindRanges(HandleTrackerOptions& options, const std::string& kind)
   } else if (kind == "knob") {
     options.ranges.min_eigen_ratio = 1.0;
     options.ranges.max_eigen_ratio = 3.0;
-  } else if (kind == "any") {
+  } else {  // any
     options.ranges.min_eigen_ratio = 1.0;
     options.ranges.max_eigen_ratio = defaults.max_eigen_ratio;
-  } else {
-    throw std::invalid_argument("handle kind '" + kind + "': expected lever, bar, knob or any");
   }
 }
 

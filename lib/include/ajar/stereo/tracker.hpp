@@ -99,7 +99,7 @@ struct HandleTrackerOptions {
   /// instead of from I_p. The I_p end of a lever blob includes the rosette and the neck, which
   /// stand out beyond the lever's own end in oblique views; the tip is clean.
   bool midpoint_from_far_end = true;
-  /// The tracked handle is a knob (SetHandleKindRanges "knob"): its blob (knob, neck, rosette) runs
+  /// The tracked handle is a knob (SetHandleKind "knob"): its blob (knob, neck, rosette) runs
   /// along the door normal, so StereoPipeline's lever model (handle direction up × N_p, M_p moved
   /// along it from the rim-corrected far end) does not apply; M_p stays the midpoint of the blob's
   /// triangulated ends and only the task frame's x axis is taken as up × N_p (a knob is round).
@@ -295,12 +295,13 @@ struct HandleTrackerOptions {
   void Validate() const;
 };
 
-/// Sets the blob rejection range of Eq. 3's eigenvalue ratio σ1/σ2 for a handle kind (ARMAR §II-C
-/// rejects blobs by range; the paper's handles are levers): "lever" (and bar pulls; elongated,
-/// σ1/σ2 >= 1.5, the defaults), "knob" (round-ish with its rosette, 1 to 3) or "any" (>= 1).
-/// Throws std::invalid_argument on another name. `ajar track --handle` and the stereo evaluation
+/// Configures the tracker for a handle kind: the blob rejection range of Eq. 3's eigenvalue ratio
+/// σ1/σ2 (ARMAR §II-C rejects blobs by range; the paper's handles are levers) and the knob model
+/// (HandleTrackerOptions::knob): "lever" or "bar" (elongated, σ1/σ2 >= 1.5, the defaults), "knob"
+/// (round-ish with its rosette, 1 to 3; knob = true) or "any" (>= 1). Throws std::invalid_argument
+/// on another name, leaving `options` unchanged. `ajar track --handle` and the stereo evaluation
 /// (from the scene model's handle type) use it.
-void SetHandleKindRanges(HandleTrackerOptions& options, const std::string& kind);
+void SetHandleKind(HandleTrackerOptions& options, const std::string& kind);
 
 /// One tracker output (one stereo pair or mono frame).
 struct HandleTrack {
