@@ -277,6 +277,8 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
           throw std::runtime_error(all);
         }
         r.extra["warnings"] = sibling_errors;
+        if (!flags.quiet)
+          for (const auto& w : sibling_errors) std::cerr << "warning: " << w << " (the other sensor is used)\n";
       }
       if (detector) {
         DetectedBoxes db = DetectWithContext(*detector, img, rig, prior, copt);
