@@ -41,9 +41,12 @@ void AddPriorCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   fit->add_option("--grid", a->grid, "Grid cells per side")->capture_default_str();
   fit->add_option("--laplace", a->laplace, "Laplace pseudocount per cell")->capture_default_str();
   fit->callback([a, &exit_code] {
+    // A malformed label file is reported and left out; the fit goes on with the others and the
+    // exit code says that some failed.
     std::vector<Eigen::Vector2d> centres;
+    std::vector<std::string> failed;
     for (const auto& d : a->dirs) {
-      const auto c = context::ReadYoloCentres(d, a->class_id);
+      const auto c = context::ReadYoloCentres(d, a->class_id, &failed);
       centres.insert(centres.end(), c.begin(), c.end());
     }
     context::LocationPriorOptions o;
@@ -52,7 +55,11 @@ void AddPriorCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     const context::LocationPrior p = context::FitLocationPrior(centres, o);
     context::SaveLocationPrior(p, a->out);
     std::cerr << "prior: " << centres.size() << " handle centres -> " << a->out << " (" << a->grid << "x" << a->grid << ")\n";
-    exit_code = centres.empty() ? 1 : 0;
+    if (!failed.empty()) {
+      std::cerr << failed.size() << " label file" << (failed.size() == 1 ? "" : "s") << " left out:\n";
+      for (const auto& e : failed) std::cerr << "  " << e << "\n";
+    }
+    exit_code = centres.empty() || !failed.empty() ? 1 : 0;
   });
 
   struct AblateArgs {

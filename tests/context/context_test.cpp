@@ -63,6 +63,16 @@ TEST(LocationPrior, ReadsYoloLabels) {
   test::WriteFile(dir / "c.txt", "1 0.2 oops\n");
   EXPECT_THROW(ReadYoloCentres(dir, 1), std::runtime_error);
   EXPECT_THROW(ReadYoloCentres(dir / "nope", 1), std::runtime_error);
+  // With a list for the errors, bad files are named there and left out whole; the rest is read.
+  test::WriteFile(dir / "d.txt", "1 0.3 0.3 0.1 0.1\n1 1.5 0.5 0.1 0.1\n");  // a centre outside the image
+  test::WriteFile(dir / "e.txt", "1 0.3 0.3 0.0 0.1\n");                      // an empty box
+  std::vector<std::string> errors;
+  const auto ok = ReadYoloCentres(dir, 1, &errors);
+  EXPECT_EQ(ok.size(), 2u) << "a.txt and b.txt";
+  ASSERT_EQ(errors.size(), 3u);
+  EXPECT_NE(errors[0].find("c.txt: line 1: expected 'class cx cy w h'"), std::string::npos) << errors[0];
+  EXPECT_NE(errors[1].find("d.txt: line 2: centre (cx, cy) must be in [0, 1]"), std::string::npos) << errors[1];
+  EXPECT_NE(errors[2].find("e.txt: line 1: w and h must be > 0"), std::string::npos) << errors[2];
 }
 
 TEST(LocationPrior, DoorDetectTrainLabels) {

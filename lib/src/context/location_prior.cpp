@@ -63,7 +63,8 @@ LocationPrior FitLocationPrior(const std::vector<Eigen::Vector2d>& centres, cons
   return prior;
 }
 
-std::vector<Eigen::Vector2d> ReadYoloCentres(const std::filesystem::path& label_dir, int class_id) {
+std::vector<Eigen::Vector2d> ReadYoloCentres(const std::filesystem::path& label_dir, int class_id,
+                                             std::vector<std::string>* file_errors) {
   namespace fs = std::filesystem;
   if (!fs::is_directory(label_dir)) throw std::runtime_error(label_dir.string() + ": not a folder of YOLO label files");
   std::vector<fs::path> files;
@@ -73,17 +74,30 @@ std::vector<Eigen::Vector2d> ReadYoloCentres(const std::filesystem::path& label_
   std::vector<Eigen::Vector2d> out;
   for (const auto& f : files) {
     std::ifstream in(f);
-    std::string line;
+    std::string line, problem;
     int n = 0;
-    while (std::getline(in, line)) {
+    std::vector<Eigen::Vector2d> mine;
+    while (problem.empty() && std::getline(in, line)) {
       ++n;
       if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
       std::istringstream ss(line);
       double c, cx, cy, w, h;
       if (!(ss >> c >> cx >> cy >> w >> h))
-        throw std::runtime_error(f.string() + ": line " + std::to_string(n) + ": expected 'class cx cy w h'");
-      if (static_cast<int>(c) == class_id) out.emplace_back(cx, cy);
+        problem = "expected 'class cx cy w h'";
+      else if (!(cx >= 0 && cx <= 1 && cy >= 0 && cy <= 1))
+        problem = "centre (cx, cy) must be in [0, 1] (normalised image coordinates)";
+      else if (!(w > 0 && h > 0))
+        problem = "w and h must be > 0";
+      else if (static_cast<int>(c) == class_id)
+        mine.emplace_back(cx, cy);
     }
+    if (!problem.empty()) {
+      const std::string msg = f.string() + ": line " + std::to_string(n) + ": " + problem;
+      if (!file_errors) throw std::runtime_error(msg);
+      file_errors->push_back(msg);
+      continue;
+    }
+    out.insert(out.end(), mine.begin(), mine.end());
   }
   return out;
 }

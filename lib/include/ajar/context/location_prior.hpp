@@ -44,9 +44,12 @@ LocationPrior FitLocationPrior(const std::vector<Eigen::Vector2d>& centres_norma
                                const LocationPriorOptions& options = {});
 
 /// Reads the normalised centres (cx, cy) of class `class_id` from every YOLO label file
-/// (`class cx cy w h` per line, *.txt) in `label_dir`. Throws std::runtime_error
-/// "FILE: line N: problem" on malformed lines and when the folder does not exist.
-std::vector<Eigen::Vector2d> ReadYoloCentres(const std::filesystem::path& label_dir, int class_id);
+/// (`class cx cy w h` per line, *.txt) in `label_dir`. A malformed line (too few numbers, a centre
+/// outside [0, 1] or not finite, a size <= 0) is "FILE: line N: problem": thrown as
+/// std::runtime_error, or, with `file_errors` given, appended there and that whole file skipped
+/// (the batch goes on with the other files). Throws when the folder does not exist.
+std::vector<Eigen::Vector2d> ReadYoloCentres(const std::filesystem::path& label_dir, int class_id,
+                                             std::vector<std::string>* file_errors = nullptr);
 
 /// Writes the prior as JSON (`{"schema": "ajar/handle_prior/1", cols, rows, laplace, samples, p}`).
 /// Throws std::runtime_error when the file cannot be written.
