@@ -263,10 +263,8 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       if (want_depth)
         sibling(item.depth, [&](const fs::path& p) {
           cv::Mat d = LoadDepthMetres(p);
-          if (d.cols != img.cols || d.rows != img.rows)
-            throw std::runtime_error(p.string() + ": depth image is " + std::to_string(d.cols) + "x" + std::to_string(d.rows) +
-                                     " but the colour image is " + std::to_string(img.cols) + "x" + std::to_string(img.rows) +
-                                     " (the depth must be registered to the colour camera, pixel for pixel)");
+          RequireImageSize(d, img.cols, img.rows, p.string() + ": depth image", "the colour image",
+                           "the depth must be registered to the colour camera, pixel for pixel");
           in.depth_m = std::move(d);
         });
       if (want_scan) sibling(item.scan, [&](const fs::path& p) { in.scan = LoadLaserScan(p); });

@@ -75,14 +75,10 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     const cv::Mat left = LoadImageBgr(item.image);
     if (!item.right) throw std::runtime_error(item.image.string() + ": no right image (" + item.stem + "_right.*)");
     const cv::Mat right = LoadImageBgr(*item.right);
-    auto size_check = [](const cv::Mat& m, const PinholeCamera& c, const std::filesystem::path& p, const char* which) {
-      if (m.cols != c.width || m.rows != c.height)
-        throw std::runtime_error(p.string() + ": image is " + std::to_string(m.cols) + "x" + std::to_string(m.rows) +
-                                 " but the rig's " + which + " camera is " + std::to_string(c.width) + "x" +
-                                 std::to_string(c.height));
-    };
-    size_check(left, rig.left, item.image, "left");
-    if (rig.right) size_check(right, *rig.right, *item.right, "right");
+    // Checked here too (the tracker checks as well) so that the error names the file.
+    RequireImageSize(left, rig.left.width, rig.left.height, item.image.string() + ": image", "the rig's left camera");
+    if (rig.right)
+      RequireImageSize(right, rig.right->width, rig.right->height, item.right->string() + ": image", "the rig's right camera");
     r.width = left.cols;
     r.height = left.rows;
     const stereo::StereoFrame f = pipeline.Update(left, right);

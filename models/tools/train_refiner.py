@@ -220,11 +220,8 @@ def run(model, rec, a):
             if not hd:
                 out.append((np.zeros(0), np.zeros((0, 4))))
                 continue
-            img = cv2.imread(ip)
-            crops = [RS.crop(img, d[:4], a.context, a.size, a.min_side) for d in hd]
-            y = model(torch.from_numpy(RS.to_blob(crops))).numpy().astype(np.float64)
-            if a.flip_average:
-                ym = model(torch.from_numpy(RS.to_blob([c[:, ::-1] for c in crops]))).numpy()
+            y, ym = RS.crop_outputs(model, cv2.imread(ip), [d[:4] for d in hd], a)
+            if ym is not None:
                 y[:, 0] = 0.5 * (y[:, 0] + ym[:, 0])
                 y[:, 1:] = 0.5 * (y[:, 1:] + mirror_deltas(ym[:, 1:]))
             boxes = np.array([apply_deltas(d[:4], t, a.context, a.min_side, hw) for d, t in zip(hd, y[:, 1:])])

@@ -269,6 +269,16 @@ def load_model(a, factory=None):
     return model
 
 
+def crop_outputs(model, img, boxes, a):
+    """The network's outputs (n, k) on the crops around boxes, and (with a.flip_average) on their
+    left-right mirrors (else None). The caller holds torch.no_grad()."""
+    import torch
+    crops = [crop(img, b, a.context, a.size, a.min_side) for b in boxes]
+    y = model(torch.from_numpy(to_blob(crops))).numpy().astype(np.float64)
+    ym = model(torch.from_numpy(to_blob([c[:, ::-1] for c in crops]))).numpy() if a.flip_average else None
+    return y, ym
+
+
 def classify(model, rec_labelled, a):
     """Classifier probability for every handle candidate, per image."""
     import torch
@@ -278,11 +288,10 @@ def classify(model, rec_labelled, a):
         for ip, boxes, scores, iou, g in rec_labelled:
             if not len(boxes):
                 out.append(np.zeros(0)); continue
-            img = cv2.imread(ip)
-            crops = [crop(img, b, a.context, a.size, a.min_side) for b in boxes]
-            p = model(torch.from_numpy(to_blob(crops))).squeeze(1).numpy().astype(np.float64)
-            if a.flip_average:  # mean with the classifier's output on the mirrored crops
-                p = 0.5 * (p + model(torch.from_numpy(to_blob([c[:, ::-1] for c in crops]))).squeeze(1).numpy())
+            y, ym = crop_outputs(model, cv2.imread(ip), boxes, a)
+            p = y[:, 0]
+            if ym is not None:  # mean with the classifier's output on the mirrored crops
+                p = 0.5 * (p + ym[:, 0])
             out.append(p)
     return out
 

@@ -78,5 +78,16 @@ TEST(ImageIo, PcdRoundTripAndCorruptFile) {
   }
 }
 
+TEST(ImageIo, RequireImageSizeNamesBothSizes) {
+  const cv::Mat img(24, 32, CV_8UC3);
+  EXPECT_NO_THROW(RequireImageSize(img, 32, 24, "x", "y"));
+  try {
+    RequireImageSize(img, 640, 480, "a.png: depth image", "the colour image", "registered");
+    ADD_FAILURE() << "a 32x24 image is not 640x480";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_STREQ(e.what(), "a.png: depth image is 32x24 but the colour image is 640x480 (registered)");
+  }
+}
+
 }  // namespace
 }  // namespace ajar

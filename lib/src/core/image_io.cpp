@@ -117,4 +117,12 @@ void SavePcd(const Eigen::Matrix3Xd& points, const std::filesystem::path& path) 
   if (pcl::io::savePCDFileBinary(path.string(), cloud) < 0) throw std::runtime_error(path.string() + ": cannot write PCD");
 }
 
+void RequireImageSize(const cv::Mat& image, int width, int height, const std::string& what, const std::string& expected,
+                      const std::string& hint) {
+  if (image.cols == width && image.rows == height) return;
+  throw std::invalid_argument(what + " is " + std::to_string(image.cols) + "x" + std::to_string(image.rows) + " but " +
+                              expected + " is " + std::to_string(width) + "x" + std::to_string(height) +
+                              (hint.empty() ? "" : " (" + hint + ")"));
+}
+
 }  // namespace ajar

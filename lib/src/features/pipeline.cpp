@@ -1,5 +1,7 @@
 #include "ajar/features/pipeline.hpp"
 
+#include "ajar/core/image_io.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -455,14 +457,10 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
   if (!in.depth_m.empty() && in.depth_m.type() != CV_32FC1)
     throw std::invalid_argument("ExtractFeatures: depth must be CV_32FC1 metres");
   const PinholeCamera& cam = in.rig->left;
-  auto size_check = [&](const cv::Mat& m, const char* what) {
-    if (!m.empty() && (m.cols != cam.width || m.rows != cam.height))
-      throw std::invalid_argument(std::string("ExtractFeatures: the ") + what + " is " + std::to_string(m.cols) + "x" +
-                                  std::to_string(m.rows) + " but the rig's left camera is " + std::to_string(cam.width) + "x" +
-                                  std::to_string(cam.height));
-  };
-  size_check(in.depth_m, "depth image");
-  size_check(in.image_bgr, "colour image");
+  if (!in.depth_m.empty())
+    RequireImageSize(in.depth_m, cam.width, cam.height, "ExtractFeatures: the depth image", "the rig's left camera");
+  if (!in.image_bgr.empty())
+    RequireImageSize(in.image_bgr, cam.width, cam.height, "ExtractFeatures: the colour image", "the rig's left camera");
   std::vector<Eigen::Vector2d> scan_pts;
   if (in.scan) scan_pts = in.scan->PointsInLaser();
   FrameFeatures out;

@@ -1,6 +1,8 @@
 // ARMAR §III-B power-image handle tracker. See ajar/stereo/tracker.hpp.
 #include "ajar/stereo/tracker.hpp"
 
+#include "ajar/core/image_io.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <array>
@@ -774,14 +776,10 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   if (left_bgr.type() != CV_8UC3) throw std::invalid_argument("HandleTracker::Update: the left image must be CV_8UC3");
   if (!right_bgr.empty() && right_bgr.type() != CV_8UC3)
     throw std::invalid_argument("HandleTracker::Update: the right image must be CV_8UC3");
-  auto size_check = [](const cv::Mat& m, const PinholeCamera& c, const char* which) {
-    if (m.cols != c.width || m.rows != c.height)
-      throw std::invalid_argument(std::string("HandleTracker::Update: the ") + which + " image is " + std::to_string(m.cols) +
-                                  "x" + std::to_string(m.rows) + " but the rig's " + which + " camera is " +
-                                  std::to_string(c.width) + "x" + std::to_string(c.height));
-  };
-  size_check(left_bgr, rig_.left, "left");
-  if (stereo_ && !right_bgr.empty()) size_check(right_bgr, *rig_.right, "right");
+  RequireImageSize(left_bgr, rig_.left.width, rig_.left.height, "HandleTracker::Update: the left image", "the rig's left camera");
+  if (stereo_ && !right_bgr.empty())
+    RequireImageSize(right_bgr, rig_.right->width, rig_.right->height, "HandleTracker::Update: the right image",
+                     "the rig's right camera");
   HandleTrack out;
   ++frame_;
   // This frame's hinge motion, fitted once (the search circle, the prediction gate and the

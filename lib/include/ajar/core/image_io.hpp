@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <filesystem>
+#include <string>
 #include <opencv2/core.hpp>
 
 namespace ajar {
@@ -31,5 +32,11 @@ Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path);
 
 /// Writes a 3×N cloud as binary PCD (pcl::PointXYZ).
 void SavePcd(const Eigen::Matrix3Xd& points, const std::filesystem::path& path);
+
+/// Throws std::invalid_argument "WHAT is WxH but EXPECTED is wxh[ (HINT)]" unless `image` is
+/// `width` × `height` pixels: the one check behind every "image of the wrong size" error (depth
+/// against colour, images against the rig's cameras).
+void RequireImageSize(const cv::Mat& image, int width, int height, const std::string& what, const std::string& expected,
+                      const std::string& hint = "");
 
 }  // namespace ajar
