@@ -31,11 +31,22 @@ void AddKeypointsCommand(CLI::App& app, const GlobalFlags& /*flags*/, int& exit_
       ->capture_default_str();
   fit->callback([a, &exit_code] {
     std::vector<features::KeypointSample> samples;
+    // A malformed line or an unreadable file is named and left out; the fit goes on with the
+    // rest and the command exits with 1 (a batch loses nothing over one bad input).
+    std::vector<std::string> errors;
     for (const auto& file : a->truth) {
       // The dataset's camera (rig.yaml beside truth.jsonl), for the rays of the view model.
       const std::filesystem::path rig_file = std::filesystem::path(file).parent_path() / "rig.yaml";
-      const PinholeCamera cam = std::filesystem::exists(rig_file) ? LoadRig(rig_file).left : PinholeCamera{};
-      for (const FrameResult& f : ReadJsonl(file)) {
+      PinholeCamera cam;
+      std::vector<FrameResult> frames;
+      try {
+        if (std::filesystem::exists(rig_file)) cam = LoadRig(rig_file).left;
+        frames = ReadJsonl(file, &errors);
+      } catch (const std::exception& e) {
+        errors.push_back(e.what());
+        continue;
+      }
+      for (const FrameResult& f : frames) {
         if (!f.objects) continue;
         for (const ObjectResult& o : *f.objects) {
           if (o.class_name != "handle" || !o.box || !o.p1_img || !o.type) continue;
@@ -54,6 +65,12 @@ void AddKeypointsCommand(CLI::App& app, const GlobalFlags& /*flags*/, int& exit_
         }
       }
     }
+    for (const auto& e : errors) std::cerr << "error: " << e << '\n';
+    if (samples.empty()) {
+      std::cerr << "keypoints: no usable handle in " << a->truth.size() << " file(s); nothing written\n";
+      exit_code = 1;
+      return;
+    }
     features::KeypointModel m = features::FitKeypointModel(samples);
     std::string from;
     for (const auto& t : a->truth) from += (from.empty() ? "" : ", ") + t;
@@ -62,8 +79,10 @@ void AddKeypointsCommand(CLI::App& app, const GlobalFlags& /*flags*/, int& exit_
     for (const auto& [kind, p] : m.params)
       std::cerr << features::HandleKindName(kind) << ": alpha " << p.alpha << " beta " << p.beta << " gamma " << p.gamma
                 << " offset " << p.offset_m << " m (" << p.samples << " handles)\n";
-    std::cerr << "keypoints: " << samples.size() << " handles -> " << a->out << '\n';
-    exit_code = samples.empty() ? 1 : 0;
+    std::cerr << "keypoints: " << samples.size() << " handles -> " << a->out;
+    if (!errors.empty()) std::cerr << " (" << errors.size() << " bad line(s) or file(s) left out, listed above)";
+    std::cerr << '\n';
+    exit_code = errors.empty() ? 0 : 1;
   });
 }
 

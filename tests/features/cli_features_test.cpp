@@ -14,6 +14,7 @@
 #include "ajar/features/keypoints.hpp"
 #include "features_test_util.hpp"
 #include "test_util.hpp"
+#include "cli/cli_util.hpp"
 
 namespace ajar {
 namespace {
@@ -48,6 +49,24 @@ TEST(Cli, PriorAndKeypointsFit) {
   EXPECT_NEAR(m.For(features::HandleKind::kLever).beta, 0.6, 1e-9);
   EXPECT_NEAR(m.For(features::HandleKind::kLever).gamma, 0.9, 1e-9);
   EXPECT_NE(RunAjar("keypoints fit " + (dir / "missing.jsonl").string() + " --out " + (dir / "x.json").string()), 0);
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.json"));
+
+  // A malformed line and a missing file are named and left out; the good lines are still fitted.
+  {
+    std::ifstream in(dir / "truth.jsonl");
+    std::ofstream bad(dir / "bad.jsonl");
+    std::string line;
+    for (int i = 0; std::getline(in, line); ++i) bad << (i == 3 ? "{\"schema\": \"ajar/1\", \"image\": " : line) << '\n';
+  }
+  const auto r = test::RunCli("keypoints fit " + (dir / "bad.jsonl").string() + " " + (dir / "missing.jsonl").string() +
+                              " --out " + (dir / "kp2.json").string());
+  EXPECT_EQ(r.code, 1) << r.err;
+  EXPECT_NE(r.err.find("bad.jsonl: line 4"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("missing.jsonl: cannot open"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("11 handles"), std::string::npos) << r.err;
+  const auto m2 = features::LoadKeypointModel(dir / "kp2.json");
+  EXPECT_NEAR(m2.For(features::HandleKind::kLever).alpha, 0.2, 1e-9);
+  EXPECT_EQ(m2.For(features::HandleKind::kLever).samples, 11);
 }
 
 // A 640x480 RGB-D frame (frames/000000.png + _depth.png: a plane 1.5 m away with normal n), a door

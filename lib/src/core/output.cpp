@@ -312,7 +312,7 @@ void JsonlWriter::WriteJson(const Json& j) {
   }
 }
 
-std::vector<FrameResult> ReadJsonl(const std::filesystem::path& path) {
+std::vector<FrameResult> ReadJsonl(const std::filesystem::path& path, std::vector<std::string>* line_errors) {
   std::ifstream in(path);
   if (!in) throw std::runtime_error(path.string() + ": cannot open");
   std::vector<FrameResult> out;
@@ -324,7 +324,9 @@ std::vector<FrameResult> ReadJsonl(const std::filesystem::path& path) {
     try {
       out.push_back(FrameFromJson(Json::parse(line)));
     } catch (const std::exception& e) {
-      throw std::runtime_error(path.string() + ": line " + std::to_string(n) + ": " + e.what());
+      std::string message = path.string() + ": line " + std::to_string(n) + ": " + e.what();
+      if (!line_errors) throw std::runtime_error(message);
+      line_errors->push_back(std::move(message));
     }
   }
   return out;

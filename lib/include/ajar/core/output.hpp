@@ -112,8 +112,11 @@ class JsonlWriter {
   bool to_stdout_ = false;
 };
 
-/// Reads every line of an `ajar/1` JSON Lines file. Throws std::runtime_error "FILE: line N: ..."
-/// on malformed lines.
-std::vector<FrameResult> ReadJsonl(const std::filesystem::path& path);
+/// Reads every line of an `ajar/1` JSON Lines file (DESIGN §5). Throws std::runtime_error
+/// "FILE: cannot open" when the file cannot be read. A malformed line throws
+/// "FILE: line N: ..." unless `line_errors` is given: then that message is appended to it, the
+/// line is left out and reading goes on with the next one (for batch readers that must not lose
+/// the good lines of a file over one bad line).
+std::vector<FrameResult> ReadJsonl(const std::filesystem::path& path, std::vector<std::string>* line_errors = nullptr);
 
 }  // namespace ajar
