@@ -9,7 +9,7 @@ JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 LAUNCHER := $(shell command -v ccache >/dev/null 2>&1 && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 
-.PHONY: all deps configure build test demo bench eval model clean
+.PHONY: all deps configure build test demo bench eval model rescorer clean
 
 all: build
 
@@ -38,6 +38,12 @@ eval: build
 
 model: build
 	models/train.sh
+
+# The optional second-stage handle re-scorer (models/handle_rescorer.onnx) on the detector that
+# `make model` left in $AJAR_CACHE/train (candidates, training, val table, export + OpenCV check).
+rescorer: build
+	OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 models/tools/train_rescorer.py all --arch det --size 64 \
+	  --context 2 --epochs 8 --lr 2e-3 --alpha 0.1 --ajar $(BUILD)/cli/ajar
 
 clean:
 	rm -rf $(BUILD) out

@@ -137,7 +137,8 @@ PY
   BENCH_CMD="${CMDS[-1]}"
 fi
 
-TARGETS=$(/usr/bin/python3 - "$WORK/test.json" "$WORK/bench.json" "$WORK/test_tiles${TILES}_fusion.json" "$TILES" <<'PY'
+TARGETS=$(/usr/bin/python3 - "$WORK/test.json" "$WORK/bench.json" "$WORK/test_tiles${TILES}_fusion.json" "$TILES" \
+  "$([ -f "$RESCORER" ] && echo "$WORK/test_tiles${TILES}_rescore.json")" <<'PY'
 import json, os, sys
 def ok(v, t, higher=True, digits=3):
     if v is None: return "not measured"
@@ -166,6 +167,10 @@ if int(sys.argv[4]) > 1 and os.path.exists(sys.argv[3]):
     ht = next((c["ap"] for c in tt["classes"] if c["class"] == "handle"), None)
     print(f"| handle AP@0.5 on test >= 0.55, with {n}×{n} tiles + box fusion | {ht:.3f} | {ok(ht, 0.55)} |")
     print(f"| 4-class mAP@0.5 on test >= 0.45, with {n}×{n} tiles + box fusion | {tt['map']:.3f} | {ok(tt['map'], 0.45)} |")
+    if sys.argv[5] and os.path.exists(sys.argv[5]):  # + the optional second-stage re-scorer (--rescorer)
+        tr = json.load(open(sys.argv[5]))
+        hr = next((c["ap"] for c in tr["classes"] if c["class"] == "handle"), None)
+        print(f"| handle AP@0.5 on test >= 0.55, with {n}×{n} tiles + box fusion + re-scorer | {hr:.3f} | {ok(hr, 0.55)} |")
 PY
 )
 

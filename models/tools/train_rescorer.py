@@ -15,9 +15,13 @@ handle candidate of the detector (2x2 tiles + box fusion, as the C++ default) as
 
   OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 models/tools/train_rescorer.py all [--ajar build/cli/ajar]
 
-(the defaults are the committed models/handle_rescorer.onnx: 48 px crops, context 3, 10 epochs, hard
-negatives drawn with weight (score + 0.02)^1, alpha 0.2 and the mirrored-crop average, all chosen on
-val; ~10 min on 2 shared cores). Candidates are cached in $RESCORE_CACHE (default /work/cache/rescore).
+The committed models/handle_rescorer.onnx (since the tenth session) is the detector-feature network:
+  train_rescorer.py all --arch det --size 64 --context 2 --epochs 8 --lr 2e-3 --alpha 0.1
+(`make rescorer`; the detector's backbone + PAN from its training checkpoint, --det-ckpt; ~8 min of
+training on 2 cores, ~20 min in all with the candidates). The defaults without --arch det are the
+previous small CNN: 48 px crops, context 3, 10 epochs, hard negatives drawn with weight
+(score + 0.02)^1, alpha 0.2 and the mirrored-crop average (~10 min). All settings chosen on val.
+Candidates are cached in $RESCORE_CACHE (default /work/cache/rescore).
 
 Crop (mirrored by lib/src/detect/detector.cpp): the box clipped to the image, centre (cx, cy),
 side = context * max(w, h) (at least min_side_px); cv2.warpAffine with
@@ -129,6 +133,58 @@ def make_model(size, width=16):
     return nn.Sequential(*layers)
 
 
+def make_det_model(size, det_ckpt=None, freeze_stem=5):
+    """Re-scorer on the detector's own features: the fine-tuned NanoDet backbone + PAN of
+    handle_detector (its training checkpoint, det_ckpt) run on the size x size crop (size a multiple
+    of 32), so the candidate is seen magnified and with the detector's pretrained filters; per PAN
+    level (strides 8, 16, 32) average and max pooling over the whole map, then a 2-layer MLP and a
+    sigmoid. The first freeze_stem convolutions (stride 2-4) stay fixed, as in train.py."""
+    import torch
+    import torch.nn as nn
+    from ajar_model import AjarNanoDet
+
+    class DetFeatureClassifier(nn.Module):
+        def __init__(self):
+            super().__init__()
+            det = AjarNanoDet()
+            if det_ckpt:
+                det.load_state_dict(torch.load(det_ckpt, map_location="cpu"))
+            self.norm, self.base = det.norm, det.base
+            for k in list(self.base.convs.keys()):  # the detector's 3x3 head convs: not used here
+                if any(m is self.base.convs[k] for m in det.head3):
+                    del self.base.convs[k]
+            for k in [f"convolution{s}" for s in ("", "_1", "_2", "_3", "_4")][:freeze_stem]:
+                for q in self.base.convs[k].parameters():
+                    q.requires_grad_(False)
+            ks = [size // 8, size // 16, size // 32]
+            self.avg = nn.ModuleList([nn.AvgPool2d(k) for k in ks])
+            self.max = nn.ModuleList([nn.MaxPool2d(k) for k in ks])
+            self.fc = nn.Sequential(nn.Dropout(0.2), nn.Linear(6 * 128, 128), nn.ReLU(inplace=True),
+                                    nn.Linear(128, 1), nn.Sigmoid())
+
+        def forward(self, x):
+            f = self.base.features(self.norm(x))
+            v = [p(y).flatten(1) for y, p in zip(f, self.avg)] + [p(y).flatten(1) for y, p in zip(f, self.max)]
+            return self.fc(torch.cat(v, 1))
+
+        def head_parameters(self):
+            return list(self.fc.parameters())
+
+    if size % 32:
+        raise SystemExit(f"--arch det needs a crop size that is a multiple of 32 (got {size})")
+    return DetFeatureClassifier()
+
+
+def network_factory(a):
+    """(size, width) -> the re-scorer network of a.arch: 'small' (make_model) or 'det' (make_det_model)."""
+    if getattr(a, "arch", "small") == "det":
+        if a.step in ("train", "all") and not os.path.exists(a.det_ckpt):
+            raise SystemExit(f"--arch det: detector checkpoint {a.det_ckpt} not found (models/train.sh writes it; "
+                             "or give --det-ckpt)")
+        return lambda size, width: make_det_model(size, a.det_ckpt if a.step in ("train", "all") else None)
+    return make_model
+
+
 def jitter_box(rng, box, shift, scale):
     x1, y1, x2, y2 = box
     w, h = x2 - x1, y2 - y1
@@ -217,8 +273,16 @@ def train(a):
     else:
         X, Y, kind, score = build_train_set(a, rng)
         np.savez(cpath, X=X, Y=Y, kind=kind, score=score)
-    model = make_model(a.size, a.width)
-    opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=1e-4)
+    model = network_factory(a)(a.size, a.width)
+    if hasattr(model, "head_parameters"):  # pretrained features: a lower rate than the new head
+        head = set(id(q) for q in model.head_parameters())
+        body = [q for q in model.parameters() if q.requires_grad and id(q) not in head]
+        opt = torch.optim.AdamW([{"params": model.head_parameters(), "lr": a.lr},
+                                 {"params": body, "lr": a.lr * a.body_lr_mult}], lr=a.lr, weight_decay=1e-4)
+        lrs = [a.lr, a.lr * a.body_lr_mult]
+    else:
+        opt = torch.optim.AdamW(model.parameters(), lr=a.lr, weight_decay=1e-4)
+        lrs = a.lr
     pos, neg = np.nonzero(Y > 0.5)[0], np.nonzero(Y <= 0.5)[0]
     n_neg = min(len(neg), int(a.neg_per_pos * len(pos)))
     n = len(pos) + n_neg  # per epoch: every positive, a fresh random subset of the negatives
@@ -229,7 +293,7 @@ def train(a):
     wneg /= wneg.sum()
     print(f"per epoch: {len(pos)} positives + {n_neg} of {len(neg)} negatives (hard power {a.hard_power:g})", flush=True)
     steps = a.epochs * (n // a.batch)
-    sched = torch.optim.lr_scheduler.OneCycleLR(opt, a.lr, total_steps=steps, pct_start=0.15)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, lrs, total_steps=steps, pct_start=0.15)
     bce = torch.nn.BCELoss()
     t0 = time.time()
     step = 0
@@ -263,7 +327,8 @@ def load_model(a, factory=None):
     ck = torch.load(a.ckpt)
     for k in ("size", "context", "min_side", "width"):  # the crop geometry the classifier was trained on
         setattr(a, k, ck["args"][k])
-    model = (factory or make_model)(a.size, a.width)
+    a.arch = ck["args"].get("arch", "small")
+    model = (factory or network_factory(a))(a.size, a.width)
     model.load_state_dict(ck["state"])
     model.eval()
     return model
@@ -341,7 +406,9 @@ def export(a):
     x = torch.rand(4, 3, a.size, a.size)
     torch.onnx.export(model, x, a.onnx, opset_version=11, input_names=["crops"], output_names=["prob"],
                       dynamic_axes={"crops": {0: "n"}, "prob": {0: "n"}})
-    side = {"what": "second-stage handle re-scorer (models/tools/train_rescorer.py)", "crop_size": a.size,
+    side = {"what": "second-stage handle re-scorer (models/tools/train_rescorer.py)",
+            "arch": {"small": "small CNN (make_model)", "det": "the detector's backbone + PAN on the crop, pooled, "
+                     "MLP (make_det_model)"}[a.arch], "crop_size": a.size,
             "context": a.context, "min_side_px": a.min_side, "alpha": a.alpha, "flip_average": bool(a.flip_average),
             "pad": 114, "rgb": True,
             "scale": 1 / 255, "input": "crops N x 3 x S x S", "output": "prob N x 1 (sigmoid)",
@@ -411,6 +478,13 @@ def main():
     ap.add_argument("--ignore-lo", type=float, default=0.5, help="candidates with IoU in [this, 0.5) are left out")
     ap.add_argument("--alphas", default="0.1,0.15,0.2,0.25,0.3,0.4,0.5,1")
     ap.add_argument("--ckpt", default=os.path.join(CACHE, "rescorer.pt"))
+    ap.add_argument("--arch", choices=["small", "det"], default="small",
+                    help="small: the 135k-parameter CNN; det: the detector's own backbone + PAN on the crop")
+    ap.add_argument("--det-ckpt", default=os.path.join(os.environ.get("AJAR_CACHE", os.path.expanduser("~/.cache/ajar")),
+                                                    "train", "handle_detector_state.pt"),
+                    help="--arch det: the detector's training checkpoint (state dict; models/train.sh leaves it in "
+                         "$AJAR_CACHE/train/handle_detector_state.pt)")
+    ap.add_argument("--body-lr-mult", type=float, default=0.1, help="--arch det: learning rate of the features / --lr")
     ap.add_argument("--onnx", default=os.path.join(HERE, "..", "handle_rescorer.onnx"))
     a = ap.parse_args()
     a.alphas = [float(x) for x in a.alphas.split(",")]

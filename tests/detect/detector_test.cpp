@@ -527,6 +527,59 @@ TEST(CommittedModel, FindsTheHandlesInTheSampleFrames) {
   EXPECT_GE(3 * found, frames) << "handle found in " << found << " of " << frames << " sample frames";
 }
 
+// The committed re-scorer (models/handle_rescorer.onnx, the detector-feature network) through the
+// C++ path on the sample frames: it loads from its sidecar, classifies every handle box of the tiled
+// detector, changes their scores, and the handles are still found (the same floor as above).
+TEST(CommittedModel, RescorerReordersTheSampleHandles) {
+  const fs::path model = fs::path(AJAR_SOURCE_DIR) / "models" / "handle_detector.onnx";
+  const fs::path rescorer = fs::path(AJAR_SOURCE_DIR) / "models" / "handle_rescorer.onnx";
+  const fs::path samples = fs::path(AJAR_SOURCE_DIR) / "datasets" / "samples" / "mixed";
+  if (!fs::exists(model) || !fs::exists(rescorer)) GTEST_SKIP() << model << " or " << rescorer << " not present";
+  if (!fs::exists(samples / "truth.jsonl")) GTEST_SKIP() << samples / "truth.jsonl" << " not present";
+  DetectorOptions o;
+  o.model_path = model;
+  o.tiles_per_side = 2;
+  Detector plain(o);
+  o.rescorer_path = rescorer;
+  Detector rescored(o);
+  std::ifstream f(samples / "truth.jsonl");
+  int frames = 0, found = 0, classified = 0, changed = 0;
+  for (std::string line; std::getline(f, line) && frames < 6;) {
+    if (line.empty()) continue;
+    const auto j = nlohmann::json::parse(line);
+    std::vector<ajar::Box2d> truth;
+    for (const auto& obj : j["objects"])
+      if (obj["class"] == "handle") {
+        const auto& b = obj["box"];
+        truth.push_back({b[0].get<double>(), b[1].get<double>(), b[2].get<double>(), b[3].get<double>()});
+      }
+    if (truth.empty()) continue;
+    const cv::Mat img = cv::imread((samples / j["image"].get<std::string>()).string());
+    ASSERT_FALSE(img.empty()) << j["image"];
+    ++frames;
+    const auto a = plain.Detect(img), r = rescored.Detect(img);
+    int handles = 0;
+    for (const auto& d : a.detections) handles += d.class_name == "handle";
+    EXPECT_EQ(r.rescored, handles) << j["image"];
+    classified += r.rescored;
+    bool hit = false;
+    for (const auto& d : r.detections) {
+      if (d.class_name != "handle") continue;
+      EXPECT_TRUE(d.score > o.score_threshold && d.score <= 1.0) << d.score;
+      for (const auto& t : truth) hit |= ajar::IoU(d.box, t) >= 0.5;
+      bool same = false;  // the same box without the re-scorer, with an unchanged score
+      for (const auto& e : a.detections)
+        if (e.class_name == "handle" && ajar::IoU(e.box, d.box) > 0.999 && std::abs(e.score - d.score) < 1e-6) same = true;
+      changed += !same;
+    }
+    found += hit;
+  }
+  ASSERT_GT(frames, 0);
+  EXPECT_GT(classified, 0);
+  EXPECT_GT(changed, 0) << "the re-scorer changed no handle score";
+  EXPECT_GE(3 * found, frames) << "handle found in " << found << " of " << frames << " sample frames";
+}
+
 // ---------------------------------------------------------------------------------------------
 // Tiled inference (DetectorOptions::tiles_per_side)
 
