@@ -489,6 +489,36 @@ TEST(CommittedModel, LoadsAsOurLayoutWithFourClasses) {
   }
 }
 
+namespace {
+// A rendered sample frame (datasets/samples/mixed) with its labelled handle boxes.
+struct SampleFrame {
+  std::string image;
+  cv::Mat bgr;
+  std::vector<ajar::Box2d> handles;
+};
+
+// The frames of samples/truth.jsonl with at least one labelled handle (at most max_frames).
+std::vector<SampleFrame> SampleFramesWithHandles(const fs::path& samples, int max_frames = 1 << 30) {
+  std::vector<SampleFrame> out;
+  std::ifstream f(samples / "truth.jsonl");
+  for (std::string line; std::getline(f, line) && static_cast<int>(out.size()) < max_frames;) {
+    if (line.empty()) continue;
+    const auto j = nlohmann::json::parse(line);
+    SampleFrame s;
+    s.image = j["image"].get<std::string>();
+    for (const auto& obj : j["objects"])
+      if (obj["class"] == "handle") {
+        const auto& b = obj["box"];
+        s.handles.push_back({b[0].get<double>(), b[1].get<double>(), b[2].get<double>(), b[3].get<double>()});
+      }
+    if (s.handles.empty()) continue;
+    s.bgr = cv::imread((samples / s.image).string());
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+}  // namespace
+
 // The demo must find the handles in datasets/samples (issue 4): over the rendered frames with
 // labelled handles (datasets/samples/mixed/truth.jsonl), some handle box at the CLI's default
 // threshold overlaps a labelled handle with IoU >= 0.5 in at least a third of the frames. The floor
@@ -502,24 +532,13 @@ TEST(CommittedModel, FindsTheHandlesInTheSampleFrames) {
   DetectorOptions o;
   o.model_path = model;
   Detector det(o);
-  std::ifstream f(samples / "truth.jsonl");
   int frames = 0, found = 0;
-  for (std::string line; std::getline(f, line);) {
-    if (line.empty()) continue;
-    const auto j = nlohmann::json::parse(line);
-    std::vector<ajar::Box2d> truth;
-    for (const auto& obj : j["objects"])
-      if (obj["class"] == "handle") {
-        const auto& b = obj["box"];
-        truth.push_back({b[0].get<double>(), b[1].get<double>(), b[2].get<double>(), b[3].get<double>()});
-      }
-    if (truth.empty()) continue;
-    const cv::Mat img = cv::imread((samples / j["image"].get<std::string>()).string());
-    ASSERT_FALSE(img.empty()) << j["image"];
+  for (const SampleFrame& s : SampleFramesWithHandles(samples)) {
+    ASSERT_FALSE(s.bgr.empty()) << s.image;
     ++frames;
     bool hit = false;
-    for (const auto& d : det.Detect(img).detections)
-      for (const auto& t : truth)
+    for (const auto& d : det.Detect(s.bgr).detections)
+      for (const auto& t : s.handles)
         if (d.class_name == "handle" && ajar::IoU(d.box, t) >= 0.5) hit = true;
     found += hit;
   }
@@ -542,31 +561,20 @@ TEST(CommittedModel, RescorerReordersTheSampleHandles) {
   Detector plain(o);
   o.rescorer_path = rescorer;
   Detector rescored(o);
-  std::ifstream f(samples / "truth.jsonl");
   int frames = 0, found = 0, classified = 0, changed = 0;
-  for (std::string line; std::getline(f, line) && frames < 6;) {
-    if (line.empty()) continue;
-    const auto j = nlohmann::json::parse(line);
-    std::vector<ajar::Box2d> truth;
-    for (const auto& obj : j["objects"])
-      if (obj["class"] == "handle") {
-        const auto& b = obj["box"];
-        truth.push_back({b[0].get<double>(), b[1].get<double>(), b[2].get<double>(), b[3].get<double>()});
-      }
-    if (truth.empty()) continue;
-    const cv::Mat img = cv::imread((samples / j["image"].get<std::string>()).string());
-    ASSERT_FALSE(img.empty()) << j["image"];
+  for (const SampleFrame& s : SampleFramesWithHandles(samples, 6)) {
+    ASSERT_FALSE(s.bgr.empty()) << s.image;
     ++frames;
-    const auto a = plain.Detect(img), r = rescored.Detect(img);
+    const auto a = plain.Detect(s.bgr), r = rescored.Detect(s.bgr);
     int handles = 0;
     for (const auto& d : a.detections) handles += d.class_name == "handle";
-    EXPECT_EQ(r.rescored, handles) << j["image"];
+    EXPECT_EQ(r.rescored, handles) << s.image;
     classified += r.rescored;
     bool hit = false;
     for (const auto& d : r.detections) {
       if (d.class_name != "handle") continue;
       EXPECT_TRUE(d.score > o.score_threshold && d.score <= 1.0) << d.score;
-      for (const auto& t : truth) hit |= ajar::IoU(d.box, t) >= 0.5;
+      for (const auto& t : s.handles) hit |= ajar::IoU(d.box, t) >= 0.5;
       bool same = false;  // the same box without the re-scorer, with an unchanged score
       for (const auto& e : a.detections)
         if (e.class_name == "handle" && ajar::IoU(e.box, d.box) > 0.999 && std::abs(e.score - d.score) < 1e-6) same = true;
