@@ -44,6 +44,7 @@ struct FeaturesArgs {
   std::string model;
   double score_threshold = 0.25;
   int detector_tiles = 1;
+  std::string detector_rescorer;
   bool no_context = false;
   std::string context = "prior";
   bool constant_keypoints = false;
@@ -165,6 +166,11 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                   "With --boxes detect: also detect handles in NxN magnified tiles (ajar detect --tiles; 1 = off)")
       ->capture_default_str()
       ->check(CLI::Range(1, 8));
+  sub->add_option("--detector-rescorer", a->detector_rescorer,
+                  "With --boxes detect: re-score the handle boxes with this second-stage ONNX (ajar detect --rescorer, "
+                  "e.g. models/handle_rescorer.onnx; its .json sidecar beside it). Trained on DoorDetect photos only: "
+                  "on ajar's rendered frames it lowered the detection recall (dev seed 201, 2x2 tiles: 97.5 -> 95.0 %)")
+      ->check(CLI::ExistingFile);
   sub->add_option("--context", a->context,
                   "With --boxes detect: the context steps to run (Klingbeil III-A), a comma list of prior (height "
                   "prior when the rig knows its height, else the image location prior), kmeans, band "
@@ -233,6 +239,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       dopt.score_threshold = a->score_threshold;
       dopt.keep_raw = copt.use_kmeans;
       dopt.tiles_per_side = a->detector_tiles;
+      dopt.rescorer_path = a->detector_rescorer;
       detector = std::make_unique<Detector>(dopt);
       const std::string prior_file = FindModelFile(a->prior, "handle_prior.json");
       if (!prior_file.empty()) prior = context::LoadLocationPrior(prior_file);

@@ -74,4 +74,8 @@ TEST(Cli, FeaturesContextStepsAreChecked) {
   EXPECT_NE(r.err.find("unknown step 'bogus'"), std::string::npos) << r.err;
   const auto h = ajar::test::RunCli("features --help");
   EXPECT_NE(h.out.find("--context"), std::string::npos) << h.out;
+  EXPECT_NE(h.out.find("--detector-rescorer"), std::string::npos) << h.out;
+  const auto m = ajar::test::RunCli("features nosuchdir --rig nosuch.yaml --boxes detect --detector-rescorer /nonexistent/r.onnx");
+  EXPECT_NE(m.code, 0);
+  EXPECT_NE(m.err.find("/nonexistent/r.onnx"), std::string::npos) << m.err;
 }
