@@ -40,10 +40,12 @@ model: build
 	models/train.sh
 
 # The optional second-stage handle re-scorer (models/handle_rescorer.onnx) on the detector that
-# `make model` left in $AJAR_CACHE/train (candidates, training, val table, export + OpenCV check).
+# `make model` left in $AJAR_CACHE/train, with 600 of the renders `make model` made (candidates,
+# training, val table, export + OpenCV check).
 rescorer: build
 	OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 models/tools/train_rescorer.py all --arch det --size 64 \
-	  --context 2 --epochs 8 --lr 2e-3 --alpha 0.1 --ajar $(BUILD)/cli/ajar
+	  --context 2 --epochs 8 --lr 2e-3 --alpha 0.1 --ajar $(BUILD)/cli/ajar \
+	  --synth $${AJAR_CACHE:-$$HOME/.cache/ajar}/synth_train_7001_1200 --synth-frames 600
 
 clean:
 	rm -rf $(BUILD) out

@@ -168,8 +168,8 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       ->check(CLI::Range(1, 8));
   sub->add_option("--detector-rescorer", a->detector_rescorer,
                   "With --boxes detect: re-score the handle boxes with this second-stage ONNX (ajar detect --rescorer, "
-                  "e.g. models/handle_rescorer.onnx; its .json sidecar beside it). Trained on DoorDetect photos only: "
-                  "on ajar's rendered frames it lowered the detection recall (dev seed 201, 2x2 tiles: 97.5 -> 95.0 %)")
+                  "e.g. models/handle_rescorer.onnx; its .json sidecar beside it). Trained mostly on DoorDetect photos: "
+                  "on ajar's rendered frames it lowered the detection recall (dev seed 201, 2x2 tiles: 97.5 -> 96.8 %)")
       ->check(CLI::ExistingFile);
   sub->add_option("--context", a->context,
                   "With --boxes detect: the context steps to run (Klingbeil III-A), a comma list of prior (height "

@@ -16,9 +16,12 @@ handle candidate of the detector (2x2 tiles + box fusion, as the C++ default) as
   OMP_WAIT_POLICY=PASSIVE /usr/bin/python3 models/tools/train_rescorer.py all [--ajar build/cli/ajar]
 
 The committed models/handle_rescorer.onnx (since the tenth session) is the detector-feature network:
-  train_rescorer.py all --arch det --size 64 --context 2 --epochs 8 --lr 2e-3 --alpha 0.1
-(`make rescorer`; the detector's backbone + PAN from its training checkpoint, --det-ckpt; ~8 min of
-training on 2 cores, ~20 min in all with the candidates). The defaults without --arch det are the
+  train_rescorer.py all --arch det --size 64 --context 2 --epochs 8 --lr 2e-3 --alpha 0.1 \
+      --synth $AJAR_CACHE/synth_train_7001_1200 --synth-frames 600
+(`make rescorer`; the detector's backbone + PAN from its training checkpoint, --det-ckpt; the
+candidates on 600 of the detector's rendered training frames join those on DoorDetect train, so
+the classifier does not turn down rendered handles; ~10 min of training on 2 cores, ~25 min in all
+with the candidates). The defaults without --arch det are the
 previous small CNN: 48 px crops, context 3, 10 epochs, hard negatives drawn with weight
 (score + 0.02)^1, alpha 0.2 and the mirrored-crop average (~10 min). All settings chosen on val.
 Candidates are cached in $RESCORE_CACHE (default /work/cache/rescore).
@@ -98,6 +101,33 @@ def cache_candidates(split, model, threads=2, ajar=None):
         dets = [(d["box"][0], d["box"][1], d["box"][0] + d["box"][2], d["box"][1] + d["box"][3], d["score"],
                  E.CLASSES.index(d["class"])) for d in j["detections"]]
         out.append((ip, (h, w), np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64), dets))
+    return out
+
+
+def synth_candidates(folder, n, model, threads=2, ajar=None):
+    """The same records as cache_candidates for the first n frames rendered by `ajar synth` in folder
+    (labels: its truth.jsonl, read as train.py reads the renders for the detector), from one
+    `ajar detect` run with the same options, cached in --cache."""
+    sys.path.insert(0, os.path.dirname(HERE))
+    from train import load_synth  # the detector recipe's reader of the renders (visibility rules)
+    items = load_synth(folder)[:n]
+    path = os.path.join(CACHE, f"synth_{os.path.basename(os.path.normpath(folder))}_{n}_tiles2_fusion.jsonl")
+    if not os.path.exists(path):
+        ajar = ajar or os.path.join(HERE, "..", "..", "build", "cli", "ajar")
+        cmd = [ajar, "detect", *[ip for ip, _, _ in items], "--model", model, "--threshold", "0.01", "--nms-iou", "0.5",
+               "--max-detections", "100", "--tiles", "2", "--tile-merge", "fusion", "--threads", str(threads),
+               "--out", path]
+        print("+", ajar, "detect", f"<{len(items)} frames of {folder}>", *cmd[2 + len(items):], flush=True)
+        os.makedirs(CACHE, exist_ok=True)
+        subprocess.run(cmd, check=True)
+    by_name = {os.path.basename(ip): (ip, b, c) for ip, b, c in items}
+    out = []
+    for line in open(path):
+        j = json.loads(line)
+        ip, boxes, cls = by_name[os.path.basename(j["image"])]
+        dets = [(d["box"][0], d["box"][1], d["box"][0] + d["box"][2], d["box"][1] + d["box"][3], d["score"],
+                 E.CLASSES.index(d["class"])) for d in j.get("detections") or []]
+        out.append((ip, (j["height"], j["width"]), boxes, cls, dets))
     return out
 
 
@@ -213,7 +243,10 @@ def random_negatives(rng, g, W, H, n):
 
 def build_train_set(a, rng):
     """Crops (N,S,S,3) uint8 and labels (N,) float32 from DoorDetect train."""
-    rec = label_candidates(cache_candidates("train", a.model, a.threads, a.ajar))
+    rec = cache_candidates("train", a.model, a.threads, a.ajar)
+    for folder in filter(None, (a.synth or "").split(",")):  # + rendered frames (their own candidates)
+        rec += synth_candidates(folder, a.synth_frames, a.model, a.threads, a.ajar)
+    rec = label_candidates(rec)
     X, Y, kind, score = [], [], [], []
     n_pos_cand = n_neg_cand = 0
     for ip, boxes, scores, iou, g in rec:
@@ -264,7 +297,8 @@ def train(a):
     torch.set_num_threads(a.threads)
     torch.manual_seed(a.seed)
     rng = np.random.default_rng(a.seed)
-    key = f"crops2_s{a.size}_c{a.context:g}_m{a.min_side:g}_j{a.pos_jitter}_r{a.random_neg}_i{a.ignore_lo:g}_seed{a.seed}.npz"
+    syn = "".join(f"_syn{os.path.basename(os.path.normpath(d))}x{a.synth_frames}" for d in filter(None, (a.synth or "").split(",")))
+    key = f"crops2_s{a.size}_c{a.context:g}_m{a.min_side:g}_j{a.pos_jitter}_r{a.random_neg}_i{a.ignore_lo:g}{syn}_seed{a.seed}.npz"
     cpath = os.path.join(CACHE, key)
     if os.path.exists(cpath):
         z = np.load(cpath)
@@ -484,6 +518,8 @@ def main():
                                                     "train", "handle_detector_state.pt"),
                     help="--arch det: the detector's training checkpoint (state dict; models/train.sh leaves it in "
                          "$AJAR_CACHE/train/handle_detector_state.pt)")
+    ap.add_argument("--synth", default=None, help="train: also the candidates on frames rendered by ajar synth (DIR[,DIR])")
+    ap.add_argument("--synth-frames", type=int, default=600, help="--synth: the first N frames of each folder")
     ap.add_argument("--body-lr-mult", type=float, default=0.1, help="--arch det: learning rate of the features / --lr")
     ap.add_argument("--onnx", default=os.path.join(HERE, "..", "handle_rescorer.onnx"))
     a = ap.parse_args()
