@@ -242,7 +242,7 @@ def random_negatives(rng, g, W, H, n):
 
 
 def build_train_set(a, rng):
-    """Crops (N,S,S,3) uint8 and labels (N,) float32 from DoorDetect train."""
+    """Crops (N,S,S,3) uint8 and labels (N,) float32 from DoorDetect train (+ the --synth renders)."""
     rec = cache_candidates("train", a.model, a.threads, a.ajar)
     for folder in filter(None, (a.synth or "").split(",")):  # + rendered frames (their own candidates)
         rec += synth_candidates(folder, a.synth_frames, a.model, a.threads, a.ajar)
