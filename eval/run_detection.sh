@@ -140,6 +140,8 @@ fi
 TARGETS=$(/usr/bin/python3 - "$WORK/test.json" "$WORK/bench.json" "$WORK/test_tiles${TILES}_fusion.json" "$TILES" \
   "$([ -f "$RESCORER" ] && echo "$WORK/test_tiles${TILES}_rescore.json")" <<'PY'
 import json, os, sys
+def handle_ap(j):
+    return next((c["ap"] for c in j["classes"] if c["class"] == "handle"), None)
 def ok(v, t, higher=True, digits=3):
     if v is None: return "not measured"
     good = v >= t if higher else v <= t
@@ -148,7 +150,7 @@ try:
     t = json.load(open(sys.argv[1]))
 except Exception:
     print("(no test split evaluated)"); sys.exit()
-h = next((c["ap"] for c in t["classes"] if c["class"] == "handle"), None)
+h = handle_ap(t)
 ms = None
 if os.path.exists(sys.argv[2]):
     try:
@@ -164,12 +166,11 @@ print(f"| 4-class mAP@0.5 on test >= 0.45 (YOLOv3 baseline 45 %) | {m if m is No
 print(f"| median ms per image (Detect, input size of the model) <= 30 | {ms if ms is None else f'{ms:.1f}'} | {ok(ms, 30.0, False, 1)} |")
 if int(sys.argv[4]) > 1 and os.path.exists(sys.argv[3]):
     tt = json.load(open(sys.argv[3])); n = sys.argv[4]
-    ht = next((c["ap"] for c in tt["classes"] if c["class"] == "handle"), None)
+    ht = handle_ap(tt)
     print(f"| handle AP@0.5 on test >= 0.55, with {n}×{n} tiles + box fusion | {ht:.3f} | {ok(ht, 0.55)} |")
     print(f"| 4-class mAP@0.5 on test >= 0.45, with {n}×{n} tiles + box fusion | {tt['map']:.3f} | {ok(tt['map'], 0.45)} |")
     if sys.argv[5] and os.path.exists(sys.argv[5]):  # + the optional second-stage re-scorer (--rescorer)
-        tr = json.load(open(sys.argv[5]))
-        hr = next((c["ap"] for c in tr["classes"] if c["class"] == "handle"), None)
+        hr = handle_ap(json.load(open(sys.argv[5])))
         print(f"| handle AP@0.5 on test >= 0.55, with {n}×{n} tiles + box fusion + re-scorer | {hr:.3f} | {ok(hr, 0.55)} |")
 PY
 )

@@ -77,56 +77,50 @@ def to_blob(crops_bgr):
 # ------------------------------------------------------------------------------------------------
 # candidates
 
-def cache_candidates(split, model, threads=2, ajar=None):
-    """[(image path, (h, w), labelled boxes (n,4) xyxy, classes (n,), detections [(x1,y1,x2,y2,s,c)])]
-    from `ajar detect --tiles 2 --tile-merge fusion --threshold 0.01` (the C++ default tiled path),
-    run once per split into --cache."""
-    path = os.path.join(CACHE, f"{split}_tiles2_fusion.jsonl")
+def detect_lines(path, inputs, shown, model, threads=2, ajar=None):
+    """(json line, detections [(x1,y1,x2,y2,s,c)]) of the cached `ajar detect --tiles 2 --tile-merge
+    fusion --threshold 0.01` (the C++ default tiled path) output `path`, run once on `inputs` when
+    absent (`shown` names them in the printed command)."""
     if not os.path.exists(path):
         ajar = ajar or os.path.join(HERE, "..", "..", "build", "cli", "ajar")
-        cmd = [ajar, "detect", os.path.join(E.DATA, split, "images"), "--model", model, "--threshold", "0.01",
-               "--nms-iou", "0.5", "--max-detections", "100", "--tiles", "2", "--tile-merge", "fusion",
-               "--threads", str(threads), "--out", path]
-        print("+", " ".join(cmd), flush=True)
+        opts = ["--model", model, "--threshold", "0.01", "--nms-iou", "0.5", "--max-detections", "100", "--tiles", "2",
+                "--tile-merge", "fusion", "--threads", str(threads), "--out", path]
+        print("+", ajar, "detect", shown, *opts, flush=True)
         os.makedirs(CACHE, exist_ok=True)
-        subprocess.run(cmd, check=True)
-    out = []
+        subprocess.run([ajar, "detect", *inputs, *opts], check=True)
     for line in open(path):
         j = json.loads(line)
-        ip = os.path.join(E.DATA, split, "images", os.path.basename(j["image"]))
+        yield j, [(d["box"][0], d["box"][1], d["box"][0] + d["box"][2], d["box"][1] + d["box"][3], d["score"],
+                   E.CLASSES.index(d["class"])) for d in j.get("detections") or []]
+
+
+def cache_candidates(split, model, threads=2, ajar=None):
+    """[(image path, (h, w), labelled boxes (n,4) xyxy, classes (n,), detections [(x1,y1,x2,y2,s,c)])]
+    of a DoorDetect split, from detect_lines, run once per split into --cache."""
+    images = os.path.join(E.DATA, split, "images")
+    out = []
+    for j, dets in detect_lines(os.path.join(CACHE, f"{split}_tiles2_fusion.jsonl"), [images], images, model, threads,
+                                ajar):
+        ip = os.path.join(images, os.path.basename(j["image"]))
         h, w = j["height"], j["width"]
         stem = os.path.splitext(os.path.basename(ip))[0]
-        lp = os.path.join(E.DATA, split, "labels", stem + ".txt")
-        boxes, cls = E.read_yolo_labels(lp, w, h)
-        dets = [(d["box"][0], d["box"][1], d["box"][0] + d["box"][2], d["box"][1] + d["box"][3], d["score"],
-                 E.CLASSES.index(d["class"])) for d in j["detections"]]
+        boxes, cls = E.read_yolo_labels(os.path.join(E.DATA, split, "labels", stem + ".txt"), w, h)
         out.append((ip, (h, w), np.array(boxes, np.float32).reshape(-1, 4), np.array(cls, np.int64), dets))
     return out
 
 
 def synth_candidates(folder, n, model, threads=2, ajar=None):
     """The same records as cache_candidates for the first n frames rendered by `ajar synth` in folder
-    (labels: its truth.jsonl, read as train.py reads the renders for the detector), from one
-    `ajar detect` run with the same options, cached in --cache."""
+    (labels: its truth.jsonl, read as train.py reads the renders for the detector), cached in --cache."""
     sys.path.insert(0, os.path.dirname(HERE))
     from train import load_synth  # the detector recipe's reader of the renders (visibility rules)
     items = load_synth(folder)[:n]
     path = os.path.join(CACHE, f"synth_{os.path.basename(os.path.normpath(folder))}_{n}_tiles2_fusion.jsonl")
-    if not os.path.exists(path):
-        ajar = ajar or os.path.join(HERE, "..", "..", "build", "cli", "ajar")
-        cmd = [ajar, "detect", *[ip for ip, _, _ in items], "--model", model, "--threshold", "0.01", "--nms-iou", "0.5",
-               "--max-detections", "100", "--tiles", "2", "--tile-merge", "fusion", "--threads", str(threads),
-               "--out", path]
-        print("+", ajar, "detect", f"<{len(items)} frames of {folder}>", *cmd[2 + len(items):], flush=True)
-        os.makedirs(CACHE, exist_ok=True)
-        subprocess.run(cmd, check=True)
     by_name = {os.path.basename(ip): (ip, b, c) for ip, b, c in items}
     out = []
-    for line in open(path):
-        j = json.loads(line)
+    for j, dets in detect_lines(path, [ip for ip, _, _ in items], f"<{len(items)} frames of {folder}>", model, threads,
+                                ajar):
         ip, boxes, cls = by_name[os.path.basename(j["image"])]
-        dets = [(d["box"][0], d["box"][1], d["box"][0] + d["box"][2], d["box"][1] + d["box"][3], d["score"],
-                 E.CLASSES.index(d["class"])) for d in j.get("detections") or []]
         out.append((ip, (j["height"], j["width"]), boxes, cls, dets))
     return out
 
