@@ -183,6 +183,9 @@ int main(int argc, char** argv) {
   double motion_gate_radius_m = ajar::stereo::HandleTrackerOptions{}.motion_gate_radius_m;  // 0 = no motion bound
   double reacquire_colour_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_colour_dist;
   double reacquire_area_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_area_factor;
+  double learn_area_factor = ajar::stereo::HandleTrackerOptions{}.learn_area_factor;
+  double learn_colour_dist = ajar::stereo::HandleTrackerOptions{}.learn_colour_dist;
+  int learn_relearn_frames = ajar::stereo::HandleTrackerOptions{}.learn_relearn_frames;
   bool hinge_prediction = ajar::stereo::HandleTrackerOptions{}.hinge_prediction;
   double midpoint_model_sigma_m = ajar::stereo::StereoPipelineOptions{}.midpoint_model_sigma_m;
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
@@ -219,6 +222,12 @@ int main(int argc, char** argv) {
   app.add_option("--reacquire-colour-dist", reacquire_colour_dist, "HandleTrackerOptions::reacquire_colour_dist, 8-bit levels")
       ->capture_default_str();
   app.add_option("--reacquire-area-factor", reacquire_area_factor, "HandleTrackerOptions::reacquire_area_factor")
+      ->capture_default_str();
+  app.add_option("--learn-area-factor", learn_area_factor, "HandleTrackerOptions::learn_area_factor (0 = learn from every measurement)")
+      ->capture_default_str();
+  app.add_option("--learn-colour-dist", learn_colour_dist, "HandleTrackerOptions::learn_colour_dist, 8-bit levels")
+      ->capture_default_str();
+  app.add_option("--learn-relearn-frames", learn_relearn_frames, "HandleTrackerOptions::learn_relearn_frames (0 = never)")
       ->capture_default_str();
   app.add_option("--hinge-prediction", hinge_prediction, "HandleTrackerOptions::hinge_prediction (true | false)")
       ->capture_default_str();
@@ -330,6 +339,9 @@ int main(int argc, char** argv) {
     po.tracker.motion_gate_radius_m = motion_gate_radius_m;
     po.tracker.reacquire_colour_dist = reacquire_colour_dist;
     po.tracker.reacquire_area_factor = reacquire_area_factor;
+    po.tracker.learn_area_factor = learn_area_factor;
+    po.tracker.learn_colour_dist = learn_colour_dist;
+    po.tracker.learn_relearn_frames = learn_relearn_frames;
     po.tracker.hinge_prediction = hinge_prediction;
     po.midpoint_model_sigma_m = midpoint_model_sigma_m;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)

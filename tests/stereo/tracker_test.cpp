@@ -908,12 +908,64 @@ TEST(HandleTracker, MonoModeGives2dOnly) {
   EXPECT_LT((t.ip_img - *mono.left.Project(s.ip)).norm(), 1.5);
 }
 
+// Twelve frames of the whole lever, then 24 frames in which only a fragment of it is in view
+// (`part(f)`: the fraction of its length, f = 0..23), 8 frames with nothing, then the whole lever
+// again. Returns the frames from its return to its first measurement on the whole lever, -1 = never.
+// The prediction-gated pass is off: it ignores the learned area and would hide what is tested.
+int FramesToMeasureTheWholeLeverAfterFragments(HandleTrackerOptions o, double (*part)(int)) {
+  o.predicted_gate = false;
+  const Rig rig = test::StereoTestRig();
+  HandleTracker tracker(rig, o);
+  const Eigen::Vector3d ip(0.08, 0.1, 1.0), tip(-0.12, 0.1, 1.0);
+  for (int f = 0; f < 54; ++f) {
+    const double fraction = f < 12 ? 1.0 : f < 36 ? part(f - 12) : f < 44 ? 0.0 : 1.0;
+    const Eigen::Vector3d end = ip + std::max(fraction, 0.05) * (tip - ip);
+    const cv::Mat left = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, end, 300 + f, fraction > 0);
+    const cv::Mat right = DrawBar(*rig.right, *rig.right_from_left, ip, end, 400 + f, fraction > 0);
+    const HandleTrack t = tracker.Update(left, right);
+    if (f < 12) {
+      EXPECT_EQ(t.status, "measured") << f << " " << t.reason;
+    }
+    // Measured on the whole lever: its far end at the lever's tip.
+    if (f >= 44 && t.status == "measured" && t.far_end && (*t.far_end - tip).norm() < 0.02) return f - 44;
+  }
+  return -1;
+}
+
+// A hand closing over the lever leaves fragments of it: 45 %, then 18 %, then 7 % of its length
+// (too short to pass the rejection ranges), eight frames each.
+double ClosingHand(int f) { return f < 8 ? 0.45 : f < 16 ? 0.18 : 0.07; }
+
+// Learned from every measurement, the appearance model walks down with the fragments (each within
+// reacquire_area_factor of the last) and the whole lever, ≈ 5× the last fragment, is then
+// rejected by every pass (development seed 207). With learn_area_factor (and no re-learning) the
+// fragments stay out of the model and the lever is measured at once.
+TEST(HandleTracker, FragmentsUnderAHandDoNotReshapeTheLearnedAppearance) {
+  HandleTrackerOptions o;
+  o.learn_relearn_frames = 0;
+  EXPECT_EQ(FramesToMeasureTheWholeLeverAfterFragments(o, ClosingHand), 0);
+  o.learn_area_factor = 0;  // learn from every measurement (the earlier behaviour)
+  EXPECT_EQ(FramesToMeasureTheWholeLeverAfterFragments(o, ClosingHand), -1) << "the mechanism this guards against";
+}
+
+// A change of look that lasts learn_relearn_frames measurements agreeing with each other becomes
+// the model (development seed 209 ends with its lever two-thirds hidden for 23 frames): by default
+// (3) each eight-frame stage of the closing hand does, and the whole lever is then too large
+// for the model. With a count above the stage's eight frames the model stays on the whole lever.
+TEST(HandleTracker, ALastingChangeOfLookBecomesTheLearnedAppearance) {
+  HandleTrackerOptions o;
+  ASSERT_EQ(o.learn_relearn_frames, 3);
+  EXPECT_EQ(FramesToMeasureTheWholeLeverAfterFragments(o, ClosingHand), -1);
+  o.learn_relearn_frames = 9;
+  EXPECT_EQ(FramesToMeasureTheWholeLeverAfterFragments(o, ClosingHand), 0);
+}
+
 TEST(HandleTracker, HandleKindSetsTheRangesAndTheKnobModel) {
   HandleTrackerOptions o;
   SetHandleKind(o, "knob");
   EXPECT_TRUE(o.knob);
   EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, 1.0);
-  EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, 3.0);
+  EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, 5.0);
   SetHandleKind(o, "lever");  // back to the defaults, and the lever model
   EXPECT_FALSE(o.knob);
   EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, BlobRanges{}.min_eigen_ratio);
@@ -924,7 +976,7 @@ TEST(HandleTracker, HandleKindSetsTheRangesAndTheKnobModel) {
   SetHandleKind(o, "knob");
   EXPECT_THROW(SetHandleKind(o, "handlebar"), std::invalid_argument);
   EXPECT_TRUE(o.knob) << "a bad name leaves the options unchanged";
-  EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, 3.0);
+  EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, 5.0);
 }
 
 TEST(HandleTracker, InitBoxAndValidation) {
@@ -946,6 +998,12 @@ TEST(HandleTracker, InitBoxAndValidation) {
   HandleTrackerOptions bad_range;
   bad_range.area_disparity_range_px = 0.5;
   EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad_range), std::invalid_argument);
+  HandleTrackerOptions bad_learn;
+  bad_learn.learn_area_factor = 0.5;  // a factor below 1 would reject the learned area itself
+  EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad_learn), std::invalid_argument);
+  bad_learn.learn_area_factor = 2.0;
+  bad_learn.learn_relearn_frames = -1;
+  EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad_learn), std::invalid_argument);
   const Rig rig = test::StereoTestRig();
   HandleTracker tracker(rig);
   Scene s;

@@ -49,6 +49,9 @@ void HandleTrackerOptions::Validate() const {
   if (!(sigma_growth_m_per_frame >= 0 && sigma_growth_rad_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.sigma_growth_* must be >= 0");
   if (!(reacquire_area_factor == 0 || reacquire_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.reacquire_area_factor must be 0 or >= 1");
   if (!(reacquire_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_colour_dist must be >= 0");
+  if (!(learn_area_factor == 0 || learn_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.learn_area_factor must be 0 or >= 1");
+  if (!(learn_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.learn_colour_dist must be >= 0");
+  if (learn_relearn_frames < 0) throw std::invalid_argument("HandleTrackerOptions.learn_relearn_frames must be >= 0");
   if (!(shape_sigma_factor >= 0 && std::isfinite(shape_sigma_factor))) throw std::invalid_argument("HandleTrackerOptions.shape_sigma_factor must be >= 0");
   if (!(reacquire_gate_max_axis_change_rad >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_axis_change_rad must be >= 0");
   if (!(gated_axial_length_fraction >= 0 && std::isfinite(gated_axial_length_fraction) && gated_sigma_m >= 0 && std::isfinite(gated_sigma_m)))
@@ -222,7 +225,7 @@ void SetHandleKind(HandleTrackerOptions& options, const std::string& kind) {
     options.ranges.max_eigen_ratio = defaults.max_eigen_ratio;
   } else if (kind == "knob") {
     options.ranges.min_eigen_ratio = 1.0;
-    options.ranges.max_eigen_ratio = 3.0;
+    options.ranges.max_eigen_ratio = 5.0;
   } else {  // any
     options.ranges.min_eigen_ratio = 1.0;
     options.ranges.max_eigen_ratio = defaults.max_eigen_ratio;
@@ -277,6 +280,7 @@ void HandleTracker::Reset() {
   spreads_.clear();
   learned_colour_.reset();
   learned_spread_ = 0;
+  unlike_run_.clear();
 }
 
 void HandleTracker::SetGammaR(const Eigen::Vector2d& gamma_r_img) {
@@ -743,6 +747,31 @@ Eigen::Matrix3d HandleTracker::FarEndCovariance(const Measurement& m) const {
   return jjt ? Eigen::Matrix3d(options_.pixel_sigma_px * options_.pixel_sigma_px * *jjt) : Eigen::Matrix3d::Zero();
 }
 
+void HandleTracker::LearnAppearance() {
+  if (areas_px_.empty()) return;
+  auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return v[v.size() / 2];
+  };
+  learned_spread_ = median(spreads_);
+  learned_area_px_ = median(areas_px_);
+  Eigen::Vector3d med;
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> v;
+    for (const auto& q : colours_) v.push_back(q[c]);
+    med[c] = median(v);
+  }
+  learned_colour_ = med;
+}
+
+bool HandleTracker::LikeLearned(double area_px, const Eigen::Vector3d& colour) const {
+  if (learned_area_px_ > 0 &&
+      std::max(area_px, learned_area_px_) > options_.learn_area_factor * std::max(1.0, std::min(area_px, learned_area_px_)))
+    return false;
+  if (learned_colour_ && options_.learn_colour_dist > 0 && (colour - *learned_colour_).norm() > options_.learn_colour_dist) return false;
+  return true;
+}
+
 void HandleTracker::RefineLastMidpoint(const Eigen::Vector3d& mp, const Eigen::Matrix3d& covariance) {
   if (unmeasured_ != 0 || !mp_) return;
   if (vel_3d_valid_) vel_3d_ += mp - *mp_;  // the velocity was taken from the unrefined M_p of this frame
@@ -862,37 +891,59 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     if (!m->gated && !m->loose) {
       // Appearance over the last `learn_frames` measurements (not from a colour-gated segmentation,
       // whose blob has the learned colour by construction: a hand or a shadow merged with part of the
-      // handle would move the model toward itself). It changes as the door swings; after a gap of
-      // several frames it starts again from this measurement.
-      if (unmeasured_ > options_.full_search_after_frames) {
+      // handle would move the model toward itself). It changes as the door swings. Once the window
+      // is full, only blobs that look like the model join it (HandleTrackerOptions::learn_area_factor);
+      // a run of measurements that agree with each other but not with the model replaces it.
+      const bool gating = options_.learn_area_factor > 0;
+      if (!gating && unmeasured_ > options_.full_search_after_frames) {
         areas_px_.clear();
         colours_.clear();
         spreads_.clear();
       }
-      areas_px_.push_back(m->area_px);
-      colours_.push_back(m->colour);
-      spreads_.push_back(m->colour_spread);
-      if (static_cast<int>(areas_px_.size()) > options_.learn_frames) {
-        areas_px_.erase(areas_px_.begin());
-        colours_.erase(colours_.begin());
-        spreads_.erase(spreads_.begin());
+      auto take = [&](const Appearance& a) {
+        areas_px_.push_back(a.area_px);
+        colours_.push_back(a.colour);
+        spreads_.push_back(a.spread);
+        if (static_cast<int>(areas_px_.size()) > options_.learn_frames) {
+          areas_px_.erase(areas_px_.begin());
+          colours_.erase(colours_.begin());
+          spreads_.erase(spreads_.begin());
+        }
+      };
+      const Appearance look{m->area_px, m->colour_spread, m->colour};
+      if (!gating || static_cast<int>(areas_px_.size()) < options_.learn_frames || LikeLearned(look.area_px, look.colour)) {
+        unlike_run_.clear();
+        take(look);
+      } else {
+        unlike_run_.push_back(look);
+        if (options_.learn_relearn_frames > 0 && static_cast<int>(unlike_run_.size()) >= options_.learn_relearn_frames) {
+          // Do they agree with each other? Areas within the factor, colours near their median.
+          double amin = unlike_run_.front().area_px, amax = amin;
+          Eigen::Vector3d med;
+          for (int c = 0; c < 3; ++c) {
+            std::vector<double> v;
+            for (const Appearance& q : unlike_run_) v.push_back(q.colour[c]);
+            std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+            med[c] = v[v.size() / 2];
+          }
+          bool agree = true;
+          for (const Appearance& q : unlike_run_) {
+            amin = std::min(amin, q.area_px);
+            amax = std::max(amax, q.area_px);
+            if (options_.learn_colour_dist > 0 && (q.colour - med).norm() > options_.learn_colour_dist) agree = false;
+          }
+          if (agree && amax <= options_.learn_area_factor * std::max(1.0, amin)) {
+            areas_px_.clear();
+            colours_.clear();
+            spreads_.clear();
+            for (const Appearance& q : unlike_run_) take(q);
+            unlike_run_.clear();
+          } else {
+            unlike_run_.erase(unlike_run_.begin());
+          }
+        }
       }
-      {
-        std::vector<double> v = spreads_;
-        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-        learned_spread_ = v[v.size() / 2];
-      }
-      std::vector<double> s = areas_px_;
-      std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
-      learned_area_px_ = s[s.size() / 2];
-      Eigen::Vector3d med;
-      for (int c = 0; c < 3; ++c) {
-        std::vector<double> v;
-        for (const auto& q : colours_) v.push_back(q[c]);
-        std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-        med[c] = v[v.size() / 2];
-      }
-      learned_colour_ = med;
+      LearnAppearance();
     }
     // Velocities only from consecutive measurements.
     vel_img_ = (had && unmeasured_ == 0) ? Eigen::Vector2d(m->ip_img - prev_ip) : Eigen::Vector2d::Zero();

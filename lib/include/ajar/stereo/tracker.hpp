@@ -145,6 +145,29 @@ struct HandleTrackerOptions {
   double reacquire_area_factor = 4.0;
   /// … and a mean colour within this distance of the learned one, 8-bit BGR levels (0 = any).
   double reacquire_colour_dist = 45.0;
+  /// Beyond the paper: once its window is full, the learned appearance (area, colour, spread: the
+  /// median over the last `learn_frames` measurements) only takes in a measurement whose blob area
+  /// is within this factor of the learned area (and, with learn_colour_dist > 0, whose mean colour
+  /// is that near the learned one). A hand over part of the handle leaves a fragment that still
+  /// passes reacquire_area_factor; taken in frame after frame, such fragments walk the model down
+  /// to the fragment's size, and the whole handle is then rejected when it is in view again
+  /// (development seed 207). The door's swing changes the area by about a per cent per frame; a
+  /// bar's segmentation varies by up to ≈ 1.9× between frames (seed 208), hence 2 and not 1.5.
+  /// Colour is off by default: a fragment has the handle's colour, and a swinging door's handle
+  /// darkens faster than a lagging median follows (seed 208 at 30 levels). 0 = every measurement
+  /// is taken in (and the window restarts after a gap of more than full_search_after_frames
+  /// frames), the earlier behaviour.
+  double learn_area_factor = 2.0;
+  double learn_colour_dist = 0.0;  ///< see learn_area_factor, 8-bit BGR levels (0 = any)
+  /// … unless `learn_relearn_frames` consecutive measurements outside the model agree with each
+  /// other (areas within learn_area_factor of each other, colours within learn_colour_dist of
+  /// their median): the handle's look has changed for good (a lasting partial occlusion, lighting,
+  /// a long gap), and they become the model. 0 = never. Development seeds 200–213, re-acquired
+  /// within 2 frames of 28 events: 24 learning from everything, 25 with 0, 3 or 5 (207 fixed, one
+  /// event of 208 later); 3 keeps more of seed 209's last frames, where two-thirds of the lever
+  /// stay hidden (45 measured frames with 3, 41 with 0, 48 learning from everything). A hand's
+  /// fragments that vary (seed 207) never agree three in a row; ones that stay alike do.
+  int learn_relearn_frames = 3;
   /// Beyond the paper: when no plausible blob pair is found, the search region is segmented once
   /// more with a colour gate at the learned handle colour (ColourGate): pixels farther than
   /// max(reacquire_gate_min_levels, reacquire_gate_spread_factor · the learned colour spread) from
@@ -298,7 +321,8 @@ struct HandleTrackerOptions {
 /// Configures the tracker for a handle kind: the blob rejection range of Eq. 3's eigenvalue ratio
 /// σ1/σ2 (ARMAR §II-C rejects blobs by range; the paper's handles are levers) and the knob model
 /// (HandleTrackerOptions::knob): "lever" or "bar" (elongated, σ1/σ2 >= 1.5, the defaults), "knob"
-/// (round-ish with its rosette, 1 to 3; knob = true) or "any" (>= 1). Throws std::invalid_argument
+/// (round-ish with its rosette, 1 to 5: a knob and its neck seen obliquely reach ≈ 3.5, development
+/// seed 212; knob = true) or "any" (>= 1). Throws std::invalid_argument
 /// on another name, leaving `options` unchanged. `ajar track --handle` and the stereo evaluation
 /// (from the scene model's handle type) use it.
 void SetHandleKind(HandleTrackerOptions& options, const std::string& kind);
@@ -452,6 +476,15 @@ class HandleTracker {
   std::vector<double> spreads_;  // colour spread of the measured blobs (appearance window)
   std::optional<Eigen::Vector3d> learned_colour_;
   double learned_spread_ = 0.0;
+  struct Appearance {
+    double area_px, spread;
+    Eigen::Vector3d colour;
+  };
+  std::vector<Appearance> unlike_run_;  // consecutive measurements outside the model (learn_relearn_frames)
+  /// The learned area/colour/spread from the window (medians).
+  void LearnAppearance();
+  /// Whether a measured blob's look agrees with the learned one (learn_area_factor, learn_colour_dist).
+  bool LikeLearned(double area_px, const Eigen::Vector3d& colour) const;
 };
 
 }  // namespace ajar::stereo
