@@ -11,6 +11,8 @@
 
 #include "ajar/stereo/geometry.hpp"
 #include "ajar/stereo/pipeline.hpp"
+#include "ajar/synth/generator.hpp"
+#include "ajar/synth/scene.hpp"
 
 namespace ajar::stereo {
 namespace {
@@ -958,6 +960,52 @@ TEST(HandleTracker, ALastingChangeOfLookBecomesTheLearnedAppearance) {
   EXPECT_EQ(FramesToMeasureTheWholeLeverAfterFragments(o, ClosingHand), -1);
   o.learn_relearn_frames = 9;
   EXPECT_EQ(FramesToMeasureTheWholeLeverAfterFragments(o, ClosingHand), 0);
+}
+
+// Median M_p error (m) over the first `n` frames of a rendered knob sequence (the first seed from
+// 300 whose target handle is a knob: not one the model was developed on, 205 / 211 / 212), the
+// tracker set up for a knob and started from the truth box; -1 when fewer than n/2 are measured.
+double KnobMidpointMedianError(bool centre_model, int n) {
+  ajar::synth::SynthOptions o;
+  o.frames = 120;
+  o.sensors.stereo = true;
+  o.sequence.enabled = true;
+  o.sequence.events = true;
+  o.sequence.final_angle_rad = 0.9;
+  o.scene.kind = ajar::synth::SceneKind::kDoor;
+  o.scene.min_distance_m = 0.7;
+  o.scene.max_distance_m = 1.2;
+  o.scene.glass_probability = 0.0;
+  o.render.image_noise_sigma = 1.5;
+  const ajar::synth::SynthRig srig = ajar::synth::MakeSynthRig(o);
+  for (o.seed = 300; o.seed < 400; ++o.seed)
+    if (ajar::synth::MakeScene(o.scene, o.sequence, srig, o.seed, 0, o.frames).handles.front().type == ajar::synth::HandleType::kKnob) break;
+  EXPECT_LT(o.seed, 400u) << "no knob sequence among seeds 300-399";
+  HandleTrackerOptions to;
+  SetHandleKind(to, "knob");
+  to.knob_centre_model = centre_model;
+  HandleTracker tracker(srig.rig, to);
+  std::vector<double> errors;
+  for (int f = 0; f < n; ++f) {
+    const ajar::synth::SynthFrame fr = ajar::synth::RenderSynthFrame(o, srig, f);
+    const ajar::ObjectResult& truth = fr.truth.objects->front();
+    if (f == 0) tracker.InitBox(*truth.box);
+    const HandleTrack t = tracker.Update(fr.left.bgr, fr.right->bgr);
+    if (t.status == "measured" && t.mp && truth.mp) errors.push_back((*t.mp - *truth.mp).norm());
+  }
+  if (static_cast<int>(errors.size()) < n / 2) return -1;
+  std::nth_element(errors.begin(), errors.begin() + errors.size() / 2, errors.end());
+  return errors[errors.size() / 2];
+}
+
+// HandleTrackerOptions::knob_centre_model on real renders: M_p nearer the knob's centre than the
+// midpoint of the blob's ends (which spans the neck and the rosette), by at least 3 mm.
+TEST(HandleTracker, KnobCentreModelIsNearerTheKnobCentreThanTheBlobMidpoint) {
+  const double model = KnobMidpointMedianError(true, 8), midpoint = KnobMidpointMedianError(false, 8);
+  ASSERT_GT(model, 0) << "the knob was not measured";
+  ASSERT_GT(midpoint, 0);
+  EXPECT_LT(model, midpoint - 0.003) << "model " << model << " m, midpoint " << midpoint << " m";
+  EXPECT_LT(model, 0.015);
 }
 
 TEST(HandleTracker, HandleKindSetsTheRangesAndTheKnobModel) {

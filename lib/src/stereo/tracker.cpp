@@ -349,14 +349,26 @@ Eigen::Vector2d HandleTracker::ImageShift(const Eigen::Isometry3d& motion, const
 }
 
 Eigen::Vector3d HandleTracker::MidpointFromEnds(const Eigen::Vector3d& ip, const Eigen::Vector3d& other, double offset_m,
-                                                bool* vertical) const {
+                                                bool* vertical, double other_radius_m) const {
   const Eigen::Vector3d axis = (other - ip).normalized();
   const Eigen::Vector3d up = -rig_.gravity_in_camera.normalized();
   const bool v = std::abs(axis.dot(up)) > std::cos(options_.vertical_bar_max_tilt_rad);
   if (vertical) *vertical = v;
   // A vertical bar pull: M_p is the midpoint of its two ends (no I_p, no Γ_R end).
-  if (v) return 0.5 * (ip + other);
-  return options_.midpoint_from_far_end ? Eigen::Vector3d(other - offset_m * axis) : Eigen::Vector3d(ip + offset_m * axis);
+  const Eigen::Vector3d mp = v ? Eigen::Vector3d(0.5 * (ip + other))
+                           : options_.midpoint_from_far_end ? Eigen::Vector3d(other - offset_m * axis)
+                                                            : Eigen::Vector3d(ip + offset_m * axis);
+  if (options_.knob && options_.knob_centre_model && other_radius_m > 0 && other.norm() > 1e-6) {
+    // The knob's centre (HandleTrackerOptions::knob_centre_model): on the ray through the point r
+    // back from the silhouette's extreme across the viewing ray, at the range of `mp`.
+    const Eigen::Vector3d ray = other.normalized();
+    const Eigen::Vector3d u = axis - axis.dot(ray) * ray;
+    if (u.norm() > 1e-6) {
+      const Eigen::Vector3d dir = (other - other_radius_m * u.normalized()).normalized();
+      return mp.dot(dir) * dir;
+    }
+  }
+  return mp;
 }
 
 Eigen::Vector3d HandleTracker::MidBaseline() const {
@@ -681,7 +693,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       // The M_p this measurement would report (HandleTrack::mp), against the predicted M_p.
       const bool has_axis = m.other && (*m.other - *m.ip).norm() > 1e-3;
       const Eigen::Vector3d mp =
-          has_axis ? MidpointFromEnds(*m.ip, *m.other, learned_offset_m_.value_or(0.5 * (*m.other - *m.ip).norm()), nullptr) : *m.ip;
+          has_axis ? MidpointFromEnds(*m.ip, *m.other, learned_offset_m_.value_or(0.5 * (*m.other - *m.ip).norm()), nullptr, m.other_radius_m) : *m.ip;
       const auto d2m = PredictionD2(mp, false);
       if (!d2m || *d2m > options_.predicted_gate_chi2) {
         out.reason = "prediction-gated blob's M_p is not consistent with the predicted M_p (Mahalanobis gate)";
@@ -718,6 +730,7 @@ Eigen::Matrix3d HandleTracker::MidpointCovariance(const Measurement& m, const Ha
     if (!ot || (*ot - *ip).norm() < 1e-6) return std::nullopt;
     if (m.rim_corrected && ot->z() > 0)
       ot = BarAxisEndFromRim(*ip, *ot, m.rim_radius_m, MidBaseline(), m.rim_side);
+    if (options_.knob && options_.knob_centre_model) return MidpointFromEnds(*ip, *ot, off, nullptr, m.other_radius_m);
     if (out.vertical_bar) return Eigen::Vector3d(0.5 * (*ip + *ot));
     const Eigen::Vector3d axis = (*ot - *ip).normalized();
     return options_.midpoint_from_far_end ? Eigen::Vector3d(*ot - off * axis) : Eigen::Vector3d(*ip + off * axis);
@@ -882,7 +895,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         out.far_end_radius_m = m->other_radius_m;
         const double off = learned_offset_m_.value_or(0.5 * length);
         bool vertical = false;
-        out.mp = MidpointFromEnds(*m->ip, *m->other, off, &vertical);
+        out.mp = MidpointFromEnds(*m->ip, *m->other, off, &vertical, m->other_radius_m);
         out.vertical_bar = vertical;
       } else {
         out.mp = m->ip;  // round blob (knob): I_p = M_p

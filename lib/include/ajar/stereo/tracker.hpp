@@ -106,6 +106,17 @@ struct HandleTrackerOptions {
   /// Development seeds 205/211/212 (ninth session): median in-view M_p error 45 / 36 / 53 mm with
   /// the lever model, 16.6 / 20.0 / 24.3 mm with the midpoint of the ends (ajar_eval_stereo).
   bool knob = false;
+  /// Beyond the paper, with `knob`: M_p is the knob's centre. The blob (knob, neck, rosette) ends
+  /// at the silhouette's extreme on the knob, r = the blob's half width there
+  /// (HandleTrack::far_end_radius_m) from the knob's centre across the viewing ray; M_p is the
+  /// point on the left camera's ray through (far end − r·u) (u: the blob's direction I_p → far
+  /// end, across the ray) at the range of the midpoint of the blob's ends. The far end's own depth
+  /// is not used: a silhouette extreme's disparity falls on the knob's front or behind it by turns
+  /// (±25 mm frame to frame on development seed 205). false = the midpoint of the ends, which
+  /// also spans the neck and the rosette. Development seeds 205 / 211 / 212 (knobs), in-view M_p
+  /// error median / p90 from the tracker's ends (offline, same frames): 16.6 / 19.1, 16.6 / 53.0,
+  /// 23.6 / 27.5 mm as the midpoint; 5.8 / 10.5, 7.9 / 54.1, 9.6 / 16.3 mm with this model.
+  bool knob_centre_model = true;
   /// Beyond the paper: the far end triangulated from the two silhouette ends is moved onto the
   /// lever's axis. A round bar's image extreme lies on the rim of its end face, off the axis by
   /// the bar's radius (measured: half the blob's width at that end) in the plane of the viewing
@@ -425,7 +436,9 @@ class HandleTracker {
   /// M_p from the triangulated I_p and far end as HandleTrack::mp reports it (vertical bar:
   /// midpoint of the ends; otherwise `offset_m` along the handle from I_p or the far end);
   /// `vertical` set when the bar is vertical (HandleTrackerOptions::vertical_bar_max_tilt_rad).
-  Eigen::Vector3d MidpointFromEnds(const Eigen::Vector3d& ip, const Eigen::Vector3d& other, double offset_m, bool* vertical) const;
+  /// `other_radius_m`: the blob's half width at the far end (the knob centre model), metres.
+  Eigen::Vector3d MidpointFromEnds(const Eigen::Vector3d& ip, const Eigen::Vector3d& other, double offset_m, bool* vertical,
+                                   double other_radius_m) const;
   /// The state change of a frame without a measurement (damped velocities or the hinge motion, grown gap).
   void AdvancePrediction();
   /// The hinge motion (camera frame) that carries the last measurement `frames_ahead` frames on
