@@ -73,6 +73,19 @@ void BM_StereoTrackerWholeImage(benchmark::State& state) {
 }
 BENCHMARK(BM_StereoTrackerWholeImage)->Unit(benchmark::kMillisecond);
 
+// The whole-image search against the grid step (HandleTrackerOptions::tile_step_fraction, the
+// argument in per cent of the tile radius; 67 = the default 2/3).
+void BM_StereoTrackerWholeImageStep(benchmark::State& state) {
+  const Pair& p = GetPair();
+  ajar::stereo::HandleTrackerOptions o;
+  o.gamma_r_img = p.gamma;
+  o.full_search_after_frames = 0;
+  o.tile_step_fraction = state.range(0) == 67 ? 2.0 / 3.0 : state.range(0) / 100.0;
+  ajar::stereo::HandleTracker tracker(p.rig, o);
+  for (auto _ : state) benchmark::DoNotOptimize(tracker.Update(p.left, p.right).ip_img);
+}
+BENCHMARK(BM_StereoTrackerWholeImageStep)->Arg(67)->Arg(80)->Arg(100)->Unit(benchmark::kMillisecond);
+
 void BM_StereoDoorAxis(benchmark::State& state) {
   const Pair& p = GetPair();
   ajar::stereo::HandleObservation h;

@@ -188,6 +188,7 @@ int main(int argc, char** argv) {
   int learn_relearn_frames = ajar::stereo::HandleTrackerOptions{}.learn_relearn_frames;
   bool hinge_prediction = ajar::stereo::HandleTrackerOptions{}.hinge_prediction;
   bool knob_centre_model = ajar::stereo::HandleTrackerOptions{}.knob_centre_model;
+  double tile_step_fraction = ajar::stereo::HandleTrackerOptions{}.tile_step_fraction;
   double midpoint_model_sigma_m = ajar::stereo::StereoPipelineOptions{}.midpoint_model_sigma_m;
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
@@ -229,6 +230,8 @@ int main(int argc, char** argv) {
   app.add_option("--learn-colour-dist", learn_colour_dist, "HandleTrackerOptions::learn_colour_dist, 8-bit levels")
       ->capture_default_str();
   app.add_option("--learn-relearn-frames", learn_relearn_frames, "HandleTrackerOptions::learn_relearn_frames (0 = never)")
+      ->capture_default_str();
+  app.add_option("--tile-step-fraction", tile_step_fraction, "HandleTrackerOptions::tile_step_fraction")
       ->capture_default_str();
   app.add_option("--knob-centre-model", knob_centre_model, "HandleTrackerOptions::knob_centre_model (true | false)")
       ->capture_default_str();
@@ -347,6 +350,7 @@ int main(int argc, char** argv) {
     po.tracker.learn_relearn_frames = learn_relearn_frames;
     po.tracker.hinge_prediction = hinge_prediction;
     po.tracker.knob_centre_model = knob_centre_model;
+    po.tracker.tile_step_fraction = tile_step_fraction;
     po.midpoint_model_sigma_m = midpoint_model_sigma_m;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
       po.tracker.roi_radius_m = roi_radius_m;

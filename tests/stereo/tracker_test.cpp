@@ -1052,6 +1052,9 @@ TEST(HandleTracker, InitBoxAndValidation) {
   bad_learn.learn_area_factor = 2.0;
   bad_learn.learn_relearn_frames = -1;
   EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad_learn), std::invalid_argument);
+  HandleTrackerOptions bad_step;
+  bad_step.tile_step_fraction = 0.0;  // a zero step would never leave the first tile row
+  EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad_step), std::invalid_argument);
   const Rig rig = test::StereoTestRig();
   HandleTracker tracker(rig);
   Scene s;

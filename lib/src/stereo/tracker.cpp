@@ -31,6 +31,7 @@ void HandleTrackerOptions::Validate() const {
   if (!(round_below_eigen_ratio >= 1)) throw std::invalid_argument("HandleTrackerOptions.round_below_eigen_ratio must be >= 1");
   if (!(tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.tile_radius_px must be >= 20");
   if (full_search_after_frames < 0) throw std::invalid_argument("HandleTrackerOptions.full_search_after_frames must be >= 0");
+  if (!(tile_step_fraction > 0 && tile_step_fraction <= 2)) throw std::invalid_argument("HandleTrackerOptions.tile_step_fraction must be in (0, 2]");
   if (lost_after_frames < 1) throw std::invalid_argument("HandleTrackerOptions.lost_after_frames must be >= 1");
   if (!(velocity_damping >= 0 && velocity_damping <= 1)) throw std::invalid_argument("HandleTrackerOptions.velocity_damping must be in [0, 1]");
   if (hinge_rate_window_frames < 2) throw std::invalid_argument("HandleTrackerOptions.hinge_rate_window_frames must be >= 2");
@@ -464,7 +465,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     // single image-wide median colour and threshold would not separate the handle from its door).
     const double R = std::max(loose && options_.predicted_gate_tile_radius_px > 0 ? options_.predicted_gate_tile_radius_px : options_.tile_radius_px,
                               1.3 * (half_length_px_ + 10.0));
-    const double step = 2.0 * R / 3.0;
+    const double step = options_.tile_step_fraction * R;
     for (double y = 0.5 * step; y < left.rows + 0.5 * step; y += step)
       for (double x = 0.5 * step; x < left.cols + 0.5 * step; x += step)
         search(SearchRegion{Eigen::Vector2d(std::min(x, left.cols - 1.0), std::min(y, left.rows - 1.0)), R});

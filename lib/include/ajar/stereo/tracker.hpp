@@ -48,6 +48,14 @@ struct HandleTrackerOptions {
   /// half length + 10 px) on a grid of 2/3 of it, each segmented with its own background colour and
   /// threshold. Pixels.
   double tile_radius_px = 120.0;
+  /// The whole-image grid's step as a fraction of the tile radius (the 2/3 above); larger = fewer
+  /// tiles (the search costs about 1 / step²), smaller = more overlap. In (0, 2]. Development
+  /// seeds 200–213 and 101, 1, 7, 19, 27, 63, 16, 60, 98, 116, re-acquired within 2 frames (of
+  /// 48 events): 43 at 2/3, 45 at 0.8 (but seed 98's M_p p90 18 -> 237 mm), 23 of the first 28
+  /// at 1.0 (25 at 2/3): the outcome moves seed by seed with the tiles' placement, so 2/3 stays.
+  /// Cost per 640×480 pair (BM_StereoTrackerWholeImageStep, medians of 5, 2-core machine): 32.8 ms
+  /// at 2/3, 22.6 ms at 0.8 (0.69×), 14.4 ms at 1.0 (0.44×).
+  double tile_step_fraction = 2.0 / 3.0;
   /// Stereo: a blob pair longer (end to end) or wider (4 σ2) than this at its triangulated depth
   /// is not a handle (door edges, casings, hinges), metres. Levers are 9–14 cm, bar pulls ≤ 42 cm.
   /// Also the pair's self-consistency: its triangulated ends must lie within max_handle_length_m
