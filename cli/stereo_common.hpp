@@ -125,7 +125,7 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
       ->capture_default_str();
   sub.add_option("--handle", a.handle,
                  "Handle kind: lever or bar (elongated blobs, sigma1/sigma2 >= 1.5), knob (round-ish with its "
-                 "rosette, <= 3; mp = midpoint of the blob's ends, not the lever model along the door face) or any")
+                 "rosette, sigma1/sigma2 <= 5; mp = the knob's centre, not the lever model along the door face) or any")
       ->capture_default_str();
 }
 
