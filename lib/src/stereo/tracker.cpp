@@ -185,6 +185,25 @@ std::optional<Eigen::Matrix3d> PixelJacobianOuter(const std::array<Eigen::Vector
   }
   return jjt;
 }
+// The upper median (element size/2 after a partial sort) of a non-empty sample.
+double UpperMedian(std::vector<double> v) {
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// The per-channel upper median of the `colour` members of a non-empty sample.
+template <class T>
+Eigen::Vector3d ColourMedian(const std::vector<T>& items) {
+  Eigen::Vector3d med;
+  for (int c = 0; c < 3; ++c) {
+    std::vector<double> v;
+    v.reserve(items.size());
+    for (const T& q : items) v.push_back(q.colour[c]);
+    med[c] = UpperMedian(std::move(v));
+  }
+  return med;
+}
+
 }  // namespace
 
 struct HandleTracker::Measurement {
@@ -274,11 +293,9 @@ void HandleTracker::Reset() {
   radii_m_.clear();
   learned_length_m_.reset();
   learned_radius_m_.reset();
-  areas_px_.clear();
+  window_.clear();
   learned_offset_m_ = options_.midpoint_offset_m;
   learned_area_px_ = 0;
-  colours_.clear();
-  spreads_.clear();
   learned_colour_.reset();
   learned_spread_ = 0;
   unlike_run_.clear();
@@ -762,20 +779,15 @@ Eigen::Matrix3d HandleTracker::FarEndCovariance(const Measurement& m) const {
 }
 
 void HandleTracker::LearnAppearance() {
-  if (areas_px_.empty()) return;
-  auto median = [](std::vector<double> v) {
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
-  };
-  learned_spread_ = median(spreads_);
-  learned_area_px_ = median(areas_px_);
-  Eigen::Vector3d med;
-  for (int c = 0; c < 3; ++c) {
-    std::vector<double> v;
-    for (const auto& q : colours_) v.push_back(q[c]);
-    med[c] = median(v);
+  if (window_.empty()) return;
+  std::vector<double> areas, spreads;
+  for (const Appearance& a : window_) {
+    areas.push_back(a.area_px);
+    spreads.push_back(a.spread);
   }
-  learned_colour_ = med;
+  learned_spread_ = UpperMedian(std::move(spreads));
+  learned_area_px_ = UpperMedian(std::move(areas));
+  learned_colour_ = ColourMedian(window_);
 }
 
 bool HandleTracker::LikeLearned(double area_px, const Eigen::Vector3d& colour) const {
@@ -887,9 +899,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
       if (axis) {
         if (!options_.midpoint_offset_m && static_cast<int>(lengths_m_.size()) < options_.learn_frames) {
           lengths_m_.push_back(length);
-          std::vector<double> s = lengths_m_;
-          std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
-          learned_offset_m_ = 0.5 * s[s.size() / 2];
+          learned_offset_m_ = 0.5 * UpperMedian(lengths_m_);
         }
         out.handle_axis = axis;
         out.far_end = m->other;
@@ -909,23 +919,13 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
       // is full, only blobs that look like the model join it (HandleTrackerOptions::learn_area_factor);
       // a run of measurements that agree with each other but not with the model replaces it.
       const bool gating = options_.learn_area_factor > 0;
-      if (!gating && unmeasured_ > options_.full_search_after_frames) {
-        areas_px_.clear();
-        colours_.clear();
-        spreads_.clear();
-      }
+      if (!gating && unmeasured_ > options_.full_search_after_frames) window_.clear();
       auto take = [&](const Appearance& a) {
-        areas_px_.push_back(a.area_px);
-        colours_.push_back(a.colour);
-        spreads_.push_back(a.spread);
-        if (static_cast<int>(areas_px_.size()) > options_.learn_frames) {
-          areas_px_.erase(areas_px_.begin());
-          colours_.erase(colours_.begin());
-          spreads_.erase(spreads_.begin());
-        }
+        window_.push_back(a);
+        if (static_cast<int>(window_.size()) > options_.learn_frames) window_.erase(window_.begin());
       };
       const Appearance look{m->area_px, m->colour_spread, m->colour};
-      if (!gating || static_cast<int>(areas_px_.size()) < options_.learn_frames || LikeLearned(look.area_px, look.colour)) {
+      if (!gating || static_cast<int>(window_.size()) < options_.learn_frames || LikeLearned(look.area_px, look.colour)) {
         unlike_run_.clear();
         take(look);
       } else {
@@ -933,13 +933,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         if (options_.learn_relearn_frames > 0 && static_cast<int>(unlike_run_.size()) >= options_.learn_relearn_frames) {
           // Do they agree with each other? Areas within the factor, colours near their median.
           double amin = unlike_run_.front().area_px, amax = amin;
-          Eigen::Vector3d med;
-          for (int c = 0; c < 3; ++c) {
-            std::vector<double> v;
-            for (const Appearance& q : unlike_run_) v.push_back(q.colour[c]);
-            std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-            med[c] = v[v.size() / 2];
-          }
+          const Eigen::Vector3d med = ColourMedian(unlike_run_);
           bool agree = true;
           for (const Appearance& q : unlike_run_) {
             amin = std::min(amin, q.area_px);
@@ -947,9 +941,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
             if (options_.learn_colour_dist > 0 && (q.colour - med).norm() > options_.learn_colour_dist) agree = false;
           }
           if (agree && amax <= options_.learn_area_factor * std::max(1.0, amin)) {
-            areas_px_.clear();
-            colours_.clear();
-            spreads_.clear();
+            window_.clear();
             for (const Appearance& q : unlike_run_) take(q);
             unlike_run_.clear();
           } else {
@@ -984,12 +976,8 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
         radii_m_.push_back(m->other_radius_m);
       }
       if (static_cast<int>(raw_lengths_m_.size()) >= std::min(3, options_.learn_frames)) {
-        auto median = [](std::vector<double> v) {
-          std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-          return v[v.size() / 2];
-        };
-        learned_length_m_ = median(raw_lengths_m_);
-        learned_radius_m_ = median(radii_m_);
+        learned_length_m_ = UpperMedian(raw_lengths_m_);
+        learned_radius_m_ = UpperMedian(radii_m_);
         const double dl = m->length_raw_m - *learned_length_m_, dr = 2.0 * (m->other_radius_m - *learned_radius_m_);
         shape_sigma = options_.shape_sigma_factor * std::sqrt(dl * dl + dr * dr);
         out.length_change_m = dl;

@@ -490,18 +490,17 @@ class HandleTracker {
   std::vector<double> lengths_m_;
   std::vector<double> raw_lengths_m_, radii_m_;  // silhouette length, far-end radius (first measurements)
   std::optional<double> learned_length_m_, learned_radius_m_;
-  std::vector<double> areas_px_;
   std::optional<double> learned_offset_m_;
-  double learned_area_px_ = 0.0;
-  std::vector<Eigen::Vector3d> colours_;
-  std::vector<double> spreads_;  // colour spread of the measured blobs (appearance window)
-  std::optional<Eigen::Vector3d> learned_colour_;
-  double learned_spread_ = 0.0;
+  /// A measured blob's look: area (pixels), mean colour and colour spread (8-bit BGR levels).
   struct Appearance {
     double area_px, spread;
     Eigen::Vector3d colour;
   };
+  std::vector<Appearance> window_;      // appearance window: the last learn_frames measurements taken in
   std::vector<Appearance> unlike_run_;  // consecutive measurements outside the model (learn_relearn_frames)
+  double learned_area_px_ = 0.0;
+  std::optional<Eigen::Vector3d> learned_colour_;
+  double learned_spread_ = 0.0;
   /// The learned area/colour/spread from the window (medians).
   void LearnAppearance();
   /// Whether a measured blob's look agrees with the learned one (learn_area_factor, learn_colour_dist).
