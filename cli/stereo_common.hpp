@@ -11,14 +11,19 @@
 
 #include "ajar/core/image_io.hpp"
 #include "ajar/core/rig.hpp"
+#include "ajar/detect/detector.hpp"
 #include "ajar/stereo/pipeline.hpp"
 #include "batch.hpp"
 
 namespace ajar::cli {
 
+std::string FindModelFile(const std::string& given, const std::string& name);  // cli/features.cpp
+
 /// Arguments of the stereo sequence subcommands.
 struct StereoArgs {
   std::string frames_dir, rig, init = "auto", hinge = "auto", out = "-", draw, handle = "lever";
+  std::string model;          // detector for --init auto|detect (default models/handle_detector.onnx)
+  double init_score = 0.25;   // lowest detector score that starts the tracker
   double roi_radius_px = 40.0;
   int lost_after = 30;
   bool prediction_gate = stereo::HandleTrackerOptions{}.predicted_gate;  // HandleTrackerOptions::predicted_gate
@@ -27,17 +32,26 @@ struct StereoArgs {
   bool hinge_prediction = stereo::HandleTrackerOptions{}.hinge_prediction;                 // HandleTrackerOptions::hinge_prediction
 };
 
-/// Parses "x,y,w,h" (pixels) or "auto" (std::nullopt); throws std::invalid_argument otherwise.
+/// Parses "x,y,w,h" (pixels) or one of the modes auto | detect | blob (std::nullopt); throws
+/// std::invalid_argument otherwise.
 inline std::optional<Box2d> ParseInitBox(const std::string& s) {
-  if (s == "auto") return std::nullopt;
+  if (s == "auto" || s == "detect" || s == "blob") return std::nullopt;
   std::string t = s;
   for (char& c : t)
     if (c == ',') c = ' ';
   std::istringstream in(t);
   Box2d b;
   if (!(in >> b.x >> b.y >> b.w >> b.h) || b.w <= 0 || b.h <= 0)
-    throw std::invalid_argument("--init '" + s + "': expected auto or x,y,w,h in pixels");
+    throw std::invalid_argument("--init '" + s + "': expected auto, detect, blob or x,y,w,h in pixels");
   return b;
+}
+
+/// A score with two decimals, for messages.
+inline std::string FormatScore(double score) {
+  std::ostringstream o;
+  o.precision(2);
+  o << std::fixed << score;
+  return o.str();
 }
 
 /// Runs the pipeline over a folder of stereo frames (`<stem>.png` + `<stem>_right.png`).
@@ -64,7 +78,26 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     throw std::invalid_argument("--handle: " + std::string(e.what()));
   }
   stereo::StereoPipeline pipeline(rig, o);
-  if (const auto box = ParseInitBox(a.init)) pipeline.InitBox(*box);
+  // Start: a given box; the handle detector's best handle box (detect; auto when a model is
+  // found), run on each frame until one is found; or the tracker's own whole-image search (blob).
+  std::unique_ptr<Detector> detector;
+  if (const auto box = ParseInitBox(a.init)) {
+    pipeline.InitBox(*box);
+  } else if (a.init != "blob") {
+    const std::string model = FindModelFile(a.model, "handle_detector.onnx");
+    if (!model.empty()) {
+      DetectorOptions dopt;
+      dopt.model_path = model;
+      dopt.score_threshold = a.init_score;
+      dopt.classes = {"handle"};
+      detector = std::make_unique<Detector>(dopt);
+      if (!flags.quiet) std::cerr << "--init " << a.init << ": the tracker starts from the first handle the detector finds (" << model << ")\n";
+    } else if (a.init == "detect") {
+      throw std::runtime_error("--init detect: no detector model (models/handle_detector.onnx); give --model, a box x,y,w,h or --init blob");
+    } else if (!flags.quiet) {
+      std::cerr << "--init auto: no detector model found; the tracker starts from its whole-image blob search (--init blob)\n";
+    }
+  }
   if (!a.draw.empty()) std::filesystem::create_directories(a.draw);
   BatchArgs batch;
   batch.inputs = {a.frames_dir};
@@ -81,6 +114,23 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
       RequireImageSize(right, rig.right->width, rig.right->height, item.right->string() + ": image", "the rig's right camera");
     r.width = left.cols;
     r.height = left.rows;
+    if (detector) {
+      const auto best = BestDetection(detector->Detect(left).detections, "handle", a.init_score);
+      if (!best) {  // not started yet: no handle in view (or none found) so far
+        ObjectResult none;
+        none.status = "lost";
+        none.reason = "tracker not started: no handle detected yet (--init " + a.init + ", score >= " + FormatScore(a.init_score) + ")";
+        r.objects = std::vector<ObjectResult>{none};
+        ++n_lost;
+        return r;
+      }
+      pipeline.InitBox(best->box);
+      r.extra["init_detection"] = ToJson(*best);
+      if (!flags.quiet)
+        std::cerr << item.stem << ": tracker started from the detected handle box " << best->box.x << "," << best->box.y << ","
+                  << best->box.w << "," << best->box.h << " (score " << FormatScore(best->score) << ")\n";
+      detector.reset();
+    }
     const stereo::StereoFrame f = pipeline.Update(left, right);
     (f.track.status == "measured" ? n_measured : f.track.status == "predicted" ? n_predicted : n_lost)++;
     longest_gap = std::max(longest_gap, f.track.frames_unmeasured);
@@ -101,6 +151,16 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
 inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
   sub.add_option("FRAMES_DIR", a.frames_dir, "Folder of stereo frames: <stem>.png and <stem>_right.png")->required();
   sub.add_option("--rig", a.rig, "Rig file with the right camera (default: rig.yaml beside FRAMES_DIR)");
+  sub.add_option("--init", a.init,
+                 "How the tracker starts: auto (detect when a detector model is found, else blob) | detect (the "
+                 "handle detector's best handle box, tried on each frame until one is found; frames before it are "
+                 "lost) | blob (the tracker's whole-image search: the largest plausible bright blob) | a box "
+                 "x,y,w,h in left-image pixels")
+      ->capture_default_str();
+  sub.add_option("--model", a.model, "Detector ONNX model for --init auto|detect (default models/handle_detector.onnx)");
+  sub.add_option("--init-score", a.init_score, "Lowest detector score of the handle box that starts the tracker")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
   sub.add_option("--hinge", a.hinge, "Hinge side seen from the camera: left | right | auto (Γ_R)")->capture_default_str();
   sub.add_option("-o,--out", a.out, "ajar/1 JSON Lines output (- = stdout)")->capture_default_str();
   sub.add_option("--draw", a.draw, "Folder for pictures: blobs, I_p, re-projected axis, task frame");

@@ -11,9 +11,9 @@ void AddTrackCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
                                  "left/right blob matching); writes ip_img, ip, mp, handle_axis, status "
                                  "(measured|predicted|lost), task_frame per frame.\n\n"
                                  "Examples:\n  ajar track datasets/samples/sequence/frames --rig datasets/samples/sequence/rig.yaml\n"
-                                 "  ajar track seq/frames --rig seq/rig.yaml --init 300,200,80,30 --out track.jsonl --draw out/track");
+                                 "  ajar track seq/frames --rig seq/rig.yaml --init 300,200,80,30 --out track.jsonl --draw out/track\n"
+                                 "  ajar track seq/frames --rig seq/rig.yaml --init blob --handle knob");
   AddStereoOptions(*sub, *args);
-  sub->add_option("--init", args->init, "Start box x,y,w,h (left pixels) or auto (whole-image search)")->capture_default_str();
   sub->callback([args, &flags, &exit_code] { exit_code = RunStereoSequence(*args, flags, false); });
 }
 

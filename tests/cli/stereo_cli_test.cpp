@@ -113,6 +113,48 @@ TEST(StereoCli, TrackStatusesFollowVisibilityAndMpIsNearTheTruth) {
   EXPECT_LT(Median(mp_err), 0.04) << "median M_p error " << Median(mp_err);
 }
 
+static double BoxIou(const json& a, const json& b) {
+  const double ax = a[0], ay = a[1], aw = a[2], ah = a[3], bx = b[0], by = b[1], bw = b[2], bh = b[3];
+  const double iw = std::max(0.0, std::min(ax + aw, bx + bw) - std::max(ax, bx));
+  const double ih = std::max(0.0, std::min(ay + ah, by + bh) - std::max(ay, by));
+  return iw * ih / (aw * ah + bw * bh - iw * ih);
+}
+
+// --init detect: the committed handle detector's best box on frame 0 starts the tracker (no box
+// given); it is the truth handle's, and the tracker then measures the in-view frames as it does
+// from the truth box.
+TEST(StereoCli, TrackStartsFromTheDetectedHandle) {
+  const fs::path d = Sequence();
+  const auto truth = ReadLines(d / "truth.jsonl");
+  const fs::path out = d / "track_detect.jsonl";
+  const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --rig " + (d / "rig.yaml").string() +
+                                    " --init detect --hinge " + truth[0]["door"]["hinge_side"].get<std::string>() +
+                                    " --out " + out.string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("tracker started from the detected handle box"), std::string::npos) << r.err;
+  const auto lines = ReadLines(out);
+  ASSERT_EQ(lines.size(), truth.size());
+  ASSERT_TRUE(lines[0].contains("init_detection")) << lines[0].dump();
+  EXPECT_EQ(lines[0]["init_detection"]["class"], "handle");
+  EXPECT_GT(BoxIou(lines[0]["init_detection"]["box"], truth[0]["objects"][0]["box"]), 0.5);
+  int in_view = 0, in_view_measured = 0;
+  for (size_t f = 0; f < lines.size(); ++f) {
+    const json& t = truth[f]["objects"][0];
+    if (!truth[f]["events"].empty() || t["visible"].get<double>() <= 0.9) continue;
+    ++in_view;
+    in_view_measured += lines[f]["objects"][0]["status"] == "measured";
+  }
+  EXPECT_GE(in_view_measured, static_cast<int>(std::ceil(0.9 * in_view))) << in_view_measured << " of " << in_view;
+  // A missing model is an error naming it; --init blob needs none.
+  const auto bad = ajar::test::RunCli("track " + (d / "frames").string() + " --init detect --model /nonexistent/m.onnx --out " +
+                                      (d / "x.jsonl").string());
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("/nonexistent/m.onnx"), std::string::npos) << bad.err;
+  const auto blob = ajar::test::RunCli("track " + (d / "frames").string() + " --init blob --out " + (d / "blob.jsonl").string());
+  EXPECT_EQ(blob.code, 0) << blob.err;
+  EXPECT_EQ(blob.err.find("detected handle box"), std::string::npos) << blob.err;
+}
+
 TEST(StereoCli, AxisGivesTheHingeSideAndDirection) {
   const fs::path d = Sequence();
   const auto truth = ReadLines(d / "truth.jsonl");

@@ -193,6 +193,15 @@ cv::Mat RescorerCrop(const cv::Mat& bgr8, const Box2d& box, const RescorerCropSp
   return out;
 }
 
+std::optional<Detection> BestDetection(const std::vector<Detection>& detections, const std::string& class_name,
+                                       double min_score) {
+  const Detection* best = nullptr;
+  for (const Detection& d : detections)
+    if (d.class_name == class_name && d.score >= min_score && (!best || d.score > best->score)) best = &d;
+  if (!best) return std::nullopt;
+  return *best;
+}
+
 double CombineRescore(double detector_score, double probability, double alpha) {
   const double s = std::max(detector_score, 1e-12), p = std::max(probability, 1e-12);
   return std::pow(s, 1.0 - alpha) * std::pow(p, alpha);

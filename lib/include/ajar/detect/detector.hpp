@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <memory>
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -183,6 +184,13 @@ cv::Mat RescorerCrop(const cv::Mat& bgr8, const Box2d& box, const RescorerCropSp
 /// The re-scored score s^(1−α) · p^α (weighted geometric mean of the detector score s and the
 /// classifier probability p, both clamped to >= 1e-12), α in [0, 1].
 double CombineRescore(double detector_score, double probability, double alpha);
+
+/// The highest-scoring detection of class `class_name` with a score >= `min_score` (nullopt when
+/// none): the box that starts a tracker on a sequence's first frame (`ajar track --init detect`),
+/// the first stage of the pipeline (DESIGN §1) seeding the power-image tracker (§3.6). Ties keep
+/// the earlier detection.
+std::optional<Detection> BestDetection(const std::vector<Detection>& detections, const std::string& class_name,
+                                       double min_score = 0.0);
 
 /// What Detector::Detect found in one image, with timings and diagnostics.
 struct DetectionResult {
