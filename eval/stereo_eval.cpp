@@ -24,6 +24,7 @@
 #include <visp3/blob/vpDot2.h>
 #include <visp3/core/vpImage.h>
 
+#include "ajar/detect/detector.hpp"
 #include "ajar/fusion/fusion.hpp"
 #include "ajar/stereo/door_axis.hpp"
 #include "ajar/stereo/pipeline.hpp"
@@ -189,6 +190,9 @@ int main(int argc, char** argv) {
   bool hinge_prediction = ajar::stereo::HandleTrackerOptions{}.hinge_prediction;
   bool knob_centre_model = ajar::stereo::HandleTrackerOptions{}.knob_centre_model;
   double tile_step_fraction = ajar::stereo::HandleTrackerOptions{}.tile_step_fraction;
+  double reacquire_chroma_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_chroma_dist;
+  std::string init_mode = "truth";  // how ajar's tracker starts: truth box | detect | blob
+  std::string init_model = "models/handle_detector.onnx";
   double midpoint_model_sigma_m = ajar::stereo::StereoPipelineOptions{}.midpoint_model_sigma_m;
   double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
   std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
@@ -233,6 +237,15 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--tile-step-fraction", tile_step_fraction, "HandleTrackerOptions::tile_step_fraction")
       ->capture_default_str();
+  app.add_option("--reacquire-chroma-dist", reacquire_chroma_dist, "HandleTrackerOptions::reacquire_chroma_dist (0 = off)")
+      ->capture_default_str();
+  app.add_option("--init", init_mode,
+                 "How ajar's tracker starts (the baselines always get the truth box): truth (frame 0's truth box) | "
+                 "detect (the detector's best handle box on frame 0, as ajar track --init detect; blob when none) | "
+                 "blob (the tracker's whole-image search)")
+      ->check(CLI::IsMember({"truth", "detect", "blob"}))
+      ->capture_default_str();
+  app.add_option("--init-model", init_model, "Detector model for --init detect")->capture_default_str();
   app.add_option("--knob-centre-model", knob_centre_model, "HandleTrackerOptions::knob_centre_model (true | false)")
       ->capture_default_str();
   app.add_option("--hinge-prediction", hinge_prediction, "HandleTrackerOptions::hinge_prediction (true | false)")
@@ -351,6 +364,7 @@ int main(int argc, char** argv) {
     po.tracker.hinge_prediction = hinge_prediction;
     po.tracker.knob_centre_model = knob_centre_model;
     po.tracker.tile_step_fraction = tile_step_fraction;
+    po.tracker.reacquire_chroma_dist = reacquire_chroma_dist;
     po.midpoint_model_sigma_m = midpoint_model_sigma_m;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
       po.tracker.roi_radius_m = roi_radius_m;
@@ -364,12 +378,23 @@ int main(int argc, char** argv) {
     const auto& tobj = seq[0].truth.objects->front();
     if (tobj.ends && tobj.mp) po.tracker.midpoint_offset_m = ((*tobj.ends)[1] - *tobj.mp).norm();
     ajar::stereo::StereoPipeline pipeline(srig.rig, po);
-    pipeline.InitBox(t0.box);
+    std::optional<ajar::Box2d> init_box;
+    if (init_mode == "truth") {
+      init_box = t0.box;
+    } else if (init_mode == "detect") {
+      ajar::DetectorOptions dopt;
+      dopt.model_path = init_model;
+      dopt.classes = {"handle"};
+      ajar::Detector det(dopt);
+      if (const auto best = ajar::BestDetection(det.Detect(seq[0].left.bgr).detections, "handle", 0.25)) init_box = best->box;
+      std::cerr << "seed " << seed << ": init " << (init_box ? "from the detected box" : "blob (no handle detected on frame 0)") << "\n";
+    }
+    if (init_box) pipeline.InitBox(*init_box);
     // The same tracker alone, for its time per pair (the pipeline adds the axis step on some pairs).
     ajar::stereo::HandleTrackerOptions tto = po.tracker;
     tto.gamma_r_img = Eigen::Vector2d(t0.hinge_side == "left" ? -1.0 : 1.0, 0.0);
     ajar::stereo::HandleTracker timing_tracker(srig.rig, tto);
-    timing_tracker.InitBox(t0.box);
+    if (init_box) timing_tracker.InitBox(*init_box);
     // Baselines.
     cv::Ptr<cv::Tracker> csrt = cv::TrackerCSRT::create(), kcf = cv::TrackerKCF::create();
     const cv::Rect box0(cvRound(t0.box.x), cvRound(t0.box.y), std::max(4, cvRound(t0.box.w)), std::max(4, cvRound(t0.box.h)));
@@ -437,7 +462,17 @@ int main(int argc, char** argv) {
         std::sort(bs.begin(), bs.end(), [&](const auto& a, const auto& b) { return (a.centroid - t.box_centre).norm() < (b.centroid - t.box_centre).norm(); });
         for (size_t k = 0; k < std::min<size_t>(3, bs.size()); ++k)
           std::cerr << " [" << bs[k].area_px << " " << bs[k].eigen_ratio << " " << bs[k].rejected_by << " c " << bs[k].centroid.transpose() << " col " << bs[k].mean_bgr.transpose() << "]";
-        std::cerr << " truth " << t.box_centre.transpose() << "\n";
+        std::cerr << " truth " << t.box_centre.transpose();
+        if (tr.left_blob >= 0 && tr.left_blob < static_cast<int>(tr.left_blobs.size())) {
+          const auto& cb = tr.left_blobs[tr.left_blob];
+          std::cerr << " chosen [" << cb.area_px << " " << cb.eigen_ratio << " c " << cb.centroid.transpose() << " ends " << cb.end_minus.transpose()
+                    << " / " << cb.end_plus.transpose() << " col " << cb.mean_bgr.transpose() << "]";
+        }
+        if (const auto& te = seq[f].truth.objects->front().ends) {
+          const auto a = srig.rig.left.Project((*te)[0]), b2 = srig.rig.left.Project((*te)[1]);
+          if (a && b2) std::cerr << " truth ends " << a->transpose() << " / " << b2->transpose();
+        }
+        std::cerr << "\n";
         if (std::getenv("STEREO_EVAL_DEBUG_BLOBS")) {
           const ajar::stereo::SearchRegion rr{t.box_centre, std::atof(std::getenv("STEREO_EVAL_DEBUG_BLOBS"))};
           const auto bg = ajar::stereo::MedianColour(seq[f].left.bgr, ajar::stereo::SearchRegionRect(seq[f].left.bgr, rr));

@@ -19,7 +19,8 @@ namespace {
 
 // A bright metal bar between two 3D end points, drawn in one camera over a textured grey background.
 cv::Mat DrawBar(const PinholeCamera& cam, const Eigen::Isometry3d& cam_from_ref, const Eigen::Vector3d& a,
-                const Eigen::Vector3d& b, unsigned seed, bool visible = true) {
+                const Eigen::Vector3d& b, unsigned seed, bool visible = true,
+                const cv::Scalar& colour = cv::Scalar(245, 245, 245)) {
   cv::Mat img(cam.height, cam.width, CV_8UC3, cv::Scalar(95, 100, 105));
   cv::rectangle(img, cv::Rect(0, 0, 200, 480), cv::Scalar(130, 120, 110), cv::FILLED);
   cv::Mat noise(img.size(), CV_8UC3);
@@ -35,7 +36,7 @@ cv::Mat DrawBar(const PinholeCamera& cam, const Eigen::Isometry3d& cam_from_ref,
     for (const Eigen::Vector2d& q : {Eigen::Vector2d(*pa + n * thick / 2.0), Eigen::Vector2d(*pb + n * thick / 2.0),
                                      Eigen::Vector2d(*pb - n * thick / 2.0), Eigen::Vector2d(*pa - n * thick / 2.0)})
       poly.emplace_back(cvRound(q.x() * 16), cvRound(q.y() * 16));
-    cv::fillConvexPoly(img, poly, cv::Scalar(245, 245, 245), cv::LINE_AA, 4);
+    cv::fillConvexPoly(img, poly, colour, cv::LINE_AA, 4);
   }
   return img;
 }
@@ -491,15 +492,17 @@ struct AfterCover {
 };
 AfterCover TrackCoverAndSwap(const Rig& rig, const HandleTrackerOptions& o, const Eigen::Vector3d& a0, const Eigen::Vector3d& b0,
                              const Eigen::Vector3d& a1, const Eigen::Vector3d& b1, int shown, int hidden, int after,
-                             unsigned left_seed, unsigned right_seed) {
+                             unsigned left_seed, unsigned right_seed,
+                             const cv::Scalar& colour_after = cv::Scalar(245, 245, 245)) {
   HandleTracker tracker(rig, o);
   AfterCover res;
   for (int f = 0; f < shown + hidden + after; ++f) {
     const bool before = f < shown, covered = !before && f < shown + hidden;
     const Eigen::Vector3d& a = before ? a0 : a1;
     const Eigen::Vector3d& b = before ? b0 : b1;
-    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, left_seed + f, !covered);
-    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, a, b, right_seed + f, !covered);
+    const cv::Scalar colour = before ? cv::Scalar(245, 245, 245) : colour_after;
+    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, left_seed + f, !covered, colour);
+    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, a, b, right_seed + f, !covered, colour);
     const HandleTrack t = tracker.Update(l, r);
     if (before) EXPECT_EQ(t.status, "measured") << f << " " << t.reason;
     if (f >= shown + hidden) {
@@ -573,6 +576,32 @@ TEST(HandleTracker, CappedPredictionGateRejectsADistractorAfterALongCover) {
       }
     }
   }
+}
+
+// Chromaticity gate (HandleTrackerOptions::reacquire_chroma_dist): after a cover, where the grey
+// bar was, a bar of another material (warm tint, as bright) is in view. Its BGR distance from the
+// learned colour (≈ 55 levels) fails the ordinary pass (45) but passes the prediction-gated one
+// (90), so without the gate it is taken; its chromaticity lies ≈ 0.07 from grey, beyond the 0.05
+// gate. A grey bar darker by a fifth (shading: BGR distance ≈ 78, the same chromaticity) passes it. Seeded image noise.
+TEST(HandleTracker, ChromaticityGateRejectsAnotherMaterialButNotShading) {
+  const Rig rig = test::StereoTestRig();
+  Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+  for (const double gate : {0.05, 0.0}) {
+    HandleTrackerOptions o;
+    o.reacquire_chroma_dist = gate;
+    const AfterCover tinted = TrackCoverAndSwap(rig, o, ip, tip, ip, tip, 10, 4, 4, 1300, 1400, cv::Scalar(190, 235, 255));
+    if (gate > 0) {
+      EXPECT_EQ(tinted.measured, 0) << "a warm-tinted bar must not pass the chromaticity gate";
+      EXPECT_NE(tinted.reason.find("learned appearance"), std::string::npos) << tinted.reason;
+    } else {
+      EXPECT_GT(tinted.measured, 0) << "without the gate the tinted bar should pass the prediction-gated pass (the test would not test the gate)";
+    }
+    const AfterCover shaded = TrackCoverAndSwap(rig, o, ip, tip, ip, tip, 10, 4, 4, 1500, 1600, cv::Scalar(200, 200, 200));
+    EXPECT_EQ(shaded.measured, 4) << "gate " << gate << ": " << shaded.reason;
+  }
+  HandleTrackerOptions bad;
+  bad.reacquire_chroma_dist = -0.1;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
 }
 
 // Motion bound (HandleTrackerOptions::motion_gate_radius_m): after a cover the handle is gone and

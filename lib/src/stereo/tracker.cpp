@@ -63,6 +63,7 @@ void HandleTrackerOptions::Validate() const {
   if (!(predicted_gate_max_sigma_m >= 0 && std::isfinite(predicted_gate_max_sigma_m))) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_max_sigma_m must be >= 0");
   if (!(predicted_gate_area_factor == 0 || predicted_gate_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_area_factor must be 0 or >= 1");
   if (!(predicted_gate_tile_radius_px == 0 || predicted_gate_tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_tile_radius_px must be 0 or >= 20");
+  if (!(reacquire_chroma_dist >= 0 && chroma_min_sum >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_chroma_dist and chroma_min_sum must be >= 0");
   if (!(predicted_gate_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_colour_dist must be >= 0");
   if (!(reacquire_gate_spread_factor >= 0 && reacquire_gate_min_levels > 0))
     throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_spread_factor must be >= 0 and reacquire_gate_min_levels > 0");
@@ -458,6 +459,14 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     if (initialised_ && learned_colour_ && colour_dist > 0 && (b.mean_bgr - *learned_colour_).norm() > colour_dist) {
       ++unlike_colour;
       return false;
+    }
+    if (initialised_ && learned_colour_ && options_.reacquire_chroma_dist > 0) {
+      const double sb = b.mean_bgr.sum(), sl = learned_colour_->sum();
+      if (sb >= options_.chroma_min_sum && sl >= options_.chroma_min_sum &&
+          (b.mean_bgr / sb - *learned_colour_ / sl).norm() > options_.reacquire_chroma_dist) {
+        ++unlike_colour;
+        return false;
+      }
     }
     return true;
   };

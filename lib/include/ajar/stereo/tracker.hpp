@@ -164,6 +164,20 @@ struct HandleTrackerOptions {
   double reacquire_area_factor = 4.0;
   /// … and a mean colour within this distance of the learned one, 8-bit BGR levels (0 = any).
   double reacquire_colour_dist = 45.0;
+  /// Beyond the paper: … and, in every pass (the prediction-gated one included, whose BGR
+  /// distance predicted_gate_colour_dist is loose for the shading of a turning handle), a mean
+  /// chromaticity c = (B, G, R) / (B + G + R) within this Euclidean distance of the learned one.
+  /// Shading scales all three channels alike and leaves c unchanged; another material does not (a
+  /// brown floor seen through the opening beside a grey bar: BGR distance 64, within 90, c
+  /// distance 0.16: development seed 202, a false lock of 17 frames). Blobs darker than
+  /// chroma_min_sum (B + G + R, 8-bit levels), whose c is noise, are not checked. Chosen on the
+  /// development seeds (200–213 and 101, 1, 7, 19, 27, 63, 16, 60, 98, 116; 3×3 renders, 120
+  /// frames) among 0 / 0.03 / 0.05 / 0.08: measured frames with M_p > 100 mm off 91 / 45 / 47 / 63
+  /// and 73 / 54 / 55 / 57, events re-acquired within 2 frames 25 / 26 / 26 / 26 of 28 and
+  /// 18 / 19 / 19 / 19 of 20, in-view frames without a measurement 461 / 464 / 459 / 459 and
+  /// 253 / 251 / 250 / 251, in-view M_p median unchanged (11.4 and 9.7 mm). 0 = off.
+  double reacquire_chroma_dist = 0.05;
+  double chroma_min_sum = 60.0;  ///< see reacquire_chroma_dist, 8-bit levels
   /// Beyond the paper: once its window is full, the learned appearance (area, colour, spread: the
   /// median over the last `learn_frames` measurements) only takes in a measurement whose blob area
   /// is within this factor of the learned area (and, with learn_colour_dist > 0, whose mean colour
