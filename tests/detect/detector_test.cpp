@@ -124,6 +124,24 @@ TEST(Reference, FileHasAllLayouts) {
 // ---------------------------------------------------------------------------------------------
 // Layouts
 
+// BestDetection: the highest score of the asked class at or above the threshold; a tie keeps the
+// earlier detection; none of that class (or none high enough) = nullopt.
+TEST(BestDetection, HighestScoreOfTheClassAboveTheThreshold) {
+  const auto det = [](const std::string& c, double s, double x) { return ajar::Detection{c, s, ajar::Box2d{x, 0, 10, 10}}; };
+  const std::vector<ajar::Detection> d = {det("door", 0.95, 0), det("handle", 0.40, 1), det("handle", 0.70, 2),
+                                    det("handle", 0.70, 3), det("handle", 0.20, 4)};
+  using ajar::BestDetection;
+  const auto best = BestDetection(d, "handle");
+  ASSERT_TRUE(best);
+  EXPECT_DOUBLE_EQ(best->score, 0.70);
+  EXPECT_DOUBLE_EQ(best->box.x, 2.0) << "a tie keeps the earlier detection";
+  EXPECT_EQ(BestDetection(d, "door")->class_name, "door");
+  EXPECT_FALSE(BestDetection(d, "handle", 0.75));
+  EXPECT_TRUE(BestDetection(d, "handle", 0.70)) << "the threshold is inclusive";
+  EXPECT_FALSE(BestDetection(d, "cabinet_door"));
+  EXPECT_FALSE(BestDetection({}, "handle"));
+}
+
 TEST(Layout, AutoDetectionFromShape) {
   using ajar::DetectOutputLayout;
   EXPECT_EQ(DetectOutputLayout({1, 3549, 8}, 4), OutputLayout::kAjar);
