@@ -21,7 +21,7 @@ std::string FindModelFile(const std::string& given, const std::string& name);  /
 
 /// Arguments of the stereo sequence subcommands.
 struct StereoArgs {
-  std::string frames_dir, rig, init = "auto", hinge = "auto", out = "-", draw, handle = "lever";
+  std::string frames_dir, rig, init = "auto", hinge = "auto", out = "-", draw, handle = "auto";
   std::string model;          // detector for --init auto|detect (default models/handle_detector.onnx)
   double init_score = 0.25;   // lowest detector score that starts the tracker
   double roi_radius_px = 40.0;
@@ -71,19 +71,37 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   o.tracker.motion_gate_radius_m = a.motion_bound_m;
   o.tracker.motion_gate_speed_m_per_frame = a.motion_speed_m;
   o.tracker.hinge_prediction = a.hinge_prediction;
-  // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round.
+  // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round;
+  // auto: decided from the start box's blob (stereo::HandleKindFromBox) when the tracker starts.
+  const bool auto_kind = a.handle == "auto";
   try {
-    stereo::SetHandleKind(o.tracker, a.handle);
+    stereo::SetHandleKind(o.tracker, auto_kind ? "lever" : a.handle);
   } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument("--handle: " + std::string(e.what()));
+    throw std::invalid_argument("--handle: " + std::string(e.what()) + " (or auto)");
   }
-  stereo::StereoPipeline pipeline(rig, o);
+  { const stereo::StereoPipeline validate(rig, o); }  // bad options fail here, before any frame
+  // The pipeline is made when the tracker starts (the handle kind may come from its first frame).
+  std::optional<stereo::StereoPipeline> pipeline;
+  auto start = [&](const cv::Mat& left, const std::optional<Box2d>& box, FrameResult& r, const std::string& stem) {
+    stereo::StereoPipelineOptions po = o;
+    if (auto_kind) {
+      std::string kind = "lever";
+      const std::optional<std::string> k = box ? stereo::HandleKindFromBox(left, *box, po.tracker) : std::nullopt;
+      if (k) kind = *k;
+      stereo::SetHandleKind(po.tracker, kind);
+      r.extra["handle_kind"] = kind;
+      if (!flags.quiet)
+        std::cerr << stem << ": --handle auto: " << kind
+                  << (k ? " (from the start box's blob)" : box ? " (no blob in the start box; the default)" : " (no start box; the default)") << "\n";
+    }
+    pipeline.emplace(rig, po);
+    if (box) pipeline->InitBox(*box);
+  };
   // Start: a given box; the handle detector's best handle box (detect; auto when a model is
   // found), run on each frame until one is found; or the tracker's own whole-image search (blob).
   std::unique_ptr<Detector> detector;
-  if (const auto box = ParseInitBox(a.init)) {
-    pipeline.InitBox(*box);
-  } else if (a.init != "blob") {
+  const std::optional<Box2d> given_box = ParseInitBox(a.init);
+  if (!given_box && a.init != "blob") {
     const std::string model = FindModelFile(a.model, "handle_detector.onnx");
     if (!model.empty()) {
       DetectorOptions dopt;
@@ -124,14 +142,15 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
         ++n_lost;
         return r;
       }
-      pipeline.InitBox(best->box);
       r.extra["init_detection"] = ToJson(*best);
       if (!flags.quiet)
         std::cerr << item.stem << ": tracker started from the detected handle box " << best->box.x << "," << best->box.y << ","
                   << best->box.w << "," << best->box.h << " (score " << FormatScore(best->score) << ")\n";
+      start(left, best->box, r, item.stem);
       detector.reset();
     }
-    const stereo::StereoFrame f = pipeline.Update(left, right);
+    if (!pipeline) start(left, given_box, r, item.stem);
+    const stereo::StereoFrame f = pipeline->Update(left, right);
     (f.track.status == "measured" ? n_measured : f.track.status == "predicted" ? n_predicted : n_lost)++;
     longest_gap = std::max(longest_gap, f.track.frames_unmeasured);
     r.objects = std::vector<ObjectResult>{stereo::ToObjectResult(f)};
@@ -185,7 +204,9 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
       ->capture_default_str();
   sub.add_option("--handle", a.handle,
                  "Handle kind: lever or bar (elongated blobs, sigma1/sigma2 >= 1.5), knob (round-ish with its "
-                 "rosette, sigma1/sigma2 <= 5; mp = the knob's centre, not the lever model along the door face) or any")
+                 "rosette, sigma1/sigma2 <= 5; mp = the knob's centre, not the lever model along the door face), any, "
+                 "or auto (knob when the blob in the start box - given or detected - has sigma1/sigma2 < 3, else "
+                 "lever; lever without a start box)")
       ->capture_default_str();
 }
 

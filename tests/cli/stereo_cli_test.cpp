@@ -155,6 +155,44 @@ TEST(StereoCli, TrackStartsFromTheDetectedHandle) {
   EXPECT_EQ(blob.err.find("detected handle box"), std::string::npos) << blob.err;
 }
 
+// --handle auto (the default): on a knob door (seed 9 renders a knob) the blob in the detected
+// start box is round, so the knob model is used; its M_p is far nearer the truth than with the
+// lever model (`--handle lever`). On the lever sequence above it picks the lever.
+TEST(StereoCli, HandleAutoPicksTheKnobModelForAKnob) {
+  const fs::path d = ajar::test::TempDir("cli_stereo_knob");
+  const auto synth = ajar::test::RunCli("synth --out " + d.string() +
+                                        " --frames 8 --seed 9 --kind door --sequence --no-events --sensors stereo --width 480 "
+                                        "--height 360 --focal-px 393.75 --min-distance-m 1.0 --max-distance-m 1.2 "
+                                        "--final-angle-deg 8 --quiet");
+  ASSERT_EQ(synth.code, 0) << synth.err;
+  const auto truth = ReadLines(d / "truth.jsonl");
+  ASSERT_EQ(truth[0]["objects"][0]["type"], "knob") << "the test needs a knob scene";
+  auto median_mp_error = [&](const std::string& handle, std::string* kind) {
+    const fs::path out = d / ("track_" + handle + ".jsonl");
+    const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --handle " + handle + " --out " + out.string());
+    EXPECT_EQ(r.code, 0) << r.err;
+    const auto lines = ReadLines(out);
+    std::vector<double> e;
+    for (size_t f = 0; f < lines.size() && f < truth.size(); ++f) {
+      const json& o = lines[f]["objects"][0];
+      if (o["status"] == "measured") e.push_back((V(o["mp"]) - V(truth[f]["objects"][0]["mp"])).norm());
+    }
+    if (kind && !lines.empty() && lines[0].contains("handle_kind")) *kind = lines[0]["handle_kind"];
+    EXPECT_GE(e.size(), lines.size() / 2) << handle;
+    return Median(e);
+  };
+  std::string kind;
+  const double e_auto = median_mp_error("auto", &kind), e_lever = median_mp_error("lever", nullptr);
+  EXPECT_EQ(kind, "knob");
+  EXPECT_LT(e_auto, 0.02) << e_auto;
+  EXPECT_GT(e_lever, 1.5 * e_auto) << "auto " << e_auto << " lever " << e_lever << " (the lever model should be worse on a knob)";
+  // The lever sequence of the other tests: auto picks the lever.
+  const fs::path l = Sequence();
+  const auto r = ajar::test::RunCli("track " + (l / "frames").string() + " --out " + (l / "auto_kind.jsonl").string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("--handle auto: lever"), std::string::npos) << r.err;
+}
+
 TEST(StereoCli, AxisGivesTheHingeSideAndDirection) {
   const fs::path d = Sequence();
   const auto truth = ReadLines(d / "truth.jsonl");

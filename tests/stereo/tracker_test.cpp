@@ -1056,6 +1056,35 @@ TEST(HandleTracker, HandleKindSetsTheRangesAndTheKnobModel) {
   EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, 5.0);
 }
 
+// HandleKindFromBox: a round blob in the start box is a knob, an elongated one a lever (bars share
+// the lever configuration); nothing bright in the box: no answer. Seeded image noise and sizes.
+TEST(HandleTracker, HandleKindFromTheStartBoxBlob) {
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(5150);
+  std::uniform_real_distribution<double> radius(6.0, 12.0), half_len(25.0, 45.0);
+  for (int trial = 0; trial < 4; ++trial) {
+    const unsigned seed = 1700 + trial;
+    const Scene s;
+    // A lever: the bright bar of the other tests, moved by the trial's length.
+    const double hl = half_len(rng) / rig.left.fx;  // metres at z = 1 m
+    const Eigen::Vector3d a(0.0 + hl, 0.1, 1.0), b(0.0 - hl, 0.1, 1.0);
+    const cv::Mat lever = DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, seed);
+    const auto pa = rig.left.Project(a), pb = rig.left.Project(b);
+    const Box2d lever_box{std::min(pa->x(), pb->x()) - 4, pa->y() - 8, std::abs(pa->x() - pb->x()) + 8, 16};
+    EXPECT_EQ(HandleKindFromBox(lever, lever_box).value_or("none"), "lever") << trial;
+    // A knob: a bright disc.
+    cv::Mat knob = DrawBar(rig.left, Eigen::Isometry3d::Identity(), s.ip, s.tip, seed, false);
+    const double r = radius(rng);
+    const cv::Point2d c(320.0 + 20 * trial, 240.0);
+    cv::circle(knob, cv::Point(cvRound(c.x * 16), cvRound(c.y * 16)), cvRound(r * 16), cv::Scalar(245, 245, 245), cv::FILLED, cv::LINE_AA, 4);
+    const Box2d knob_box{c.x - r - 3, c.y - r - 3, 2 * r + 6, 2 * r + 6};
+    EXPECT_EQ(HandleKindFromBox(knob, knob_box).value_or("none"), "knob") << trial << " r " << r;
+    // Nothing there (the bar drawn invisible).
+    EXPECT_FALSE(HandleKindFromBox(DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, seed, false), lever_box)) << trial;
+  }
+  EXPECT_THROW(HandleKindFromBox(cv::Mat(480, 640, CV_8UC1, cv::Scalar(0)), Box2d{0, 0, 10, 10}), std::invalid_argument);
+}
+
 TEST(HandleTracker, InitBoxAndValidation) {
   {  // images of another size than the rig's cameras, or of another type: errors, not a covered camera
     const Rig rig = test::StereoTestRig();

@@ -253,6 +253,21 @@ void SetHandleKind(HandleTrackerOptions& options, const std::string& kind) {
   }
 }
 
+std::optional<std::string> HandleKindFromBox(const cv::Mat& left_bgr, const Box2d& box, const HandleTrackerOptions& options,
+                                             double knob_max_eigen_ratio) {
+  if (left_bgr.type() != CV_8UC3) throw std::invalid_argument("HandleKindFromBox: the image must be CV_8UC3");
+  HandleTrackerOptions any = options;
+  SetHandleKind(any, "any");
+  const SearchRegion region{box.Centre(), 0.5 * std::hypot(box.w, box.h) + options.roi_radius_px};
+  const Eigen::Vector3d bg = MedianColour(left_bgr, SearchRegionRect(left_bgr, region));
+  const PowerBlob* best = nullptr;
+  const std::vector<PowerBlob> blobs = FindPowerBlobs(left_bgr, region, any.power, any.ranges, bg);
+  for (const PowerBlob& b : blobs)
+    if (b.accepted && (!best || (b.centroid - region.centre_px).norm() < (best->centroid - region.centre_px).norm())) best = &b;
+  if (!best) return std::nullopt;
+  return best->eigen_ratio < knob_max_eigen_ratio ? "knob" : "lever";
+}
+
 HandleTracker::HandleTracker(Rig rig, HandleTrackerOptions options) : rig_(std::move(rig)), options_(std::move(options)) {
   options_.Validate();
   rig_.Validate();

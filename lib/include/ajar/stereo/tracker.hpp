@@ -360,6 +360,18 @@ struct HandleTrackerOptions {
 /// (from the scene model's handle type) use it.
 void SetHandleKind(HandleTrackerOptions& options, const std::string& kind);
 
+/// The handle kind for SetHandleKind from the blob a tracker started at `box` would take (beyond
+/// the paper, whose handles are levers): the power-image blob (ARMAR §II-C, segmented with the
+/// "any" ranges in the circle HandleTracker::InitBox searches) nearest the box centre is a "knob"
+/// when its eigenvalue ratio σ1/σ2 is below `knob_max_eigen_ratio`, else a "lever" (levers and bar
+/// pulls share the elongated range and the model). nullopt when no blob is found. Meant for the
+/// first frame, with the door closed: an open door turns a lever toward end-on. Development seeds
+/// (the first frames of 24 rendered sequences, 3×3 renders): knobs 1.8–2.5, levers 3.4–22, bars
+/// 19–320. Throws std::invalid_argument for an image that is not CV_8UC3.
+std::optional<std::string> HandleKindFromBox(const cv::Mat& left_bgr, const Box2d& box,
+                                             const HandleTrackerOptions& options = {},
+                                             double knob_max_eigen_ratio = 3.0);
+
 /// One tracker output (one stereo pair or mono frame).
 struct HandleTrack {
   std::string status = "lost";   ///< measured | predicted | lost
