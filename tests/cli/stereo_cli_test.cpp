@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "ajar/core/output.hpp"
 #include "cli_util.hpp"
 
 namespace fs = std::filesystem;
@@ -113,12 +114,7 @@ TEST(StereoCli, TrackStatusesFollowVisibilityAndMpIsNearTheTruth) {
   EXPECT_LT(Median(mp_err), 0.04) << "median M_p error " << Median(mp_err);
 }
 
-static double BoxIou(const json& a, const json& b) {
-  const double ax = a[0], ay = a[1], aw = a[2], ah = a[3], bx = b[0], by = b[1], bw = b[2], bh = b[3];
-  const double iw = std::max(0.0, std::min(ax + aw, bx + bw) - std::max(ax, bx));
-  const double ih = std::max(0.0, std::min(ay + ah, by + bh) - std::max(ay, by));
-  return iw * ih / (aw * ah + bw * bh - iw * ih);
-}
+static ajar::Box2d BoxOf(const json& b) { return ajar::Box2d{b[0], b[1], b[2], b[3]}; }
 
 // --init detect: the committed handle detector's best box on frame 0 starts the tracker (no box
 // given); it is the truth handle's, and the tracker then measures the in-view frames as it does
@@ -136,7 +132,7 @@ TEST(StereoCli, TrackStartsFromTheDetectedHandle) {
   ASSERT_EQ(lines.size(), truth.size());
   ASSERT_TRUE(lines[0].contains("init_detection")) << lines[0].dump();
   EXPECT_EQ(lines[0]["init_detection"]["class"], "handle");
-  EXPECT_GT(BoxIou(lines[0]["init_detection"]["box"], truth[0]["objects"][0]["box"]), 0.5);
+  EXPECT_GT(ajar::IoU(BoxOf(lines[0]["init_detection"]["box"]), BoxOf(truth[0]["objects"][0]["box"])), 0.5);
   int in_view = 0, in_view_measured = 0;
   for (size_t f = 0; f < lines.size(); ++f) {
     const json& t = truth[f]["objects"][0];

@@ -205,6 +205,11 @@ Eigen::Vector3d ColourMedian(const std::vector<T>& items) {
   return med;
 }
 
+// The circle a tracker started at `box` searches first (HandleTracker::InitBox).
+SearchRegion StartRegion(const Box2d& box, double roi_radius_px) {
+  return SearchRegion{box.Centre(), 0.5 * std::hypot(box.w, box.h) + roi_radius_px};
+}
+
 }  // namespace
 
 struct HandleTracker::Measurement {
@@ -258,7 +263,7 @@ std::optional<std::string> HandleKindFromBox(const cv::Mat& left_bgr, const Box2
   if (left_bgr.type() != CV_8UC3) throw std::invalid_argument("HandleKindFromBox: the image must be CV_8UC3");
   HandleTrackerOptions any = options;
   SetHandleKind(any, "any");
-  const SearchRegion region{box.Centre(), 0.5 * std::hypot(box.w, box.h) + options.roi_radius_px};
+  const SearchRegion region = StartRegion(box, options.roi_radius_px);
   const Eigen::Vector3d bg = MedianColour(left_bgr, SearchRegionRect(left_bgr, region));
   const PowerBlob* best = nullptr;
   const std::vector<PowerBlob> blobs = FindPowerBlobs(left_bgr, region, any.power, any.ranges, bg);
@@ -283,7 +288,7 @@ void HandleTracker::InitAt(const Eigen::Vector2d& ip_img) {
 
 void HandleTracker::InitBox(const Box2d& box) {
   Reset();
-  init_region_ = SearchRegion{box.Centre(), 0.5 * std::hypot(box.w, box.h) + options_.roi_radius_px};
+  init_region_ = StartRegion(box, options_.roi_radius_px);
 }
 
 void HandleTracker::Reset() {
