@@ -191,6 +191,9 @@ int main(int argc, char** argv) {
   bool knob_centre_model = ajar::stereo::HandleTrackerOptions{}.knob_centre_model;
   double tile_step_fraction = ajar::stereo::HandleTrackerOptions{}.tile_step_fraction;
   double reacquire_chroma_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_chroma_dist;
+  double gate_contrast_fraction = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_contrast_fraction;
+  double gate_chroma = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma;
+  int fusion_draws = 20;
   std::string init_mode = "truth";  // how ajar's tracker starts: truth box | detect | blob
   std::string init_model = "models/handle_detector.onnx";
   double midpoint_model_sigma_m = ajar::stereo::StereoPipelineOptions{}.midpoint_model_sigma_m;
@@ -237,6 +240,11 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--tile-step-fraction", tile_step_fraction, "HandleTrackerOptions::tile_step_fraction")
       ->capture_default_str();
+  app.add_option("--gate-contrast-fraction", gate_contrast_fraction, "HandleTrackerOptions::reacquire_gate_contrast_fraction (0 = off)")
+      ->capture_default_str();
+  app.add_option("--fusion-draws", fusion_draws, "Further hand-noise draws of the fusion study (expected errors; 0 = none)")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--gate-chroma", gate_chroma, "HandleTrackerOptions::reacquire_gate_chroma (0 = off)")->capture_default_str();
   app.add_option("--reacquire-chroma-dist", reacquire_chroma_dist, "HandleTrackerOptions::reacquire_chroma_dist (0 = off)")
       ->capture_default_str();
   app.add_option("--init", init_mode,
@@ -298,6 +306,10 @@ int main(int argc, char** argv) {
   struct FusionRun {
     std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_full;
     int rejected = 0;  // by the gate, recommended configuration
+    // Repeated hand-noise draws (--fusion-draws): per draw, the run's summed force and recommended
+    // fused errors (mm) over the same frames; the vision input is the same in every draw.
+    std::vector<double> draw_force_sum, draw_fused_sum;
+    int draw_frames = 0;
   };
   std::vector<std::pair<std::uint64_t, FusionRun>> fusion_runs;
   for (int ss : ss_list)
@@ -365,6 +377,8 @@ int main(int argc, char** argv) {
     po.tracker.knob_centre_model = knob_centre_model;
     po.tracker.tile_step_fraction = tile_step_fraction;
     po.tracker.reacquire_chroma_dist = reacquire_chroma_dist;
+    po.tracker.reacquire_gate_contrast_fraction = gate_contrast_fraction;
+    po.tracker.reacquire_gate_chroma = gate_chroma;
     po.midpoint_model_sigma_m = midpoint_model_sigma_m;
     if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
       po.tracker.roi_radius_m = roi_radius_m;
@@ -430,6 +444,11 @@ int main(int argc, char** argv) {
     bool prev_event = false;
     std::vector<ajar::fusion::TimedPosition> hand;
     std::mt19937 rng(static_cast<unsigned>(seed));
+    // Further hand-noise draws of the same run (their own generators, seeded from the seed).
+    std::vector<std::vector<Eigen::Vector3d>> draw_hand(static_cast<size_t>(fusion_draws));
+    std::vector<std::mt19937> draw_rng;
+    std::vector<std::normal_distribution<double>> draw_n(static_cast<size_t>(fusion_draws), std::normal_distribution<double>(0.0, 0.008));
+    for (int k = 0; k < fusion_draws; ++k) draw_rng.emplace_back(static_cast<unsigned>(seed * 1000 + k + 1));
     std::normal_distribution<double> hn(0.0, 0.008);
     auto in_view_now = [&](int f) {
       const Truth t = GetTruth(seq[f]);
@@ -726,6 +745,38 @@ int main(int argc, char** argv) {
           fr.fused.push_back(1000 * (fused.pose.position - t.mp).norm());
           fr.gain.push_back(fused.vision_gain);
         }
+        if (fr.draw_force_sum.size() != static_cast<size_t>(fusion_draws)) {
+          fr.draw_force_sum.assign(static_cast<size_t>(fusion_draws), 0.0);
+          fr.draw_fused_sum.assign(static_cast<size_t>(fusion_draws), 0.0);
+        }
+        const bool fusion_frame = tr.mp && t.visible > 0.0;
+        for (int k = 0; k < fusion_draws; ++k) {
+          auto& hk = draw_hand[static_cast<size_t>(k)];
+          auto& gk = draw_rng[static_cast<size_t>(k)];
+          auto& nk = draw_n[static_cast<size_t>(k)];
+          const double nx = nk(gk), ny = nk(gk), nz = nk(gk);  // in this order (argument order is unspecified)
+          hk.push_back(t.mp + Eigen::Vector3d(nx, ny, nz));
+          if (!fusion_frame) continue;
+          const size_t j0 = hk.size() > 4 ? hk.size() - 4 : 0;
+          Eigen::Vector3d fk = Eigen::Vector3d::Zero();
+          for (size_t j = j0; j < hk.size(); ++j) fk += hk[j];
+          const double nj = static_cast<double>(hk.size() - j0);
+          fk /= nj;
+          ajar::PoseWithCovariance vk, fck;
+          vk.position = *tr.mp;
+          vk.covariance = tr.Covariance();
+          fck.position = fk;
+          Eigen::Matrix<double, 6, 6> fkc = Eigen::Matrix<double, 6, 6>::Identity() * 0.01;
+          fkc.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * (kHandSigma * kHandSigma / nj);
+          fck.covariance = fkc;
+          ajar::fusion::FusionOptions fo;
+          fo.use_covariance = true;
+          fo.gate_chi2 = ajar::fusion::FusionOptions::kChi2Dof3Quantile99;
+          const auto fg = ajar::fusion::FuseTaskFrames(vk, fck, fo);
+          fr.draw_force_sum[static_cast<size_t>(k)] += 1000 * (fk - t.mp).norm();
+          fr.draw_fused_sum[static_cast<size_t>(k)] += 1000 * (fg.pose.position - t.mp).norm();
+        }
+        if (fusion_frame && fusion_draws > 0) ++fr.draw_frames;
       }
     }
     rows.push_back(std::move(row));
@@ -982,6 +1033,31 @@ int main(int argc, char** argv) {
     md << "| " << sd << " | " << fr.vis.size() << " | " << mmp(fr.vis) << " | " << mmp(fr.force) << " | " << mmp(fr.fused)
        << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_full) << " | " << fr.rejected
        << " | " << (below ? "yes" : "no") << " |\n";
+  }
+  if (fusion_draws > 0) {
+    md << "\nThe same runs with " << fusion_draws << " further draws of the hand noise (the vision input unchanged; "
+          "the table above is one draw): mean error over the run, averaged over the draws, and the draws in which the "
+          "recommended fused frame is below both inputs (mean):\n\n";
+    md << "| seed | frames | vision | force, mean over draws (min–max) | **recommended, mean over draws (min–max)** | draws below both inputs |\n";
+    md << "|---|---|---|---|---|---|\n";
+    int seeds_below = 0;
+    for (const auto& [sd, fr] : fusion_runs) {
+      if (fr.draw_frames == 0) continue;
+      std::vector<double> fm, um;
+      int below = 0;
+      for (size_t k = 0; k < fr.draw_force_sum.size(); ++k) {
+        fm.push_back(fr.draw_force_sum[k] / fr.draw_frames);
+        um.push_back(fr.draw_fused_sum[k] / fr.draw_frames);
+        below += um.back() < fm.back() && um.back() < Mean(fr.vis);
+      }
+      seeds_below += Mean(um) < Mean(fm) && Mean(um) < Mean(fr.vis);
+      md << "| " << sd << " | " << fr.draw_frames << " | " << F(Mean(fr.vis), 1) << " | " << F(Mean(fm), 1) << " ("
+         << F(*std::min_element(fm.begin(), fm.end()), 1) << "–" << F(*std::max_element(fm.begin(), fm.end()), 1) << ") | "
+         << F(Mean(um), 1) << " (" << F(*std::min_element(um.begin(), um.end()), 1) << "–"
+         << F(*std::max_element(um.begin(), um.end()), 1) << ") | " << below << " of " << fm.size() << " |\n";
+    }
+    md << "\nRecommended below both inputs in the mean over the draws: " << seeds_below << " of " << fusion_runs.size()
+       << " seeds.\n";
   }
   md << "\n(Covariance mode: vision = the pipeline's M_p covariance (as in the tracker section above; "
         "+ 5 mm per predicted frame in quadrature); force σ = 8 mm / √(samples), isotropic; lag-aware: + (|v|·τ)² along "

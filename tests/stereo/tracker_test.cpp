@@ -235,6 +235,94 @@ TEST(PowerImage, ColourGateSplitsTheHandleFromAnAdjacentRegionOfAnotherColour) {
   }
 }
 
+TEST(PowerImage, ChromaGateKeepsAShadedHandleAndDropsAnAdjacentSurfaceOfAnotherHue) {
+  // Seeded: the handle turned into brighter light (its BGR scaled by 1.2-1.5 from the gate
+  // colour, out of the BGR gate) touches a darker surface of a nearby hue (development seed 60:
+  // the leaf's edge beside the lever). BGR gate alone: no handle blob; with chroma_max 0.02 the
+  // handle alone, with its own ends.
+  std::mt19937 rng(71);
+  std::uniform_real_distribution<double> u(0, 1);
+  auto chroma = [](const Eigen::Vector3d& c) { return Eigen::Vector3d(c / c.sum()); };
+  for (int trial = 0; trial < 8; ++trial) {
+    const int len = 50 + static_cast<int>(30 * u(rng)), thick = 9 + static_cast<int>(4 * u(rng));
+    const int cx = 300 + static_cast<int>(40 * u(rng)), cy = 220 + static_cast<int>(40 * u(rng));
+    const Eigen::Vector3d learned(50 + 15 * u(rng), 95 + 15 * u(rng), 120 + 15 * u(rng));
+    const Eigen::Vector3d handle = (1.2 + 0.3 * u(rng)) * learned;
+    const Eigen::Vector3d edge = 0.65 * learned + Eigen::Vector3d(-8 - 4 * u(rng), -6, 10 + 4 * u(rng));
+    ASSERT_GT((chroma(edge) - chroma(learned)).norm(), 0.03) << trial;
+    cv::Mat img(480, 640, CV_8UC3, cv::Scalar(130, 150, 144));
+    const int x0 = cx - len / 2;
+    cv::rectangle(img, cv::Rect(x0 + len, 0, 30, 480), cv::Scalar(edge[0], edge[1], edge[2]), cv::FILLED);
+    cv::rectangle(img, cv::Rect(x0, cy - thick / 2, len, thick), cv::Scalar(handle[0], handle[1], handle[2]), cv::FILLED);
+    cv::Mat noise(img.size(), CV_8UC3);
+    cv::RNG(400 + trial).fill(noise, cv::RNG::NORMAL, 0, 2);
+    img += noise;
+    const SearchRegion region{Eigen::Vector2d(cx, cy), 0.5 * len + 40};
+    auto handle_blob = [&](const std::vector<PowerBlob>& blobs) -> const PowerBlob* {
+      for (const PowerBlob& b : blobs)
+        if (std::abs(b.centroid.x() - (x0 + 0.5 * (len - 1))) < 2 && std::abs(b.centroid.y() - cy) < 2) return &b;
+      return nullptr;
+    };
+    ColourGate gate{learned, 30.0};
+    ASSERT_GT((handle - learned).norm(), gate.max_dist_levels) << trial;  // out of the BGR gate
+    EXPECT_EQ(handle_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate)), nullptr) << trial;
+    gate.chroma_max = 0.02;
+    const PowerBlob* b = handle_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
+    ASSERT_NE(b, nullptr) << trial;
+    EXPECT_TRUE(b->accepted) << trial << " " << b->rejected_by;
+    EXPECT_NEAR(b->area_px, len * thick, 0.1 * len * thick) << trial;
+    const double lo = std::min(b->end_plus.x(), b->end_minus.x()), hi = std::max(b->end_plus.x(), b->end_minus.x());
+    EXPECT_NEAR(lo, x0 - 0.5, 1.0) << trial;
+    EXPECT_NEAR(hi, x0 + len - 0.5, 1.0) << trial;
+  }
+}
+
+TEST(PowerImage, GateContrastFractionKeepsAHandleWhoseContrastIsBelowTheRegionsThreshold) {
+  // Seeded: a tan lever on a light wall, beside the dark edge of an open leaf (development seed
+  // 60, frames 66-86: wall (130, 150, 144), edge (37, 65, 91), lever (76, 137, 165), BGR; the wall
+  // shaded). The edge's contrast sets the adaptive threshold above the lever's own: the gated pass
+  // finds no whole lever unless the threshold is capped at a fraction of the gate colour's contrast.
+  std::mt19937 rng(67);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int trial = 0; trial < 8; ++trial) {
+    const int len = 50 + static_cast<int>(30 * u(rng)), thick = 8 + static_cast<int>(4 * u(rng));
+    const int cx = 300 + static_cast<int>(40 * u(rng)), cy = 220 + static_cast<int>(40 * u(rng));
+    const cv::Scalar wall(125 + 10 * u(rng), 145 + 10 * u(rng), 140 + 10 * u(rng));
+    const cv::Scalar edge(20 + 10 * u(rng), 35 + 10 * u(rng), 55 + 10 * u(rng));  // darker than seed 60's: a margin
+    const cv::Scalar lever(70 + 12 * u(rng), 130 + 12 * u(rng), 158 + 12 * u(rng));
+    cv::Mat img(480, 640, CV_8UC3, wall);
+    for (int y = 0; y < img.rows; ++y)  // the wall's shading (±30 levels): a spread-out region, a high adaptive threshold
+      img.row(y) += cv::Scalar::all(std::max(0.0, 30 * std::sin((y - cy) / 25.0)));
+    for (int y = 0; y < img.rows; ++y) img.row(y) -= cv::Scalar::all(std::max(0.0, -30 * std::sin((y - cy) / 25.0)));
+    const int x0 = cx - len / 2;
+    const int edge_w = 36 + static_cast<int>(10 * u(rng));
+    cv::rectangle(img, cv::Rect(x0 + len + 6, 0, edge_w, 480), edge, cv::FILLED);  // the leaf's edge, full height
+    cv::rectangle(img, cv::Rect(x0, cy - thick / 2, len, thick), lever, cv::FILLED);
+    cv::Mat noise(img.size(), CV_8UC3);
+    cv::RNG(300 + trial).fill(noise, cv::RNG::NORMAL, 0, 2);
+    img += noise;
+    const SearchRegion region{Eigen::Vector2d(cx, cy), 0.5 * len + 45};
+    auto lever_blob = [&](const std::vector<PowerBlob>& blobs) -> const PowerBlob* {
+      for (const PowerBlob& b : blobs)
+        if (std::abs(b.centroid.x() - (x0 + 0.5 * (len - 1))) < 3 && std::abs(b.centroid.y() - cy) < 3 &&
+            b.area_px > 0.8 * len * thick)
+          return &b;
+      return nullptr;
+    };
+    ColourGate gate{Eigen::Vector3d(lever[0], lever[1], lever[2]), 30.0};
+    double thr_plain = 0, thr_capped = 0;
+    EXPECT_EQ(lever_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, &thr_plain, gate)), nullptr) << trial;
+    gate.contrast_fraction = 0.5;
+    const PowerBlob* b = lever_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, &thr_capped, gate));
+    ASSERT_NE(b, nullptr) << trial << " thresholds " << thr_plain << " / " << thr_capped;
+    EXPECT_LT(thr_capped, thr_plain) << trial;
+    EXPECT_NEAR(b->area_px, len * thick, 0.15 * len * thick) << trial;
+    const double lo = std::min(b->end_plus.x(), b->end_minus.x()), hi = std::max(b->end_plus.x(), b->end_minus.x());
+    EXPECT_NEAR(lo, x0 - 0.5, 1.5) << trial;
+    EXPECT_NEAR(hi, x0 + len - 0.5, 1.5) << trial;
+  }
+}
+
 TEST(HandleTracker, ReacquiresAHandleMergedWithAnAdjacentRegionByItsLearnedColour) {
   // After a covered interval the bar's hinge-side end touches a bright region in both views (the
   // room past the open leaf's edge): the plain segmentation merges them into one rim-touching blob;

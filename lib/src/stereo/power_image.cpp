@@ -193,6 +193,8 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
         }
       }
       td = std::max(power.min_contrast, std::min(otsu, med + power.robust_k * 1.4826 * mad));
+      if (gate && gate->contrast_fraction > 0)
+        td = std::min(td, std::max(power.min_contrast, gate->contrast_fraction * (gate->bgr - bg).norm()));
     }
     thr_d = td;
     if (used_threshold) *used_threshold = td;
@@ -225,13 +227,24 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
   if (gate) {
     const float gb = static_cast<float>(gate->bgr[0]), gg = static_cast<float>(gate->bgr[1]), gr = static_cast<float>(gate->bgr[2]);
     const float g2 = static_cast<float>(gate->max_dist_levels * gate->max_dist_levels);
+    const bool chroma = gate->chroma_max > 0 && gb + gg + gr > 0;
+    const float gs = gb + gg + gr, cb = gb / gs, cg = gg / gs, cr = gr / gs;
+    const float c2 = static_cast<float>(gate->chroma_max * gate->chroma_max), min_sum = static_cast<float>(gate->chroma_min_sum);
     for (int y = 0; y < bin.rows; ++y) {
       uchar* row = bin.ptr<uchar>(y);
       const uchar* src = bgr.ptr<uchar>(roi.y + y) + 3 * roi.x;
       for (int x = 0; x < bin.cols; ++x) {
         if (!row[x]) continue;
         const float b = src[3 * x] - gb, g = src[3 * x + 1] - gg, r = src[3 * x + 2] - gr;
-        if (b * b + g * g + r * r > g2) row[x] = 0;
+        if (b * b + g * g + r * r <= g2) continue;
+        if (chroma) {
+          const float s = static_cast<float>(src[3 * x]) + src[3 * x + 1] + src[3 * x + 2];
+          if (s >= min_sum) {
+            const float db = src[3 * x] / s - cb, dg = src[3 * x + 1] / s - cg, dr = src[3 * x + 2] / s - cr;
+            if (db * db + dg * dg + dr * dr <= c2) continue;
+          }
+        }
+        row[x] = 0;
       }
     }
   }

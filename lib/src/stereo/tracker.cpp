@@ -65,6 +65,9 @@ void HandleTrackerOptions::Validate() const {
   if (!(predicted_gate_tile_radius_px == 0 || predicted_gate_tile_radius_px >= 20)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_tile_radius_px must be 0 or >= 20");
   if (!(reacquire_chroma_dist >= 0 && chroma_min_sum >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_chroma_dist and chroma_min_sum must be >= 0");
   if (!(predicted_gate_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_colour_dist must be >= 0");
+  if (!(reacquire_gate_chroma >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_chroma must be >= 0");
+  if (!(reacquire_gate_contrast_fraction >= 0 && reacquire_gate_contrast_fraction <= 1))
+    throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_contrast_fraction must be in [0, 1]");
   if (!(reacquire_gate_spread_factor >= 0 && reacquire_gate_min_levels > 0))
     throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_spread_factor must be >= 0 and reacquire_gate_min_levels > 0");
   if (!(area_disparity_range_px >= 1 && area_disparity_range_px <= 200))
@@ -476,7 +479,8 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
         return false;
       }
     }
-    if (initialised_ && learned_colour_ && colour_dist > 0 && (b.mean_bgr - *learned_colour_).norm() > colour_dist) {
+    const bool chroma_gated = gate && gate->chroma_max > 0;  // shading-invariant pass: chromaticity only
+    if (initialised_ && learned_colour_ && colour_dist > 0 && !chroma_gated && (b.mean_bgr - *learned_colour_).norm() > colour_dist) {
       ++unlike_colour;
       return false;
     }
@@ -897,8 +901,9 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
   if (!m && initialised_ && options_.reacquire_by_colour && learned_colour_) {
     // Re-segment with the learned colour (a handle merged with an adjacent region of another colour).
     const std::string first_reason = out.reason;
-    const ColourGate g{*learned_colour_, std::max(options_.reacquire_gate_min_levels,
-                                                  options_.reacquire_gate_spread_factor * learned_spread_)};
+    const ColourGate g{*learned_colour_,
+                       std::max(options_.reacquire_gate_min_levels, options_.reacquire_gate_spread_factor * learned_spread_),
+                       options_.reacquire_gate_contrast_fraction, options_.reacquire_gate_chroma, options_.chroma_min_sum};
     m = Measure(left_bgr, right, region, whole, out, g);
     if (!m) out.reason = first_reason + "; with the colour gate: " + out.reason;
   }

@@ -142,6 +142,18 @@ Eigen::Vector3d MedianColour(const cv::Mat& bgr, const cv::Rect& roi, int step =
 struct ColourGate {
   Eigen::Vector3d bgr = Eigen::Vector3d::Zero();  ///< reference colour, 8-bit BGR
   double max_dist_levels = 40.0;                  ///< largest colour distance kept, 8-bit levels
+  /// > 0: the binarisation threshold t_d (kRobust) is lowered to at most this fraction of the
+  /// gate colour's distance from the region's background, so a handle of the known colour is kept
+  /// when a stronger contrast in the same region (a dark leaf edge against a light wall) set the
+  /// adaptive threshold above the handle's own contrast; the gate then removes the other colours.
+  /// 0 = the adaptive threshold alone. Never below PowerImageOptions::min_contrast.
+  double contrast_fraction = 0.0;
+  /// > 0: a pixel also stays when its chromaticity (B, G, R) / (B + G + R) lies within this
+  /// Euclidean distance of the gate colour's and B + G + R >= chroma_min_sum: shading scales the
+  /// three channels alike, so a handle turned into brighter light keeps its chromaticity while
+  /// its BGR distance leaves max_dist_levels. 0 = the BGR distance alone.
+  double chroma_max = 0.0;
+  double chroma_min_sum = 60.0;  ///< see chroma_max, 8-bit levels
 };
 
 /// Segments the blobs of one image inside `region`: power image, linear normalisation,

@@ -210,6 +210,28 @@ struct HandleTrackerOptions {
   bool reacquire_by_colour = true;
   double reacquire_gate_spread_factor = 2.0;  ///< gate radius in units of the learned colour spread (RMS, levels)
   double reacquire_gate_min_levels = 20.0;    ///< smallest gate radius, 8-bit levels
+  /// Beyond the paper: the colour-gated pass also keeps the pixels of the learned chromaticity
+  /// (ColourGate::chroma_max, with chroma_min_sum), and its candidates skip the BGR distance check
+  /// (reacquire_colour_dist; the chromaticity check reacquire_chroma_dist stays). A turning handle
+  /// moves into other light: its shading changes by more than the BGR gate while (B, G, R) / sum
+  /// stays (development seed 60: learned (58, 105, 128), the lever on the wall after the cover
+  /// (76, 137, 165): BGR distance 52, chromaticity distance 0.004; the leaf's dark edge beside it
+  /// (37, 65, 91): 0.040). Chosen on the development seeds (200–213 and 101, 1, 7, 19, 27, 63, 16,
+  /// 60, 98, 116; 3×3 renders, 120 frames) among 0 / 0.02 / 0.03: events re-acquired within 2
+  /// frames 26 / 27 / 27 of 28 (seed 208's second event 4 → 0 frames) and 19 / 19 / – of 20,
+  /// measured in-view frames 529 / 538 / 530 and 347 / 347 / –, measured frames with M_p > 100 mm
+  /// off 23 / 22 / 19 and 32 / 31 / –, in-view M_p median 11.4 / 11.7 / 11.5 and 9.7 / 9.6 / – mm
+  /// (0.03 loses 22 frames of seed 204). 0 = off.
+  double reacquire_gate_chroma = 0.02;
+  /// Beyond the paper: the colour-gated pass lowers the contrast threshold to at most this
+  /// fraction of the learned colour's distance from the region's background
+  /// (ColourGate::contrast_fraction), for a handle whose contrast lies below a threshold set by a
+  /// stronger neighbour (seed 60: the lever 60 levels from the wall, Otsu's split 82 from the
+  /// leaf's dark edge). Off: on the same development seeds, 0.5 / 0.7 with reacquire_gate_chroma
+  /// 0.02 re-acquired 27 / 27 of 28 events of 200–213 (seed 200: 1 frame → never; 212: never → 0)
+  /// and 0.5 without it / 0.7 with it 18 / 19 of 20 of the others (seed 19: 0 → 7 frames; 60:
+  /// never → 14–17, still a miss), no better than 0. 0 = off.
+  double reacquire_gate_contrast_fraction = 0.0;
   /// A stereo measurement from the colour-gated segmentation is kept only when its silhouette
   /// length (I_p to far end, metres) is within this fraction of the learned one (the gate can
   /// keep a fragment of the handle: its shaded half, the part beside a highlight). 0 = no check.
