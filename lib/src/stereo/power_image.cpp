@@ -228,7 +228,7 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     const float gb = static_cast<float>(gate->bgr[0]), gg = static_cast<float>(gate->bgr[1]), gr = static_cast<float>(gate->bgr[2]);
     const float g2 = static_cast<float>(gate->max_dist_levels * gate->max_dist_levels);
     const bool chroma = gate->chroma_max > 0 && gb + gg + gr > 0;
-    const float gs = gb + gg + gr, cb = gb / gs, cg = gg / gs, cr = gr / gs;
+    const float gs = std::max(1.0f, gb + gg + gr), cb = gb / gs, cg = gg / gs, cr = gr / gs;  // black gate: chroma off
     const float c2 = static_cast<float>(gate->chroma_max * gate->chroma_max), min_sum = static_cast<float>(gate->chroma_min_sum);
     for (int y = 0; y < bin.rows; ++y) {
       uchar* row = bin.ptr<uchar>(y);
