@@ -444,8 +444,30 @@ int main(int argc, char** argv) {
     bool prev_event = false;
     std::vector<ajar::fusion::TimedPosition> hand;
     std::mt19937 rng(static_cast<unsigned>(seed));
+    // Force/kinematic estimate: the mean of the last 4 hand samples (the hand holds the handle),
+    // isotropic σ²/n; and the recommended fusion (covariances + χ² gate). One definition for the
+    // main draw and the further draws.
+    constexpr double kHandSigma = 0.008;
+    auto force_estimate = [&](const std::vector<ajar::fusion::TimedPosition>& h) {
+      const size_t k0 = h.size() > 4 ? h.size() - 4 : 0;
+      Eigen::Vector3d fp = Eigen::Vector3d::Zero();
+      for (size_t k = k0; k < h.size(); ++k) fp += h[k].p;
+      const double n = static_cast<double>(h.size() - k0);
+      ajar::PoseWithCovariance f;
+      f.position = fp / n;
+      Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Identity() * 0.01;
+      c.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * (kHandSigma * kHandSigma / n);
+      f.covariance = c;
+      return f;
+    };
+    auto fuse_recommended = [](const ajar::PoseWithCovariance& v, const ajar::PoseWithCovariance& f) {
+      ajar::fusion::FusionOptions fo;
+      fo.use_covariance = true;
+      fo.gate_chi2 = ajar::fusion::FusionOptions::kChi2Dof3Quantile99;
+      return ajar::fusion::FuseTaskFrames(v, f, fo);
+    };
     // Further hand-noise draws of the same run (their own generators, seeded from the seed).
-    std::vector<std::vector<Eigen::Vector3d>> draw_hand(static_cast<size_t>(fusion_draws));
+    std::vector<std::vector<ajar::fusion::TimedPosition>> draw_hand(static_cast<size_t>(fusion_draws));
     std::vector<std::mt19937> draw_rng;
     std::vector<std::normal_distribution<double>> draw_n(static_cast<size_t>(fusion_draws), std::normal_distribution<double>(0.0, 0.008));
     for (int k = 0; k < fusion_draws; ++k) draw_rng.emplace_back(static_cast<unsigned>(seed * 1000 + k + 1));
@@ -685,21 +707,14 @@ int main(int argc, char** argv) {
         if (fusion_runs.empty() || fusion_runs.back().first != seed) fusion_runs.push_back({seed, FusionRun{}});
         FusionRun& fr = fusion_runs.back().second;
         const double ts = f / 15.0;
-        constexpr double kHandSigma = 0.008;
         hand.push_back({ts, t.mp + Eigen::Vector3d(hn(rng), hn(rng), hn(rng))});
-        // Force/kinematic estimate: the mean of the last hand samples (the hand holds the handle).
-        ajar::PoseWithCovariance force, vision;
-        Eigen::Vector3d fp = Eigen::Vector3d::Zero();
-        const int k0 = std::max(0, static_cast<int>(hand.size()) - 4);
-        const double nk = static_cast<double>(hand.size() - k0);
+        const ajar::PoseWithCovariance force = force_estimate(hand);
+        ajar::PoseWithCovariance vision;
+        // Mean age of the averaged samples (the lag-aware variant).
+        const size_t k0 = hand.size() > 4 ? hand.size() - 4 : 0;
         double lag_s = 0;
-        for (size_t k = k0; k < hand.size(); ++k) {
-          fp += hand[k].p;
-          lag_s += hand.back().t_s - hand[k].t_s;
-        }
-        fp /= nk;
-        lag_s /= nk;
-        force.position = fp;
+        for (size_t k = k0; k < hand.size(); ++k) lag_s += hand.back().t_s - hand[k].t_s;
+        lag_s /= static_cast<double>(hand.size() - k0);
         // Hand velocity: least-squares line over the last 8 samples (as TrajectoryTangent).
         Eigen::Vector3d vel = Eigen::Vector3d::Zero();
         {
@@ -723,15 +738,13 @@ int main(int argc, char** argv) {
           // (|v| · mean age of the samples)² along v (the mean trails the moving handle).
           ajar::PoseWithCovariance vc = vision, fc = force;
           vc.covariance = tr.Covariance();
-          Eigen::Matrix<double, 6, 6> fcov = Eigen::Matrix<double, 6, 6>::Identity() * 0.01;
-          fcov.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * (kHandSigma * kHandSigma / nk);
-          fc.covariance = fcov;
+          Eigen::Matrix<double, 6, 6> fcov = *force.covariance;
           ajar::fusion::FusionOptions fo;
           fo.use_covariance = true;
           fo.gate_chi2 = 0;
           const auto f_plain = ajar::fusion::FuseTaskFrames(vc, fc, fo);
+          const auto f_gate = fuse_recommended(vc, fc);
           fo.gate_chi2 = ajar::fusion::FusionOptions::kChi2Dof3Quantile99;
-          const auto f_gate = ajar::fusion::FuseTaskFrames(vc, fc, fo);
           const Eigen::Vector3d lag = vel * lag_s;
           fcov.topLeftCorner<3, 3>() += lag * lag.transpose();
           fc.covariance = fcov;
@@ -755,25 +768,14 @@ int main(int argc, char** argv) {
           auto& gk = draw_rng[static_cast<size_t>(k)];
           auto& nk = draw_n[static_cast<size_t>(k)];
           const double nx = nk(gk), ny = nk(gk), nz = nk(gk);  // in this order (argument order is unspecified)
-          hk.push_back(t.mp + Eigen::Vector3d(nx, ny, nz));
+          hk.push_back({ts, t.mp + Eigen::Vector3d(nx, ny, nz)});
           if (!fusion_frame) continue;
-          const size_t j0 = hk.size() > 4 ? hk.size() - 4 : 0;
-          Eigen::Vector3d fk = Eigen::Vector3d::Zero();
-          for (size_t j = j0; j < hk.size(); ++j) fk += hk[j];
-          const double nj = static_cast<double>(hk.size() - j0);
-          fk /= nj;
-          ajar::PoseWithCovariance vk, fck;
+          const ajar::PoseWithCovariance fk = force_estimate(hk);
+          ajar::PoseWithCovariance vk;
           vk.position = *tr.mp;
           vk.covariance = tr.Covariance();
-          fck.position = fk;
-          Eigen::Matrix<double, 6, 6> fkc = Eigen::Matrix<double, 6, 6>::Identity() * 0.01;
-          fkc.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * (kHandSigma * kHandSigma / nj);
-          fck.covariance = fkc;
-          ajar::fusion::FusionOptions fo;
-          fo.use_covariance = true;
-          fo.gate_chi2 = ajar::fusion::FusionOptions::kChi2Dof3Quantile99;
-          const auto fg = ajar::fusion::FuseTaskFrames(vk, fck, fo);
-          fr.draw_force_sum[static_cast<size_t>(k)] += 1000 * (fk - t.mp).norm();
+          const auto fg = fuse_recommended(vk, fk);
+          fr.draw_force_sum[static_cast<size_t>(k)] += 1000 * (fk.position - t.mp).norm();
           fr.draw_fused_sum[static_cast<size_t>(k)] += 1000 * (fg.pose.position - t.mp).norm();
         }
         if (fusion_frame && fusion_draws > 0) ++fr.draw_frames;
