@@ -84,9 +84,10 @@ def _dtype_of(w):
     return {"float32": np.float32, "int32": np.int32, "bool": np.bool_}[w["dtype"]]
 
 
-def load_graph(model_dir):
-    """Return (nodes: name -> node dict, consts: name -> np.ndarray, bytes_used, bytes_total)."""
-    j = json.load(open(os.path.join(model_dir, "nanodet.json")))
+def load_graph(model_dir, graph="nanodet.json"):
+    """Return (nodes: name -> node dict, consts: name -> np.ndarray, bytes_used, bytes_total) of the
+    TF.js graph `graph` in `model_dir` (also used by tfjs_centernet.py)."""
+    j = json.load(open(os.path.join(model_dir, graph)))
     nodes = {n["name"]: n for n in j["modelTopology"]["node"]}
     consts = {}
     used = total = 0
