@@ -9,6 +9,7 @@ import math
 import torch
 import torch.nn as nn
 
+import ajar_model
 from tfjs_centernet import BOX_SCALE, OUT_CLS, OUT_WH, STRIDE, build
 from tfjs_nanodet import COCO
 
@@ -92,12 +93,7 @@ class ExportWrapper(nn.Module):
 
 
 def export_onnx(model, size, path, opset=11):
-    w = ExportWrapper(model, size).eval()
-    x = torch.zeros(1, 3, size, size)
-    with torch.no_grad():
-        torch.onnx.export(w, x, path, opset_version=opset, input_names=["images"],
-                          output_names=["output"], do_constant_folding=True)
-    return w
+    return ajar_model.export_onnx(model, size, path, opset, wrapper=ExportWrapper)
 
 
 

@@ -125,8 +125,10 @@ class ExportWrapper(nn.Module):
         return torch.cat([boxes, scores], 2)
 
 
-def export_onnx(model, size, path, opset=11):
-    w = ExportWrapper(model, size).eval()
+def export_onnx(model, size, path, opset=11, wrapper=None):
+    """Exports `wrapper(model, size)` (default: ExportWrapper) to ONNX with the ajar contract's
+    names; returns the wrapper (the PyTorch reference of the exported graph)."""
+    w = (wrapper or ExportWrapper)(model, size).eval()
     x = torch.zeros(1, 3, size, size)
     with torch.no_grad():
         torch.onnx.export(w, x, path, opset_version=opset, input_names=["images"],
