@@ -292,8 +292,7 @@ TEST(PowerImage, GateContrastFractionKeepsAHandleWhoseContrastIsBelowTheRegionsT
     const cv::Scalar lever(70 + 12 * u(rng), 130 + 12 * u(rng), 158 + 12 * u(rng));
     cv::Mat img(480, 640, CV_8UC3, wall);
     for (int y = 0; y < img.rows; ++y)  // the wall's shading (±30 levels): a spread-out region, a high adaptive threshold
-      img.row(y) += cv::Scalar::all(std::max(0.0, 30 * std::sin((y - cy) / 25.0)));
-    for (int y = 0; y < img.rows; ++y) img.row(y) -= cv::Scalar::all(std::max(0.0, -30 * std::sin((y - cy) / 25.0)));
+      img.row(y) += cv::Scalar::all(30 * std::sin((y - cy) / 25.0));
     const int x0 = cx - len / 2;
     const int edge_w = 36 + static_cast<int>(10 * u(rng));
     cv::rectangle(img, cv::Rect(x0 + len + 6, 0, edge_w, 480), edge, cv::FILLED);  // the leaf's edge, full height
