@@ -304,7 +304,7 @@ int main(int argc, char** argv) {
   std::vector<double> plot_ours, plot_csrt, plot_kcf, plot_dot;
   // Fusion errors (mm) per seed; the plot shows the first seed.
   struct FusionRun {
-    std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_full;
+    std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_full, cov_adapt;
     int rejected = 0;  // by the gate, recommended configuration
     // Repeated hand-noise draws (--fusion-draws): per draw, the run's summed force and recommended
     // fused errors (mm) over the same frames; the vision input is the same in every draw.
@@ -444,21 +444,17 @@ int main(int argc, char** argv) {
     bool prev_event = false;
     std::vector<ajar::fusion::TimedPosition> hand;
     std::mt19937 rng(static_cast<unsigned>(seed));
+    ajar::fusion::AdaptiveFuser adaptive_fuser;  // the recommended fusion + the innovation-based vision scale (variant)
     // Force/kinematic estimate: the mean of the last 4 hand samples (the hand holds the handle),
     // isotropic σ²/n; and the recommended fusion (covariances + χ² gate). One definition for the
     // main draw and the further draws.
     constexpr double kHandSigma = 0.008;
     auto force_estimate = [&](const std::vector<ajar::fusion::TimedPosition>& h) {
-      const size_t k0 = h.size() > 4 ? h.size() - 4 : 0;
-      Eigen::Vector3d fp = Eigen::Vector3d::Zero();
-      for (size_t k = k0; k < h.size(); ++k) fp += h[k].p;
-      const double n = static_cast<double>(h.size() - k0);
-      ajar::PoseWithCovariance f;
-      f.position = fp / n;
-      Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Identity() * 0.01;
-      c.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * (kHandSigma * kHandSigma / n);
-      f.covariance = c;
-      return f;
+      ajar::fusion::HandFrameOptions ho;
+      ho.hand_sigma_m = kHandSigma;
+      ho.average_samples = 4;
+      ho.fit_circle = false;
+      return ajar::fusion::HandTaskFrameAt(h, h.back().t_s, ho).pose;
     };
     auto fuse_recommended = [](const ajar::PoseWithCovariance& v, const ajar::PoseWithCovariance& f) {
       ajar::fusion::FusionOptions fo;
@@ -750,6 +746,7 @@ int main(int argc, char** argv) {
           fc.covariance = fcov;
           const auto f_full = ajar::fusion::FuseTaskFrames(vc, fc, fo);
           if (f_gate.vision_rejected) ++fr.rejected;
+          fr.cov_adapt.push_back(1000 * (adaptive_fuser.Fuse(vc, force).pose.position - t.mp).norm());
           fr.cov_plain.push_back(1000 * (f_plain.pose.position - t.mp).norm());
           fr.cov_gate.push_back(1000 * (f_gate.pose.position - t.mp).norm());
           fr.cov_full.push_back(1000 * (f_full.pose.position - t.mp).norm());
@@ -1025,15 +1022,15 @@ int main(int argc, char** argv) {
         "(ARMAR: 1 below 35 mm disagreement, 0 above 70 mm) or by covariances (option). Position errors vs the truth M_p "
         "over the frames where the handle is at least partly visible, mm (mean / median / p90):\n\n";
   md << "| seed | frames | vision | force (trajectory) | fused V_g (ARMAR) | covariance, no gate | **covariance + χ² gate (recommended)** | "
-        "covariance + gate + lag-aware force σ (variant) | vision rejected by the gate (recommended) | recommended below both inputs (mean) |\n";
-  md << "|---|---|---|---|---|---|---|---|---|---|\n";
+        "covariance + gate + lag-aware force σ (variant) | covariance + gate + adaptive vision scale (variant) | vision rejected by the gate (recommended) | recommended below both inputs (mean) |\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|---|\n";
   auto mmp = [](const std::vector<double>& v) {
     return F(Mean(v), 1) + " / " + F(Median(v), 1) + " / " + F(P90(v), 1);
   };
   for (const auto& [sd, fr] : fusion_runs) {
     const bool below = Mean(fr.cov_gate) < Mean(fr.vis) && Mean(fr.cov_gate) < Mean(fr.force);
     md << "| " << sd << " | " << fr.vis.size() << " | " << mmp(fr.vis) << " | " << mmp(fr.force) << " | " << mmp(fr.fused)
-       << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_full) << " | " << fr.rejected
+       << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_full) << " | " << mmp(fr.cov_adapt) << " | " << fr.rejected
        << " | " << (below ? "yes" : "no") << " |\n";
   }
   if (fusion_draws > 0) {
@@ -1069,7 +1066,13 @@ int main(int argc, char** argv) {
         "decided on development seeds 101, 1, 7 (`ajar_eval_stereo OUT --seeds 101,1,7 --compare-supersample 0 --skip-axis 1`), "
         "not on these: there the gate lowered the covariance-mode mean error on all three and the lag term raised it on all "
         "three (the lag is a bias, not noise; checked again there with the fitted vision covariance of this run), so "
-        "the recommended configuration is the gate with the σ/√n force covariance.)\n\n";
+        "the recommended configuration is the gate with the σ/√n force covariance. Adaptive vision scale "
+        "(`fusion::AdaptiveFuser`, innovation-based covariance matching): the vision position covariance multiplied by the "
+        "α >= 1 that makes the mean squared Mahalanobis disagreement over the previous 40 fused frames equal 3; decided on "
+        "33 development seeds (101, 1, 7, 16, 19, 27, 60, 63, 116, 200–223; one hand draw each): mean over the seeds 9.23 mm "
+        "against 9.25 mm for the recommended configuration and 9.86 mm for force, below force on 30 of 33 seeds as the "
+        "recommended one; the ten windows (5–80 frames) × with/without gated frames tried there all lay within "
+        "9.23–9.31 mm, so it is not recommended for this tracker, whose covariance was fitted on development seeds.)\n\n";
   FusionRun plot_run;
   if (!fusion_runs.empty()) plot_run = fusion_runs.front().second;
   std::vector<double> g100;

@@ -6,6 +6,7 @@
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <fstream>
 #include <random>
 
@@ -182,6 +183,115 @@ TEST(Fusion, ChiSquareGateFusesConsistentFramesAndShrinksTheCovariance) {
   EXPECT_LT(se_fused, se_f);
 }
 
+// AdaptiveFuser: vision drawn with `true_factor` × its reported position covariance (1 = honest,
+// 16 = σ four times the reported one), force honest; one run of `frames` frames.
+struct AdaptiveRun {
+  double se_adaptive = 0, se_plain = 0, se_v = 0, se_f = 0;
+  std::vector<double> scales;
+};
+AdaptiveRun RunAdaptive(unsigned seed, double true_factor, int frames) {
+  std::mt19937 rng(seed);
+  std::srand(seed);
+  AdaptiveFuser fuser;
+  FusionOptions plain;
+  plain.use_covariance = true;
+  AdaptiveRun r;
+  for (int i = 0; i < frames; ++i) {
+    const Eigen::Vector3d truth(0.2, -0.1 + 0.002 * i, 1.1);
+    const Eigen::Matrix3d Cv = RandomSpd(rng, 0.002, 0.01), Cf = RandomSpd(rng, 0.002, 0.01);
+    const Eigen::Vector3d pv = truth + Draw(rng, true_factor * Cv), pf = truth + Draw(rng, Cf);
+    const FusedFrame a = fuser.Fuse(WithCov(pv, Cv), WithCov(pf, Cf));
+    r.scales.push_back(a.vision_scale);
+    r.se_adaptive += (a.pose.position - truth).squaredNorm();
+    r.se_plain += (FuseTaskFrames(WithCov(pv, Cv), WithCov(pf, Cf), plain).pose.position - truth).squaredNorm();
+    r.se_v += (pv - truth).squaredNorm();
+    r.se_f += (pf - truth).squaredNorm();
+  }
+  return r;
+}
+
+TEST(AdaptiveFusion, HonestCovariancesKeepTheScaleNearOne) {
+  for (unsigned seed : {7101u, 7102u, 7103u}) {
+    const AdaptiveRun r = RunAdaptive(seed, 1.0, 400);
+    std::vector<double> s = r.scales;
+    std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+    // Mean d² over 40 frames is χ²(120)/40: above 3 in about half the windows, rarely by much.
+    EXPECT_LT(s[s.size() / 2], 1.3) << seed;
+    // Nothing lost against the plain (gated) fusion, and below both inputs.
+    EXPECT_LT(r.se_adaptive, 1.1 * r.se_plain) << seed;
+    EXPECT_LT(r.se_adaptive, r.se_v) << seed;
+    EXPECT_LT(r.se_adaptive, r.se_f) << seed;
+  }
+}
+
+TEST(AdaptiveFusion, OverconfidentVisionIsScaledAndFusedBetter) {
+  for (unsigned seed : {7201u, 7202u, 7203u}) {
+    const AdaptiveRun r = RunAdaptive(seed, 16.0, 400);
+    std::vector<double> s(r.scales.begin() + 40, r.scales.end());
+    std::nth_element(s.begin(), s.begin() + s.size() / 2, s.end());
+    // The true factor is 16; a 40-frame window of gated frames is a noisy estimate.
+    EXPECT_GT(s[s.size() / 2], 8.0) << seed;
+    EXPECT_LT(s[s.size() / 2], 32.0) << seed;
+    EXPECT_LT(r.se_adaptive, r.se_plain) << seed;
+    EXPECT_LT(r.se_adaptive, r.se_v) << seed;
+    EXPECT_LT(r.se_adaptive, r.se_f) << seed;
+  }
+}
+
+TEST(AdaptiveFusion, ScaleDependsOnTheLastWindowOnly) {
+  std::mt19937 rng(7301);
+  std::srand(7301);
+  AdaptiveFusionOptions o;
+  o.window = 12;
+  o.include_rejected = true;
+  AdaptiveFuser a(o), b(o);
+  AdaptiveFusionOptions o_fused_only = o;
+  o_fused_only.include_rejected = false;
+  AdaptiveFuser c(o_fused_only);
+  // Outliers first (a and c only): rejected while α is 1 (the first min_samples frames at least);
+  // they inflate a's scale (after which a's gate accepts them), not c's ...
+  int rejected = 0;
+  for (int i = 0; i < 30; ++i) {
+    const Eigen::Matrix3d C = RandomSpd(rng, 0.002, 0.01);
+    const Eigen::Vector3d pv = Eigen::Vector3d(0.3, 0, 1) + Draw(rng, 400 * C);
+    rejected += a.Fuse(WithCov(pv, C), WithCov(Eigen::Vector3d(0.3, 0, 1), C)).vision_rejected;
+    c.Fuse(WithCov(pv, C), WithCov(Eigen::Vector3d(0.3, 0, 1), C));
+  }
+  EXPECT_GE(rejected, o.min_samples);
+  EXPECT_GT(a.CurrentScale(), 20.0);
+  EXPECT_LT(c.CurrentScale(), a.CurrentScale());
+  // ... and are forgotten after `window` further frames, fed to both.
+  for (int i = 0; i < o.window; ++i) {
+    const Eigen::Matrix3d Cv = RandomSpd(rng, 0.002, 0.01), Cf = RandomSpd(rng, 0.002, 0.01);
+    const Eigen::Vector3d pv = Eigen::Vector3d(0.3, 0, 1) + Draw(rng, 4 * Cv), pf = Eigen::Vector3d(0.3, 0, 1) + Draw(rng, Cf);
+    a.Fuse(WithCov(pv, Cv), WithCov(pf, Cf));
+    b.Fuse(WithCov(pv, Cv), WithCov(pf, Cf));
+  }
+  EXPECT_DOUBLE_EQ(a.CurrentScale(), b.CurrentScale());
+  EXPECT_GT(b.CurrentScale(), 1.0);  // σ twice the reported one
+  b.Reset();
+  EXPECT_DOUBLE_EQ(b.CurrentScale(), 1.0);
+}
+
+TEST(AdaptiveFusion, WithoutCovariancesItIsTheGainRuleAndBadOptionsThrow) {
+  AdaptiveFuser f;
+  PoseWithCovariance v, g;
+  v.position = Eigen::Vector3d(0.05, 0, 1);
+  g.position = Eigen::Vector3d(0, 0, 1);
+  const FusedFrame out = f.Fuse(v, g);
+  EXPECT_EQ(out.mode, "gain");
+  EXPECT_DOUBLE_EQ(out.vision_scale, 1.0);
+  EXPECT_NEAR(out.vision_gain, VisionGain(0.05), 1e-12);
+  using Edit = void (*)(AdaptiveFusionOptions&);
+  for (Edit bad : {Edit([](AdaptiveFusionOptions& o) { o.window = 0; }), Edit([](AdaptiveFusionOptions& o) { o.min_samples = 0; }),
+                   Edit([](AdaptiveFusionOptions& o) { o.max_scale = 0.5; }),
+                   Edit([](AdaptiveFusionOptions& o) { o.fusion.gate_chi2 = -1; })}) {
+    AdaptiveFusionOptions o;
+    bad(o);
+    EXPECT_THROW(AdaptiveFuser{o}, std::invalid_argument);
+  }
+}
+
 TEST(Fusion, ForceFrameFromTrajectory) {
   std::vector<TimedPosition> h;
   for (int i = 0; i < 10; ++i) h.push_back({0.1 * i, Eigen::Vector3d(0, 0, 1.0 - 0.01 * i)});
@@ -200,6 +310,182 @@ TEST(Fusion, LoadsTrajectoryCsv) {
   EXPECT_DOUBLE_EQ(h[1].p.x(), 1.5);
   test::WriteFile(dir / "bad.csv", "0,1,2,3\n0.1,x\n");
   EXPECT_THROW(LoadTrajectoryCsv(dir / "bad.csv"), std::runtime_error);
+  // Each problem is named with the file and the line.
+  auto message = [&](const std::string& name, const std::string& text) {
+    test::WriteFile(dir / name, text);
+    try {
+      LoadTrajectoryCsv(dir / name);
+    } catch (const std::runtime_error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  const std::string back = message("back.csv", "t_s,x,y,z\n0,1,2,3\n0.2,1,2,3\n0.1,1,2,3\n");
+  EXPECT_NE(back.find("back.csv: line 4"), std::string::npos) << back;
+  EXPECT_NE(back.find("time order"), std::string::npos) << back;
+  const std::string nan = message("nan.csv", "0,1,2,3\n0.1,nan,2,3\n");
+  EXPECT_NE(nan.find("nan.csv: line 2: expected t_s,x,y,z"), std::string::npos) << nan;
+  const std::string empty = message("empty.csv", "t_s,x,y,z\n# nothing\n");
+  EXPECT_NE(empty.find("empty.csv: no samples"), std::string::npos) << empty;
+  EXPECT_THROW(LoadTrajectoryCsv(dir / "none.csv"), std::runtime_error);
+}
+
+// A hand pulling a lever door open: on a circle about a vertical hinge (camera frame, y down),
+// 15 Hz, seeded noise.
+std::vector<TimedPosition> PullTrajectory(const Eigen::Vector3d& hinge, double radius, double noise, unsigned seed, int n = 60) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> g(0.0, noise);
+  std::vector<TimedPosition> h;
+  for (int i = 0; i < n; ++i) {
+    const double a = 0.01 * i;  // 0.15 rad/s
+    // Door closed along +x from the hinge, opening toward the camera (−z).
+    const Eigen::Vector3d p = hinge + radius * Eigen::Vector3d(std::cos(a), 0, -std::sin(a));
+    h.push_back({i / 15.0, p + Eigen::Vector3d(g(rng), g(rng), g(rng))});
+  }
+  return h;
+}
+
+TEST(HandFrame, FromTheSamplesUpToTheTime) {
+  const Eigen::Vector3d hinge(-0.5, 0.1, 1.6);
+  const auto traj = PullTrajectory(hinge, 0.7, 0.001, 8101);
+  HandFrameOptions o;
+  o.hand_sigma_m = 0.001;
+  const HandFrame before = HandTaskFrameAt(traj, -0.1, o);
+  EXPECT_FALSE(before.ok);
+  EXPECT_NE(before.reason.find("no hand sample"), std::string::npos);
+  const HandFrame one = HandTaskFrameAt(traj, 0.0, o);
+  ASSERT_TRUE(one.ok);
+  EXPECT_FALSE(one.has_orientation);  // one sample: no pull direction
+  EXPECT_EQ(one.samples, 1);
+  // t between samples 29 and 30: the samples 0..29 count, origin = mean of 26..29.
+  const double t = 29.5 / 15.0;
+  const HandFrame h = HandTaskFrameAt(traj, t, o);
+  ASSERT_TRUE(h.ok && h.has_orientation) << h.reason;
+  EXPECT_EQ(h.samples, 30);
+  EXPECT_NEAR(h.age_s, 0.5 / 15.0, 1e-12);
+  const Eigen::Vector3d mean = (traj[26].p + traj[27].p + traj[28].p + traj[29].p) / 4.0;
+  EXPECT_LT((h.pose.position - mean).norm(), 1e-12);
+  ASSERT_TRUE(h.pose.covariance);
+  EXPECT_NEAR((*h.pose.covariance)(0, 0), 1e-6 / 4.0, 1e-15);
+  // z = tangent of the circle at the window's middle (about a = 0.255 rad), x = up (−y).
+  const Eigen::Matrix3d R = h.pose.orientation.toRotationMatrix();
+  const double a = 0.01 * 25.5;
+  const Eigen::Vector3d tangent = Eigen::Vector3d(-std::sin(a), 0, -std::cos(a));
+  EXPECT_LT(std::acos(std::min(1.0, R.col(2).dot(tangent))), 0.03);
+  EXPECT_LT((R.col(0) - Eigen::Vector3d(0, -1, 0)).norm(), 0.05);
+  // Orientation variance: 12 σ² / (n_w L²) with the travel L of the 8-sample window.
+  const double L = (traj[29].p - traj[22].p).norm();
+  EXPECT_NEAR((*h.pose.covariance)(3, 3), 12.0 * 1e-6 / (8.0 * L * L), 1e-12);
+  // The hinge circle from all 60 samples (0.59 rad of arc).
+  const HandFrame all = HandTaskFrameAt(traj, 100.0, o);
+  EXPECT_EQ(all.samples, 60);
+  ASSERT_TRUE(all.circle) << all.circle_reason;
+  EXPECT_NEAR(all.circle->radius_m, 0.7, 0.02);
+  EXPECT_LT(std::acos(std::min(1.0, std::abs(all.circle->axis.dot(Eigen::Vector3d::UnitY())))), 0.05);
+  const Eigen::Vector3d q = all.circle->centre - hinge;
+  EXPECT_LT((q - q.dot(Eigen::Vector3d::UnitY()) * Eigen::Vector3d::UnitY()).norm(), 0.03);
+  o.fit_circle = false;
+  EXPECT_FALSE(HandTaskFrameAt(traj, t, o).circle);
+}
+
+TEST(HandFrame, ForceOrientationTakesTheVisionConvention) {
+  std::srand(8201);
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::Quaterniond f = Eigen::Quaterniond::UnitRandom(), v = Eigen::Quaterniond::UnitRandom();
+    const Eigen::Matrix3d R = ForceOrientationInVisionConvention(f, v).toRotationMatrix();
+    const Eigen::Matrix3d Rf = f.toRotationMatrix(), Rv = v.toRotationMatrix();
+    EXPECT_NEAR(std::abs(R.col(2).dot(Rf.col(2))), 1.0, 1e-9) << trial;  // the measured direction kept
+    EXPECT_GE(R.col(2).dot(Rv.col(2)), 0.0) << trial;                      // in vision's half-space
+    EXPECT_NEAR(R.col(0).dot(R.col(2)), 0.0, 1e-9) << trial;
+    // x is vision's x made orthogonal to z: no component of x outside span{vision x, z}.
+    const Eigen::Vector3d n = Rv.col(0).cross(R.col(2));
+    if (n.norm() > 1e-3) {
+      EXPECT_NEAR(R.col(0).dot(n.normalized()), 0.0, 1e-9) << trial;
+    }
+    EXPECT_GT(R.col(0).dot(Rv.col(0)), 0.0) << trial;
+    EXPECT_NEAR(R.determinant(), 1.0, 1e-9) << trial;
+  }
+}
+
+TEST(HandFrame, FusingALeverFrameKeepsTheHandleAxis) {
+  // Vision (ARMAR task frame of a lever): z = door normal toward the camera (−z of the camera),
+  // x = along the horizontal lever. Hand (ARMAR force frame): z = pull direction ≈ the same
+  // normal, x = up. Fused axis by axis as the paper does, the two x axes (90° apart) average to
+  // 45°; in the vision convention the fused x stays along the lever.
+  const Eigen::Vector3d truth(0.1, 0.05, 1.2);
+  Eigen::Matrix3d Rv;
+  Rv.col(2) = Eigen::Vector3d(0, 0, -1);
+  Rv.col(0) = Eigen::Vector3d(1, 0, 0);
+  Rv.col(1) = Rv.col(2).cross(Rv.col(0));
+  PoseWithCovariance vision;
+  vision.position = truth + Eigen::Vector3d(0.004, 0, 0);
+  vision.orientation = Eigen::Quaterniond(Rv);
+  Eigen::Matrix<double, 6, 6> cv = Eigen::Matrix<double, 6, 6>::Identity() * 1e-4;
+  cv.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * 1e-3;
+  vision.covariance = cv;
+  HandFrame hand;
+  hand.ok = hand.has_orientation = true;
+  Eigen::Matrix3d Rf;
+  Rf.col(2) = Eigen::AngleAxisd(0.05, Eigen::Vector3d::UnitY()) * Eigen::Vector3d(0, 0, -1);
+  Rf.col(0) = Eigen::Vector3d(0, -1, 0);
+  Rf.col(1) = Rf.col(2).cross(Rf.col(0));
+  hand.pose.position = truth - Eigen::Vector3d(0.004, 0, 0);
+  hand.pose.orientation = Eigen::Quaterniond(Rf);
+  hand.pose.covariance = cv;
+  for (const bool cov : {false, true}) {
+    FusionOptions o;
+    o.use_covariance = cov;
+    const auto fused = FuseVisionAndHand(vision, true, hand, o);
+    ASSERT_TRUE(fused);
+    const Eigen::Matrix3d R = fused->pose.orientation.toRotationMatrix();
+    EXPECT_GT(R.col(0).dot(Rv.col(0)), std::cos(0.05)) << cov;        // along the lever
+    EXPECT_GT(R.col(2).dot(Rv.col(2)), std::cos(0.05)) << cov;        // between the two normals
+    if (!cov) continue;  // V_g = 1 at 8 mm disagreement: the vision frame itself
+    EXPECT_LT((fused->pose.position - truth).norm(), 1e-9);  // equal weights: the midpoint
+    // The paper's axis-by-axis sum without the convention step: x 45° off the lever.
+    const FusedFrame raw = FuseTaskFrames(vision, hand.pose, o);
+    EXPECT_LT(raw.pose.orientation.toRotationMatrix().col(0).dot(Rv.col(0)), std::cos(0.5));
+  }
+}
+
+TEST(HandFrame, FusionWithOneInputMissing) {
+  PoseWithCovariance vision;
+  vision.position = Eigen::Vector3d(0, 0, 1);
+  HandFrame none;
+  EXPECT_FALSE(FuseVisionAndHand(std::nullopt, false, none));
+  const auto v_only = FuseVisionAndHand(vision, true, none);
+  ASSERT_TRUE(v_only);
+  EXPECT_EQ(v_only->mode, "vision only");
+  EXPECT_DOUBLE_EQ(v_only->vision_gain, 1.0);
+  EXPECT_TRUE(v_only->pose.position.isApprox(vision.position));
+  // Hand only: its position; its orientation in the convention of the last vision frame.
+  const auto traj = PullTrajectory(Eigen::Vector3d(-0.5, 0.1, 1.6), 0.7, 0.0, 8301);
+  const HandFrame h = HandTaskFrameAt(traj, 2.0);
+  ASSERT_TRUE(h.has_orientation);
+  Eigen::Matrix3d Rv;
+  Rv.col(2) = Eigen::Vector3d(0, 0, -1);
+  Rv.col(0) = Eigen::Vector3d(1, 0, 0);
+  Rv.col(1) = Rv.col(2).cross(Rv.col(0));
+  const auto h_only = FuseVisionAndHand(std::nullopt, false, h, {}, Eigen::Quaterniond(Rv));
+  ASSERT_TRUE(h_only);
+  EXPECT_EQ(h_only->mode, "hand only");
+  EXPECT_DOUBLE_EQ(h_only->vision_gain, 0.0);
+  EXPECT_TRUE(h_only->pose.position.isApprox(h.pose.position));
+  const Eigen::Matrix3d R = h_only->pose.orientation.toRotationMatrix();
+  EXPECT_NEAR(std::abs(R.col(2).dot(h.pose.orientation.toRotationMatrix().col(2))), 1.0, 1e-9);
+  EXPECT_GT(R.col(0).dot(Rv.col(0)), 0.9);
+  // Vision without an orientation (no N_p yet) and a hand frame: positions fused, the hand's z.
+  vision.covariance = Eigen::Matrix<double, 6, 6>::Identity() * 1e-4;
+  FusionOptions o;
+  o.use_covariance = true;
+  o.gate_chi2 = 0;
+  const auto both = FuseVisionAndHand(vision, false, h, o);
+  ASSERT_TRUE(both);
+  EXPECT_EQ(both->mode, "covariance");
+  EXPECT_GT(both->vision_gain, 0.0);
+  EXPECT_LT(both->vision_gain, 1.0);
+  EXPECT_NEAR(std::abs(both->pose.orientation.toRotationMatrix().col(2).dot(h.pose.orientation.toRotationMatrix().col(2))), 1.0,
+              1e-6);
 }
 
 }  // namespace

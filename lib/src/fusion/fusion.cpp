@@ -29,8 +29,12 @@ std::vector<TimedPosition> LoadTrajectoryCsv(const std::filesystem::path& path) 
       if (out.empty() && n == 1) continue;  // header
       throw std::runtime_error(path.string() + ": line " + std::to_string(n) + ": expected t_s,x,y,z");
     }
+    if (!out.empty() && !(tp.t_s > out.back().t_s))
+      throw std::runtime_error(path.string() + ": line " + std::to_string(n) + ": time " + std::to_string(tp.t_s) +
+                               " s is not after the previous sample's (the samples must be in time order)");
     out.push_back(tp);
   }
+  if (out.empty()) throw std::runtime_error(path.string() + ": no samples (expected lines t_s,x,y,z)");
   return out;
 }
 
@@ -186,6 +190,75 @@ std::optional<Eigen::Isometry3d> TaskFrameFromTrajectory(const std::vector<Timed
   return T;
 }
 
+void HandFrameOptions::Validate() const {
+  trajectory.Validate();
+  if (average_samples < 1) throw std::invalid_argument("HandFrameOptions.average_samples must be >= 1");
+  if (!(hand_sigma_m > 0) || !std::isfinite(hand_sigma_m)) throw std::invalid_argument("HandFrameOptions.hand_sigma_m must be > 0");
+  if (!down.allFinite() || down.norm() < 1e-9) throw std::invalid_argument("HandFrameOptions.down must be a non-zero vector");
+}
+
+HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t_s, const HandFrameOptions& options) {
+  options.Validate();
+  HandFrame out;
+  // Samples at or before t (the trajectory is sorted by time).
+  const auto end = std::upper_bound(trajectory.begin(), trajectory.end(), t_s,
+                                    [](double t, const TimedPosition& p) { return t < p.t_s; });
+  const std::vector<TimedPosition> history(trajectory.begin(), end);
+  out.samples = static_cast<int>(history.size());
+  if (history.empty()) {
+    out.reason = "no hand sample at or before t = " + std::to_string(t_s) + " s";
+    return out;
+  }
+  out.ok = true;
+  out.age_s = t_s - history.back().t_s;
+  const size_t n = std::min(history.size(), static_cast<size_t>(options.average_samples));
+  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+  for (size_t k = history.size() - n; k < history.size(); ++k) mean += history[k].p;
+  mean /= static_cast<double>(n);
+  const double var_p = options.hand_sigma_m * options.hand_sigma_m / static_cast<double>(n);
+  Eigen::Matrix<double, 6, 6> cov = Eigen::Matrix<double, 6, 6>::Zero();
+  cov.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * var_p;
+  out.pose.position = mean;
+  if (const auto T = TaskFrameFromTrajectory(history, options.down, options.trajectory)) {
+    out.has_orientation = true;
+    out.pose.orientation = Eigen::Quaterniond(T->linear());
+    const size_t w = std::min(history.size(), static_cast<size_t>(options.trajectory.tangent_window));
+    const double travel = (history.back().p - history[history.size() - w].p).norm();
+    const double var_r = 12.0 * options.hand_sigma_m * options.hand_sigma_m / (static_cast<double>(w) * travel * travel);
+    cov.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * var_r;
+  } else {
+    out.reason = "no pull direction yet (fewer than 2 samples or less than " + std::to_string(options.trajectory.min_travel_m) +
+                 " m of travel over the tangent window)";
+    cov.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * (M_PI * M_PI);  // orientation unknown
+  }
+  out.pose.covariance = cov;
+  if (!options.fit_circle) {
+    out.circle_reason = "circle fit off";
+  } else {
+    std::vector<Eigen::Vector3d> pts;
+    pts.reserve(history.size());
+    for (const TimedPosition& p : history) pts.push_back(p.p);
+    CircleFit c = FitCircle(pts, options.down, options.trajectory);
+    if (c.ok) out.circle = std::move(c);
+    else out.circle_reason = c.reason;
+  }
+  return out;
+}
+
+Eigen::Quaterniond ForceOrientationInVisionConvention(const Eigen::Quaterniond& force, const Eigen::Quaterniond& vision) {
+  const Eigen::Matrix3d Rf = force.normalized().toRotationMatrix(), Rv = vision.normalized().toRotationMatrix();
+  Eigen::Vector3d z = Rf.col(2);
+  if (z.dot(Rv.col(2)) < 0) z = -z;
+  Eigen::Vector3d x = Rv.col(0) - Rv.col(0).dot(z) * z;
+  if (x.norm() < 1e-6) return force.normalized();
+  x.normalize();
+  Eigen::Matrix3d R;
+  R.col(0) = x;
+  R.col(1) = z.cross(x);
+  R.col(2) = z;
+  return Eigen::Quaterniond(R);
+}
+
 void FusionOptions::Validate() const {
   if (!(full_vision_below_m >= 0)) throw std::invalid_argument("FusionOptions.full_vision_below_m must be >= 0");
   if (!(no_vision_above_m > full_vision_below_m))
@@ -249,6 +322,106 @@ FusedFrame FuseTaskFrames(const PoseWithCovariance& vision, const PoseWithCovari
   out.pose.orientation = Eigen::Quaterniond(NearestRotation(vg * Rv + fg * Rf));
   if (vision.covariance && force.covariance)
     out.pose.covariance = Eigen::Matrix<double, 6, 6>(vg * vg * (*vision.covariance) + fg * fg * (*force.covariance));
+  return out;
+}
+
+std::optional<FusedFrame> FuseVisionAndHand(const std::optional<PoseWithCovariance>& vision, bool vision_has_orientation,
+                                            const HandFrame& hand, const FusionOptions& options,
+                                            const std::optional<Eigen::Quaterniond>& reference_orientation) {
+  options.Validate();
+  // Rotational block of a pose whose orientation is unknown: π² rad² (weight ≈ 0 in covariance mode).
+  auto without_orientation = [](PoseWithCovariance p) {
+    if (p.covariance) {
+      p.covariance->block<3, 3>(0, 3).setZero();
+      p.covariance->block<3, 3>(3, 0).setZero();
+      p.covariance->bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * (M_PI * M_PI);
+    }
+    return p;
+  };
+  if (!vision && !hand.ok) return std::nullopt;
+  if (!hand.ok) {
+    FusedFrame out;
+    out.pose = *vision;
+    out.mode = "vision only";
+    return out;
+  }
+  PoseWithCovariance force = hand.pose;
+  force.frame_id = vision ? vision->frame_id : hand.pose.frame_id;
+  if (!vision) {
+    FusedFrame out;
+    out.pose = force;
+    if (hand.has_orientation && reference_orientation)
+      out.pose.orientation = ForceOrientationInVisionConvention(force.orientation, *reference_orientation);
+    out.mode = "hand only";
+    out.vision_gain = 0.0;
+    out.force_gain = 1.0;
+    return out;
+  }
+  PoseWithCovariance v = *vision;
+  if (hand.has_orientation && vision_has_orientation) {
+    force.orientation = ForceOrientationInVisionConvention(force.orientation, v.orientation);
+  } else if (vision_has_orientation) {
+    force.orientation = v.orientation;
+    force = without_orientation(force);
+  } else if (hand.has_orientation) {
+    force.orientation = reference_orientation ? ForceOrientationInVisionConvention(force.orientation, *reference_orientation)
+                                              : force.orientation;
+    v.orientation = force.orientation;
+    v = without_orientation(v);
+  } else {
+    v.orientation = reference_orientation ? *reference_orientation : v.orientation;
+    force.orientation = v.orientation;
+  }
+  return FuseTaskFrames(v, force, options);
+}
+
+void AdaptiveFusionOptions::Validate() const {
+  fusion.Validate();
+  if (window < 1) throw std::invalid_argument("AdaptiveFusionOptions.window must be >= 1");
+  if (min_samples < 1) throw std::invalid_argument("AdaptiveFusionOptions.min_samples must be >= 1");
+  if (!(max_scale >= 1) || !std::isfinite(max_scale))
+    throw std::invalid_argument("AdaptiveFusionOptions.max_scale must be finite and >= 1");
+}
+
+AdaptiveFuser::AdaptiveFuser(const AdaptiveFusionOptions& options) : options_(options) {
+  options_.fusion.use_covariance = true;
+  options_.Validate();
+}
+
+void AdaptiveFuser::Reset() { window_.clear(); }
+
+double AdaptiveFuser::CurrentScale() const {
+  if (static_cast<int>(window_.size()) < options_.min_samples) return 1.0;
+  // Mean normalised squared disagreement at scale a, minus its expectation (3 degrees of freedom).
+  auto excess = [&](double a) {
+    double s = 0;
+    for (const Innovation& k : window_) s += k.dp.dot((a * k.cv + k.cf).ldlt().solve(k.dp));
+    return s / static_cast<double>(window_.size()) - 3.0;
+  };
+  if (!(excess(1.0) > 0)) return 1.0;
+  if (excess(options_.max_scale) >= 0) return options_.max_scale;
+  double lo = 0.0, hi = std::log(options_.max_scale);  // bisection on log α: excess decreases with α
+  for (int it = 0; it < 50; ++it) {
+    const double mid = 0.5 * (lo + hi);
+    (excess(std::exp(mid)) > 0 ? lo : hi) = mid;
+  }
+  return std::exp(0.5 * (lo + hi));
+}
+
+FusedFrame AdaptiveFuser::Fuse(const PoseWithCovariance& vision, const PoseWithCovariance& force) {
+  if (!vision.covariance || !force.covariance) return FuseTaskFrames(vision, force, options_.fusion);
+  const double a = CurrentScale();
+  PoseWithCovariance v = vision;
+  Eigen::Matrix<double, 6, 6> d = Eigen::Matrix<double, 6, 6>::Identity();
+  d.topLeftCorner<3, 3>() *= std::sqrt(a);
+  v.covariance = Eigen::Matrix<double, 6, 6>(d * (*vision.covariance) * d);
+  FusedFrame out = FuseTaskFrames(v, force, options_.fusion);
+  out.vision_scale = a;
+  if (!out.vision_rejected || options_.include_rejected) {
+    window_.push_back({vision.position - force.position, vision.covariance->topLeftCorner<3, 3>(),
+                       force.covariance->topLeftCorner<3, 3>()});
+    if (static_cast<int>(window_.size()) > options_.window) window_.erase(window_.begin());
+  }
   return out;
 }
 

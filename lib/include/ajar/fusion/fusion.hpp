@@ -68,6 +68,52 @@ std::optional<Eigen::Isometry3d> TaskFrameFromTrajectory(const std::vector<Timed
                                                         const Eigen::Vector3d& down = Eigen::Vector3d(0, 1, 0),
                                                         const TrajectoryOptions& options = {});
 
+/// Options of HandTaskFrameAt: the force/kinematic task frame from a recorded hand trajectory.
+struct HandFrameOptions {
+  TrajectoryOptions trajectory;   ///< tangent window and circle-fit settings
+  int average_samples = 4;        ///< origin = mean of the last N hand positions (>= 1)
+  double hand_sigma_m = 0.008;    ///< σ of one hand position sample per axis (kinematics), metres (> 0)
+  /// Gravity in the frame of the positions (the left camera's "down" when the positions are in
+  /// the camera frame, as Rig::gravity_in_camera).
+  Eigen::Vector3d down = Eigen::Vector3d(0, 1, 0);
+  bool fit_circle = true;         ///< also fit the hinge circle (HandFrame::circle; a Ceres solve per call)
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// The force/kinematic task frame at one time, with what it was made from.
+struct HandFrame {
+  bool ok = false;              ///< a position exists (at least one sample at or before t)
+  std::string reason;           ///< why not ok, or why there is no orientation
+  /// Origin: the mean of the last `average_samples` positions, covariance hand_sigma_m² / n
+  /// (isotropic). Orientation (when `has_orientation`): ARMAR §III-A, z = trajectory tangent,
+  /// x = up; its variance 12 σ² / (n_w L²) per axis, the slope variance of a least-squares line
+  /// through n_w samples spread over the travel L of the tangent window (an approximation that
+  /// treats the samples as evenly spread).
+  PoseWithCovariance pose;
+  bool has_orientation = false;
+  int samples = 0;              ///< samples at or before t
+  double age_s = 0.0;           ///< t minus the time of the newest sample used
+  /// Hinge axis and radius from all samples up to t (FitCircle), when enough arc was travelled.
+  std::optional<CircleFit> circle;
+  /// Why there is no circle (too few samples, too little arc, or fit_circle off).
+  std::string circle_reason;
+};
+
+/// The force/kinematic task frame at time `t_s` from the samples of `trajectory` with
+/// t_s(sample) <= t_s (ARMAR §III-A). `trajectory` must be sorted by time (LoadTrajectoryCsv
+/// checks that). Not ok, with a reason, before the first sample.
+HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t_s, const HandFrameOptions& options = {});
+
+/// The force frame's orientation in the vision frame's axis convention, so that the two can be
+/// fused axis by axis. ARMAR's force frame has z = pull direction and x = up, its vision frame
+/// z = N_p and x along the handle; the two x axes agree for the paper's vertical cupboard handles
+/// but not for levers. This keeps the force frame's z (the measured direction), flipped if needed
+/// into the vision z's half-space, and takes x from the vision frame (made orthogonal to z): the
+/// trajectory does not observe the rotation about the pull direction. Returns the force
+/// orientation unchanged when vision's x is parallel to the force z.
+Eigen::Quaterniond ForceOrientationInVisionConvention(const Eigen::Quaterniond& force, const Eigen::Quaterniond& vision);
+
 /// Options of the vision/force fusion (ARMAR §IV-E).
 struct FusionOptions {
   double full_vision_below_m = 0.035;  ///< V_g = 1 while |M_p(vision) − origin(force)| is below this
@@ -104,6 +150,8 @@ struct FusedFrame {
   /// statistic; χ²₃ when both covariances are honest); −1 in gain mode.
   double mahalanobis_sq = -1.0;
   bool vision_rejected = false;  ///< covariance mode: the gate dropped the vision frame (fused = force)
+  /// AdaptiveFuser only: the factor α the vision position covariance was multiplied by (1 = as given).
+  double vision_scale = 1.0;
 };
 
 /// Re-orthonormalises a 3×3 matrix to the nearest rotation (polar decomposition via SVD, det +1).
@@ -116,5 +164,67 @@ Eigen::Matrix3d NearestRotation(const Eigen::Matrix3d& m);
 /// (`gate_chi2`) finds the origins inconsistent, then the force frame and its covariance alone.
 FusedFrame FuseTaskFrames(const PoseWithCovariance& vision, const PoseWithCovariance& force,
                           const FusionOptions& options = {});
+
+/// Options of AdaptiveFuser.
+struct AdaptiveFusionOptions {
+  /// The per-frame fusion; `use_covariance` is forced on (the scale acts on covariances).
+  FusionOptions fusion;
+  int window = 40;          ///< most recent frames whose origin disagreements estimate α (>= 1)
+  int min_samples = 5;      ///< α stays 1 until the window holds this many frames (>= 1)
+  double max_scale = 1e4;   ///< upper bound of α (>= 1)
+  /// Frames the χ² gate rejected also enter the window (they are evidence that vision's
+  /// covariance is too small, but one far-off frame then inflates α for `window` frames);
+  /// false (default) keeps only the fused ones. Window and this flag were chosen on ajar's 33
+  /// development sequences, where all 10 combinations tried lay within 0.1 mm (eval/sections/30_stereo.md).
+  bool include_rejected = false;
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// Vision/force fusion with an innovation-based scale of the vision covariance (beyond the paper;
+/// covariance matching in the sense of Mehra 1972 and Mohamed & Schwarz 1999, "Adaptive Kalman
+/// filtering for INS/GPS"). If both covariances are honest, the disagreement Δp = p_v − p_f of
+/// the two origins has E[Δpᵀ (Σv + Σf)⁻¹ Δp] = 3. When vision is over-confident (its covariance
+/// too small, as the tracker's M_p covariance is on some sequences), that mean is larger; the
+/// fuser finds the α >= 1 for which the mean over the last `window` frames (before the current
+/// one) of Δp_kᵀ (α Σv,k + Σf,k)⁻¹ Δp_k equals 3 (bisection; the mean decreases with α) and fuses
+/// the current frame by FuseTaskFrames with the vision position covariance multiplied by α
+/// (the position rows and columns scaled by √α, so the 6×6 stays positive semi-definite).
+/// The force covariance is trusted as given. Frames without a covariance on either side are
+/// passed to FuseTaskFrames unchanged and do not enter the window. Meant for a vision source whose
+/// covariance is not calibrated: on ajar's own tracker (covariance fitted on development
+/// sequences) it changed the mean fused error by less than 0.1 mm (eval/sections/30_stereo.md).
+class AdaptiveFuser {
+ public:
+  /// Throws std::invalid_argument on bad options.
+  explicit AdaptiveFuser(const AdaptiveFusionOptions& options = {});
+  /// Fuses one vision/force pair (both in one frame), then adds its disagreement to the window.
+  FusedFrame Fuse(const PoseWithCovariance& vision, const PoseWithCovariance& force);
+  /// α for the next Fuse call, from the current window.
+  double CurrentScale() const;
+  /// Forgets the window (a new run).
+  void Reset();
+
+ private:
+  struct Innovation {
+    Eigen::Vector3d dp;
+    Eigen::Matrix3d cv, cf;
+  };
+  AdaptiveFusionOptions options_;
+  std::vector<Innovation> window_;  // oldest first, at most options_.window
+};
+
+/// A fused frame from a vision task frame and a hand frame, either of which may be missing
+/// (the vision tracker lost, the hand not yet recorded): both → FuseTaskFrames after the force
+/// orientation is put in the vision convention (ForceOrientationInVisionConvention); one → that
+/// one, with FusedFrame::mode "vision only" or "hand only" and the gains 1/0. An input without an
+/// orientation (vision: no N_p or handle axis yet; hand: no pull direction yet) takes the other's
+/// and its rotational covariance is set to π² rad², so it contributes its position only. Without
+/// vision, the hand frame's orientation is put in the convention of `reference_orientation` (the
+/// last vision frame's) when given, else left in ARMAR's force convention. std::nullopt when
+/// neither exists.
+std::optional<FusedFrame> FuseVisionAndHand(const std::optional<PoseWithCovariance>& vision, bool vision_has_orientation,
+                                            const HandFrame& hand, const FusionOptions& options = {},
+                                            const std::optional<Eigen::Quaterniond>& reference_orientation = std::nullopt);
 
 }  // namespace ajar::fusion
