@@ -12,6 +12,7 @@
 #include "ajar/core/image_io.hpp"
 #include "ajar/core/rig.hpp"
 #include "ajar/detect/detector.hpp"
+#include "ajar/fusion/fusion.hpp"
 #include "ajar/stereo/pipeline.hpp"
 #include "batch.hpp"
 
@@ -30,6 +31,14 @@ struct StereoArgs {
   double motion_bound_m = stereo::HandleTrackerOptions{}.motion_gate_radius_m;             // HandleTrackerOptions::motion_gate_radius_m
   double motion_speed_m = stereo::HandleTrackerOptions{}.motion_gate_speed_m_per_frame;    // ... ::motion_gate_speed_m_per_frame
   bool hinge_prediction = stereo::HandleTrackerOptions{}.hinge_prediction;                 // HandleTrackerOptions::hinge_prediction
+  // Vision/force fusion with a recorded hand trajectory (fusion::VisionHandFuser).
+  std::string hand;                // CSV t_s,x,y,z in the left camera frame; empty = no fusion
+  double frame_rate_hz = 15.0;     // frame k is at time time_offset_s + k / frame_rate_hz
+  double time_offset_s = 0.0;
+  double hand_sigma_m = fusion::HandFrameOptions{}.hand_sigma_m;
+  int hand_samples = fusion::HandFrameOptions{}.origin_samples;
+  std::string hand_origin = "line";  // line | mean (fusion::HandFrameOptions::origin)
+  std::string fusion = "covariance";  // covariance (χ² gate) | gain (ARMAR V_g)
 };
 
 /// Parses "x,y,w,h" (pixels) or one of the modes auto | detect | blob (std::nullopt); throws
@@ -80,6 +89,26 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     throw std::invalid_argument("--handle: " + std::string(e.what()) + " (or auto)");
   }
   { const stereo::StereoPipeline validate(rig, o); }  // bad options fail here, before any frame
+  // --hand: the fused frame of each pair from the hand trajectory up to the pair's time.
+  std::optional<fusion::VisionHandFuser> fuser;
+  if (!a.hand.empty()) {
+    if (a.fusion != "covariance" && a.fusion != "gain")
+      throw std::invalid_argument("--fusion '" + a.fusion + "': expected covariance or gain");
+    fusion::VisionHandFusionOptions fo;
+    fo.hand.hand_sigma_m = a.hand_sigma_m;
+    fo.hand.origin_samples = a.hand_samples;
+    fo.hand.origin = a.hand_origin == "mean" ? fusion::HandFrameOptions::Origin::kMean : fusion::HandFrameOptions::Origin::kLine;
+    fo.hand.down = rig.gravity_in_camera;
+    fo.fusion.use_covariance = a.fusion == "covariance";
+    const std::vector<fusion::TimedPosition> trajectory = fusion::LoadTrajectoryCsv(a.hand);  // throws "FILE: line N: ..."
+    fuser.emplace(trajectory, fo);
+    if (!flags.quiet)
+      std::cerr << "--hand " << a.hand << ": " << trajectory.size() << " samples, " << trajectory.front().t_s << "–"
+                << trajectory.back().t_s << " s; frame k at " << a.time_offset_s << " + k / " << a.frame_rate_hz
+                << " s; fusion " << a.fusion << "\n";
+  }
+  int frame_index = -1;
+  int n_fused = 0;
   // The pipeline is made when the tracker starts (the handle kind may come from its first frame).
   std::optional<stereo::StereoPipeline> pipeline;
   auto start = [&](const cv::Mat& left, const std::optional<Box2d>& box, FrameResult& r, const std::string& stem) {
@@ -122,6 +151,8 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   batch.out = a.out;
   int n_measured = 0, n_predicted = 0, n_lost = 0, longest_gap = 0;
   const int code = RunBatch(batch, flags, "stereo pairs", [&](const InputItem& item) {
+    ++frame_index;  // counted before anything can fail, so the times stay with the frames
+    const double t_s = a.time_offset_s + frame_index / a.frame_rate_hz;
     FrameResult r;
     const cv::Mat left = LoadImageBgr(item.image);
     if (!item.right) throw std::runtime_error(item.image.string() + ": no right image (" + item.stem + "_right.*)");
@@ -139,6 +170,11 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
         none.status = "lost";
         none.reason = "tracker not started: no handle detected yet (--init " + a.init + ", score >= " + FormatScore(a.init_score) + ")";
         r.objects = std::vector<ObjectResult>{none};
+        if (fuser) {
+          r.objects->push_back(fuser->Update(t_s, none));
+          n_fused += r.objects->back().task_frame.has_value();
+          r.extra["t_s"] = t_s;
+        }
         ++n_lost;
         return r;
       }
@@ -154,15 +190,25 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     (f.track.status == "measured" ? n_measured : f.track.status == "predicted" ? n_predicted : n_lost)++;
     longest_gap = std::max(longest_gap, f.track.frames_unmeasured);
     r.objects = std::vector<ObjectResult>{stereo::ToObjectResult(f)};
+    if (fuser) {
+      r.objects->push_back(fuser->Update(t_s, r.objects->front()));
+      n_fused += r.objects->back().task_frame.has_value();
+      r.extra["t_s"] = t_s;
+    }
     if (auto d = stereo::ToDoorResult(f)) r.door = *d;
     if (f.axis_step && !f.axis_step->ok) r.extra["axis_reason"] = f.axis_step->reason;
-    if (!a.draw.empty())
-      cv::imwrite((std::filesystem::path(a.draw) / (item.stem + ".png")).string(), stereo::DrawStereoFrame(left, rig.left, f));
+    if (!a.draw.empty()) {
+      cv::Mat pic = stereo::DrawStereoFrame(left, rig.left, f);
+      if (fuser) stereo::DrawFusedFrame(pic, rig.left, r.objects->back());
+      cv::imwrite((std::filesystem::path(a.draw) / (item.stem + ".png")).string(), pic);
+    }
     return r;
   });
   if (!flags.quiet)
     std::cerr << "handle: " << n_measured << " measured, " << n_predicted << " predicted, " << n_lost
-              << " lost; longest run without a measurement " << longest_gap << " frames\n";
+              << " lost; longest run without a measurement " << longest_gap << " frames";
+  if (!flags.quiet && fuser) std::cerr << "; fused task frame on " << n_fused << " of " << frame_index + 1 << " frames (--hand)";
+  if (!flags.quiet) std::cerr << "\n";
   return code;
 }
 
@@ -208,6 +254,32 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "or auto (knob when the blob in the start box - given or detected - has sigma1/sigma2 < 3, else "
                  "lever; lever without a start box)")
       ->capture_default_str();
+  sub.add_option("--hand", a.hand,
+                 "Hand trajectory CSV (t_s,x,y,z per line, metres, left camera frame, time order; a header line and # "
+                 "comments are skipped): adds a second object per frame with source \"fused\", the vision task frame "
+                 "fused with the force/kinematic frame (ARMAR: origin = mean of the last hand positions, z = pull "
+                 "direction, put in the vision frame's axis convention) and hand_hinge from a circle fit");
+  sub.add_option("--frame-rate", a.frame_rate_hz, "--hand: frames per second of the sequence (frame k at time-offset + k / rate)")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  sub.add_option("--time-offset", a.time_offset_s, "--hand: time of the first frame on the trajectory's clock, seconds")
+      ->capture_default_str();
+  sub.add_option("--hand-sigma", a.hand_sigma_m, "--hand: position noise of one hand sample per axis, metres")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  sub.add_option("--hand-samples", a.hand_samples, "--hand: the force frame's origin is made from the last N samples")
+      ->capture_default_str()
+      ->check(CLI::PositiveNumber);
+  sub.add_option("--hand-origin", a.hand_origin,
+                 "--hand: line (least-squares line through the last N samples at the frame's time: no lag) | mean (their "
+                 "mean: less noise, but it trails a moving handle)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"line", "mean"}));
+  sub.add_option("--fusion", a.fusion,
+                 "--hand: covariance (information-weighted, vision dropped when the chi2 gate finds the origins "
+                 "inconsistent; recommended, eval/report.md) | gain (ARMAR's V_g: 1 below 35 mm disagreement, 0 above 70 mm)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"covariance", "gain"}));
 }
 
 }  // namespace ajar::cli

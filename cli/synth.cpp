@@ -33,6 +33,9 @@ struct SynthArgs {
   double min_distance_m = 0.5, max_distance_m = 2.5;
   double max_open_deg = 60.0;
   double final_angle_deg = 83.0;
+  double frame_rate_hz = synth::SequenceOptions{}.frame_rate_hz;
+  double camera_motion = synth::SequenceOptions{}.camera_motion_probability;
+  double hand_sigma_m = synth::SequenceOptions{}.hand_sigma_m;
   bool no_events = false;
   int png_compression = 6;
 };
@@ -58,7 +61,8 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   cmd->add_option("--seed", a->seed, "Random seed (same seed => same files)")->capture_default_str();
   cmd->add_option("--sensors", a->sensors, "Comma list of mono, stereo, depth, laser, cloud")->capture_default_str();
   cmd->add_flag("--sequence", a->sequence,
-                "One scene over all frames: the target door/drawer opens; hand occlusion and covered-camera events");
+                "One scene over all frames: the target door/drawer opens; hand occlusion and covered-camera events; "
+                "also writes hand.csv, a simulated hand trajectory for ajar track --hand");
   cmd->add_option("--kind", a->kind, "door | cabinet | drawer | mixed")->capture_default_str();
   cmd->add_option("--width", a->width, "Image width, px")->capture_default_str();
   cmd->add_option("--height", a->height, "Image height, px")->capture_default_str();
@@ -80,6 +84,13 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   cmd->add_option("--max-open-deg", a->max_open_deg, "Single frames: door opening angle in [0, this], degrees")->capture_default_str();
   cmd->add_option("--final-angle-deg", a->final_angle_deg, "--sequence: door angle at the last frame, degrees")->capture_default_str();
   cmd->add_flag("--no-events", a->no_events, "--sequence: no hand occlusion / covered cameras");
+  cmd->add_option("--camera-motion", a->camera_motion,
+                  "--sequence: probability that the camera drifts slowly over the sequence (else it stands still; 0 = still)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  cmd->add_option("--frame-rate", a->frame_rate_hz, "--sequence: frames per second (the times in hand.csv)")->capture_default_str();
+  cmd->add_option("--hand-sigma", a->hand_sigma_m, "--sequence: noise of the simulated hand positions in hand.csv, m per axis")
+      ->capture_default_str();
   cmd->add_option("--png-compression", a->png_compression, "PNG zlib level 0-9")->capture_default_str();
   cmd->callback([a, &flags, &exit_code] {
     try {
@@ -103,6 +114,9 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       o.sequence.enabled = a->sequence;
       o.sequence.final_angle_rad = a->final_angle_deg * M_PI / 180.0;
       o.sequence.events = !a->no_events;
+      o.sequence.frame_rate_hz = a->frame_rate_hz;
+      o.sequence.camera_motion_probability = a->camera_motion;
+      o.sequence.hand_sigma_m = a->hand_sigma_m;
       o.render.image_noise_sigma = a->noise;
       o.render.blur_sigma_px = a->blur;
       o.render.depth_noise_per_m = a->depth_noise;

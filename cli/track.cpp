@@ -12,7 +12,8 @@ void AddTrackCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
                                  "(measured|predicted|lost), task_frame per frame.\n\n"
                                  "Examples:\n  ajar track datasets/samples/sequence/frames --rig datasets/samples/sequence/rig.yaml\n"
                                  "  ajar track seq/frames --rig seq/rig.yaml --init 300,200,80,30 --out track.jsonl --draw out/track\n"
-                                 "  ajar track seq/frames --rig seq/rig.yaml --init blob --handle knob");
+                                 "  ajar track seq/frames --rig seq/rig.yaml --init blob --handle knob\n"
+                                 "  ajar track datasets/samples/sequence/frames --hand datasets/samples/sequence/hand.csv --frame-rate 15");
   AddStereoOptions(*sub, *args);
   sub->callback([args, &flags, &exit_code] { exit_code = RunStereoSequence(*args, flags, false); });
 }

@@ -304,7 +304,8 @@ int main(int argc, char** argv) {
   std::vector<double> plot_ours, plot_csrt, plot_kcf, plot_dot;
   // Fusion errors (mm) per seed; the plot shows the first seed.
   struct FusionRun {
-    std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_full, cov_adapt;
+    std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_adapt;
+    std::vector<double> force_mean4, cov_gate_mean4;  // the previous force definition (mean of the last 4 samples)
     int rejected = 0;  // by the gate, recommended configuration
     // Repeated hand-noise draws (--fusion-draws): per draw, the run's summed force and recommended
     // fused errors (mm) over the same frames; the vision input is the same in every draw.
@@ -445,15 +446,24 @@ int main(int argc, char** argv) {
     std::vector<ajar::fusion::TimedPosition> hand;
     std::mt19937 rng(static_cast<unsigned>(seed));
     ajar::fusion::AdaptiveFuser adaptive_fuser;  // the recommended fusion + the innovation-based vision scale (variant)
-    // Force/kinematic estimate: the mean of the last 4 hand samples (the hand holds the handle),
-    // isotropic σ²/n; and the recommended fusion (covariances + χ² gate). One definition for the
-    // main draw and the further draws.
+    // Force/kinematic estimate (fusion::HandTaskFrameAt, the defaults of `ajar track --hand`): the
+    // least-squares line through the last 8 hand samples at the frame's time, σ² (1/n + ...);
+    // and the previous definition, the mean of the last 4 samples, σ²/n (it trails the moving
+    // handle). The recommended fusion: covariances + χ² gate. One definition for the main draw
+    // and the further draws.
     constexpr double kHandSigma = 0.008;
     auto force_estimate = [&](const std::vector<ajar::fusion::TimedPosition>& h) {
       ajar::fusion::HandFrameOptions ho;
       ho.hand_sigma_m = kHandSigma;
-      ho.average_samples = 4;
       ho.fit_circle = false;
+      return ajar::fusion::HandTaskFrameAt(h, h.back().t_s, ho).pose;
+    };
+    auto force_estimate_mean4 = [&](const std::vector<ajar::fusion::TimedPosition>& h) {
+      ajar::fusion::HandFrameOptions ho;
+      ho.hand_sigma_m = kHandSigma;
+      ho.fit_circle = false;
+      ho.origin = ajar::fusion::HandFrameOptions::Origin::kMean;
+      ho.origin_samples = 4;
       return ajar::fusion::HandTaskFrameAt(h, h.back().t_s, ho).pose;
     };
     auto fuse_recommended = [](const ajar::PoseWithCovariance& v, const ajar::PoseWithCovariance& f) {
@@ -706,50 +716,26 @@ int main(int argc, char** argv) {
         hand.push_back({ts, t.mp + Eigen::Vector3d(hn(rng), hn(rng), hn(rng))});
         const ajar::PoseWithCovariance force = force_estimate(hand);
         ajar::PoseWithCovariance vision;
-        // Mean age of the averaged samples (the lag-aware variant).
-        const size_t k0 = hand.size() > 4 ? hand.size() - 4 : 0;
-        double lag_s = 0;
-        for (size_t k = k0; k < hand.size(); ++k) lag_s += hand.back().t_s - hand[k].t_s;
-        lag_s /= static_cast<double>(hand.size() - k0);
-        // Hand velocity: least-squares line over the last 8 samples (as TrajectoryTangent).
-        Eigen::Vector3d vel = Eigen::Vector3d::Zero();
-        {
-          const size_t w0 = hand.size() > 8 ? hand.size() - 8 : 0;
-          double tm = 0, stt = 0;
-          Eigen::Vector3d pm = Eigen::Vector3d::Zero(), spt = Eigen::Vector3d::Zero();
-          for (size_t k = w0; k < hand.size(); ++k) tm += hand[k].t_s, pm += hand[k].p;
-          tm /= static_cast<double>(hand.size() - w0);
-          pm /= static_cast<double>(hand.size() - w0);
-          for (size_t k = w0; k < hand.size(); ++k) {
-            stt += (hand[k].t_s - tm) * (hand[k].t_s - tm);
-            spt += (hand[k].t_s - tm) * (hand[k].p - pm);
-          }
-          if (stt > 0) vel = spt / stt;
-        }
         if (tr.mp && t.visible > 0.0) {
           vision.position = *tr.mp;
           const auto fused = ajar::fusion::FuseTaskFrames(vision, force);
-          // Covariance mode: vision's from the tracker (σ grows while predicted). Force: (a) the
-          // hand noise alone, σ²/n; (b) honest: + the lag of the mean along the velocity,
-          // (|v| · mean age of the samples)² along v (the mean trails the moving handle).
-          ajar::PoseWithCovariance vc = vision, fc = force;
+          // Covariance mode: vision's from the tracker (σ grows while predicted), force's from
+          // HandTaskFrameAt.
+          ajar::PoseWithCovariance vc = vision;
           vc.covariance = tr.Covariance();
-          Eigen::Matrix<double, 6, 6> fcov = *force.covariance;
           ajar::fusion::FusionOptions fo;
           fo.use_covariance = true;
           fo.gate_chi2 = 0;
-          const auto f_plain = ajar::fusion::FuseTaskFrames(vc, fc, fo);
-          const auto f_gate = fuse_recommended(vc, fc);
-          fo.gate_chi2 = ajar::fusion::FusionOptions::kChi2Dof3Quantile99;
-          const Eigen::Vector3d lag = vel * lag_s;
-          fcov.topLeftCorner<3, 3>() += lag * lag.transpose();
-          fc.covariance = fcov;
-          const auto f_full = ajar::fusion::FuseTaskFrames(vc, fc, fo);
+          const auto f_plain = ajar::fusion::FuseTaskFrames(vc, force, fo);
+          const auto f_gate = fuse_recommended(vc, force);
+          const ajar::PoseWithCovariance force4 = force_estimate_mean4(hand);
+          const auto f_gate4 = fuse_recommended(vc, force4);
           if (f_gate.vision_rejected) ++fr.rejected;
+          fr.force_mean4.push_back(1000 * (force4.position - t.mp).norm());
+          fr.cov_gate_mean4.push_back(1000 * (f_gate4.pose.position - t.mp).norm());
           fr.cov_adapt.push_back(1000 * (adaptive_fuser.Fuse(vc, force).pose.position - t.mp).norm());
           fr.cov_plain.push_back(1000 * (f_plain.pose.position - t.mp).norm());
           fr.cov_gate.push_back(1000 * (f_gate.pose.position - t.mp).norm());
-          fr.cov_full.push_back(1000 * (f_full.pose.position - t.mp).norm());
           fr.vis.push_back(1000 * (vision.position - t.mp).norm());
           fr.force.push_back(1000 * (force.position - t.mp).norm());
           fr.fused.push_back(1000 * (fused.pose.position - t.mp).norm());
@@ -1018,11 +1004,13 @@ int main(int argc, char** argv) {
   // ---------------------------------------------------------------- fusion
   md << "### Vision/force task-frame fusion (ARMAR §IV-E)\n\n";
   md << "Each seed: vision = the tracker's M_p (measured or predicted); force = a simulated hand "
-        "trajectory (truth M_p + 8 mm Gaussian noise per sample, 15 Hz, mean of the last 4 samples); fused with V_g "
+        "trajectory (truth M_p + 8 mm Gaussian noise per sample, 15 Hz) made into a force frame by `fusion::HandTaskFrameAt` "
+        "(the least-squares line through the last 8 samples at the frame's time, as `ajar track --hand`); fused with V_g "
         "(ARMAR: 1 below 35 mm disagreement, 0 above 70 mm) or by covariances (option). Position errors vs the truth M_p "
         "over the frames where the handle is at least partly visible, mm (mean / median / p90):\n\n";
   md << "| seed | frames | vision | force (trajectory) | fused V_g (ARMAR) | covariance, no gate | **covariance + χ² gate (recommended)** | "
-        "covariance + gate + lag-aware force σ (variant) | covariance + gate + adaptive vision scale (variant) | vision rejected by the gate (recommended) | recommended below both inputs (mean) |\n";
+        "covariance + gate + adaptive vision scale (variant) | vision rejected by the gate (recommended) | recommended below both inputs (mean) | "
+        "previous force definition (mean of the last 4 samples): force / recommended |\n";
   md << "|---|---|---|---|---|---|---|---|---|---|---|\n";
   auto mmp = [](const std::vector<double>& v) {
     return F(Mean(v), 1) + " / " + F(Median(v), 1) + " / " + F(P90(v), 1);
@@ -1030,8 +1018,8 @@ int main(int argc, char** argv) {
   for (const auto& [sd, fr] : fusion_runs) {
     const bool below = Mean(fr.cov_gate) < Mean(fr.vis) && Mean(fr.cov_gate) < Mean(fr.force);
     md << "| " << sd << " | " << fr.vis.size() << " | " << mmp(fr.vis) << " | " << mmp(fr.force) << " | " << mmp(fr.fused)
-       << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_full) << " | " << mmp(fr.cov_adapt) << " | " << fr.rejected
-       << " | " << (below ? "yes" : "no") << " |\n";
+       << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_adapt) << " | " << fr.rejected
+       << " | " << (below ? "yes" : "no") << " | " << F(Mean(fr.force_mean4), 1) << " / " << F(Mean(fr.cov_gate_mean4), 1) << " |\n";
   }
   if (fusion_draws > 0) {
     md << "\nThe same runs with " << fusion_draws << " further draws of the hand noise (the vision input unchanged; "
@@ -1059,20 +1047,24 @@ int main(int argc, char** argv) {
        << " seeds.\n";
   }
   md << "\n(Covariance mode: vision = the pipeline's M_p covariance (as in the tracker section above; "
-        "+ 5 mm per predicted frame in quadrature); force σ = 8 mm / √(samples), isotropic; lag-aware: + (|v|·τ)² along "
-        "the hand velocity v (least-squares line over the last 8 samples), τ = mean age of the averaged samples. "
-        "Gate: the vision frame is dropped when the squared Mahalanobis distance of the two origins under the summed "
-        "position covariances exceeds the 99 % χ²₃ quantile, 11.34 — `FusionOptions::gate_chi2`. Gate and lag term were "
-        "decided on development seeds 101, 1, 7 (`ajar_eval_stereo OUT --seeds 101,1,7 --compare-supersample 0 --skip-axis 1`), "
-        "not on these: there the gate lowered the covariance-mode mean error on all three and the lag term raised it on all "
-        "three (the lag is a bias, not noise; checked again there with the fitted vision covariance of this run), so "
-        "the recommended configuration is the gate with the σ/√n force covariance. Adaptive vision scale "
-        "(`fusion::AdaptiveFuser`, innovation-based covariance matching): the vision position covariance multiplied by the "
-        "α >= 1 that makes the mean squared Mahalanobis disagreement over the previous 40 fused frames equal 3; decided on "
-        "33 development seeds (101, 1, 7, 16, 19, 27, 60, 63, 116, 200–223; one hand draw each): mean over the seeds 9.23 mm "
-        "against 9.25 mm for the recommended configuration and 9.86 mm for force, below force on 30 of 33 seeds as the "
-        "recommended one; the ten windows (5–80 frames) × with/without gated frames tried there all lay within "
-        "9.23–9.31 mm, so it is not recommended for this tracker, whose covariance was fitted on development seeds.)\n\n";
+        "+ 5 mm per predicted frame in quadrature); force = `HandTaskFrameAt`'s σ² (1/n + (t − t̄)² / Σ(tᵢ − t̄)²), isotropic "
+        "(σ = 8 mm, n = 8). Gate: the vision frame is dropped when the squared Mahalanobis distance of the two origins under "
+        "the summed position covariances exceeds the 99 % χ²₃ quantile, 11.34 — `FusionOptions::gate_chi2`; decided on "
+        "development seeds 101, 1, 7 (`ajar_eval_stereo OUT --seeds 101,1,7 --compare-supersample 0 --skip-axis 1`), where it "
+        "lowered the covariance-mode mean error on all three. The force estimate was decided on 33 development seeds "
+        "(101, 1, 7, 16, 19, 27, 60, 63, 116, 200–223; one hand draw each, recommended fusion), not on these: the mean of the "
+        "last 4 samples (the definition before) gave force 9.86 mm / fused 9.25 mm averaged over the seeds, fused below force "
+        "on 30 of 33; the least-squares line through the last 4 / 6 / 8 / 12 / 16 samples gave force 10.68 / 9.41 / 8.44 / "
+        "7.31 / 6.94 mm, fused 9.58 / 8.48 / 7.65 / 6.64 / 6.31 mm, fused below force on 32 of 33 with each. The mean trails "
+        "the moving handle by (n − 1)/2 samples, a bias its σ²/n does not hold (an earlier variant that added (|v| τ)² along "
+        "the hand velocity raised the error on seeds 101, 1, 7); the line has no such lag. 8 samples (0.53 s at 15 Hz) is the "
+        "default: longer windows average this simulated hand's white noise better but follow a change of the hand's motion "
+        "more slowly, and a real hand's errors are not white. Adaptive vision scale (`fusion::AdaptiveFuser`, "
+        "innovation-based covariance matching): the vision position covariance multiplied by the α >= 1 that makes the mean "
+        "squared Mahalanobis disagreement over the previous 40 fused frames equal 3; window and the treatment of gated frames "
+        "decided on the same 33 development seeds with the mean-of-4 force (ten combinations, 5–80 frames, all within "
+        "9.23–9.31 mm against 9.25 mm for the recommended configuration); with the line force, the same mean over the seeds as the recommended configuration (7.65 mm; lower on 2 seeds, higher on 1), so it "
+        "is not recommended for this tracker, whose covariance was fitted on development seeds.)\n\n";
   FusionRun plot_run;
   if (!fusion_runs.empty()) plot_run = fusion_runs.front().second;
   std::vector<double> g100;

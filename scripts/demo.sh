@@ -38,8 +38,8 @@ fi
 
 if [ -d "$SAMPLES/sequence/frames" ]; then
   SEQ=$SAMPLES/sequence
-  echo "== track (power-image handle tracker on the stereo sequence; pictures in $OUT/track)"
-  "$AJAR" track "$SEQ/frames" --rig "$SEQ/rig.yaml" --out "$OUT/track.jsonl" --draw "$OUT/track" || echo "track: some inputs failed (see above)"
+  echo "== track (power-image handle tracker on the stereo sequence, fused with the simulated hand trajectory hand.csv; pictures in $OUT/track)"
+  "$AJAR" track "$SEQ/frames" --rig "$SEQ/rig.yaml" --hand "$SEQ/hand.csv" --out "$OUT/track.jsonl" --draw "$OUT/track" || echo "track: some inputs failed (see above)"
   echo "== axis (stereo line-plane door axis, N_p, task frame per pair; pictures in $OUT/axis)"
   "$AJAR" axis "$SEQ/frames" --rig "$SEQ/rig.yaml" --out "$OUT/axis.jsonl" --draw "$OUT/axis" || echo "axis: some inputs failed (see above)"
 fi

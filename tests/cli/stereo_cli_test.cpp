@@ -214,6 +214,86 @@ TEST(StereoCli, AxisGivesTheHingeSideAndDirection) {
   EXPECT_LT(Median(dir_err_deg), 2.0) << Median(dir_err_deg);
 }
 
+// --hand: the sequence's simulated hand trajectory (hand.csv from ajar synth --sequence: the true
+// M_p + 8 mm noise per axis) fused with the tracker's frames. Every line gets a second object
+// with source "fused"; it stays measured while vision is only predicted (the hand still holds the
+// handle), and the trajectory's circle gives the hinge.
+TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
+  const fs::path d = Sequence();
+  ASSERT_TRUE(fs::exists(d / "hand.csv"));
+  const auto truth = ReadLines(d / "truth.jsonl");
+  const json& box = truth[0]["objects"][0]["box"];
+  const std::string init = std::to_string(box[0].get<double>()) + "," + std::to_string(box[1].get<double>()) + "," +
+                           std::to_string(box[2].get<double>()) + "," + std::to_string(box[3].get<double>());
+  const fs::path out = d / "track_hand.jsonl";
+  const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --init " + init + " --hinge " +
+                                    truth[0]["door"]["hinge_side"].get<std::string>() + " --hand " + (d / "hand.csv").string() +
+                                    " --out " + out.string() + " --draw " + (d / "draw_hand").string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("fused task frame on 24 of 24 frames"), std::string::npos) << r.err;
+  const auto lines = ReadLines(out);
+  ASSERT_EQ(lines.size(), truth.size());
+  std::vector<double> fused_err, vision_err_predicted, fused_err_predicted;
+  for (size_t f = 0; f < lines.size(); ++f) {
+    ASSERT_EQ(lines[f]["objects"].size(), 2u) << f;
+    const json& v = lines[f]["objects"][0];
+    const json& o = lines[f]["objects"][1];
+    EXPECT_EQ(o["source"], "fused");
+    EXPECT_EQ(o["status"], "measured") << f;  // a hand sample exists at every frame
+    ASSERT_TRUE(o.contains("task_frame") && o.contains("mp")) << f;
+    EXPECT_EQ(o["task_frame"]["covariance"].size(), 36u);
+    EXPECT_NEAR(lines[f]["t_s"].get<double>(), f / 15.0, 1e-9);
+    const double g = o["vision_gain"].get<double>();
+    EXPECT_GE(g, 0.0);
+    EXPECT_LE(g, 1.0);
+    const Eigen::Vector3d mp = V(truth[f]["objects"][0]["mp"]);
+    fused_err.push_back((V(o["mp"]) - mp).norm());
+    if (v["status"] == "predicted" && v.contains("mp")) {
+      vision_err_predicted.push_back((V(v["mp"]) - mp).norm());
+      fused_err_predicted.push_back(fused_err.back());
+    }
+  }
+  // The hand samples are within 8 mm per axis of M_p; the fused origin is a weighted mean of
+  // them and of vision: a loose bound on its median error.
+  EXPECT_LT(Median(fused_err), 0.02) << Median(fused_err);
+  // While vision only predicts (hand over the handle, cameras covered), the fused frame follows
+  // the hand.
+  ASSERT_FALSE(fused_err_predicted.empty());
+  EXPECT_LT(Median(fused_err_predicted), Median(vision_err_predicted));
+  EXPECT_TRUE(fs::exists(d / "draw_hand" / "000000.png"));
+  // The hinge from the trajectory's circle, on a sequence with a still camera (this one's camera
+  // drifts, which bends the hand's path in the camera frame): the truth hinge direction within
+  // 10°, the radius within 25 % (60° of arc, 8 mm noise per sample; a sanity bound).
+  const fs::path still = ajar::test::TempDir("cli_stereo_still");
+  const auto rs = ajar::test::RunCli("synth --out " + still.string() +
+                                     " --frames 24 --seed 101 --kind door --sequence --sensors stereo --min-distance-m 0.7 "
+                                     "--max-distance-m 1.0 --glass 0 --final-angle-deg 60 --camera-motion 0 --quiet");
+  ASSERT_EQ(rs.code, 0) << rs.err;
+  const auto st = ReadLines(still / "truth.jsonl");
+  EXPECT_LT((V(st.front()["camera_in_world"]) - V(st.back()["camera_in_world"])).norm(), 1e-9);
+  const auto rh = ajar::test::RunCli("track " + (still / "frames").string() + " --init blob --hand " + (still / "hand.csv").string() +
+                                     " --out " + (still / "t.jsonl").string());
+  ASSERT_EQ(rh.code, 0) << rh.err;
+  const json last = ReadLines(still / "t.jsonl").back()["objects"][1];
+  ASSERT_TRUE(last.contains("hand_hinge")) << last.dump();
+  const Eigen::Vector3d axis = V(last["hand_hinge"]["direction"]), hd = V(st.back()["door"]["hinge_direction"]).normalized();
+  EXPECT_GT(std::abs(axis.dot(hd)), std::cos(10.0 * M_PI / 180.0));
+  const Eigen::Vector3d q = V(st.back()["objects"][0]["mp"]) - V(st.back()["door"]["hinge_point"]);
+  const double radius = (q - q.dot(hd) * hd).norm();
+  EXPECT_NEAR(last["hand_hinge"]["radius_m"].get<double>(), radius, 0.25 * radius);
+  // Bad trajectories: the file and the line are named; nothing is written for the frames.
+  const auto missing = ajar::test::RunCli("track " + (d / "frames").string() + " --hand /nonexistent/hand.csv");
+  EXPECT_NE(missing.code, 0);
+  EXPECT_NE(missing.err.find("/nonexistent/hand.csv"), std::string::npos) << missing.err;
+  const fs::path bad = ajar::test::WriteFile(d / "bad_hand.csv", "t_s,x,y,z\n0,0,0,1\n0.2,0,0,1\n0.1,0,0,1\n");
+  const auto back = ajar::test::RunCli("track " + (d / "frames").string() + " --hand " + bad.string());
+  EXPECT_NE(back.code, 0);
+  EXPECT_NE(back.err.find("bad_hand.csv: line 4"), std::string::npos) << back.err;
+  const auto mode = ajar::test::RunCli("track " + (d / "frames").string() + " --hand " + (d / "hand.csv").string() + " --fusion best");
+  EXPECT_NE(mode.code, 0);
+  EXPECT_NE(mode.err.find("--fusion"), std::string::npos) << mode.err;
+}
+
 TEST(StereoCli, TrackBadInputsFailWithClearMessages) {
   const auto r = ajar::test::RunCli("track /nonexistent/frames --rig /nonexistent/rig.yaml");
   EXPECT_NE(r.code, 0);

@@ -308,6 +308,9 @@ TEST(Fusion, LoadsTrajectoryCsv) {
   const auto h = LoadTrajectoryCsv(dir / "t.csv");
   ASSERT_EQ(h.size(), 2u);
   EXPECT_DOUBLE_EQ(h[1].p.x(), 1.5);
+  // Comments before the header (as ajar synth writes hand.csv).
+  test::WriteFile(dir / "c.csv", "# simulated\nt_s,x,y,z\n0,1,2,3\n");
+  EXPECT_EQ(LoadTrajectoryCsv(dir / "c.csv").size(), 1u);
   test::WriteFile(dir / "bad.csv", "0,1,2,3\n0.1,x\n");
   EXPECT_THROW(LoadTrajectoryCsv(dir / "bad.csv"), std::runtime_error);
   // Each problem is named with the file and the line.
@@ -350,6 +353,8 @@ TEST(HandFrame, FromTheSamplesUpToTheTime) {
   const auto traj = PullTrajectory(hinge, 0.7, 0.001, 8101);
   HandFrameOptions o;
   o.hand_sigma_m = 0.001;
+  o.origin = HandFrameOptions::Origin::kMean;
+  o.origin_samples = 4;
   const HandFrame before = HandTaskFrameAt(traj, -0.1, o);
   EXPECT_FALSE(before.ok);
   EXPECT_NE(before.reason.find("no hand sample"), std::string::npos);
@@ -386,6 +391,33 @@ TEST(HandFrame, FromTheSamplesUpToTheTime) {
   EXPECT_LT((q - q.dot(Eigen::Vector3d::UnitY()) * Eigen::Vector3d::UnitY()).norm(), 0.03);
   o.fit_circle = false;
   EXPECT_FALSE(HandTaskFrameAt(traj, t, o).circle);
+}
+
+TEST(HandFrame, LineOriginHasNoLagOnAMovingHand) {
+  // Constant velocity, no noise: the line through the last 8 samples at t is the true position
+  // (also between samples and a little after the last), the mean trails by 3.5 samples.
+  std::vector<TimedPosition> h;
+  const Eigen::Vector3d p0(0.1, 0.0, 1.3), v(0.05, 0.0, -0.2);  // m/s
+  for (int i = 0; i < 30; ++i) h.push_back({i / 15.0, p0 + v * (i / 15.0)});
+  HandFrameOptions line, mean;
+  mean.origin = HandFrameOptions::Origin::kMean;
+  for (const double t : {20.0 / 15.0, 20.5 / 15.0, 29.0 / 15.0, 29.5 / 15.0}) {
+    const HandFrame a = HandTaskFrameAt(h, t, line);
+    EXPECT_LT((a.pose.position - (p0 + v * t)).norm(), 1e-9) << t;
+    const HandFrame b = HandTaskFrameAt(h, t, mean);
+    const double last = std::floor(t * 15.0 + 1e-9) / 15.0;
+    EXPECT_NEAR((b.pose.position - (p0 + v * t)).norm(), v.norm() * (t - last + 3.5 / 15.0), 1e-9) << t;
+    // Variances: σ²/n for the mean; σ² (1/n + (t − t̄)²/Σ(tᵢ − t̄)²) for the line.
+    const double s2 = line.hand_sigma_m * line.hand_sigma_m, dt = t - (last - 3.5 / 15.0);
+    double stt = 0;
+    for (int k = 0; k < 8; ++k) stt += std::pow((k - 3.5) / 15.0, 2);
+    EXPECT_NEAR((*a.pose.covariance)(0, 0), s2 * (1.0 / 8 + dt * dt / stt), 1e-15) << t;
+    EXPECT_NEAR((*b.pose.covariance)(0, 0), s2 / 8, 1e-15) << t;
+  }
+  // One sample: the sample itself with σ².
+  const HandFrame one = HandTaskFrameAt(h, 0.01, line);
+  EXPECT_TRUE(one.pose.position.isApprox(h[0].p));
+  EXPECT_NEAR((*one.pose.covariance)(0, 0), line.hand_sigma_m * line.hand_sigma_m, 1e-15);
 }
 
 TEST(HandFrame, ForceOrientationTakesTheVisionConvention) {

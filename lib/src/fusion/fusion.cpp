@@ -19,6 +19,7 @@ std::vector<TimedPosition> LoadTrajectoryCsv(const std::filesystem::path& path) 
   std::vector<TimedPosition> out;
   std::string line;
   int n = 0;
+  bool header_seen = false;
   while (std::getline(in, line)) {
     ++n;
     if (line.empty() || line[0] == '#') continue;
@@ -26,7 +27,10 @@ std::vector<TimedPosition> LoadTrajectoryCsv(const std::filesystem::path& path) 
     std::istringstream ss(line);
     TimedPosition tp;
     if (!(ss >> tp.t_s >> tp.p.x() >> tp.p.y() >> tp.p.z())) {
-      if (out.empty() && n == 1) continue;  // header
+      if (out.empty() && !header_seen) {  // a header line before the first sample (after any comments)
+        header_seen = true;
+        continue;
+      }
       throw std::runtime_error(path.string() + ": line " + std::to_string(n) + ": expected t_s,x,y,z");
     }
     if (!out.empty() && !(tp.t_s > out.back().t_s))
@@ -192,7 +196,7 @@ std::optional<Eigen::Isometry3d> TaskFrameFromTrajectory(const std::vector<Timed
 
 void HandFrameOptions::Validate() const {
   trajectory.Validate();
-  if (average_samples < 1) throw std::invalid_argument("HandFrameOptions.average_samples must be >= 1");
+  if (origin_samples < 1) throw std::invalid_argument("HandFrameOptions.origin_samples must be >= 1");
   if (!(hand_sigma_m > 0) || !std::isfinite(hand_sigma_m)) throw std::invalid_argument("HandFrameOptions.hand_sigma_m must be > 0");
   if (!down.allFinite() || down.norm() < 1e-9) throw std::invalid_argument("HandFrameOptions.down must be a non-zero vector");
 }
@@ -211,11 +215,29 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
   }
   out.ok = true;
   out.age_s = t_s - history.back().t_s;
-  const size_t n = std::min(history.size(), static_cast<size_t>(options.average_samples));
+  const size_t n = std::min(history.size(), static_cast<size_t>(options.origin_samples));
+  const double s2 = options.hand_sigma_m * options.hand_sigma_m;
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  for (size_t k = history.size() - n; k < history.size(); ++k) mean += history[k].p;
+  double tm = 0;
+  for (size_t k = history.size() - n; k < history.size(); ++k) mean += history[k].p, tm += history[k].t_s;
   mean /= static_cast<double>(n);
-  const double var_p = options.hand_sigma_m * options.hand_sigma_m / static_cast<double>(n);
+  tm /= static_cast<double>(n);
+  double var_p = s2 / static_cast<double>(n);
+  if (options.origin == HandFrameOptions::Origin::kLine) {
+    double stt = 0;
+    Eigen::Vector3d spt = Eigen::Vector3d::Zero();
+    for (size_t k = history.size() - n; k < history.size(); ++k) {
+      stt += (history[k].t_s - tm) * (history[k].t_s - tm);
+      spt += (history[k].t_s - tm) * (history[k].p - mean);
+    }
+    if (stt > 0) {  // p(t) = mean + slope (t − t̄)
+      mean += spt / stt * (t_s - tm);
+      var_p = s2 * (1.0 / static_cast<double>(n) + (t_s - tm) * (t_s - tm) / stt);
+    } else {  // one sample: the sample itself
+      mean = history.back().p;
+      var_p = s2;
+    }
+  }
   Eigen::Matrix<double, 6, 6> cov = Eigen::Matrix<double, 6, 6>::Zero();
   cov.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * var_p;
   out.pose.position = mean;
@@ -373,6 +395,69 @@ std::optional<FusedFrame> FuseVisionAndHand(const std::optional<PoseWithCovarian
     force.orientation = v.orientation;
   }
   return FuseTaskFrames(v, force, options);
+}
+
+void VisionHandFusionOptions::Validate() const {
+  hand.Validate();
+  fusion.Validate();
+}
+
+VisionHandFuser::VisionHandFuser(std::vector<TimedPosition> trajectory, const VisionHandFusionOptions& options)
+    : trajectory_(std::move(trajectory)), options_(options) {
+  options_.Validate();
+  if (trajectory_.empty()) throw std::invalid_argument("VisionHandFuser: the hand trajectory is empty");
+  if (!std::is_sorted(trajectory_.begin(), trajectory_.end(),
+                      [](const TimedPosition& a, const TimedPosition& b) { return a.t_s < b.t_s; }))
+    throw std::invalid_argument("VisionHandFuser: the hand trajectory is not sorted by time");
+}
+
+ObjectResult VisionHandFuser::Update(double t_s, const ObjectResult& vision) {
+  const HandFrame hand = HandTaskFrameAt(trajectory_, t_s, options_.hand);
+  std::optional<PoseWithCovariance> v;
+  bool v_orientation = false;
+  if (vision.task_frame) {
+    v = *vision.task_frame;
+    v_orientation = true;
+    last_vision_orientation_ = vision.task_frame->orientation;
+  } else if (vision.mp) {
+    PoseWithCovariance p;
+    p.position = *vision.mp;
+    v = p;
+  }
+  ObjectResult o;
+  o.class_name = vision.class_name;
+  o.source = "fused";
+  const std::optional<FusedFrame> f = FuseVisionAndHand(v, v_orientation, hand, options_.fusion, last_vision_orientation_);
+  o.extra["hand_samples"] = hand.samples;
+  if (!f) {
+    o.status = "lost";
+    o.reason = "no vision frame (" + (vision.reason ? *vision.reason : vision.status.value_or("no status")) + ") and " + hand.reason;
+    return o;
+  }
+  const bool vision_measured = v && vision.status == "measured";
+  o.status = hand.ok || vision_measured ? "measured" : "predicted";
+  if (!hand.ok) o.reason = hand.reason;
+  else if (!v) o.reason = "hand frame only: " + (vision.reason ? *vision.reason : "no vision frame");
+  o.mp = f->pose.position;
+  o.v1 = f->pose.orientation.toRotationMatrix().col(2);
+  o.task_frame = f->pose;
+  o.extra["fusion_mode"] = f->mode;
+  o.extra["vision_gain"] = f->vision_gain;
+  o.extra["force_gain"] = f->force_gain;
+  if (v && hand.ok) {
+    o.extra["disagreement_m"] = f->disagreement_m;
+    o.extra["vision_rejected"] = f->vision_rejected;
+    if (f->mahalanobis_sq >= 0) o.extra["mahalanobis_sq"] = f->mahalanobis_sq;
+  }
+  if (hand.ok) o.extra["hand_age_s"] = hand.age_s;
+  if (hand.circle) {
+    o.extra["hand_hinge"] = {{"point", {hand.circle->centre.x(), hand.circle->centre.y(), hand.circle->centre.z()}},
+                             {"direction", {hand.circle->axis.x(), hand.circle->axis.y(), hand.circle->axis.z()}},
+                             {"radius_m", hand.circle->radius_m},
+                             {"arc_rad", hand.circle->arc_rad},
+                             {"rms_m", hand.circle->rms_m}};
+  }
+  return o;
 }
 
 void AdaptiveFusionOptions::Validate() const {

@@ -242,4 +242,22 @@ cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, co
   return img;
 }
 
+void DrawFusedFrame(cv::Mat& img, const PinholeCamera& camera, const ObjectResult& fused) {
+  auto P = [](const Eigen::Vector2d& p) { return cv::Point(cvRound(p.x()), cvRound(p.y())); };
+  std::string line = "fused: " + fused.status.value_or("?");
+  if (fused.extra.contains("vision_gain"))
+    line += " V_g " + std::to_string(fused.extra["vision_gain"].get<double>()).substr(0, 4);
+  if (fused.extra.contains("fusion_mode")) line += " " + fused.extra["fusion_mode"].get<std::string>();
+  cv::putText(img, line, cv::Point(8, 42), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  if (!fused.task_frame) return;
+  const Eigen::Isometry3d T = fused.task_frame->Isometry();
+  const auto o = camera.Project(T.translation());
+  if (!o) return;
+  const cv::Scalar col[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
+  for (int k = 0; k < 3; ++k)
+    if (const auto e = camera.Project(T * Eigen::Vector3d(0.08 * Eigen::Vector3d::Unit(k))))
+      cv::line(img, P(*o), P(*e), col[k], 1, cv::LINE_AA);
+  cv::circle(img, P(*o), 5, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+}
+
 }  // namespace ajar::stereo

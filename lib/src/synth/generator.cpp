@@ -2,6 +2,8 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
+#include <random>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <stdexcept>
@@ -373,6 +375,19 @@ void WriteSynthDataset(const SynthOptions& options, const std::filesystem::path&
   const SynthRig rig = MakeSynthRig(options);
   SaveRig(rig.rig, out_dir / "rig.yaml");
   JsonlWriter truth(out_dir / "truth.jsonl");
+  // Sequences: the simulated hand trajectory (SequenceOptions::frame_rate_hz, hand_sigma_m), its
+  // own generator so the images do not depend on it.
+  std::ofstream hand;
+  std::mt19937_64 hand_rng(options.seed ^ 0x68616e64ULL);  // "hand"
+  std::normal_distribution<double> hand_noise(0.0, 1.0);
+  if (options.sequence.enabled) {
+    hand.open(out_dir / "hand.csv");
+    if (!hand) throw std::runtime_error((out_dir / "hand.csv").string() + ": cannot write");
+    hand << "# simulated hand trajectory (ajar synth --sequence): the true handle midpoint M_p in the left camera frame + "
+         << options.sequence.hand_sigma_m << " m Gaussian noise per axis, at " << options.sequence.frame_rate_hz << " Hz\n"
+         << "t_s,x,y,z\n";
+    hand.precision(9);
+  }
   const std::vector<int> png = {cv::IMWRITE_PNG_COMPRESSION, options.png_compression};
   auto write = [&](const fs::path& p, const cv::Mat& m) {
     if (!cv::imwrite(p.string(), m, png)) throw std::runtime_error(p.string() + ": cannot write image");
@@ -408,6 +423,12 @@ void WriteSynthDataset(const SynthOptions& options, const std::filesystem::path&
       SavePcd(m, base.string() + "_cloud.pcd");
     }
     truth.Write(f.truth);
+    if (hand && f.truth.objects && !f.truth.objects->empty() && f.truth.objects->front().mp) {
+      const double sg = options.sequence.hand_sigma_m;
+      const double nx = hand_noise(hand_rng), ny = hand_noise(hand_rng), nz = hand_noise(hand_rng);  // in this order
+      const Vector3d p = *f.truth.objects->front().mp + sg * Vector3d(nx, ny, nz);
+      hand << i / options.sequence.frame_rate_hz << "," << p.x() << "," << p.y() << "," << p.z() << "\n";
+    }
     if (progress) progress(i + 1, options.frames);
   }
 }

@@ -736,6 +736,8 @@ void SequenceOptions::Validate() const {
     Bad("camera_motion_probability", "must be in [0, 1]");
   if (!(min_camera_distance_m >= 0.3 && min_camera_distance_m <= max_camera_distance_m && max_camera_distance_m <= 6.0))
     Bad("min_camera_distance_m/max_camera_distance_m", "need 0.3 <= min <= max <= 6 m");
+  if (!(frame_rate_hz > 0 && std::isfinite(frame_rate_hz))) Bad("frame_rate_hz", "must be > 0");
+  if (!(hand_sigma_m >= 0 && std::isfinite(hand_sigma_m))) Bad("hand_sigma_m", "must be >= 0");
 }
 
 Scene MakeScene(const SceneOptions& options, const SequenceOptions& sequence, const SynthRig& rig, std::uint64_t seed,

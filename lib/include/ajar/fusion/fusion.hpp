@@ -20,8 +20,9 @@ struct TimedPosition {
   Eigen::Vector3d p = Eigen::Vector3d::Zero();   ///< position, metres
 };
 
-/// Reads a hand trajectory: CSV lines `t_s,x,y,z` (a header line and `#` comments are skipped).
-/// Throws std::runtime_error "FILE: line N: problem" on a malformed line or a missing file.
+/// Reads a hand trajectory: CSV lines `t_s,x,y,z` (one header line before the first sample and
+/// `#` comments are skipped). Throws std::runtime_error "FILE: line N: problem" on a malformed
+/// line or a time not after the previous sample's, "FILE: ..." on a missing file or no samples.
 std::vector<TimedPosition> LoadTrajectoryCsv(const std::filesystem::path& path);
 
 /// Options of the trajectory estimates.
@@ -71,7 +72,13 @@ std::optional<Eigen::Isometry3d> TaskFrameFromTrajectory(const std::vector<Timed
 /// Options of HandTaskFrameAt: the force/kinematic task frame from a recorded hand trajectory.
 struct HandFrameOptions {
   TrajectoryOptions trajectory;   ///< tangent window and circle-fit settings
-  int average_samples = 4;        ///< origin = mean of the last N hand positions (>= 1)
+  /// How the origin is made from the last `origin_samples` positions: kLine (default), the
+  /// least-squares line p(t) = a + b t through them evaluated at t (no lag while the handle
+  /// moves; variance σ² (1/n + (t − t̄)² / Σ(t_i − t̄)²)); kMean, their mean (variance σ²/n, but
+  /// it trails a moving handle by about (n − 1)/2 samples, which the variance does not hold).
+  enum class Origin { kLine, kMean };
+  Origin origin = Origin::kLine;
+  int origin_samples = 8;         ///< positions the origin is made from (>= 1; the line needs >= 2, else the last sample)
   double hand_sigma_m = 0.008;    ///< σ of one hand position sample per axis (kinematics), metres (> 0)
   /// Gravity in the frame of the positions (the left camera's "down" when the positions are in
   /// the camera frame, as Rig::gravity_in_camera).
@@ -85,8 +92,8 @@ struct HandFrameOptions {
 struct HandFrame {
   bool ok = false;              ///< a position exists (at least one sample at or before t)
   std::string reason;           ///< why not ok, or why there is no orientation
-  /// Origin: the mean of the last `average_samples` positions, covariance hand_sigma_m² / n
-  /// (isotropic). Orientation (when `has_orientation`): ARMAR §III-A, z = trajectory tangent,
+  /// Origin: from the last `origin_samples` positions (HandFrameOptions::origin), isotropic
+  /// covariance. Orientation (when `has_orientation`): ARMAR §III-A, z = trajectory tangent,
   /// x = up; its variance 12 σ² / (n_w L²) per axis, the slope variance of a least-squares line
   /// through n_w samples spread over the travel L of the tangent window (an approximation that
   /// treats the samples as evenly spread).
@@ -95,6 +102,8 @@ struct HandFrame {
   int samples = 0;              ///< samples at or before t
   double age_s = 0.0;           ///< t minus the time of the newest sample used
   /// Hinge axis and radius from all samples up to t (FitCircle), when enough arc was travelled.
+  /// Meaningful only when the positions are in a frame that stands still relative to the door
+  /// (the robot base while it stands, a still camera): a moving camera adds its own motion.
   std::optional<CircleFit> circle;
   /// Why there is no circle (too few samples, too little arc, or fit_circle off).
   std::string circle_reason;
@@ -226,5 +235,46 @@ class AdaptiveFuser {
 std::optional<FusedFrame> FuseVisionAndHand(const std::optional<PoseWithCovariance>& vision, bool vision_has_orientation,
                                             const HandFrame& hand, const FusionOptions& options = {},
                                             const std::optional<Eigen::Quaterniond>& reference_orientation = std::nullopt);
+
+/// Options of VisionHandFuser.
+struct VisionHandFusionOptions {
+  HandFrameOptions hand;   ///< the force/kinematic frame from the trajectory
+  /// The fusion rule. Default here: covariance mode with the χ² gate (the configuration
+  /// eval/sections/30_stereo.md recommends); `use_covariance = false` is ARMAR's V_g rule.
+  FusionOptions fusion = [] {
+    FusionOptions o;
+    o.use_covariance = true;
+    return o;
+  }();
+  /// Throws std::invalid_argument naming the bad field.
+  void Validate() const;
+};
+
+/// Per-frame vision/force fusion over a sequence (ARMAR §IV-E with a recorded hand trajectory):
+/// each Update takes the vision tracker's object of one frame (its `task_frame`, or only its `mp`
+/// while no task frame exists) and the frame's time, builds the hand frame from the trajectory
+/// samples up to that time (HandTaskFrameAt) and fuses the two (FuseVisionAndHand, the last
+/// vision orientation kept as the convention for hand-only frames). The result is an `ajar/1`
+/// object with `source: "fused"`.
+class VisionHandFuser {
+ public:
+  /// `trajectory` sorted by time (LoadTrajectoryCsv). Throws std::invalid_argument on bad options
+  /// or an empty trajectory.
+  VisionHandFuser(std::vector<TimedPosition> trajectory, const VisionHandFusionOptions& options = {});
+  /// The fused object of one frame at `t_s` (the trajectory's clock). Fields: `mp` and
+  /// `task_frame` (fused, with covariance when both inputs had one), `v1` = the fused z axis
+  /// (door normal, vision convention), `status` ("measured" when the hand frame exists or vision
+  /// measured, "predicted" when only a predicted vision frame exists, else "lost" with a reason),
+  /// and in `extra`: fusion_mode, vision_gain, force_gain, disagreement_m, vision_rejected,
+  /// mahalanobis_sq (covariance mode), hand_samples, hand_age_s, hand_hinge {point, direction,
+  /// radius_m, arc_rad, rms_m} when the trajectory's circle fit exists (see HandFrame::circle:
+  /// only meaningful for positions in a frame fixed relative to the door).
+  ObjectResult Update(double t_s, const ObjectResult& vision);
+
+ private:
+  std::vector<TimedPosition> trajectory_;
+  VisionHandFusionOptions options_;
+  std::optional<Eigen::Quaterniond> last_vision_orientation_;
+};
 
 }  // namespace ajar::fusion

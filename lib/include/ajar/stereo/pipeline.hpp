@@ -92,4 +92,9 @@ namespace ajar::stereo {
 /// axis re-projected (orange) and the task frame axes x red, y green, z blue (5 cm).
 cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, const StereoFrame& frame);
 
+/// Adds a fused task frame (`ajar track --hand`, fusion::VisionHandFuser) to a DrawStereoFrame
+/// picture: its axes (x red, y green, z blue, 8 cm, thin) from a white ring at the origin, and
+/// the line "fused V_g <gain> <mode>" under the status.
+void DrawFusedFrame(cv::Mat& bgr, const PinholeCamera& camera, const ObjectResult& fused);
+
 }  // namespace ajar::stereo

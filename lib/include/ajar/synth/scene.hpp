@@ -152,6 +152,12 @@ struct SequenceOptions {
   /// (a handle far below a high camera), up to 300 more stand farther back, to 1.5 m beyond the
   /// range; failing those too, the placement that came closest is used.
   double min_camera_distance_m = 1.2, max_camera_distance_m = 1.3;
+  /// A sequence also gets `hand.csv` (WriteSynthDataset): a simulated hand trajectory for
+  /// `ajar track --hand`, the hand holding the handle from the first frame: per frame, time
+  /// frame / frame_rate_hz and the true M_p (left camera frame) + Gaussian noise of σ
+  /// hand_sigma_m per axis (seeded from the dataset seed; the images do not depend on it).
+  double frame_rate_hz = 15.0;
+  double hand_sigma_m = 0.008;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
