@@ -69,6 +69,12 @@ struct Truth {
   std::string type;  // lever | knob | bar
 };
 
+// The left camera's pose in the world (camera_from_world) of a frame: from the truth line (the
+// evaluation cache keeps no Scene), else the rendered frame's.
+Eigen::Isometry3d CameraFromWorld(const ajar::synth::SynthFrame& f) {
+  return f.truth.camera_from_world ? *f.truth.camera_from_world : f.camera_from_world;
+}
+
 Truth GetTruth(const ajar::synth::SynthFrame& f) {
   Truth t;
   const auto& objs = *f.truth.objects;
@@ -306,6 +312,14 @@ int main(int argc, char** argv) {
   struct FusionRun {
     std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_adapt;
     std::vector<double> force_mean4, cov_gate_mean4;  // the previous force definition (mean of the last 4 samples)
+    // Hinge from the hand trajectory (FitCircle on world-frame hand samples up to a frame).
+    struct CircleRow {
+      int frame = 0, samples = 0;
+      bool ok = false;
+      std::string reason;
+      double arc_deg = 0, dir_deg = 0, pos_mm = 0, radius_mm = 0, rms_mm = 0;
+    };
+    std::vector<CircleRow> circle;
     int rejected = 0;  // by the gate, recommended configuration
     // Repeated hand-noise draws (--fusion-draws): per draw, the run's summed force and recommended
     // fused errors (mm) over the same frames; the vision input is the same in every draw.
@@ -478,6 +492,11 @@ int main(int argc, char** argv) {
     std::vector<std::normal_distribution<double>> draw_n(static_cast<size_t>(fusion_draws), std::normal_distribution<double>(0.0, 0.008));
     for (int k = 0; k < fusion_draws; ++k) draw_rng.emplace_back(static_cast<unsigned>(seed * 1000 + k + 1));
     std::normal_distribution<double> hn(0.0, 0.008);
+    // The same simulated hand in the world frame (a robot's kinematics gives base-frame positions;
+    // the camera may drift over a sequence), its own generator: the hinge circle is fitted there.
+    std::vector<ajar::fusion::TimedPosition> hand_world;
+    std::mt19937 rng_world(static_cast<unsigned>(seed * 7 + 3));
+    std::normal_distribution<double> hn_world(0.0, 0.008);  // its own: a distribution caches values between calls
     auto in_view_now = [&](int f) {
       const Truth t = GetTruth(seq[f]);
       return t.has && t.visible > 0.5 && !t.hand && !t.covered;
@@ -714,6 +733,10 @@ int main(int argc, char** argv) {
         FusionRun& fr = fusion_runs.back().second;
         const double ts = f / 15.0;
         hand.push_back({ts, t.mp + Eigen::Vector3d(hn(rng), hn(rng), hn(rng))});
+        {
+          const double wx = hn_world(rng_world), wy = hn_world(rng_world), wz = hn_world(rng_world);  // in this order
+          hand_world.push_back({ts, CameraFromWorld(seq[f]).inverse() * t.mp + Eigen::Vector3d(wx, wy, wz)});
+        }
         const ajar::PoseWithCovariance force = force_estimate(hand);
         ajar::PoseWithCovariance vision;
         if (tr.mp && t.visible > 0.0) {
@@ -762,6 +785,36 @@ int main(int argc, char** argv) {
           fr.draw_fused_sum[static_cast<size_t>(k)] += 1000 * (fg.pose.position - t.mp).norm();
         }
         if (fusion_frame && fusion_draws > 0) ++fr.draw_frames;
+      }
+    }
+    if (main_ss && !fusion_runs.empty() && fusion_runs.back().first == seed) {
+      // Hinge from the trajectory after a third, two thirds and all of the sequence, against the
+      // truth hinge (world frame; the hinge does not move).
+      FusionRun& fr = fusion_runs.back().second;
+      for (const int k : {frames / 3 - 1, 2 * frames / 3 - 1, frames - 1}) {
+        ajar::fusion::HandFrameOptions ho;
+        ho.hand_sigma_m = 0.008;
+        const Eigen::Isometry3d W = CameraFromWorld(seq[k]).inverse();
+        ho.down = W.linear() * srig.rig.gravity_in_camera;
+        const ajar::fusion::HandFrame h = ajar::fusion::HandTaskFrameAt(hand_world, k / 15.0, ho);
+        FusionRun::CircleRow c;
+        c.frame = k;
+        c.samples = h.samples;
+        const Truth tk = GetTruth(seq[k]);
+        const ajar::stereo::Line3d truth_hinge{W * tk.hinge_point, (W.linear() * tk.hinge_dir).normalized()};
+        if (h.circle) {
+          c.ok = true;
+          c.arc_deg = h.circle->arc_rad * 180.0 / M_PI;
+          c.dir_deg = Deg(std::acos(std::min(1.0, std::abs(h.circle->axis.dot(truth_hinge.direction)))));
+          const Eigen::Vector3d mp_w = W * tk.mp;
+          c.pos_mm = 1000 * ajar::stereo::LineDistanceAt(truth_hinge, ajar::stereo::Line3d{h.circle->centre, h.circle->axis}, mp_w);
+          const Eigen::Vector3d q = mp_w - truth_hinge.point;
+          c.radius_mm = 1000 * (h.circle->radius_m - (q - q.dot(truth_hinge.direction) * truth_hinge.direction).norm());
+          c.rms_mm = 1000 * h.circle->rms_m;
+        } else {
+          c.reason = h.circle_reason;
+        }
+        fr.circle.push_back(c);
       }
     }
     rows.push_back(std::move(row));
@@ -1065,6 +1118,25 @@ int main(int argc, char** argv) {
         "decided on the same 33 development seeds with the mean-of-4 force (ten combinations, 5–80 frames, all within "
         "9.23–9.31 mm against 9.25 mm for the recommended configuration); with the line force, the same mean over the seeds as the recommended configuration (7.65 mm; lower on 2 seeds, higher on 1), so it "
         "is not recommended for this tracker, whose covariance was fitted on development seeds.)\n\n";
+  md << "**Hinge from the hand trajectory** (ARMAR §III-A/§IV-E trajectory estimate; `fusion::HandTaskFrameAt` → "
+        "`FitCircle`, the Ceres circle fit, as `ajar track --hand` reports in `hand_hinge`): the same simulated hand (8 mm "
+        "noise per sample, 15 Hz, its own draw) in the world frame, as a robot's kinematics gives it (these sequences' "
+        "cameras may drift, which would bend the path in the camera frame), fitted on the samples up to a frame; errors "
+        "against the true hinge: direction (°), position (distance between the two axes at the handle, mm), radius "
+        "(fitted − true distance of M_p from the hinge, mm):\n\n";
+  md << "| seed | up to frame | samples | arc ° | direction err ° | position err mm | radius err mm | fit RMS mm |\n";
+  md << "|---|---|---|---|---|---|---|---|\n";
+  for (const auto& [sd, fr] : fusion_runs)
+    for (const auto& c : fr.circle) {
+      md << "| " << sd << " | " << c.frame << " | " << c.samples << " | ";
+      if (c.ok)
+        md << F(c.arc_deg, 1) << " | " << F(c.dir_deg, 2) << " | " << F(c.pos_mm, 1) << " | " << F(c.radius_mm, 1) << " | " << F(c.rms_mm, 1) << " |\n";
+      else
+        md << "– | no fit: " << c.reason << " | | | |\n";
+    }
+  md << "\nThe circle needs arc: compare the rows after a third of each sequence (little of the opening done) with those at "
+        "its end. The vision axis (section above) gives the hinge before the door moves; the trajectory's circle is the "
+        "estimate that improves as the door opens (ARMAR uses only the tangent).\n\n";
   FusionRun plot_run;
   if (!fusion_runs.empty()) plot_run = fusion_runs.front().second;
   std::vector<double> g100;

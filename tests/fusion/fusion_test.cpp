@@ -391,6 +391,21 @@ TEST(HandFrame, FromTheSamplesUpToTheTime) {
   EXPECT_LT((q - q.dot(Eigen::Vector3d::UnitY()) * Eigen::Vector3d::UnitY()).norm(), 0.03);
   o.fit_circle = false;
   EXPECT_FALSE(HandTaskFrameAt(traj, t, o).circle);
+  // A cap on the circle's samples (evenly spaced, first and last kept): a noise-free circle
+  // gives the same answer from 10 of its 60 samples.
+  const auto exact = PullTrajectory(hinge, 0.7, 0.0, 8102);
+  HandFrameOptions all_pts, capped;
+  capped.circle_max_points = 10;
+  const HandFrame fa = HandTaskFrameAt(exact, 100.0, all_pts), fc = HandTaskFrameAt(exact, 100.0, capped);
+  ASSERT_TRUE(fa.circle && fc.circle);
+  EXPECT_NEAR(fa.circle->radius_m, 0.7, 1e-6);
+  EXPECT_NEAR(fc.circle->radius_m, 0.7, 1e-6);
+  EXPECT_NEAR(fc.circle->arc_rad, fa.circle->arc_rad, 1e-6);  // the end samples are kept
+  for (const int bad : {-1, 1, 2}) {
+    HandFrameOptions b;
+    b.circle_max_points = bad;
+    EXPECT_THROW(b.Validate(), std::invalid_argument) << bad;
+  }
 }
 
 TEST(HandFrame, LineOriginHasNoLagOnAMovingHand) {

@@ -197,6 +197,8 @@ std::optional<Eigen::Isometry3d> TaskFrameFromTrajectory(const std::vector<Timed
 void HandFrameOptions::Validate() const {
   trajectory.Validate();
   if (origin_samples < 1) throw std::invalid_argument("HandFrameOptions.origin_samples must be >= 1");
+  if (circle_max_points < 0 || circle_max_points == 1 || circle_max_points == 2)
+    throw std::invalid_argument("HandFrameOptions.circle_max_points must be 0 (every sample) or >= 3");
   if (!(hand_sigma_m > 0) || !std::isfinite(hand_sigma_m)) throw std::invalid_argument("HandFrameOptions.hand_sigma_m must be > 0");
   if (!down.allFinite() || down.norm() < 1e-9) throw std::invalid_argument("HandFrameOptions.down must be a non-zero vector");
 }
@@ -258,8 +260,11 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
     out.circle_reason = "circle fit off";
   } else {
     std::vector<Eigen::Vector3d> pts;
-    pts.reserve(history.size());
-    for (const TimedPosition& p : history) pts.push_back(p.p);
+    const size_t m = options.circle_max_points > 1 ? std::min(history.size(), static_cast<size_t>(options.circle_max_points))
+                                                   : history.size();
+    pts.reserve(m);
+    for (size_t k = 0; k < m; ++k)  // evenly spaced indices, 0 and size − 1 included
+      pts.push_back(history[m > 1 ? k * (history.size() - 1) / (m - 1) : history.size() - 1].p);
     CircleFit c = FitCircle(pts, options.down, options.trajectory);
     if (c.ok) out.circle = std::move(c);
     else out.circle_reason = c.reason;

@@ -84,6 +84,9 @@ struct HandFrameOptions {
   /// the camera frame, as Rig::gravity_in_camera).
   Eigen::Vector3d down = Eigen::Vector3d(0, 1, 0);
   bool fit_circle = true;         ///< also fit the hinge circle (HandFrame::circle; a Ceres solve per call)
+  /// The circle is fitted on at most this many samples, evenly spaced over the history (the first
+  /// and the last kept), so a long recording costs a bounded time per call; 0 = every sample.
+  int circle_max_points = 0;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
