@@ -257,8 +257,9 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
   sub.add_option("--hand", a.hand,
                  "Hand trajectory CSV (t_s,x,y,z per line, metres, left camera frame, time order; a header line and # "
                  "comments are skipped): adds a second object per frame with source \"fused\", the vision task frame "
-                 "fused with the force/kinematic frame (ARMAR: origin = mean of the last hand positions, z = pull "
-                 "direction, put in the vision frame's axis convention) and hand_hinge from a circle fit");
+                 "fused with the force/kinematic frame (ARMAR §III-A: origin = the hand's position at the frame's time from "
+                 "a line through its last samples, z = pull direction, put in the vision frame's axis convention) and "
+                 "hand_hinge from a circle fit (meaningful when the camera stands still relative to the door)");
   sub.add_option("--frame-rate", a.frame_rate_hz, "--hand: frames per second of the sequence (frame k at time-offset + k / rate)")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);
