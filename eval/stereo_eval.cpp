@@ -312,6 +312,7 @@ int main(int argc, char** argv) {
   struct FusionRun {
     std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_adapt;
     std::vector<double> force_mean4, cov_gate_mean4;  // the previous force definition (mean of the last 4 samples)
+    std::vector<double> z_vis, z_force, z_fused;       // task-frame z against the true door normal, degrees
     // Hinge from the hand trajectory (FitCircle on world-frame hand samples up to a frame).
     struct CircleRow {
       int frame = 0, samples = 0;
@@ -763,6 +764,35 @@ int main(int argc, char** argv) {
           fr.force.push_back(1000 * (force.position - t.mp).norm());
           fr.fused.push_back(1000 * (fused.pose.position - t.mp).norm());
           fr.gain.push_back(fused.vision_gain);
+          // Orientation: the task frame's z (vision: N_p; force: the pull direction, which for a door
+          // is the leaf's normal at the handle; fused: FuseVisionAndHand with the recommended options)
+          // against the true door normal at the handle, sign-free (degrees).
+          if (sf.camera_from_task) {
+            // The pull direction from the world-frame samples (a robot's kinematics gives it in its
+            // base frame; in the camera frame a drifting camera would add its own motion), rotated
+            // into the current camera frame.
+            const Eigen::Isometry3d C = CameraFromWorld(seq[f]);
+            ajar::fusion::HandFrameOptions ho;
+            ho.hand_sigma_m = kHandSigma;
+            ho.fit_circle = false;
+            ho.down = C.linear().transpose() * srig.rig.gravity_in_camera;
+            ajar::fusion::HandFrame hf = ajar::fusion::HandTaskFrameAt(hand_world, ts, ho);
+            hf.pose.orientation = Eigen::Quaterniond(C.linear() * hf.pose.orientation.toRotationMatrix());
+            hf.pose.position = C * hf.pose.position;  // (the rotation block of its covariance is isotropic: unchanged)
+            ajar::PoseWithCovariance vt = ajar::PoseWithCovariance::FromIsometry(*sf.camera_from_task);
+            vt.covariance = tr.Covariance();
+            ajar::fusion::FusionOptions fro;
+            fro.use_covariance = true;
+            const auto fz = ajar::fusion::FuseVisionAndHand(vt, true, hf, fro);
+            auto zerr = [&](const Eigen::Quaterniond& q) {
+              return Deg(std::acos(std::min(1.0, std::abs(q.toRotationMatrix().col(2).dot(t.normal.normalized())))));
+            };
+            if (hf.has_orientation && fz) {
+              fr.z_vis.push_back(zerr(vt.orientation));
+              fr.z_force.push_back(zerr(hf.pose.orientation));
+              fr.z_fused.push_back(zerr(fz->pose.orientation));
+            }
+          }
         }
         if (fr.draw_force_sum.size() != static_cast<size_t>(fusion_draws)) {
           fr.draw_force_sum.assign(static_cast<size_t>(fusion_draws), 0.0);
@@ -1118,6 +1148,24 @@ int main(int argc, char** argv) {
         "decided on the same 33 development seeds with the mean-of-4 force (ten combinations, 5–80 frames, all within "
         "9.23–9.31 mm against 9.25 mm for the recommended configuration); with the line force, the same mean over the seeds as the recommended configuration (7.65 mm; lower on 2 seeds, higher on 1), so it "
         "is not recommended for this tracker, whose covariance was fitted on development seeds.)\n\n";
+  md << "**Orientation** (the task frame's z axis against the true door normal at the handle, degrees, sign-free; "
+        "frames where the pipeline has a task frame and the hand a pull direction): vision = N_p (ARMAR Eq. 4), force = the "
+        "pull direction (the tangent of the world-frame hand samples over the last 8, rotated into the camera; for a "
+        "turning leaf the tangent is its normal), fused = "
+        "`FuseVisionAndHand` with the recommended options (rotations weighted by the inverse traces of their covariances; "
+        "vision: the tracker's angular σ, force: 12 σ² / (n L²) over the tangent window), mean / median / p90:\n\n";
+  md << "| seed | frames | vision z err ° | force z err ° | fused z err ° |\n|---|---|---|---|---|\n";
+  int z_below = 0;
+  for (const auto& [sd, fr] : fusion_runs) {
+    auto c = [](const std::vector<double>& v) { return v.empty() ? std::string("–") : F(Mean(v), 2) + " / " + F(Median(v), 2) + " / " + F(P90(v), 2); };
+    md << "| " << sd << " | " << fr.z_vis.size() << " | " << c(fr.z_vis) << " | " << c(fr.z_force) << " | " << c(fr.z_fused) << " |\n";
+    if (!fr.z_fused.empty()) z_below += Mean(fr.z_fused) < Mean(fr.z_vis) && Mean(fr.z_fused) < Mean(fr.z_force);
+  }
+  md << "\nFused z below both inputs (mean): " << z_below << " of " << fusion_runs.size()
+     << " seeds. The 8-sample tangent is noisy at 8 mm per sample (σ ≈ σ_hand √(12/n) / L: about 14° for 40 mm of travel), and "
+        "the vision frame's angular σ is the tracker's (it grows by HandleTrackerOptions::sigma_growth_rad_per_frame while the "
+        "handle is predicted, although N_p comes from the door axis), so the rotation weights are only roughly right; "
+        "ARMAR found the tangent too inaccurate to pull along as well (§IV-C).\n\n";
   md << "**Hinge from the hand trajectory** (ARMAR §III-A/§IV-E trajectory estimate; `fusion::HandTaskFrameAt` → "
         "`FitCircle`, the Ceres circle fit, as `ajar track --hand` reports in `hand_hinge`): the same simulated hand (8 mm "
         "noise per sample, 15 Hz, its own draw) in the world frame, as a robot's kinematics gives it (these sequences' "
