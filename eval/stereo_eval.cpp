@@ -467,16 +467,17 @@ int main(int argc, char** argv) {
     // handle). The recommended fusion: covariances + χ² gate. One definition for the main draw
     // and the further draws.
     constexpr double kHandSigma = 0.008;
-    auto force_estimate = [&](const std::vector<ajar::fusion::TimedPosition>& h) {
+    auto hand_options = [] {  // the simulated hand's σ; no circle (only the hinge rows below fit it)
       ajar::fusion::HandFrameOptions ho;
       ho.hand_sigma_m = kHandSigma;
       ho.fit_circle = false;
-      return ajar::fusion::HandTaskFrameAt(h, h.back().t_s, ho).pose;
+      return ho;
+    };
+    auto force_estimate = [&](const std::vector<ajar::fusion::TimedPosition>& h) {
+      return ajar::fusion::HandTaskFrameAt(h, h.back().t_s, hand_options()).pose;
     };
     auto force_estimate_mean4 = [&](const std::vector<ajar::fusion::TimedPosition>& h) {
-      ajar::fusion::HandFrameOptions ho;
-      ho.hand_sigma_m = kHandSigma;
-      ho.fit_circle = false;
+      ajar::fusion::HandFrameOptions ho = hand_options();
       ho.origin = ajar::fusion::HandFrameOptions::Origin::kMean;
       ho.origin_samples = 4;
       return ajar::fusion::HandTaskFrameAt(h, h.back().t_s, ho).pose;
@@ -772,9 +773,7 @@ int main(int argc, char** argv) {
             // base frame; in the camera frame a drifting camera would add its own motion), rotated
             // into the current camera frame.
             const Eigen::Isometry3d C = CameraFromWorld(seq[f]);
-            ajar::fusion::HandFrameOptions ho;
-            ho.hand_sigma_m = kHandSigma;
-            ho.fit_circle = false;
+            ajar::fusion::HandFrameOptions ho = hand_options();
             ho.down = C.linear().transpose() * srig.rig.gravity_in_camera;
             ajar::fusion::HandFrame hf = ajar::fusion::HandTaskFrameAt(hand_world, ts, ho);
             hf.pose.orientation = Eigen::Quaterniond(C.linear() * hf.pose.orientation.toRotationMatrix());
@@ -822,8 +821,8 @@ int main(int argc, char** argv) {
       // truth hinge (world frame; the hinge does not move).
       FusionRun& fr = fusion_runs.back().second;
       for (const int k : {frames / 3 - 1, 2 * frames / 3 - 1, frames - 1}) {
-        ajar::fusion::HandFrameOptions ho;
-        ho.hand_sigma_m = 0.008;
+        ajar::fusion::HandFrameOptions ho = hand_options();
+        ho.fit_circle = true;
         const Eigen::Isometry3d W = CameraFromWorld(seq[k]).inverse();
         ho.down = W.linear() * srig.rig.gravity_in_camera;
         const ajar::fusion::HandFrame h = ajar::fusion::HandTaskFrameAt(hand_world, k / 15.0, ho);

@@ -50,29 +50,42 @@ void TrajectoryOptions::Validate() const {
   if (max_iterations < 1) throw std::invalid_argument("TrajectoryOptions.max_iterations must be >= 1");
 }
 
+namespace {
+// Least-squares line p(t) = p_mean + slope (t − t_mean) through the n samples starting at `first`
+// (n >= 1); stt = Σ(tᵢ − t_mean)², 0 when the times do not spread (then slope is zero). Shared by
+// the tangent (its slope) and the hand frame's origin (the line at a time).
+struct LineFit {
+  double t_mean = 0, stt = 0;
+  Eigen::Vector3d p_mean = Eigen::Vector3d::Zero(), slope = Eigen::Vector3d::Zero();
+};
+LineFit FitLine(const TimedPosition* first, size_t n) {
+  LineFit l;
+  for (size_t i = 0; i < n; ++i) {
+    l.t_mean += first[i].t_s;
+    l.p_mean += first[i].p;
+  }
+  l.t_mean /= static_cast<double>(n);
+  l.p_mean /= static_cast<double>(n);
+  Eigen::Vector3d spt = Eigen::Vector3d::Zero();
+  for (size_t i = 0; i < n; ++i) {
+    const double dt = first[i].t_s - l.t_mean;
+    l.stt += dt * dt;
+    spt += dt * (first[i].p - l.p_mean);
+  }
+  if (l.stt > 0) l.slope = spt / l.stt;
+  return l;
+}
+}  // namespace
+
 std::optional<Eigen::Vector3d> TrajectoryTangent(const std::vector<TimedPosition>& history,
                                                  const TrajectoryOptions& options) {
   options.Validate();
   if (history.size() < 2) return std::nullopt;
   const size_t n = std::min<size_t>(history.size(), static_cast<size_t>(options.tangent_window));
   const size_t first = history.size() - n;
-  double tm = 0;
-  Eigen::Vector3d pm = Eigen::Vector3d::Zero();
-  for (size_t i = first; i < history.size(); ++i) {
-    tm += history[i].t_s;
-    pm += history[i].p;
-  }
-  tm /= n;
-  pm /= n;
-  double stt = 0;
-  Eigen::Vector3d spt = Eigen::Vector3d::Zero();
-  for (size_t i = first; i < history.size(); ++i) {
-    const double dt = history[i].t_s - tm;
-    stt += dt * dt;
-    spt += dt * (history[i].p - pm);
-  }
-  if (stt <= 0) return std::nullopt;
-  const Eigen::Vector3d b = spt / stt;  // velocity, m/s
+  const LineFit l = FitLine(history.data() + first, n);
+  if (l.stt <= 0) return std::nullopt;
+  const Eigen::Vector3d& b = l.slope;  // velocity, m/s
   const double travel = b.norm() * (history.back().t_s - history[first].t_s);
   if (travel < options.min_travel_m || b.norm() < 1e-12) return std::nullopt;
   return Eigen::Vector3d(b.normalized());
@@ -206,48 +219,42 @@ void HandFrameOptions::Validate() const {
 HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t_s, const HandFrameOptions& options) {
   options.Validate();
   HandFrame out;
-  // Samples at or before t (the trajectory is sorted by time).
+  // Samples at or before t (the trajectory is sorted by time): the first `count` ones.
   const auto end = std::upper_bound(trajectory.begin(), trajectory.end(), t_s,
                                     [](double t, const TimedPosition& p) { return t < p.t_s; });
-  const std::vector<TimedPosition> history(trajectory.begin(), end);
-  out.samples = static_cast<int>(history.size());
-  if (history.empty()) {
+  const size_t count = static_cast<size_t>(end - trajectory.begin());
+  out.samples = static_cast<int>(count);
+  if (count == 0) {
     out.reason = "no hand sample at or before t = " + std::to_string(t_s) + " s";
     return out;
   }
   out.ok = true;
-  out.age_s = t_s - history.back().t_s;
-  const size_t n = std::min(history.size(), static_cast<size_t>(options.origin_samples));
+  const TimedPosition& last = trajectory[count - 1];
+  out.age_s = t_s - last.t_s;
+  const size_t n = std::min(count, static_cast<size_t>(options.origin_samples));
   const double s2 = options.hand_sigma_m * options.hand_sigma_m;
-  Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-  double tm = 0;
-  for (size_t k = history.size() - n; k < history.size(); ++k) mean += history[k].p, tm += history[k].t_s;
-  mean /= static_cast<double>(n);
-  tm /= static_cast<double>(n);
+  const LineFit l = FitLine(trajectory.data() + count - n, n);
+  Eigen::Vector3d mean = l.p_mean;
   double var_p = s2 / static_cast<double>(n);
   if (options.origin == HandFrameOptions::Origin::kLine) {
-    double stt = 0;
-    Eigen::Vector3d spt = Eigen::Vector3d::Zero();
-    for (size_t k = history.size() - n; k < history.size(); ++k) {
-      stt += (history[k].t_s - tm) * (history[k].t_s - tm);
-      spt += (history[k].t_s - tm) * (history[k].p - mean);
-    }
-    if (stt > 0) {  // p(t) = mean + slope (t − t̄)
-      mean += spt / stt * (t_s - tm);
-      var_p = s2 * (1.0 / static_cast<double>(n) + (t_s - tm) * (t_s - tm) / stt);
+    if (l.stt > 0) {  // p(t) = mean + slope (t − t̄)
+      mean += l.slope * (t_s - l.t_mean);
+      var_p = s2 * (1.0 / static_cast<double>(n) + (t_s - l.t_mean) * (t_s - l.t_mean) / l.stt);
     } else {  // one sample: the sample itself
-      mean = history.back().p;
+      mean = last.p;
       var_p = s2;
     }
   }
   Eigen::Matrix<double, 6, 6> cov = Eigen::Matrix<double, 6, 6>::Zero();
   cov.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * var_p;
   out.pose.position = mean;
-  if (const auto T = TaskFrameFromTrajectory(history, options.down, options.trajectory)) {
+  // The tangent uses only the last tangent_window samples: copy those, not the whole history.
+  const size_t w = std::min(count, static_cast<size_t>(options.trajectory.tangent_window));
+  const std::vector<TimedPosition> window(trajectory.begin() + static_cast<std::ptrdiff_t>(count - w), end);
+  if (const auto T = TaskFrameFromTrajectory(window, options.down, options.trajectory)) {
     out.has_orientation = true;
     out.pose.orientation = Eigen::Quaterniond(T->linear());
-    const size_t w = std::min(history.size(), static_cast<size_t>(options.trajectory.tangent_window));
-    const double travel = (history.back().p - history[history.size() - w].p).norm();
+    const double travel = (last.p - window.front().p).norm();
     const double var_r = 12.0 * options.hand_sigma_m * options.hand_sigma_m / (static_cast<double>(w) * travel * travel);
     cov.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * var_r;
   } else {
@@ -260,11 +267,10 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
     out.circle_reason = "circle fit off";
   } else {
     std::vector<Eigen::Vector3d> pts;
-    const size_t m = options.circle_max_points > 1 ? std::min(history.size(), static_cast<size_t>(options.circle_max_points))
-                                                   : history.size();
+    const size_t m = options.circle_max_points > 0 ? std::min(count, static_cast<size_t>(options.circle_max_points)) : count;
     pts.reserve(m);
-    for (size_t k = 0; k < m; ++k)  // evenly spaced indices, 0 and size − 1 included
-      pts.push_back(history[m > 1 ? k * (history.size() - 1) / (m - 1) : history.size() - 1].p);
+    for (size_t k = 0; k < m; ++k)  // evenly spaced indices, 0 and count − 1 included
+      pts.push_back(trajectory[m > 1 ? k * (count - 1) / (m - 1) : count - 1].p);
     CircleFit c = FitCircle(pts, options.down, options.trajectory);
     if (c.ok) out.circle = std::move(c);
     else out.circle_reason = c.reason;
