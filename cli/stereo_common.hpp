@@ -38,6 +38,8 @@ struct StereoArgs {
   double hand_sigma_m = fusion::HandFrameOptions{}.hand_sigma_m;
   int hand_samples = fusion::HandFrameOptions{}.origin_samples;
   std::string hand_origin = "line";  // line | mean (fusion::HandFrameOptions::origin)
+  std::string hand_pull = "tangent";  // tangent | circle (fusion::HandFrameOptions::pull_from_circle)
+  std::string swing = "unknown";      // pull | push | unknown (fusion::HandFrameOptions::swing)
   std::string fusion = "covariance";  // covariance (χ² gate) | gain (ARMAR V_g)
 };
 
@@ -99,6 +101,10 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     fo.hand.origin_samples = a.hand_samples;
     fo.hand.origin = a.hand_origin == "mean" ? fusion::HandFrameOptions::Origin::kMean : fusion::HandFrameOptions::Origin::kLine;
     fo.hand.down = rig.gravity_in_camera;
+    fo.hand.pull_from_circle = a.hand_pull == "circle";
+    fo.hand.swing = a.swing == "pull"   ? fusion::HandFrameOptions::Swing::kPull
+                    : a.swing == "push" ? fusion::HandFrameOptions::Swing::kPush
+                                        : fusion::HandFrameOptions::Swing::kUnknown;
     fo.fusion.use_covariance = a.fusion == "covariance";
     const std::vector<fusion::TimedPosition> trajectory = fusion::LoadTrajectoryCsv(a.hand);  // throws "FILE: line N: ..."
     fuser.emplace(trajectory, fo);
@@ -276,6 +282,20 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "mean: less noise, but it trails a moving handle)")
       ->capture_default_str()
       ->check(CLI::IsMember({"line", "mean"}));
+  sub.add_option("--hand-pull", a.hand_pull,
+                 "--hand: where the force frame's z (pull direction) comes from: tangent (least-squares line through the "
+                 "last 8 samples, ARMAR) | circle (the tangent of the hinge circle fitted to the whole trajectory, once it "
+                 "spans 0.15 rad with a radius of at least 0.25 m: far less noisy; only for positions in a frame that stands "
+                 "still relative to the door, e.g. a still camera or the robot base)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"tangent", "circle"}));
+  sub.add_option("--swing", a.swing,
+                 "--hand-pull circle: pull (the door opens toward the handle's side, the robot's) | push | unknown. "
+                 "Known, the circle's tangent is turned into the door normal (the handle stands ~6 cm in front of the "
+                 "leaf, so the tangent is asin(0.06 / radius) off it); unknown, it stays the pull direction with that "
+                 "offset in its variance")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"pull", "push", "unknown"}));
   sub.add_option("--fusion", a.fusion,
                  "--hand: covariance (information-weighted, vision dropped when the chi2 gate finds the origins "
                  "inconsistent; recommended, eval/report.md) | gain (ARMAR's V_g: 1 below 35 mm disagreement, 0 above 70 mm)")

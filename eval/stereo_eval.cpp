@@ -313,6 +313,12 @@ int main(int argc, char** argv) {
     std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_adapt;
     std::vector<double> force_mean4, cov_gate_mean4;  // the previous force definition (mean of the last 4 samples)
     std::vector<double> z_vis, z_force, z_fused;       // task-frame z against the true door normal, degrees
+    // The force z from the hinge circle (HandFrameOptions::pull_from_circle) and the frames it came from the circle.
+    std::vector<double> z_force_circle, z_force_normal;  // ... and turned into the door normal (front_point)
+    int z_circle_frames = 0;
+    // Fusion variants, keyed "vision covariance / force pull / gate" (see the orientation table).
+    std::map<std::string, std::vector<double>> z_variant;
+    std::vector<double> z_nees_np;  // vision z error² / normal_sigma_rad² (χ² with 2 dof when honest)
     // Hinge from the hand trajectory (FitCircle on world-frame hand samples up to a frame).
     struct CircleRow {
       int frame = 0, samples = 0;
@@ -779,17 +785,48 @@ int main(int argc, char** argv) {
             hf.pose.orientation = Eigen::Quaterniond(C.linear() * hf.pose.orientation.toRotationMatrix());
             hf.pose.position = C * hf.pose.position;  // (the rotation block of its covariance is isotropic: unchanged)
             ajar::PoseWithCovariance vt = ajar::PoseWithCovariance::FromIsometry(*sf.camera_from_task);
-            vt.covariance = tr.Covariance();
+            vt.covariance = tr.Covariance();  // the tracker's isotropic σ (before the N_p covariance)
+            ajar::PoseWithCovariance vn = *ajar::stereo::ToObjectResult(sf).task_frame;  // N_p covariance (StereoFrame::normal_sigma_rad)
             ajar::fusion::FusionOptions fro;
             fro.use_covariance = true;
-            const auto fz = ajar::fusion::FuseVisionAndHand(vt, true, hf, fro);
             auto zerr = [&](const Eigen::Quaterniond& q) {
               return Deg(std::acos(std::min(1.0, std::abs(q.toRotationMatrix().col(2).dot(t.normal.normalized())))));
             };
-            if (hf.has_orientation && fz) {
+            if (hf.has_orientation) {
               fr.z_vis.push_back(zerr(vt.orientation));
               fr.z_force.push_back(zerr(hf.pose.orientation));
-              fr.z_fused.push_back(zerr(fz->pose.orientation));
+              if (sf.normal_sigma_rad > 0) fr.z_nees_np.push_back(std::pow(zerr(vt.orientation) * M_PI / 180.0 / sf.normal_sigma_rad, 2));
+              ajar::fusion::HandFrameOptions hoc = ho;
+              hoc.fit_circle = true;
+              hoc.circle_max_points = 200;
+              hoc.pull_from_circle = true;
+              ajar::fusion::HandFrame hc = ajar::fusion::HandTaskFrameAt(hand_world, ts, hoc);
+              hc.pose.orientation = Eigen::Quaterniond(C.linear() * hc.pose.orientation.toRotationMatrix());
+              hc.pose.position = C * hc.pose.position;
+              fr.z_circle_frames += hc.pull_source == "circle";
+              fr.z_force_circle.push_back(zerr(hc.pose.orientation));
+              // The circle's tangent turned into the door normal (HandFrameOptions::swing: these
+              // sequences' doors are pulled, as the robot that opens them would know).
+              ajar::fusion::HandFrameOptions hon = hoc;
+              hon.swing = ajar::fusion::HandFrameOptions::Swing::kPull;
+              ajar::fusion::HandFrame hn = ajar::fusion::HandTaskFrameAt(hand_world, ts, hon);
+              hn.pose.orientation = Eigen::Quaterniond(C.linear() * hn.pose.orientation.toRotationMatrix());
+              hn.pose.position = C * hn.pose.position;
+              fr.z_force_normal.push_back(zerr(hn.pose.orientation));
+              for (const bool np_cov : {false, true})
+                for (const int pull : {0, 1, 2})
+                  for (const bool keep : {false, true}) {
+                    ajar::fusion::FusionOptions fk = fro;
+                    fk.gate_keeps_vision_orientation = keep;
+                    const auto v = ajar::fusion::FuseVisionAndHand(np_cov ? vn : vt, true, pull == 0 ? hf : pull == 1 ? hc : hn, fk);
+                    fr.z_variant[std::string(np_cov ? "N_p" : "tracker") + " / " +
+                                 (pull == 0 ? "tangent" : pull == 1 ? "circle" : "circle → normal") + " / " +
+                                 (keep ? "keeps orientation" : "drops frame")]
+                        .push_back(zerr(v->pose.orientation));
+                  }
+              // Recommended: N_p's covariance, the circle turned into the normal, the gate keeping
+              // vision's orientation (FusionOptions default).
+              fr.z_fused.push_back(fr.z_variant.at("N_p / circle → normal / keeps orientation").back());
             }
           }
         }
@@ -1148,23 +1185,68 @@ int main(int argc, char** argv) {
         "9.23–9.31 mm against 9.25 mm for the recommended configuration); with the line force, the same mean over the seeds as the recommended configuration (7.65 mm; lower on 2 seeds, higher on 1), so it "
         "is not recommended for this tracker, whose covariance was fitted on development seeds.)\n\n";
   md << "**Orientation** (the task frame's z axis against the true door normal at the handle, degrees, sign-free; "
-        "frames where the pipeline has a task frame and the hand a pull direction): vision = N_p (ARMAR Eq. 4), force = the "
-        "pull direction (the tangent of the world-frame hand samples over the last 8, rotated into the camera; for a "
-        "turning leaf the tangent is its normal), fused = "
-        "`FuseVisionAndHand` with the recommended options (rotations weighted by the inverse traces of their covariances; "
-        "vision: the tracker's angular σ, force: 12 σ² / (n L²) over the tangent window), mean / median / p90:\n\n";
-  md << "| seed | frames | vision z err ° | force z err ° | fused z err ° |\n|---|---|---|---|---|\n";
+        "frames where the pipeline has a task frame and the hand's last 8 samples a pull direction), mean / median / p90. "
+        "Vision = N_p (ARMAR Eq. 4) with its covariance (`StereoFrame::normal_sigma_rad`: σ² = handle_axis_sigma_rad² + "
+        "N_pᵀ Σ_q N_p / r², the handle point's offset along N_p over its distance from the axis; the NEES column: z error² / "
+        "σ², χ² with 2 dof, mean 2 when honest). Force = ARMAR's pull direction from the world-frame hand samples (a "
+        "robot's kinematics gives them in its base frame), rotated into the camera: the tangent of the last 8 samples "
+        "(ARMAR), the tangent of the hinge circle fitted to all samples so far (`HandFrameOptions::pull_from_circle`, "
+        "once it spans 0.15 rad with a radius ≥ 0.25 m; its variance propagated from the fit's covariance), or that "
+        "tangent turned into the door normal (`HandFrameOptions::swing` = pull, as the robot that pulls the door knows: "
+        "n = cos φ t + sin φ r̂, sin φ = 0.06 m / radius, the handle's standoff in front of the leaf, as the vision "
+        "side's DoorAxisOptions::handle_standoff_m). Recommended fusion = `FuseVisionAndHand` in covariance mode with "
+        "the χ² gate, rotations weighted by the inverse variances of their z axes' tilt, the gate dropping only vision's "
+        "position (`FusionOptions::gate_keeps_vision_orientation`), vision with N_p's covariance, force from the circle "
+        "turned into the normal (`ajar track --hand H --hand-pull circle --swing pull`):\n\n";
+  md << "| seed | frames | vision z err ° | force z err ° (tangent) | force z err ° (circle) | force z err ° (circle → normal) | "
+        "frames with z from the circle | **fused z err ° (recommended)** | vision NEES of N_p (mean; 2 dof) |\n"
+        "|---|---|---|---|---|---|---|---|---|\n";
   int z_below = 0;
   for (const auto& [sd, fr] : fusion_runs) {
     auto c = [](const std::vector<double>& v) { return v.empty() ? std::string("–") : F(Mean(v), 2) + " / " + F(Median(v), 2) + " / " + F(P90(v), 2); };
-    md << "| " << sd << " | " << fr.z_vis.size() << " | " << c(fr.z_vis) << " | " << c(fr.z_force) << " | " << c(fr.z_fused) << " |\n";
-    if (!fr.z_fused.empty()) z_below += Mean(fr.z_fused) < Mean(fr.z_vis) && Mean(fr.z_fused) < Mean(fr.z_force);
+    md << "| " << sd << " | " << fr.z_vis.size() << " | " << c(fr.z_vis) << " | " << c(fr.z_force) << " | " << c(fr.z_force_circle) << " | "
+       << c(fr.z_force_normal) << " | " << fr.z_circle_frames << " | " << c(fr.z_fused) << " | " << (fr.z_nees_np.empty() ? std::string("–") : F(Mean(fr.z_nees_np), 2)) << " |\n";
+    if (!fr.z_fused.empty()) z_below += Mean(fr.z_fused) < Mean(fr.z_vis) && Mean(fr.z_fused) < Mean(fr.z_force_normal);
   }
-  md << "\nFused z below both inputs (mean): " << z_below << " of " << fusion_runs.size()
-     << " seeds. The 8-sample tangent is noisy at 8 mm per sample (σ ≈ σ_hand √(12/n) / L: about 14° for 40 mm of travel), and "
-        "the vision frame's angular σ is the tracker's (it grows by HandleTrackerOptions::sigma_growth_rad_per_frame while the "
-        "handle is predicted, although N_p comes from the door axis), so the rotation weights are only roughly right; "
-        "ARMAR found the tangent too inaccurate to pull along as well (§IV-C).\n\n";
+  // Variants: mean z error per seed, the mean over the seeds, and the seeds where the variant is
+  // below vision and below the force input it used.
+  md << "\nFusion variants (vision covariance: the tracker's isotropic σ_rad, or N_p's (StereoFrame::normal_sigma_rad) / force "
+        "pull direction: tangent of the last 8 samples or the hinge circle / what the position gate drops): mean z error °\n\n| variant |";
+  for (const auto& [sd, fr] : fusion_runs) md << " " << sd << " |";
+  md << " mean over seeds | below vision and its force input |\n|---|";
+  for (size_t k = 0; k < fusion_runs.size(); ++k) md << "---|";
+  md << "---|---|\n";
+  if (!fusion_runs.empty()) {
+    for (const auto& [name, unused] : fusion_runs.front().second.z_variant) {
+      md << "| " << name << " |";
+      double sum = 0;
+      int k = 0, below = 0;
+      for (const auto& [sd, fr] : fusion_runs) {
+        const auto it = fr.z_variant.find(name);
+        if (it == fr.z_variant.end() || it->second.empty()) {
+          md << " – |";
+          continue;
+        }
+        const double m = Mean(it->second);
+        md << " " << F(m, 2) << " |";
+        sum += m;
+        ++k;
+        const double force_mean = Mean(name.find("normal") != std::string::npos   ? fr.z_force_normal
+                                       : name.find("circle") != std::string::npos ? fr.z_force_circle
+                                                                                  : fr.z_force);
+        below += m < Mean(fr.z_vis) && m < force_mean;
+      }
+      md << " " << (k ? F(sum / k, 2) : std::string("–")) << " | " << below << " of " << k << " |\n";
+    }
+  }
+  md << "\nRecommended fused z below both inputs (mean; force = the circle turned into the normal): " << z_below << " of "
+     << fusion_runs.size()
+     << " seeds. The configuration was chosen on development seeds (101, 1, 7, 200–213, 16, 19; the same table there) "
+        "before these seeds were run with it. The 8-sample tangent is noisy at 8 mm per sample (σ ≈ σ_hand √(12/n) / L: "
+        "about 14° for 40 mm of travel; ARMAR found it too inaccurate to pull along as well, §IV-C); the circle uses the "
+        "whole trajectory but is the path of the handle, which stands in front of the leaf, so its tangent is "
+        "asin(standoff / radius) ≈ 4° off the normal unless the swing is known. Early in a run, before the circle spans "
+        "enough arc, the force z is the window tangent (the p90 column) and the weights leave the fused z near vision's.\n\n";
   md << "**Hinge from the hand trajectory** (ARMAR §III-A/§IV-E trajectory estimate; `fusion::HandTaskFrameAt` → "
         "`FitCircle`, the Ceres circle fit, as `ajar track --hand` reports in `hand_hinge`): the same simulated hand (8 mm "
         "noise per sample, 15 Hz, its own draw) in the world frame, as a robot's kinematics gives it (these sequences' "

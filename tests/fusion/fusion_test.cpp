@@ -149,6 +149,33 @@ TEST(Fusion, ChiSquareGateRejectsAnOutlierVisionFrame) {
   }
 }
 
+TEST(Fusion, GateCanKeepVisionsOrientation) {
+  // An outlier vision position with an accurate orientation: by default (gate_keeps_vision_orientation)
+  // the gate drops only its position, and the rotations are weighted by the inverse variances of
+  // their tilt as for a consistent pair; with false it drops the whole frame (fused = force).
+  const Eigen::Matrix3d C = Eigen::Matrix3d::Identity() * 1e-4;
+  PoseWithCovariance v = WithCov(Eigen::Vector3d(0.5, 0, 1), C), f = WithCov(Eigen::Vector3d(0, 0, 1), C);
+  v.covariance->bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * 1e-4;  // vision: 0.01 rad
+  f.covariance->bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * 9e-4;  // force: 0.03 rad
+  f.orientation = Eigen::Quaterniond(Eigen::AngleAxisd(0.2, Eigen::Vector3d::UnitY()));
+  FusionOptions o;
+  o.use_covariance = true;
+  o.gate_keeps_vision_orientation = false;
+  const FusedFrame whole = FuseTaskFrames(v, f, o);
+  ASSERT_TRUE(whole.vision_rejected);
+  EXPECT_LT(whole.pose.orientation.angularDistance(f.orientation), 1e-12);
+  o.gate_keeps_vision_orientation = true;
+  EXPECT_TRUE(FusionOptions{}.gate_keeps_vision_orientation);
+  const FusedFrame kept = FuseTaskFrames(v, f, o);
+  ASSERT_TRUE(kept.vision_rejected);
+  EXPECT_TRUE(kept.pose.position.isApprox(f.position));
+  // Weights 0.9 / 0.1: the fused rotation lies between, near vision (0.02 rad from it).
+  EXPECT_NEAR(kept.pose.orientation.angularDistance(v.orientation), 0.02, 2e-3);
+  ASSERT_TRUE(kept.pose.covariance);
+  EXPECT_NEAR((*kept.pose.covariance)(3, 3), 0.81 * 1e-4 + 0.01 * 9e-4, 1e-12);
+  EXPECT_NEAR((*kept.pose.covariance)(0, 0), 1e-4, 1e-15);  // the force position's
+}
+
 TEST(Fusion, ChiSquareGateFusesConsistentFramesAndShrinksTheCovariance) {
   std::mt19937 rng(6062);
   std::srand(6062);
@@ -405,6 +432,97 @@ TEST(HandFrame, FromTheSamplesUpToTheTime) {
     HandFrameOptions b;
     b.circle_max_points = bad;
     EXPECT_THROW(b.Validate(), std::invalid_argument) << bad;
+  }
+}
+
+TEST(HandFrame, PullFromTheCircleIsCalibratedAndBeatsTheWindowTangent) {
+  // Seeded noisy arcs (8 mm per axis, 0.7 m radius, 0.59 rad): the circle's tangent at the
+  // origin against the true tangent there, and its variance: the squared angle over the per-axis
+  // variance is χ² with 2 dof when the propagated covariance is honest (mean 2, 95 % below 5.99).
+  const Eigen::Vector3d hinge(-0.5, 0.1, 1.6);
+  HandFrameOptions tangent, circle;
+  tangent.hand_sigma_m = circle.hand_sigma_m = 0.008;
+  circle.pull_from_circle = true;
+  circle.pull_circle_standoff_m = 0;  // the points lie on the circle itself: no handle standoff
+  double sum_t = 0, sum_c = 0, nees = 0;
+  int inside = 0, trials = 0;
+  for (unsigned seed = 8300; seed < 8400; ++seed) {
+    const auto traj = PullTrajectory(hinge, 0.7, 0.008, seed);
+    const double t = traj.back().t_s;
+    const HandFrame a = HandTaskFrameAt(traj, t, tangent), b = HandTaskFrameAt(traj, t, circle);
+    ASSERT_TRUE(a.has_orientation && b.has_orientation);
+    EXPECT_EQ(a.pull_source, "tangent");
+    ASSERT_EQ(b.pull_source, "circle") << b.circle_reason;
+    ASSERT_TRUE(b.circle->centre_axis_covariance);
+    // True tangent at the time of the last sample (the origin line is evaluated there).
+    const double ang = 0.01 * 59;
+    const Eigen::Vector3d z_true(-std::sin(ang), 0, -std::cos(ang));
+    auto err = [&](const HandFrame& h) { return std::acos(std::min(1.0, h.pose.orientation.toRotationMatrix().col(2).dot(z_true))); };
+    sum_t += err(a);
+    sum_c += err(b);
+    const double e2 = err(b) * err(b) / (*b.pose.covariance)(3, 3);
+    nees += e2;
+    inside += e2 <= 5.991;
+    ++trials;
+  }
+  EXPECT_LT(sum_c, 0.5 * sum_t);  // the whole arc against the last 8 samples
+  EXPECT_GT(nees / trials, 1.0);
+  EXPECT_LT(nees / trials, 3.5);
+  EXPECT_GE(inside, 85);
+  // Too little arc: the window tangent stays.
+  const auto traj = PullTrajectory(hinge, 0.7, 0.001, 8400);
+  const std::vector<TimedPosition> early(traj.begin(), traj.begin() + 12);  // 0.11 rad
+  const HandFrame e = HandTaskFrameAt(early, early.back().t_s, circle);
+  EXPECT_EQ(e.pull_source, "tangent");
+  // A hand that stands still: the circle fits its noise (a few cm of radius, a large arc) and is
+  // not taken for the pull direction.
+  std::mt19937 rng(8401);
+  std::normal_distribution<double> g(0.0, 0.008);
+  std::vector<TimedPosition> still;
+  for (int i = 0; i < 40; ++i) still.push_back({i / 15.0, hinge + Eigen::Vector3d(0.7 + g(rng), g(rng), g(rng))});
+  const HandFrame s = HandTaskFrameAt(still, still.back().t_s, circle);
+  if (s.circle) {
+    EXPECT_LT(s.circle->radius_m, circle.pull_circle_min_radius_m);
+  }
+  EXPECT_NE(s.pull_source, "circle");
+  HandFrameOptions bad;
+  bad.pull_circle_min_arc_rad = -0.1;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+  HandFrameOptions bad_r;
+  bad_r.pull_circle_min_radius_m = NAN;
+  EXPECT_THROW(bad_r.Validate(), std::invalid_argument);
+}
+
+TEST(HandFrame, CircleTurnedIntoTheDoorNormalWithAKnownSwing) {
+  // A handle 6 cm in front of a leaf 0.7 m from the hinge: its path's tangent is asin(0.06 / r)
+  // ≈ 4.9° off the leaf's normal. With the swing known (pull: the handle moves toward its own
+  // side; push: the same path backwards) z is the normal; unknown, the tangent.
+  const Eigen::Vector3d hinge(-0.5, 0.1, 1.6);
+  const double s = 0.06, rd = 0.7;
+  auto d = [](double a) { return Eigen::Vector3d(std::cos(a), 0, -std::sin(a)); };
+  auto n = [](double a) { return Eigen::Vector3d(-std::sin(a), 0, -std::cos(a)); };  // front side (toward −z when closed)
+  for (const bool push : {false, true}) {
+    std::vector<TimedPosition> h;
+    for (int i = 0; i < 60; ++i) {
+      const double a = 0.01 * (push ? 59 - i : i);
+      h.push_back({i / 15.0, hinge + rd * d(a) + s * n(a)});
+    }
+    const double a_end = push ? 0.0 : 0.59;
+    HandFrameOptions o;
+    o.pull_from_circle = true;
+    o.hand_sigma_m = 0.001;
+    auto zerr = [&](const HandFrame& f) {
+      return std::acos(std::min(1.0, std::abs(f.pose.orientation.toRotationMatrix().col(2).dot(n(a_end)))));
+    };
+    const HandFrame tangent = HandTaskFrameAt(h, h.back().t_s, o);
+    ASSERT_EQ(tangent.pull_source, "circle") << tangent.circle_reason;
+    EXPECT_NEAR(zerr(tangent), std::asin(s / std::hypot(rd, s)), 2e-3) << push;
+    o.swing = push ? HandFrameOptions::Swing::kPush : HandFrameOptions::Swing::kPull;
+    const HandFrame normal = HandTaskFrameAt(h, h.back().t_s, o);
+    EXPECT_LT(zerr(normal), 2e-3) << push;
+    // The wrong swing turns it the other way: twice the offset.
+    o.swing = push ? HandFrameOptions::Swing::kPull : HandFrameOptions::Swing::kPush;
+    EXPECT_NEAR(zerr(HandTaskFrameAt(h, h.back().t_s, o)), 2 * std::asin(s / std::hypot(rd, s)), 4e-3) << push;
   }
 }
 

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
+#include <utility>
 
 namespace ajar::fusion {
 
@@ -187,22 +188,59 @@ CircleFit FitCircle(const std::vector<Eigen::Vector3d>& points, const Eigen::Vec
     return fit;
   }
   fit.ok = summary.IsSolutionUsable();
-  if (!fit.ok) fit.reason = summary.message;
+  if (!fit.ok) {
+    fit.reason = summary.message;
+    return fit;
+  }
+  // Parameter covariance (JᵀJ)⁻¹ at the solution, ambient coordinates (the sphere manifold's
+  // Jacobian maps the axis's 2-dof tangent covariance out), scaled by the residual variance.
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;  // 7 parameters: dense is exact and detects rank loss
+  ceres::Covariance cov(co);
+  const std::vector<std::pair<const double*, const double*>> blocks = {{centre, centre}, {centre, nrm}, {nrm, nrm}};
+  if (2 * n > 6 && cov.Compute(blocks, &problem)) {
+    Eigen::Matrix<double, 3, 3, Eigen::RowMajor> cc, ca, aa;
+    cov.GetCovarianceBlock(centre, centre, cc.data());
+    cov.GetCovarianceBlock(centre, nrm, ca.data());
+    cov.GetCovarianceBlock(nrm, nrm, aa.data());
+    // The Ceres normal has unit length at the solution; axis = ± normal (flipped against down).
+    const double sign = fit.axis.dot(Eigen::Map<Eigen::Vector3d>(nrm)) < 0 ? -1.0 : 1.0;
+    const double s2 = ss / static_cast<double>(2 * n - 6);
+    Eigen::Matrix<double, 6, 6> S;
+    S.topLeftCorner<3, 3>() = cc;
+    S.topRightCorner<3, 3>() = sign * ca;
+    S.bottomLeftCorner<3, 3>() = sign * ca.transpose();
+    S.bottomRightCorner<3, 3>() = aa;
+    S *= s2;
+    if (S.allFinite()) fit.centre_axis_covariance = S;
+  }
   return fit;
 }
+
+namespace {
+// ARMAR's force-frame axes for a pull direction z: x = up (against `down`) made orthogonal to z,
+// y = z × x; std::nullopt when z is vertical.
+std::optional<Eigen::Matrix3d> UpFrameAbout(const Eigen::Vector3d& z, const Eigen::Vector3d& down) {
+  Eigen::Vector3d x = -down.normalized();
+  x -= x.dot(z) * z;
+  if (x.norm() < 1e-6) return std::nullopt;
+  x.normalize();
+  Eigen::Matrix3d R;
+  R.col(0) = x;
+  R.col(1) = z.cross(x);
+  R.col(2) = z;
+  return R;
+}
+}  // namespace
 
 std::optional<Eigen::Isometry3d> TaskFrameFromTrajectory(const std::vector<TimedPosition>& history,
                                                         const Eigen::Vector3d& down, const TrajectoryOptions& options) {
   const auto z = TrajectoryTangent(history, options);
   if (!z) return std::nullopt;
-  Eigen::Vector3d x = -down.normalized();
-  x -= x.dot(*z) * (*z);
-  if (x.norm() < 1e-6) return std::nullopt;
-  x.normalize();
+  const auto R = UpFrameAbout(*z, down);
+  if (!R) return std::nullopt;
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-  T.linear().col(0) = x;
-  T.linear().col(1) = z->cross(x);
-  T.linear().col(2) = *z;
+  T.linear() = *R;
   T.translation() = history.back().p;
   return T;
 }
@@ -214,7 +252,45 @@ void HandFrameOptions::Validate() const {
     throw std::invalid_argument("HandFrameOptions.circle_max_points must be 0 (every sample) or >= 3");
   if (!(hand_sigma_m > 0) || !std::isfinite(hand_sigma_m)) throw std::invalid_argument("HandFrameOptions.hand_sigma_m must be > 0");
   if (!down.allFinite() || down.norm() < 1e-9) throw std::invalid_argument("HandFrameOptions.down must be a non-zero vector");
+  if (!(pull_circle_min_arc_rad >= 0) || !std::isfinite(pull_circle_min_arc_rad))
+    throw std::invalid_argument("HandFrameOptions.pull_circle_min_arc_rad must be >= 0");
+  if (!(pull_circle_min_radius_m >= 0) || !std::isfinite(pull_circle_min_radius_m))
+    throw std::invalid_argument("HandFrameOptions.pull_circle_min_radius_m must be >= 0");
+  if (!(pull_circle_standoff_m >= 0) || !std::isfinite(pull_circle_standoff_m) || !(pull_circle_standoff_sigma_m >= 0) ||
+      !std::isfinite(pull_circle_standoff_sigma_m))
+    throw std::invalid_argument("HandFrameOptions.pull_circle_standoff_m and pull_circle_standoff_sigma_m must be >= 0");
 }
+
+namespace {
+// The hinge circle's tangent at `origin` (ARMAR's pull direction, from the whole trajectory):
+// z = a × (origin − c) normalised, oriented along the rotation from `first` to `last`, with its
+// per-axis angular variance: half the trace of J Σ Jᵀ, Σ the circle's (centre, axis) covariance
+// and the origin's isotropic `var_origin`; dz = P/|u| (−[q]× da − [a]× dc + [a]× dp), P = I − zzᵀ.
+std::optional<std::pair<Eigen::Vector3d, double>> CirclePullDirection(const CircleFit& c, const Eigen::Vector3d& origin,
+                                                                      double var_origin, const Eigen::Vector3d& first,
+                                                                      const Eigen::Vector3d& last) {
+  const Eigen::Vector3d& a = c.axis;
+  const Eigen::Vector3d q = origin - c.centre;
+  const Eigen::Vector3d u = a.cross(q);
+  if (u.norm() < 1e-6) return std::nullopt;  // origin on the axis
+  const Eigen::Vector3d z = u.normalized();
+  const double sense = a.dot((first - c.centre).cross(last - c.centre));
+  const Eigen::Matrix3d P = (Eigen::Matrix3d::Identity() - z * z.transpose()) / u.norm();
+  auto skew = [](const Eigen::Vector3d& v) {
+    Eigen::Matrix3d m;
+    m << 0, -v.z(), v.y(), v.z(), 0, -v.x(), -v.y(), v.x(), 0;
+    return m;
+  };
+  Eigen::Matrix<double, 3, 6> J;
+  J.leftCols<3>() = -P * skew(a);   // d/dcentre
+  J.rightCols<3>() = -P * skew(q);  // d/daxis
+  const Eigen::Matrix3d Jp = P * skew(a);
+  const Eigen::Matrix3d Sz = J * (*c.centre_axis_covariance) * J.transpose() + var_origin * Jp * Jp.transpose();
+  const double var = 0.5 * Sz.trace();
+  if (!std::isfinite(var)) return std::nullopt;
+  return std::make_pair(Eigen::Vector3d(sense < 0 ? -z : z), var);
+}
+}  // namespace
 
 HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t_s, const HandFrameOptions& options) {
   options.Validate();
@@ -263,6 +339,7 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
     cov.bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * (M_PI * M_PI);  // orientation unknown
   }
   out.pose.covariance = cov;
+  if (out.has_orientation) out.pull_source = "tangent";
   if (!options.fit_circle) {
     out.circle_reason = "circle fit off";
   } else {
@@ -274,6 +351,31 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
     CircleFit c = FitCircle(pts, options.down, options.trajectory);
     if (c.ok) out.circle = std::move(c);
     else out.circle_reason = c.reason;
+  }
+  if (options.pull_from_circle && out.circle && out.circle->centre_axis_covariance &&
+      out.circle->arc_rad >= options.pull_circle_min_arc_rad && out.circle->radius_m >= options.pull_circle_min_radius_m) {
+    if (const auto z = CirclePullDirection(*out.circle, out.pose.position, var_p, trajectory.front().p, last.p)) {
+      const double r = out.circle->radius_m;
+      Eigen::Vector3d zf = z->first;
+      double var_model = std::pow(options.pull_circle_standoff_m / r, 2);  // the tangent's offset from the normal
+      if (options.swing != HandFrameOptions::Swing::kUnknown && options.pull_circle_standoff_m > 0) {
+        // Turn the tangent into the door normal: n = cos φ t_front + sin φ r̂ (zf is along the motion).
+        const Eigen::Vector3d a = out.circle->axis, q = out.pose.position - out.circle->centre;
+        const Eigen::Vector3d rhat = (q - q.dot(a) * a).normalized();
+        const Eigen::Vector3d t_front = options.swing == HandFrameOptions::Swing::kPull ? zf : Eigen::Vector3d(-zf);
+        const double phi = std::asin(std::min(1.0, options.pull_circle_standoff_m / r));
+        Eigen::Vector3d n = (std::cos(phi) * t_front + std::sin(phi) * rhat).normalized();
+        zf = n.dot(zf) < 0 ? Eigen::Vector3d(-n) : n;  // keep the motion's sense (ARMAR's z)
+        var_model = std::pow(options.pull_circle_standoff_sigma_m / r, 2);
+      }
+      if (const auto R = UpFrameAbout(zf, options.down)) {
+        out.pose.orientation = Eigen::Quaterniond(*R);
+        out.has_orientation = true;
+        out.pull_source = "circle";
+        out.reason.clear();
+        out.pose.covariance->bottomRightCorner<3, 3>() = Eigen::Matrix3d::Identity() * (z->second + var_model);
+      }
+    }
   }
   return out;
 }
@@ -325,6 +427,13 @@ FusedFrame FuseTaskFrames(const PoseWithCovariance& vision, const PoseWithCovari
     const Eigen::Vector3d dp = vision.position - force.position;
     const Eigen::Matrix3d S = vision.covariance->topLeftCorner<3, 3>() + force.covariance->topLeftCorner<3, 3>();
     out.mahalanobis_sq = dp.dot(S.ldlt().solve(dp));
+    // Rotations weighted by the inverse variances of their z axes' tilt: the rotational block's
+    // trace less its part about the frame's own z (the inverse traces for isotropic blocks).
+    const Eigen::Matrix3d Rv_cov = vision.covariance->bottomRightCorner<3, 3>(), Rf_cov = force.covariance->bottomRightCorner<3, 3>();
+    auto tilt = [](const Eigen::Matrix3d& S, const Eigen::Matrix3d& R) { return S.trace() - R.col(2).dot(S * R.col(2)); };
+    const double wv = 1.0 / std::max(1e-18, tilt(Rv_cov, Rv));
+    const double wf = 1.0 / std::max(1e-18, tilt(Rf_cov, Rf));
+    const double gv = wv / (wv + wf);
     if (options.gate_chi2 > 0 && !(out.mahalanobis_sq <= options.gate_chi2)) {
       out.vision_rejected = true;
       out.pose.position = force.position;
@@ -332,15 +441,18 @@ FusedFrame FuseTaskFrames(const PoseWithCovariance& vision, const PoseWithCovari
       out.pose.covariance = force.covariance;
       out.vision_gain = 0.0;
       out.force_gain = 1.0;
+      if (options.gate_keeps_vision_orientation) {
+        out.pose.orientation = Eigen::Quaterniond(NearestRotation(gv * Rv + (1 - gv) * Rf));
+        out.pose.covariance->bottomRightCorner<3, 3>() = gv * gv * Rv_cov + (1 - gv) * (1 - gv) * Rf_cov;
+        out.pose.covariance->topRightCorner<3, 3>().setZero();
+        out.pose.covariance->bottomLeftCorner<3, 3>().setZero();
+      }
       return out;
     }
     const Eigen::Matrix<double, 6, 6> Iv = vision.covariance->inverse(), If = force.covariance->inverse();
     const Eigen::Matrix3d Pv = Iv.topLeftCorner<3, 3>(), Pf = If.topLeftCorner<3, 3>();
     const Eigen::Matrix3d Sp = (Pv + Pf).inverse();
     out.pose.position = Sp * (Pv * vision.position + Pf * force.position);
-    const double wv = 1.0 / std::max(1e-18, vision.covariance->bottomRightCorner<3, 3>().trace());
-    const double wf = 1.0 / std::max(1e-18, force.covariance->bottomRightCorner<3, 3>().trace());
-    const double gv = wv / (wv + wf);
     out.pose.orientation = Eigen::Quaterniond(NearestRotation(gv * Rv + (1 - gv) * Rf));
     out.pose.covariance = Eigen::Matrix<double, 6, 6>((Iv + If).inverse());
     out.vision_gain = (Pv.trace()) / (Pv.trace() + Pf.trace());
@@ -461,6 +573,7 @@ ObjectResult VisionHandFuser::Update(double t_s, const ObjectResult& vision) {
     if (f->mahalanobis_sq >= 0) o.extra["mahalanobis_sq"] = f->mahalanobis_sq;
   }
   if (hand.ok) o.extra["hand_age_s"] = hand.age_s;
+  if (!hand.pull_source.empty()) o.extra["hand_pull"] = hand.pull_source;
   if (hand.circle) {
     o.extra["hand_hinge"] = {{"point", {hand.circle->centre.x(), hand.circle->centre.y(), hand.circle->centre.z()}},
                              {"direction", {hand.circle->axis.x(), hand.circle->axis.y(), hand.circle->axis.z()}},

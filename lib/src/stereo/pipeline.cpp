@@ -90,10 +90,19 @@ StereoFrame StereoPipeline::Update(const cv::Mat& left, const cv::Mat& right) {
     // Eq. 4 at a point of the handle: the lever's far end (tip) when measured — its stereo
     // position is clean, while the I_p end lies on the rosette behind the proud lever and
     // triangulates several centimetres off — else M_p, else I_p.
-    const Eigen::Vector3d on_handle = out.track.far_end && !out.track.vertical_bar ? *out.track.far_end
-                                      : out.track.mp                               ? *out.track.mp
-                                                                                   : *out.track.ip;
+    const bool at_far_end = out.track.far_end && !out.track.vertical_bar;
+    const Eigen::Vector3d on_handle = at_far_end ? *out.track.far_end : out.track.mp ? *out.track.mp : *out.track.ip;
     out.normal_at_handle = DoorNormalAtHandle(ax, on_handle, options_.axis.handle_standoff_m);
+    if (out.normal_at_handle) {
+      const Eigen::Matrix3d point_cov = at_far_end && out.track.far_end_covariance.trace() > 0
+                                            ? out.track.far_end_covariance
+                                            : Eigen::Matrix3d(out.track.Covariance().topLeftCorner<3, 3>());
+      const Eigen::Vector3d q = on_handle - ax.point;
+      const double r = (q - q.dot(ax.direction) * ax.direction).norm();
+      const double sa = options_.handle_axis_sigma_rad;
+      const double var_n = out.normal_at_handle->dot(point_cov * *out.normal_at_handle);
+      out.normal_sigma_rad = r > 1e-3 ? std::sqrt(sa * sa + var_n / (r * r)) : M_PI;
+    }
     // Γ_R for the next frame as ARMAR gets it from its model: the image direction from the handle
     // toward the hinge axis at handle height (stays right as the door swings and the lever turns).
     if (out.track.status == "measured") {
@@ -175,7 +184,13 @@ ObjectResult ToObjectResult(const StereoFrame& f) {
   o.v1 = f.normal_at_handle;
   if (f.camera_from_task) {
     PoseWithCovariance p = PoseWithCovariance::FromIsometry(*f.camera_from_task, "camera");
-    p.covariance = f.track.Covariance();
+    Eigen::Matrix<double, 6, 6> c = f.track.Covariance();
+    if (f.normal_sigma_rad > 0) {
+      const Eigen::Matrix3d R = f.camera_from_task->linear();
+      const double sn2 = f.normal_sigma_rad * f.normal_sigma_rad, sz2 = f.track.sigma_rad * f.track.sigma_rad;
+      c.bottomRightCorner<3, 3>() = R * Eigen::Vector3d(sn2, sn2, sz2).asDiagonal() * R.transpose();
+    }
+    p.covariance = c;
     o.task_frame = p;
   }
   o.extra["frames_unmeasured"] = f.track.frames_unmeasured;

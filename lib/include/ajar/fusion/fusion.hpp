@@ -53,6 +53,10 @@ struct CircleFit {
   double rms_m = 0.0;                                  ///< RMS distance of the samples from the circle
   double arc_rad = 0.0;                                ///< angle the samples span about the axis
   int iterations = 0;
+  /// Covariance of (centre, axis) stacked (6×6, ambient coordinates; the axis block has rank 2):
+  /// the Gauss–Newton (JᵀJ)⁻¹ of the fit (Ceres Covariance) times the residual variance estimate
+  /// Σr² / (2n − 6). std::nullopt when the fit failed or its Jacobian is rank-deficient.
+  std::optional<Eigen::Matrix<double, 6, 6>> centre_axis_covariance;
 };
 
 /// Hinge axis and radius by a Ceres circle fit (ARMAR §III-A/§IV-E trajectory estimate;
@@ -87,6 +91,35 @@ struct HandFrameOptions {
   /// The circle is fitted on at most this many samples, evenly spaced over the history (the first
   /// and the last kept), so a long recording costs a bounded time per call; 0 = every sample.
   int circle_max_points = 0;
+  /// Pull direction from the hinge circle (needs `fit_circle`): once the circle fit exists, has a
+  /// covariance and spans at least `pull_circle_min_arc_rad`, z = the circle's tangent at the
+  /// origin, axis × (origin − centre), oriented along the rotation, instead of the tangent of
+  /// the last `trajectory.tangent_window` samples. The circle uses the whole history, so its
+  /// tangent is far less noisy than a short window's; like HandFrame::circle it assumes positions
+  /// in a frame that stands still relative to the door (a moving camera adds its own motion).
+  /// On the 19 development sequences (8 mm hand noise, 15 Hz, doors opening to ~50°) the force z
+  /// error's median was 13–22° with the window tangent, 3–8° with the circle and 1.1–4.3° with
+  /// the circle turned into the normal (`swing` known); fused with vision's N_p it gave the lowest
+  /// z error of the variants tried (eval/sections/30_stereo.md).
+  bool pull_from_circle = false;
+  double pull_circle_min_arc_rad = 0.15;  ///< arc the circle's samples must span, radians (>= 0)
+  /// … and the fitted radius must be at least this (a fit to the noise of a hand that has hardly
+  /// moved gives a small circle with a large arc), metres (>= 0).
+  double pull_circle_min_radius_m = 0.25;
+  /// The circle's tangent is the pull direction; the door normal departs from it by φ = asin(s / r)
+  /// for a handle s in front of the leaf (r the radius; s as stereo::DoorAxisOptions::
+  /// handle_standoff_m). With a known `swing`, z is turned into the door normal: in the plane
+  /// across the axis, n = cos φ t + sin φ r̂ (t the tangent oriented toward the handle's side, r̂
+  /// from the axis to the handle), and the variance adds (pull_circle_standoff_sigma_m / r)²;
+  /// with kUnknown the tangent stays and the variance adds (s / r)². Metres (>= 0; 0 = no term).
+  double pull_circle_standoff_m = 0.06;
+  double pull_circle_standoff_sigma_m = 0.01;  ///< σ of that standoff, metres (>= 0)
+  /// Which way the door swings relative to the handle's side: kPull, the handle moves toward the
+  /// side it stands on (the door opens toward the robot, ARMAR's case); kPush, away from it. Only
+  /// used with pull_from_circle. (The camera's side is no hint: a door pulled open far enough
+  /// swings past the camera's line of sight, which then looks at the leaf from behind its face.)
+  enum class Swing { kUnknown, kPull, kPush };
+  Swing swing = Swing::kUnknown;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -110,6 +143,10 @@ struct HandFrame {
   std::optional<CircleFit> circle;
   /// Why there is no circle (too few samples, too little arc, or fit_circle off).
   std::string circle_reason;
+  /// Where the orientation's z came from: "tangent" (the last tangent_window samples), "circle"
+  /// (HandFrameOptions::pull_from_circle; its variance then is half the trace of the tangent's
+  /// covariance propagated from CircleFit::centre_axis_covariance and the origin's), or "" (none).
+  std::string pull_source;
 };
 
 /// The force/kinematic task frame at time `t_s` from the samples of `trajectory` with
@@ -141,6 +178,14 @@ struct FusionOptions {
   /// quantile of χ² with 3 degrees of freedom (11.345), so a consistent pair is rejected 1 % of the
   /// time. 0 disables the gate.
   double gate_chi2 = kChi2Dof3Quantile99;
+  /// What a vision frame the gate rejects loses. true: only its position; the two orientations
+  /// are still weighted as for a consistent pair (the gate tests the tracked handle's position,
+  /// while vision's z, N_p, comes from the door's lines). false: the whole frame (fused = force).
+  /// Decided on 19 development sequences (101, 1, 7, 200–207, 208–213 + 16, 19; 3×3 renders, 120
+  /// frames): in each of the three groups the mean z error over the seeds was lower with true for
+  /// every vision covariance and force pull direction tried (with N_p's covariance and the circle
+  /// turned into the normal: 1.87 / 1.95 / 1.97° against 1.86 / 2.13 / 2.59° with false).
+  bool gate_keeps_vision_orientation = true;
   /// The 99 % quantile of the χ² distribution with 3 degrees of freedom.
   static constexpr double kChi2Dof3Quantile99 = 11.3449;
   /// Throws std::invalid_argument naming the bad field.
@@ -171,9 +216,12 @@ Eigen::Matrix3d NearestRotation(const Eigen::Matrix3d& m);
 
 /// ARMAR §IV-E fusion: the axes and origins of the vision and force frames multiplied by V_g and
 /// F_g and added, then re-orthonormalised. With `use_covariance` and both covariances present:
-/// positions by inverse-covariance (information) weighting, rotations by the inverse traces of
-/// their rotational blocks, the fused covariance (Σv⁻¹ + Σf⁻¹)⁻¹ — unless the χ² gate
-/// (`gate_chi2`) finds the origins inconsistent, then the force frame and its covariance alone.
+/// positions by inverse-covariance (information) weighting, rotations by the inverse variances of
+/// their z axes' tilt (the rotational block's trace less its part about the frame's own z; the
+/// inverse traces when the blocks are isotropic), the fused covariance (Σv⁻¹ + Σf⁻¹)⁻¹ — unless
+/// the χ² gate (`gate_chi2`) finds the origins inconsistent, then the force frame and its
+/// covariance alone (with `gate_keeps_vision_orientation`, the force position and the weighted
+/// rotations).
 FusedFrame FuseTaskFrames(const PoseWithCovariance& vision, const PoseWithCovariance& force,
                           const FusionOptions& options = {});
 
@@ -269,7 +317,8 @@ class VisionHandFuser {
   /// (door normal, vision convention), `status` ("measured" when the hand frame exists or vision
   /// measured, "predicted" when only a predicted vision frame exists, else "lost" with a reason),
   /// and in `extra`: fusion_mode, vision_gain, force_gain, disagreement_m, vision_rejected,
-  /// mahalanobis_sq (covariance mode), hand_samples, hand_age_s, hand_hinge {point, direction,
+  /// mahalanobis_sq (covariance mode), hand_samples, hand_age_s, hand_pull (HandFrame::pull_source:
+  /// "tangent" or "circle", when the hand frame has a pull direction), hand_hinge {point, direction,
   /// radius_m, arc_rad, rms_m} when the trajectory's circle fit exists (see HandFrame::circle:
   /// only meaningful for positions in a frame fixed relative to the door).
   ObjectResult Update(double t_s, const ObjectResult& vision);

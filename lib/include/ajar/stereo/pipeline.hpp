@@ -49,6 +49,11 @@ struct StereoFrame {
   std::optional<Line3d> axis;                 ///< the axis in use (refined), up, point at handle height
   std::string hinge_side;                     ///< "left" | "right" once known
   std::optional<Eigen::Vector3d> normal_at_handle;  ///< N_p, toward the camera
+  /// σ of N_p's direction (per axis perpendicular to it), radians; 0 without N_p. Eq. 4's plane
+  /// holds the hinge axis and the handle point q, so N_p tilts by the point's offset along N_p
+  /// over its distance r from the axis: σ² = handle_axis_sigma_rad² + N_pᵀ Σ_q N_p / r², Σ_q the
+  /// point's covariance (the far end's when measured, else M_p's, which grows while predicted).
+  double normal_sigma_rad = 0.0;
   std::optional<Eigen::Isometry3d> camera_from_task;  ///< ARMAR task frame
   std::optional<double> angle_rad;            ///< aperture angle against the first frame's normal (closed door assumed)
 };
@@ -76,7 +81,9 @@ class StereoPipeline {
 };
 
 /// The `ajar/1` object of a pipeline frame (DESIGN §5: ip_img, ip, mp, handle_axis, status,
-/// task_frame with the tracker's covariance; source "stereo" or "tracker"; extra: frames_unmeasured,
+/// task_frame with a covariance: position = the tracker's, rotation = StereoFrame::normal_sigma_rad²
+/// about the task x and y axes (the tilt of z = N_p) and the tracker's handle-direction σ² about z,
+/// in camera axes; source "stereo" or "tracker"; extra: frames_unmeasured,
 /// and colour_gated, gate_sigma_m, gated_axial_sigma_m on a measurement through the colour gate).
 ObjectResult ToObjectResult(const StereoFrame& frame);
 /// The `ajar/1` door block of a pipeline frame (hinge_point, hinge_direction, plane, angle_rad,
