@@ -297,7 +297,7 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
       ->capture_default_str()
       ->check(CLI::IsMember({"pull", "push", "unknown"}));
   sub.add_option("--fusion", a.fusion,
-                 "--hand: covariance (information-weighted, vision dropped when the chi2 gate finds the origins "
+                 "--hand: covariance (information-weighted; vision's position dropped when the chi2 gate finds the origins "
                  "inconsistent; recommended, eval/report.md) | gain (ARMAR's V_g: 1 below 35 mm disagreement, 0 above 70 mm)")
       ->capture_default_str()
       ->check(CLI::IsMember({"covariance", "gain"}));
