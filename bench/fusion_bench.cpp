@@ -1,7 +1,8 @@
 // Fusion benchmarks (issue 6): the force/kinematic task frame from a recorded hand trajectory
 // (fusion::HandTaskFrameAt: the origin line, the pull-direction tangent and the Ceres circle fit
-// for the hinge) per call, against the trajectory length, with the circle fitted on every sample
-// and on at most HandFrameOptions::circle_max_points of them; and one VisionHandFuser::Update
+// for the hinge, with or without its covariance, and the pull direction from it) per call, against
+// the trajectory length, with the circle fitted on every sample and on at most
+// HandFrameOptions::circle_max_points of them; and one VisionHandFuser::Update
 // (what `ajar track --hand` adds per stereo pair). Trajectory: a hand on a 0.7 m circle about a
 // vertical hinge, 0.6 rad of arc, 8 mm noise per sample (seeded).
 #include <benchmark/benchmark.h>
@@ -25,11 +26,15 @@ std::vector<ajar::fusion::TimedPosition> Trajectory(int n) {
   return h;
 }
 
-// Args: samples, circle_max_points (0 = every sample).
+// Args: samples, circle_max_points (0 = every sample), pull (0: the circle fit without its
+// covariance, the tangent pull direction; 1: the default, with the covariance; 2: the pull
+// direction from the circle, HandFrameOptions::pull_from_circle).
 void BM_HandTaskFrameAt(benchmark::State& state) {
   const auto h = Trajectory(static_cast<int>(state.range(0)));
   ajar::fusion::HandFrameOptions o;
   o.circle_max_points = static_cast<int>(state.range(1));
+  o.trajectory.circle_covariance = state.range(2) > 0;
+  o.pull_from_circle = state.range(2) == 2;
   double radius = 0;
   for (auto _ : state) {
     const ajar::fusion::HandFrame f = ajar::fusion::HandTaskFrameAt(h, 10.0, o);
@@ -39,8 +44,9 @@ void BM_HandTaskFrameAt(benchmark::State& state) {
   state.counters["radius_mm"] = 1000 * radius;  // the fit's answer (0.7 m true), to compare the cap's effect
 }
 BENCHMARK(BM_HandTaskFrameAt)
-    ->Args({120, 0})->Args({1200, 0})->Args({6000, 0})->Args({1200, 200})->Args({6000, 200})
-    ->ArgNames({"samples", "circle_max"})
+    ->Args({120, 0, 1})->Args({1200, 0, 1})->Args({6000, 0, 1})->Args({1200, 200, 1})->Args({6000, 200, 1})
+    ->Args({1200, 200, 0})->Args({1200, 200, 2})->Args({6000, 0, 0})
+    ->ArgNames({"samples", "circle_max", "pull"})
     ->Unit(benchmark::kMillisecond);
 
 void BM_VisionHandFuserUpdate(benchmark::State& state) {

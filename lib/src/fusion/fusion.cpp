@@ -198,7 +198,7 @@ CircleFit FitCircle(const std::vector<Eigen::Vector3d>& points, const Eigen::Vec
   co.algorithm_type = ceres::DENSE_SVD;  // 7 parameters: dense is exact and detects rank loss
   ceres::Covariance cov(co);
   const std::vector<std::pair<const double*, const double*>> blocks = {{centre, centre}, {centre, nrm}, {nrm, nrm}};
-  if (2 * n > 6 && cov.Compute(blocks, &problem)) {
+  if (options.circle_covariance && 2 * n > 6 && cov.Compute(blocks, &problem)) {
     Eigen::Matrix<double, 3, 3, Eigen::RowMajor> cc, ca, aa;
     cov.GetCovarianceBlock(centre, centre, cc.data());
     cov.GetCovarianceBlock(centre, nrm, ca.data());

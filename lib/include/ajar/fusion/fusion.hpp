@@ -32,6 +32,9 @@ struct TrajectoryOptions {
   int circle_min_points = 6;       ///< circle fit needs this many positions (>= 3)
   double circle_min_arc_rad = 0.05;  ///< and this much arc (else the radius is unobservable)
   int max_iterations = 50;         ///< Ceres iterations of the circle fit
+  /// Also compute CircleFit::centre_axis_covariance (a Ceres Covariance after the solve; needed
+  /// by HandFrameOptions::pull_from_circle).
+  bool circle_covariance = true;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -289,7 +292,14 @@ std::optional<FusedFrame> FuseVisionAndHand(const std::optional<PoseWithCovarian
 
 /// Options of VisionHandFuser.
 struct VisionHandFusionOptions {
-  HandFrameOptions hand;   ///< the force/kinematic frame from the trajectory
+  /// The force/kinematic frame from the trajectory. Default here: the circle on at most 200 evenly
+  /// spaced samples, so a long recording costs a bounded time per frame (bench/fusion_bench.cpp,
+  /// this machine: 0.54 ms per call with 1200 or 6000 samples against 5.1 / 18.2 ms on all of them).
+  HandFrameOptions hand = [] {
+    HandFrameOptions h;
+    h.circle_max_points = 200;
+    return h;
+  }();
   /// The fusion rule. Default here: covariance mode with the χ² gate (the configuration
   /// eval/sections/30_stereo.md recommends); `use_covariance = false` is ARMAR's V_g rule.
   FusionOptions fusion = [] {
