@@ -38,7 +38,7 @@ struct StereoArgs {
   double hand_sigma_m = fusion::HandFrameOptions{}.hand_sigma_m;
   int hand_samples = fusion::HandFrameOptions{}.origin_samples;
   std::string hand_origin = "line";  // line | mean (fusion::HandFrameOptions::origin)
-  std::string hand_pull = "tangent";  // tangent | circle (fusion::HandFrameOptions::pull_from_circle)
+  std::string hand_model = "line";    // line | circle (fusion::HandFrameOptions::origin_on_circle, pull_from_circle)
   std::string swing = "unknown";      // pull | push | unknown (fusion::HandFrameOptions::swing)
   std::string fusion = "covariance";  // covariance (χ² gate) | gain (ARMAR V_g)
 };
@@ -101,7 +101,7 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     fo.hand.origin_samples = a.hand_samples;
     fo.hand.origin = a.hand_origin == "mean" ? fusion::HandFrameOptions::Origin::kMean : fusion::HandFrameOptions::Origin::kLine;
     fo.hand.down = rig.gravity_in_camera;
-    fo.hand.pull_from_circle = a.hand_pull == "circle";
+    fo.hand.pull_from_circle = fo.hand.origin_on_circle = a.hand_model == "circle";
     fo.hand.swing = a.swing == "pull"   ? fusion::HandFrameOptions::Swing::kPull
                     : a.swing == "push" ? fusion::HandFrameOptions::Swing::kPush
                                         : fusion::HandFrameOptions::Swing::kUnknown;
@@ -282,15 +282,16 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "mean: less noise, but it trails a moving handle)")
       ->capture_default_str()
       ->check(CLI::IsMember({"line", "mean"}));
-  sub.add_option("--hand-pull", a.hand_pull,
-                 "--hand: where the force frame's z (pull direction) comes from: tangent (least-squares line through the "
-                 "last 8 samples, ARMAR) | circle (the tangent of the hinge circle fitted to the whole trajectory, once it "
-                 "spans 0.15 rad with a radius of at least 0.25 m: far less noisy; only for positions in a frame that stands "
-                 "still relative to the door, e.g. a still camera or the robot base)")
+  sub.add_option("--hand-model", a.hand_model,
+                 "--hand: how the force frame is made. line (ARMAR): origin and pull direction (z) from the last samples "
+                 "(--hand-samples; z from the last 8). circle: once the hinge circle fitted to the whole trajectory spans "
+                 "0.15 rad with a radius of at least 0.25 m, the origin is moved onto it and z is its tangent: far less "
+                 "noisy, but only for positions in a frame that stands still relative to the door (a still camera, the "
+                 "robot base)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"tangent", "circle"}));
+      ->check(CLI::IsMember({"line", "circle"}));
   sub.add_option("--swing", a.swing,
-                 "--hand-pull circle: pull (the door opens toward the handle's side, the robot's) | push | unknown. "
+                 "--hand-model circle: pull (the door opens toward the handle's side, the robot's) | push | unknown. "
                  "Known, the circle's tangent is turned into the door normal (the handle stands ~6 cm in front of the "
                  "leaf, so the tangent is asin(0.06 / radius) off it); unknown, it stays the pull direction with that "
                  "offset in its variance")

@@ -312,6 +312,10 @@ int main(int argc, char** argv) {
   struct FusionRun {
     std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_adapt;
     std::vector<double> force_mean4, cov_gate_mean4;  // the previous force definition (mean of the last 4 samples)
+    // The force origin on the hinge circle (HandFrameOptions::origin_on_circle, world-frame samples)
+    // and the recommended fusion with it; frames whose origin came from the circle.
+    std::vector<double> force_on_circle, cov_gate_on_circle;
+    int on_circle_frames = 0;
     std::vector<double> z_vis, z_force, z_fused;       // task-frame z against the true door normal, degrees
     // The force z from the hinge circle (HandFrameOptions::pull_from_circle) and the frames it came from the circle.
     std::vector<double> z_force_circle, z_force_normal;  // ... and turned into the door normal (front_point)
@@ -767,6 +771,24 @@ int main(int argc, char** argv) {
           fr.cov_adapt.push_back(1000 * (adaptive_fuser.Fuse(vc, force).pose.position - t.mp).norm());
           fr.cov_plain.push_back(1000 * (f_plain.pose.position - t.mp).norm());
           fr.cov_gate.push_back(1000 * (f_gate.pose.position - t.mp).norm());
+          {
+            // Origin on the hinge circle, from the world-frame samples (a still frame), into the camera.
+            const Eigen::Isometry3d C = CameraFromWorld(seq[f]);
+            ajar::fusion::HandFrameOptions hoc = hand_options();
+            hoc.down = C.linear().transpose() * srig.rig.gravity_in_camera;
+            hoc.fit_circle = true;
+            hoc.circle_max_points = 200;
+            hoc.origin_on_circle = true;
+            const ajar::fusion::HandFrame hc = ajar::fusion::HandTaskFrameAt(hand_world, ts, hoc);
+            ajar::PoseWithCovariance fc = force;
+            fc.position = C * hc.pose.position;
+            Eigen::Matrix<double, 6, 6> cc = *force.covariance;
+            cc.topLeftCorner<3, 3>() = C.linear() * hc.pose.covariance->topLeftCorner<3, 3>() * C.linear().transpose();
+            fc.covariance = cc;
+            fr.on_circle_frames += hc.origin_source == "circle";
+            fr.force_on_circle.push_back(1000 * (fc.position - t.mp).norm());
+            fr.cov_gate_on_circle.push_back(1000 * (fuse_recommended(vc, fc).pose.position - t.mp).norm());
+          }
           fr.vis.push_back(1000 * (vision.position - t.mp).norm());
           fr.force.push_back(1000 * (force.position - t.mp).norm());
           fr.fused.push_back(1000 * (fused.pose.position - t.mp).norm());
@@ -800,6 +822,7 @@ int main(int argc, char** argv) {
               hoc.fit_circle = true;
               hoc.circle_max_points = 200;
               hoc.pull_from_circle = true;
+              hoc.origin_on_circle = true;  // as `ajar track --hand-model circle`
               ajar::fusion::HandFrame hc = ajar::fusion::HandTaskFrameAt(hand_world, ts, hoc);
               hc.pose.orientation = Eigen::Quaterniond(C.linear() * hc.pose.orientation.toRotationMatrix());
               hc.pose.position = C * hc.pose.position;
@@ -1129,8 +1152,9 @@ int main(int argc, char** argv) {
         "over the frames where the handle is at least partly visible, mm (mean / median / p90):\n\n";
   md << "| seed | frames | vision | force (trajectory) | fused V_g (ARMAR) | covariance, no gate | **covariance + χ² gate (recommended)** | "
         "covariance + gate + adaptive vision scale (variant) | vision rejected by the gate (recommended) | recommended below both inputs (mean) | "
-        "previous force definition (mean of the last 4 samples): force / recommended |\n";
-  md << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+        "previous force definition (mean of the last 4 samples): force / recommended | force origin on the hinge circle: "
+        "force / recommended (frames from the circle) | on the circle: recommended below both |\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   auto mmp = [](const std::vector<double>& v) {
     return F(Mean(v), 1) + " / " + F(Median(v), 1) + " / " + F(P90(v), 1);
   };
@@ -1138,7 +1162,9 @@ int main(int argc, char** argv) {
     const bool below = Mean(fr.cov_gate) < Mean(fr.vis) && Mean(fr.cov_gate) < Mean(fr.force);
     md << "| " << sd << " | " << fr.vis.size() << " | " << mmp(fr.vis) << " | " << mmp(fr.force) << " | " << mmp(fr.fused)
        << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_adapt) << " | " << fr.rejected
-       << " | " << (below ? "yes" : "no") << " | " << F(Mean(fr.force_mean4), 1) << " / " << F(Mean(fr.cov_gate_mean4), 1) << " |\n";
+       << " | " << (below ? "yes" : "no") << " | " << F(Mean(fr.force_mean4), 1) << " / " << F(Mean(fr.cov_gate_mean4), 1) << " | "
+       << F(Mean(fr.force_on_circle), 1) << " / " << F(Mean(fr.cov_gate_on_circle), 1) << " (" << fr.on_circle_frames << ") | "
+       << (Mean(fr.cov_gate_on_circle) < Mean(fr.vis) && Mean(fr.cov_gate_on_circle) < Mean(fr.force_on_circle) ? "yes" : "no") << " |\n";
   }
   if (fusion_draws > 0) {
     md << "\nThe same runs with " << fusion_draws << " further draws of the hand noise (the vision input unchanged; "

@@ -282,18 +282,19 @@ TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
   const double radius = (q - q.dot(hd) * hd).norm();
   EXPECT_NEAR(last["hand_hinge"]["radius_m"].get<double>(), radius, 0.25 * radius);
   EXPECT_EQ(last["hand_pull"], "tangent");
-  // --hand-pull circle: the pull direction from that circle once it spans enough arc; the fused
-  // z (v1) then near the true door normal at the end (a sanity bound: 10°).
+  // --hand-model circle: origin and pull direction from that circle once it spans enough arc; the
+  // fused z (v1) then near the true door normal at the end (a sanity bound: 10°).
   const auto rc = ajar::test::RunCli("track " + (still / "frames").string() + " --init blob --hand " + (still / "hand.csv").string() +
-                                     " --hand-pull circle --out " + (still / "tc.jsonl").string());
+                                     " --hand-model circle --out " + (still / "tc.jsonl").string());
   ASSERT_EQ(rc.code, 0) << rc.err;
   const json lc = ReadLines(still / "tc.jsonl").back()["objects"][1];
   EXPECT_EQ(lc["hand_pull"], "circle") << lc.dump();
+  EXPECT_EQ(lc["hand_origin"], "circle") << lc.dump();
   ASSERT_TRUE(lc.contains("v1") && st.back()["objects"][0].contains("v1")) << lc.dump();
   EXPECT_GT(std::abs(V(lc["v1"]).normalized().dot(V(st.back()["objects"][0]["v1"]).normalized())), std::cos(10.0 * M_PI / 180.0));
-  const auto pull = ajar::test::RunCli("track " + (still / "frames").string() + " --hand " + (still / "hand.csv").string() + " --hand-pull arc");
+  const auto pull = ajar::test::RunCli("track " + (still / "frames").string() + " --hand " + (still / "hand.csv").string() + " --hand-model arc");
   EXPECT_NE(pull.code, 0);
-  EXPECT_NE(pull.err.find("--hand-pull"), std::string::npos) << pull.err;
+  EXPECT_NE(pull.err.find("--hand-model"), std::string::npos) << pull.err;
   // Bad trajectories: the file and the line are named; nothing is written for the frames.
   const auto missing = ajar::test::RunCli("track " + (d / "frames").string() + " --hand /nonexistent/hand.csv");
   EXPECT_NE(missing.code, 0);

@@ -453,7 +453,7 @@ TEST(HandFrame, PullFromTheCircleIsCalibratedAndBeatsTheWindowTangent) {
     ASSERT_TRUE(a.has_orientation && b.has_orientation);
     EXPECT_EQ(a.pull_source, "tangent");
     ASSERT_EQ(b.pull_source, "circle") << b.circle_reason;
-    ASSERT_TRUE(b.circle->centre_axis_covariance);
+    ASSERT_TRUE(b.circle->parameter_covariance);
     // True tangent at the time of the last sample (the origin line is evaluated there).
     const double ang = 0.01 * 59;
     const Eigen::Vector3d z_true(-std::sin(ang), 0, -std::cos(ang));
@@ -466,6 +466,27 @@ TEST(HandFrame, PullFromTheCircleIsCalibratedAndBeatsTheWindowTangent) {
     ++trials;
   }
   EXPECT_LT(sum_c, 0.5 * sum_t);  // the whole arc against the last 8 samples
+  // The origin on the circle (origin_on_circle): closer to the truth than the line's on average
+  // (only the position along the circle is left to the last 8 samples), with an honest covariance
+  // (3-dof NEES mean near 3).
+  HandFrameOptions on = circle;
+  on.origin_on_circle = true;
+  double se_line = 0, se_circle = 0, nees_p = 0;
+  for (unsigned seed = 8300; seed < 8400; ++seed) {
+    const auto traj = PullTrajectory(hinge, 0.7, 0.008, seed);
+    const double t = traj.back().t_s, ang = 0.01 * 59;
+    const Eigen::Vector3d p_true = hinge + 0.7 * Eigen::Vector3d(std::cos(ang), 0, -std::sin(ang));
+    const HandFrame a = HandTaskFrameAt(traj, t, tangent), b = HandTaskFrameAt(traj, t, on);
+    ASSERT_EQ(a.origin_source, "line");
+    ASSERT_EQ(b.origin_source, "circle");
+    se_line += (a.pose.position - p_true).squaredNorm();
+    se_circle += (b.pose.position - p_true).squaredNorm();
+    const Eigen::Vector3d e = b.pose.position - p_true;
+    nees_p += e.dot(b.pose.covariance->topLeftCorner<3, 3>().ldlt().solve(e));
+  }
+  EXPECT_LT(se_circle, 0.75 * se_line);  // measured 0.64
+  EXPECT_GT(nees_p / 100, 1.5);
+  EXPECT_LT(nees_p / 100, 5.0);
   EXPECT_GT(nees / trials, 1.0);
   EXPECT_LT(nees / trials, 3.5);
   EXPECT_GE(inside, 85);

@@ -197,22 +197,35 @@ CircleFit FitCircle(const std::vector<Eigen::Vector3d>& points, const Eigen::Vec
   ceres::Covariance::Options co;
   co.algorithm_type = ceres::DENSE_SVD;  // 7 parameters: dense is exact and detects rank loss
   ceres::Covariance cov(co);
-  const std::vector<std::pair<const double*, const double*>> blocks = {{centre, centre}, {centre, nrm}, {nrm, nrm}};
+  const std::vector<std::pair<const double*, const double*>> blocks = {
+      {centre, centre}, {centre, nrm}, {nrm, nrm}, {centre, &radius}, {nrm, &radius}, {&radius, &radius}};
   if (options.circle_covariance && 2 * n > 6 && cov.Compute(blocks, &problem)) {
     Eigen::Matrix<double, 3, 3, Eigen::RowMajor> cc, ca, aa;
+    Eigen::Vector3d cr, ar;
+    double rr = 0;
     cov.GetCovarianceBlock(centre, centre, cc.data());
     cov.GetCovarianceBlock(centre, nrm, ca.data());
     cov.GetCovarianceBlock(nrm, nrm, aa.data());
-    // The Ceres normal has unit length at the solution; axis = ± normal (flipped against down).
-    const double sign = fit.axis.dot(Eigen::Map<Eigen::Vector3d>(nrm)) < 0 ? -1.0 : 1.0;
+    cov.GetCovarianceBlock(centre, &radius, cr.data());
+    cov.GetCovarianceBlock(nrm, &radius, ar.data());
+    cov.GetCovarianceBlock(&radius, &radius, &rr);
+    // The Ceres normal has unit length at the solution; axis = ± normal (flipped against down),
+    // radius_m = |radius|: the cross terms change sign with them.
+    const double sa = fit.axis.dot(Eigen::Map<Eigen::Vector3d>(nrm)) < 0 ? -1.0 : 1.0;
+    const double sr = radius < 0 ? -1.0 : 1.0;
     const double s2 = ss / static_cast<double>(2 * n - 6);
-    Eigen::Matrix<double, 6, 6> S;
-    S.topLeftCorner<3, 3>() = cc;
-    S.topRightCorner<3, 3>() = sign * ca;
-    S.bottomLeftCorner<3, 3>() = sign * ca.transpose();
-    S.bottomRightCorner<3, 3>() = aa;
+    Eigen::Matrix<double, 7, 7> S;
+    S.block<3, 3>(0, 0) = cc;
+    S.block<3, 3>(0, 3) = sa * ca;
+    S.block<3, 3>(3, 0) = sa * ca.transpose();
+    S.block<3, 3>(3, 3) = aa;
+    S.block<3, 1>(0, 6) = sr * cr;
+    S.block<1, 3>(6, 0) = sr * cr.transpose();
+    S.block<3, 1>(3, 6) = sa * sr * ar;
+    S.block<1, 3>(6, 3) = sa * sr * ar.transpose();
+    S(6, 6) = rr;
     S *= s2;
-    if (S.allFinite()) fit.centre_axis_covariance = S;
+    if (S.allFinite()) fit.parameter_covariance = S;
   }
   return fit;
 }
@@ -264,7 +277,7 @@ void HandFrameOptions::Validate() const {
 namespace {
 // The hinge circle's tangent at `origin` (ARMAR's pull direction, from the whole trajectory):
 // z = a × (origin − c) normalised, oriented along the rotation from `first` to `last`, with its
-// per-axis angular variance: half the trace of J Σ Jᵀ, Σ the circle's (centre, axis) covariance
+// per-axis angular variance: half the trace of J Σ Jᵀ, Σ the circle's (centre, axis) covariance block
 // and the origin's isotropic `var_origin`; dz = P/|u| (−[q]× da − [a]× dc + [a]× dp), P = I − zzᵀ.
 std::optional<std::pair<Eigen::Vector3d, double>> CirclePullDirection(const CircleFit& c, const Eigen::Vector3d& origin,
                                                                       double var_origin, const Eigen::Vector3d& first,
@@ -285,10 +298,37 @@ std::optional<std::pair<Eigen::Vector3d, double>> CirclePullDirection(const Circ
   J.leftCols<3>() = -P * skew(a);   // d/dcentre
   J.rightCols<3>() = -P * skew(q);  // d/daxis
   const Eigen::Matrix3d Jp = P * skew(a);
-  const Eigen::Matrix3d Sz = J * (*c.centre_axis_covariance) * J.transpose() + var_origin * Jp * Jp.transpose();
+  const Eigen::Matrix3d Sz = J * c.parameter_covariance->topLeftCorner<6, 6>() * J.transpose() + var_origin * Jp * Jp.transpose();
   const double var = 0.5 * Sz.trace();
   if (!std::isfinite(var)) return std::nullopt;
   return std::make_pair(Eigen::Vector3d(sense < 0 ? -z : z), var);
+}
+
+// The point p moved onto the circle (c, a, r): c + r û, û = p − c without its part along a,
+// normalised; its covariance from the circle's 7×7 parameter covariance and p's isotropic
+// `var_p`, by central differences (the map is smooth away from the axis).
+std::optional<std::pair<Eigen::Vector3d, Eigen::Matrix3d>> OriginOnCircle(const CircleFit& c, const Eigen::Vector3d& p, double var_p) {
+  auto project = [](const Eigen::Matrix<double, 10, 1>& x) {
+    const Eigen::Vector3d centre = x.segment<3>(0), a = x.segment<3>(3).normalized(), point = x.segment<3>(7);
+    const Eigen::Vector3d q = point - centre;
+    return Eigen::Vector3d(centre + x(6) * (q - q.dot(a) * a).normalized());
+  };
+  Eigen::Matrix<double, 10, 1> x;
+  x << c.centre, c.axis, c.radius_m, p;
+  const Eigen::Vector3d q = p - c.centre;
+  if ((q - q.dot(c.axis) * c.axis).norm() < 1e-3) return std::nullopt;  // on the axis: no direction
+  Eigen::Matrix<double, 3, 10> J;
+  for (int k = 0; k < 10; ++k) {
+    const double h = 1e-6;
+    Eigen::Matrix<double, 10, 1> xp = x, xm = x;
+    xp(k) += h;
+    xm(k) -= h;
+    J.col(k) = (project(xp) - project(xm)) / (2 * h);
+  }
+  const Eigen::Matrix3d S = J.leftCols<7>() * (*c.parameter_covariance) * J.leftCols<7>().transpose() +
+                            var_p * J.rightCols<3>() * J.rightCols<3>().transpose();
+  if (!S.allFinite()) return std::nullopt;
+  return std::make_pair(project(x), S);
 }
 }  // namespace
 
@@ -321,6 +361,7 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
       var_p = s2;
     }
   }
+  out.origin_source = options.origin == HandFrameOptions::Origin::kLine ? "line" : "mean";
   Eigen::Matrix<double, 6, 6> cov = Eigen::Matrix<double, 6, 6>::Zero();
   cov.topLeftCorner<3, 3>() = Eigen::Matrix3d::Identity() * var_p;
   out.pose.position = mean;
@@ -352,8 +393,16 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
     if (c.ok) out.circle = std::move(c);
     else out.circle_reason = c.reason;
   }
-  if (options.pull_from_circle && out.circle && out.circle->centre_axis_covariance &&
-      out.circle->arc_rad >= options.pull_circle_min_arc_rad && out.circle->radius_m >= options.pull_circle_min_radius_m) {
+  const bool circle_usable = out.circle && out.circle->parameter_covariance && out.circle->arc_rad >= options.pull_circle_min_arc_rad &&
+                             out.circle->radius_m >= options.pull_circle_min_radius_m;
+  if (options.origin_on_circle && circle_usable) {
+    if (auto on = OriginOnCircle(*out.circle, out.pose.position, var_p)) {
+      out.pose.position = on->first;
+      out.pose.covariance->topLeftCorner<3, 3>() = on->second;
+      out.origin_source = "circle";
+    }
+  }
+  if (options.pull_from_circle && circle_usable) {
     if (const auto z = CirclePullDirection(*out.circle, out.pose.position, var_p, trajectory.front().p, last.p)) {
       const double r = out.circle->radius_m;
       Eigen::Vector3d zf = z->first;
@@ -574,6 +623,7 @@ ObjectResult VisionHandFuser::Update(double t_s, const ObjectResult& vision) {
   }
   if (hand.ok) o.extra["hand_age_s"] = hand.age_s;
   if (!hand.pull_source.empty()) o.extra["hand_pull"] = hand.pull_source;
+  if (hand.ok) o.extra["hand_origin"] = hand.origin_source;
   if (hand.circle) {
     o.extra["hand_hinge"] = {{"point", {hand.circle->centre.x(), hand.circle->centre.y(), hand.circle->centre.z()}},
                              {"direction", {hand.circle->axis.x(), hand.circle->axis.y(), hand.circle->axis.z()}},

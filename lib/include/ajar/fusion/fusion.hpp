@@ -32,7 +32,7 @@ struct TrajectoryOptions {
   int circle_min_points = 6;       ///< circle fit needs this many positions (>= 3)
   double circle_min_arc_rad = 0.05;  ///< and this much arc (else the radius is unobservable)
   int max_iterations = 50;         ///< Ceres iterations of the circle fit
-  /// Also compute CircleFit::centre_axis_covariance (a Ceres Covariance after the solve; needed
+  /// Also compute CircleFit::parameter_covariance (a Ceres Covariance after the solve; needed
   /// by HandFrameOptions::pull_from_circle).
   bool circle_covariance = true;
   /// Throws std::invalid_argument naming the bad field.
@@ -56,10 +56,10 @@ struct CircleFit {
   double rms_m = 0.0;                                  ///< RMS distance of the samples from the circle
   double arc_rad = 0.0;                                ///< angle the samples span about the axis
   int iterations = 0;
-  /// Covariance of (centre, axis) stacked (6×6, ambient coordinates; the axis block has rank 2):
-  /// the Gauss–Newton (JᵀJ)⁻¹ of the fit (Ceres Covariance) times the residual variance estimate
-  /// Σr² / (2n − 6). std::nullopt when the fit failed or its Jacobian is rank-deficient.
-  std::optional<Eigen::Matrix<double, 6, 6>> centre_axis_covariance;
+  /// Covariance of (centre, axis, radius_m) stacked (7×7, ambient coordinates; the axis block has
+  /// rank 2): the Gauss–Newton (JᵀJ)⁻¹ of the fit (Ceres Covariance) times the residual variance
+  /// estimate Σr² / (2n − 6). std::nullopt when the fit failed or its Jacobian is rank-deficient.
+  std::optional<Eigen::Matrix<double, 7, 7>> parameter_covariance;
 };
 
 /// Hinge axis and radius by a Ceres circle fit (ARMAR §III-A/§IV-E trajectory estimate;
@@ -123,6 +123,15 @@ struct HandFrameOptions {
   /// swings past the camera's line of sight, which then looks at the leaf from behind its face.)
   enum class Swing { kUnknown, kPull, kPush };
   Swing swing = Swing::kUnknown;
+  /// Origin on the hinge circle (same conditions as pull_from_circle): the line origin moved onto
+  /// the fitted circle, c + r û (û its in-plane direction from the centre), so only its position
+  /// along the circle comes from the last `origin_samples`; across it (radius, height) the whole
+  /// trajectory decides. Covariance: the line origin's along the tangent and the circle's
+  /// parameter covariance, propagated (numerical Jacobian). On the 19 development sequences (8 mm
+  /// hand noise, 15 Hz; the eval's world-frame samples) the force position error's mean over the
+  /// seeds went from 8.53 mm (line) to 6.81 mm and the recommended fused one from 7.69 to 6.04 mm,
+  /// lower on every seed.
+  bool origin_on_circle = false;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -148,8 +157,11 @@ struct HandFrame {
   std::string circle_reason;
   /// Where the orientation's z came from: "tangent" (the last tangent_window samples), "circle"
   /// (HandFrameOptions::pull_from_circle; its variance then is half the trace of the tangent's
-  /// covariance propagated from CircleFit::centre_axis_covariance and the origin's), or "" (none).
+  /// covariance propagated from CircleFit::parameter_covariance and the origin's), or "" (none).
   std::string pull_source;
+  /// Where the origin came from: "line", "mean" (HandFrameOptions::origin, or the last sample when
+  /// only one exists) or "circle" (HandFrameOptions::origin_on_circle).
+  std::string origin_source;
 };
 
 /// The force/kinematic task frame at time `t_s` from the samples of `trajectory` with
@@ -328,7 +340,8 @@ class VisionHandFuser {
   /// measured, "predicted" when only a predicted vision frame exists, else "lost" with a reason),
   /// and in `extra`: fusion_mode, vision_gain, force_gain, disagreement_m, vision_rejected,
   /// mahalanobis_sq (covariance mode), hand_samples, hand_age_s, hand_pull (HandFrame::pull_source:
-  /// "tangent" or "circle", when the hand frame has a pull direction), hand_hinge {point, direction,
+  /// "tangent" or "circle", when the hand frame has a pull direction), hand_origin
+  /// (HandFrame::origin_source), hand_hinge {point, direction,
   /// radius_m, arc_rad, rms_m} when the trajectory's circle fit exists (see HandFrame::circle:
   /// only meaningful for positions in a frame fixed relative to the door).
   ObjectResult Update(double t_s, const ObjectResult& vision);
