@@ -37,6 +37,7 @@ echo "+ $RUN_NEAR" >&2
 $RUN_NEAR > "$WORK/near.stdout"
 cp "$WORK/tracking_error.png" eval/figures/stereo_tracking_error.png
 cp "$WORK/fusion_error.png" eval/figures/stereo_fusion_error.png
+cp "$WORK/fusion_orientation.png" eval/figures/stereo_fusion_orientation.png
 BENCH=""
 if [ -x "$BUILD/bench/ajar_bench" ]; then
   BENCH=$("$BUILD/bench/ajar_bench" --benchmark_filter='BM_Stereo|BM_Csrt|BM_Kcf' --benchmark_repetitions=5 \

@@ -1301,6 +1301,13 @@ int main(int argc, char** argv) {
        {{"vision", plot_run.vis}, {"force", plot_run.force}, {"fused V_g", plot_run.fused}, {"V_g*100", g100},
         {"fused cov+gate", plot_run.cov_gate}}, 100.0);
   md << "![fusion error](figures/stereo_fusion_error.png)\n\n";
+  Plot(out / "fusion_orientation.png",
+       "seed " + std::to_string(fusion_runs.empty() ? 0 : fusion_runs.front().first) + ": frame with a hand pull direction",
+       "task-frame z error deg",
+       {{"vision N_p", plot_run.z_vis}, {"tangent", plot_run.z_force}, {"circle->n", plot_run.z_force_normal},
+        {"fused", plot_run.z_fused}},
+       30.0);
+  md << "![fusion orientation](figures/stereo_fusion_orientation.png)\n\n";
   std::ofstream(out / "stereo_eval.md") << md.str();
   std::cout << md.str();
   return 0;
