@@ -336,6 +336,10 @@ int main(int argc, char** argv) {
     // fused errors (mm) over the same frames; the vision input is the same in every draw.
     std::vector<double> draw_force_sum, draw_fused_sum;
     int draw_frames = 0;
+    // The same draws for the still-frame model (world-frame samples, `--hand-model circle --swing
+    // pull`): position sums over draw_frames; z sums over circle_z_frames[k].
+    std::vector<double> circle_force_sum, circle_fused_sum, circle_zv_sum, circle_zf_sum, circle_zu_sum;
+    std::vector<int> circle_z_frames;
   };
   std::vector<std::pair<std::uint64_t, FusionRun>> fusion_runs;
   for (int ss : ss_list)
@@ -503,6 +507,10 @@ int main(int argc, char** argv) {
     std::vector<std::mt19937> draw_rng;
     std::vector<std::normal_distribution<double>> draw_n(static_cast<size_t>(fusion_draws), std::normal_distribution<double>(0.0, 0.008));
     for (int k = 0; k < fusion_draws; ++k) draw_rng.emplace_back(static_cast<unsigned>(seed * 1000 + k + 1));
+    std::vector<std::vector<ajar::fusion::TimedPosition>> draw_hand_world(static_cast<size_t>(fusion_draws));
+    std::vector<std::mt19937> draw_rng_world;
+    std::vector<std::normal_distribution<double>> draw_n_world(static_cast<size_t>(fusion_draws), std::normal_distribution<double>(0.0, 0.008));
+    for (int k = 0; k < fusion_draws; ++k) draw_rng_world.emplace_back(static_cast<unsigned>(seed * 1000 + 500 + k + 1));
     std::normal_distribution<double> hn(0.0, 0.008);
     // The same simulated hand in the world frame (a robot's kinematics gives base-frame positions;
     // the camera may drift over a sequence), its own generator: the hinge circle is fitted there.
@@ -854,8 +862,11 @@ int main(int argc, char** argv) {
           }
         }
         if (fr.draw_force_sum.size() != static_cast<size_t>(fusion_draws)) {
-          fr.draw_force_sum.assign(static_cast<size_t>(fusion_draws), 0.0);
-          fr.draw_fused_sum.assign(static_cast<size_t>(fusion_draws), 0.0);
+          const size_t nd = static_cast<size_t>(fusion_draws);
+          fr.draw_force_sum.assign(nd, 0.0);
+          fr.draw_fused_sum.assign(nd, 0.0);
+          for (auto* v : {&fr.circle_force_sum, &fr.circle_fused_sum, &fr.circle_zv_sum, &fr.circle_zf_sum, &fr.circle_zu_sum}) v->assign(nd, 0.0);
+          fr.circle_z_frames.assign(nd, 0);
         }
         const bool fusion_frame = tr.mp && t.visible > 0.0;
         for (int k = 0; k < fusion_draws; ++k) {
@@ -872,6 +883,46 @@ int main(int argc, char** argv) {
           const auto fg = fuse_recommended(vk, fk);
           fr.draw_force_sum[static_cast<size_t>(k)] += 1000 * (fk.position - t.mp).norm();
           fr.draw_fused_sum[static_cast<size_t>(k)] += 1000 * (fg.pose.position - t.mp).norm();
+        }
+        {
+          // The still-frame model on world-frame draws (samples pushed on every frame, as above).
+          const Eigen::Isometry3d C = CameraFromWorld(seq[f]);
+          ajar::fusion::HandFrameOptions hoc = hand_options();
+          hoc.down = C.linear().transpose() * srig.rig.gravity_in_camera;
+          hoc.fit_circle = true;
+          hoc.circle_max_points = 200;
+          hoc.origin_on_circle = hoc.pull_from_circle = true;
+          hoc.swing = ajar::fusion::HandFrameOptions::Swing::kPull;
+          for (int k = 0; k < fusion_draws; ++k) {
+            const size_t kk = static_cast<size_t>(k);
+            auto& gk = draw_rng_world[kk];
+            auto& nk = draw_n_world[kk];
+            const double nx = nk(gk), ny = nk(gk), nz = nk(gk);
+            draw_hand_world[kk].push_back({ts, C.inverse() * t.mp + Eigen::Vector3d(nx, ny, nz)});
+            if (!fusion_frame) continue;
+            ajar::fusion::HandFrame hk = ajar::fusion::HandTaskFrameAt(draw_hand_world[kk], ts, hoc);
+            hk.pose.position = C * hk.pose.position;
+            hk.pose.orientation = Eigen::Quaterniond(C.linear() * hk.pose.orientation.toRotationMatrix());
+            hk.pose.covariance->topLeftCorner<3, 3>() = C.linear() * hk.pose.covariance->topLeftCorner<3, 3>() * C.linear().transpose();
+            ajar::PoseWithCovariance vk;
+            vk.position = *tr.mp;
+            vk.covariance = tr.Covariance();
+            fr.circle_force_sum[kk] += 1000 * (hk.pose.position - t.mp).norm();
+            fr.circle_fused_sum[kk] += 1000 * (fuse_recommended(vk, hk.pose).pose.position - t.mp).norm();
+            if (sf.camera_from_task && hk.has_orientation) {
+              const ajar::PoseWithCovariance vn = *ajar::stereo::ToObjectResult(sf).task_frame;
+              ajar::fusion::FusionOptions fro;
+              fro.use_covariance = true;
+              const auto fz = ajar::fusion::FuseVisionAndHand(vn, true, hk, fro);
+              auto zerr = [&](const Eigen::Quaterniond& q) {
+                return Deg(std::acos(std::min(1.0, std::abs(q.toRotationMatrix().col(2).dot(t.normal.normalized())))));
+              };
+              fr.circle_zv_sum[kk] += zerr(vn.orientation);
+              fr.circle_zf_sum[kk] += zerr(hk.pose.orientation);
+              fr.circle_zu_sum[kk] += zerr(fz->pose.orientation);
+              ++fr.circle_z_frames[kk];
+            }
+          }
         }
         if (fusion_frame && fusion_draws > 0) ++fr.draw_frames;
       }
@@ -1190,6 +1241,38 @@ int main(int argc, char** argv) {
     }
     md << "\nRecommended below both inputs in the mean over the draws: " << seeds_below << " of " << fusion_runs.size()
        << " seeds.\n";
+    md << "\nThe still-frame model (`ajar track --hand-model circle --swing pull`: the force origin moved onto the hinge "
+          "circle and z from its tangent turned into the door normal; world-frame samples, their own " << fusion_draws
+       << " draws; vision with N_p's covariance for the orientation): mean over the draws (min–max), and the draws in "
+          "which the fused frame is below both inputs (mean over the run):\n\n";
+    md << "| seed | position: force mm | position: **fused** mm | draws below both | z: vision ° | z: force ° | z: **fused** ° | draws below both |\n";
+    md << "|---|---|---|---|---|---|---|---|\n";
+    int pos_seeds = 0, z_seeds = 0;
+    for (const auto& [sd, fr] : fusion_runs) {
+      if (fr.draw_frames == 0) continue;
+      std::vector<double> pf, pu, zv, zf, zu;
+      int pb = 0, zb = 0;
+      for (size_t k = 0; k < fr.circle_force_sum.size(); ++k) {
+        pf.push_back(fr.circle_force_sum[k] / fr.draw_frames);
+        pu.push_back(fr.circle_fused_sum[k] / fr.draw_frames);
+        pb += pu.back() < pf.back() && pu.back() < Mean(fr.vis);
+        if (fr.circle_z_frames[k] == 0) continue;
+        zv.push_back(fr.circle_zv_sum[k] / fr.circle_z_frames[k]);
+        zf.push_back(fr.circle_zf_sum[k] / fr.circle_z_frames[k]);
+        zu.push_back(fr.circle_zu_sum[k] / fr.circle_z_frames[k]);
+        zb += zu.back() < zf.back() && zu.back() < zv.back();
+      }
+      auto mm = [](const std::vector<double>& v, int d) {
+        return v.empty() ? std::string("–")
+                         : F(Mean(v), d) + " (" + F(*std::min_element(v.begin(), v.end()), d) + "–" + F(*std::max_element(v.begin(), v.end()), d) + ")";
+      };
+      pos_seeds += Mean(pu) < Mean(pf) && Mean(pu) < Mean(fr.vis);
+      z_seeds += !zu.empty() && Mean(zu) < Mean(zf) && Mean(zu) < Mean(zv);
+      md << "| " << sd << " | " << mm(pf, 1) << " | " << mm(pu, 1) << " | " << pb << " of " << pf.size() << " | " << mm(zv, 2) << " | "
+         << mm(zf, 2) << " | " << mm(zu, 2) << " | " << zb << " of " << zu.size() << " |\n";
+    }
+    md << "\nStill-frame model below both inputs in the mean over the draws: position " << pos_seeds << ", orientation " << z_seeds
+       << " of " << fusion_runs.size() << " seeds.\n";
   }
   md << "\n(Covariance mode: vision = the pipeline's M_p covariance (as in the tracker section above; "
         "+ 5 mm per predicted frame in quadrature); force = `HandTaskFrameAt`'s σ² (1/n + (t − t̄)² / Σ(tᵢ − t̄)²), isotropic "
