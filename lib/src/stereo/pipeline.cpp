@@ -263,6 +263,8 @@ void DrawFusedFrame(cv::Mat& img, const PinholeCamera& camera, const ObjectResul
   if (fused.extra.contains("vision_gain"))
     line += " V_g " + std::to_string(fused.extra["vision_gain"].get<double>()).substr(0, 4);
   if (fused.extra.contains("fusion_mode")) line += " " + fused.extra["fusion_mode"].get<std::string>();
+  if (fused.extra.contains("vision_rejected") && fused.extra["vision_rejected"].get<bool>()) line += " gated";
+  if (fused.extra.contains("hand_pull") && fused.extra["hand_pull"].get<std::string>() == "circle") line += " z:circle";
   cv::putText(img, line, cv::Point(8, 42), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   if (!fused.task_frame) return;
   const Eigen::Isometry3d T = fused.task_frame->Isometry();

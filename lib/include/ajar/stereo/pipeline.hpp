@@ -101,7 +101,8 @@ cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, co
 
 /// Adds a fused task frame (`ajar track --hand`, fusion::VisionHandFuser) to a DrawStereoFrame
 /// picture: its axes (x red, y green, z blue, 8 cm, thin) from a white ring at the origin, and
-/// the line "fused V_g <gain> <mode>" under the status.
+/// the line "fused V_g <gain> <mode>" under the status (+ "gated" when the χ² gate dropped
+/// vision's position, "z:circle" when the hand's z came from the hinge circle).
 void DrawFusedFrame(cv::Mat& bgr, const PinholeCamera& camera, const ObjectResult& fused);
 
 }  // namespace ajar::stereo
