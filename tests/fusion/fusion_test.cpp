@@ -506,12 +506,24 @@ TEST(HandFrame, PullFromTheCircleIsCalibratedAndBeatsTheWindowTangent) {
     EXPECT_LT(s.circle->radius_m, circle.pull_circle_min_radius_m);
   }
   EXPECT_NE(s.pull_source, "circle");
+  // A straight pull (a drawer, 46 cm, 8 mm noise): a circle of metres with an undetermined radius
+  // (σ_r / r above pull_circle_max_radius_rel_sigma) is not taken either.
+  std::vector<TimedPosition> drawer;
+  for (int i = 0; i < 24; ++i) drawer.push_back({i / 15.0, hinge + Eigen::Vector3d(g(rng), g(rng), -0.02 * i + g(rng))});
+  HandFrameOptions dro = circle;
+  dro.origin_on_circle = true;
+  const HandFrame dr = HandTaskFrameAt(drawer, drawer.back().t_s, dro);
+  EXPECT_NE(dr.pull_source, "circle");
+  EXPECT_NE(dr.origin_source, "circle");
   HandFrameOptions bad;
   bad.pull_circle_min_arc_rad = -0.1;
   EXPECT_THROW(bad.Validate(), std::invalid_argument);
   HandFrameOptions bad_r;
   bad_r.pull_circle_min_radius_m = NAN;
   EXPECT_THROW(bad_r.Validate(), std::invalid_argument);
+  HandFrameOptions bad_s;
+  bad_s.pull_circle_max_radius_rel_sigma = 0;
+  EXPECT_THROW(bad_s.Validate(), std::invalid_argument);
 }
 
 TEST(HandFrame, CircleTurnedIntoTheDoorNormalWithAKnownSwing) {

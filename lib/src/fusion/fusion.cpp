@@ -269,6 +269,8 @@ void HandFrameOptions::Validate() const {
     throw std::invalid_argument("HandFrameOptions.pull_circle_min_arc_rad must be >= 0");
   if (!(pull_circle_min_radius_m >= 0) || !std::isfinite(pull_circle_min_radius_m))
     throw std::invalid_argument("HandFrameOptions.pull_circle_min_radius_m must be >= 0");
+  if (!(pull_circle_max_radius_rel_sigma > 0))
+    throw std::invalid_argument("HandFrameOptions.pull_circle_max_radius_rel_sigma must be > 0");
   if (!(pull_circle_standoff_m >= 0) || !std::isfinite(pull_circle_standoff_m) || !(pull_circle_standoff_sigma_m >= 0) ||
       !std::isfinite(pull_circle_standoff_sigma_m))
     throw std::invalid_argument("HandFrameOptions.pull_circle_standoff_m and pull_circle_standoff_sigma_m must be >= 0");
@@ -393,8 +395,10 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
     if (c.ok) out.circle = std::move(c);
     else out.circle_reason = c.reason;
   }
-  const bool circle_usable = out.circle && out.circle->parameter_covariance && out.circle->arc_rad >= options.pull_circle_min_arc_rad &&
-                             out.circle->radius_m >= options.pull_circle_min_radius_m;
+  const bool circle_usable =
+      out.circle && out.circle->parameter_covariance && out.circle->arc_rad >= options.pull_circle_min_arc_rad &&
+      out.circle->radius_m >= options.pull_circle_min_radius_m &&
+      std::sqrt(std::max(0.0, (*out.circle->parameter_covariance)(6, 6))) <= options.pull_circle_max_radius_rel_sigma * out.circle->radius_m;
   if (options.origin_on_circle && circle_usable) {
     if (auto on = OriginOnCircle(*out.circle, out.pose.position, var_p)) {
       out.pose.position = on->first;
@@ -630,6 +634,8 @@ ObjectResult VisionHandFuser::Update(double t_s, const ObjectResult& vision) {
                              {"radius_m", hand.circle->radius_m},
                              {"arc_rad", hand.circle->arc_rad},
                              {"rms_m", hand.circle->rms_m}};
+    if (hand.circle->parameter_covariance)
+      o.extra["hand_hinge"]["radius_sigma_m"] = std::sqrt(std::max(0.0, (*hand.circle->parameter_covariance)(6, 6)));
   }
   return o;
 }

@@ -101,7 +101,7 @@ struct HandFrameOptions {
   /// tangent is far less noisy than a short window's; like HandFrame::circle it assumes positions
   /// in a frame that stands still relative to the door (a moving camera adds its own motion).
   /// On the 19 development sequences (8 mm hand noise, 15 Hz, doors opening to ~50°) the force z
-  /// error's median was 13–22° with the window tangent, 3–8° with the circle and 1.1–4.3° with
+  /// error's median was 13–22° with the window tangent, 3–8° with the circle and 1.2–4.6° with
   /// the circle turned into the normal (`swing` known); fused with vision's N_p it gave the lowest
   /// z error of the variants tried (eval/sections/30_stereo.md).
   bool pull_from_circle = false;
@@ -109,6 +109,11 @@ struct HandFrameOptions {
   /// … and the fitted radius must be at least this (a fit to the noise of a hand that has hardly
   /// moved gives a small circle with a large arc), metres (>= 0).
   double pull_circle_min_radius_m = 0.25;
+  /// … and its radius must be determined: σ_r / r at most this (σ_r from
+  /// CircleFit::parameter_covariance). A straight pull (a drawer) with 8 mm noise fits a circle
+  /// of 1–4 m with σ_r / r 0.45–2.5 over enough arc to pass the checks above; a door leaf after
+  /// 0.8 rad, σ_r / r 0.03–0.11 (`ajar track --hand-model circle` on both). (> 0; ∞ = no check.)
+  double pull_circle_max_radius_rel_sigma = 0.25;
   /// The circle's tangent is the pull direction; the door normal departs from it by φ = asin(s / r)
   /// for a handle s in front of the leaf (r the radius; s as stereo::DoorAxisOptions::
   /// handle_standoff_m). With a known `swing`, z is turned into the door normal: in the plane
@@ -129,7 +134,7 @@ struct HandFrameOptions {
   /// trajectory decides. Covariance: the line origin's along the tangent and the circle's
   /// parameter covariance, propagated (numerical Jacobian). On the 19 development sequences (8 mm
   /// hand noise, 15 Hz; the eval's world-frame samples) the force position error's mean over the
-  /// seeds went from 8.53 mm (line) to 6.81 mm and the recommended fused one from 7.69 to 6.04 mm,
+  /// seeds went from 8.53 mm (line) to 6.87 mm and the recommended fused one from 7.69 to 6.08 mm,
   /// lower on every seed.
   bool origin_on_circle = false;
   /// Throws std::invalid_argument naming the bad field.
@@ -199,7 +204,7 @@ struct FusionOptions {
   /// Decided on 19 development sequences (101, 1, 7, 200–207, 208–213 + 16, 19; 3×3 renders, 120
   /// frames): in each of the three groups the mean z error over the seeds was lower with true for
   /// every vision covariance and force pull direction tried (with N_p's covariance and the circle
-  /// turned into the normal: 1.87 / 1.95 / 1.97° against 1.86 / 2.13 / 2.59° with false).
+  /// turned into the normal: 1.90 / 2.04 / 2.07° against 1.96 / 2.29 / 2.79° with false).
   bool gate_keeps_vision_orientation = true;
   /// The 99 % quantile of the χ² distribution with 3 degrees of freedom.
   static constexpr double kChi2Dof3Quantile99 = 11.3449;
