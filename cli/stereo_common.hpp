@@ -285,7 +285,7 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
   sub.add_option("--hand-model", a.hand_model,
                  "--hand: how the force frame is made. line (ARMAR): origin and pull direction (z) from the last samples "
                  "(--hand-samples; z from the last 8). circle: once the hinge circle fitted to the whole trajectory spans "
-                 "0.15 rad with a radius of at least 0.25 m, the origin is moved onto it and z is its tangent: far less "
+                 "0.15 rad with a radius of at least 0.25 m known to 25 %, the origin is moved onto it and z is its tangent: far less "
                  "noisy, but only for positions in a frame that stands still relative to the door (a still camera, the "
                  "robot base)")
       ->capture_default_str()

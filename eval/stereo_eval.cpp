@@ -1300,7 +1300,7 @@ int main(int argc, char** argv) {
         "σ², χ² with 2 dof, mean 2 when honest). Force = ARMAR's pull direction from the world-frame hand samples (a "
         "robot's kinematics gives them in its base frame), rotated into the camera: the tangent of the last 8 samples "
         "(ARMAR), the tangent of the hinge circle fitted to all samples so far (`HandFrameOptions::pull_from_circle`, "
-        "once it spans 0.15 rad with a radius ≥ 0.25 m; its variance propagated from the fit's covariance), or that "
+        "once it spans 0.15 rad with a radius ≥ 0.25 m known to 25 %; its variance propagated from the fit's covariance), or that "
         "tangent turned into the door normal (`HandFrameOptions::swing` = pull, as the robot that pulls the door knows: "
         "n = cos φ t + sin φ r̂, sin φ = 0.06 m / radius, the handle's standoff in front of the leaf, as the vision "
         "side's DoorAxisOptions::handle_standoff_m). Recommended fusion = `FuseVisionAndHand` in covariance mode with "
