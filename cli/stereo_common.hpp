@@ -39,7 +39,7 @@ struct StereoArgs {
   int hand_samples = fusion::HandFrameOptions{}.origin_samples;
   std::string hand_origin = "line";  // line | mean (fusion::HandFrameOptions::origin)
   std::string hand_model = "line";    // line | circle (fusion::HandFrameOptions::origin_on_circle, pull_from_circle)
-  std::string swing = "unknown";      // pull | push | unknown (fusion::HandFrameOptions::swing)
+  std::string swing = "auto";         // pull | push | auto | unknown (fusion::HandFrameOptions::swing, VisionHandFusionOptions::infer_swing)
   std::string fusion = "covariance";  // covariance (χ² gate) | gain (ARMAR V_g)
 };
 
@@ -105,6 +105,7 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     fo.hand.swing = a.swing == "pull"   ? fusion::HandFrameOptions::Swing::kPull
                     : a.swing == "push" ? fusion::HandFrameOptions::Swing::kPush
                                         : fusion::HandFrameOptions::Swing::kUnknown;
+    fo.infer_swing = a.swing == "auto";
     fo.fusion.use_covariance = a.fusion == "covariance";
     const std::vector<fusion::TimedPosition> trajectory = fusion::LoadTrajectoryCsv(a.hand);  // throws "FILE: line N: ..."
     fuser.emplace(trajectory, fo);
@@ -291,12 +292,12 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
       ->capture_default_str()
       ->check(CLI::IsMember({"line", "circle"}));
   sub.add_option("--swing", a.swing,
-                 "--hand-model circle: pull (the door opens toward the handle's side, the robot's) | push | unknown. "
-                 "Known, the circle's tangent is turned into the door normal (the handle stands ~6 cm in front of the "
-                 "leaf, so the tangent is asin(0.06 / radius) off it); unknown, it stays the pull direction with that "
-                 "offset in its variance")
+                 "--hand-model circle: pull (the door opens toward the handle's side, the robot's) | push | auto (decided "
+                 "once, when the hand has moved 5 cm: toward vision's N_p = pull) | unknown. Known, the circle's tangent "
+                 "is turned into the door normal (the handle stands ~6 cm in front of the leaf, so the tangent is "
+                 "asin(0.06 / radius) off it); unknown, it stays the pull direction with that offset in its variance")
       ->capture_default_str()
-      ->check(CLI::IsMember({"pull", "push", "unknown"}));
+      ->check(CLI::IsMember({"pull", "push", "auto", "unknown"}));
   sub.add_option("--fusion", a.fusion,
                  "--hand: covariance (information-weighted; vision's position dropped when the chi2 gate finds the origins "
                  "inconsistent; recommended, eval/report.md) | gain (ARMAR's V_g: 1 below 35 mm disagreement, 0 above 70 mm)")

@@ -14,7 +14,7 @@ void AddTrackCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
                                  "  ajar track seq/frames --rig seq/rig.yaml --init 300,200,80,30 --out track.jsonl --draw out/track\n"
                                  "  ajar track seq/frames --rig seq/rig.yaml --init blob --handle knob\n"
                                  "  ajar track datasets/samples/sequence/frames --hand datasets/samples/sequence/hand.csv --frame-rate 15\n"
-                                 "  ajar track seq/frames --hand seq/hand.csv --hand-model circle --swing pull   # still camera, pulled door");
+                                 "  ajar track seq/frames --hand seq/hand.csv --hand-model circle   # still camera (--swing auto)");
   AddStereoOptions(*sub, *args);
   sub->callback([args, &flags, &exit_code] { exit_code = RunStereoSequence(*args, flags, false); });
 }

@@ -290,6 +290,8 @@ TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
   const json lc = ReadLines(still / "tc.jsonl").back()["objects"][1];
   EXPECT_EQ(lc["hand_pull"], "circle") << lc.dump();
   EXPECT_EQ(lc["hand_origin"], "circle") << lc.dump();
+  EXPECT_EQ(lc["swing"], "pull") << lc.dump();  // --swing auto: the hand comes toward vision's N_p
+  EXPECT_TRUE(lc["swing_inferred"].get<bool>());
   ASSERT_TRUE(lc.contains("v1") && st.back()["objects"][0].contains("v1")) << lc.dump();
   EXPECT_GT(std::abs(V(lc["v1"]).normalized().dot(V(st.back()["objects"][0]["v1"]).normalized())), std::cos(10.0 * M_PI / 180.0));
   const auto pull = ajar::test::RunCli("track " + (still / "frames").string() + " --hand " + (still / "hand.csv").string() + " --hand-model arc");

@@ -559,6 +559,51 @@ TEST(HandFrame, CircleTurnedIntoTheDoorNormalWithAKnownSwing) {
   }
 }
 
+TEST(HandFrame, FuserInfersTheSwingFromVisionsNormal) {
+  // The same handle path as above, pulled (toward the camera, the leaf's front) and pushed: with
+  // the swing unknown, VisionHandFuser decides it once the hand has moved 5 cm, from the motion
+  // against vision's v1 (N_p toward the camera), and reports it.
+  const Eigen::Vector3d hinge(-0.5, 0.1, 1.6);
+  auto d = [](double a) { return Eigen::Vector3d(std::cos(a), 0, -std::sin(a)); };
+  auto n = [](double a) { return Eigen::Vector3d(-std::sin(a), 0, -std::cos(a)); };
+  for (const bool push : {false, true}) {
+    std::vector<TimedPosition> h;
+    for (int i = 0; i < 60; ++i) {
+      const double a = 0.01 * (push ? 59 - i : i);
+      h.push_back({i / 15.0, hinge + 0.7 * d(a) + 0.06 * n(a)});
+    }
+    VisionHandFusionOptions o;
+    o.hand.pull_from_circle = true;
+    VisionHandFuser fuser(h, o);
+    nlohmann::json last;
+    for (int i = 0; i < 60; ++i) {
+      const double a = 0.01 * (push ? 59 - i : i);
+      ObjectResult v;
+      v.class_name = "handle";
+      v.status = "measured";
+      v.mp = h[static_cast<size_t>(i)].p;
+      v.v1 = n(a);
+      last = fuser.Update(h[static_cast<size_t>(i)].t_s, v).extra;
+      if (i < 3) EXPECT_FALSE(last.contains("swing")) << i;  // not enough travel yet
+    }
+    ASSERT_TRUE(last.contains("swing")) << last.dump();
+    EXPECT_EQ(last["swing"], push ? "push" : "pull");
+    EXPECT_TRUE(last["swing_inferred"].get<bool>());
+  }
+  VisionHandFusionOptions given;
+  given.hand.pull_from_circle = true;
+  given.hand.swing = HandFrameOptions::Swing::kPush;
+  std::vector<TimedPosition> h = {{0.0, Eigen::Vector3d(0, 0, 1)}, {0.1, Eigen::Vector3d(0, 0, 0.9)}};
+  ObjectResult v;
+  v.v1 = Eigen::Vector3d(0, 0, -1);
+  const nlohmann::json e = VisionHandFuser(h, given).Update(0.1, v).extra;
+  EXPECT_EQ(e["swing"], "push");
+  EXPECT_FALSE(e["swing_inferred"].get<bool>());
+  VisionHandFusionOptions bad;
+  bad.infer_swing_travel_m = 0;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
 TEST(HandFrame, LineOriginHasNoLagOnAMovingHand) {
   // Constant velocity, no noise: the line through the last 8 samples at t is the true position
   // (also between samples and a little after the last), the mean trails by 3.5 samples.

@@ -576,6 +576,8 @@ std::optional<FusedFrame> FuseVisionAndHand(const std::optional<PoseWithCovarian
 void VisionHandFusionOptions::Validate() const {
   hand.Validate();
   fusion.Validate();
+  if (!(infer_swing_travel_m > 0) || !std::isfinite(infer_swing_travel_m))
+    throw std::invalid_argument("VisionHandFusionOptions.infer_swing_travel_m must be > 0");
 }
 
 VisionHandFuser::VisionHandFuser(std::vector<TimedPosition> trajectory, const VisionHandFusionOptions& options)
@@ -588,6 +590,20 @@ VisionHandFuser::VisionHandFuser(std::vector<TimedPosition> trajectory, const Vi
 }
 
 ObjectResult VisionHandFuser::Update(double t_s, const ObjectResult& vision) {
+  using Swing = HandFrameOptions::Swing;
+  if (options_.infer_swing && options_.hand.pull_from_circle && options_.hand.swing == Swing::kUnknown && vision.v1) {
+    // The hand's motion so far (first sample to the newest) against N_p
+    // (VisionHandFusionOptions::infer_swing); a chord, so the sampling rate does not matter.
+    const auto end = std::upper_bound(trajectory_.begin(), trajectory_.end(), t_s,
+                                      [](double t, const TimedPosition& p) { return t < p.t_s; });
+    if (end != trajectory_.begin()) {
+      const Eigen::Vector3d chord = std::prev(end)->p - trajectory_.front().p;
+      if (chord.norm() >= options_.infer_swing_travel_m) {
+        options_.hand.swing = chord.dot(*vision.v1) > 0 ? Swing::kPull : Swing::kPush;
+        swing_inferred_ = true;
+      }
+    }
+  }
   const HandFrame hand = HandTaskFrameAt(trajectory_, t_s, options_.hand);
   std::optional<PoseWithCovariance> v;
   bool v_orientation = false;
@@ -628,6 +644,10 @@ ObjectResult VisionHandFuser::Update(double t_s, const ObjectResult& vision) {
   if (hand.ok) o.extra["hand_age_s"] = hand.age_s;
   if (!hand.pull_source.empty()) o.extra["hand_pull"] = hand.pull_source;
   if (hand.ok) o.extra["hand_origin"] = hand.origin_source;
+  if (options_.hand.swing != HandFrameOptions::Swing::kUnknown) {
+    o.extra["swing"] = options_.hand.swing == HandFrameOptions::Swing::kPull ? "pull" : "push";
+    o.extra["swing_inferred"] = swing_inferred_;
+  }
   if (hand.circle) {
     o.extra["hand_hinge"] = {{"point", {hand.circle->centre.x(), hand.circle->centre.y(), hand.circle->centre.z()}},
                              {"direction", {hand.circle->axis.x(), hand.circle->axis.y(), hand.circle->axis.z()}},

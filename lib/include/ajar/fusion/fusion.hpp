@@ -317,6 +317,14 @@ struct VisionHandFusionOptions {
     h.circle_max_points = 200;
     return h;
   }();
+  /// With hand.pull_from_circle and hand.swing = kUnknown: infer the swing once, at the first
+  /// frame whose vision object has v1 (N_p, toward the camera) while the hand is at least
+  /// infer_swing_travel_m from its first sample: pull when that displacement points to N_p's side
+  /// (the handle comes toward the camera), push otherwise; used from then on. Early in the opening the
+  /// camera faces the leaf, so the sign is clear there (later the leaf may swing past the line of
+  /// sight; the first decision is kept).
+  bool infer_swing = true;
+  double infer_swing_travel_m = 0.05;  ///< metres (> 0)
   /// The fusion rule. Default here: covariance mode with the χ² gate (the configuration
   /// eval/sections/30_stereo.md recommends); `use_covariance = false` is ARMAR's V_g rule.
   FusionOptions fusion = [] {
@@ -346,7 +354,8 @@ class VisionHandFuser {
   /// and in `extra`: fusion_mode, vision_gain, force_gain, disagreement_m, vision_rejected,
   /// mahalanobis_sq (covariance mode), hand_samples, hand_age_s, hand_pull (HandFrame::pull_source:
   /// "tangent" or "circle", when the hand frame has a pull direction), hand_origin
-  /// (HandFrame::origin_source), hand_hinge {point, direction,
+  /// (HandFrame::origin_source), swing ("pull" | "push" when given or inferred) and swing_inferred,
+  /// hand_hinge {point, direction,
   /// radius_m, arc_rad, rms_m} when the trajectory's circle fit exists (see HandFrame::circle:
   /// only meaningful for positions in a frame fixed relative to the door).
   ObjectResult Update(double t_s, const ObjectResult& vision);
@@ -355,6 +364,7 @@ class VisionHandFuser {
   std::vector<TimedPosition> trajectory_;
   VisionHandFusionOptions options_;
   std::optional<Eigen::Quaterniond> last_vision_orientation_;
+  bool swing_inferred_ = false;  // options_.hand.swing was set by infer_swing
 };
 
 }  // namespace ajar::fusion
