@@ -1306,7 +1306,8 @@ int main(int argc, char** argv) {
         "side's DoorAxisOptions::handle_standoff_m). Recommended fusion = `FuseVisionAndHand` in covariance mode with "
         "the χ² gate, rotations weighted by the inverse variances of their z axes' tilt, the gate dropping only vision's "
         "position (`FusionOptions::gate_keeps_vision_orientation`), vision with N_p's covariance, force from the circle "
-        "turned into the normal (`ajar track --hand H --hand-pull circle --swing pull`):\n\n";
+        "turned into the normal, the origin on the circle (`ajar track --hand H --hand-model circle`; its default `--swing auto` "
+        "decides pull on these doors from the hand's first 5 cm against N_p):\n\n";
   md << "| seed | frames | vision z err ° | force z err ° (tangent) | force z err ° (circle) | force z err ° (circle → normal) | "
         "frames with z from the circle | **fused z err ° (recommended)** | vision NEES of N_p (mean; 2 dof) |\n"
         "|---|---|---|---|---|---|---|---|---|\n";
