@@ -496,6 +496,32 @@ int main(int argc, char** argv) {
       ho.origin_samples = 4;
       return ajar::fusion::HandTaskFrameAt(h, h.back().t_s, ho).pose;
     };
+    // World-frame hand samples (HandTaskFrameAt) for the frame seen by camera C = camera_from_world:
+    // the options with gravity in the world frame; the still-frame model (`ajar track --hand-model
+    // circle`: origin on the hinge circle, z from its tangent, turned into the normal when the
+    // swing is given); and a hand frame moved into the camera (position, orientation and the
+    // position covariance; the rotation block is isotropic, so it stays).
+    auto world_hand_options = [&](const Eigen::Isometry3d& C) {
+      ajar::fusion::HandFrameOptions ho = hand_options();
+      ho.down = C.linear().transpose() * srig.rig.gravity_in_camera;
+      return ho;
+    };
+    auto still_hand_options = [&](const Eigen::Isometry3d& C, ajar::fusion::HandFrameOptions::Swing swing) {
+      ajar::fusion::HandFrameOptions ho = world_hand_options(C);
+      ho.fit_circle = true;
+      ho.circle_max_points = 200;
+      ho.origin_on_circle = ho.pull_from_circle = true;
+      ho.swing = swing;
+      return ho;
+    };
+    auto to_camera = [](ajar::fusion::HandFrame h, const Eigen::Isometry3d& C) {
+      h.pose.position = C * h.pose.position;
+      h.pose.orientation = Eigen::Quaterniond(C.linear() * h.pose.orientation.toRotationMatrix());
+      if (h.pose.covariance)
+        h.pose.covariance->topLeftCorner<3, 3>() = C.linear() * h.pose.covariance->topLeftCorner<3, 3>() * C.linear().transpose();
+      return h;
+    };
+    using Swing = ajar::fusion::HandFrameOptions::Swing;
     auto fuse_recommended = [](const ajar::PoseWithCovariance& v, const ajar::PoseWithCovariance& f) {
       ajar::fusion::FusionOptions fo;
       fo.use_covariance = true;
@@ -779,21 +805,16 @@ int main(int argc, char** argv) {
           fr.cov_adapt.push_back(1000 * (adaptive_fuser.Fuse(vc, force).pose.position - t.mp).norm());
           fr.cov_plain.push_back(1000 * (f_plain.pose.position - t.mp).norm());
           fr.cov_gate.push_back(1000 * (f_gate.pose.position - t.mp).norm());
+          // The still-frame model from the world-frame samples, in the camera (its position also
+          // serves the orientation rows below: the swing changes only z).
+          const Eigen::Isometry3d C = CameraFromWorld(seq[f]);
+          const ajar::fusion::HandFrame hn = to_camera(ajar::fusion::HandTaskFrameAt(hand_world, ts, still_hand_options(C, Swing::kPull)), C);
           {
-            // Origin on the hinge circle, from the world-frame samples (a still frame), into the camera.
-            const Eigen::Isometry3d C = CameraFromWorld(seq[f]);
-            ajar::fusion::HandFrameOptions hoc = hand_options();
-            hoc.down = C.linear().transpose() * srig.rig.gravity_in_camera;
-            hoc.fit_circle = true;
-            hoc.circle_max_points = 200;
-            hoc.origin_on_circle = true;
-            const ajar::fusion::HandFrame hc = ajar::fusion::HandTaskFrameAt(hand_world, ts, hoc);
+            // Position: the origin on the hinge circle, with the line force's rotation block.
             ajar::PoseWithCovariance fc = force;
-            fc.position = C * hc.pose.position;
-            Eigen::Matrix<double, 6, 6> cc = *force.covariance;
-            cc.topLeftCorner<3, 3>() = C.linear() * hc.pose.covariance->topLeftCorner<3, 3>() * C.linear().transpose();
-            fc.covariance = cc;
-            fr.on_circle_frames += hc.origin_source == "circle";
+            fc.position = hn.pose.position;
+            fc.covariance->topLeftCorner<3, 3>() = hn.pose.covariance->topLeftCorner<3, 3>();
+            fr.on_circle_frames += hn.origin_source == "circle";
             fr.force_on_circle.push_back(1000 * (fc.position - t.mp).norm());
             fr.cov_gate_on_circle.push_back(1000 * (fuse_recommended(vc, fc).pose.position - t.mp).norm());
           }
@@ -808,12 +829,7 @@ int main(int argc, char** argv) {
             // The pull direction from the world-frame samples (a robot's kinematics gives it in its
             // base frame; in the camera frame a drifting camera would add its own motion), rotated
             // into the current camera frame.
-            const Eigen::Isometry3d C = CameraFromWorld(seq[f]);
-            ajar::fusion::HandFrameOptions ho = hand_options();
-            ho.down = C.linear().transpose() * srig.rig.gravity_in_camera;
-            ajar::fusion::HandFrame hf = ajar::fusion::HandTaskFrameAt(hand_world, ts, ho);
-            hf.pose.orientation = Eigen::Quaterniond(C.linear() * hf.pose.orientation.toRotationMatrix());
-            hf.pose.position = C * hf.pose.position;  // (the rotation block of its covariance is isotropic: unchanged)
+            const ajar::fusion::HandFrame hf = to_camera(ajar::fusion::HandTaskFrameAt(hand_world, ts, world_hand_options(C)), C);
             ajar::PoseWithCovariance vt = ajar::PoseWithCovariance::FromIsometry(*sf.camera_from_task);
             vt.covariance = tr.Covariance();  // the tracker's isotropic σ (before the N_p covariance)
             ajar::PoseWithCovariance vn = *ajar::stereo::ToObjectResult(sf).task_frame;  // N_p covariance (StereoFrame::normal_sigma_rad)
@@ -826,23 +842,12 @@ int main(int argc, char** argv) {
               fr.z_vis.push_back(zerr(vt.orientation));
               fr.z_force.push_back(zerr(hf.pose.orientation));
               if (sf.normal_sigma_rad > 0) fr.z_nees_np.push_back(std::pow(zerr(vt.orientation) * M_PI / 180.0 / sf.normal_sigma_rad, 2));
-              ajar::fusion::HandFrameOptions hoc = ho;
-              hoc.fit_circle = true;
-              hoc.circle_max_points = 200;
-              hoc.pull_from_circle = true;
-              hoc.origin_on_circle = true;  // as `ajar track --hand-model circle`
-              ajar::fusion::HandFrame hc = ajar::fusion::HandTaskFrameAt(hand_world, ts, hoc);
-              hc.pose.orientation = Eigen::Quaterniond(C.linear() * hc.pose.orientation.toRotationMatrix());
-              hc.pose.position = C * hc.pose.position;
+              // The circle's tangent as it is (swing unknown), and turned into the door normal (hn:
+              // HandFrameOptions::swing, these sequences' doors are pulled, as the robot that opens
+              // them would know).
+              const ajar::fusion::HandFrame hc = to_camera(ajar::fusion::HandTaskFrameAt(hand_world, ts, still_hand_options(C, Swing::kUnknown)), C);
               fr.z_circle_frames += hc.pull_source == "circle";
               fr.z_force_circle.push_back(zerr(hc.pose.orientation));
-              // The circle's tangent turned into the door normal (HandFrameOptions::swing: these
-              // sequences' doors are pulled, as the robot that opens them would know).
-              ajar::fusion::HandFrameOptions hon = hoc;
-              hon.swing = ajar::fusion::HandFrameOptions::Swing::kPull;
-              ajar::fusion::HandFrame hn = ajar::fusion::HandTaskFrameAt(hand_world, ts, hon);
-              hn.pose.orientation = Eigen::Quaterniond(C.linear() * hn.pose.orientation.toRotationMatrix());
-              hn.pose.position = C * hn.pose.position;
               fr.z_force_normal.push_back(zerr(hn.pose.orientation));
               for (const bool np_cov : {false, true})
                 for (const int pull : {0, 1, 2})
@@ -887,12 +892,7 @@ int main(int argc, char** argv) {
         {
           // The still-frame model on world-frame draws (samples pushed on every frame, as above).
           const Eigen::Isometry3d C = CameraFromWorld(seq[f]);
-          ajar::fusion::HandFrameOptions hoc = hand_options();
-          hoc.down = C.linear().transpose() * srig.rig.gravity_in_camera;
-          hoc.fit_circle = true;
-          hoc.circle_max_points = 200;
-          hoc.origin_on_circle = hoc.pull_from_circle = true;
-          hoc.swing = ajar::fusion::HandFrameOptions::Swing::kPull;
+          const ajar::fusion::HandFrameOptions hoc = still_hand_options(C, Swing::kPull);
           for (int k = 0; k < fusion_draws; ++k) {
             const size_t kk = static_cast<size_t>(k);
             auto& gk = draw_rng_world[kk];
@@ -900,10 +900,7 @@ int main(int argc, char** argv) {
             const double nx = nk(gk), ny = nk(gk), nz = nk(gk);
             draw_hand_world[kk].push_back({ts, C.inverse() * t.mp + Eigen::Vector3d(nx, ny, nz)});
             if (!fusion_frame) continue;
-            ajar::fusion::HandFrame hk = ajar::fusion::HandTaskFrameAt(draw_hand_world[kk], ts, hoc);
-            hk.pose.position = C * hk.pose.position;
-            hk.pose.orientation = Eigen::Quaterniond(C.linear() * hk.pose.orientation.toRotationMatrix());
-            hk.pose.covariance->topLeftCorner<3, 3>() = C.linear() * hk.pose.covariance->topLeftCorner<3, 3>() * C.linear().transpose();
+            const ajar::fusion::HandFrame hk = to_camera(ajar::fusion::HandTaskFrameAt(draw_hand_world[kk], ts, hoc), C);
             ajar::PoseWithCovariance vk;
             vk.position = *tr.mp;
             vk.covariance = tr.Covariance();
