@@ -197,6 +197,10 @@ int main(int argc, char** argv) {
   bool knob_centre_model = ajar::stereo::HandleTrackerOptions{}.knob_centre_model;
   double tile_step_fraction = ajar::stereo::HandleTrackerOptions{}.tile_step_fraction;
   double reacquire_chroma_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_chroma_dist;
+  double max_image_axis_change = ajar::stereo::HandleTrackerOptions{}.max_image_axis_change_rad;
+  double image_axis_growth = ajar::stereo::HandleTrackerOptions{}.image_axis_growth_rad_per_frame;
+  double hinge_max_radius_change = ajar::stereo::HandleTrackerOptions{}.hinge_max_radius_change_m;
+  int hinge_rate_span = ajar::stereo::HandleTrackerOptions{}.hinge_rate_max_span_frames;
   double gate_contrast_fraction = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_contrast_fraction;
   double gate_chroma = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma;
   int fusion_draws = 20;
@@ -252,6 +256,14 @@ int main(int argc, char** argv) {
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_option("--gate-chroma", gate_chroma, "HandleTrackerOptions::reacquire_gate_chroma (0 = off)")->capture_default_str();
   app.add_option("--reacquire-chroma-dist", reacquire_chroma_dist, "HandleTrackerOptions::reacquire_chroma_dist (0 = off)")
+      ->capture_default_str();
+  app.add_option("--max-image-axis-change", max_image_axis_change, "HandleTrackerOptions::max_image_axis_change_rad, radians (0 = off)")
+      ->capture_default_str();
+  app.add_option("--image-axis-growth", image_axis_growth, "HandleTrackerOptions::image_axis_growth_rad_per_frame, radians per frame")
+      ->capture_default_str();
+  app.add_option("--hinge-max-radius-change", hinge_max_radius_change, "HandleTrackerOptions::hinge_max_radius_change_m, m")
+      ->capture_default_str();
+  app.add_option("--hinge-rate-span", hinge_rate_span, "HandleTrackerOptions::hinge_rate_max_span_frames, frames (0 = the window only)")
       ->capture_default_str();
   app.add_option("--init", init_mode,
                  "How ajar's tracker starts (the baselines always get the truth box): truth (frame 0's truth box) | "
@@ -407,6 +419,10 @@ int main(int argc, char** argv) {
     po.tracker.knob_centre_model = knob_centre_model;
     po.tracker.tile_step_fraction = tile_step_fraction;
     po.tracker.reacquire_chroma_dist = reacquire_chroma_dist;
+    po.tracker.max_image_axis_change_rad = max_image_axis_change;
+    po.tracker.image_axis_growth_rad_per_frame = image_axis_growth;
+    po.tracker.hinge_max_radius_change_m = hinge_max_radius_change;
+    po.tracker.hinge_rate_max_span_frames = hinge_rate_span;
     po.tracker.reacquire_gate_contrast_fraction = gate_contrast_fraction;
     po.tracker.reacquire_gate_chroma = gate_chroma;
     po.midpoint_model_sigma_m = midpoint_model_sigma_m;

@@ -600,6 +600,36 @@ AfterCover TrackCoverAndSwap(const Rig& rig, const HandleTrackerOptions& o, cons
   return res;
 }
 
+// Image-axis continuity (HandleTrackerOptions::max_image_axis_change_rad): a horizontal lever is
+// tracked, hidden for a frame (a hand), and then only a vertical plate of the same colour stands
+// at its latch end (a rosette the hand left in view): same depth, area within the learned factor,
+// next to the prediction. With the check it is not taken and the reason names the direction;
+// without it, it is. Seeded image noise.
+TEST(HandleTracker, ImageAxisContinuityRejectsABlobAcrossTheLastDirection) {
+  const Rig rig = test::StereoTestRig();
+  const Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+  const Eigen::Vector3d plate_top(0.055, 0.06, 1.0), plate_bottom(0.055, 0.14, 1.0);
+  for (unsigned trial = 0; trial < 3; ++trial) {
+    for (const double bound : {HandleTrackerOptions{}.max_image_axis_change_rad, 0.0}) {
+      HandleTrackerOptions o;
+      o.max_image_axis_change_rad = bound;
+      const AfterCover r = TrackCoverAndSwap(rig, o, ip, tip, plate_top, plate_bottom, 8, 1, 3, 1700 + 31 * trial, 1800 + 31 * trial);
+      if (bound > 0) {
+        EXPECT_EQ(r.measured, 0) << trial;
+        EXPECT_NE(r.reason.find("by image direction"), std::string::npos) << r.reason;
+      } else {
+        EXPECT_GT(r.measured, 0) << trial << ": without the check the plate should be taken (the test would not test it)";
+      }
+    }
+  }
+  HandleTrackerOptions bad;
+  bad.image_axis_growth_rad_per_frame = -0.1;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+  bad = HandleTrackerOptions{};
+  bad.image_axis_min_eigen_ratio = 0.5;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
 // The same cover, but afterwards only a look-alike bar cut by the top image border is in view,
 // about 0.9 m from the predicted handle: the prediction gate rejects it (with an unbounded χ² it
 // would be taken).
@@ -950,11 +980,15 @@ TEST(HandleTracker, PredictionsContinueFromTheRefinedMidpoint) {
 struct SwingRun {
   double worst_predicted_error_m = 0;  // largest |predicted M_p − true M_p| over the hidden frames
   int reacquired_after = -1;           // frames after the cover until the next measurement
+  double worst_after_blink_m = 0;      // with `blink`: the same over the 7 frames hidden again after one measured frame
 };
 
-SwingRun RunSwing(bool hinge_model, double rate_rad_per_frame, double hinge_x_m, unsigned seed, bool drawer = false) {
+// `radial_jitter_m`: the visible bar is moved away from / toward the hinge by ± this, alternating
+// frame to frame (a measurement's depth error, as a real tracker's M_p jitters by 1–2 cm).
+SwingRun RunSwing(bool hinge_model, double rate_rad_per_frame, double hinge_x_m, unsigned seed, bool drawer = false,
+                  double radial_jitter_m = 0.0, const HandleTrackerOptions& base = {}, bool blink = false, int cover_frames = 8) {
   const Rig rig = test::StereoTestRig();
-  HandleTrackerOptions o;
+  HandleTrackerOptions o = base;
   o.hinge_prediction = hinge_model;
   HandleTracker tracker(rig, o);
   // Leaf plane z = 1.1 m when closed; hinge on the left at x = hinge_x_m; the lever lies 6 cm in
@@ -964,7 +998,8 @@ SwingRun RunSwing(bool hinge_model, double rate_rad_per_frame, double hinge_x_m,
   const Eigen::Vector3d ip0(0.05, 0.1, 1.04), tip0(-0.07, 0.1, 1.04);
   tracker.SetHingeAxis(Line3d{hinge, up});
   SwingRun run;
-  for (int f = 0; f < 24; ++f) {
+  const int cover_end = 8 + cover_frames;
+  for (int f = 0; f < cover_end + 8; ++f) {
     Eigen::Vector3d ip, tip;
     if (drawer) {  // a drawer pulled straight toward the camera: no rotation about the axis
       const Eigen::Vector3d d(0, 0, -0.012 * f);
@@ -973,17 +1008,24 @@ SwingRun RunSwing(bool hinge_model, double rate_rad_per_frame, double hinge_x_m,
       // Opening toward the camera: the latch side comes closer (rotation about up by −angle).
       const Eigen::AngleAxisd R(-rate_rad_per_frame * f, up);
       ip = hinge + R * (ip0 - hinge), tip = hinge + R * (tip0 - hinge);
+      if (radial_jitter_m > 0) {
+        Eigen::Vector3d radial = 0.5 * (ip + tip) - hinge;
+        radial = (radial - radial.dot(up) * up).normalized();
+        const Eigen::Vector3d shift = (f % 2 == 0 ? radial_jitter_m : -radial_jitter_m) * radial;
+        ip += shift, tip += shift;
+      }
     }
-    const bool hidden = f >= 8 && f < 16;
-    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, seed + f, !hidden);
-    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, seed + 100 + f, !hidden);
+    const bool hidden = f >= 8 && f < cover_end, blinked = blink && f > cover_end;  // blink: only one frame in view after the cover
+    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, seed + f, !hidden && !blinked);
+    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, seed + 100 + f, !hidden && !blinked);
     const HandleTrack t = tracker.Update(l, r);
+    if (blinked && t.mp) run.worst_after_blink_m = std::max(run.worst_after_blink_m, (*t.mp - 0.5 * (ip + tip)).norm());
     if (f < 8) EXPECT_EQ(t.status, "measured") << f << " " << t.reason;
     if (hidden) {
       EXPECT_EQ(t.status, "predicted") << f;
       if (t.mp) run.worst_predicted_error_m = std::max(run.worst_predicted_error_m, (*t.mp - 0.5 * (ip + tip)).norm());
     }
-    if (f >= 16 && run.reacquired_after < 0 && t.status == "measured") run.reacquired_after = f - 16;
+    if (f >= cover_end && run.reacquired_after < 0 && t.status == "measured") run.reacquired_after = f - cover_end;
   }
   return run;
 }
@@ -1000,6 +1042,48 @@ TEST(HandleTracker, HingePredictionTurnsWithTheLeafThroughACover) {
     EXPECT_GT(without.worst_predicted_error_m, 0.05) << trial << " rate " << rate;
     EXPECT_EQ(with.reacquired_after, 0) << trial;
   }
+}
+
+// Measurements whose distance from the axis jitters by ± 17 mm (a 34 mm spread over the window, as
+// seed 9106's M_p did by depth error: 3.7 cm) still give the hinge model with the default
+// tolerance (hinge_max_radius_change_m); at 3 cm it falls back to the velocity, which after the
+// cover leaves the prediction 7–12 cm behind. The prediction continues from the last (jittered)
+// measurement, 17 mm off, and the jitter perturbs the fitted rate: hence 5 cm, not the exact case's 2 cm.
+TEST(HandleTracker, HingePredictionToleratesTheMeasurementsRadialJitter) {
+  std::mt19937 rng(5151);
+  for (int trial = 0; trial < 4; ++trial) {
+    const double rate = std::uniform_real_distribution<double>(0.012, 0.022)(rng);
+    const double hinge_x = std::uniform_real_distribution<double>(-0.75, -0.6)(rng);
+    const SwingRun with = RunSwing(true, rate, hinge_x, 700 + 10 * trial, false, 0.017);
+    HandleTrackerOptions tight;
+    tight.hinge_max_radius_change_m = 0.03;
+    const SwingRun at3cm = RunSwing(true, rate, hinge_x, 700 + 10 * trial, false, 0.017, tight);
+    EXPECT_LT(with.worst_predicted_error_m, 0.05) << trial << " rate " << rate << " at 3 cm " << at3cm.worst_predicted_error_m;
+    EXPECT_GT(at3cm.worst_predicted_error_m, 0.05) << trial << " rate " << rate << ": the test would not test the tolerance";
+  }
+}
+
+// One measurement after a 14-frame cover (longer than the 10-frame rate window), then hidden again
+// (a hand back over the handle): with hinge_rate_max_span_frames the rate is fitted over that
+// measurement and the two before the cover, so the prediction keeps turning; with 0 the window
+// holds one measurement, the model drops to the velocity (none: the measurement had no
+// predecessor) and the prediction stands still.
+TEST(HandleTracker, HingeRateSurvivesASingleMeasurementAfterACover) {
+  std::mt19937 rng(6161);
+  for (int trial = 0; trial < 3; ++trial) {
+    const double rate = std::uniform_real_distribution<double>(0.012, 0.022)(rng);
+    const double hinge_x = std::uniform_real_distribution<double>(-0.75, -0.6)(rng);
+    const SwingRun kept = RunSwing(true, rate, hinge_x, 900 + 10 * trial, false, 0.0, {}, true, 14);
+    HandleTrackerOptions window_only;
+    window_only.hinge_rate_max_span_frames = 0;
+    const SwingRun dropped = RunSwing(true, rate, hinge_x, 900 + 10 * trial, false, 0.0, window_only, true, 14);
+    ASSERT_EQ(kept.reacquired_after, 0) << trial;
+    EXPECT_LT(kept.worst_after_blink_m, 0.02) << trial << " rate " << rate;
+    EXPECT_GT(dropped.worst_after_blink_m, 0.05) << trial << " rate " << rate << ": the test would not test the span";
+  }
+  HandleTrackerOptions bad;
+  bad.hinge_rate_max_span_frames = -1;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
 }
 
 TEST(HandleTracker, HingePredictionFallsBackToTheVelocityOffTheAxis) {

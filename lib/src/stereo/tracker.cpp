@@ -35,6 +35,7 @@ void HandleTrackerOptions::Validate() const {
   if (lost_after_frames < 1) throw std::invalid_argument("HandleTrackerOptions.lost_after_frames must be >= 1");
   if (!(velocity_damping >= 0 && velocity_damping <= 1)) throw std::invalid_argument("HandleTrackerOptions.velocity_damping must be in [0, 1]");
   if (hinge_rate_window_frames < 2) throw std::invalid_argument("HandleTrackerOptions.hinge_rate_window_frames must be >= 2");
+  if (hinge_rate_max_span_frames < 0) throw std::invalid_argument("HandleTrackerOptions.hinge_rate_max_span_frames must be >= 0");
   if (hinge_min_measurements < 2) throw std::invalid_argument("HandleTrackerOptions.hinge_min_measurements must be >= 2");
   if (!(hinge_max_fit_residual_m > 0 && std::isfinite(hinge_max_fit_residual_m)))
     throw std::invalid_argument("HandleTrackerOptions.hinge_max_fit_residual_m must be > 0");
@@ -52,6 +53,9 @@ void HandleTrackerOptions::Validate() const {
   if (!(reacquire_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_colour_dist must be >= 0");
   if (!(learn_area_factor == 0 || learn_area_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.learn_area_factor must be 0 or >= 1");
   if (!(learn_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.learn_colour_dist must be >= 0");
+  if (!(max_image_axis_change_rad >= 0 && image_axis_growth_rad_per_frame >= 0 && image_axis_min_eigen_ratio >= 1))
+    throw std::invalid_argument(
+        "HandleTrackerOptions.max_image_axis_change_rad and image_axis_growth_rad_per_frame must be >= 0, image_axis_min_eigen_ratio >= 1");
   if (learn_relearn_frames < 0) throw std::invalid_argument("HandleTrackerOptions.learn_relearn_frames must be >= 0");
   if (!(shape_sigma_factor >= 0 && std::isfinite(shape_sigma_factor))) throw std::invalid_argument("HandleTrackerOptions.shape_sigma_factor must be >= 0");
   if (!(reacquire_gate_max_axis_change_rad >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_axis_change_rad must be >= 0");
@@ -220,6 +224,8 @@ struct HandleTracker::Measurement {
   double half_length_px = 0, area_px = 0;
   Eigen::Vector3d colour = Eigen::Vector3d::Zero();
   double colour_spread = 0;
+  Eigen::Vector2d main_axis_img = Eigen::Vector2d::UnitX();  // the blob's image main axis (unit, sign arbitrary)
+  double eigen_ratio = 1;                                     // the blob's σ1/σ2
   bool gated = false;  // from the colour-gated segmentation
   bool loose = false;  // from the prediction-gated pass
   double d2 = -1;      // squared Mahalanobis distance of the pair's centroid from the prediction (-1: not computed)
@@ -241,6 +247,8 @@ struct HandleTracker::Measurement {
     area_px = blob.area_px;
     colour = blob.mean_bgr;
     colour_spread = blob.colour_spread;
+    main_axis_img = blob.main_axis;
+    eigen_ratio = blob.eigen_ratio;
   }
 };
 
@@ -321,6 +329,7 @@ void HandleTracker::Reset() {
   learned_offset_m_ = options_.midpoint_offset_m;
   learned_area_px_ = 0;
   learned_colour_.reset();
+  last_axis_img_.reset();
   learned_spread_ = 0;
   unlike_run_.clear();
 }
@@ -346,8 +355,16 @@ std::optional<Eigen::Isometry3d> HandleTracker::HingeMotion(int frames_ahead) co
   const int last_frame = measured_mps_.back().first;
   std::vector<double> f, th;
   double rmin = std::numeric_limits<double>::infinity(), rmax = -rmin;
+  // The window's measurements; after a gap, at least hinge_min_measurements of the recent ones
+  // (within hinge_rate_max_span_frames), so a single measurement after a cover keeps the turn.
+  int from_frame = last_frame - options_.hinge_rate_window_frames;
+  const int in_window = static_cast<int>(std::count_if(measured_mps_.begin(), measured_mps_.end(), [&](const auto& e) { return e.first >= from_frame; }));
+  if (in_window < options_.hinge_min_measurements && static_cast<int>(measured_mps_.size()) >= options_.hinge_min_measurements) {
+    const int kth = measured_mps_[measured_mps_.size() - options_.hinge_min_measurements].first;
+    if (kth >= last_frame - options_.hinge_rate_max_span_frames) from_frame = std::min(from_frame, kth);
+  }
   for (const auto& [frame, mp] : measured_mps_) {
-    if (frame < last_frame - options_.hinge_rate_window_frames) continue;
+    if (frame < from_frame) continue;
     const Eigen::Vector3d r = (mp - p) - (mp - p).dot(d) * d;
     const double rn = r.norm();
     if (!(rn > 1e-3)) return std::nullopt;  // on the axis: no angle
@@ -469,9 +486,17 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   const size_t first_blob = out.left_blobs.size();
   // Once the handle's appearance is learned, a candidate must resemble it in area and mean colour
   // (a door edge or the escutcheon must not take over after an occlusion).
-  int unlike_area = 0, unlike_colour = 0;  // blobs within the ranges but unlike the learned appearance
+  int unlike_area = 0, unlike_colour = 0, unlike_axis = 0;  // blobs within the ranges but unlike the learned appearance
+  // Image-axis continuity (HandleTrackerOptions::max_image_axis_change_rad): off once the bound reaches 90°.
+  const double axis_bound_rad = options_.max_image_axis_change_rad + options_.image_axis_growth_rad_per_frame * unmeasured_;
+  const double min_axis_cos = axis_bound_rad < 0.5 * M_PI ? std::cos(axis_bound_rad) : 0.0;
   auto plausible = [&](const PowerBlob& b) {
     if (!b.accepted) return false;
+    if (initialised_ && last_axis_img_ && options_.max_image_axis_change_rad > 0 && b.eigen_ratio >= options_.image_axis_min_eigen_ratio &&
+        std::abs(b.main_axis.dot(*last_axis_img_)) < min_axis_cos) {
+      ++unlike_axis;
+      return false;
+    }
     if (initialised_ && learned_area_px_ > 0 && area_factor > 0) {
       const double r = std::max(b.area_px, learned_area_px_) / std::max(1.0, std::min(b.area_px, learned_area_px_));
       if (r > area_factor) {
@@ -528,10 +553,10 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   };
   if (cands.empty()) {
     out.reason = out.left_blobs.empty()                ? "no bright region (covered or occluded)"
-                 : unlike_area + unlike_colour == 0 ? "no blob passes the rejection ranges"
-                                                    : "no blob within the rejection ranges has the learned appearance (" +
-                                                          std::to_string(unlike_area) + " by area, " + std::to_string(unlike_colour) +
-                                                          " by colour)";
+                 : unlike_area + unlike_colour + unlike_axis == 0 ? "no blob passes the rejection ranges"
+                                                                  : "no blob within the rejection ranges has the learned appearance (" +
+                                                                        std::to_string(unlike_area) + " by area, " + std::to_string(unlike_colour) +
+                                                                        " by colour, " + std::to_string(unlike_axis) + " by image direction)";
     return std::nullopt;
   }
   std::stable_sort(cands.begin(), cands.end(), [&](const Cand& a, const Cand& b) { return cost(a) < cost(b); });
@@ -991,6 +1016,10 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     vel_3d_ = vel_3d_valid_ ? Eigen::Vector3d(*out.mp - *prev_mp) : Eigen::Vector3d::Zero();
     ip_img_ = m->ip_img;
     centre_img_ = m->centre_img;
+    if (m->eigen_ratio >= options_.image_axis_min_eigen_ratio)
+      last_axis_img_ = m->main_axis_img.normalized();
+    else
+      last_axis_img_.reset();  // a round blob (end-on, a knob): no direction to keep
     half_length_px_ = m->half_length_px;
     ip_ = out.ip;
     mp_ = out.mp;
@@ -1046,7 +1075,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     last_ = LastMeasurement{ip_img_, centre_img_, ip_, mp_, axis_, m->centre3d};
     if (out.mp && stereo_) {
       measured_mps_.emplace_back(frame_, *out.mp);
-      const int keep_from = frame_ - options_.hinge_rate_window_frames;
+      const int keep_from = frame_ - std::max(options_.hinge_rate_window_frames, options_.hinge_rate_max_span_frames);
       measured_mps_.erase(std::remove_if(measured_mps_.begin(), measured_mps_.end(),
                                          [&](const auto& e) { return e.first < keep_from; }),
                           measured_mps_.end());

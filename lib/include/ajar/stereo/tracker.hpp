@@ -94,7 +94,22 @@ struct HandleTrackerOptions {
   bool hinge_prediction = true;
   int hinge_rate_window_frames = 10;          ///< frames back over which ω is fitted (see hinge_prediction)
   int hinge_min_measurements = 3;             ///< see hinge_prediction
-  double hinge_max_radius_change_m = 0.03;    ///< see hinge_prediction, metres
+  /// When fewer than hinge_min_measurements measurements lie in the window (the first ones after a
+  /// cover), ω is fitted over the last hinge_min_measurements measurements if they span at most
+  /// this many frames: the leaf keeps its rate through the gap, and one measurement after it
+  /// would otherwise drop the model (back to the velocity, zero after a gap) until two more
+  /// arrive. 0 = the window only.
+  /// Development seeds as for max_image_axis_change_rad, 0 → 40 (with hinge_max_radius_change_m
+  /// 0.04): vision's mean M_p error over the in-view frames 103 → 46 mm on seed 1 and 87 → 48 mm on
+  /// seed 200 (the prediction after a single re-acquired frame), within ±2 mm on the other 17.
+  int hinge_rate_max_span_frames = 40;
+  /// See hinge_prediction, metres. 0.03 before: a tracked lever's M_p jitters by 1–2 cm along the
+  /// viewing ray, so ten good measurements spread by 3.7 cm about the axis (seed 9106) and the model
+  /// fell back to the velocity through a cover (its predicted M_p 30 → 180 mm off; with 0.04,
+  /// 22–44 mm). 19 development seeds, 0.03 → 0.04 / 0.05: measured frames > 100 mm off 84 / 84 / 84,
+  /// in-view M_p median 11.5 / 11.2 / 11.2 mm, re-acquisition 37 of 38 each, vision's mean error
+  /// within ±3 mm per seed. A drawer pulled at 1 cm per frame moves 10 cm across the window.
+  double hinge_max_radius_change_m = 0.04;
   double hinge_max_fit_residual_m = 0.015;    ///< see hinge_prediction, metres
   double hinge_max_rate_rad_per_frame = 0.1;  ///< |ω| is clamped to this, radians per frame
   /// Γ_R in the left image: unit direction from the door centre toward the hinge axis (ARMAR
@@ -201,6 +216,24 @@ struct HandleTrackerOptions {
   /// stay hidden (45 measured frames with 3, 41 with 0, 48 learning from everything). A hand's
   /// fragments that vary (seed 207) never agree three in a row; ones that stay alike do.
   int learn_relearn_frames = 3;
+  /// Beyond the paper: image-axis continuity. Once measured on an elongated blob (σ1/σ2 >=
+  /// image_axis_min_eigen_ratio), a candidate blob that is itself elongated must have its image
+  /// main axis (undirected) within this angle of the last measured blob's, in every pass. A hand
+  /// over a lever leaves its rosette in view: a plate seen obliquely is elongated (σ1/σ2 ≈ 24)
+  /// across the lever's direction, has the handle's colour and area, and lies next to the
+  /// prediction; taken once, the track follows the rosette after the hand has gone, M_p 9–14 cm
+  /// off (evaluation seed 9106, frames 23–46, found when its second re-acquisition took 14
+  /// frames). The leaf's swing turns a lever's image direction slowly (a horizontal lever stays
+  /// near horizontal in the image) but a long gap lets it turn far (a lever seen from its side
+  /// after the leaf swung 0.4 rad behind a cover), so the bound grows by
+  /// image_axis_growth_rad_per_frame per frame since the last measurement. 19 development seeds
+  /// (101, 1, 7, 16, 19, 200–213; 3×3 renders, 120 frames), off → on: neutral (measured frames
+  /// with M_p > 100 mm off 85 → 84, events re-acquired within 2 frames 37 of 38 either way,
+  /// in-view M_p median 11.5 mm either way); seed 9106: > 100 mm 6 → 2, M_p p90 135 → 20 mm.
+  /// Radians; 0 = off.
+  double max_image_axis_change_rad = 0.7;
+  double image_axis_growth_rad_per_frame = 0.05;  ///< see max_image_axis_change_rad, radians per frame
+  double image_axis_min_eigen_ratio = 4.0;        ///< see max_image_axis_change_rad (>= 1)
   /// Beyond the paper: when no plausible blob pair is found, the search region is segmented once
   /// more with a colour gate at the learned handle colour (ColourGate): pixels farther than
   /// max(reacquire_gate_min_levels, reacquire_gate_spread_factor · the learned colour spread) from
@@ -548,6 +581,7 @@ class HandleTracker {
   std::vector<Appearance> unlike_run_;  // consecutive measurements outside the model (learn_relearn_frames)
   double learned_area_px_ = 0.0;
   std::optional<Eigen::Vector3d> learned_colour_;
+  std::optional<Eigen::Vector2d> last_axis_img_;  // last measured elongated blob's image main axis (max_image_axis_change_rad)
   double learned_spread_ = 0.0;
   /// The learned area/colour/spread from the window (medians).
   void LearnAppearance();
