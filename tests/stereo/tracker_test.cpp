@@ -983,39 +983,46 @@ struct SwingRun {
   double worst_after_blink_m = 0;      // with `blink`: the same over the 7 frames hidden again after one measured frame
 };
 
-// `radial_jitter_m`: the visible bar is moved away from / toward the hinge by ± this, alternating
-// frame to frame (a measurement's depth error, as a real tracker's M_p jitters by 1–2 cm).
-SwingRun RunSwing(bool hinge_model, double rate_rad_per_frame, double hinge_x_m, unsigned seed, bool drawer = false,
-                  double radial_jitter_m = 0.0, const HandleTrackerOptions& base = {}, bool blink = false, int cover_frames = 8) {
+// How a swing run departs from the plain one (named fields: RunSwing's callers set one or two).
+struct SwingVariant {
+  bool drawer = false;         // a drawer pulled toward the camera instead of a turning leaf
+  double radial_jitter_m = 0;  // the visible bar moved away from / toward the hinge by ± this, alternating
+                               // frame to frame (a measurement's depth error: a real tracker's M_p jitters by 1–2 cm)
+  HandleTrackerOptions options;  // the tracker's options (hinge_prediction is set by RunSwing's argument)
+  bool blink = false;          // only one frame in view after the cover, then hidden again for 7
+  int cover_frames = 8;        // length of the cover (from frame 8)
+};
+
+SwingRun RunSwing(bool hinge_model, double rate_rad_per_frame, double hinge_x_m, unsigned seed, const SwingVariant& v = {}) {
   const Rig rig = test::StereoTestRig();
-  HandleTrackerOptions o = base;
+  HandleTrackerOptions o = v.options;
   o.hinge_prediction = hinge_model;
   HandleTracker tracker(rig, o);
   // Leaf plane z = 1.1 m when closed; hinge on the left at x = hinge_x_m; the lever lies 6 cm in
   // front of the leaf (toward the camera), its latch-side end (I_p) at x = 0.05, its tip toward the hinge.
   // A drawer is given an axis behind it: its pull toward the camera is radial to that axis.
-  const Eigen::Vector3d hinge = drawer ? Eigen::Vector3d(0.01, 0.0, 1.6) : Eigen::Vector3d(hinge_x_m, 0.0, 1.1), up(0, -1, 0);
+  const Eigen::Vector3d hinge = v.drawer ? Eigen::Vector3d(0.01, 0.0, 1.6) : Eigen::Vector3d(hinge_x_m, 0.0, 1.1), up(0, -1, 0);
   const Eigen::Vector3d ip0(0.05, 0.1, 1.04), tip0(-0.07, 0.1, 1.04);
   tracker.SetHingeAxis(Line3d{hinge, up});
   SwingRun run;
-  const int cover_end = 8 + cover_frames;
+  const int cover_end = 8 + v.cover_frames;
   for (int f = 0; f < cover_end + 8; ++f) {
     Eigen::Vector3d ip, tip;
-    if (drawer) {  // a drawer pulled straight toward the camera: no rotation about the axis
+    if (v.drawer) {  // a drawer pulled straight toward the camera: no rotation about the axis
       const Eigen::Vector3d d(0, 0, -0.012 * f);
       ip = ip0 + d, tip = tip0 + d;
     } else {
       // Opening toward the camera: the latch side comes closer (rotation about up by −angle).
       const Eigen::AngleAxisd R(-rate_rad_per_frame * f, up);
       ip = hinge + R * (ip0 - hinge), tip = hinge + R * (tip0 - hinge);
-      if (radial_jitter_m > 0) {
+      if (v.radial_jitter_m > 0) {
         Eigen::Vector3d radial = 0.5 * (ip + tip) - hinge;
         radial = (radial - radial.dot(up) * up).normalized();
-        const Eigen::Vector3d shift = (f % 2 == 0 ? radial_jitter_m : -radial_jitter_m) * radial;
+        const Eigen::Vector3d shift = (f % 2 == 0 ? v.radial_jitter_m : -v.radial_jitter_m) * radial;
         ip += shift, tip += shift;
       }
     }
-    const bool hidden = f >= 8 && f < cover_end, blinked = blink && f > cover_end;  // blink: only one frame in view after the cover
+    const bool hidden = f >= 8 && f < cover_end, blinked = v.blink && f > cover_end;  // blink: only one frame in view after the cover
     const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, seed + f, !hidden && !blinked);
     const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, seed + 100 + f, !hidden && !blinked);
     const HandleTrack t = tracker.Update(l, r);
@@ -1054,10 +1061,10 @@ TEST(HandleTracker, HingePredictionToleratesTheMeasurementsRadialJitter) {
   for (int trial = 0; trial < 4; ++trial) {
     const double rate = std::uniform_real_distribution<double>(0.012, 0.022)(rng);
     const double hinge_x = std::uniform_real_distribution<double>(-0.75, -0.6)(rng);
-    const SwingRun with = RunSwing(true, rate, hinge_x, 700 + 10 * trial, false, 0.017);
+    const SwingRun with = RunSwing(true, rate, hinge_x, 700 + 10 * trial, {.radial_jitter_m = 0.017});
     HandleTrackerOptions tight;
     tight.hinge_max_radius_change_m = 0.03;
-    const SwingRun at3cm = RunSwing(true, rate, hinge_x, 700 + 10 * trial, false, 0.017, tight);
+    const SwingRun at3cm = RunSwing(true, rate, hinge_x, 700 + 10 * trial, {.radial_jitter_m = 0.017, .options = tight});
     EXPECT_LT(with.worst_predicted_error_m, 0.05) << trial << " rate " << rate << " at 3 cm " << at3cm.worst_predicted_error_m;
     EXPECT_GT(at3cm.worst_predicted_error_m, 0.05) << trial << " rate " << rate << ": the test would not test the tolerance";
   }
@@ -1073,10 +1080,10 @@ TEST(HandleTracker, HingeRateSurvivesASingleMeasurementAfterACover) {
   for (int trial = 0; trial < 3; ++trial) {
     const double rate = std::uniform_real_distribution<double>(0.012, 0.022)(rng);
     const double hinge_x = std::uniform_real_distribution<double>(-0.75, -0.6)(rng);
-    const SwingRun kept = RunSwing(true, rate, hinge_x, 900 + 10 * trial, false, 0.0, {}, true, 14);
+    const SwingRun kept = RunSwing(true, rate, hinge_x, 900 + 10 * trial, {.blink = true, .cover_frames = 14});
     HandleTrackerOptions window_only;
     window_only.hinge_rate_max_span_frames = 0;
-    const SwingRun dropped = RunSwing(true, rate, hinge_x, 900 + 10 * trial, false, 0.0, window_only, true, 14);
+    const SwingRun dropped = RunSwing(true, rate, hinge_x, 900 + 10 * trial, {.options = window_only, .blink = true, .cover_frames = 14});
     ASSERT_EQ(kept.reacquired_after, 0) << trial;
     EXPECT_LT(kept.worst_after_blink_m, 0.02) << trial << " rate " << rate;
     EXPECT_GT(dropped.worst_after_blink_m, 0.05) << trial << " rate " << rate << ": the test would not test the span";
@@ -1089,8 +1096,8 @@ TEST(HandleTracker, HingeRateSurvivesASingleMeasurementAfterACover) {
 TEST(HandleTracker, HingePredictionFallsBackToTheVelocityOffTheAxis) {
   // A drawer: its distance from the given axis changes (by 8.4 cm over the window), so the hinge
   // model must not apply and the prediction is the linear one, exactly as with the model off.
-  const SwingRun with = RunSwing(true, 0.0, 0.0, 500, true);
-  const SwingRun without = RunSwing(false, 0.0, 0.0, 500, true);
+  const SwingRun with = RunSwing(true, 0.0, 0.0, 500, {.drawer = true});
+  const SwingRun without = RunSwing(false, 0.0, 0.0, 500, {.drawer = true});
   EXPECT_DOUBLE_EQ(with.worst_predicted_error_m, without.worst_predicted_error_m);
   EXPECT_GT(with.worst_predicted_error_m, 0.0);
   EXPECT_THROW(HandleTracker(test::StereoTestRig()).SetHingeAxis(Line3d{Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero()}),

@@ -1017,7 +1017,7 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     ip_img_ = m->ip_img;
     centre_img_ = m->centre_img;
     if (m->eigen_ratio >= options_.image_axis_min_eigen_ratio)
-      last_axis_img_ = m->main_axis_img.normalized();
+      last_axis_img_ = m->main_axis_img;
     else
       last_axis_img_.reset();  // a round blob (end-on, a knob): no direction to keep
     half_length_px_ = m->half_length_px;
