@@ -201,6 +201,10 @@ int main(int argc, char** argv) {
   double image_axis_growth = ajar::stereo::HandleTrackerOptions{}.image_axis_growth_rad_per_frame;
   double hinge_max_radius_change = ajar::stereo::HandleTrackerOptions{}.hinge_max_radius_change_m;
   int hinge_rate_span = ajar::stereo::HandleTrackerOptions{}.hinge_rate_max_span_frames;
+  double pair_retry_factor = ajar::stereo::HandleTrackerOptions{}.pair_retry_threshold_factor;
+  int pair_retry_steps = ajar::stereo::HandleTrackerOptions{}.pair_retry_steps;
+  double vertical_blob_axis_y = ajar::stereo::HandleTrackerOptions{}.vertical_blob_axis_y;
+  bool vertical_row_disparity = ajar::stereo::HandleTrackerOptions{}.vertical_row_disparity;
   double gate_contrast_fraction = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_contrast_fraction;
   double gate_chroma = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma;
   int fusion_draws = 20;
@@ -265,6 +269,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--hinge-rate-span", hinge_rate_span, "HandleTrackerOptions::hinge_rate_max_span_frames, frames (0 = the window only)")
       ->capture_default_str();
+  app.add_option("--pair-retry-factor", pair_retry_factor, "HandleTrackerOptions::pair_retry_threshold_factor (>= 1)")->check(CLI::Range(1.0, 10.0));
+  app.add_option("--pair-retry-steps", pair_retry_steps, "HandleTrackerOptions::pair_retry_steps (0 = off)")->check(CLI::Range(0, 10));
+  app.add_option("--vertical-row-disparity", vertical_row_disparity, "HandleTrackerOptions::vertical_row_disparity (0 = off for every kind; 1 = SetHandleKind's choice: off for bars)")->capture_default_str();
+  app.add_option("--vertical-blob-axis-y", vertical_blob_axis_y, "HandleTrackerOptions::vertical_blob_axis_y (> 1 = off)")->check(CLI::Range(0.0, 2.0));
   app.add_option("--init", init_mode,
                  "How ajar's tracker starts (the baselines always get the truth box): truth (frame 0's truth box) | "
                  "detect (the detector's best handle box on frame 0, as ajar track --init detect; blob when none) | "
@@ -423,6 +431,9 @@ int main(int argc, char** argv) {
     po.tracker.image_axis_growth_rad_per_frame = image_axis_growth;
     po.tracker.hinge_max_radius_change_m = hinge_max_radius_change;
     po.tracker.hinge_rate_max_span_frames = hinge_rate_span;
+    po.tracker.pair_retry_threshold_factor = pair_retry_factor;
+    po.tracker.pair_retry_steps = pair_retry_steps;
+    po.tracker.vertical_blob_axis_y = vertical_blob_axis_y;
     po.tracker.reacquire_gate_contrast_fraction = gate_contrast_fraction;
     po.tracker.reacquire_gate_chroma = gate_chroma;
     po.midpoint_model_sigma_m = midpoint_model_sigma_m;
@@ -433,6 +444,7 @@ int main(int argc, char** argv) {
     // The handle kind from the scene model, as a user gives `ajar track --handle` (the blob
     // rejection range of Eq. 3; before the ninth session every sequence ran with the lever range).
     ajar::stereo::SetHandleKind(po.tracker, t0.type);
+    if (!vertical_row_disparity) po.tracker.vertical_row_disparity = false;  // --vertical-row-disparity 0 (after the kind's choice)
     po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
     // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
     const auto& tobj = seq[0].truth.objects->front();

@@ -797,6 +797,90 @@ TEST(HandleTracker, VerticalBarMidpointIsTheMiddleOfItsEnds) {
   EXPECT_LT((*t.mp - 0.5 * (bottom + top)).norm(), 0.01) << t.mp->transpose();
 }
 
+// A bright casing (the lever's colour) far behind the lever runs from the top to the bottom image border with a faint
+// rim (its soft edge, 3 px at about 16 levels above the background). Parallax puts it 3 px from
+// the lever's end in the right view and 34 px in the left, so at the left region's threshold the
+// right view merges the lever with the casing into one border-touching blob and the pair fails.
+// Segmenting both views again at a raised threshold (pair_retry_threshold_factor) drops the rim
+// and pairs the lever (in the pass checked against the prediction, so the lever is tracked for
+// five frames first); without the retry it is not measured (the control). Seeded image noise.
+TEST(HandleTracker, PairRetrySplitsAHandleMergedWithABrightRegionInOneView) {
+  const Rig rig = test::StereoTestRig();
+  const Eigen::Vector3d ip(0.10, 0.1, 1.0), tip(-0.02, 0.1, 1.0);
+  const double far_disparity_px = rig.left.fx * rig.BaselineM() / 3.0;  // the casing 3 m away
+  const double tip_right_x = rig.right->Project(*rig.right_from_left * tip)->x() - 1.0;  // the rim ends at the lever
+  auto add_casing = [](cv::Mat& img, double rim_end_x) {
+    const int x1 = static_cast<int>(std::lround(rim_end_x));
+    cv::rectangle(img, cv::Rect(x1 - 43, 0, 40, img.rows), cv::Scalar(245, 245, 245), cv::FILLED);
+    cv::Mat rim = img(cv::Rect(x1 - 3, 0, 3, img.rows));
+    rim += cv::Scalar(9, 9, 9);
+  };
+  for (unsigned trial = 0; trial < 3; ++trial) {
+    for (const int steps : {HandleTrackerOptions{}.pair_retry_steps, 0}) {
+      HandleTrackerOptions o;
+      o.pair_retry_steps = steps;
+      HandleTracker tracker(rig, o);
+      int measured_with_casing = 0;
+      for (int f = 0; f < 8; ++f) {
+        cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 2300 + 10 * trial + f);
+        cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 2400 + 10 * trial + f);
+        const bool casing = f >= 5;  // the lever is learned first
+        if (casing) {
+          add_casing(r, tip_right_x);
+          add_casing(l, tip_right_x + far_disparity_px);
+        }
+        const HandleTrack t = tracker.Update(l, r);
+        if (!casing) {
+          ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+          continue;
+        }
+        if (t.status != "measured") continue;
+        ++measured_with_casing;
+        ASSERT_TRUE(t.far_end);
+        EXPECT_LT((*t.far_end - tip).norm(), 0.02) << trial << " " << f << " " << t.far_end->transpose();
+      }
+      if (steps > 0)
+        EXPECT_EQ(measured_with_casing, 3) << trial;
+      else
+        EXPECT_EQ(measured_with_casing, 0) << trial << ": without the retry the pair should fail (the test would not test it)";
+    }
+  }
+  HandleTrackerOptions bad;
+  bad.pair_retry_threshold_factor = 0.9;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
+// A lever pointing at the camera, seen from above, crosses the image rows like a vertical bar
+// (HandleTrackerOptions::vertical_blob_axis_y) while its depth changes by 20 cm along it. The
+// row-wise disparity line (vertical_row_disparity) keeps that change: the measured direction I_p
+// → far end lies within 10° of the lever. With the centroid disparity for both ends it lies
+// across the viewing ray, more than 45° off (the control). Seeded image noise, three placements.
+TEST(HandleTracker, LeverTowardTheCameraKeepsItsDepthChangeAlongTheRows) {
+  const Rig rig = test::StereoTestRig();
+  for (unsigned trial = 0; trial < 3; ++trial) {
+    const double x = -0.04 + 0.04 * trial;
+    const Eigen::Vector3d near(x, 0.30, 0.90), far(x, 0.30, 1.10);
+    for (const bool rows : {true, false}) {
+      HandleTrackerOptions o;
+      o.vertical_row_disparity = rows;
+      HandleTracker tracker(rig, o);
+      const HandleTrack t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), near, far, 2100 + trial),
+                                           DrawBar(*rig.right, *rig.right_from_left, near, far, 2200 + trial));
+      ASSERT_EQ(t.status, "measured") << trial << " " << t.reason;
+      ASSERT_TRUE(t.ip && t.far_end);
+      const Eigen::Vector3d dir = (*t.far_end - *t.ip).normalized(), truth = (far - near).normalized();
+      const double deg = std::acos(std::min(1.0, std::abs(dir.dot(truth)))) * 180.0 / M_PI;
+      if (rows)
+        EXPECT_LT(deg, 10.0) << trial << " " << dir.transpose();
+      else
+        EXPECT_GT(deg, 45.0) << trial << ": the centroid disparity should flatten the lever (the test would not test it)";
+    }
+  }
+  HandleTrackerOptions bad;
+  bad.vertical_row_disparity_min_rows = 2;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
 // The M_p covariance is propagated from the end pixels through the triangulation: its main axis is
 // the viewing ray (depth), its depth σ grows with z² (disparity), and predicted frames add the
 // growth in quadrature to the last measurement's covariance.
@@ -1215,7 +1299,7 @@ TEST(HandleTracker, KnobCentreModelIsNearerTheKnobCentreThanTheBlobMidpoint) {
   EXPECT_LT(model, 0.015);
 }
 
-TEST(HandleTracker, HandleKindSetsTheRangesAndTheKnobModel) {
+TEST(HandleTracker, HandleKindSetsTheRangesTheKnobModelAndTheRowDisparity) {
   HandleTrackerOptions o;
   SetHandleKind(o, "knob");
   EXPECT_TRUE(o.knob);
@@ -1225,8 +1309,13 @@ TEST(HandleTracker, HandleKindSetsTheRangesAndTheKnobModel) {
   EXPECT_FALSE(o.knob);
   EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, BlobRanges{}.min_eigen_ratio);
   EXPECT_DOUBLE_EQ(o.ranges.max_eigen_ratio, BlobRanges{}.max_eigen_ratio);
+  EXPECT_TRUE(o.vertical_row_disparity);
+  SetHandleKind(o, "bar");  // a bar pull keeps the centroid disparity
+  EXPECT_FALSE(o.vertical_row_disparity);
+  EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, BlobRanges{}.min_eigen_ratio);
   SetHandleKind(o, "any");
   EXPECT_FALSE(o.knob);
+  EXPECT_TRUE(o.vertical_row_disparity);
   EXPECT_DOUBLE_EQ(o.ranges.min_eigen_ratio, 1.0);
   SetHandleKind(o, "knob");
   EXPECT_THROW(SetHandleKind(o, "handlebar"), std::invalid_argument);

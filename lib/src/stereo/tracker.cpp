@@ -56,6 +56,11 @@ void HandleTrackerOptions::Validate() const {
   if (!(max_image_axis_change_rad >= 0 && image_axis_growth_rad_per_frame >= 0 && image_axis_min_eigen_ratio >= 1))
     throw std::invalid_argument(
         "HandleTrackerOptions.max_image_axis_change_rad and image_axis_growth_rad_per_frame must be >= 0, image_axis_min_eigen_ratio >= 1");
+  if (!(pair_retry_threshold_factor >= 1 && std::isfinite(pair_retry_threshold_factor)) || pair_retry_steps < 0)
+    throw std::invalid_argument("HandleTrackerOptions.pair_retry_threshold_factor must be >= 1 and pair_retry_steps >= 0");
+  if (vertical_row_disparity_min_rows < 3 || !(vertical_row_disparity_min_t >= 0) || !(vertical_row_disparity_min_change_px >= 0))
+    throw std::invalid_argument(
+        "HandleTrackerOptions.vertical_row_disparity_min_rows must be >= 3, vertical_row_disparity_min_t and _min_change_px >= 0");
   if (learn_relearn_frames < 0) throw std::invalid_argument("HandleTrackerOptions.learn_relearn_frames must be >= 0");
   if (!(shape_sigma_factor >= 0 && std::isfinite(shape_sigma_factor))) throw std::invalid_argument("HandleTrackerOptions.shape_sigma_factor must be >= 0");
   if (!(reacquire_gate_max_axis_change_rad >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_max_axis_change_rad must be >= 0");
@@ -173,6 +178,67 @@ std::optional<std::array<double, 4>> PartDisparity(const cv::Mat& left, const cv
   return std::array<double, 4>{g + (best - range) + off, s_sum / px.size(), static_cast<double>(px.size()), cb};
 }
 
+/// Row-wise disparity of a blob across the rows (HandleTrackerOptions::vertical_row_disparity):
+/// in each image row crossed by both the left segment la–lb and the right segment ra–rb, the mean
+/// column of the pixels within `half_width` of the segment whose colour distance from
+/// `background` is above `threshold` (the same segmentation in both views), and the right-minus-
+/// left difference of the two means; least squares δ(y) = c0 + c1·y over the rows (inverse depth
+/// is affine along the image of a 3D line, so is the disparity; a row-aligned rig). Returns
+/// (c0, c1, the standard error of c1 from the residuals), nullopt with fewer than `min_rows` rows
+/// holding pixels in both views.
+std::optional<Eigen::Vector3d> RowDisparityLine(const cv::Mat& left, const cv::Mat& right, const Eigen::Vector2d& la,
+                                                const Eigen::Vector2d& lb, const Eigen::Vector2d& ra, const Eigen::Vector2d& rb,
+                                                double half_width, const Eigen::Vector3d& background, double threshold, int min_rows) {
+  const double thr2 = threshold * threshold;
+  // Per row: the mean column of the segmented pixels near the segment a–b, NaN where none.
+  auto row_means = [&](const cv::Mat& im, const Eigen::Vector2d& a, const Eigen::Vector2d& b, int y0, int y1) {
+    std::vector<double> mean(y1 - y0 + 1, std::numeric_limits<double>::quiet_NaN());
+    const double len = (b - a).norm();
+    if (len < 1e-6) return mean;
+    const Eigen::Vector2d e = (b - a) / len;
+    const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x(), b.x()) - half_width)));
+    const int x1 = std::min(im.cols - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + half_width)));
+    for (int y = std::max(0, y0); y <= std::min(im.rows - 1, y1); ++y) {
+      const uchar* p = im.ptr<uchar>(y);
+      double sx = 0;
+      int n = 0;
+      for (int x = x0; x <= x1; ++x) {
+        const Eigen::Vector2d q = Eigen::Vector2d(x, y) - a;
+        const double t = q.dot(e);
+        if (t < -half_width || t > len + half_width || std::abs(q.x() * e.y() - q.y() * e.x()) > half_width) continue;
+        const double db = p[3 * x] - background.x(), dg = p[3 * x + 1] - background.y(), dr = p[3 * x + 2] - background.z();
+        if (db * db + dg * dg + dr * dr <= thr2) continue;
+        sx += x;
+        ++n;
+      }
+      if (n > 0) mean[y - y0] = sx / n;
+    }
+    return mean;
+  };
+  const int y0 = static_cast<int>(std::ceil(std::max(std::min(la.y(), lb.y()), std::min(ra.y(), rb.y()))));
+  const int y1 = static_cast<int>(std::floor(std::min(std::max(la.y(), lb.y()), std::max(ra.y(), rb.y()))));
+  if (y1 - y0 + 1 < min_rows) return std::nullopt;
+  const std::vector<double> ml = row_means(left, la, lb, y0, y1), mr = row_means(right, ra, rb, y0, y1);
+  Eigen::Matrix2d A = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d rhs = Eigen::Vector2d::Zero();
+  std::vector<Eigen::Vector2d> obs;  // (row, right − left)
+  for (int y = y0; y <= y1; ++y) {
+    const double l = ml[y - y0], r = mr[y - y0];
+    if (!std::isfinite(l) || !std::isfinite(r)) continue;
+    const Eigen::Vector2d h(1.0, y);
+    A += h * h.transpose();
+    rhs += h * (r - l);
+    obs.emplace_back(y, r - l);
+  }
+  const int rows = static_cast<int>(obs.size());
+  if (rows < std::max(3, min_rows) || std::abs(A.determinant()) < 1e-9) return std::nullopt;
+  const Eigen::Vector2d c = A.ldlt().solve(rhs);
+  double ss = 0;
+  for (const Eigen::Vector2d& o : obs) ss += std::pow(o.y() - c(0) - c(1) * o.x(), 2);
+  const double var_c1 = ss / (rows - 2) * A.inverse()(1, 1);  // least-squares standard error
+  return Eigen::Vector3d(c(0), c(1), std::sqrt(std::max(0.0, var_c1)));
+}
+
 /// Σ_k J_k J_kᵀ over the first `n` of the four end pixels (both coordinates each), J_k the central
 /// difference (step 0.25 px) of the 3D point `f` makes of them; nullopt when `f` fails at a step.
 /// Times σ_px², it is the first-order covariance of f for independent pixel noise.
@@ -257,6 +323,9 @@ void SetHandleKind(HandleTrackerOptions& options, const std::string& kind) {
     throw std::invalid_argument("handle kind '" + kind + "': expected lever, bar, knob or any");
   const BlobRanges defaults;
   options.knob = kind == "knob";
+  // A bar pull lies along the door face: it does not point at the camera, and a hand over part
+  // of it tilts the row-wise disparity line (vertical_row_disparity).
+  options.vertical_row_disparity = kind != "bar";
   if (kind == "lever" || kind == "bar") {
     options.ranges.min_eigen_ratio = defaults.min_eigen_ratio;
     options.ranges.max_eigen_ratio = defaults.max_eigen_ratio;
@@ -490,34 +559,39 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   // Image-axis continuity (HandleTrackerOptions::max_image_axis_change_rad): off once the bound reaches 90°.
   const double axis_bound_rad = options_.max_image_axis_change_rad + options_.image_axis_growth_rad_per_frame * unmeasured_;
   const double min_axis_cos = axis_bound_rad < 0.5 * M_PI ? std::cos(axis_bound_rad) : 0.0;
-  auto plausible = [&](const PowerBlob& b) {
-    if (!b.accepted) return false;
+  // Why a blob is not a candidate (kNone: it is one); `plausible` counts the appearance reasons.
+  enum class Unlike { kNone, kRanges, kAxis, kArea, kColour };
+  auto unlike = [&](const PowerBlob& b) {
+    if (!b.accepted) return Unlike::kRanges;
     if (initialised_ && last_axis_img_ && options_.max_image_axis_change_rad > 0 && b.eigen_ratio >= options_.image_axis_min_eigen_ratio &&
         std::abs(b.main_axis.dot(*last_axis_img_)) < min_axis_cos) {
-      ++unlike_axis;
-      return false;
+      return Unlike::kAxis;
     }
     if (initialised_ && learned_area_px_ > 0 && area_factor > 0) {
       const double r = std::max(b.area_px, learned_area_px_) / std::max(1.0, std::min(b.area_px, learned_area_px_));
       if (r > area_factor) {
-        ++unlike_area;
-        return false;
+        return Unlike::kArea;
       }
     }
     const bool chroma_gated = gate && gate->chroma_max > 0;  // shading-invariant pass: chromaticity only
     if (initialised_ && learned_colour_ && colour_dist > 0 && !chroma_gated && (b.mean_bgr - *learned_colour_).norm() > colour_dist) {
-      ++unlike_colour;
-      return false;
+      return Unlike::kColour;
     }
     if (initialised_ && learned_colour_ && options_.reacquire_chroma_dist > 0) {
       const double sb = b.mean_bgr.sum(), sl = learned_colour_->sum();
       if (sb >= options_.chroma_min_sum && sl >= options_.chroma_min_sum &&
           (b.mean_bgr / sb - *learned_colour_ / sl).norm() > options_.reacquire_chroma_dist) {
-        ++unlike_colour;
-        return false;
+        return Unlike::kColour;
       }
     }
-    return true;
+    return Unlike::kNone;
+  };
+  auto plausible = [&](const PowerBlob& b) {
+    const Unlike why = unlike(b);
+    unlike_axis += why == Unlike::kAxis;
+    unlike_area += why == Unlike::kArea;
+    unlike_colour += why == Unlike::kColour;
+    return why == Unlike::kNone;
   };
   auto search = [&](const SearchRegion& r) {
     const Eigen::Vector3d bg = MedianColour(left, SearchRegionRect(left, r));
@@ -585,15 +659,45 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   std::vector<BlobMatch> matches;
   std::vector<PowerBlob> lcands;
   const Cand* chosen = nullptr;
+  Cand retried;  // a candidate re-segmented at a raised threshold (pair_retry_threshold_factor)
   for (size_t k = 0; k < cands.size() && k < 16 && !best; ++k) {
-    const Cand& c = cands[k];
-    const PowerBlob& b = out.left_blobs[c.blob];
+    const Cand* cp = &cands[k];
+    PowerBlob b = out.left_blobs[cp->blob];
     SearchRegion rregion;
-    rregion.centre_px = (whole_image ? b.centroid : c.region.centre_px) + Eigen::Vector2d(sign * d, 0.0);
-    rregion.radius_px = (whole_image ? 0.5 * (b.end_plus - b.end_minus).norm() + 20.0 : c.region.radius_px) + span;
-    std::vector<PowerBlob> rb = FindPowerBlobs(right, rregion, options_.power, ranges, c.background, c.threshold, nullptr, gate);
+    rregion.centre_px = (whole_image ? b.centroid : cp->region.centre_px) + Eigen::Vector2d(sign * d, 0.0);
+    rregion.radius_px = (whole_image ? 0.5 * (b.end_plus - b.end_minus).norm() + 20.0 : cp->region.radius_px) + span;
+    std::vector<PowerBlob> rb = FindPowerBlobs(right, rregion, options_.power, ranges, cp->background, cp->threshold, nullptr, gate);
     lcands = {b};
     matches = MatchBlobs(rig_, lcands, rb, options_.match);
+    // No partner: both views again at a raised threshold (the handle merged with a bright
+    // background in one view only), the left blob under the candidate's centroid; only in the
+    // passes that check the pair against the prediction.
+    double thr = cp->threshold;
+    for (int step = 0; check_prediction && matches.empty() && step < options_.pair_retry_steps && options_.pair_retry_threshold_factor > 1; ++step) {
+      thr *= options_.pair_retry_threshold_factor;
+      const std::vector<PowerBlob> lb = FindPowerBlobs(left, cp->region, options_.power, ranges, cp->background, thr, nullptr, gate);
+      const PowerBlob* core = nullptr;
+      for (const PowerBlob& q : lb) {
+        const double along = std::abs((q.centroid - b.centroid).dot(b.main_axis));
+        const double across = std::abs((q.centroid - b.centroid).dot(Eigen::Vector2d(-b.main_axis.y(), b.main_axis.x())));
+        if (q.accepted && along <= 0.5 * (b.end_plus - b.end_minus).norm() && across <= 2.0 * b.sigma2_px + 2.0 &&
+            unlike(q) == Unlike::kNone && (!core || q.area_px > core->area_px))
+          core = &q;
+      }
+      if (!core) break;  // the candidate does not survive the higher threshold
+      std::vector<PowerBlob> rb2 = FindPowerBlobs(right, rregion, options_.power, ranges, cp->background, thr, nullptr, gate);
+      std::vector<PowerBlob> l2 = {*core};
+      std::vector<BlobMatch> m2 = MatchBlobs(rig_, l2, rb2, options_.match);
+      if (m2.empty()) continue;
+      out.left_blobs.push_back(*core);
+      retried = {static_cast<int>(out.left_blobs.size()) - 1, cp->region, cp->background, thr};
+      cp = &retried;
+      b = *core;
+      lcands = std::move(l2);
+      rb = std::move(rb2);
+      matches = std::move(m2);
+    }
+    const Cand& c = *cp;
     if (!matches.empty()) {
       // Metric size of the pair (depth of the centroids): a handle, not a door edge or a casing.
       const auto X = TriangulateStereo(rig_, b.centroid, rb[matches.front().right].centroid);
@@ -668,10 +772,23 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   if (std::abs(bl.main_axis.y()) > options_.vertical_blob_axis_y && !options_.right_ends_by_patch) {
     // A blob across the rows (vertical bar): its ends need not correspond between the views (a
     // highlight or low contrast cuts one shorter) but its columns do: the ends at the centroid
-    // disparity along the rows.
+    // disparity along the rows, or at the row-wise disparity line (a lever pointing at the
+    // camera also crosses the rows, with its depth changing along them).
     const Eigen::Vector2d dx(br.centroid.x() - bl.centroid.x(), 0.0);
     ip_right = il.ip_px + dx;
     other_right = il.other_px + dx;
+    if (options_.vertical_row_disparity && std::abs(t.y()) <= 0.1 * std::abs(t.x())) {
+      const double hw = 0.5 * std::max({bl.width_plus_px, bl.width_minus_px, 4.0 * bl.sigma2_px}) + 1.0;
+      const auto line = RowDisparityLine(left, right, bl.end_minus, bl.end_plus, br.end_minus, br.end_plus, hw, chosen->background,
+                                         chosen->threshold, options_.vertical_row_disparity_min_rows);
+      // Only a significant change along the blob: the slope at least min_t standard errors
+      // (row noise alone stays within them) and min_change_px between the ends.
+      if (line && std::abs((*line)(1)) >= options_.vertical_row_disparity_min_t * (*line)(2) &&
+          std::abs((*line)(1) * (il.other_px.y() - il.ip_px.y())) >= options_.vertical_row_disparity_min_change_px) {
+        ip_right = il.ip_px + Eigen::Vector2d((*line)(0) + (*line)(1) * il.ip_px.y(), 0.0);
+        other_right = il.other_px + Eigen::Vector2d((*line)(0) + (*line)(1) * il.other_px.y(), 0.0);
+      }
+    }
   }
   const Eigen::Vector3d tr = rig_.right_from_left->translation();
   if (options_.area_disparity && !options_.right_ends_by_patch && il.ip_px != il.other_px &&

@@ -375,6 +375,26 @@ struct HandleTrackerOptions {
   /// prediction's velocity clamped to the speed (31 → 36). motion_gate_radius_m = 0: no bound.
   double motion_gate_radius_m = 0.1;
   double motion_gate_speed_m_per_frame = 0.03;  ///< see motion_gate_radius_m
+  /// Beyond the paper: when a left candidate finds no right-image partner (K_min, epipolar) with
+  /// its region's background and threshold, both views are segmented again with the threshold
+  /// (kRobust colour distance) multiplied by this factor, compounding up to pair_retry_steps
+  /// times, and the left blob under the candidate's centroid is paired again; both views stay
+  /// segmented alike, so the blobs' ends still correspond. Parallax can put a bright background
+  /// (a casing, a wall) next to the handle in one view only: there the handle merges with it into
+  /// one border-touching region at the left view's threshold, while its brighter core stands
+  /// apart in both (evaluation seed 9106, frame 66: the lever 2 px from the casing in the right
+  /// image, 18 px in the left; threshold 56 merges it, 75 separates it in both views). Only in
+  /// the passes that check the pair against the prediction (the prediction-gated one, and all
+  /// with predicted_gate_all_passes): in every pass, the 19 development seeds (101, 1, 7, 16,
+  /// 19, 200–213; 3×3 rays, 120 frames) gave 29 more measured frames but 10 more with M_p
+  /// > 100 mm off, vision's mean position error 63.9 → 72.7 mm (seed 209: 32 → 133 mm). In
+  /// the checked passes only, with vertical_row_disparity, off → on: measured frames 864 → 891,
+  /// > 100 mm off 79 → 85 (most of the added frames have the handle partly hidden, where the
+  /// neighbouring measurements were as far off), vision mean 61.3 → 61.7 mm, fused position
+  /// (recommended) 7.68 → 7.67 mm, events re-acquired within 2 frames 37 of 38 either way.
+  /// 1 or steps 0 = off.
+  double pair_retry_threshold_factor = 1.35;
+  int pair_retry_steps = 2;  ///< see pair_retry_threshold_factor; 0 = off
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
   /// own ends (the patch straddles the door behind the proud lever: biased disparity).
   bool right_ends_by_patch = false;
@@ -402,6 +422,27 @@ struct HandleTrackerOptions {
   /// A blob whose image main axis has |e1.y| above this (within ≈ 45° of vertical) takes its
   /// depth from the centroid disparity (columns) instead of its ends' disparity.
   double vertical_blob_axis_y = 0.7;
+  /// Beyond the paper: such a blob takes its ends' disparities from the row-wise disparity line
+  /// instead (in each row crossed by both blobs, the right-minus-left difference of the mean
+  /// columns of the segmented pixels near the blob's axis; least squares δ(y) = c0 + c1·y, exact
+  /// for a 3D line on a row-aligned rig; RowDisparityLine in tracker.cpp), so a lever that points
+  /// at the camera, which also crosses the rows, keeps the depth change along it. The centroid
+  /// disparity gives both ends one depth and turns its 3D direction across the viewing ray
+  /// (evaluation seed 9106, frame 66: 70° off the lever, so the prediction-gated pass refused it
+  /// "not along the last handle direction"). Fewer than vertical_row_disparity_min_rows rows in
+  /// both views, or a rig that is not row-aligned (|t_y| > 0.1 |t_x|): the centroid disparity.
+  /// The 19 development seeds (as above, pair retry off), off → on: measured frames with M_p
+  /// > 100 mm off 84 → 79, in-view M_p median 11.3 mm either way, vision mean position error
+  /// 63.9 → 61.3 mm (seed 16: 238 → 191 mm; seed 208: 46 → 54 mm), fused position 7.70 →
+  /// 7.68 mm, re-acquisition 37 of 38 either way.
+  bool vertical_row_disparity = true;
+  int vertical_row_disparity_min_rows = 6;  ///< see vertical_row_disparity (>= 3)
+  /// The line is used only when its slope is significant: at least this many standard errors
+  /// (from the rows' residuals; a hand over part of a bar in one view scatters them) …
+  double vertical_row_disparity_min_t = 3.0;
+  /// … and a disparity change between the two ends of at least this many pixels. Otherwise the
+  /// centroid disparity (a vertical bar, whose depth does not change along it).
+  double vertical_row_disparity_min_change_px = 1.0;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -410,7 +451,8 @@ struct HandleTrackerOptions {
 /// σ1/σ2 (ARMAR §II-C rejects blobs by range; the paper's handles are levers) and the knob model
 /// (HandleTrackerOptions::knob): "lever" or "bar" (elongated, σ1/σ2 >= 1.5, the defaults), "knob"
 /// (round-ish with its rosette, 1 to 5: a knob and its neck seen obliquely reach ≈ 3.5, development
-/// seed 212; knob = true) or "any" (>= 1). Throws std::invalid_argument
+/// seed 212; knob = true) or "any" (>= 1); "bar" also turns vertical_row_disparity off (a bar
+/// pull lies along the door face). Throws std::invalid_argument
 /// on another name, leaving `options` unchanged. `ajar track --handle` and the stereo evaluation
 /// (from the scene model's handle type) use it.
 void SetHandleKind(HandleTrackerOptions& options, const std::string& kind);
