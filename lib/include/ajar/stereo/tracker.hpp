@@ -388,11 +388,12 @@ struct HandleTrackerOptions {
   /// with predicted_gate_all_passes): in every pass, the 19 development seeds (101, 1, 7, 16,
   /// 19, 200–213; 3×3 rays, 120 frames) gave 29 more measured frames but 10 more with M_p
   /// > 100 mm off, vision's mean position error 63.9 → 72.7 mm (seed 209: 32 → 133 mm). In
-  /// the checked passes only, with vertical_row_disparity, off → on: measured frames 864 → 891,
-  /// > 100 mm off 79 → 85 (most of the added frames have the handle partly hidden, where the
-  /// neighbouring measurements were as far off), vision mean 61.3 → 61.7 mm, fused position
-  /// (recommended) 7.68 → 7.67 mm, events re-acquired within 2 frames 37 of 38 either way.
-  /// 1 or steps 0 = off.
+  /// the checked passes only, with vertical_row_disparity, off → on: measured frames 871 → 891,
+  /// > 100 mm off 79 → 86, vision mean 61.3 → 62.2 mm, fused position (recommended) 7.69 →
+  /// 7.68 mm, events re-acquired within 2 frames 37 of 38 either way; on seeds 214–223 (used for
+  /// no choice) re-acquired 16 → 17 of 20, measured 385 → 392, > 100 mm 73 → 70. The added
+  /// frames over 100 mm are partly hidden handles (a hand over them); fully visible ones are
+  /// unchanged. 9106's second event: never → 0 frames. 1 or steps 0 = off.
   double pair_retry_threshold_factor = 1.35;
   int pair_retry_steps = 2;  ///< see pair_retry_threshold_factor; 0 = off
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
@@ -434,7 +435,10 @@ struct HandleTrackerOptions {
   /// The 19 development seeds (as above, pair retry off), off → on: measured frames with M_p
   /// > 100 mm off 84 → 79, in-view M_p median 11.3 mm either way, vision mean position error
   /// 63.9 → 61.3 mm (seed 16: 238 → 191 mm; seed 208: 46 → 54 mm), fused position 7.70 →
-  /// 7.68 mm, re-acquisition 37 of 38 either way.
+  /// 7.69 mm, re-acquisition 37 of 38 either way. Seeds 214–223: > 100 mm 61 → 73 (seed 218: a
+  /// lever 37–46 % visible behind a hand, taken for a vertical bar at 84 mm before, the lever
+  /// model at 134 mm now), re-acquisition 16 of 20 either way. Without the kind switch and the
+  /// significance test, seed 217's bar behind a hand went 73 → 236 mm.
   bool vertical_row_disparity = true;
   int vertical_row_disparity_min_rows = 6;  ///< see vertical_row_disparity (>= 3)
   /// The line is used only when its slope is significant: at least this many standard errors
