@@ -256,7 +256,9 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "the damped linear velocity): true | false")
       ->capture_default_str();
   sub.add_option("--handle", a.handle,
-                 "Handle kind: lever or bar (elongated blobs, sigma1/sigma2 >= 1.5), knob (round-ish with its "
+                 "Handle kind: lever or bar (elongated blobs, sigma1/sigma2 >= 1.5; give bar for a bar pull: a "
+                 "blob across the image rows then keeps one depth for both ends instead of the row-wise disparity "
+                 "line a lever seen end-on needs), knob (round-ish with its "
                  "rosette, sigma1/sigma2 <= 5; mp = the knob's centre, not the lever model along the door face), any, "
                  "or auto (knob when the blob in the start box - given or detected - has sigma1/sigma2 < 3, else "
                  "lever; lever without a start box)")
