@@ -121,6 +121,34 @@ std::optional<Eigen::Vector2d> MatchAlongEpipolar(const cv::Mat& left, const cv:
   return Eigen::Vector2d(gx + (best - range) + off + (left_px.x() - lx), left_px.y() + (gy - ly) * 0.0 + (guess_px.y() - left_px.y()));
 }
 
+/// Calls f(x, y, s) for each pixel of `im` within `half_width` of the line through a–b whose
+/// projection s on it (pixels from a) lies in [s0, s1] and whose colour distance from `background`
+/// is above `threshold`: the blob's segmentation (FindPowerBlobs, kRobust) re-read along its axis.
+/// Nothing when a and b coincide.
+template <typename F>
+void ForEachSegmentedPixelNear(const cv::Mat& im, const Eigen::Vector2d& a, const Eigen::Vector2d& b, double half_width, double s0,
+                               double s1, const Eigen::Vector3d& background, double threshold, const F& f) {
+  const double len = (b - a).norm();
+  if (len < 1e-6) return;
+  const Eigen::Vector2d e = (b - a) / len;
+  const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x(), b.x()) - half_width)));
+  const int x1 = std::min(im.cols - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + half_width)));
+  const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y(), b.y()) - half_width)));
+  const int y1 = std::min(im.rows - 1, static_cast<int>(std::ceil(std::max(a.y(), b.y()) + half_width)));
+  const double thr2 = threshold * threshold;
+  for (int y = y0; y <= y1; ++y) {
+    const uchar* p = im.ptr<uchar>(y);
+    for (int x = x0; x <= x1; ++x) {
+      const Eigen::Vector2d q = Eigen::Vector2d(x, y) - a;
+      const double s = q.dot(e);
+      if (s < s0 || s > s1 || std::abs(q.x() * e.y() - q.y() * e.x()) > half_width) continue;
+      const double db = p[3 * x] - background.x(), dg = p[3 * x + 1] - background.y(), dr = p[3 * x + 2] - background.z();
+      if (db * db + dg * dg + dr * dr <= thr2) continue;
+      f(x, y, s);
+    }
+  }
+}
+
 /// Area disparity of one part of the left blob (HandleTrackerOptions::area_disparity): the pixels
 /// within `half_width` of the segment a–b (pixels), whose colour distance from `background` is
 /// above `threshold` and whose projection on the segment lies in [s0, s1] (pixels from a), are
@@ -132,28 +160,12 @@ std::optional<Eigen::Vector2d> MatchAlongEpipolar(const cv::Mat& left, const cv:
 std::optional<std::array<double, 4>> PartDisparity(const cv::Mat& left, const cv::Mat& right, const Eigen::Vector2d& a,
                                                       const Eigen::Vector2d& b, double half_width, const Eigen::Vector3d& background,
                                                       double threshold, double s0, double s1, double guess, double dy, int range) {
-  const double len = (b - a).norm();
-  if (len < 1e-6) return std::nullopt;
-  const Eigen::Vector2d e = (b - a) / len;
-  const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x(), b.x()) - half_width)));
-  const int x1 = std::min(left.cols - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + half_width)));
-  const int y0 = std::max(0, static_cast<int>(std::floor(std::min(a.y(), b.y()) - half_width)));
-  const int y1 = std::min(left.rows - 1, static_cast<int>(std::ceil(std::max(a.y(), b.y()) + half_width)));
-  const double thr2 = threshold * threshold;
   std::vector<cv::Point> px;
   double s_sum = 0;
-  for (int y = y0; y <= y1; ++y) {
-    const uchar* p = left.ptr<uchar>(y);
-    for (int x = x0; x <= x1; ++x) {
-      const Eigen::Vector2d q = Eigen::Vector2d(x, y) - a;
-      const double s = q.dot(e);
-      if (s < s0 || s > s1 || std::abs(q.x() * e.y() - q.y() * e.x()) > half_width) continue;
-      const double db = p[3 * x] - background.x(), dg = p[3 * x + 1] - background.y(), dr = p[3 * x + 2] - background.z();
-      if (db * db + dg * dg + dr * dr <= thr2) continue;
-      px.emplace_back(x, y);
-      s_sum += s;
-    }
-  }
+  ForEachSegmentedPixelNear(left, a, b, half_width, s0, s1, background, threshold, [&](int x, int y, double s) {
+    px.emplace_back(x, y);
+    s_sum += s;
+  });
   if (px.size() < 8) return std::nullopt;
   const int g = cvRound(guess), iy = cvRound(dy);
   std::vector<double> cost(2 * range + 1, std::numeric_limits<double>::infinity());
@@ -189,30 +201,18 @@ std::optional<std::array<double, 4>> PartDisparity(const cv::Mat& left, const cv
 std::optional<Eigen::Vector3d> RowDisparityLine(const cv::Mat& left, const cv::Mat& right, const Eigen::Vector2d& la,
                                                 const Eigen::Vector2d& lb, const Eigen::Vector2d& ra, const Eigen::Vector2d& rb,
                                                 double half_width, const Eigen::Vector3d& background, double threshold, int min_rows) {
-  const double thr2 = threshold * threshold;
-  // Per row: the mean column of the segmented pixels near the segment a–b, NaN where none.
+  // Per row y0..y1: the mean column of the segmented pixels near the segment a–b, NaN where none.
   auto row_means = [&](const cv::Mat& im, const Eigen::Vector2d& a, const Eigen::Vector2d& b, int y0, int y1) {
+    std::vector<double> sum(y1 - y0 + 1, 0.0), n(y1 - y0 + 1, 0.0);
+    ForEachSegmentedPixelNear(im, a, b, half_width, -half_width, (b - a).norm() + half_width, background, threshold,
+                              [&](int x, int y, double) {
+                                if (y < y0 || y > y1) return;
+                                sum[y - y0] += x;
+                                n[y - y0] += 1;
+                              });
     std::vector<double> mean(y1 - y0 + 1, std::numeric_limits<double>::quiet_NaN());
-    const double len = (b - a).norm();
-    if (len < 1e-6) return mean;
-    const Eigen::Vector2d e = (b - a) / len;
-    const int x0 = std::max(0, static_cast<int>(std::floor(std::min(a.x(), b.x()) - half_width)));
-    const int x1 = std::min(im.cols - 1, static_cast<int>(std::ceil(std::max(a.x(), b.x()) + half_width)));
-    for (int y = std::max(0, y0); y <= std::min(im.rows - 1, y1); ++y) {
-      const uchar* p = im.ptr<uchar>(y);
-      double sx = 0;
-      int n = 0;
-      for (int x = x0; x <= x1; ++x) {
-        const Eigen::Vector2d q = Eigen::Vector2d(x, y) - a;
-        const double t = q.dot(e);
-        if (t < -half_width || t > len + half_width || std::abs(q.x() * e.y() - q.y() * e.x()) > half_width) continue;
-        const double db = p[3 * x] - background.x(), dg = p[3 * x + 1] - background.y(), dr = p[3 * x + 2] - background.z();
-        if (db * db + dg * dg + dr * dr <= thr2) continue;
-        sx += x;
-        ++n;
-      }
-      if (n > 0) mean[y - y0] = sx / n;
-    }
+    for (size_t k = 0; k < mean.size(); ++k)
+      if (n[k] > 0) mean[k] = sum[k] / n[k];
     return mean;
   };
   const int y0 = static_cast<int>(std::ceil(std::max(std::min(la.y(), lb.y()), std::min(ra.y(), rb.y()))));
@@ -680,8 +680,8 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       for (const PowerBlob& q : lb) {
         const double along = std::abs((q.centroid - b.centroid).dot(b.main_axis));
         const double across = std::abs((q.centroid - b.centroid).dot(Eigen::Vector2d(-b.main_axis.y(), b.main_axis.x())));
-        if (q.accepted && along <= 0.5 * (b.end_plus - b.end_minus).norm() && across <= 2.0 * b.sigma2_px + 2.0 &&
-            unlike(q) == Unlike::kNone && (!core || q.area_px > core->area_px))
+        if (along <= 0.5 * (b.end_plus - b.end_minus).norm() && across <= 2.0 * b.sigma2_px + 2.0 && unlike(q) == Unlike::kNone &&
+            (!core || q.area_px > core->area_px))
           core = &q;
       }
       if (!core) break;  // the candidate does not survive the higher threshold
