@@ -850,6 +850,44 @@ TEST(HandleTracker, PairRetrySplitsAHandleMergedWithABrightRegionInOneView) {
   EXPECT_THROW(bad.Validate(), std::invalid_argument);
 }
 
+// A bar tracked for five frames jumps about 10 cm along its length (52 px): the search circle
+// around the prediction (ARMAR's ROI, radius roi_radius_px + the learned half-length) then cuts
+// it 8-16 px short, and the thin cut passes the rim range. The right view's circle is larger by
+// the disparity span and holds the bar whole, so the cut end takes another end's disparity.
+// Segmenting the cut blob again around its own centroid (recentre_cut_blobs) measures the whole
+// bar: both ends within 1.5 cm. Without it the pair is refused or its cut end is off (the
+// control). Seeded jump (size and direction) and image noise.
+TEST(HandleTracker, BlobCutByTheSearchCircleIsSegmentedAgainAroundItself) {
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(4242);
+  std::uniform_real_distribution<double> jump(0.095, 0.11);
+  for (unsigned trial = 0; trial < 4; ++trial) {
+    const double j = (trial % 2 ? -1.0 : 1.0) * jump(rng);
+    for (const bool recentre : {true, false}) {
+      HandleTrackerOptions o;
+      o.recentre_cut_blobs = recentre;
+      HandleTracker tracker(rig, o);
+      Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+      for (int f = 0; f < 6; ++f) {
+        if (f == 5) ip.x() += j, tip.x() += j;
+        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 4300 + 10 * trial + f);
+        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 4400 + 10 * trial + f);
+        const HandleTrack t = tracker.Update(l, r);
+        if (f < 5) {
+          ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+          continue;
+        }
+        const bool whole = t.status == "measured" && t.ip && t.far_end && (*t.ip - ip).norm() < 0.015 && (*t.far_end - tip).norm() < 0.015;
+        if (recentre) {
+          EXPECT_TRUE(whole) << trial << " jump " << j << ": " << t.status << " " << t.reason;
+        } else {
+          EXPECT_FALSE(whole) << trial << " jump " << j << ": the circle should cut the bar (the test would not test it)";
+        }
+      }
+    }
+  }
+}
+
 // A lever pointing at the camera, seen from above, crosses the image rows like a vertical bar
 // (HandleTrackerOptions::vertical_blob_axis_y) while its depth changes by 20 cm along it. The
 // row-wise disparity line (vertical_row_disparity) keeps that change: the measured direction I_p

@@ -282,7 +282,7 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     double w = 0, wx = 0, wy = 0, wxx = 0, wxy = 0, wyy = 0;
     double pw = 0;  // Σ power
     double dsum = 0;  // Σ colour distance
-    int px = 0, rim = 0;
+    int px = 0, rim = 0, circle_rim = 0;
     Eigen::Vector3d bgr = Eigen::Vector3d::Zero();
     double bgr2 = 0;  // Σ |colour|²
     double pmin = 1e300, pmax = -1e300;
@@ -320,7 +320,9 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
       bool rim = ranges.image_border_is_rim && (gx == 0 || gy == 0 || gx == full.width - 1 || gy == full.height - 1);
       if (circle) {
         const double dx = gx - region.centre_px.x();
-        rim = rim || dx * dx + dy * dy > rim_r2;
+        const bool on_circle = dx * dx + dy * dy > rim_r2;
+        rim = rim || on_circle;
+        a.circle_rim += on_circle;
       }
       if (rim) ++a.rim;
     }
@@ -346,6 +348,7 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     b.mean_bgr = a.bgr / a.px;
     b.colour_spread = std::sqrt(std::max(0.0, a.bgr2 / a.px - b.mean_bgr.squaredNorm()));
     b.rim_px = a.rim;
+    b.circle_rim_px = a.circle_rim;
     b.eigen_ratio = l1 / l2;
     b.main_axis = eig.eigenvectors().col(1).normalized();
     b.sigma1_px = std::sqrt(l1);

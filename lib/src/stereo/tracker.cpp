@@ -279,6 +279,13 @@ Eigen::Vector3d ColourMedian(const std::vector<T>& items) {
 }
 
 // The circle a tracker started at `box` searches first (HandleTracker::InitBox).
+// Whether point p lies on blob q: within half its length along its main axis and 2 σ2 + 2 px across.
+bool BlobHolds(const PowerBlob& q, const Eigen::Vector2d& p) {
+  const Eigen::Vector2d d = p - q.centroid;
+  return std::abs(d.dot(q.main_axis)) <= 0.5 * (q.end_plus - q.end_minus).norm() &&
+         std::abs(d.dot(Eigen::Vector2d(-q.main_axis.y(), q.main_axis.x()))) <= 2.0 * q.sigma2_px + 2.0;
+}
+
 SearchRegion StartRegion(const Box2d& box, double roi_radius_px) {
   return SearchRegion{box.Centre(), 0.5 * std::hypot(box.w, box.h) + roi_radius_px};
 }
@@ -593,18 +600,35 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     unlike_colour += why == Unlike::kColour;
     return why == Unlike::kNone;
   };
+  // A blob cut by its searched circle, segmented again around its own centroid with the same
+  // background and threshold (HandleTrackerOptions::recentre_cut_blobs): the whole blob there, or
+  // the cut one when that is cut too (or gone).
+  auto recentre = [&](const cv::Mat& img, const PowerBlob& b, const SearchRegion& r, const Eigen::Vector3d& bg,
+                      double thr) -> std::pair<PowerBlob, SearchRegion> {
+    if (!options_.recentre_cut_blobs || !b.accepted || b.circle_rim_px <= 0 || !(r.radius_px > 0)) return {b, r};
+    const SearchRegion r2{b.centroid, std::max(r.radius_px, 1.3 * (half_length_px_ + 10.0))};
+    const PowerBlob* whole = nullptr;
+    const std::vector<PowerBlob> again = FindPowerBlobs(img, r2, options_.power, ranges, bg, thr, nullptr, gate);
+    for (const PowerBlob& q : again)
+      if (q.accepted && q.circle_rim_px == 0 && q.area_px >= b.area_px && BlobHolds(q, b.centroid) && (!whole || q.area_px > whole->area_px))
+        whole = &q;
+    if (!whole) return {b, r};
+    return {*whole, r2};
+  };
   auto search = [&](const SearchRegion& r) {
     const Eigen::Vector3d bg = MedianColour(left, SearchRegionRect(left, r));
     double thr = 0;
-    const std::vector<PowerBlob> blobs = FindPowerBlobs(left, r, options_.power, ranges, bg, std::nullopt, &thr, gate);
-    for (const PowerBlob& b : blobs) {
+    const std::vector<PowerBlob> found = FindPowerBlobs(left, r, options_.power, ranges, bg, std::nullopt, &thr, gate);
+    for (const PowerBlob& b0 : found) {
+      // In the whole-image search the overlapping tiles already hold a cut blob whole.
+      const auto [b, rb] = whole_image ? std::pair<PowerBlob, SearchRegion>{b0, r} : recentre(left, b0, r, bg, thr);
       // Overlapping tiles find the same blob: keep the first (of this attempt).
       bool dup = false;
       for (size_t qi = first_blob; qi < out.left_blobs.size(); ++qi)
         if (const PowerBlob& q = out.left_blobs[qi]; q.accepted && (q.centroid - b.centroid).norm() < 3.0 && std::abs(q.area_px - b.area_px) < 0.3 * b.area_px) dup = true;
       if (dup || (whole_image && !b.accepted)) continue;  // whole image: keep the accepted blobs only
       out.left_blobs.push_back(b);
-      if (plausible(b)) cands.push_back({static_cast<int>(out.left_blobs.size()) - 1, r, bg, thr});
+      if (plausible(b)) cands.push_back({static_cast<int>(out.left_blobs.size()) - 1, rb, bg, thr});
     }
   };
   if (!whole_image) {
@@ -619,11 +643,18 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       for (double x = 0.5 * step; x < left.cols + 0.5 * step; x += step)
         search(SearchRegion{Eigen::Vector2d(std::min(x, left.cols - 1.0), std::min(y, left.rows - 1.0)), R});
   }
-  // Prefer blobs near the prediction; first acquisition: the largest.
+  // Prefer blobs near the prediction; first acquisition: the largest. Whole image: a candidate
+  // cut by its tile's circle is tried right after the same blob whole in an overlapping tile
+  // (HandleTrackerOptions::recentre_cut_blobs), whose ends are the handle's.
+  auto distance = [&](const PowerBlob& b) { return (b.centroid - region.centre_px).norm(); };
   auto cost = [&](const Cand& c) {
     const PowerBlob& b = out.left_blobs[c.blob];
     if (!initialised_ && !init_region_) return -b.area_px;
-    return (b.centroid - region.centre_px).norm();
+    if (whole_image && options_.recentre_cut_blobs && b.circle_rim_px > 0)
+      for (const Cand& o : cands)
+        if (const PowerBlob& q = out.left_blobs[o.blob]; q.circle_rim_px == 0 && q.area_px >= b.area_px && BlobHolds(q, b.centroid))
+          return std::max(distance(b), distance(q) + 1e-3);
+    return distance(b);
   };
   if (cands.empty()) {
     out.reason = out.left_blobs.empty()                ? "no bright region (covered or occluded)"
@@ -677,13 +708,8 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       thr *= options_.pair_retry_threshold_factor;
       const std::vector<PowerBlob> lb = FindPowerBlobs(left, cp->region, options_.power, ranges, cp->background, thr, nullptr, gate);
       const PowerBlob* core = nullptr;
-      for (const PowerBlob& q : lb) {
-        const double along = std::abs((q.centroid - b.centroid).dot(b.main_axis));
-        const double across = std::abs((q.centroid - b.centroid).dot(Eigen::Vector2d(-b.main_axis.y(), b.main_axis.x())));
-        if (along <= 0.5 * (b.end_plus - b.end_minus).norm() && across <= 2.0 * b.sigma2_px + 2.0 && unlike(q) == Unlike::kNone &&
-            (!core || q.area_px > core->area_px))
-          core = &q;
-      }
+      for (const PowerBlob& q : lb)
+        if (BlobHolds(b, q.centroid) && unlike(q) == Unlike::kNone && (!core || q.area_px > core->area_px)) core = &q;
       if (!core) break;  // the candidate does not survive the higher threshold
       std::vector<PowerBlob> rb2 = FindPowerBlobs(right, rregion, options_.power, ranges, cp->background, thr, nullptr, gate);
       std::vector<PowerBlob> l2 = {*core};

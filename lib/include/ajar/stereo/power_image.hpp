@@ -114,6 +114,9 @@ struct PowerBlob {
   /// perpendicular coordinate), pixels: the lever's own thickness at its tip.
   double width_plus_px = 0.0, width_minus_px = 0.0;
   int rim_px = 0;                     ///< pixels on the rim of the searched region
+  /// Of rim_px, the pixels on the searched circle's rim (not the image border): > 0 when the
+  /// circle cuts the blob, whose ends are then the circle's, not the object's.
+  int circle_rim_px = 0;
   bool accepted = false;              ///< passed the rejection ranges
   std::string rejected_by;            ///< which range rejected it ("area", "energy_density", "eigen_ratio", "border")
 };

@@ -396,6 +396,28 @@ struct HandleTrackerOptions {
   /// unchanged. 9106's second event: never → 0 frames. 1 or steps 0 = off.
   double pair_retry_threshold_factor = 1.35;
   int pair_retry_steps = 2;  ///< see pair_retry_threshold_factor; 0 = off
+  /// Beyond the paper: a candidate blob that the searched circle cuts (PowerBlob::circle_rim_px
+  /// > 0; a thin bar crossing the rim passes the border range max_rim_px_per_sqrt_area) is
+  /// segmented again, with the same background and threshold, in a circle of the same radius (at
+  /// least 1.3 × (the learned half-length + 10 px)) centred on its centroid, and replaced by the
+  /// blob found there when that one is whole. A cut blob's end is the circle's, not the handle's:
+  /// paired with the whole blob of the other view (whose search circle is larger by the disparity
+  /// span), its two ends take different disparities and triangulate metres apart ("mismatched
+  /// ends"). In the whole-image search the overlapping tiles already hold such a blob whole: there
+  /// a cut candidate is tried right after the whole one that holds its centroid. A bar whose learned
+  /// half-length came from a partly hidden blob gets a circle too small for it, and stays cut
+  /// (development seed 208: the bar's lower end 206–258 px instead of 266). Camera from 0.8 m,
+  /// evaluation seed 9104, the hand's event: the lever fully visible again at frame 36 but cut by
+  /// a tile, refused for 3 frames ("mismatched ends") → measured at once. Development seeds (19,
+  /// 3×3 rays, 120 frames), off → on: measured frames 891 → 881, > 100 mm off 86 → 86, in-view
+  /// M_p median 11.6 → 11.5 mm, vision mean 62.2 → 62.4 mm, events re-acquired within 2 frames 37
+  /// → 36 of 38; all of the changes but 3 frames on the bar seed 208, whose track diverges from its
+  /// frame 9 on (its second cover 0 → 11 frames). Seeds 214–223 and the evaluation seeds from
+  /// 1.2 m: unchanged. Tried with it and dropped: the same for the right view's blobs (a grey blob
+  /// in the image corner then paired) and, for grey and black handles, the colour-gated pass
+  /// without its chromaticity test (grey's chromaticity is theirs: development vision mean 62.4 →
+  /// 65.5 mm, 214–223 64.5 → 65.1 mm). false = off.
+  bool recentre_cut_blobs = true;
   /// Right-image ends by SAD patch matching along the epipolar line instead of the right blob's
   /// own ends (the patch straddles the door behind the proud lever: biased disparity).
   bool right_ends_by_patch = false;
