@@ -45,6 +45,41 @@ Scene MakeScene(std::mt19937_64& rng) {
   return s;
 }
 
+// A cabinet front cut by the bottom border cannot be checked against the scan plane (the scan
+// may show a lower, closed drawer): the laser frame is kept with σ = unverified_front_sigma_m of
+// plane offset along the viewing ray (variance σ² / cos² there) and extra.scan_plane_unverified.
+// A room door reaching past the border, and the option at 0, keep the laser's own covariance.
+TEST(Pipeline, LaserFrameOfAFrontNotCheckedAgainstTheScanPlaneGetsTheOffsetVariance) {
+  std::mt19937_64 rng(9);
+  Scene s = MakeScene(rng);
+  s.in.scan = s.scan;
+  FeatureOptions o;
+  o.sensor = SensorMode::kLaser;
+  auto run = [&](const std::string& front_class, double sigma) {
+    FeatureInputs in = s.in;
+    in.fronts = {Detection{front_class, 0.9, Box2d{150, 200, 300, 280.5}}};
+    FeatureOptions oo = o;
+    oo.laser.unverified_front_sigma_m = sigma;
+    return ExtractFeatures(in, s.model, oo).objects.at(0);
+  };
+  const ObjectResult door = run("door", 0.07), door0 = run("door", 0.0), cab = run("cabinet_door", 0.07), off = run("cabinet_door", 0.0);
+  for (const ObjectResult* r : {&door, &door0, &cab, &off}) {
+    ASSERT_EQ(r->status, "measured") << r->reason.value_or("");
+    ASSERT_TRUE(r->task_frame && r->task_frame->covariance);
+  }
+  EXPECT_TRUE(cab.extra.value("scan_plane_unverified", false));
+  EXPECT_FALSE(door.extra.contains("scan_plane_unverified"));
+  EXPECT_LT((*cab.p1 - *off.p1).norm(), 1e-12);  // the estimate itself is unchanged
+  const Eigen::Vector3d r = cab.p1->normalized();
+  const double cos_inc = std::abs(r.dot(*cab.v1));  // the laser's door normal
+  auto along = [&](const ObjectResult& x) { return r.dot(x.task_frame->covariance->topLeftCorner<3, 3>() * r); };
+  EXPECT_NEAR(along(cab) - along(off), 0.07 * 0.07 / (cos_inc * cos_inc), 1e-9);
+  EXPECT_LT((*door.task_frame->covariance - *door0.task_frame->covariance).norm(), 1e-15);
+  FeatureOptions bad = o;
+  bad.laser.unverified_front_sigma_m = -0.1;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
 TEST(Pipeline, DepthLaserAndAuto) {
   std::mt19937_64 rng(8);
   Scene s = MakeScene(rng);

@@ -21,6 +21,8 @@ void LaserFusionOptions::Validate() const {
   if (!(door_window_m > 0)) throw std::invalid_argument("LaserFusionOptions.door_window_m must be > 0");
   if (!(laser_sigma_m > 0)) throw std::invalid_argument("LaserFusionOptions.laser_sigma_m must be > 0");
   if (!(front_border_margin_px >= 0)) throw std::invalid_argument("LaserFusionOptions.front_border_margin_px must be >= 0");
+  if (!(unverified_front_sigma_m >= 0 && std::isfinite(unverified_front_sigma_m)))
+    throw std::invalid_argument("LaserFusionOptions.unverified_front_sigma_m must be >= 0 and finite");
   line.Validate();
 }
 

@@ -48,6 +48,7 @@ struct Measured {
   std::optional<HandleDepthMeasurement> handle;  // that measurement
   std::optional<TurnSide> side;                  // turn side measured in depth or the image (when used)
   std::optional<HandleImageMeasurement> image;   // the handle measured in the colour image (laser path)
+  bool scan_plane_unverified = false;            // laser: the front's crossing of the scan plane not checked
 };
 
 // Makes keypoints for a view (nullopt = constants) and, when given, the door plane (for the kind).
@@ -301,8 +302,10 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   // its bottom edge inside the image, that edge (on the scanned vertical plane, below the handle)
   // must not lie above the scan plane (a wall cabinet, an upper drawer: the scan shows the wall or
   // another front there).
-  if (front_box && front_box->y + front_box->h < cam.height - 1.5 - o.laser.front_border_margin_px &&
-      std::isfinite(o.laser.max_front_bottom_above_scan_m)) {
+  const bool crossing_checked = front_box && front_box->y + front_box->h < cam.height - 1.5 - o.laser.front_border_margin_px &&
+                                std::isfinite(o.laser.max_front_bottom_above_scan_m);
+  m.scan_plane_unverified = front_box && !crossing_checked && hc.front_class != "door";
+  if (crossing_checked) {
     const Eigen::Vector2d bottom(box.Centre().x(), front_box->y + front_box->h);
     if (const auto pb = IntersectRayPlane(cam.UnprojectToRay(bottom), door.plane)) {
       const double above = (L * *pb).z();
@@ -428,6 +431,13 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   }
   m.frame = *frame;
   m.frame.position = p1.p_in_cam;
+  // A front not checked against the scan plane may stand out of the scanned surface: the offset's
+  // σ along the door normal, as a displacement along the ray (LaserFusionOptions::unverified_front_sigma_m).
+  if (m.scan_plane_unverified && o.laser.unverified_front_sigma_m > 0 && m.frame.covariance) {
+    const Eigen::Vector3d r = ray1.normalized();
+    const Eigen::Vector3d u = r / std::max(0.2, std::abs(r.dot(plane.normal_in_cam)));
+    m.frame.covariance->topLeftCorner<3, 3>() += std::pow(o.laser.unverified_front_sigma_m, 2) * u * u.transpose();
+  }
   // A close kind call: the frame is a two-kind mixture (weight w for the other kind), its position
   // covariance grows by w (1 − w) d dᵀ, d the other kind's p1 − this p1.
   if (alt_p1_img && m.frame.covariance) {
@@ -532,6 +542,7 @@ FrameFeatures ExtractFeatures(const FeatureInputs& in, const KeypointModel& mode
       obj.status = "measured";
       // Where p1 / p2 came from: the handle's own depth pixels or the box keypoints (α β γ).
       obj.extra["keypoints_from"] = m.refined ? "handle_depth" : (m.image ? "handle_image" : "box");
+      if (m.scan_plane_unverified) obj.extra["scan_plane_unverified"] = true;
       if (m.image) {
         obj.extra["handle_px"] = m.image->handle_px;
         obj.extra["kind_from_image"] = m.image->kind_from_image;

@@ -56,6 +56,15 @@ struct LaserFusionOptions {
   /// border (its bottom edge unknown, so the test above is not made): a detector's door box
   /// often stops a few pixels short of a border the door runs past (dev seed 201: 475 of 480).
   double front_border_margin_px = 10.0;
+  /// A cabinet or drawer front (any front class but "door": a room door reaches the floor) whose
+  /// bottom edge is cut by the image border cannot be checked against the scan plane: the scan may
+  /// show another surface (a lower, closed drawer, the carcass) while this front stands out of it
+  /// (pulled out, swung). Its frame's position covariance gets σ² along the viewing ray, scaled by
+  /// 1 / |cos| of the ray's angle to the door normal (a plane offset δ moves the point by δ / cos
+  /// along the ray; at most 5×), and the object `extra.scan_plane_unverified` = true. σ is the RMS
+  /// of the p1 error along the door normal over such fronts on development seed 202 (300 frames,
+  /// truth boxes: 57 measured, 18 of them more than 2 cm off, RMS 0.073 m). Metres; 0 = off.
+  double unverified_front_sigma_m = 0.07;
   /// Eq. 1 on the door line: the points of Ψ projected onto the RANSAC + least-squares door line,
   /// so t* is the ray's intersection with the shifted line (the line's fit averages the 1 cm range
   /// noise of all its inliers, and a Ψ cut by the leaf's edge does not bias it); Ψ must still hold
