@@ -351,7 +351,10 @@ struct HandleTrackerOptions {
   /// merges the handle with the leaf's edge). Pixels; 0 = tile_radius_px.
   double predicted_gate_tile_radius_px = 60.0;
   /// The Mahalanobis check also on the ordinary and colour-gated passes' blob pairs (a wrong blob
-  /// far from the prediction is then never taken). false: only the looser pass is checked.
+  /// far from the prediction is then never taken). false: only the looser pass is checked. Tried
+  /// and dropped: the check on those passes in the whole-image search only (camera from 0.8 m,
+  /// evaluation seed 9104: it removes a colour-gated grey blob 0.72 m off after the cover; on the
+  /// development seeds 207 then re-acquires neither event, vision mean 85 → 298 mm).
   bool predicted_gate_all_passes = false;
   /// Motion bound (beyond the paper; a maximum-velocity validation gate): a stereo blob pair whose
   /// triangulated centroid lies farther than motion_gate_radius_m + motion_gate_speed_m_per_frame ·
