@@ -36,6 +36,10 @@ using Clock = std::chrono::steady_clock;
 using ajar::stereo::Line3d;
 
 namespace {
+
+// Re-acquisition counted in 3D as well: the first measurement on the handle with M_p within this
+// distance of the truth (metres).
+constexpr double kReacquire3dM = 0.05;
 double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 double Median(std::vector<double> v) {
   if (v.empty()) return NAN;
@@ -326,6 +330,7 @@ int main(int argc, char** argv) {
     double dist_min = 1e9, dist_max = 0;      // camera–M_p distance over the frames, m
     std::string type;                         // handle type (scene truth)
     std::vector<int> reacq;
+    std::vector<int> reacq3d;  // the same events, re-acquired with M_p within kReacquire3dM of the truth
     BaselineStats csrt, kcf, dot;
   };
   std::vector<SeqRow> rows;
@@ -499,7 +504,7 @@ int main(int argc, char** argv) {
         dot_ok = false;
       }
     }
-    std::optional<int> event_end;
+    std::optional<int> event_end, event_end3d;
     bool visible_after_event = false;  // the handle was in view (visible > 0.5) since event_end
     constexpr int kNever = std::numeric_limits<int>::max();  // an event after which the handle was in view but never measured
     bool prev_event = false;
@@ -583,7 +588,9 @@ int main(int argc, char** argv) {
       const bool event = t.hand || t.covered;
       if (prev_event && !event) {
         if (event_end && visible_after_event) row.reacq.push_back(kNever);  // the previous one was never re-acquired
+        if (event_end3d && visible_after_event) row.reacq3d.push_back(kNever);
         event_end = f;
+        event_end3d = f;
         visible_after_event = false;
       }
       prev_event = event;
@@ -711,7 +718,12 @@ int main(int argc, char** argv) {
         row.reacq.push_back(f - *event_end);
         event_end.reset();
       }
+      if (event_end3d && tr.status == "measured" && t.visible > 0.5 && on_handle && tr.mp && (*tr.mp - t.mp).norm() < kReacquire3dM) {
+        row.reacq3d.push_back(f - *event_end3d);
+        event_end3d.reset();
+      }
       if (f == frames - 1 && event_end && visible_after_event) row.reacq.push_back(kNever);
+      if (f == frames - 1 && event_end3d && visible_after_event) row.reacq3d.push_back(kNever);
       const bool in_view = t.has && t.visible > 0.5 && !event;
       if (event && tr.status == "predicted" && tr.mp && t.mp.norm() > 0) row.mp_err_hidden.push_back(1000 * (*tr.mp - t.mp).norm());
       double e_ours = NAN, e_ours_ext = NAN;
@@ -1001,7 +1013,8 @@ int main(int argc, char** argv) {
   std::map<int, std::vector<int>> reacq_by_ss;
   std::vector<double> all_ip, all_c, all_mp, all_roi, all_csrt_e, all_kcf_e, all_dot_e, all_csrt_ms, all_kcf_ms, all_dot_ms;
   std::vector<double> all_ext;
-  std::vector<int> all_reacq;
+  std::vector<int> all_reacq, all_reacq3d;
+  std::string reacq3d_cells;
   int csrt_lost = 0, kcf_lost = 0, dot_lost = 0, base_frames = 0;
   BaselineStats agg_csrt, agg_kcf, agg_dot;  // the main rows' ms_ok / area / paired errors, all seeds
   auto append = [](BaselineStats& a, const BaselineStats& b) {
@@ -1031,6 +1044,10 @@ int main(int argc, char** argv) {
     all_mp.insert(all_mp.end(), r.mp_err.begin(), r.mp_err.end());
     all_roi.insert(all_roi.end(), r.ms_roi.begin(), r.ms_roi.end());
     all_reacq.insert(all_reacq.end(), r.reacq.begin(), r.reacq.end());
+    all_reacq3d.insert(all_reacq3d.end(), r.reacq3d.begin(), r.reacq3d.end());
+    std::string re3;
+    for (int x : r.reacq3d) re3 += (re3.empty() ? "" : ", ") + (x == std::numeric_limits<int>::max() ? std::string("never") : std::to_string(x));
+    reacq3d_cells += (reacq3d_cells.empty() ? "" : "; ") + std::to_string(r.seed) + ": " + (re3.empty() ? "–" : re3);
     all_csrt_e.insert(all_csrt_e.end(), r.csrt.err_px.begin(), r.csrt.err_px.end());
     all_kcf_e.insert(all_kcf_e.end(), r.kcf.err_px.begin(), r.kcf.err_px.end());
     all_dot_e.insert(all_dot_e.end(), r.dot.err_px.begin(), r.dot.err_px.end());
@@ -1047,7 +1064,12 @@ int main(int argc, char** argv) {
   }
   md << "\nRe-acquired after: frames from the end of each occlusion or cover to the first measurement on the handle "
         "(the tracked blob's extent centre inside the truth box grown by 10 px) with the handle visible (> 50 %); never = the handle was in view again but not measured before the next event or the end of the "
-        "sequence (counted as a miss in the target line).\n";
+        "sequence (counted as a miss in the target line). The same events counted in 3D (the first such measurement with M_p "
+        "within " << F(100 * kReacquire3dM, 0) << " cm of the truth; main rows): " << reacq3d_cells << "; within 2 frames: " << [&] {
+          int ok = 0;
+          for (int x : all_reacq3d) ok += x <= 2;
+          return std::to_string(ok) + " of " + std::to_string(all_reacq3d.size());
+        }() << ".\n";
   md << "\nRows with " << supersample << "×" << supersample << " rays per pixel are the main result (pixel-area "
         "integration, `--supersample " << supersample << "`); ";
   for (const auto& [k, v] : mp_by_ss) md << k << "×" << k << ": M_p median " << F(Median(v), 1) << " mm; ";
@@ -1149,7 +1171,11 @@ int main(int argc, char** argv) {
           int ok = 0;
           for (int x : all_reacq) ok += x <= 2;
           return std::to_string(ok) + " of " + std::to_string(all_reacq.size());
-        }() << "** events; in-view M_p error ≤ 10 mm at ≤ 1.2 m: median **" << F(Median(near_by_ss[supersample]), 1) << " mm** over "
+        }() << "** events (in 3D, M_p within " << F(100 * kReacquire3dM, 0) << " cm: " << [&] {
+          int ok = 0;
+          for (int x : all_reacq3d) ok += x <= 2;
+          return std::to_string(ok) + " of " + std::to_string(all_reacq3d.size());
+        }() << "); in-view M_p error ≤ 10 mm at ≤ 1.2 m: median **" << F(Median(near_by_ss[supersample]), 1) << " mm** over "
      << near_by_ss[supersample].size() << " frames ≤ 1.2 m ("
      << (near_by_ss[supersample].empty() ? "not evaluable on these sequences: no measured in-view frame ≤ 1.2 m"
                                           : (Median(near_by_ss[supersample]) <= 10 ? "met" : "missed"))
