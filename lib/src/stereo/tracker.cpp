@@ -664,7 +664,11 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
                                                                         " by colour, " + std::to_string(unlike_axis) + " by image direction)";
     return std::nullopt;
   }
-  std::stable_sort(cands.begin(), cands.end(), [&](const Cand& a, const Cand& b) { return cost(a) < cost(b); });
+  // Costs first: cost() reads the whole candidate list, which the sort permutes.
+  std::vector<std::pair<double, Cand>> costed;
+  for (const Cand& c : cands) costed.emplace_back(cost(c), c);
+  std::stable_sort(costed.begin(), costed.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  for (size_t i = 0; i < cands.size(); ++i) cands[i] = costed[i].second;
   std::vector<int> order;
   for (const Cand& c : cands) order.push_back(c.blob);
 
