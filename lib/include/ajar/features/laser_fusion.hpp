@@ -62,9 +62,12 @@ struct LaserFusionOptions {
   /// (pulled out, swung). Its frame's position covariance gets σ² along the viewing ray, scaled by
   /// 1 / |cos| of the ray's angle to the door normal (a plane offset δ moves the point by δ / cos
   /// along the ray; at most 5×), and the object `extra.scan_plane_unverified` = true. σ is the RMS
-  /// of the p1 error along the door normal over such fronts on development seed 202 (300 frames,
-  /// truth boxes: 57 measured, 18 of them more than 2 cm off, RMS 0.073 m). Metres; 0 = off.
-  double unverified_front_sigma_m = 0.07;
+  /// of the p1 error along the door normal over such fronts on development seeds 201 and 202 (300
+  /// frames each, truth boxes: 125 measured, 33 of them more than 2 cm off, RMS 0.086 m; seed 202
+  /// alone 0.073 m). Metres; 0 = off. Tried and not kept: the disagreement d of the silhouette's and
+  /// the box keypoints' p1 as a mixture term w (1 − w) d dᵀ (w 0.1 / 0.2: on seeds 201 and 202 the
+  /// fraction inside the 95 % ellipsoid 93.0 / 96.6 % → 94.3 / 97.0 % and 94.7 / 97.4 %, no nearer 95 %).
+  double unverified_front_sigma_m = 0.085;
   /// Eq. 1 on the door line: the points of Ψ projected onto the RANSAC + least-squares door line,
   /// so t* is the ray's intersection with the shifted line (the line's fit averages the 1 cm range
   /// noise of all its inliers, and a Ψ cut by the leaf's edge does not bias it); Ψ must still hold
