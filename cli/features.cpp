@@ -51,6 +51,7 @@ struct FeaturesArgs {
   bool kmr_mask_only = false;
   bool box_keypoints = false;
   bool laser_raw_psi = false;
+  double laser_unverified_sigma_m = features::LaserFusionOptions{}.unverified_front_sigma_m;
   bool no_cut_bars = false;
   double kind_parallax_m = 0.05;
 };
@@ -188,6 +189,12 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                 "depth pixels (depth) or its silhouette in the colour image (laser)");
   sub->add_flag("--laser-raw-psi", a->laser_raw_psi,
                 "Laser: Klingbeil's Eq. 1 on the raw scan points of the neighbourhood Psi (not on the fitted door line)");
+  sub->add_option("--laser-unverified-sigma", a->laser_unverified_sigma_m,
+                  "Laser: metres of plane offset (sigma, along the viewing ray) added to the covariance of a cabinet or "
+                  "drawer front whose bottom edge the image border cuts, so its crossing of the scan plane cannot be "
+                  "checked (scan_plane_unverified: true); 0 = off")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   sub->add_flag("--no-cut-bars", a->no_cut_bars,
                 "A bar pull cut by the image border gets status lost (default: p1 = its visible part's midpoint, "
                 "with the unknown hidden length in the covariance along the bar; cut_by_image_border: true)");
@@ -216,6 +223,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     opts.handle_from_depth = !a->box_keypoints;
     opts.handle_from_image = !a->box_keypoints;
     opts.laser.psi_on_line = !a->laser_raw_psi;
+    opts.laser.unverified_front_sigma_m = a->laser_unverified_sigma_m;
     opts.handle.measure_cut_bars = opts.image.measure_cut_bars = !a->no_cut_bars;
     opts.kind_parallax_m = a->kind_parallax_m;
     if (!(a->kind_parallax_m > 0)) opts.lever_min_width_m = 0.10;

@@ -112,6 +112,10 @@ TEST(Cli, FeaturesOnAnRgbdFrame) {
   ASSERT_TRUE(lines[0].door && lines[0].door->plane);
   // Bad --boxes value and a stem without truth fail with an error line / non-zero exit.
   EXPECT_NE(RunAjar("features " + (dir / "frames").string() + " --rig " + (dir / "rig.yaml").string() + " --boxes nonsense"), 0);
+  // A negative offset sigma is refused by the option's range check (the same run without it succeeds above).
+  EXPECT_NE(RunAjar("features " + (dir / "frames").string() + " --rig " + (dir / "rig.yaml").string() + " --boxes truth=" +
+                    (dir / "truth.jsonl").string() + " --sensor depth --laser-unverified-sigma -0.1"),
+            0);
 }
 
 // Only the siblings the sensor uses are read: a corrupt scan does not stop --sensor depth, fails
