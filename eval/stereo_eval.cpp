@@ -210,6 +210,7 @@ int main(int argc, char** argv) {
   double vertical_blob_axis_y = ajar::stereo::HandleTrackerOptions{}.vertical_blob_axis_y;
   bool vertical_row_disparity = ajar::stereo::HandleTrackerOptions{}.vertical_row_disparity;
   bool recentre_cut_blobs = ajar::stereo::HandleTrackerOptions{}.recentre_cut_blobs;
+  double predicted_gate_area_factor = ajar::stereo::HandleTrackerOptions{}.predicted_gate_area_factor;
   double gate_contrast_fraction = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_contrast_fraction;
   double gate_chroma = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma;
   int fusion_draws = 20;
@@ -277,6 +278,8 @@ int main(int argc, char** argv) {
   app.add_option("--pair-retry-factor", pair_retry_factor, "HandleTrackerOptions::pair_retry_threshold_factor (>= 1)")->check(CLI::Range(1.0, 10.0));
   app.add_option("--pair-retry-steps", pair_retry_steps, "HandleTrackerOptions::pair_retry_steps (0 = off)")->check(CLI::Range(0, 10));
   app.add_option("--vertical-row-disparity", vertical_row_disparity, "HandleTrackerOptions::vertical_row_disparity (0 = off for every kind; 1 = SetHandleKind's choice: off for bars)")->capture_default_str();
+  app.add_option("--predicted-gate-area-factor", predicted_gate_area_factor, "HandleTrackerOptions::predicted_gate_area_factor (0 = any)")
+      ->check(CLI::Range(0.0, 100.0))->capture_default_str();
   app.add_option("--recentre-cut-blobs", recentre_cut_blobs, "HandleTrackerOptions::recentre_cut_blobs (0 = off)")->capture_default_str();
   app.add_option("--vertical-blob-axis-y", vertical_blob_axis_y, "HandleTrackerOptions::vertical_blob_axis_y (> 1 = off)")->check(CLI::Range(0.0, 2.0));
   app.add_option("--init", init_mode,
@@ -441,6 +444,7 @@ int main(int argc, char** argv) {
     po.tracker.pair_retry_threshold_factor = pair_retry_factor;
     po.tracker.pair_retry_steps = pair_retry_steps;
     po.tracker.recentre_cut_blobs = recentre_cut_blobs;
+    po.tracker.predicted_gate_area_factor = predicted_gate_area_factor;
     po.tracker.vertical_blob_axis_y = vertical_blob_axis_y;
     po.tracker.reacquire_gate_contrast_fraction = gate_contrast_fraction;
     po.tracker.reacquire_gate_chroma = gate_chroma;
