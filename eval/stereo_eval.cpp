@@ -40,6 +40,19 @@ namespace {
 // Re-acquisition counted in 3D as well: the first measurement on the handle with M_p within this
 // distance of the truth (metres).
 constexpr double kReacquire3dM = 0.05;
+constexpr int kNeverReacquired = std::numeric_limits<int>::max();  // an event after which the handle was in view but never measured
+// "0, 3, never": frames to re-acquire per event ("–" without events).
+std::string ReacquireCell(const std::vector<int>& frames) {
+  std::string s;
+  for (int x : frames) s += (s.empty() ? "" : ", ") + (x == kNeverReacquired ? std::string("never") : std::to_string(x));
+  return s.empty() ? "–" : s;
+}
+// "k of n": the events re-acquired within 2 frames.
+std::string WithinTwoFrames(const std::vector<int>& frames) {
+  int ok = 0;
+  for (int x : frames) ok += x <= 2;
+  return std::to_string(ok) + " of " + std::to_string(frames.size());
+}
 double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 double Median(std::vector<double> v) {
   if (v.empty()) return NAN;
@@ -510,7 +523,6 @@ int main(int argc, char** argv) {
     }
     std::optional<int> event_end, event_end3d;
     bool visible_after_event = false;  // the handle was in view (visible > 0.5) since event_end
-    constexpr int kNever = std::numeric_limits<int>::max();  // an event after which the handle was in view but never measured
     bool prev_event = false;
     std::vector<ajar::fusion::TimedPosition> hand;
     std::mt19937 rng(static_cast<unsigned>(seed));
@@ -591,8 +603,8 @@ int main(int argc, char** argv) {
       const Truth t = GetTruth(seq[f]);
       const bool event = t.hand || t.covered;
       if (prev_event && !event) {
-        if (event_end && visible_after_event) row.reacq.push_back(kNever);  // the previous one was never re-acquired
-        if (event_end3d && visible_after_event) row.reacq3d.push_back(kNever);
+        if (event_end && visible_after_event) row.reacq.push_back(kNeverReacquired);  // the previous one was never re-acquired
+        if (event_end3d && visible_after_event) row.reacq3d.push_back(kNeverReacquired);
         event_end = f;
         event_end3d = f;
         visible_after_event = false;
@@ -726,8 +738,8 @@ int main(int argc, char** argv) {
         row.reacq3d.push_back(f - *event_end3d);
         event_end3d.reset();
       }
-      if (f == frames - 1 && event_end && visible_after_event) row.reacq.push_back(kNever);
-      if (f == frames - 1 && event_end3d && visible_after_event) row.reacq3d.push_back(kNever);
+      if (f == frames - 1 && event_end && visible_after_event) row.reacq.push_back(kNeverReacquired);
+      if (f == frames - 1 && event_end3d && visible_after_event) row.reacq3d.push_back(kNeverReacquired);
       const bool in_view = t.has && t.visible > 0.5 && !event;
       if (event && tr.status == "predicted" && tr.mp && t.mp.norm() > 0) row.mp_err_hidden.push_back(1000 * (*tr.mp - t.mp).norm());
       double e_ours = NAN, e_ours_ext = NAN;
@@ -1029,13 +1041,11 @@ int main(int argc, char** argv) {
     a.pair_ours_ext_px.insert(a.pair_ours_ext_px.end(), b.pair_ours_ext_px.begin(), b.pair_ours_ext_px.end());
   };
   for (const auto& r : rows) {
-    std::string re;
-    for (int x : r.reacq) re += (re.empty() ? "" : ", ") + (x == std::numeric_limits<int>::max() ? std::string("never") : std::to_string(x));
     mp_by_ss[r.ss].insert(mp_by_ss[r.ss].end(), r.mp_err.begin(), r.mp_err.end());
     reacq_by_ss[r.ss].insert(reacq_by_ss[r.ss].end(), r.reacq.begin(), r.reacq.end());
     md << "| " << r.seed << " | " << r.ss << "×" << r.ss << " | " << r.n << " | " << r.measured << " / " << r.predicted << " / " << r.lost << " | "
        << F(Median(r.ip_err), 1) << ", " << F(P90(r.ip_err), 1) << " | " << F(Median(r.tip_err), 1) << " | " << F(Median(r.centre_err), 1) << " | "
-       << F(Median(r.mp_err), 1) << ", " << F(P90(r.mp_err), 1) << " | " << (re.empty() ? "–" : re) << " | "
+       << F(Median(r.mp_err), 1) << ", " << F(P90(r.mp_err), 1) << " | " << ReacquireCell(r.reacq) << " | "
        << F(Median(r.ms_roi), 3) << " | " << F(Median(r.ms_all), 3) << " | " << nees_cell(r.nees_measured) << " | "
        << nees_cell(r.nees_predicted) << " |\n";
     if (r.ss != supersample) continue;  // the aggregates below: main rows only
@@ -1049,9 +1059,7 @@ int main(int argc, char** argv) {
     all_roi.insert(all_roi.end(), r.ms_roi.begin(), r.ms_roi.end());
     all_reacq.insert(all_reacq.end(), r.reacq.begin(), r.reacq.end());
     all_reacq3d.insert(all_reacq3d.end(), r.reacq3d.begin(), r.reacq3d.end());
-    std::string re3;
-    for (int x : r.reacq3d) re3 += (re3.empty() ? "" : ", ") + (x == std::numeric_limits<int>::max() ? std::string("never") : std::to_string(x));
-    reacq3d_cells += (reacq3d_cells.empty() ? "" : "; ") + std::to_string(r.seed) + ": " + (re3.empty() ? "–" : re3);
+    reacq3d_cells += (reacq3d_cells.empty() ? "" : "; ") + std::to_string(r.seed) + ": " + ReacquireCell(r.reacq3d);
     all_csrt_e.insert(all_csrt_e.end(), r.csrt.err_px.begin(), r.csrt.err_px.end());
     all_kcf_e.insert(all_kcf_e.end(), r.kcf.err_px.begin(), r.kcf.err_px.end());
     all_dot_e.insert(all_dot_e.end(), r.dot.err_px.begin(), r.dot.err_px.end());
@@ -1069,11 +1077,8 @@ int main(int argc, char** argv) {
   md << "\nRe-acquired after: frames from the end of each occlusion or cover to the first measurement on the handle "
         "(the tracked blob's extent centre inside the truth box grown by 10 px) with the handle visible (> 50 %); never = the handle was in view again but not measured before the next event or the end of the "
         "sequence (counted as a miss in the target line). The same events counted in 3D (the first such measurement with M_p "
-        "within " << F(100 * kReacquire3dM, 0) << " cm of the truth; main rows): " << reacq3d_cells << "; within 2 frames: " << [&] {
-          int ok = 0;
-          for (int x : all_reacq3d) ok += x <= 2;
-          return std::to_string(ok) + " of " + std::to_string(all_reacq3d.size());
-        }() << ".\n";
+        "within " << F(100 * kReacquire3dM, 0) << " cm of the truth; main rows): " << reacq3d_cells << "; within 2 frames: "
+     << WithinTwoFrames(all_reacq3d) << ".\n";
   md << "\nRows with " << supersample << "×" << supersample << " rays per pixel are the main result (pixel-area "
         "integration, `--supersample " << supersample << "`); ";
   for (const auto& [k, v] : mp_by_ss) md << k << "×" << k << ": M_p median " << F(Median(v), 1) << " mm; ";
@@ -1171,15 +1176,8 @@ int main(int argc, char** argv) {
      << (err_ok ? "lower or equal" : "higher") << " 2D error on the same frames (box-centre-like points: ajar's extent centre "
      << F(Median(agg_csrt.pair_ours_ext_px), 1) << " vs CSRT's box centre " << F(Median(agg_csrt.pair_base_px), 1)
      << " px; ajar's centroid " << F(Median(agg_csrt.pair_ours_px), 1) << " px; own frames: extent centre " << F(Median(all_ext), 1)
-     << ", centroid " << F(Median(all_c), 1) << " vs " << F(Median(all_csrt_e), 1) << " px); re-acquired within 2 frames: **" << [&] {
-          int ok = 0;
-          for (int x : all_reacq) ok += x <= 2;
-          return std::to_string(ok) + " of " + std::to_string(all_reacq.size());
-        }() << "** events (in 3D, M_p within " << F(100 * kReacquire3dM, 0) << " cm: " << [&] {
-          int ok = 0;
-          for (int x : all_reacq3d) ok += x <= 2;
-          return std::to_string(ok) + " of " + std::to_string(all_reacq3d.size());
-        }() << "); in-view M_p error ≤ 10 mm at ≤ 1.2 m: median **" << F(Median(near_by_ss[supersample]), 1) << " mm** over "
+     << ", centroid " << F(Median(all_c), 1) << " vs " << F(Median(all_csrt_e), 1) << " px); re-acquired within 2 frames: **" << WithinTwoFrames(all_reacq)
+     << "** events (in 3D, M_p within " << F(100 * kReacquire3dM, 0) << " cm: " << WithinTwoFrames(all_reacq3d) << "); in-view M_p error ≤ 10 mm at ≤ 1.2 m: median **" << F(Median(near_by_ss[supersample]), 1) << " mm** over "
      << near_by_ss[supersample].size() << " frames ≤ 1.2 m ("
      << (near_by_ss[supersample].empty() ? "not evaluable on these sequences: no measured in-view frame ≤ 1.2 m"
                                           : (Median(near_by_ss[supersample]) <= 10 ? "met" : "missed"))

@@ -434,8 +434,7 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   // A front not checked against the scan plane may stand out of the scanned surface: the offset's
   // σ along the door normal, as a displacement along the ray (LaserFusionOptions::unverified_front_sigma_m).
   if (m.scan_plane_unverified && o.laser.unverified_front_sigma_m > 0 && m.frame.covariance) {
-    const Eigen::Vector3d r = ray1.normalized();
-    const Eigen::Vector3d u = r / std::max(0.2, std::abs(r.dot(plane.normal_in_cam)));
+    const Eigen::Vector3d u = ray1.normalized() / std::max(0.2, cos_inc);
     m.frame.covariance->topLeftCorner<3, 3>() += std::pow(o.laser.unverified_front_sigma_m, 2) * u * u.transpose();
   }
   // A close kind call: the frame is a two-kind mixture (weight w for the other kind), its position

@@ -278,7 +278,6 @@ Eigen::Vector3d ColourMedian(const std::vector<T>& items) {
   return med;
 }
 
-// The circle a tracker started at `box` searches first (HandleTracker::InitBox).
 // Whether point p lies on blob q: within half its length along its main axis and 2 σ2 + 2 px across.
 bool BlobHolds(const PowerBlob& q, const Eigen::Vector2d& p) {
   const Eigen::Vector2d d = p - q.centroid;
@@ -286,6 +285,7 @@ bool BlobHolds(const PowerBlob& q, const Eigen::Vector2d& p) {
          std::abs(d.dot(Eigen::Vector2d(-q.main_axis.y(), q.main_axis.x()))) <= 2.0 * q.sigma2_px + 2.0;
 }
 
+// The circle a tracker started at `box` searches first (HandleTracker::InitBox).
 SearchRegion StartRegion(const Box2d& box, double roi_radius_px) {
   return SearchRegion{box.Centre(), 0.5 * std::hypot(box.w, box.h) + roi_radius_px};
 }
