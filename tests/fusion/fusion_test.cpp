@@ -300,6 +300,53 @@ TEST(AdaptiveFusion, ScaleDependsOnTheLastWindowOnly) {
   EXPECT_DOUBLE_EQ(b.CurrentScale(), 1.0);
 }
 
+// AdaptiveFusionOptions::estimate_vision_offset: vision with honest noise (σ 2 mm) but a constant
+// offset b (2–2.5 × the force's σ of 5 mm, seeded direction), force honest and unbiased: the
+// evaluation's case of a lever whose lit face is taken for its axis (seed 9106: 9 mm). With the estimate, b̂
+// comes within 30 % of |b| of b and the fused error is below both inputs' and below the adaptive
+// scale's without the estimate; the plain gated fusion, trusting the biased vision, is not even
+// below the force's.
+TEST(AdaptiveFusion, VisionOffsetIsEstimatedAndRemoved) {
+  for (unsigned seed : {7401u, 7402u, 7403u}) {
+    std::mt19937 rng(seed);
+    std::srand(seed);
+    AdaptiveFusionOptions with_offset;
+    with_offset.estimate_vision_offset = true;
+    with_offset.offset_correlation_frames = 1;  // independent draws here
+    AdaptiveFuser est(with_offset), scale_only;
+    const Eigen::Vector3d dir = Eigen::Vector3d::Random().normalized();
+    const double sigma_v = 0.002, sigma_f = 0.005;
+    const Eigen::Vector3d b = std::uniform_real_distribution<double>(2.0, 2.5)(rng) * sigma_f * dir;
+    double se_est = 0, se_scale = 0, se_plain = 0, se_v = 0, se_f = 0;
+    FusionOptions plain;
+    plain.use_covariance = true;
+    Eigen::Vector3d last_offset = Eigen::Vector3d::Zero();
+    for (int i = 0; i < 300; ++i) {
+      const Eigen::Vector3d truth(0.2, -0.1 + 0.002 * i, 1.1);
+      const Eigen::Matrix3d Cv = sigma_v * sigma_v * Eigen::Matrix3d::Identity(), Cf = sigma_f * sigma_f * Eigen::Matrix3d::Identity();
+      const Eigen::Vector3d pv = truth + b + Draw(rng, Cv), pf = truth + Draw(rng, Cf);
+      const FusedFrame e = est.Fuse(WithCov(pv, Cv), WithCov(pf, Cf));
+      const FusedFrame s0 = scale_only.Fuse(WithCov(pv, Cv), WithCov(pf, Cf));
+      EXPECT_TRUE(s0.vision_offset.isZero());
+      last_offset = e.vision_offset;
+      if (i < 40) continue;  // the window fills
+      se_est += (e.pose.position - truth).squaredNorm();
+      se_scale += (s0.pose.position - truth).squaredNorm();
+      se_plain += (FuseTaskFrames(WithCov(pv, Cv), WithCov(pf, Cf), plain).pose.position - truth).squaredNorm();
+      se_v += (pv - truth).squaredNorm();
+      se_f += (pf - truth).squaredNorm();
+    }
+    EXPECT_LT((last_offset - b).norm(), 0.3 * b.norm()) << seed << " b " << b.transpose() << " b^ " << last_offset.transpose();
+    EXPECT_LT(se_est, se_v) << seed;
+    EXPECT_LT(se_est, se_f) << seed;
+    EXPECT_LT(se_est, se_scale) << seed;
+    EXPECT_GT(se_plain, se_f) << seed << ": without the estimate the bias should cost (the test would not test it)";
+  }
+  AdaptiveFusionOptions bad;
+  bad.offset_correlation_frames = 0.5;
+  EXPECT_THROW(AdaptiveFuser{bad}, std::invalid_argument);
+}
+
 TEST(AdaptiveFusion, WithoutCovariancesItIsTheGainRuleAndBadOptionsThrow) {
   AdaptiveFuser f;
   PoseWithCovariance v, g;
@@ -602,6 +649,60 @@ TEST(HandFrame, FuserInfersTheSwingFromVisionsNormal) {
   VisionHandFusionOptions bad;
   bad.infer_swing_travel_m = 0;
   EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
+// VisionHandFusionOptions::adaptive (default on): a handle pulled along a line, the hand
+// recorded with 5 mm noise per sample (seeded), vision with honest 2 mm noise but 10–12 mm off
+// (seeded direction) and a task frame whose covariance does not know it. The fuser's vision
+// offset comes within 4 mm of the true one, and the fused origin's mean error over the run is
+// below the hand's and below the same fuser's without the adjustment (which trusts the biased
+// vision and is not below the hand's).
+TEST(VisionHandFuser, AdaptiveFusionRemovesAConstantVisionOffset) {
+  for (unsigned seed : {8101u, 8102u, 8103u}) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> n5(0.0, 0.005), n2(0.0, 0.002);
+    std::uniform_real_distribution<double> u(-1.0, 1.0);
+    const Eigen::Vector3d bias = std::uniform_real_distribution<double>(0.010, 0.012)(rng) * Eigen::Vector3d(u(rng), u(rng), u(rng)).normalized();
+    auto truth = [](double t) { return Eigen::Vector3d(0.1 + 0.02 * t, 0.05, 1.2 - 0.08 * t); };
+    std::vector<TimedPosition> h;
+    for (int i = 0; i < 150; ++i) h.push_back({i / 15.0, truth(i / 15.0) + Eigen::Vector3d(n5(rng), n5(rng), n5(rng))});
+    VisionHandFusionOptions on;
+    on.hand.hand_sigma_m = 0.005;
+    VisionHandFusionOptions off = on;
+    off.adaptive = false;
+    VisionHandFuser with(h, on), without(h, off);
+    double e_with = 0, e_without = 0, e_hand = 0;
+    nlohmann::json last;
+    int n = 0;
+    for (int i = 8; i < 150; ++i) {
+      const double t = i / 15.0;
+      ObjectResult v;
+      v.class_name = "handle";
+      v.status = "measured";
+      PoseWithCovariance tf;
+      tf.position = truth(t) + bias + Eigen::Vector3d(n2(rng), n2(rng), n2(rng));
+      Eigen::Matrix<double, 6, 6> c = Eigen::Matrix<double, 6, 6>::Zero();
+      c.diagonal() << 4e-6, 4e-6, 4e-6, 1e-2, 1e-2, 1e-2;
+      tf.covariance = c;
+      v.task_frame = tf;
+      v.mp = tf.position;
+      const ObjectResult a = with.Update(t, v), b = without.Update(t, v);
+      ASSERT_TRUE(a.mp && b.mp);
+      last = a.extra;
+      EXPECT_FALSE(b.extra.contains("vision_offset_m"));
+      if (i < 60) continue;  // the windows fill
+      e_with += (*a.mp - truth(t)).norm();
+      e_without += (*b.mp - truth(t)).norm();
+      e_hand += (HandTaskFrameAt(h, t, on.hand).pose.position - truth(t)).norm();
+      ++n;
+    }
+    ASSERT_TRUE(last.contains("vision_offset_m")) << last.dump();
+    const Eigen::Vector3d off_est(last["vision_offset_m"][0].get<double>(), last["vision_offset_m"][1].get<double>(), last["vision_offset_m"][2].get<double>());
+    EXPECT_LT((off_est - bias).norm(), 0.004) << seed << " bias " << bias.transpose() << " estimate " << off_est.transpose();
+    EXPECT_LT(e_with, e_hand) << seed;
+    EXPECT_LT(e_with, e_without) << seed;
+    EXPECT_GT(e_without, e_hand) << seed << ": without the adjustment the offset should cost (the test would not test it)";
+  }
 }
 
 TEST(HandFrame, LineOriginHasNoLagOnAMovingHand) {

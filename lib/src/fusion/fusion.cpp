@@ -576,12 +576,13 @@ std::optional<FusedFrame> FuseVisionAndHand(const std::optional<PoseWithCovarian
 void VisionHandFusionOptions::Validate() const {
   hand.Validate();
   fusion.Validate();
+  adaptive_options.Validate();
   if (!(infer_swing_travel_m > 0) || !std::isfinite(infer_swing_travel_m))
     throw std::invalid_argument("VisionHandFusionOptions.infer_swing_travel_m must be > 0");
 }
 
 VisionHandFuser::VisionHandFuser(std::vector<TimedPosition> trajectory, const VisionHandFusionOptions& options)
-    : trajectory_(std::move(trajectory)), options_(options) {
+    : trajectory_(std::move(trajectory)), options_(options), adaptive_(options.adaptive_options) {
   options_.Validate();
   if (trajectory_.empty()) throw std::invalid_argument("VisionHandFuser: the hand trajectory is empty");
   if (!std::is_sorted(trajectory_.begin(), trajectory_.end(),
@@ -619,7 +620,18 @@ ObjectResult VisionHandFuser::Update(double t_s, const ObjectResult& vision) {
   ObjectResult o;
   o.class_name = vision.class_name;
   o.source = "fused";
+  // VisionHandFusionOptions::adaptive: the vision position as the window of past disagreements
+  // says (scale, significant offset); the window learns from the frame as given.
+  const bool adapt = options_.adaptive && options_.fusion.use_covariance && v && v->covariance && hand.ok && hand.pose.covariance;
+  const std::optional<PoseWithCovariance> v_given = v;
+  if (adapt) v = adaptive_.AdjustVision(*v);
   const std::optional<FusedFrame> f = FuseVisionAndHand(v, v_orientation, hand, options_.fusion, last_vision_orientation_);
+  if (adapt && f) {
+    o.extra["vision_scale"] = adaptive_.CurrentScale();
+    const Eigen::Vector3d off = adaptive_.CurrentOffset().first;
+    o.extra["vision_offset_m"] = {off.x(), off.y(), off.z()};
+    adaptive_.Observe(*v_given, hand.pose, f->vision_rejected);
+  }
   o.extra["hand_samples"] = hand.samples;
   if (!f) {
     o.status = "lost";
@@ -666,6 +678,10 @@ void AdaptiveFusionOptions::Validate() const {
   if (min_samples < 1) throw std::invalid_argument("AdaptiveFusionOptions.min_samples must be >= 1");
   if (!(max_scale >= 1) || !std::isfinite(max_scale))
     throw std::invalid_argument("AdaptiveFusionOptions.max_scale must be finite and >= 1");
+  if (!(offset_correlation_frames >= 1) || !std::isfinite(offset_correlation_frames))
+    throw std::invalid_argument("AdaptiveFusionOptions.offset_correlation_frames must be finite and >= 1");
+  if (!(offset_min_chi2 >= 0) || !std::isfinite(offset_min_chi2))
+    throw std::invalid_argument("AdaptiveFusionOptions.offset_min_chi2 must be finite and >= 0");
 }
 
 AdaptiveFuser::AdaptiveFuser(const AdaptiveFusionOptions& options) : options_(options) {
@@ -675,12 +691,31 @@ AdaptiveFuser::AdaptiveFuser(const AdaptiveFusionOptions& options) : options_(op
 
 void AdaptiveFuser::Reset() { window_.clear(); }
 
+std::pair<Eigen::Vector3d, Eigen::Matrix3d> AdaptiveFuser::CurrentOffset() const {
+  if (!options_.estimate_vision_offset || static_cast<int>(window_.size()) < options_.min_samples)
+    return {Eigen::Vector3d::Zero(), Eigen::Matrix3d::Zero()};
+  Eigen::Matrix3d info = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();
+  for (const Innovation& k : window_) {
+    const Eigen::Matrix3d w = (k.cv + k.cf).inverse();
+    info += w;
+    b += w * k.dp;
+  }
+  const Eigen::Matrix3d cov = info.inverse();
+  const Eigen::Vector3d off = cov * b;
+  // Significance (AdaptiveFusionOptions::offset_min_chi2): off·info·off = offᵀ cov⁻¹ off.
+  if (off.dot(info * off) / options_.offset_correlation_frames < options_.offset_min_chi2)
+    return {Eigen::Vector3d::Zero(), Eigen::Matrix3d::Zero()};
+  return {off, cov};
+}
+
 double AdaptiveFuser::CurrentScale() const {
   if (static_cast<int>(window_.size()) < options_.min_samples) return 1.0;
+  const Eigen::Vector3d off = CurrentOffset().first;
   // Mean normalised squared disagreement at scale a, minus its expectation (3 degrees of freedom).
   auto excess = [&](double a) {
     double s = 0;
-    for (const Innovation& k : window_) s += k.dp.dot((a * k.cv + k.cf).ldlt().solve(k.dp));
+    for (const Innovation& k : window_) s += (k.dp - off).dot((a * k.cv + k.cf).ldlt().solve(k.dp - off));
     return s / static_cast<double>(window_.size()) - 3.0;
   };
   if (!(excess(1.0) > 0)) return 1.0;
@@ -693,20 +728,31 @@ double AdaptiveFuser::CurrentScale() const {
   return std::exp(0.5 * (lo + hi));
 }
 
-FusedFrame AdaptiveFuser::Fuse(const PoseWithCovariance& vision, const PoseWithCovariance& force) {
-  if (!vision.covariance || !force.covariance) return FuseTaskFrames(vision, force, options_.fusion);
+PoseWithCovariance AdaptiveFuser::AdjustVision(const PoseWithCovariance& vision) const {
+  if (!vision.covariance) return vision;
   const double a = CurrentScale();
+  const auto [off, off_cov] = CurrentOffset();
   PoseWithCovariance v = vision;
   Eigen::Matrix<double, 6, 6> d = Eigen::Matrix<double, 6, 6>::Identity();
   d.topLeftCorner<3, 3>() *= std::sqrt(a);
   v.covariance = Eigen::Matrix<double, 6, 6>(d * (*vision.covariance) * d);
-  FusedFrame out = FuseTaskFrames(v, force, options_.fusion);
-  out.vision_scale = a;
-  if (!out.vision_rejected || options_.include_rejected) {
-    window_.push_back({vision.position - force.position, vision.covariance->topLeftCorner<3, 3>(),
-                       force.covariance->topLeftCorner<3, 3>()});
-    if (static_cast<int>(window_.size()) > options_.window) window_.erase(window_.begin());
-  }
+  v.position -= off;
+  v.covariance->topLeftCorner<3, 3>() += options_.offset_correlation_frames * off_cov;
+  return v;
+}
+
+void AdaptiveFuser::Observe(const PoseWithCovariance& vision, const PoseWithCovariance& force, bool vision_rejected) {
+  if (!vision.covariance || !force.covariance || (vision_rejected && !options_.include_rejected)) return;
+  window_.push_back({vision.position - force.position, vision.covariance->topLeftCorner<3, 3>(), force.covariance->topLeftCorner<3, 3>()});
+  if (static_cast<int>(window_.size()) > options_.window) window_.erase(window_.begin());
+}
+
+FusedFrame AdaptiveFuser::Fuse(const PoseWithCovariance& vision, const PoseWithCovariance& force) {
+  if (!vision.covariance || !force.covariance) return FuseTaskFrames(vision, force, options_.fusion);
+  FusedFrame out = FuseTaskFrames(AdjustVision(vision), force, options_.fusion);
+  out.vision_scale = CurrentScale();
+  out.vision_offset = CurrentOffset().first;
+  Observe(vision, force, out.vision_rejected);
   return out;
 }
 

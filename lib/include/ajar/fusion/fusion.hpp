@@ -229,6 +229,9 @@ struct FusedFrame {
   bool vision_rejected = false;  ///< covariance mode: the gate dropped the vision frame (fused = force)
   /// AdaptiveFuser only: the factor α the vision position covariance was multiplied by (1 = as given).
   double vision_scale = 1.0;
+  /// AdaptiveFuser with `estimate_vision_offset` only: the offset b̂ subtracted from the vision
+  /// origin before fusing (same frame as the inputs, metres; zero = none estimated yet).
+  Eigen::Vector3d vision_offset = Eigen::Vector3d::Zero();
 };
 
 /// Re-orthonormalises a 3×3 matrix to the nearest rotation (polar decomposition via SVD, det +1).
@@ -257,6 +260,26 @@ struct AdaptiveFusionOptions {
   /// false (default) keeps only the fused ones. Window and this flag were chosen on ajar's 33
   /// development sequences, where all 10 combinations tried lay within 0.1 mm (eval/sections/30_stereo.md).
   bool include_rejected = false;
+  /// Vision offset estimate (beyond the paper; the bias state of a vision/kinematics fusion, as in
+  /// online hand–eye offset estimation): the force origin is taken as unbiased and vision as
+  /// biased by a constant b (a tracker that takes the lit face of a handle for its axis, a
+  /// calibration error). b̂ = (Σ W_k)⁻¹ Σ W_k Δp_k over the window's frames, W_k = (Σv,k + Σf,k)⁻¹,
+  /// is subtracted from the vision origin before the gate and the fusion, and its covariance
+  /// offset_correlation_frames · (Σ W_k)⁻¹ is added to vision's position covariance; α is then
+  /// found on the disagreements less b̂. Off by default.
+  bool estimate_vision_offset = false;
+  /// Consecutive force estimates share samples (a line through the last 8 hand samples): the
+  /// window's disagreements are not independent, so (Σ W_k)⁻¹ is multiplied by this (>= 1).
+  double offset_correlation_frames = 8.0;
+  /// b̂ is used only when it is significant: b̂ᵀ C⁻¹ b̂ >= this, C = offset_correlation_frames ·
+  /// (Σ W_k)⁻¹ (a χ²₃ statistic), else no offset (an unbiased vision then keeps its own origin
+  /// instead of one moved by the window's noise). 0 = always. Chosen on ajar's 19 development
+  /// sequences (101, 1, 7, 200–213, 16, 19; 20 hand-noise draws each; eval/sections/30_stereo.md),
+  /// mean fused error / seeds with the fused error below both inputs' / draws below both: 0:
+  /// 7.80 mm / 19 / 368 of 380; 1: 7.67 / 19 / 368; 3 (the χ²₃ mean): 7.62 / 19 / 367; 7.81 (95 %):
+  /// 7.62 / 18 / 361; 11.34 (99 %): 7.61 / 18 / 359; the scale alone (no offset) 7.62 / 18 / 358,
+  /// the gated fusion alone 7.62 / 18 / 354.
+  double offset_min_chi2 = 3.0;
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -278,10 +301,22 @@ class AdaptiveFuser {
  public:
   /// Throws std::invalid_argument on bad options.
   explicit AdaptiveFuser(const AdaptiveFusionOptions& options = {});
-  /// Fuses one vision/force pair (both in one frame), then adds its disagreement to the window.
+  /// Fuses one vision/force pair (both in one frame): FuseTaskFrames(AdjustVision(vision), force),
+  /// then Observe.
   FusedFrame Fuse(const PoseWithCovariance& vision, const PoseWithCovariance& force);
+  /// The vision frame as the next fusion uses it: position covariance scaled by CurrentScale(),
+  /// CurrentOffset() subtracted from the origin and its covariance added. Unchanged without a
+  /// covariance.
+  PoseWithCovariance AdjustVision(const PoseWithCovariance& vision) const;
+  /// Adds a fused pair's disagreement (the vision frame as given, not adjusted) to the window,
+  /// unless either covariance is missing or the gate rejected vision (see include_rejected).
+  void Observe(const PoseWithCovariance& vision, const PoseWithCovariance& force, bool vision_rejected);
   /// α for the next Fuse call, from the current window.
   double CurrentScale() const;
+  /// b̂ for the next Fuse call (zero unless `estimate_vision_offset`, the window holds
+  /// min_samples frames and b̂ passes offset_min_chi2) and its covariance (before
+  /// offset_correlation_frames).
+  std::pair<Eigen::Vector3d, Eigen::Matrix3d> CurrentOffset() const;
   /// Forgets the window (a new run).
   void Reset();
 
@@ -332,6 +367,16 @@ struct VisionHandFusionOptions {
     o.use_covariance = true;
     return o;
   }();
+  /// On top of `fusion` (covariance mode, both covariances present): the vision position
+  /// adjusted frame by frame by an AdaptiveFuser with these options (innovation-based scale and
+  /// the significant vision offset; their own `fusion` field is not used), the configuration
+  /// eval/sections/30_stereo.md recommends. false = `fusion` alone.
+  bool adaptive = true;
+  AdaptiveFusionOptions adaptive_options = [] {
+    AdaptiveFusionOptions o;
+    o.estimate_vision_offset = true;
+    return o;
+  }();
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
@@ -363,6 +408,7 @@ class VisionHandFuser {
  private:
   std::vector<TimedPosition> trajectory_;
   VisionHandFusionOptions options_;
+  AdaptiveFuser adaptive_;  // VisionHandFusionOptions::adaptive
   std::optional<Eigen::Quaterniond> last_vision_orientation_;
   bool swing_inferred_ = false;  // options_.hand.swing was set by infer_swing
 };
