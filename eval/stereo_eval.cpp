@@ -223,6 +223,8 @@ int main(int argc, char** argv) {
   double vertical_blob_axis_y = ajar::stereo::HandleTrackerOptions{}.vertical_blob_axis_y;
   bool vertical_row_disparity = ajar::stereo::HandleTrackerOptions{}.vertical_row_disparity;
   bool recentre_cut_blobs = ajar::stereo::HandleTrackerOptions{}.recentre_cut_blobs;
+  double offset_min_chi2 = ajar::fusion::AdaptiveFusionOptions{}.offset_min_chi2;
+  double offset_correlation = ajar::fusion::AdaptiveFusionOptions{}.offset_correlation_frames;
   double predicted_gate_area_factor = ajar::stereo::HandleTrackerOptions{}.predicted_gate_area_factor;
   double gate_contrast_fraction = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_contrast_fraction;
   double gate_chroma = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma;
@@ -294,6 +296,10 @@ int main(int argc, char** argv) {
   app.add_option("--predicted-gate-area-factor", predicted_gate_area_factor, "HandleTrackerOptions::predicted_gate_area_factor (0 = any)")
       ->check(CLI::Range(0.0, 100.0))->capture_default_str();
   app.add_option("--recentre-cut-blobs", recentre_cut_blobs, "HandleTrackerOptions::recentre_cut_blobs (0 = off)")->capture_default_str();
+  app.add_option("--offset-min-chi2", offset_min_chi2, "AdaptiveFusionOptions::offset_min_chi2 of the vision-offset variant")
+      ->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--offset-correlation", offset_correlation, "AdaptiveFusionOptions::offset_correlation_frames of the vision-offset variant")
+      ->capture_default_str()->check(CLI::Range(1.0, 1e6));
   app.add_option("--vertical-blob-axis-y", vertical_blob_axis_y, "HandleTrackerOptions::vertical_blob_axis_y (> 1 = off)")->check(CLI::Range(0.0, 2.0));
   app.add_option("--init", init_mode,
                  "How ajar's tracker starts (the baselines always get the truth box): truth (frame 0's truth box) | "
@@ -354,10 +360,11 @@ int main(int argc, char** argv) {
   // Fusion errors (mm) per seed; the plot shows the first seed.
   struct FusionRun {
     std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_adapt;
+    std::vector<double> cov_offset, cov_offset_on_circle;  // the recommended fusion (adaptive scale + vision offset)
     std::vector<double> force_mean4, cov_gate_mean4;  // the previous force definition (mean of the last 4 samples)
     // The force origin on the hinge circle (HandFrameOptions::origin_on_circle, world-frame samples)
     // and the recommended fusion with it; frames whose origin came from the circle.
-    std::vector<double> force_on_circle, cov_gate_on_circle;
+    std::vector<double> force_on_circle;
     int on_circle_frames = 0;
     std::vector<double> z_vis, z_force, z_fused;       // task-frame z against the true door normal, degrees
     // The force z from the hinge circle (HandFrameOptions::pull_from_circle) and the frames it came from the circle.
@@ -374,10 +381,12 @@ int main(int argc, char** argv) {
       double arc_deg = 0, dir_deg = 0, pos_mm = 0, radius_mm = 0, rms_mm = 0;
     };
     std::vector<CircleRow> circle;
-    int rejected = 0;  // by the gate, recommended configuration
+    int rejected = 0;  // by the gate, recommended configuration (the vision frame as adjusted)
     // Repeated hand-noise draws (--fusion-draws): per draw, the run's summed force and recommended
     // fused errors (mm) over the same frames; the vision input is the same in every draw.
     std::vector<double> draw_force_sum, draw_fused_sum;
+    std::vector<double> draw_adapt_sum, circle_adapt_sum;  // the adaptive vision scale (variant), same draws
+    std::vector<double> draw_offset_sum, circle_offset_sum;  // the same + the vision offset estimate (variant)
     int draw_frames = 0;
     // The same draws for the still-frame model (world-frame samples, `--hand-model circle --swing
     // pull`): position sums over draw_frames; z sums over circle_z_frames[k].
@@ -526,7 +535,11 @@ int main(int argc, char** argv) {
     bool prev_event = false;
     std::vector<ajar::fusion::TimedPosition> hand;
     std::mt19937 rng(static_cast<unsigned>(seed));
-    ajar::fusion::AdaptiveFuser adaptive_fuser;  // the recommended fusion + the innovation-based vision scale (variant)
+    ajar::fusion::AdaptiveFuser adaptive_fuser;  // the gated fusion + the innovation-based vision scale (variant)
+    // The recommended fusion (ajar track --hand: VisionHandFusionOptions::adaptive_options): the
+    // scale and the significant vision offset; one fuser per force model.
+    const ajar::fusion::AdaptiveFusionOptions recommended_options = ajar::fusion::VisionHandFusionOptions{}.adaptive_options;
+    ajar::fusion::AdaptiveFuser offset_fuser(recommended_options), offset_fuser_circle(recommended_options);
     // Force/kinematic estimate (fusion::HandTaskFrameAt, the defaults of `ajar track --hand`): the
     // least-squares line through the last 8 hand samples at the frame's time, σ² (1/n + ...);
     // and the previous definition, the mean of the last 4 samples, σ²/n (it trails the moving
@@ -589,6 +602,13 @@ int main(int argc, char** argv) {
     std::vector<std::mt19937> draw_rng_world;
     std::vector<std::normal_distribution<double>> draw_n_world(static_cast<size_t>(fusion_draws), std::normal_distribution<double>(0.0, 0.008));
     for (int k = 0; k < fusion_draws; ++k) draw_rng_world.emplace_back(static_cast<unsigned>(seed * 1000 + 500 + k + 1));
+    // One adaptive fuser per draw (it keeps a window of the run's disagreements).
+    std::vector<ajar::fusion::AdaptiveFuser> draw_adapt(static_cast<size_t>(fusion_draws)), circle_adapt(static_cast<size_t>(fusion_draws));
+    ajar::fusion::AdaptiveFusionOptions offset_options = recommended_options;
+    offset_options.offset_min_chi2 = offset_min_chi2;
+    offset_options.offset_correlation_frames = offset_correlation;
+    std::vector<ajar::fusion::AdaptiveFuser> draw_offset(static_cast<size_t>(fusion_draws), ajar::fusion::AdaptiveFuser(offset_options)),
+        circle_offset(static_cast<size_t>(fusion_draws), ajar::fusion::AdaptiveFuser(offset_options));
     std::normal_distribution<double> hn(0.0, 0.008);
     // The same simulated hand in the world frame (a robot's kinematics gives base-frame positions;
     // the camera may drift over a sequence), its own generator: the hinge circle is fitted there.
@@ -858,7 +878,9 @@ int main(int argc, char** argv) {
           const auto f_gate = fuse_recommended(vc, force);
           const ajar::PoseWithCovariance force4 = force_estimate_mean4(hand);
           const auto f_gate4 = fuse_recommended(vc, force4);
-          if (f_gate.vision_rejected) ++fr.rejected;
+          const auto f_offset = offset_fuser.Fuse(vc, force);
+          if (f_offset.vision_rejected) ++fr.rejected;
+          fr.cov_offset.push_back(1000 * (f_offset.pose.position - t.mp).norm());
           fr.force_mean4.push_back(1000 * (force4.position - t.mp).norm());
           fr.cov_gate_mean4.push_back(1000 * (f_gate4.pose.position - t.mp).norm());
           fr.cov_adapt.push_back(1000 * (adaptive_fuser.Fuse(vc, force).pose.position - t.mp).norm());
@@ -875,7 +897,7 @@ int main(int argc, char** argv) {
             fc.covariance->topLeftCorner<3, 3>() = hn.pose.covariance->topLeftCorner<3, 3>();
             fr.on_circle_frames += hn.origin_source == "circle";
             fr.force_on_circle.push_back(1000 * (fc.position - t.mp).norm());
-            fr.cov_gate_on_circle.push_back(1000 * (fuse_recommended(vc, fc).pose.position - t.mp).norm());
+            fr.cov_offset_on_circle.push_back(1000 * (offset_fuser_circle.Fuse(vc, fc).pose.position - t.mp).norm());
           }
           fr.vis.push_back(1000 * (vision.position - t.mp).norm());
           fr.force.push_back(1000 * (force.position - t.mp).norm());
@@ -929,6 +951,10 @@ int main(int argc, char** argv) {
           const size_t nd = static_cast<size_t>(fusion_draws);
           fr.draw_force_sum.assign(nd, 0.0);
           fr.draw_fused_sum.assign(nd, 0.0);
+          fr.draw_adapt_sum.assign(nd, 0.0);
+          fr.circle_adapt_sum.assign(nd, 0.0);
+          fr.draw_offset_sum.assign(nd, 0.0);
+          fr.circle_offset_sum.assign(nd, 0.0);
           for (auto* v : {&fr.circle_force_sum, &fr.circle_fused_sum, &fr.circle_zv_sum, &fr.circle_zf_sum, &fr.circle_zu_sum}) v->assign(nd, 0.0);
           fr.circle_z_frames.assign(nd, 0);
         }
@@ -947,6 +973,8 @@ int main(int argc, char** argv) {
           const auto fg = fuse_recommended(vk, fk);
           fr.draw_force_sum[static_cast<size_t>(k)] += 1000 * (fk.position - t.mp).norm();
           fr.draw_fused_sum[static_cast<size_t>(k)] += 1000 * (fg.pose.position - t.mp).norm();
+          fr.draw_adapt_sum[static_cast<size_t>(k)] += 1000 * (draw_adapt[static_cast<size_t>(k)].Fuse(vk, fk).pose.position - t.mp).norm();
+          fr.draw_offset_sum[static_cast<size_t>(k)] += 1000 * (draw_offset[static_cast<size_t>(k)].Fuse(vk, fk).pose.position - t.mp).norm();
         }
         {
           // The still-frame model on world-frame draws (samples pushed on every frame, as above).
@@ -965,6 +993,8 @@ int main(int argc, char** argv) {
             vk.covariance = tr.Covariance();
             fr.circle_force_sum[kk] += 1000 * (hk.pose.position - t.mp).norm();
             fr.circle_fused_sum[kk] += 1000 * (fuse_recommended(vk, hk.pose).pose.position - t.mp).norm();
+            fr.circle_adapt_sum[kk] += 1000 * (circle_adapt[kk].Fuse(vk, hk.pose).pose.position - t.mp).norm();
+            fr.circle_offset_sum[kk] += 1000 * (circle_offset[kk].Fuse(vk, hk.pose).pose.position - t.mp).norm();
             if (sf.camera_from_task && hk.has_orientation) {
               const ajar::PoseWithCovariance vn = *ajar::stereo::ToObjectResult(sf).task_frame;
               ajar::fusion::FusionOptions fro;
@@ -1257,61 +1287,78 @@ int main(int argc, char** argv) {
         "(the least-squares line through the last 8 samples at the frame's time, as `ajar track --hand`); fused with V_g "
         "(ARMAR: 1 below 35 mm disagreement, 0 above 70 mm) or by covariances (option). Position errors vs the truth M_p "
         "over the frames where the handle is at least partly visible, mm (mean / median / p90):\n\n";
-  md << "| seed | frames | vision | force (trajectory) | fused V_g (ARMAR) | covariance, no gate | **covariance + χ² gate (recommended)** | "
-        "covariance + gate + adaptive vision scale (variant) | vision rejected by the gate (recommended) | recommended below both inputs (mean) | "
-        "previous force definition (mean of the last 4 samples): force / recommended | force origin on the hinge circle: "
+  md << "| seed | frames | vision | force (trajectory) | fused V_g (ARMAR) | covariance, no gate | covariance + χ² gate | "
+        "covariance + gate + adaptive vision scale | **covariance + gate + adaptive scale + vision offset (recommended)** | "
+        "vision rejected by the gate (recommended) | recommended below both inputs (mean) | "
+        "previous force definition (mean of the last 4 samples): force / covariance + χ² gate | force origin on the hinge circle: "
         "force / recommended (frames from the circle) | on the circle: recommended below both |\n";
-  md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   auto mmp = [](const std::vector<double>& v) {
     return F(Mean(v), 1) + " / " + F(Median(v), 1) + " / " + F(P90(v), 1);
   };
   for (const auto& [sd, fr] : fusion_runs) {
-    const bool below = Mean(fr.cov_gate) < Mean(fr.vis) && Mean(fr.cov_gate) < Mean(fr.force);
+    const bool below = Mean(fr.cov_offset) < Mean(fr.vis) && Mean(fr.cov_offset) < Mean(fr.force);
     md << "| " << sd << " | " << fr.vis.size() << " | " << mmp(fr.vis) << " | " << mmp(fr.force) << " | " << mmp(fr.fused)
-       << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_adapt) << " | " << fr.rejected
+       << " | " << mmp(fr.cov_plain) << " | " << mmp(fr.cov_gate) << " | " << mmp(fr.cov_adapt) << " | " << mmp(fr.cov_offset) << " | " << fr.rejected
        << " | " << (below ? "yes" : "no") << " | " << F(Mean(fr.force_mean4), 1) << " / " << F(Mean(fr.cov_gate_mean4), 1) << " | "
-       << F(Mean(fr.force_on_circle), 1) << " / " << F(Mean(fr.cov_gate_on_circle), 1) << " (" << fr.on_circle_frames << ") | "
-       << (Mean(fr.cov_gate_on_circle) < Mean(fr.vis) && Mean(fr.cov_gate_on_circle) < Mean(fr.force_on_circle) ? "yes" : "no") << " |\n";
+       << F(Mean(fr.force_on_circle), 1) << " / " << F(Mean(fr.cov_offset_on_circle), 1) << " (" << fr.on_circle_frames << ") | "
+       << (Mean(fr.cov_offset_on_circle) < Mean(fr.vis) && Mean(fr.cov_offset_on_circle) < Mean(fr.force_on_circle) ? "yes" : "no") << " |\n";
   }
   if (fusion_draws > 0) {
     md << "\nThe same runs with " << fusion_draws << " further draws of the hand noise (the vision input unchanged; "
           "the table above is one draw): mean error over the run, averaged over the draws, and the draws in which the "
-          "recommended fused frame is below both inputs (mean):\n\n";
-    md << "| seed | frames | vision | force, mean over draws (min–max) | **recommended, mean over draws (min–max)** | draws below both inputs |\n";
-    md << "|---|---|---|---|---|---|\n";
-    int seeds_below = 0;
+          "fused frame is below both inputs (mean), for the covariance + χ² gate, that + the adaptive vision scale, and the "
+          "recommended fusion (the scale and the significant vision offset; `fusion::AdaptiveFuser`, one per draw):\n\n";
+    md << "| seed | frames | vision | force, mean over draws (min–max) | covariance + χ² gate, mean over draws (min–max) | draws below both inputs | "
+          "adaptive scale, mean over draws (min–max) | draws below both inputs | **recommended (adaptive scale + vision offset), mean over draws (min–max)** | draws below both inputs |\n";
+    md << "|---|---|---|---|---|---|---|---|---|---|\n";
+    int seeds_below = 0, seeds_below_adapt = 0, seeds_below_offset = 0;
     for (const auto& [sd, fr] : fusion_runs) {
       if (fr.draw_frames == 0) continue;
-      std::vector<double> fm, um;
-      int below = 0;
+      std::vector<double> fm, um, am, om;
+      int below = 0, below_adapt = 0, below_offset = 0;
       for (size_t k = 0; k < fr.draw_force_sum.size(); ++k) {
         fm.push_back(fr.draw_force_sum[k] / fr.draw_frames);
         um.push_back(fr.draw_fused_sum[k] / fr.draw_frames);
+        am.push_back(fr.draw_adapt_sum[k] / fr.draw_frames);
+        om.push_back(fr.draw_offset_sum[k] / fr.draw_frames);
+        below_offset += om.back() < fm.back() && om.back() < Mean(fr.vis);
         below += um.back() < fm.back() && um.back() < Mean(fr.vis);
+        below_adapt += am.back() < fm.back() && am.back() < Mean(fr.vis);
       }
       seeds_below += Mean(um) < Mean(fm) && Mean(um) < Mean(fr.vis);
+      seeds_below_adapt += Mean(am) < Mean(fm) && Mean(am) < Mean(fr.vis);
+      seeds_below_offset += Mean(om) < Mean(fm) && Mean(om) < Mean(fr.vis);
       md << "| " << sd << " | " << fr.draw_frames << " | " << F(Mean(fr.vis), 1) << " | " << F(Mean(fm), 1) << " ("
          << F(*std::min_element(fm.begin(), fm.end()), 1) << "–" << F(*std::max_element(fm.begin(), fm.end()), 1) << ") | "
          << F(Mean(um), 1) << " (" << F(*std::min_element(um.begin(), um.end()), 1) << "–"
-         << F(*std::max_element(um.begin(), um.end()), 1) << ") | " << below << " of " << fm.size() << " |\n";
+         << F(*std::max_element(um.begin(), um.end()), 1) << ") | " << below << " of " << fm.size() << " | " << F(Mean(am), 1)
+         << " (" << F(*std::min_element(am.begin(), am.end()), 1) << "–" << F(*std::max_element(am.begin(), am.end()), 1) << ") | "
+         << below_adapt << " of " << am.size() << " | " << F(Mean(om), 1) << " (" << F(*std::min_element(om.begin(), om.end()), 1) << "–"
+         << F(*std::max_element(om.begin(), om.end()), 1) << ") | " << below_offset << " of " << om.size() << " |\n";
     }
-    md << "\nRecommended below both inputs in the mean over the draws: " << seeds_below << " of " << fusion_runs.size()
-       << " seeds.\n";
+    md << "\nRecommended below both inputs in the mean over the draws: " << seeds_below_offset << " of " << fusion_runs.size()
+       << " seeds (covariance + χ² gate: " << seeds_below << "; + adaptive scale: " << seeds_below_adapt << ").\n";
     md << "\nThe still-frame model (`ajar track --hand-model circle --swing pull`: the force origin moved onto the hinge "
           "circle and z from its tangent turned into the door normal; world-frame samples, their own " << fusion_draws
        << " draws; vision with N_p's covariance for the orientation): mean over the draws (min–max), and the draws in "
           "which the fused frame is below both inputs (mean over the run):\n\n";
-    md << "| seed | position: force mm | position: **fused** mm | draws below both | z: vision ° | z: force ° | z: **fused** ° | draws below both |\n";
-    md << "|---|---|---|---|---|---|---|---|\n";
-    int pos_seeds = 0, z_seeds = 0;
+    md << "| seed | position: force mm | position: covariance + χ² gate mm | draws below both | position: + adaptive scale mm | draws below both | "
+          "position: **recommended** mm | draws below both | z: vision ° | z: force ° | z: **fused** ° | draws below both |\n";
+    md << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+    int pos_seeds = 0, pos_seeds_adapt = 0, pos_seeds_offset = 0, z_seeds = 0;
     for (const auto& [sd, fr] : fusion_runs) {
       if (fr.draw_frames == 0) continue;
-      std::vector<double> pf, pu, zv, zf, zu;
-      int pb = 0, zb = 0;
+      std::vector<double> pf, pu, pa, po, zv, zf, zu;
+      int pb = 0, pab = 0, pob = 0, zb = 0;
       for (size_t k = 0; k < fr.circle_force_sum.size(); ++k) {
         pf.push_back(fr.circle_force_sum[k] / fr.draw_frames);
         pu.push_back(fr.circle_fused_sum[k] / fr.draw_frames);
+        pa.push_back(fr.circle_adapt_sum[k] / fr.draw_frames);
         pb += pu.back() < pf.back() && pu.back() < Mean(fr.vis);
+        pab += pa.back() < pf.back() && pa.back() < Mean(fr.vis);
+        po.push_back(fr.circle_offset_sum[k] / fr.draw_frames);
+        pob += po.back() < pf.back() && po.back() < Mean(fr.vis);
         if (fr.circle_z_frames[k] == 0) continue;
         zv.push_back(fr.circle_zv_sum[k] / fr.circle_z_frames[k]);
         zf.push_back(fr.circle_zf_sum[k] / fr.circle_z_frames[k]);
@@ -1323,12 +1370,14 @@ int main(int argc, char** argv) {
                          : F(Mean(v), d) + " (" + F(*std::min_element(v.begin(), v.end()), d) + "–" + F(*std::max_element(v.begin(), v.end()), d) + ")";
       };
       pos_seeds += Mean(pu) < Mean(pf) && Mean(pu) < Mean(fr.vis);
+      pos_seeds_adapt += Mean(pa) < Mean(pf) && Mean(pa) < Mean(fr.vis);
+      pos_seeds_offset += Mean(po) < Mean(pf) && Mean(po) < Mean(fr.vis);
       z_seeds += !zu.empty() && Mean(zu) < Mean(zf) && Mean(zu) < Mean(zv);
-      md << "| " << sd << " | " << mm(pf, 1) << " | " << mm(pu, 1) << " | " << pb << " of " << pf.size() << " | " << mm(zv, 2) << " | "
+      md << "| " << sd << " | " << mm(pf, 1) << " | " << mm(pu, 1) << " | " << pb << " of " << pf.size() << " | " << mm(pa, 1) << " | " << pab << " of " << pa.size() << " | " << mm(po, 1) << " | " << pob << " of " << po.size() << " | " << mm(zv, 2) << " | "
          << mm(zf, 2) << " | " << mm(zu, 2) << " | " << zb << " of " << zu.size() << " |\n";
     }
-    md << "\nStill-frame model below both inputs in the mean over the draws: position " << pos_seeds << ", orientation " << z_seeds
-       << " of " << fusion_runs.size() << " seeds.\n";
+    md << "\nStill-frame model below both inputs in the mean over the draws: position " << pos_seeds_offset << " (covariance + χ² gate: "
+       << pos_seeds << "; + adaptive scale: " << pos_seeds_adapt << "), orientation " << z_seeds << " of " << fusion_runs.size() << " seeds.\n";
   }
   md << "\n(Covariance mode: vision = the pipeline's M_p covariance (as in the tracker section above; "
         "+ 5 mm per predicted frame in quadrature); force = `HandTaskFrameAt`'s σ² (1/n + (t − t̄)² / Σ(tᵢ − t̄)²), isotropic "
@@ -1347,8 +1396,16 @@ int main(int argc, char** argv) {
         "innovation-based covariance matching): the vision position covariance multiplied by the α >= 1 that makes the mean "
         "squared Mahalanobis disagreement over the previous 40 fused frames equal 3; window and the treatment of gated frames "
         "decided on the same 33 development seeds with the mean-of-4 force (ten combinations, 5–80 frames, all within "
-        "9.23–9.31 mm against 9.25 mm for the recommended configuration); with the line force, the same mean over the seeds as the recommended configuration (7.65 mm; lower on 2 seeds, higher on 1), so it "
-        "is not recommended for this tracker, whose covariance was fitted on development seeds.)\n\n";
+        "9.23–9.31 mm against 9.25 mm for the recommended configuration); with the line force, the same mean over the seeds as the gated fusion (7.65 mm; lower on 2 seeds, higher on 1). "
+        "Recommended (since the twenty-first session; `ajar track --hand`, VisionHandFusionOptions::adaptive): the scale with the "
+        "vision offset (`AdaptiveFusionOptions::estimate_vision_offset`). The force origin is unbiased, so a constant offset of "
+        "the vision origin (a tracker that takes the lit face of a lever for its axis) shows in the window's disagreements: "
+        "b̂ = their information-weighted mean, subtracted from the vision origin (its covariance added) when b̂ᵀC⁻¹b̂ >= 3, "
+        "C = 8 × that covariance (consecutive force estimates share 7 of their 8 samples). Chosen on the 19 development seeds "
+        "101, 1, 7, 200–213, 16, 19 with 20 hand-noise draws each, by the target's own test (fused below both inputs, mean over "
+        "the run): gated fusion 18 of 19 seeds and 354 of 380 draws, mean 7.62 mm; + scale 18 / 358, 7.62 mm; + offset with the "
+        "test at 0 (always) / 1 / 3 / 7.81 / 11.34: 19 / 368, 7.80 mm; 19 / 368, 7.67; 19 / 367, 7.62; 18 / 361, 7.62; 18 / "
+        "359, 7.61.)\n\n";
   md << "**Orientation** (the task frame's z axis against the true door normal at the handle, degrees, sign-free; "
         "frames where the pipeline has a task frame and the hand's last 8 samples a pull direction), mean / median / p90. "
         "Vision = N_p (ARMAR Eq. 4) with its covariance (`StereoFrame::normal_sigma_rad`: σ² = handle_axis_sigma_rad² + "
