@@ -40,7 +40,7 @@ struct StereoArgs {
   std::string hand_origin = "line";  // line | mean (fusion::HandFrameOptions::origin)
   std::string hand_model = "line";    // line | circle (fusion::HandFrameOptions::origin_on_circle, pull_from_circle)
   std::string swing = "auto";         // pull | push | auto | unknown (fusion::HandFrameOptions::swing, VisionHandFusionOptions::infer_swing)
-  std::string fusion = "covariance";  // covariance (χ² gate) | gain (ARMAR V_g)
+  std::string fusion = "adaptive";  // adaptive (covariance + χ² gate + VisionHandFusionOptions::adaptive) | covariance | gain (ARMAR V_g)
 };
 
 /// Parses "x,y,w,h" (pixels) or one of the modes auto | detect | blob (std::nullopt); throws
@@ -94,8 +94,8 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   // --hand: the fused frame of each pair from the hand trajectory up to the pair's time.
   std::optional<fusion::VisionHandFuser> fuser;
   if (!a.hand.empty()) {
-    if (a.fusion != "covariance" && a.fusion != "gain")
-      throw std::invalid_argument("--fusion '" + a.fusion + "': expected covariance or gain");
+    if (a.fusion != "adaptive" && a.fusion != "covariance" && a.fusion != "gain")
+      throw std::invalid_argument("--fusion '" + a.fusion + "': expected adaptive, covariance or gain");
     fusion::VisionHandFusionOptions fo;
     fo.hand.hand_sigma_m = a.hand_sigma_m;
     fo.hand.origin_samples = a.hand_samples;
@@ -106,7 +106,8 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
                     : a.swing == "push" ? fusion::HandFrameOptions::Swing::kPush
                                         : fusion::HandFrameOptions::Swing::kUnknown;
     fo.infer_swing = a.swing == "auto";
-    fo.fusion.use_covariance = a.fusion == "covariance";
+    fo.fusion.use_covariance = a.fusion != "gain";
+    fo.adaptive = a.fusion == "adaptive";
     const std::vector<fusion::TimedPosition> trajectory = fusion::LoadTrajectoryCsv(a.hand);  // throws "FILE: line N: ..."
     fuser.emplace(trajectory, fo);
     if (!flags.quiet)
@@ -301,10 +302,12 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
       ->capture_default_str()
       ->check(CLI::IsMember({"pull", "push", "auto", "unknown"}));
   sub.add_option("--fusion", a.fusion,
-                 "--hand: covariance (information-weighted; vision's position dropped when the chi2 gate finds the origins "
-                 "inconsistent; recommended, eval/report.md) | gain (ARMAR's V_g: 1 below 35 mm disagreement, 0 above 70 mm)")
+                 "--hand: adaptive (recommended, eval/report.md: covariance, with vision's position covariance scaled and a "
+                 "constant vision offset removed as the last 40 frames' disagreements with the hand show; the output's "
+                 "vision_scale, vision_offset_m) | covariance (information-weighted; vision's position dropped when the chi2 "
+                 "gate finds the origins inconsistent) | gain (ARMAR's V_g: 1 below 35 mm disagreement, 0 above 70 mm)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"covariance", "gain"}));
+      ->check(CLI::IsMember({"adaptive", "covariance", "gain"}));
 }
 
 }  // namespace ajar::cli

@@ -234,11 +234,17 @@ TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
   const auto lines = ReadLines(out);
   ASSERT_EQ(lines.size(), truth.size());
   std::vector<double> fused_err, vision_err_predicted, fused_err_predicted;
+  int adapted = 0;  // fused objects with the adaptive fusion's diagnostics (--fusion adaptive, the default)
   for (size_t f = 0; f < lines.size(); ++f) {
     ASSERT_EQ(lines[f]["objects"].size(), 2u) << f;
     const json& v = lines[f]["objects"][0];
     const json& o = lines[f]["objects"][1];
     EXPECT_EQ(o["source"], "fused");
+    if (o.contains("vision_scale")) {
+      ++adapted;
+      EXPECT_GE(o["vision_scale"].get<double>(), 1.0) << f;
+      EXPECT_EQ(o["vision_offset_m"].size(), 3u) << f;
+    }
     EXPECT_EQ(o["status"], "measured") << f;  // a hand sample exists at every frame
     ASSERT_TRUE(o.contains("task_frame") && o.contains("mp")) << f;
     EXPECT_EQ(o["task_frame"]["covariance"].size(), 36u);
@@ -261,6 +267,14 @@ TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
   ASSERT_FALSE(fused_err_predicted.empty());
   EXPECT_LT(Median(fused_err_predicted), Median(vision_err_predicted));
   EXPECT_TRUE(fs::exists(d / "draw_hand" / "000000.png"));
+  EXPECT_GT(adapted, 0);
+  // --fusion covariance: the gated covariance fusion alone, without those diagnostics.
+  const fs::path out_cov = d / "track_hand_cov.jsonl";
+  const auto rcov = ajar::test::RunCli("track " + (d / "frames").string() + " --init " + init + " --hinge " +
+                                       truth[0]["door"]["hinge_side"].get<std::string>() + " --hand " + (d / "hand.csv").string() +
+                                       " --fusion covariance --out " + out_cov.string());
+  ASSERT_EQ(rcov.code, 0) << rcov.err;
+  for (const json& l : ReadLines(out_cov)) EXPECT_FALSE(l["objects"][1].contains("vision_scale"));
   // The hinge from the trajectory's circle, on a sequence with a still camera (this one's camera
   // drifts, which bends the hand's path in the camera frame): the truth hinge direction within
   // 10°, the radius within 25 % (60° of arc, 8 mm noise per sample; a sanity bound).
