@@ -3,7 +3,8 @@
 // for the hinge, with or without its covariance, and the pull direction from it) per call, against
 // the trajectory length, with the circle fitted on every sample and on at most
 // HandFrameOptions::circle_max_points of them; and one VisionHandFuser::Update
-// (what `ajar track --hand` adds per stereo pair). Trajectory: a hand on a 0.7 m circle about a
+// (what `ajar track --hand` adds per stereo pair), with and without the adaptive scale and vision
+// offset (VisionHandFusionOptions::adaptive: its 40-frame window is full after the first calls). Trajectory: a hand on a 0.7 m circle about a
 // vertical hinge, 0.6 rad of arc, 8 mm noise per sample (seeded).
 #include <benchmark/benchmark.h>
 
@@ -49,9 +50,12 @@ BENCHMARK(BM_HandTaskFrameAt)
     ->ArgNames({"samples", "circle_max", "pull"})
     ->Unit(benchmark::kMillisecond);
 
+// Args: samples, adaptive (0/1).
 void BM_VisionHandFuserUpdate(benchmark::State& state) {
   const auto h = Trajectory(static_cast<int>(state.range(0)));
-  ajar::fusion::VisionHandFuser fuser(h);
+  ajar::fusion::VisionHandFusionOptions o;
+  o.adaptive = state.range(1) != 0;
+  ajar::fusion::VisionHandFuser fuser(h, o);
   ajar::ObjectResult vision;
   vision.status = "measured";
   ajar::PoseWithCovariance p;
@@ -60,6 +64,9 @@ void BM_VisionHandFuserUpdate(benchmark::State& state) {
   vision.task_frame = p;
   for (auto _ : state) benchmark::DoNotOptimize(fuser.Update(10.0, vision));
 }
-BENCHMARK(BM_VisionHandFuserUpdate)->Arg(120)->Arg(1200)->ArgName("samples")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_VisionHandFuserUpdate)
+    ->Args({120, 0})->Args({120, 1})->Args({1200, 0})->Args({1200, 1})
+    ->ArgNames({"samples", "adaptive"})
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
