@@ -1405,7 +1405,10 @@ int main(int argc, char** argv) {
         "101, 1, 7, 200–213, 16, 19 with 20 hand-noise draws each, by the target's own test (fused below both inputs, mean over "
         "the run): gated fusion 18 of 19 seeds and 354 of 380 draws, mean 7.62 mm; + scale 18 / 358, 7.62 mm; + offset with the "
         "test at 0 (always) / 1 / 3 / 7.81 / 11.34: 19 / 368, 7.80 mm; 19 / 368, 7.67; 19 / 367, 7.62; 18 / 361, 7.62; 18 / "
-        "359, 7.61.)\n\n";
+        "359, 7.61. The evaluation seeds' result with the gated fusion (9106 below both inputs in 8 of 20 draws, its vision "
+        "9 mm off vertically with a covariance that does not hold it) prompted the work; the choice was made on the "
+        "development seeds alone, and seeds 214–223, used for no choice, give 7.63 mm for the gated and 7.64 mm for the "
+        "recommended fusion, 10 of 10 seeds and 200 of 200 draws below both inputs with either.)\n\n";
   md << "**Orientation** (the task frame's z axis against the true door normal at the handle, degrees, sign-free; "
         "frames where the pipeline has a task frame and the hand's last 8 samples a pull direction), mean / median / p90. "
         "Vision = N_p (ARMAR Eq. 4) with its covariance (`StereoFrame::normal_sigma_rad`: σ² = handle_axis_sigma_rad² + "
