@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <iomanip>
 #include <memory>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
@@ -117,6 +118,8 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   }
   int frame_index = -1;
   int n_fused = 0;
+  int n_offset = 0;  // fused frames whose vision origin was moved by a significant offset (--fusion adaptive)
+  Eigen::Vector3d last_offset = Eigen::Vector3d::Zero();
   // The pipeline is made when the tracker starts (the handle kind may come from its first frame).
   std::optional<stereo::StereoPipeline> pipeline;
   auto start = [&](const cv::Mat& left, const std::optional<Box2d>& box, FrameResult& r, const std::string& stem) {
@@ -202,6 +205,10 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
       r.objects->push_back(fuser->Update(t_s, r.objects->front()));
       n_fused += r.objects->back().task_frame.has_value();
       r.extra["t_s"] = t_s;
+      if (const auto it = r.objects->back().extra.find("vision_offset_m"); it != r.objects->back().extra.end()) {
+        const Eigen::Vector3d off((*it)[0].get<double>(), (*it)[1].get<double>(), (*it)[2].get<double>());
+        if (off.norm() > 0) ++n_offset, last_offset = off;
+      }
     }
     if (auto d = stereo::ToDoorResult(f)) r.door = *d;
     if (f.axis_step && !f.axis_step->ok) r.extra["axis_reason"] = f.axis_step->reason;
@@ -215,7 +222,12 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   if (!flags.quiet)
     std::cerr << "handle: " << n_measured << " measured, " << n_predicted << " predicted, " << n_lost
               << " lost; longest run without a measurement " << longest_gap << " frames";
-  if (!flags.quiet && fuser) std::cerr << "; fused task frame on " << n_fused << " of " << frame_index + 1 << " frames (--hand)";
+  if (!flags.quiet && fuser) {
+    std::cerr << "; fused task frame on " << n_fused << " of " << frame_index + 1 << " frames (--hand)";
+    if (n_offset > 0)
+      std::cerr << "; vision offset removed on " << n_offset << " frames (last " << std::fixed << std::setprecision(1) << 1000 * last_offset.x()
+                << ", " << 1000 * last_offset.y() << ", " << 1000 * last_offset.z() << " mm)" << std::defaultfloat;
+  }
   if (!flags.quiet) std::cerr << "\n";
   return code;
 }
