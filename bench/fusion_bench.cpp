@@ -4,8 +4,9 @@
 // the trajectory length, with the circle fitted on every sample and on at most
 // HandFrameOptions::circle_max_points of them; and one VisionHandFuser::Update
 // (what `ajar track --hand` adds per stereo pair), with and without the adaptive scale and vision
-// offset (VisionHandFusionOptions::adaptive: its 40-frame window is full after the first calls). Trajectory: a hand on a 0.7 m circle about a
-// vertical hinge, 0.6 rad of arc, 8 mm noise per sample (seeded).
+// offset (VisionHandFusionOptions::adaptive: its 40-frame window is full after the first calls).
+// Trajectory: a hand on a 0.7 m circle about a vertical hinge, 0.6 rad of arc, 8 mm noise per
+// sample (seeded).
 #include <benchmark/benchmark.h>
 
 #include <cmath>

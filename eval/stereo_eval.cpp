@@ -538,8 +538,11 @@ int main(int argc, char** argv) {
     ajar::fusion::AdaptiveFuser adaptive_fuser;  // the gated fusion + the innovation-based vision scale (variant)
     // The recommended fusion (ajar track --hand: VisionHandFusionOptions::adaptive_options): the
     // scale and the significant vision offset; one fuser per force model.
-    const ajar::fusion::AdaptiveFusionOptions recommended_options = ajar::fusion::VisionHandFusionOptions{}.adaptive_options;
-    ajar::fusion::AdaptiveFuser offset_fuser(recommended_options), offset_fuser_circle(recommended_options);
+    // --offset-min-chi2 / --offset-correlation change every recommended fuser of the run.
+    ajar::fusion::AdaptiveFusionOptions offset_options = ajar::fusion::VisionHandFusionOptions{}.adaptive_options;
+    offset_options.offset_min_chi2 = offset_min_chi2;
+    offset_options.offset_correlation_frames = offset_correlation;
+    ajar::fusion::AdaptiveFuser offset_fuser(offset_options), offset_fuser_circle(offset_options);
     // Force/kinematic estimate (fusion::HandTaskFrameAt, the defaults of `ajar track --hand`): the
     // least-squares line through the last 8 hand samples at the frame's time, σ² (1/n + ...);
     // and the previous definition, the mean of the last 4 samples, σ²/n (it trails the moving
@@ -604,9 +607,6 @@ int main(int argc, char** argv) {
     for (int k = 0; k < fusion_draws; ++k) draw_rng_world.emplace_back(static_cast<unsigned>(seed * 1000 + 500 + k + 1));
     // One adaptive fuser per draw (it keeps a window of the run's disagreements).
     std::vector<ajar::fusion::AdaptiveFuser> draw_adapt(static_cast<size_t>(fusion_draws)), circle_adapt(static_cast<size_t>(fusion_draws));
-    ajar::fusion::AdaptiveFusionOptions offset_options = recommended_options;
-    offset_options.offset_min_chi2 = offset_min_chi2;
-    offset_options.offset_correlation_frames = offset_correlation;
     std::vector<ajar::fusion::AdaptiveFuser> draw_offset(static_cast<size_t>(fusion_draws), ajar::fusion::AdaptiveFuser(offset_options)),
         circle_offset(static_cast<size_t>(fusion_draws), ajar::fusion::AdaptiveFuser(offset_options));
     std::normal_distribution<double> hn(0.0, 0.008);

@@ -624,11 +624,12 @@ ObjectResult VisionHandFuser::Update(double t_s, const ObjectResult& vision) {
   // says (scale, significant offset); the window learns from the frame as given.
   const bool adapt = options_.adaptive && options_.fusion.use_covariance && v && v->covariance && hand.ok && hand.pose.covariance;
   const std::optional<PoseWithCovariance> v_given = v;
-  if (adapt) v = adaptive_.AdjustVision(*v);
+  double scale = 1.0;
+  Eigen::Vector3d off = Eigen::Vector3d::Zero();
+  if (adapt) v = adaptive_.AdjustVision(*v, &scale, &off);
   const std::optional<FusedFrame> f = FuseVisionAndHand(v, v_orientation, hand, options_.fusion, last_vision_orientation_);
   if (adapt && f) {
-    o.extra["vision_scale"] = adaptive_.CurrentScale();
-    const Eigen::Vector3d off = adaptive_.CurrentOffset().first;
+    o.extra["vision_scale"] = scale;
     o.extra["vision_offset_m"] = {off.x(), off.y(), off.z()};
     adaptive_.Observe(*v_given, hand.pose, f->vision_rejected);
   }
@@ -709,9 +710,10 @@ std::pair<Eigen::Vector3d, Eigen::Matrix3d> AdaptiveFuser::CurrentOffset() const
   return {off, cov};
 }
 
-double AdaptiveFuser::CurrentScale() const {
+double AdaptiveFuser::CurrentScale() const { return ScaleFor(CurrentOffset().first); }
+
+double AdaptiveFuser::ScaleFor(const Eigen::Vector3d& off) const {
   if (static_cast<int>(window_.size()) < options_.min_samples) return 1.0;
-  const Eigen::Vector3d off = CurrentOffset().first;
   // Mean normalised squared disagreement at scale a, minus its expectation (3 degrees of freedom).
   auto excess = [&](double a) {
     double s = 0;
@@ -728,10 +730,14 @@ double AdaptiveFuser::CurrentScale() const {
   return std::exp(0.5 * (lo + hi));
 }
 
-PoseWithCovariance AdaptiveFuser::AdjustVision(const PoseWithCovariance& vision) const {
+PoseWithCovariance AdaptiveFuser::AdjustVision(const PoseWithCovariance& vision, double* scale, Eigen::Vector3d* offset) const {
+  if (scale) *scale = 1.0;
+  if (offset) offset->setZero();
   if (!vision.covariance) return vision;
-  const double a = CurrentScale();
   const auto [off, off_cov] = CurrentOffset();
+  const double a = ScaleFor(off);
+  if (scale) *scale = a;
+  if (offset) *offset = off;
   PoseWithCovariance v = vision;
   Eigen::Matrix<double, 6, 6> d = Eigen::Matrix<double, 6, 6>::Identity();
   d.topLeftCorner<3, 3>() *= std::sqrt(a);
@@ -749,9 +755,11 @@ void AdaptiveFuser::Observe(const PoseWithCovariance& vision, const PoseWithCova
 
 FusedFrame AdaptiveFuser::Fuse(const PoseWithCovariance& vision, const PoseWithCovariance& force) {
   if (!vision.covariance || !force.covariance) return FuseTaskFrames(vision, force, options_.fusion);
-  FusedFrame out = FuseTaskFrames(AdjustVision(vision), force, options_.fusion);
-  out.vision_scale = CurrentScale();
-  out.vision_offset = CurrentOffset().first;
+  double a = 1.0;
+  Eigen::Vector3d off = Eigen::Vector3d::Zero();
+  FusedFrame out = FuseTaskFrames(AdjustVision(vision, &a, &off), force, options_.fusion);
+  out.vision_scale = a;
+  out.vision_offset = off;
   Observe(vision, force, out.vision_rejected);
   return out;
 }

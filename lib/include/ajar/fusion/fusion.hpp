@@ -306,8 +306,9 @@ class AdaptiveFuser {
   FusedFrame Fuse(const PoseWithCovariance& vision, const PoseWithCovariance& force);
   /// The vision frame as the next fusion uses it: position covariance scaled by CurrentScale(),
   /// CurrentOffset() subtracted from the origin and its covariance added. Unchanged without a
-  /// covariance.
-  PoseWithCovariance AdjustVision(const PoseWithCovariance& vision) const;
+  /// covariance. `scale` / `offset`, when given, receive the α and b̂ used (1 and zero without a
+  /// covariance).
+  PoseWithCovariance AdjustVision(const PoseWithCovariance& vision, double* scale = nullptr, Eigen::Vector3d* offset = nullptr) const;
   /// Adds a fused pair's disagreement (the vision frame as given, not adjusted) to the window,
   /// unless either covariance is missing or the gate rejected vision (see include_rejected).
   void Observe(const PoseWithCovariance& vision, const PoseWithCovariance& force, bool vision_rejected);
@@ -325,6 +326,8 @@ class AdaptiveFuser {
     Eigen::Vector3d dp;
     Eigen::Matrix3d cv, cf;
   };
+  /// α for the window's disagreements less `offset` (CurrentScale with CurrentOffset's b̂).
+  double ScaleFor(const Eigen::Vector3d& offset) const;
   AdaptiveFusionOptions options_;
   std::vector<Innovation> window_;  // oldest first, at most options_.window
 };
