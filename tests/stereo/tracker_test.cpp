@@ -1229,6 +1229,67 @@ TEST(HandleTracker, HingePredictionFallsBackToTheVelocityOffTheAxis) {
   EXPECT_THROW(HandleTracker(test::StereoTestRig(), bad), std::invalid_argument);
 }
 
+// Hinge height gate (HandleTrackerOptions::hinge_gate_height_m): a lever on a leaf with a known
+// vertical hinge is tracked for 8 frames, both cameras are covered for 20 (the motion bound has
+// grown to 0.73 m), then only a look-alike is in view, 0.25–0.4 m above or below the handle's
+// height (same depth). With the gate it is not taken and the reason names the gate; with the gate
+// off (0) it is (so the arm tests the gate, not another check). The other arm: the handle itself
+// comes back turned 25–40° about the hinge (leaf opened during the cover, same height): it is
+// taken with the gate on. Seeded: offsets, angles, directions and image noise.
+TEST(HandleTracker, HingeHeightGateRejectsALookAlikeAtAnotherHeight) {
+  const Rig rig = test::StereoTestRig();
+  const Eigen::Vector3d hinge(-0.65, 0.0, 1.1), up(0, -1, 0);
+  const Eigen::Vector3d ip0(0.05, 0.1, 1.04), tip0(-0.07, 0.1, 1.04);
+  std::mt19937 rng(7373);
+  for (int trial = 0; trial < 6; ++trial) {
+    const bool turned = trial >= 4;  // the handle itself, turned about the hinge
+    Eigen::Vector3d a1, b1;
+    double value = 0;
+    if (turned) {
+      value = std::uniform_real_distribution<double>(25.0, 40.0)(rng);
+      const Eigen::AngleAxisd turn((trial == 4 ? 1.0 : -1.0) * value * M_PI / 180.0, up);
+      a1 = hinge + turn * (ip0 - hinge);
+      b1 = hinge + turn * (tip0 - hinge);
+    } else {
+      value = std::uniform_real_distribution<double>(0.25, 0.4)(rng) * (trial % 2 == 0 ? 1.0 : -1.0);
+      a1 = ip0 + value * up;
+      b1 = tip0 + value * up;
+    }
+    for (const bool gate : {true, false}) {
+      if (turned && !gate) continue;
+      HandleTrackerOptions o;
+      if (!gate) o.hinge_gate_height_m = 0;
+      HandleTracker tracker(rig, o);
+      tracker.SetHingeAxis(Line3d{hinge, up});
+      int measured_after = 0;
+      std::string reason;
+      for (int f = 0; f < 8 + 20 + 4; ++f) {
+        const bool covered = f >= 8 && f < 28, after = f >= 28;
+        const Eigen::Vector3d a = after ? a1 : ip0, b = after ? b1 : tip0;
+        const unsigned seed = 2100 + 97 * trial + f;
+        const HandleTrack t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, seed, !covered),
+                                             DrawBar(*rig.right, *rig.right_from_left, a, b, seed + 50, !covered));
+        if (f < 8) ASSERT_EQ(t.status, "measured") << f << " " << t.reason;
+        if (after) {
+          measured_after += t.status == "measured";
+          if (t.status != "measured") reason = t.reason;
+        }
+      }
+      if (turned) {
+        EXPECT_GT(measured_after, 0) << trial << ": the handle turned by " << value << " deg at its own height must be taken: " << reason;
+      } else if (gate) {
+        EXPECT_EQ(measured_after, 0) << trial << " offset " << value;
+        EXPECT_NE(reason.find("hinge height gate"), std::string::npos) << trial << ": " << reason;
+      } else {
+        EXPECT_GT(measured_after, 0) << trial << " offset " << value << ": without the gate the look-alike should be taken (the test would not test it)";
+      }
+    }
+  }
+  HandleTrackerOptions bad;
+  bad.hinge_gate_height_m = -0.1;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
 TEST(HandleTracker, MonoModeGives2dOnly) {
   Rig mono;
   HandleTracker tracker(mono);

@@ -25,6 +25,7 @@ void HandleTrackerOptions::Validate() const {
   if (!(roi_radius_m >= 0 && roi_growth_m_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_radius_m/roi_growth_m_per_frame must be >= 0");
   if (!(roi_growth_px_per_frame >= 0)) throw std::invalid_argument("HandleTrackerOptions.roi_growth_px_per_frame must be >= 0");
   if (!(vertical_bar_max_tilt_rad >= 0 && vertical_bar_max_tilt_rad < 1.5)) throw std::invalid_argument("HandleTrackerOptions.vertical_bar_max_tilt_rad must be in [0, 1.5)");
+  if (!(hinge_gate_height_m >= 0)) throw std::invalid_argument("HandleTrackerOptions.hinge_gate_height_m must be >= 0");
   if (!(motion_gate_radius_m >= 0 && motion_gate_speed_m_per_frame >= 0))
     throw std::invalid_argument("HandleTrackerOptions.motion_gate_radius_m/motion_gate_speed_m_per_frame must be >= 0");
   if (!(max_handle_length_m > 0 && max_handle_width_m > 0)) throw std::invalid_argument("HandleTrackerOptions.max_handle_length_m/_width_m must be > 0");
@@ -550,6 +551,11 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   // Motion bound (HandleTrackerOptions::motion_gate_radius_m): frames since the last measurement = unmeasured_ + 1.
   const double motion_bound_m = options_.motion_gate_radius_m + options_.motion_gate_speed_m_per_frame * (unmeasured_ + 1);
   const bool check_motion = options_.motion_gate_radius_m > 0 && initialised_ && last_centre3d_.has_value();
+  // Hinge height gate (HandleTrackerOptions::hinge_gate_height_m): heights along the door axis.
+  const bool check_height = options_.hinge_gate_height_m > 0 && hinge_axis_ && initialised_ && last_centre3d_.has_value();
+  auto height = [&](const Eigen::Vector3d& x) { return (x - hinge_axis_->point).dot(hinge_axis_->direction); };
+  const double last_height = check_height ? height(*last_centre3d_) : 0.0;
+  bool off_height = false;  // a pair was dropped by the height gate
   // Candidate left blobs, each with the region it was segmented in (its background colour and
   // threshold are reused for the right image, so both views are segmented alike).
   struct Cand {
@@ -739,6 +745,8 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       }
       // Motion bound: the pair's centroid within reach of the last measured one.
       if (!drop && check_motion && X && (*X - *last_centre3d_).norm() > motion_bound_m) drop = too_far = true;
+      // Height along the door axis: kept by any turn of the leaf.
+      if (!drop && check_height && X && std::abs(height(*X) - last_height) > options_.hinge_gate_height_m) drop = off_height = true;
       if (!drop) {
         // Prediction gate: the pair's centroid within χ² of the predicted one (the looser pass
         // must have a prediction to be checked against).
@@ -765,6 +773,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   if (!best) {
     out.reason = inconsistent ? "no blob pair consistent with the prediction (Mahalanobis gate)"
                  : too_far ? "no blob pair within the motion bound of the last measurement"
+                 : off_height ? "no blob pair at the handle's height along the door axis (hinge height gate)"
                  : out.right_blobs.empty() ? "no blob in the right image" : "no left/right blob pair (K_min, epipolar)";
     return std::nullopt;
   }
