@@ -349,6 +349,9 @@ int main(int argc, char** argv) {
     std::vector<double> mp_err_near;          // in-view measured frames with the handle ≤ 1.2 m from the camera
     std::vector<double> mp_err_hidden;        // predicted frames while a hand or a cover hides the handle, mm
     std::vector<Eigen::Vector3d> mp_ray_lat;  // (along the viewing ray, lateral horizontal, lateral vertical) error, mm
+    // In-view frames: the true handle direction's angle to the viewing ray at M_p (degrees; 0 =
+    // seen end-on) and the M_p error (mm; NaN when the frame is not measured).
+    std::vector<std::pair<double, double>> view_angle_err;
     double dist_min = 1e9, dist_max = 0;      // camera–M_p distance over the frames, m
     std::string type;                         // handle type (scene truth)
     std::vector<int> reacq;
@@ -763,6 +766,11 @@ int main(int argc, char** argv) {
       const bool in_view = t.has && t.visible > 0.5 && !event;
       if (event && tr.status == "predicted" && tr.mp && t.mp.norm() > 0) row.mp_err_hidden.push_back(1000 * (*tr.mp - t.mp).norm());
       double e_ours = NAN, e_ours_ext = NAN;
+      if (in_view && t.mp.norm() > 0 && t.axis.norm() > 0) {
+        const double c = std::abs(t.axis.normalized().dot(t.mp.normalized()));
+        row.view_angle_err.emplace_back(Deg(std::acos(std::min(1.0, c))),
+                                        tr.status == "measured" && tr.mp ? 1000 * (*tr.mp - t.mp).norm() : NAN);
+      }
       if (in_view && tr.status == "measured") {
         if (t.has_ip) row.ip_err.push_back((tr.ip_img - t.ip_img).norm());
         if (tr.left_blob >= 0) {
@@ -1157,6 +1165,29 @@ int main(int argc, char** argv) {
   }
   md << "\nAll main rows: median " << F(Median(all_mp), 1) << " mm over " << all_mp.size() << " frames; ≤ 1.2 m: "
      << F(Median(near_by_ss[supersample]), 1) << " mm over " << near_by_ss[supersample].size() << " frames.\n";
+  {
+    // By view: a lever or bar seen end-on (its direction near the viewing ray, as a lever is once the
+    // door has opened far enough) shows neither its length nor its far end's depth.
+    md << "\nBy the handle's angle to the viewing ray (the true handle direction against the ray to M_p; 0° = seen "
+          "end-on; main rows, in-view frames):\n\n| angle | in-view frames | measured | M_p error median / p90 (mm) | "
+          "measured with M_p > 100 mm off |\n|---|---|---|---|---|\n";
+    for (int b = 0; b < 90; b += 15) {
+      int n = 0;
+      std::vector<double> e;
+      for (const auto& r : rows) {
+        if (r.ss != supersample) continue;
+        for (const auto& [a, err] : r.view_angle_err) {
+          if (a < b || a >= b + 15) continue;
+          ++n;
+          if (std::isfinite(err)) e.push_back(err);
+        }
+      }
+      if (n == 0) continue;
+      md << "| " << b << "–" << b + 15 << "° | " << n << " | " << e.size() << " (" << F(100.0 * e.size() / n, 0) << " %) | "
+         << (e.empty() ? std::string("–") : F(Median(e), 1) + " / " + F(P90(e), 1)) << " | "
+         << std::count_if(e.begin(), e.end(), [](double x) { return x > 100; }) << " |\n";
+    }
+  }
   {
     // The prediction through the events (HandleTrackerOptions::hinge_prediction): its error where
     // nothing can be measured, per seed of the main rows.
