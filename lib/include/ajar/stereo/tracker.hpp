@@ -385,14 +385,14 @@ struct HandleTrackerOptions {
   /// motion bound (motion_gate_radius_m) grows with the frames since the measurement (1 m after a
   /// 30-frame cover). Only the height: the distance from the axis and the centroid's place along
   /// the handle change with the part of the handle a view shows. Metres; 0 = off. 0.2 m: with
-  /// 0.08 m, development seed 208 (a vertical bar measured 4–12 cm low before its cover) lost its
+  /// 0.08 m, development seed 208 (a vertical bar measured 4–12 cm high before its cover) lost its
   /// second re-acquisition, the gate anchored on those measurements; with 0.2 m the tracks of the
   /// 19 development seeds (101, 1, 7, 200–213, 16, 19; 3×3 renders, 120 frames) are identical
   /// to the gate off (only the reasons of some unmeasured frames name it), while evaluation seed
   /// 9104 seen from 0.8 m no longer takes a ceiling corner 0.5 m above the handle after its cover
   /// (a "measured" M_p 0.7 m off, and the re-acquisition blocked by the motion bound around it);
   /// development seeds 101, 1, 7, 200, 201, 203 from 0.8 m: one measurement fewer, seed 1's frame
-  /// 114, whose M_p was 0.43 m off (0.41 m below the handle), the other tracks identical.
+  /// 114, whose M_p was 0.43 m off (0.41 m above the handle), the other tracks identical.
   double hinge_gate_height_m = 0.2;
   /// Beyond the paper: when a left candidate finds no right-image partner (K_min, epipolar) with
   /// its region's background and threshold, both views are segmented again with the threshold
