@@ -1336,6 +1336,11 @@ int main(int argc, char** argv) {
        << (Mean(fr.cov_offset_on_circle) < Mean(fr.vis) && Mean(fr.cov_offset_on_circle) < Mean(fr.force_on_circle) ? "yes" : "no") << " |\n";
   }
   if (fusion_draws > 0) {
+    // Mean over the draws (min–max).
+    auto mm = [](const std::vector<double>& v, int d) {
+      return v.empty() ? std::string("–")
+                       : F(Mean(v), d) + " (" + F(*std::min_element(v.begin(), v.end()), d) + "–" + F(*std::max_element(v.begin(), v.end()), d) + ")";
+    };
     md << "\nThe same runs with " << fusion_draws << " further draws of the hand noise (the vision input unchanged; "
           "the table above is one draw): mean error over the run, averaged over the draws, and the draws in which the "
           "fused frame is below both inputs (mean), for the covariance + χ² gate, that + the adaptive vision scale, and the "
@@ -1360,13 +1365,9 @@ int main(int argc, char** argv) {
       seeds_below += Mean(um) < Mean(fm) && Mean(um) < Mean(fr.vis);
       seeds_below_adapt += Mean(am) < Mean(fm) && Mean(am) < Mean(fr.vis);
       seeds_below_offset += Mean(om) < Mean(fm) && Mean(om) < Mean(fr.vis);
-      md << "| " << sd << " | " << fr.draw_frames << " | " << F(Mean(fr.vis), 1) << " | " << F(Mean(fm), 1) << " ("
-         << F(*std::min_element(fm.begin(), fm.end()), 1) << "–" << F(*std::max_element(fm.begin(), fm.end()), 1) << ") | "
-         << F(Mean(um), 1) << " (" << F(*std::min_element(um.begin(), um.end()), 1) << "–"
-         << F(*std::max_element(um.begin(), um.end()), 1) << ") | " << below << " of " << fm.size() << " | " << F(Mean(am), 1)
-         << " (" << F(*std::min_element(am.begin(), am.end()), 1) << "–" << F(*std::max_element(am.begin(), am.end()), 1) << ") | "
-         << below_adapt << " of " << am.size() << " | " << F(Mean(om), 1) << " (" << F(*std::min_element(om.begin(), om.end()), 1) << "–"
-         << F(*std::max_element(om.begin(), om.end()), 1) << ") | " << below_offset << " of " << om.size() << " |\n";
+      md << "| " << sd << " | " << fr.draw_frames << " | " << F(Mean(fr.vis), 1) << " | " << mm(fm, 1) << " | " << mm(um, 1) << " | "
+         << below << " of " << fm.size() << " | " << mm(am, 1) << " | " << below_adapt << " of " << am.size() << " | " << mm(om, 1)
+         << " | " << below_offset << " of " << om.size() << " |\n";
     }
     md << "\nRecommended below both inputs in the mean over the draws: " << seeds_below_offset << " of " << fusion_runs.size()
        << " seeds (covariance + χ² gate: " << seeds_below << "; + adaptive scale: " << seeds_below_adapt << ").\n";
@@ -1396,10 +1397,6 @@ int main(int argc, char** argv) {
         zu.push_back(fr.circle_zu_sum[k] / fr.circle_z_frames[k]);
         zb += zu.back() < zf.back() && zu.back() < zv.back();
       }
-      auto mm = [](const std::vector<double>& v, int d) {
-        return v.empty() ? std::string("–")
-                         : F(Mean(v), d) + " (" + F(*std::min_element(v.begin(), v.end()), d) + "–" + F(*std::max_element(v.begin(), v.end()), d) + ")";
-      };
       pos_seeds += Mean(pu) < Mean(pf) && Mean(pu) < Mean(fr.vis);
       pos_seeds_adapt += Mean(pa) < Mean(pf) && Mean(pa) < Mean(fr.vis);
       pos_seeds_offset += Mean(po) < Mean(pf) && Mean(po) < Mean(fr.vis);
