@@ -1290,6 +1290,119 @@ TEST(HandleTracker, HingeHeightGateRejectsALookAlikeAtAnotherHeight) {
   EXPECT_THROW(bad.Validate(), std::invalid_argument);
 }
 
+// HandleTrackerOptions::references_from_model_like: a lever is tracked, both cameras are covered
+// for 20 frames (the image-axis bound grows past 90°), and then only a short vertical plate at its
+// latch end is in view for two frames, moving 2-4 cm along the lever between them (a fragment a
+// hand leaves, under half the lever's area), a frame is covered again, and the whole lever
+// returns. With the option the plates set no velocity (the prediction stays at the last plate)
+// and no image-axis reference (the lever is measured at once); without it the prediction runs on
+// by the plates' step and the lever is rejected "by image direction" against the plate's axis.
+// Seeded step and image noise.
+TEST(HandleTracker, AFragmentSetsNeitherTheImageAxisReferenceNorAVelocity) {
+  const Rig rig = test::StereoTestRig();
+  const Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+  std::mt19937 rng(4242);
+  for (int trial = 0; trial < 3; ++trial) {
+    const double step = std::uniform_real_distribution<double>(0.02, 0.04)(rng);
+    const Eigen::Vector3d plate0(0.045, 0.08, 1.0), plate1(0.045, 0.125, 1.0), shift(-step, 0, 0);
+    for (const bool on : {true, false}) {
+      HandleTrackerOptions o;
+      o.references_from_model_like = on;
+      HandleTracker tracker(rig, o);
+      Eigen::Vector3d last_plate_mp = Eigen::Vector3d::Constant(NAN), predicted_mp = Eigen::Vector3d::Constant(NAN);
+      int lever_measured = 0;
+      std::string reason;
+      for (int f = 0; f < 8 + 20 + 2 + 1 + 3; ++f) {
+        const bool covered = (f >= 8 && f < 28) || f == 30, plate = f == 28 || f == 29, lever = f > 30 || f < 8;
+        Eigen::Vector3d a = ip, b = tip;
+        if (plate) {
+          a = plate0 + (f == 29 ? shift : Eigen::Vector3d::Zero());
+          b = plate1 + (f == 29 ? shift : Eigen::Vector3d::Zero());
+        }
+        const unsigned seed = 5100 + 61 * trial + f;
+        const HandleTrack t = tracker.Update(DrawBar(rig.left, Eigen::Isometry3d::Identity(), a, b, seed, !covered),
+                                             DrawBar(*rig.right, *rig.right_from_left, a, b, seed + 30, !covered));
+        if (f < 8) ASSERT_EQ(t.status, "measured") << f << " " << t.reason;
+        if (plate) {
+          ASSERT_EQ(t.status, "measured") << trial << " " << f << ": the plate must be taken for the test to test anything: " << t.reason;
+          if (t.mp) last_plate_mp = *t.mp;
+        }
+        if (f == 30 && t.mp) predicted_mp = *t.mp;
+        if (lever && f > 30) {
+          lever_measured += t.status == "measured" && t.far_end && (*t.far_end - tip).norm() < 0.02;
+          if (t.status != "measured") reason = t.reason;
+        }
+      }
+      ASSERT_TRUE(last_plate_mp.allFinite() && predicted_mp.allFinite()) << trial;
+      const double run_on_m = (predicted_mp - last_plate_mp).norm();
+      if (on) {
+        EXPECT_LT(run_on_m, 0.002) << trial << " step " << step;
+        EXPECT_EQ(lever_measured, 3) << trial << " " << reason;
+      } else {
+        EXPECT_GT(run_on_m, 0.3 * step) << trial << " step " << step << ": without the option the plates set a velocity";
+        EXPECT_EQ(lever_measured, 0) << trial;
+        EXPECT_NE(reason.find("by image direction"), std::string::npos) << trial << ": " << reason;
+      }
+    }
+  }
+}
+
+// HandleTrackerOptions::pair_retry_colour: a gold lever is tracked for five frames; then a blue
+// strip far behind it (3 m) runs from the top to the bottom image border and, by parallax, ends
+// a pixel short of the lever's tip in the right view only (the segmentation's closing joins
+// them; 33 px away in the left). The right view then
+// holds one border-touching blob of lever and strip at every threshold, as the strip stands out
+// as much as the lever; segmenting both views with a gate at the left blob's own colour pairs the
+// lever again (far end within 2 cm). The colour-gated pass at the learned colour is switched off
+// to isolate the retry (on evaluation seed 9106 from 0.8 m it could not help: the image border
+// cut the lever, which only the prediction-gated pass allows). Without the retry the lever is not
+// measured (the control). Seeded image noise.
+TEST(HandleTracker, ColourPairRetrySplitsAHandleMergedWithAnotherColourInOneView) {
+  const Rig rig = test::StereoTestRig();
+  const Eigen::Vector3d ip(0.10, 0.1, 1.0), tip(-0.02, 0.1, 1.0);
+  const cv::Scalar gold(60, 140, 200), blue(200, 60, 20);
+  const double far_disparity_px = rig.left.fx * rig.BaselineM() / 3.0;
+  const double tip_right_x = rig.right->Project(*rig.right_from_left * tip)->x() - 2.0;
+  auto add_strip = [&](cv::Mat& img, double end_x) {
+    const int x1 = static_cast<int>(std::lround(end_x));
+    cv::rectangle(img, cv::Rect(x1 - 40, 0, 40, img.rows), blue, cv::FILLED);
+  };
+  for (unsigned trial = 0; trial < 3; ++trial) {
+    for (const bool on : {true, false}) {
+      HandleTrackerOptions o;
+      o.reacquire_by_colour = false;
+      o.pair_retry_colour = on;
+      HandleTracker tracker(rig, o);
+      int measured_with_strip = 0;
+      std::string reason;
+      for (int f = 0; f < 8; ++f) {
+        cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 6300 + 10 * trial + f, true, gold);
+        cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip, 6400 + 10 * trial + f, true, gold);
+        const bool strip = f >= 5;
+        if (strip) {
+          add_strip(r, tip_right_x);
+          add_strip(l, tip_right_x + far_disparity_px);
+        }
+        const HandleTrack t = tracker.Update(l, r);
+        if (!strip) {
+          ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+          continue;
+        }
+        if (t.status != "measured") {
+          reason = t.reason;
+          continue;
+        }
+        ASSERT_TRUE(t.far_end);
+        measured_with_strip += (*t.far_end - tip).norm() < 0.02;
+      }
+      if (on)
+        EXPECT_EQ(measured_with_strip, 3) << trial << " " << reason;
+      else
+        EXPECT_EQ(measured_with_strip, 0) << trial << ": without the colour retry the pair should fail (the test would not test it)";
+    }
+  }
+}
+
 TEST(HandleTracker, MonoModeGives2dOnly) {
   Rig mono;
   HandleTracker tracker(mono);

@@ -407,6 +407,8 @@ void HandleTracker::Reset() {
   learned_area_px_ = 0;
   learned_colour_.reset();
   last_axis_img_.reset();
+  axis_img_frame_ = 0;
+  last_like_model_ = true;
   learned_spread_ = 0;
   unlike_run_.clear();
 }
@@ -570,7 +572,9 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   // (a door edge or the escutcheon must not take over after an occlusion).
   int unlike_area = 0, unlike_colour = 0, unlike_axis = 0;  // blobs within the ranges but unlike the learned appearance
   // Image-axis continuity (HandleTrackerOptions::max_image_axis_change_rad): off once the bound reaches 90°.
-  const double axis_bound_rad = options_.max_image_axis_change_rad + options_.image_axis_growth_rad_per_frame * unmeasured_;
+  // The frames since the reference axis's measurement (= unmeasured_ when every measurement sets it).
+  const int axis_age = options_.references_from_model_like ? std::max(0, frame_ - axis_img_frame_ - 1) : unmeasured_;
+  const double axis_bound_rad = options_.max_image_axis_change_rad + options_.image_axis_growth_rad_per_frame * axis_age;
   const double min_axis_cos = axis_bound_rad < 0.5 * M_PI ? std::cos(axis_bound_rad) : 0.0;
   // Why a blob is not a candidate (kNone: it is one); `plausible` counts the appearance reasons.
   enum class Unlike { kNone, kRanges, kAxis, kArea, kColour };
@@ -732,6 +736,30 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       lcands = std::move(l2);
       rb = std::move(rb2);
       matches = std::move(m2);
+    }
+    // Still no partner: both views once more with a colour gate at the left candidate's own
+    // colour (HandleTrackerOptions::pair_retry_colour), the left blob under its centroid.
+    if (check_prediction && matches.empty() && !gate && options_.pair_retry_colour) {
+      const ColourGate g2{b.mean_bgr, std::max(options_.reacquire_gate_min_levels, options_.reacquire_gate_spread_factor * b.colour_spread),
+                          0.0, options_.reacquire_gate_chroma, options_.chroma_min_sum};
+      const std::vector<PowerBlob> lb = FindPowerBlobs(left, cp->region, options_.power, ranges, cp->background, cp->threshold, nullptr, g2);
+      const PowerBlob* core = nullptr;
+      for (const PowerBlob& q : lb)
+        if (BlobHolds(b, q.centroid) && unlike(q) == Unlike::kNone && (!core || q.area_px > core->area_px)) core = &q;
+      if (core) {
+        std::vector<PowerBlob> rb2 = FindPowerBlobs(right, rregion, options_.power, ranges, cp->background, cp->threshold, nullptr, g2);
+        std::vector<PowerBlob> l2 = {*core};
+        std::vector<BlobMatch> m2 = MatchBlobs(rig_, l2, rb2, options_.match);
+        if (!m2.empty()) {
+          out.left_blobs.push_back(*core);
+          retried = {static_cast<int>(out.left_blobs.size()) - 1, cp->region, cp->background, cp->threshold};
+          cp = &retried;
+          b = *core;
+          lcands = std::move(l2);
+          rb = std::move(rb2);
+          matches = std::move(m2);
+        }
+      }
     }
     const Cand& c = *cp;
     if (!matches.empty()) {
@@ -1166,16 +1194,25 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
       }
       LearnAppearance();
     }
-    // Velocities only from consecutive measurements.
-    vel_img_ = (had && unmeasured_ == 0) ? Eigen::Vector2d(m->ip_img - prev_ip) : Eigen::Vector2d::Zero();
-    vel_3d_valid_ = had && unmeasured_ == 0 && prev_mp && out.mp;
+    // Is the blob like the learned handle (HandleTrackerOptions::references_from_model_like)? Tested
+    // against the model as it stands after learning; a fragment is not.
+    const bool like_model = !options_.references_from_model_like || !had || options_.learn_area_factor <= 0 ||
+                            LikeLearned(m->area_px, m->colour);
+    // Velocities only from consecutive measurements (and both like the handle).
+    const bool vel_ok = had && unmeasured_ == 0 && like_model && last_like_model_;
+    vel_img_ = vel_ok ? Eigen::Vector2d(m->ip_img - prev_ip) : Eigen::Vector2d::Zero();
+    vel_3d_valid_ = vel_ok && prev_mp && out.mp;
     vel_3d_ = vel_3d_valid_ ? Eigen::Vector3d(*out.mp - *prev_mp) : Eigen::Vector3d::Zero();
+    last_like_model_ = like_model;
     ip_img_ = m->ip_img;
     centre_img_ = m->centre_img;
-    if (m->eigen_ratio >= options_.image_axis_min_eigen_ratio)
-      last_axis_img_ = m->main_axis_img;
-    else
-      last_axis_img_.reset();  // a round blob (end-on, a knob): no direction to keep
+    if (like_model) {  // the image-axis reference
+      axis_img_frame_ = frame_;
+      if (m->eigen_ratio >= options_.image_axis_min_eigen_ratio)
+        last_axis_img_ = m->main_axis_img;
+      else
+        last_axis_img_.reset();  // a round blob (end-on, a knob): no direction to keep
+    }
     half_length_px_ = m->half_length_px;
     ip_ = out.ip;
     mp_ = out.mp;

@@ -234,6 +234,18 @@ struct HandleTrackerOptions {
   double max_image_axis_change_rad = 0.7;
   double image_axis_growth_rad_per_frame = 0.05;  ///< see max_image_axis_change_rad, radians per frame
   double image_axis_min_eigen_ratio = 4.0;        ///< see max_image_axis_change_rad (>= 1)
+  /// Beyond the paper: a measurement whose blob does not look like the learned handle (area
+  /// outside learn_area_factor of the learned one: the learning test, after learning) sets
+  /// neither the image-axis reference above (the bound then grows from the frame of the last
+  /// measurement that did) nor a velocity (the image and 3D velocities need two consecutive
+  /// measurements that both do; otherwise they are zero). A fragment taken while a hand covers
+  /// part of the handle (the rosette plate seen obliquely, elongated across the lever) is not
+  /// where the handle's centre is, and two of them in a row are no motion: evaluation seed 9106
+  /// from 0.8 m, frames 22–46, where the whole lever was back in view from frame 36 but was
+  /// rejected "by image direction" against a fragment's axis, and the prediction ran off at
+  /// 35 mm per frame from two fragments. false = every measurement sets both (the earlier
+  /// behaviour).
+  bool references_from_model_like = true;
   /// Beyond the paper: when no plausible blob pair is found, the search region is segmented once
   /// more with a colour gate at the learned handle colour (ColourGate): pixels farther than
   /// max(reacquire_gate_min_levels, reacquire_gate_spread_factor · the learned colour spread) from
@@ -415,6 +427,14 @@ struct HandleTrackerOptions {
   /// unchanged. 9106's second event: never → 0 frames. 1 or steps 0 = off.
   double pair_retry_threshold_factor = 1.35;
   int pair_retry_steps = 2;  ///< see pair_retry_threshold_factor; 0 = off
+  /// Beyond the paper: … and when the raised thresholds find no partner either, both views are
+  /// segmented once more at the candidate's threshold with a colour gate at the left blob's own
+  /// mean colour (radius max(reacquire_gate_min_levels, reacquire_gate_spread_factor · its
+  /// colour spread); chromaticity reacquire_gate_chroma), and the left blob under its centroid
+  /// is paired again. The same surface has the same colour in both views, while what parallax
+  /// puts next to the handle in one view (the leaf's dark edge) has another. Only in the passes
+  /// that check the pair against the prediction. false = off.
+  bool pair_retry_colour = true;
   /// Beyond the paper: a candidate blob that the searched circle cuts (PowerBlob::circle_rim_px
   /// > 0; a thin bar crossing the rim passes the border range max_rim_px_per_sqrt_area) is
   /// segmented again, with the same background and threshold, in a circle of the same radius (at
@@ -669,6 +689,8 @@ class HandleTracker {
   double learned_area_px_ = 0.0;
   std::optional<Eigen::Vector3d> learned_colour_;
   std::optional<Eigen::Vector2d> last_axis_img_;  // last measured elongated blob's image main axis (max_image_axis_change_rad)
+  int axis_img_frame_ = 0;                        // frame_ of the measurement that set last_axis_img_ (references_from_model_like)
+  bool last_like_model_ = true;                   // the last measurement's blob was like the learned handle (references_from_model_like)
   double learned_spread_ = 0.0;
   /// The learned area/colour/spread from the window (medians).
   void LearnAppearance();
