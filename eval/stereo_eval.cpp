@@ -223,6 +223,11 @@ int main(int argc, char** argv) {
   double vertical_blob_axis_y = ajar::stereo::HandleTrackerOptions{}.vertical_blob_axis_y;
   bool vertical_row_disparity = ajar::stereo::HandleTrackerOptions{}.vertical_row_disparity;
   bool recentre_cut_blobs = ajar::stereo::HandleTrackerOptions{}.recentre_cut_blobs;
+  bool fragment_keeps_references = ajar::stereo::HandleTrackerOptions{}.fragment_keeps_references;
+  bool pair_retry_colour = ajar::stereo::HandleTrackerOptions{}.pair_retry_colour;
+  double gate_chroma_reject = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma_reject;
+  double max_length_factor = ajar::stereo::HandleTrackerOptions{}.max_length_factor;
+  bool require_far_end = ajar::stereo::HandleTrackerOptions{}.require_far_end;
   double offset_min_chi2 = ajar::fusion::AdaptiveFusionOptions{}.offset_min_chi2;
   double offset_correlation = ajar::fusion::AdaptiveFusionOptions{}.offset_correlation_frames;
   double predicted_gate_area_factor = ajar::stereo::HandleTrackerOptions{}.predicted_gate_area_factor;
@@ -296,6 +301,11 @@ int main(int argc, char** argv) {
   app.add_option("--predicted-gate-area-factor", predicted_gate_area_factor, "HandleTrackerOptions::predicted_gate_area_factor (0 = any)")
       ->check(CLI::Range(0.0, 100.0))->capture_default_str();
   app.add_option("--recentre-cut-blobs", recentre_cut_blobs, "HandleTrackerOptions::recentre_cut_blobs (0 = off)")->capture_default_str();
+  app.add_option("--fragment-keeps-references", fragment_keeps_references, "HandleTrackerOptions::fragment_keeps_references (0 = off)")->capture_default_str();
+  app.add_option("--pair-retry-colour", pair_retry_colour, "HandleTrackerOptions::pair_retry_colour (0 = off)")->capture_default_str();
+  app.add_option("--gate-chroma-reject", gate_chroma_reject, "HandleTrackerOptions::reacquire_gate_chroma_reject (0 = off)")->capture_default_str();
+  app.add_option("--max-length-factor", max_length_factor, "HandleTrackerOptions::max_length_factor (0 = off)")->capture_default_str();
+  app.add_option("--require-far-end", require_far_end, "HandleTrackerOptions::require_far_end (0 = off)")->capture_default_str();
   app.add_option("--offset-min-chi2", offset_min_chi2, "AdaptiveFusionOptions::offset_min_chi2 of the vision-offset variant")
       ->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_option("--offset-correlation", offset_correlation, "AdaptiveFusionOptions::offset_correlation_frames of the vision-offset variant")
@@ -469,6 +479,11 @@ int main(int argc, char** argv) {
     po.tracker.pair_retry_threshold_factor = pair_retry_factor;
     po.tracker.pair_retry_steps = pair_retry_steps;
     po.tracker.recentre_cut_blobs = recentre_cut_blobs;
+    po.tracker.fragment_keeps_references = fragment_keeps_references;
+    po.tracker.pair_retry_colour = pair_retry_colour;
+    po.tracker.reacquire_gate_chroma_reject = gate_chroma_reject;
+    po.tracker.max_length_factor = max_length_factor;
+    po.tracker.require_far_end = require_far_end;
     po.tracker.predicted_gate_area_factor = predicted_gate_area_factor;
     po.tracker.vertical_blob_axis_y = vertical_blob_axis_y;
     po.tracker.reacquire_gate_contrast_fraction = gate_contrast_fraction;
@@ -1232,8 +1247,10 @@ int main(int argc, char** argv) {
   const double speedup_ok = Median(agg_csrt.ms_ok) / Median(all_roi);
   const bool err_ok = Median(agg_csrt.pair_ours_ext_px) <= Median(agg_csrt.pair_base_px);
   md << "Targets: median ≤ 1 ms per pair in ROI mode: **" << F(Median(all_roi), 3) << " ms** ("
-     << (Median(all_roi) <= 1.0 ? "met" : "missed") << "); ≥ 10× faster than CSRT: **" << F(speedup, 1) << "×** over all frames ("
-     << (speedup >= 10 ? "met" : "missed") << "), " << F(speedup_ok, 1) << "× over the frames CSRT still tracks, with "
+     << (Median(all_roi) <= 1.0 ? "met" : "missed") << "); ≥ 10× faster than CSRT: **" << F(speedup_ok, 1)
+     << "×** over the frames CSRT still tracks (" << (speedup_ok >= 10 ? "met" : "missed") << "; over all frames " << F(speedup, 1)
+     << "×, with the frames where CSRT's update() fails, which returns early once it has lost the target: " << csrt_lost << " of "
+     << base_frames << " frames; the Google Benchmark below times both on one fixed tracked input), with "
      << (err_ok ? "lower or equal" : "higher") << " 2D error on the same frames (box-centre-like points: ajar's extent centre "
      << F(Median(agg_csrt.pair_ours_ext_px), 1) << " vs CSRT's box centre " << F(Median(agg_csrt.pair_base_px), 1)
      << " px; ajar's centroid " << F(Median(agg_csrt.pair_ours_px), 1) << " px; own frames: extent centre " << F(Median(all_ext), 1)

@@ -277,6 +277,48 @@ TEST(PowerImage, ChromaGateKeepsAShadedHandleAndDropsAnAdjacentSurfaceOfAnotherH
   }
 }
 
+TEST(PowerImage, ChromaRejectDropsADarkSurfaceOfAnotherHueWithinTheBgrRadius) {
+  // Seeded: a near-black lever touches a dark brown strip (evaluation seed 9104 from 0.8 m: the
+  // lever (30, 30, 30) against the door stop (32, 53, 77), 52 levels apart) on a light wall. A
+  // gate at the lever's colour with a radius set by its spread (60 levels) keeps both: one blob
+  // reaching the rim. With chroma_reject 0.08 the strip leaves the mask and the lever is a blob
+  // of its own, with its own ends; grey edge pixels of the lever keep its chromaticity.
+  std::mt19937 rng(83);
+  std::uniform_real_distribution<double> u(0, 1);
+  auto chroma = [](const Eigen::Vector3d& c) { return Eigen::Vector3d(c / c.sum()); };
+  for (int trial = 0; trial < 8; ++trial) {
+    const int len = 50 + static_cast<int>(30 * u(rng)), thick = 9 + static_cast<int>(4 * u(rng));
+    const int cx = 300 + static_cast<int>(40 * u(rng)), cy = 220 + static_cast<int>(40 * u(rng));
+    const double k = 26 + 8 * u(rng);
+    const Eigen::Vector3d lever(k, k, k), strip(28 + 8 * u(rng), 48 + 8 * u(rng), 72 + 10 * u(rng));
+    ASSERT_LT((strip - lever).norm(), 60.0) << trial;
+    ASSERT_GT((chroma(strip) - chroma(lever)).norm(), 0.12) << trial;
+    cv::Mat img(480, 640, CV_8UC3, cv::Scalar(190, 200, 205));
+    const int x0 = cx - len / 2;
+    cv::rectangle(img, cv::Rect(x0 + len, 0, 14, 480), cv::Scalar(strip[0], strip[1], strip[2]), cv::FILLED);
+    cv::rectangle(img, cv::Rect(x0, cy - thick / 2, len, thick), cv::Scalar(lever[0], lever[1], lever[2]), cv::FILLED);
+    cv::Mat noise(img.size(), CV_8UC3);
+    cv::RNG(500 + trial).fill(noise, cv::RNG::NORMAL, 0, 2);
+    img += noise;
+    const SearchRegion region{Eigen::Vector2d(cx, cy), 0.5 * len + 40};
+    auto lever_blob = [&](const std::vector<PowerBlob>& blobs) -> const PowerBlob* {
+      for (const PowerBlob& b : blobs)
+        if (std::abs(b.centroid.x() - (x0 + 0.5 * (len - 1))) < 2 && std::abs(b.centroid.y() - cy) < 2) return &b;
+      return nullptr;
+    };
+    ColourGate gate{lever, 60.0};
+    EXPECT_EQ(lever_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate)), nullptr) << trial;
+    gate.chroma_reject = 0.08;
+    const PowerBlob* b = lever_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
+    ASSERT_NE(b, nullptr) << trial;
+    EXPECT_TRUE(b->accepted) << trial << " " << b->rejected_by;
+    EXPECT_NEAR(b->area_px, len * thick, 0.1 * len * thick) << trial;
+    const double lo = std::min(b->end_plus.x(), b->end_minus.x()), hi = std::max(b->end_plus.x(), b->end_minus.x());
+    EXPECT_NEAR(lo, x0 - 0.5, 1.0) << trial;
+    EXPECT_NEAR(hi, x0 + len - 0.5, 1.0) << trial;
+  }
+}
+
 TEST(PowerImage, GateContrastFractionKeepsAHandleWhoseContrastIsBelowTheRegionsThreshold) {
   // Seeded: a tan lever on a light wall, beside the dark edge of an open leaf (development seed
   // 60, frames 66-86: wall (130, 150, 144), edge (37, 65, 91), lever (76, 137, 165), BGR; the wall
@@ -779,6 +821,91 @@ TEST(HandleTracker, PairWithMismatchedEndsIsNotAMeasurement) {
         EXPECT_LT((*t.far_end - tip).norm(), 0.1) << trial << " " << f << ": far end " << t.far_end->transpose();
       } else {
         EXPECT_NE(t.reason.find("mismatched ends"), std::string::npos) << trial << " " << f << " " << t.reason;
+      }
+    }
+  }
+}
+
+// HandleTrackerOptions::max_length_factor: the right view's bar is cut 16-20 % short at its tip
+// (a hand over it in one view): the far end triangulates 0.3-0.4 m behind the handle, within
+// max_handle_length_m of I_p and the centroid but more than twice the learned length (12 cm)
+// from I_p. Not a measurement, with the reason naming the learned length; without the check it
+// is one, its far end that far off (the control). Seeded cut and image noise.
+TEST(HandleTracker, PairLongerThanTheLearnedLengthIsNotAMeasurement) {
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(2525);
+  std::uniform_real_distribution<double> cut(0.16, 0.2);
+  const Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+  for (int trial = 0; trial < 3; ++trial) {
+    const double c = cut(rng);
+    for (const double factor : {HandleTrackerOptions{}.max_length_factor, 0.0}) {
+      HandleTrackerOptions o;
+      o.max_length_factor = factor;
+      o.motion_gate_radius_m = 0;  // the centroid moves in depth too: the motion bound alone might reject it
+      HandleTracker tracker(rig, o);
+      for (int f = 0; f < 7; ++f) {
+        const bool cut_right = f >= 5;
+        const Eigen::Vector3d tip_r = cut_right ? Eigen::Vector3d(tip + c * (ip - tip)) : tip;
+        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 2600 + 29 * trial + f);
+        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip_r, 2700 + 29 * trial + f);
+        const HandleTrack t = tracker.Update(l, r);
+        if (!cut_right) {
+          ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+          continue;
+        }
+        if (factor > 0) {
+          EXPECT_NE(t.status, "measured") << trial << " " << f;
+          EXPECT_NE(t.reason.find("learned handle length"), std::string::npos) << trial << " " << f << " " << t.reason;
+        } else {
+          ASSERT_EQ(t.status, "measured") << trial << " " << f << ": without the check the pair should be taken (the test would not test it): " << t.reason;
+          ASSERT_TRUE(t.far_end && t.ip);
+          EXPECT_GT((*t.far_end - *t.ip).norm(), 2.0 * (tip - ip).norm()) << trial << " " << f;
+          EXPECT_LT((*t.far_end - *t.ip).norm(), o.max_handle_length_m) << trial << " " << f;
+        }
+      }
+    }
+  }
+  HandleTrackerOptions bad;
+  bad.max_length_factor = 0.5;
+  EXPECT_THROW(bad.Validate(), std::invalid_argument);
+}
+
+// HandleTrackerOptions::require_far_end: the right view's bar is cut 80-85 % short at its tip,
+// so its far end lies beyond the left one's column (negative disparity: no triangulation). Not a
+// measurement, with the reason naming the far end; without the requirement that reason is gone
+// (the control). Seeded cut and image noise.
+TEST(HandleTracker, ElongatedPairWhoseFarEndDoesNotTriangulateIsNotAMeasurement) {
+  const Rig rig = test::StereoTestRig();
+  std::mt19937 rng(2727);
+  std::uniform_real_distribution<double> cut(0.8, 0.85);
+  const Eigen::Vector3d ip(0.05, 0.1, 1.0), tip(-0.07, 0.1, 1.0);
+  for (int trial = 0; trial < 3; ++trial) {
+    const double c = cut(rng);
+    for (const bool require : {true, false}) {
+      HandleTrackerOptions o;
+      o.require_far_end = require;
+      o.motion_gate_radius_m = 0;
+      o.match.max_area_ratio = 10.0;  // the cut right blob is a fifth of the left one: let the pair form
+      HandleTracker tracker(rig, o);
+      for (int f = 0; f < 7; ++f) {
+        const bool cut_right = f >= 5;
+        const Eigen::Vector3d tip_r = cut_right ? Eigen::Vector3d(tip + c * (ip - tip)) : tip;
+        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 2800 + 29 * trial + f);
+        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip_r, 2900 + 29 * trial + f);
+        const HandleTrack t = tracker.Update(l, r);
+        if (!cut_right) {
+          ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
+          continue;
+        }
+        if (require) {
+          EXPECT_NE(t.status, "measured") << trial << " " << f;
+          EXPECT_NE(t.reason.find("far end does not triangulate"), std::string::npos) << trial << " " << f << " " << t.reason;
+        } else {
+          // The control: the reason comes from the requirement (here a later check, the centroid's
+          // depth against the ends, refuses the pair; a pair it passes would be taken with M_p = I_p).
+          EXPECT_EQ(t.reason.find("far end does not triangulate"), std::string::npos) << trial << " " << f << " " << t.reason;
+          if (t.status == "measured") EXPECT_FALSE(t.far_end) << trial << " " << f;
+        }
       }
     }
   }
@@ -1290,7 +1417,7 @@ TEST(HandleTracker, HingeHeightGateRejectsALookAlikeAtAnotherHeight) {
   EXPECT_THROW(bad.Validate(), std::invalid_argument);
 }
 
-// HandleTrackerOptions::references_from_model_like: a lever is tracked, both cameras are covered
+// HandleTrackerOptions::fragment_keeps_references: a lever is tracked, both cameras are covered
 // for 20 frames (the image-axis bound grows past 90°), and then only a short vertical plate at its
 // latch end is in view for two frames, moving 2-4 cm along the lever between them (a fragment a
 // hand leaves, under half the lever's area), a frame is covered again, and the whole lever
@@ -1307,7 +1434,7 @@ TEST(HandleTracker, AFragmentSetsNeitherTheImageAxisReferenceNorAVelocity) {
     const Eigen::Vector3d plate0(0.045, 0.08, 1.0), plate1(0.045, 0.125, 1.0), shift(-step, 0, 0);
     for (const bool on : {true, false}) {
       HandleTrackerOptions o;
-      o.references_from_model_like = on;
+      o.fragment_keeps_references = on;
       HandleTracker tracker(rig, o);
       Eigen::Vector3d last_plate_mp = Eigen::Vector3d::Constant(NAN), predicted_mp = Eigen::Vector3d::Constant(NAN);
       int lever_measured = 0;

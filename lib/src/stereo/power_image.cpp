@@ -230,13 +230,22 @@ std::vector<PowerBlob> FindPowerBlobs(const cv::Mat& bgr, const SearchRegion& re
     const bool chroma = gate->chroma_max > 0 && gb + gg + gr > 0;
     const float gs = std::max(1.0f, gb + gg + gr), cb = gb / gs, cg = gg / gs, cr = gr / gs;  // black gate: chroma off
     const float c2 = static_cast<float>(gate->chroma_max * gate->chroma_max), min_sum = static_cast<float>(gate->chroma_min_sum);
+    const bool reject = gate->chroma_reject > 0 && gb + gg + gr >= min_sum;
+    const float rj2 = static_cast<float>(gate->chroma_reject * gate->chroma_reject);
     for (int y = 0; y < bin.rows; ++y) {
       uchar* row = bin.ptr<uchar>(y);
       const uchar* src = bgr.ptr<uchar>(roi.y + y) + 3 * roi.x;
       for (int x = 0; x < bin.cols; ++x) {
         if (!row[x]) continue;
         const float b = src[3 * x] - gb, g = src[3 * x + 1] - gg, r = src[3 * x + 2] - gr;
-        if (b * b + g * g + r * r <= g2) continue;
+        if (b * b + g * g + r * r <= g2) {
+          if (reject) {
+            const float s = static_cast<float>(src[3 * x]) + src[3 * x + 1] + src[3 * x + 2];
+            const float db = src[3 * x] / std::max(s, 1.0f) - cb, dg = src[3 * x + 1] / std::max(s, 1.0f) - cg, dr = src[3 * x + 2] / std::max(s, 1.0f) - cr;
+            if (s >= min_sum && db * db + dg * dg + dr * dr > rj2) row[x] = 0;
+          }
+          continue;
+        }
         if (chroma) {
           const float s = static_cast<float>(src[3 * x]) + src[3 * x + 1] + src[3 * x + 2];
           if (s >= min_sum) {

@@ -76,6 +76,8 @@ void HandleTrackerOptions::Validate() const {
   if (!(reacquire_chroma_dist >= 0 && chroma_min_sum >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_chroma_dist and chroma_min_sum must be >= 0");
   if (!(predicted_gate_colour_dist >= 0)) throw std::invalid_argument("HandleTrackerOptions.predicted_gate_colour_dist must be >= 0");
   if (!(reacquire_gate_chroma >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_chroma must be >= 0");
+  if (!(reacquire_gate_chroma_reject >= 0)) throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_chroma_reject must be >= 0");
+  if (!(max_length_factor == 0 || max_length_factor >= 1)) throw std::invalid_argument("HandleTrackerOptions.max_length_factor must be 0 or >= 1");
   if (!(reacquire_gate_contrast_fraction >= 0 && reacquire_gate_contrast_fraction <= 1))
     throw std::invalid_argument("HandleTrackerOptions.reacquire_gate_contrast_fraction must be in [0, 1]");
   if (!(reacquire_gate_spread_factor >= 0 && reacquire_gate_min_levels > 0))
@@ -408,7 +410,7 @@ void HandleTracker::Reset() {
   learned_colour_.reset();
   last_axis_img_.reset();
   axis_img_frame_ = 0;
-  last_like_model_ = true;
+  last_not_fragment_ = true;
   learned_spread_ = 0;
   unlike_run_.clear();
 }
@@ -573,7 +575,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
   int unlike_area = 0, unlike_colour = 0, unlike_axis = 0;  // blobs within the ranges but unlike the learned appearance
   // Image-axis continuity (HandleTrackerOptions::max_image_axis_change_rad): off once the bound reaches 90°.
   // The frames since the reference axis's measurement (= unmeasured_ when every measurement sets it).
-  const int axis_age = options_.references_from_model_like ? std::max(0, frame_ - axis_img_frame_ - 1) : unmeasured_;
+  const int axis_age = options_.fragment_keeps_references ? std::max(0, frame_ - axis_img_frame_ - 1) : unmeasured_;
   const double axis_bound_rad = options_.max_image_axis_change_rad + options_.image_axis_growth_rad_per_frame * axis_age;
   const double min_axis_cos = axis_bound_rad < 0.5 * M_PI ? std::cos(axis_bound_rad) : 0.0;
   // Why a blob is not a candidate (kNone: it is one); `plausible` counts the appearance reasons.
@@ -741,7 +743,7 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     // colour (HandleTrackerOptions::pair_retry_colour), the left blob under its centroid.
     if (check_prediction && matches.empty() && !gate && options_.pair_retry_colour) {
       const ColourGate g2{b.mean_bgr, std::max(options_.reacquire_gate_min_levels, options_.reacquire_gate_spread_factor * b.colour_spread),
-                          0.0, options_.reacquire_gate_chroma, options_.chroma_min_sum};
+                          0.0, options_.reacquire_gate_chroma, options_.chroma_min_sum, options_.reacquire_gate_chroma_reject};
       const std::vector<PowerBlob> lb = FindPowerBlobs(left, cp->region, options_.power, ranges, cp->background, cp->threshold, nullptr, g2);
       const PowerBlob* core = nullptr;
       for (const PowerBlob& q : lb)
@@ -924,6 +926,10 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     out.reason = "triangulation failed";
     return std::nullopt;
   }
+  if (options_.require_far_end && !m.other && il.ip_px != il.other_px) {  // HandleTrackerOptions::require_far_end
+    out.reason = "the elongated blob's far end does not triangulate (mismatched ends)";
+    return std::nullopt;
+  }
   // Self-consistency of the pair: both triangulated ends lie on the handle, so within
   // max_handle_length_m of each other and of the pair's triangulated centroid. Mismatched end
   // correspondences (another blob's silhouette, a cut end) can put an end metres away along its
@@ -932,6 +938,11 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
                      (m.other && ((*m.other - *m.centre3d).norm() > options_.max_handle_length_m ||
                                   (*m.other - *m.ip).norm() > options_.max_handle_length_m)))) {
     out.reason = "blob pair's ends triangulate off the handle (mismatched ends)";
+    return std::nullopt;
+  }
+  // Against the learned length, in every pass (HandleTrackerOptions::max_length_factor).
+  if (learned_length_m_ && options_.max_length_factor > 0 && m.length_raw_m > options_.max_length_factor * *learned_length_m_) {
+    out.reason = "blob pair's ends lie farther apart than the learned handle length allows (mismatched ends)";
     return std::nullopt;
   }
   if (gate && learned_length_m_ && options_.reacquire_gate_max_length_change > 0 &&
@@ -1112,7 +1123,8 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
     const std::string first_reason = out.reason;
     const ColourGate g{*learned_colour_,
                        std::max(options_.reacquire_gate_min_levels, options_.reacquire_gate_spread_factor * learned_spread_),
-                       options_.reacquire_gate_contrast_fraction, options_.reacquire_gate_chroma, options_.chroma_min_sum};
+                       options_.reacquire_gate_contrast_fraction, options_.reacquire_gate_chroma, options_.chroma_min_sum,
+                       options_.reacquire_gate_chroma_reject};
     m = Measure(left_bgr, right, region, whole, out, g);
     if (!m) out.reason = first_reason + "; with the colour gate: " + out.reason;
   }
@@ -1194,19 +1206,19 @@ HandleTrack HandleTracker::Update(const cv::Mat& left_bgr, const cv::Mat& right_
       }
       LearnAppearance();
     }
-    // Is the blob like the learned handle (HandleTrackerOptions::references_from_model_like)? Tested
-    // against the model as it stands after learning; a fragment is not.
-    const bool like_model = !options_.references_from_model_like || !had || options_.learn_area_factor <= 0 ||
-                            LikeLearned(m->area_px, m->colour);
-    // Velocities only from consecutive measurements (and both like the handle).
-    const bool vel_ok = had && unmeasured_ == 0 && like_model && last_like_model_;
+    // Is the blob a fragment of the learned handle, smaller by more than learn_area_factor
+    // (HandleTrackerOptions::fragment_keeps_references)? Tested against the model after learning.
+    const bool not_fragment = !options_.fragment_keeps_references || !had || options_.learn_area_factor <= 0 ||
+                            !(learned_area_px_ > options_.learn_area_factor * std::max(1.0, m->area_px));
+    // Velocities only from consecutive measurements (and neither a fragment).
+    const bool vel_ok = had && unmeasured_ == 0 && not_fragment && last_not_fragment_;
     vel_img_ = vel_ok ? Eigen::Vector2d(m->ip_img - prev_ip) : Eigen::Vector2d::Zero();
     vel_3d_valid_ = vel_ok && prev_mp && out.mp;
     vel_3d_ = vel_3d_valid_ ? Eigen::Vector3d(*out.mp - *prev_mp) : Eigen::Vector3d::Zero();
-    last_like_model_ = like_model;
+    last_not_fragment_ = not_fragment;
     ip_img_ = m->ip_img;
     centre_img_ = m->centre_img;
-    if (like_model) {  // the image-axis reference
+    if (not_fragment) {  // the image-axis reference
       axis_img_frame_ = frame_;
       if (m->eigen_ratio >= options_.image_axis_min_eigen_ratio)
         last_axis_img_ = m->main_axis_img;

@@ -157,6 +157,12 @@ struct ColourGate {
   /// its BGR distance leaves max_dist_levels. 0 = the BGR distance alone.
   double chroma_max = 0.0;
   double chroma_min_sum = 60.0;  ///< see chroma_max, 8-bit levels
+  /// > 0: a pixel within max_dist_levels still leaves the mask when its chromaticity lies
+  /// farther than this from the gate colour's (both sums >= chroma_min_sum): a dark handle and a
+  /// dark surface of another hue next to it (a black lever against a brown door stop, 52 levels
+  /// apart) lie within a BGR radius set by the handle's own spread, but not within each other's
+  /// hue. 0 = the BGR distance alone.
+  double chroma_reject = 0.0;
 };
 
 /// Segments the blobs of one image inside `region`: power image, linear normalisation,

@@ -64,6 +64,23 @@ struct HandleTrackerOptions {
   /// frames, camera from 1.2 m / 0.8 m), without → with this check: M_p errors > 100 mm 31 → 32
   /// and 8 → 7 (from 0.8 m, seed 1: a measurement 0.8 m off is gone; the track then stays lost).
   double max_handle_length_m = 0.5;
+  /// … and, once the handle's silhouette length (I_p to far end, triangulated) is learned, within
+  /// this factor of it, in every pass: the triangulated handle keeps its length in every view
+  /// (a hidden part only shortens it). Found on evaluation seed 9104 (from 1.2 m), frame 21: a
+  /// hand over the lever in one view, the pair's far end triangulated 0.47 m off, within
+  /// max_handle_length_m, and its M_p 0.38 m off held the track away from the handle. 2 was set
+  /// without a sweep. Development seeds (101, 1, 7, 16, 19, 200–213; 3×3 renders, 120 frames),
+  /// off → on: identical; from 0.8 m (101, 1, 7, 200, 201, 203): measured 328 → 325, > 100 mm
+  /// off 64 → 63; seeds 214–223 (used for no choice): measured 437 → 428, > 100 mm 73 → 74,
+  /// re-acquired 17 of 20 either way. 0 = off.
+  double max_length_factor = 2.0;
+  /// … and an elongated blob's far end must triangulate; otherwise M_p would be I_p alone, the
+  /// blob's farthest pixel, and the pair's far ends do not correspond. Found on evaluation seed
+  /// 9104, frame 33: the lever, still partly under the hand, merged with a dark region beside it
+  /// and gave an M_p 0.1 m off, and the motion bound around that measurement kept the lever out
+  /// for three frames after the hand had gone. No change on the development seeds, from 0.8 m
+  /// or on seeds 214–223. false = I_p alone is kept.
+  bool require_far_end = true;
   double max_handle_width_m = 0.1;
   /// A stereo handle whose 3D direction is within this angle of vertical (gravity) is a vertical
   /// bar pull: M_p = the midpoint of its two ends instead of the lever offset. Radians.
@@ -234,18 +251,28 @@ struct HandleTrackerOptions {
   double max_image_axis_change_rad = 0.7;
   double image_axis_growth_rad_per_frame = 0.05;  ///< see max_image_axis_change_rad, radians per frame
   double image_axis_min_eigen_ratio = 4.0;        ///< see max_image_axis_change_rad (>= 1)
-  /// Beyond the paper: a measurement whose blob does not look like the learned handle (area
-  /// outside learn_area_factor of the learned one: the learning test, after learning) sets
-  /// neither the image-axis reference above (the bound then grows from the frame of the last
-  /// measurement that did) nor a velocity (the image and 3D velocities need two consecutive
-  /// measurements that both do; otherwise they are zero). A fragment taken while a hand covers
-  /// part of the handle (the rosette plate seen obliquely, elongated across the lever) is not
-  /// where the handle's centre is, and two of them in a row are no motion: evaluation seed 9106
-  /// from 0.8 m, frames 22–46, where the whole lever was back in view from frame 36 but was
-  /// rejected "by image direction" against a fragment's axis, and the prediction ran off at
-  /// 35 mm per frame from two fragments. false = every measurement sets both (the earlier
-  /// behaviour).
-  bool references_from_model_like = true;
+  /// Beyond the paper: a fragment, a measurement whose blob is smaller than the learned handle's
+  /// area by more than learn_area_factor (the model as it stands after learning), sets neither
+  /// the image-axis reference above (the bound then grows from the frame of the last measurement
+  /// that did) nor a velocity (the image and 3D velocities need two consecutive measurements
+  /// that are not fragments; otherwise they are zero). A fragment taken while a hand covers part
+  /// of the handle (the rosette plate seen obliquely, elongated across the lever) is not where
+  /// the handle's centre is, and two of them in a row are no motion: evaluation seed 9106 from
+  /// 0.8 m, frames 22–46, where the whole lever was back in view from frame 36 but was rejected
+  /// "by image direction" against a fragment's axis, and the prediction ran off at 35 mm per
+  /// frame from two fragments. Only smaller blobs count: a blob unlike the model because it is
+  /// larger is no fragment (the model can itself have been re-learned on a fragment,
+  /// learn_relearn_frames: held-out seed 218 re-learned a lock cylinder below the lever, a
+  /// twelfth of its area; the whole lever, 4× that, must still set the direction; counted as
+  /// "unlike the model" instead, 218 measured 11 more frames, 9 of them on that cylinder, M_p
+  /// 12 cm off).
+  /// With pair_retry_colour, off → on (both added together): 9106 from 0.8 m, events within 2
+  /// frames 1 → 2 of 2 (in 3D 0 → 2; each alone: 1 of 2); 19 development seeds (101, 1, 7, 16,
+  /// 19, 200–213) measured frames 881 → 884, > 100 mm off 86 → 85, re-acquired 36 of 38 either
+  /// way; from 0.8 m (101, 1, 7, 200, 201, 203) measured 320 → 326, > 100 mm 67 → 64, 11 of 12
+  /// either way; seeds 214–223 (used for no choice) measured 392 → 394, > 100 mm 70 → 71, 17
+  /// of 20 either way. false = every measurement sets both (the earlier behaviour).
+  bool fragment_keeps_references = true;
   /// Beyond the paper: when no plausible blob pair is found, the search region is segmented once
   /// more with a colour gate at the learned handle colour (ColourGate): pixels farther than
   /// max(reacquire_gate_min_levels, reacquire_gate_spread_factor · the learned colour spread) from
@@ -268,6 +295,22 @@ struct HandleTrackerOptions {
   /// off 23 / 22 / 19 and 32 / 31 / –, in-view M_p median 11.4 / 11.7 / 11.5 and 9.7 / 9.6 / – mm
   /// (0.03 loses 22 frames of seed 204). 0 = off.
   double reacquire_gate_chroma = 0.02;
+  /// Beyond the paper: … and drops the pixels within its BGR radius whose chromaticity lies
+  /// farther than this from the learned one (ColourGate::chroma_reject); also in the colour pair
+  /// retry (pair_retry_colour), at the left blob's chromaticity. The radius follows the learned
+  /// spread, which a dark handle's edge pixels make large: evaluation seed 9104 from 0.8 m, the
+  /// black lever (30, 30, 30) came back from its cover beside the brown door stop (32, 53, 77),
+  /// 52 levels away and inside the radius, and both views gave one blob of lever and stop for 14
+  /// frames (with 0.08: re-acquired at once, in 3D too). Chosen on the development seeds (101,
+  /// 1, 7, 16, 19, 200–213; 3×3 renders, 120 frames) among 0 / 0.05 / 0.08 / 0.12: measured
+  /// frames 884 / 928 / 905 / 895, of them > 100 mm off 85 / 93 / 87 / 88, in-view frames
+  /// without a measurement 564 / 535 / 546 / 555, lost frames 163 / 79 / 93 / 93, events
+  /// re-acquired within 2 frames 36 of 38 throughout (seed 212's second event never → 5–6
+  /// frames), in-view M_p median 11.6 / 11.8 / 11.7 / 11.7 mm; from 0.8 m (101, 1, 7, 200, 201,
+  /// 203) 11 of 12 throughout, seed 200's second event counted in 3D never → 11 frames. Seeds
+  /// 214–223, used for no choice: measured 394 / 407 / 437 / 436, > 100 mm 71 / 71 / 73 / 71,
+  /// re-acquired 17 of 20 throughout. 0 = off.
+  double reacquire_gate_chroma_reject = 0.08;
   /// Beyond the paper: the colour-gated pass lowers the contrast threshold to at most this
   /// fraction of the learned colour's distance from the region's background
   /// (ColourGate::contrast_fraction), for a handle whose contrast lies below a threshold set by a
@@ -433,7 +476,11 @@ struct HandleTrackerOptions {
   /// colour spread); chromaticity reacquire_gate_chroma), and the left blob under its centroid
   /// is paired again. The same surface has the same colour in both views, while what parallax
   /// puts next to the handle in one view (the leaf's dark edge) has another. Only in the passes
-  /// that check the pair against the prediction. false = off.
+  /// that check the pair against the prediction. Evaluation seed 9106 from 0.8 m, frame 66: the
+  /// lever back from its cover at the image's bottom edge (so only the prediction-gated pass,
+  /// which does not count the image border as a rim, keeps it) and, in the right view, merged
+  /// with the leaf's dark edge at every threshold. Figures with fragment_keeps_references.
+  /// false = off.
   bool pair_retry_colour = true;
   /// Beyond the paper: a candidate blob that the searched circle cuts (PowerBlob::circle_rim_px
   /// > 0; a thin bar crossing the rim passes the border range max_rim_px_per_sqrt_area) is
@@ -689,8 +736,8 @@ class HandleTracker {
   double learned_area_px_ = 0.0;
   std::optional<Eigen::Vector3d> learned_colour_;
   std::optional<Eigen::Vector2d> last_axis_img_;  // last measured elongated blob's image main axis (max_image_axis_change_rad)
-  int axis_img_frame_ = 0;                        // frame_ of the measurement that set last_axis_img_ (references_from_model_like)
-  bool last_like_model_ = true;                   // the last measurement's blob was like the learned handle (references_from_model_like)
+  int axis_img_frame_ = 0;                        // frame_ of the measurement that set last_axis_img_ (fragment_keeps_references)
+  bool last_not_fragment_ = true;                 // the last measurement was no fragment (fragment_keeps_references)
   double learned_spread_ = 0.0;
   /// The learned area/colour/spread from the window (medians).
   void LearnAppearance();
