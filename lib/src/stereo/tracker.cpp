@@ -719,18 +719,19 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
     // No partner: both views again at a raised threshold (the handle merged with a bright
     // background in one view only), the left blob under the candidate's centroid; only in the
     // passes that check the pair against the prediction.
-    double thr = cp->threshold;
-    for (int step = 0; check_prediction && matches.empty() && step < options_.pair_retry_steps && options_.pair_retry_threshold_factor > 1; ++step) {
-      thr *= options_.pair_retry_threshold_factor;
-      const std::vector<PowerBlob> lb = FindPowerBlobs(left, cp->region, options_.power, ranges, cp->background, thr, nullptr, gate);
+    // Both views segmented again (threshold `thr`, colour gate `g`), the left blob under the
+    // candidate's centroid paired again; a pair found replaces the candidate. -1: the candidate
+    // does not survive the new segmentation, 0: no pair, 1: paired.
+    auto retry = [&](double thr, const std::optional<ColourGate>& g) {
+      const std::vector<PowerBlob> lb = FindPowerBlobs(left, cp->region, options_.power, ranges, cp->background, thr, nullptr, g);
       const PowerBlob* core = nullptr;
       for (const PowerBlob& q : lb)
         if (BlobHolds(b, q.centroid) && unlike(q) == Unlike::kNone && (!core || q.area_px > core->area_px)) core = &q;
-      if (!core) break;  // the candidate does not survive the higher threshold
-      std::vector<PowerBlob> rb2 = FindPowerBlobs(right, rregion, options_.power, ranges, cp->background, thr, nullptr, gate);
+      if (!core) return -1;
+      std::vector<PowerBlob> rb2 = FindPowerBlobs(right, rregion, options_.power, ranges, cp->background, thr, nullptr, g);
       std::vector<PowerBlob> l2 = {*core};
       std::vector<BlobMatch> m2 = MatchBlobs(rig_, l2, rb2, options_.match);
-      if (m2.empty()) continue;
+      if (m2.empty()) return 0;
       out.left_blobs.push_back(*core);
       retried = {static_cast<int>(out.left_blobs.size()) - 1, cp->region, cp->background, thr};
       cp = &retried;
@@ -738,31 +739,18 @@ std::optional<HandleTracker::Measurement> HandleTracker::Measure(const cv::Mat& 
       lcands = std::move(l2);
       rb = std::move(rb2);
       matches = std::move(m2);
+      return 1;
+    };
+    double thr = cp->threshold;
+    for (int step = 0; check_prediction && matches.empty() && step < options_.pair_retry_steps && options_.pair_retry_threshold_factor > 1; ++step) {
+      thr *= options_.pair_retry_threshold_factor;
+      if (retry(thr, gate) < 0) break;  // the candidate does not survive the higher threshold
     }
     // Still no partner: both views once more with a colour gate at the left candidate's own
-    // colour (HandleTrackerOptions::pair_retry_colour), the left blob under its centroid.
-    if (check_prediction && matches.empty() && !gate && options_.pair_retry_colour) {
-      const ColourGate g2{b.mean_bgr, std::max(options_.reacquire_gate_min_levels, options_.reacquire_gate_spread_factor * b.colour_spread),
-                          0.0, options_.reacquire_gate_chroma, options_.chroma_min_sum, options_.reacquire_gate_chroma_reject};
-      const std::vector<PowerBlob> lb = FindPowerBlobs(left, cp->region, options_.power, ranges, cp->background, cp->threshold, nullptr, g2);
-      const PowerBlob* core = nullptr;
-      for (const PowerBlob& q : lb)
-        if (BlobHolds(b, q.centroid) && unlike(q) == Unlike::kNone && (!core || q.area_px > core->area_px)) core = &q;
-      if (core) {
-        std::vector<PowerBlob> rb2 = FindPowerBlobs(right, rregion, options_.power, ranges, cp->background, cp->threshold, nullptr, g2);
-        std::vector<PowerBlob> l2 = {*core};
-        std::vector<BlobMatch> m2 = MatchBlobs(rig_, l2, rb2, options_.match);
-        if (!m2.empty()) {
-          out.left_blobs.push_back(*core);
-          retried = {static_cast<int>(out.left_blobs.size()) - 1, cp->region, cp->background, cp->threshold};
-          cp = &retried;
-          b = *core;
-          lcands = std::move(l2);
-          rb = std::move(rb2);
-          matches = std::move(m2);
-        }
-      }
-    }
+    // colour (HandleTrackerOptions::pair_retry_colour).
+    if (check_prediction && matches.empty() && !gate && options_.pair_retry_colour)
+      retry(cp->threshold, ColourGate{b.mean_bgr, std::max(options_.reacquire_gate_min_levels, options_.reacquire_gate_spread_factor * b.colour_spread),
+                                      0.0, options_.reacquire_gate_chroma, options_.chroma_min_sum, options_.reacquire_gate_chroma_reject});
     const Cand& c = *cp;
     if (!matches.empty()) {
       // Metric size of the pair (depth of the centroids): a handle, not a door edge or a casing.
