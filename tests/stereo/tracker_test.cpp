@@ -235,6 +235,39 @@ TEST(PowerImage, ColourGateSplitsTheHandleFromAnAdjacentRegionOfAnotherColour) {
   }
 }
 
+// A horizontal bar (len × thick px centred at cx, cy) touching, at its right end, a vertical strip
+// strip_w px wide running through the whole image, on a plain wall, with seeded image noise σ 2.
+struct BarBesideStrip {
+  cv::Mat img;
+  int x0, len, thick, cy;
+  SearchRegion region;
+  // The blob whose centroid is the bar's (nullptr: none).
+  const PowerBlob* Bar(const std::vector<PowerBlob>& blobs) const {
+    for (const PowerBlob& b : blobs)
+      if (std::abs(b.centroid.x() - (x0 + 0.5 * (len - 1))) < 2 && std::abs(b.centroid.y() - cy) < 2) return &b;
+    return nullptr;
+  }
+  // The bar is an accepted blob of its own: its area, and its ends at the drawn pixel edges
+  // x0 − 0.5 and x0 + len − 0.5 (pixel centres at integers).
+  void ExpectBarAlone(const PowerBlob& b, int trial) const {
+    EXPECT_TRUE(b.accepted) << trial << " " << b.rejected_by;
+    EXPECT_NEAR(b.area_px, len * thick, 0.1 * len * thick) << trial;
+    const double lo = std::min(b.end_plus.x(), b.end_minus.x()), hi = std::max(b.end_plus.x(), b.end_minus.x());
+    EXPECT_NEAR(lo, x0 - 0.5, 1.0) << trial;
+    EXPECT_NEAR(hi, x0 + len - 0.5, 1.0) << trial;
+  }
+};
+BarBesideStrip DrawBarBesideStrip(int len, int thick, int cx, int cy, const Eigen::Vector3d& bar, const Eigen::Vector3d& strip,
+                                  int strip_w, const cv::Scalar& wall, unsigned noise_seed) {
+  BarBesideStrip s{cv::Mat(480, 640, CV_8UC3, wall), cx - len / 2, len, thick, cy, SearchRegion{Eigen::Vector2d(cx, cy), 0.5 * len + 40}};
+  cv::rectangle(s.img, cv::Rect(s.x0 + len, 0, strip_w, 480), cv::Scalar(strip[0], strip[1], strip[2]), cv::FILLED);
+  cv::rectangle(s.img, cv::Rect(s.x0, cy - thick / 2, len, thick), cv::Scalar(bar[0], bar[1], bar[2]), cv::FILLED);
+  cv::Mat noise(s.img.size(), CV_8UC3);
+  cv::RNG(noise_seed).fill(noise, cv::RNG::NORMAL, 0, 2);
+  s.img += noise;
+  return s;
+}
+
 TEST(PowerImage, ChromaGateKeepsAShadedHandleAndDropsAnAdjacentSurfaceOfAnotherHue) {
   // Seeded: the handle turned into brighter light (its BGR scaled by 1.2-1.5 from the gate
   // colour, out of the BGR gate) touches a darker surface of a nearby hue (development seed 60:
@@ -250,30 +283,14 @@ TEST(PowerImage, ChromaGateKeepsAShadedHandleAndDropsAnAdjacentSurfaceOfAnotherH
     const Eigen::Vector3d handle = (1.2 + 0.3 * u(rng)) * learned;
     const Eigen::Vector3d edge = 0.65 * learned + Eigen::Vector3d(-8 - 4 * u(rng), -6, 10 + 4 * u(rng));
     ASSERT_GT((chroma(edge) - chroma(learned)).norm(), 0.03) << trial;
-    cv::Mat img(480, 640, CV_8UC3, cv::Scalar(130, 150, 144));
-    const int x0 = cx - len / 2;
-    cv::rectangle(img, cv::Rect(x0 + len, 0, 30, 480), cv::Scalar(edge[0], edge[1], edge[2]), cv::FILLED);
-    cv::rectangle(img, cv::Rect(x0, cy - thick / 2, len, thick), cv::Scalar(handle[0], handle[1], handle[2]), cv::FILLED);
-    cv::Mat noise(img.size(), CV_8UC3);
-    cv::RNG(400 + trial).fill(noise, cv::RNG::NORMAL, 0, 2);
-    img += noise;
-    const SearchRegion region{Eigen::Vector2d(cx, cy), 0.5 * len + 40};
-    auto handle_blob = [&](const std::vector<PowerBlob>& blobs) -> const PowerBlob* {
-      for (const PowerBlob& b : blobs)
-        if (std::abs(b.centroid.x() - (x0 + 0.5 * (len - 1))) < 2 && std::abs(b.centroid.y() - cy) < 2) return &b;
-      return nullptr;
-    };
+    const BarBesideStrip s = DrawBarBesideStrip(len, thick, cx, cy, handle, edge, 30, cv::Scalar(130, 150, 144), 400 + trial);
     ColourGate gate{learned, 30.0};
     ASSERT_GT((handle - learned).norm(), gate.max_dist_levels) << trial;  // out of the BGR gate
-    EXPECT_EQ(handle_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate)), nullptr) << trial;
+    EXPECT_EQ(s.Bar(FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate)), nullptr) << trial;
     gate.chroma_max = 0.02;
-    const PowerBlob* b = handle_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
+    const PowerBlob* b = s.Bar(FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
     ASSERT_NE(b, nullptr) << trial;
-    EXPECT_TRUE(b->accepted) << trial << " " << b->rejected_by;
-    EXPECT_NEAR(b->area_px, len * thick, 0.1 * len * thick) << trial;
-    const double lo = std::min(b->end_plus.x(), b->end_minus.x()), hi = std::max(b->end_plus.x(), b->end_minus.x());
-    EXPECT_NEAR(lo, x0 - 0.5, 1.0) << trial;
-    EXPECT_NEAR(hi, x0 + len - 0.5, 1.0) << trial;
+    s.ExpectBarAlone(*b, trial);
   }
 }
 
@@ -293,29 +310,13 @@ TEST(PowerImage, ChromaRejectDropsADarkSurfaceOfAnotherHueWithinTheBgrRadius) {
     const Eigen::Vector3d lever(k, k, k), strip(28 + 8 * u(rng), 48 + 8 * u(rng), 72 + 10 * u(rng));
     ASSERT_LT((strip - lever).norm(), 60.0) << trial;
     ASSERT_GT((chroma(strip) - chroma(lever)).norm(), 0.12) << trial;
-    cv::Mat img(480, 640, CV_8UC3, cv::Scalar(190, 200, 205));
-    const int x0 = cx - len / 2;
-    cv::rectangle(img, cv::Rect(x0 + len, 0, 14, 480), cv::Scalar(strip[0], strip[1], strip[2]), cv::FILLED);
-    cv::rectangle(img, cv::Rect(x0, cy - thick / 2, len, thick), cv::Scalar(lever[0], lever[1], lever[2]), cv::FILLED);
-    cv::Mat noise(img.size(), CV_8UC3);
-    cv::RNG(500 + trial).fill(noise, cv::RNG::NORMAL, 0, 2);
-    img += noise;
-    const SearchRegion region{Eigen::Vector2d(cx, cy), 0.5 * len + 40};
-    auto lever_blob = [&](const std::vector<PowerBlob>& blobs) -> const PowerBlob* {
-      for (const PowerBlob& b : blobs)
-        if (std::abs(b.centroid.x() - (x0 + 0.5 * (len - 1))) < 2 && std::abs(b.centroid.y() - cy) < 2) return &b;
-      return nullptr;
-    };
+    const BarBesideStrip s = DrawBarBesideStrip(len, thick, cx, cy, lever, strip, 14, cv::Scalar(190, 200, 205), 500 + trial);
     ColourGate gate{lever, 60.0};
-    EXPECT_EQ(lever_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate)), nullptr) << trial;
+    EXPECT_EQ(s.Bar(FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate)), nullptr) << trial;
     gate.chroma_reject = 0.08;
-    const PowerBlob* b = lever_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
+    const PowerBlob* b = s.Bar(FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
     ASSERT_NE(b, nullptr) << trial;
-    EXPECT_TRUE(b->accepted) << trial << " " << b->rejected_by;
-    EXPECT_NEAR(b->area_px, len * thick, 0.1 * len * thick) << trial;
-    const double lo = std::min(b->end_plus.x(), b->end_minus.x()), hi = std::max(b->end_plus.x(), b->end_minus.x());
-    EXPECT_NEAR(lo, x0 - 0.5, 1.0) << trial;
-    EXPECT_NEAR(hi, x0 + len - 0.5, 1.0) << trial;
+    s.ExpectBarAlone(*b, trial);
   }
 }
 
