@@ -54,6 +54,8 @@ struct FeaturesArgs {
   double laser_unverified_sigma_m = features::LaserFusionOptions{}.unverified_front_sigma_m;
   bool no_cut_bars = false;
   double kind_parallax_m = 0.05;
+  double image_search_grow = features::HandleImageOptions{}.search_grow_fraction;
+  double image_search_grow_px = features::HandleImageOptions{}.search_grow_px;
 };
 
 // Truth boxes by image stem: handle inputs and front boxes of one frame.
@@ -198,6 +200,14 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
   sub->add_flag("--no-cut-bars", a->no_cut_bars,
                 "A bar pull cut by the image border gets status lost (default: p1 = its visible part's midpoint, "
                 "with the unknown hidden length in the covariance along the bar; cut_by_image_border: true)");
+  sub->add_option("--image-search-grow", a->image_search_grow,
+                  "Laser: the handle's silhouette is searched in its box grown by this fraction of the box's width "
+                  "(height) on each side, keeping what reaches into the box (a detector box that cuts an end off)")
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
+  sub->add_option("--image-search-grow-px", a->image_search_grow_px, "Pixels added to --image-search-grow on each side")
+      ->check(CLI::Range(0.0, 100.0))
+      ->capture_default_str();
   sub->add_option("--kind-parallax", a->kind_parallax_m,
                  "Box keypoints: metres per unit view tangent taken off the box width before the lever/knob decision "
                  "(0 = the width as is, with the 10 cm / wider-than-high rule)")
@@ -226,6 +236,8 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     opts.laser.unverified_front_sigma_m = a->laser_unverified_sigma_m;
     opts.handle.measure_cut_bars = opts.image.measure_cut_bars = !a->no_cut_bars;
     opts.kind_parallax_m = a->kind_parallax_m;
+    opts.image.search_grow_fraction = a->image_search_grow;
+    opts.image.search_grow_px = a->image_search_grow_px;
     if (!(a->kind_parallax_m > 0)) opts.lever_min_width_m = 0.10;
     const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");
     features::KeypointModel model;

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <iostream>
 #include <opencv2/imgproc.hpp>
+#include <random>
 #include <vector>
 
 #include "ajar/features/handle_image.hpp"
@@ -154,6 +155,77 @@ TEST(HandleImage, DrawnBarMidpointTruncationAndNoContrast) {
   ASSERT_TRUE(bx.ok) << bx.reason;
   EXPECT_TRUE(bx.silhouette_is_box);
   EXPECT_NEAR(bx.p1_img.y(), bar.y + 0.5 * (bar.height - 1), 0.3);
+}
+
+TEST(HandleImage, SearchBeyondABoxThatCutsTheBarsEndsOff) {
+  // A detector box a few pixels short of the bar at its ends: the silhouette is searched
+  // search_grow_px beyond the box, keeping only what reaches into it (a grey speck just beside the
+  // box is not the handle). Seeded bars, cuts and specks; control: without the growth the midpoint
+  // moves by half the difference of the cuts.
+  const KeypointModel model = Standoffs();
+  std::mt19937 rng(4242);
+  std::uniform_int_distribution<int> ux(150, 450), uy(100, 250), ul(40, 120), uw(6, 12), ucut(0, 3);
+  HandleImageOptions box_only;
+  box_only.search_grow_px = 0.0;
+  ASSERT_GE(HandleImageOptions{}.search_grow_px, 3.0);
+  int control_moved = 0;
+  for (int trial = 0; trial < 20; ++trial) {
+    Drawn d;
+    const cv::Rect bar(ux(rng), uy(rng), uw(rng), ul(rng));
+    int cut_top = ucut(rng), cut_bot = ucut(rng);
+    if (cut_top == cut_bot) cut_bot = cut_top == 3 ? 1 : cut_top + 1;
+    cv::rectangle(d.img, bar, cv::Scalar(190, 190, 195), cv::FILLED);
+    // The speck: 2 px right of the box, not touching the bar.
+    cv::rectangle(d.img, cv::Rect(bar.x + bar.width + 2, bar.y + bar.height / 2, 3, 3), cv::Scalar(190, 190, 195), cv::FILLED);
+    const Box2d box{bar.x - 0.5, bar.y - 0.5 + cut_top, double(bar.width), double(bar.height - cut_top - cut_bot)};
+    const HandleImageMeasurement m = MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
+                                                          HandleKind::kBar, TurnSide::kAxisLeft, model);
+    ASSERT_TRUE(m.ok) << m.reason;
+    EXPECT_EQ(m.kind, HandleKind::kBar);
+    EXPECT_EQ(m.handle_px, bar.area()) << "trial " << trial;
+    EXPECT_NEAR(m.p1_img.x(), bar.x + 0.5 * (bar.width - 1), 0.3) << "trial " << trial;
+    EXPECT_NEAR(m.p1_img.y(), bar.y + 0.5 * (bar.height - 1), 0.3) << "trial " << trial;
+    const HandleImageMeasurement c = MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
+                                                          HandleKind::kBar, TurnSide::kAxisLeft, model, box_only);
+    ASSERT_TRUE(c.ok) << c.reason;
+    EXPECT_EQ(c.handle_px, bar.width * (bar.height - cut_top - cut_bot));
+    const double shift = 0.5 * (cut_top - cut_bot);
+    EXPECT_NEAR(c.p1_img.y() - (bar.y + 0.5 * (bar.height - 1)), shift, 0.3) << "trial " << trial;
+    control_moved += std::abs(c.p1_img.y() - m.p1_img.y()) > 0.4;
+  }
+  EXPECT_EQ(control_moved, 20);
+}
+
+TEST(HandleImage, SearchPastTheBoxFollowsTheHandleNotTheCasingBesideIt) {
+  // The lever of DrawnLeverRosetteAndSide, its tip (x = 384) touching a piece of casing beyond the
+  // door's edge (another colour, x >= 385, rows 228-252, more than twice the arm's height), in a box
+  // 2 px short of the tip:
+  // past the box only runs continuing the arm join, so the casing adds at most one column of the
+  // arm's rows and the free end stays thin (a lever, the rosette end on the left).
+  Drawn d;
+  const KeypointModel model = Standoffs();
+  const cv::Scalar metal(170, 170, 175);
+  cv::Mat lever = cv::Mat::zeros(d.img.size(), CV_8U);
+  for (cv::Mat* m : {&d.img, &lever}) {
+    const cv::Scalar c = m == &lever ? cv::Scalar(255) : metal;
+    cv::circle(*m, cv::Point(320, 240), 14, c, cv::FILLED);
+    cv::rectangle(*m, cv::Rect(315, 235, 70, 11), c, cv::FILLED);
+  }
+  cv::rectangle(d.img, cv::Rect(385, 228, 8, 25), cv::Scalar(120, 150, 160), cv::FILLED);
+  const Box2d box{305.5, 225.5, 77, 30};  // right edge 382.5
+  const HandleImageMeasurement m = MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
+                                                        HandleKind::kLever, TurnSide::kAxisLeft, model);
+  ASSERT_TRUE(m.ok) << m.reason;
+  const int lever_px = cv::countNonZero(lever);
+  EXPECT_GE(m.handle_px, lever_px);
+  EXPECT_LE(m.handle_px, lever_px + 11);
+  EXPECT_EQ(m.kind, HandleKind::kLever);
+  ASSERT_TRUE(m.side_from_image);
+  EXPECT_EQ(*m.side_from_image, TurnSide::kAxisLeft);
+  EXPECT_NEAR(m.p1_img.x(), 320.0, 1.0);
+  EXPECT_NEAR(m.p1_img.y(), 240.0, 0.6);
+  // (Were every component reaching into the box kept, the casing's column x = 385 would join with
+  // its 25 rows: handle_px = lever_px + 25, and a thick free end.)
 }
 
 TEST(HandleImage, DrawnLeverRosetteAndSide) {

@@ -25,6 +25,8 @@ void HandleImageOptions::Validate() const {
   if (!(push_point_from_tip_m >= 0)) throw std::invalid_argument("HandleImageOptions.push_point_from_tip_m must be >= 0");
   if (!(pixel_sigma_px > 0)) throw std::invalid_argument("HandleImageOptions.pixel_sigma_px must be > 0");
   if (!(lever_view_sigma >= 0)) throw std::invalid_argument("HandleImageOptions.lever_view_sigma must be >= 0");
+  if (!(search_grow_fraction >= 0 && search_grow_fraction <= 1 && search_grow_px >= 0 && std::isfinite(search_grow_px)))
+    throw std::invalid_argument("HandleImageOptions.search_grow_fraction must be in [0, 1] and search_grow_px >= 0");
   if (!(lever_arm_radius_m >= 0 && lever_rosette_radius_m >= 0 && lever_axis_end_sigma_m >= 0))
     throw std::invalid_argument("HandleImageOptions lever radii and lever_axis_end_sigma_m must be >= 0");
 }
@@ -68,12 +70,14 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
     return m;
   }
   const Eigen::Vector3d n = plane.normal_in_cam, ex = R->col(0), ey = R->col(1);
-  // The crop: the box and the ring around it.
+  // The search box (the box grown by search_grow_*), and the crop: it and the ring around it.
+  const double gx = o.search_grow_fraction * box.w + o.search_grow_px, gy = o.search_grow_fraction * box.h + o.search_grow_px;
+  const Box2d sbox{box.x - gx, box.y - gy, box.w + 2 * gx, box.h + 2 * gy};
   const double reach = o.ring_gap_px + o.ring_width_px;
-  const int cu0 = std::max(0, static_cast<int>(std::floor(box.x - reach)));
-  const int cu1 = std::min(bgr.cols - 1, static_cast<int>(std::ceil(box.x + box.w + reach)));
-  const int cv0 = std::max(0, static_cast<int>(std::floor(box.y - reach)));
-  const int cv1 = std::min(bgr.rows - 1, static_cast<int>(std::ceil(box.y + box.h + reach)));
+  const int cu0 = std::max(0, static_cast<int>(std::floor(sbox.x - reach)));
+  const int cu1 = std::min(bgr.cols - 1, static_cast<int>(std::ceil(sbox.x + sbox.w + reach)));
+  const int cv0 = std::max(0, static_cast<int>(std::floor(sbox.y - reach)));
+  const int cv1 = std::min(bgr.rows - 1, static_cast<int>(std::ceil(sbox.y + sbox.h + reach)));
   if (cu1 < cu0 || cv1 < cv0) {
     m.reason = "the box lies outside the image";
     return m;
@@ -81,9 +85,10 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
   cv::Mat lab;
   bgr(cv::Rect(cu0, cv0, cu1 - cu0 + 1, cv1 - cv0 + 1)).convertTo(lab, CV_32FC3, 1.0 / 255.0);
   cv::cvtColor(lab, lab, cv::COLOR_BGR2Lab);
-  auto inside = [&](int u, int v) { return u >= box.x && u <= box.x + box.w && v >= box.y && v <= box.y + box.h; };
+  auto inside_of = [](const Box2d& b, int u, int v) { return u >= b.x && u <= b.x + b.w && v >= b.y && v <= b.y + b.h; };
+  auto inside = [&](int u, int v) { return inside_of(box, u, v); };
   auto out_dist = [&](int u, int v) {
-    const double dx = std::max({box.x - u, u - (box.x + box.w), 0.0}), dy = std::max({box.y - v, v - (box.y + box.h), 0.0});
+    const double dx = std::max({sbox.x - u, u - (sbox.x + sbox.w), 0.0}), dy = std::max({sbox.y - v, v - (sbox.y + sbox.h), 0.0});
     return std::max(dx, dy);
   };
   auto in_front = [&](int u, int v) {
@@ -115,17 +120,37 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
   for (const auto& c : ring) ring_d.push_back(cv::norm(c - door));
   const double tau = std::max(o.min_colour_distance, o.colour_spread_factor * Quantile(ring_d, 0.9));
   m.colour_threshold = tau;
-  // Handle pixels: in the box and far from the door colour; small specks (texture) dropped.
-  const int bu0 = std::max(0, static_cast<int>(std::ceil(box.x))), bu1 = std::min(bgr.cols - 1, static_cast<int>(std::floor(box.x + box.w)));
-  const int bv0 = std::max(0, static_cast<int>(std::ceil(box.y))), bv1 = std::min(bgr.rows - 1, static_cast<int>(std::floor(box.y + box.h)));
-  if (bu1 < bu0 || bv1 < bv0) {
+  // Handle pixels: in the box and far from the door colour; past the box (up to the search box, on
+  // the front) only as a run of such pixels continuing outward from one on the box's edge, so the
+  // silhouette goes on where it crosses the edge and nothing beside the box joins it. Small specks
+  // (texture) dropped.
+  auto clip_u = [&](double a, double b) { return std::pair{std::max(0, static_cast<int>(std::ceil(a))), std::min(bgr.cols - 1, static_cast<int>(std::floor(b)))}; };
+  auto clip_v = [&](double a, double b) { return std::pair{std::max(0, static_cast<int>(std::ceil(a))), std::min(bgr.rows - 1, static_cast<int>(std::floor(b)))}; };
+  const auto [iu0, iu1] = clip_u(box.x, box.x + box.w);
+  const auto [iv0, iv1] = clip_v(box.y, box.y + box.h);
+  if (iu1 < iu0 || iv1 < iv0) {
     m.reason = "the box holds no pixel";
     return m;
   }
+  const auto [bu0, bu1] = clip_u(std::min(sbox.x, box.x), sbox.x + sbox.w);
+  const auto [bv0, bv1] = clip_v(std::min(sbox.y, box.y), sbox.y + sbox.h);
+  auto differs = [&](int u, int v) { return cv::norm(lab.at<cv::Vec3f>(v - cv0, u - cu0) - door) > tau; };
   cv::Mat mask = cv::Mat::zeros(bv1 - bv0 + 1, bu1 - bu0 + 1, CV_8U);
-  for (int v = bv0; v <= bv1; ++v)
-    for (int u = bu0; u <= bu1; ++u)
-      if (inside(u, v) && cv::norm(lab.at<cv::Vec3f>(v - cv0, u - cu0) - door) > tau) mask.at<unsigned char>(v - bv0, u - bu0) = 255;
+  auto at = [&](int u, int v) -> unsigned char& { return mask.at<unsigned char>(v - bv0, u - bu0); };
+  for (int v = iv0; v <= iv1; ++v)
+    for (int u = iu0; u <= iu1; ++u)
+      if (inside(u, v) && differs(u, v)) at(u, v) = 255;
+  // Rings of growing (chessboard) distance d from the box: a pixel joins when the pixel one step
+  // back toward the box (distance d - 1) did.
+  const int grow_max = std::max(iu0 - bu0, std::max(bu1 - iu1, std::max(iv0 - bv0, bv1 - iv1)));
+  for (int d = 1; d <= grow_max; ++d)
+    for (int v = std::max(bv0, iv0 - d); v <= std::min(bv1, iv1 + d); ++v)
+      for (int u = std::max(bu0, iu0 - d); u <= std::min(bu1, iu1 + d); ++u) {
+        const int su = u < iu0 ? 1 : u > iu1 ? -1 : 0, sv = v < iv0 ? 1 : v > iv1 ? -1 : 0;
+        const int du = u < iu0 ? iu0 - u : u > iu1 ? u - iu1 : 0, dv = v < iv0 ? iv0 - v : v > iv1 ? v - iv1 : 0;
+        if (std::max(du, dv) != d || !inside_of(sbox, u, v) || !in_front(u, v) || !differs(u, v)) continue;
+        if (at(u + su, v + sv)) at(u, v) = 255;
+      }
   cv::Mat labels, stats, centroids;
   const int nl = cv::connectedComponentsWithStats(mask, labels, stats, centroids, 8, CV_32S);
   int largest = 0;
@@ -158,9 +183,9 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
       return m;
     }
     px.clear();
-    for (int v = bv0; v <= bv1; ++v)
-      for (int u = bu0; u <= bu1; ++u) px.push_back({u, v});
-    u0 = bu0, u1 = bu1, v0 = bv0, v1 = bv1;
+    for (int v = iv0; v <= iv1; ++v)
+      for (int u = iu0; u <= iu1; ++u) px.push_back({u, v});
+    u0 = iu0, u1 = iu1, v0 = iv0, v1 = iv1;
     m.silhouette_is_box = true;
   }
   // Column extents (top, bottom) and row extents (left, right) of the silhouette.

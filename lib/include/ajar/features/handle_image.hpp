@@ -79,6 +79,17 @@ struct HandleImageOptions {
   /// instead of no measurement. false: such a bar is `lost` with a reason.
   bool measure_cut_bars = true;
   double bar_max_length_m = 0.6;  ///< longest bar pull expected, metres (see measure_cut_bars)
+  /// A detector box that cuts an end of the handle off: the silhouette is followed past the box's
+  /// edge, up to the box grown by `search_grow_fraction` of its width (height) plus
+  /// `search_grow_px` on each side (on the front, when its box is known), but only as runs of
+  /// handle-coloured pixels continuing outward from one on the box's edge: a surface beside the
+  /// box (a speck, the casing beyond a lever's tip) does not join. The door-colour ring lies
+  /// around the grown box. 0 / 0 = the box alone. Chosen on development seeds 201–202 (300
+  /// frames, laser, within 2 cm of all 275 targets, detector boxes / truth boxes): the box alone
+  /// 181 / 201; 2, 3, 4, 6 px: 188 / 201, 189 / 201, 188 / 202, 187 / 199; 10 % + 1 px 188 / 201,
+  /// 20 % + 2 px 187 / 200.
+  double search_grow_fraction = 0.0;
+  double search_grow_px = 3.0;  ///< see search_grow_fraction, pixels
   /// Throws std::invalid_argument naming the bad field.
   void Validate() const;
 };
