@@ -159,9 +159,9 @@ TEST(HandleImage, DrawnBarMidpointTruncationAndNoContrast) {
 
 TEST(HandleImage, SearchBeyondABoxThatCutsTheBarsEndsOff) {
   // A detector box a few pixels short of the bar at its ends: the silhouette is searched
-  // search_grow_px beyond the box, keeping only what reaches into it (a grey speck just beside the
-  // box is not the handle). Seeded bars, cuts and specks; control: without the growth the midpoint
-  // moves by half the difference of the cuts.
+  // search_grow_px beyond the box, keeping only what continues the handle past the box's edge (a
+  // grey strip just beside the box is not the handle). Seeded bars, cuts and strips; control:
+  // without the growth the midpoint moves by half the difference of the cuts.
   const KeypointModel model = Standoffs();
   std::mt19937 rng(4242);
   std::uniform_int_distribution<int> ux(150, 450), uy(100, 250), ul(40, 120), uw(6, 12), ucut(0, 3);
@@ -175,8 +175,11 @@ TEST(HandleImage, SearchBeyondABoxThatCutsTheBarsEndsOff) {
     int cut_top = ucut(rng), cut_bot = ucut(rng);
     if (cut_top == cut_bot) cut_bot = cut_top == 3 ? 1 : cut_top + 1;
     cv::rectangle(d.img, bar, cv::Scalar(190, 190, 195), cv::FILLED);
-    // The speck: 2 px right of the box, not touching the bar.
-    cv::rectangle(d.img, cv::Rect(bar.x + bar.width + 2, bar.y + bar.height / 2, 3, 3), cv::Scalar(190, 190, 195), cv::FILLED);
+    const cv::Mat bar_alone = d.img.clone();  // for the control (the strip would sit in its door-colour ring)
+    // Another surface 2 px right of the box, not touching the bar (a strip of 0.6 of its height,
+    // large enough that the speck filter alone would keep it).
+    cv::rectangle(d.img, cv::Rect(bar.x + bar.width + 2, bar.y + bar.height / 5, 3, 3 * bar.height / 5),
+                  cv::Scalar(190, 190, 195), cv::FILLED);
     const Box2d box{bar.x - 0.5, bar.y - 0.5 + cut_top, double(bar.width), double(bar.height - cut_top - cut_bot)};
     const HandleImageMeasurement m = MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
                                                           HandleKind::kBar, TurnSide::kAxisLeft, model);
@@ -185,7 +188,7 @@ TEST(HandleImage, SearchBeyondABoxThatCutsTheBarsEndsOff) {
     EXPECT_EQ(m.handle_px, bar.area()) << "trial " << trial;
     EXPECT_NEAR(m.p1_img.x(), bar.x + 0.5 * (bar.width - 1), 0.3) << "trial " << trial;
     EXPECT_NEAR(m.p1_img.y(), bar.y + 0.5 * (bar.height - 1), 0.3) << "trial " << trial;
-    const HandleImageMeasurement c = MeasureHandleInImage(d.img, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
+    const HandleImageMeasurement c = MeasureHandleInImage(bar_alone, d.cam, box, std::nullopt, d.plane, d.g, std::nullopt,
                                                           HandleKind::kBar, TurnSide::kAxisLeft, model, box_only);
     ASSERT_TRUE(c.ok) << c.reason;
     EXPECT_EQ(c.handle_px, bar.width * (bar.height - cut_top - cut_bot));
