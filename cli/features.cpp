@@ -201,11 +201,12 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                 "A bar pull cut by the image border gets status lost (default: p1 = its visible part's midpoint, "
                 "with the unknown hidden length in the covariance along the bar; cut_by_image_border: true)");
   sub->add_option("--image-search-grow", a->image_search_grow,
-                  "Laser: the handle's silhouette is searched in its box grown by this fraction of the box's width "
-                  "(height) on each side, keeping what reaches into the box (a detector box that cuts an end off)")
+                  "Laser: the handle's silhouette is followed past its box (a detector box that cuts an end off) up to "
+                  "this fraction of the box's width (height) plus --image-search-grow-px on each side, only where it "
+                  "crosses the box's edge")
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
-  sub->add_option("--image-search-grow-px", a->image_search_grow_px, "Pixels added to --image-search-grow on each side")
+  sub->add_option("--image-search-grow-px", a->image_search_grow_px, "Pixels added to --image-search-grow on each side (0 and 0: the box alone)")
       ->check(CLI::Range(0.0, 100.0))
       ->capture_default_str();
   sub->add_option("--kind-parallax", a->kind_parallax_m,
