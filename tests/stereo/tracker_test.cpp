@@ -8,6 +8,7 @@
 #include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
 #include <random>
+#include <string>
 
 #include "ajar/stereo/geometry.hpp"
 #include "ajar/stereo/pipeline.hpp"
@@ -793,6 +794,28 @@ TEST(HandleTracker, MotionBoundRejectsALookAlikeFarAlongTheRay) {
   }
 }
 
+// Tracks a bar from ip to tip for 7 frames; from frame 5 the right view's bar is cut short at its
+// tip by the fraction `cut` of its length (a hand over it in one view). The uncut frames must be
+// measured; `check(track, frame)` judges each cut frame. Image noise seeds: left_seed + f and
+// right_seed + f.
+template <typename Check>
+void TrackWithRightTipCut(const Rig& rig, const HandleTrackerOptions& o, const Eigen::Vector3d& ip, const Eigen::Vector3d& tip,
+                          double cut, int left_seed, int right_seed, const Check& check) {
+  HandleTracker tracker(rig, o);
+  for (int f = 0; f < 7; ++f) {
+    const bool cut_right = f >= 5;
+    const Eigen::Vector3d tip_r = cut_right ? Eigen::Vector3d(tip + cut * (ip - tip)) : tip;
+    const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, left_seed + f);
+    const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip_r, right_seed + f);
+    const HandleTrack t = tracker.Update(l, r);
+    if (!cut_right) {
+      ASSERT_EQ(t.status, "measured") << "frame " << f << " " << t.reason;
+      continue;
+    }
+    check(t, f);
+  }
+}
+
 // A pair whose ends do not correspond (here the right view's bar is cut short at the tip by
 // 40–50 % of its length: the tip's disparity is 20–25 px too small, ≈ 1–2 m too far at 1 m) is
 // not a measurement: the far end would triangulate more than max_handle_length_m from the pair's
@@ -806,24 +829,15 @@ TEST(HandleTracker, PairWithMismatchedEndsIsNotAMeasurement) {
     const double c = cut(rng);
     HandleTrackerOptions o;
     o.motion_gate_radius_m = 0;  // the centroid also moves ≈ 0.4 m in depth: the motion bound alone would reject it
-    HandleTracker tracker(rig, o);
-    for (int f = 0; f < 7; ++f) {
-      const bool cut_right = f >= 5;
-      const Eigen::Vector3d tip_r = cut_right ? Eigen::Vector3d(tip + c * (ip - tip)) : tip;
-      const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 2200 + 29 * trial + f);
-      const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip_r, 2300 + 29 * trial + f);
-      const HandleTrack t = tracker.Update(l, r);
-      if (!cut_right) {
-        ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
-        continue;
-      }
+    SCOPED_TRACE("trial " + std::to_string(trial));
+    TrackWithRightTipCut(rig, o, ip, tip, c, 2200 + 29 * trial, 2300 + 29 * trial, [&](const HandleTrack& t, int f) {
       if (t.status == "measured") {
         ASSERT_TRUE(t.far_end);
         EXPECT_LT((*t.far_end - tip).norm(), 0.1) << trial << " " << f << ": far end " << t.far_end->transpose();
       } else {
         EXPECT_NE(t.reason.find("mismatched ends"), std::string::npos) << trial << " " << f << " " << t.reason;
       }
-    }
+    });
   }
 }
 
@@ -843,17 +857,8 @@ TEST(HandleTracker, PairLongerThanTheLearnedLengthIsNotAMeasurement) {
       HandleTrackerOptions o;
       o.max_length_factor = factor;
       o.motion_gate_radius_m = 0;  // the centroid moves in depth too: the motion bound alone might reject it
-      HandleTracker tracker(rig, o);
-      for (int f = 0; f < 7; ++f) {
-        const bool cut_right = f >= 5;
-        const Eigen::Vector3d tip_r = cut_right ? Eigen::Vector3d(tip + c * (ip - tip)) : tip;
-        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 2600 + 29 * trial + f);
-        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip_r, 2700 + 29 * trial + f);
-        const HandleTrack t = tracker.Update(l, r);
-        if (!cut_right) {
-          ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
-          continue;
-        }
+      SCOPED_TRACE("trial " + std::to_string(trial) + ", factor " + std::to_string(factor));
+      TrackWithRightTipCut(rig, o, ip, tip, c, 2600 + 29 * trial, 2700 + 29 * trial, [&](const HandleTrack& t, int f) {
         if (factor > 0) {
           EXPECT_NE(t.status, "measured") << trial << " " << f;
           EXPECT_NE(t.reason.find("learned handle length"), std::string::npos) << trial << " " << f << " " << t.reason;
@@ -863,7 +868,7 @@ TEST(HandleTracker, PairLongerThanTheLearnedLengthIsNotAMeasurement) {
           EXPECT_GT((*t.far_end - *t.ip).norm(), 2.0 * (tip - ip).norm()) << trial << " " << f;
           EXPECT_LT((*t.far_end - *t.ip).norm(), o.max_handle_length_m) << trial << " " << f;
         }
-      }
+      });
     }
   }
   HandleTrackerOptions bad;
@@ -887,17 +892,8 @@ TEST(HandleTracker, ElongatedPairWhoseFarEndDoesNotTriangulateIsNotAMeasurement)
       o.require_far_end = require;
       o.motion_gate_radius_m = 0;
       o.match.max_area_ratio = 10.0;  // the cut right blob is a fifth of the left one: let the pair form
-      HandleTracker tracker(rig, o);
-      for (int f = 0; f < 7; ++f) {
-        const bool cut_right = f >= 5;
-        const Eigen::Vector3d tip_r = cut_right ? Eigen::Vector3d(tip + c * (ip - tip)) : tip;
-        const cv::Mat l = DrawBar(rig.left, Eigen::Isometry3d::Identity(), ip, tip, 2800 + 29 * trial + f);
-        const cv::Mat r = DrawBar(*rig.right, *rig.right_from_left, ip, tip_r, 2900 + 29 * trial + f);
-        const HandleTrack t = tracker.Update(l, r);
-        if (!cut_right) {
-          ASSERT_EQ(t.status, "measured") << trial << " " << f << " " << t.reason;
-          continue;
-        }
+      SCOPED_TRACE("trial " + std::to_string(trial) + (require ? ", required" : ", not required"));
+      TrackWithRightTipCut(rig, o, ip, tip, c, 2800 + 29 * trial, 2900 + 29 * trial, [&](const HandleTrack& t, int f) {
         if (require) {
           EXPECT_NE(t.status, "measured") << trial << " " << f;
           EXPECT_NE(t.reason.find("far end does not triangulate"), std::string::npos) << trial << " " << f << " " << t.reason;
@@ -905,9 +901,11 @@ TEST(HandleTracker, ElongatedPairWhoseFarEndDoesNotTriangulateIsNotAMeasurement)
           // The control: the reason comes from the requirement (here a later check, the centroid's
           // depth against the ends, refuses the pair; a pair it passes would be taken with M_p = I_p).
           EXPECT_EQ(t.reason.find("far end does not triangulate"), std::string::npos) << trial << " " << f << " " << t.reason;
-          if (t.status == "measured") EXPECT_FALSE(t.far_end) << trial << " " << f;
+          if (t.status == "measured") {
+            EXPECT_FALSE(t.far_end) << trial << " " << f;
+          }
         }
-      }
+      });
     }
   }
 }

@@ -86,7 +86,6 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
   bgr(cv::Rect(cu0, cv0, cu1 - cu0 + 1, cv1 - cv0 + 1)).convertTo(lab, CV_32FC3, 1.0 / 255.0);
   cv::cvtColor(lab, lab, cv::COLOR_BGR2Lab);
   auto inside_of = [](const Box2d& b, int u, int v) { return u >= b.x && u <= b.x + b.w && v >= b.y && v <= b.y + b.h; };
-  auto inside = [&](int u, int v) { return inside_of(box, u, v); };
   auto out_dist = [&](int u, int v) {
     const double dx = std::max({sbox.x - u, u - (sbox.x + sbox.w), 0.0}), dy = std::max({sbox.y - v, v - (sbox.y + sbox.h), 0.0});
     return std::max(dx, dy);
@@ -132,14 +131,14 @@ HandleImageMeasurement MeasureHandleInImage(const cv::Mat& bgr, const PinholeCam
     m.reason = "the box holds no pixel";
     return m;
   }
-  const auto [bu0, bu1] = clip_u(std::min(sbox.x, box.x), sbox.x + sbox.w);
-  const auto [bv0, bv1] = clip_v(std::min(sbox.y, box.y), sbox.y + sbox.h);
+  const auto [bu0, bu1] = clip_u(sbox.x, sbox.x + sbox.w);
+  const auto [bv0, bv1] = clip_v(sbox.y, sbox.y + sbox.h);
   auto differs = [&](int u, int v) { return cv::norm(lab.at<cv::Vec3f>(v - cv0, u - cu0) - door) > tau; };
   cv::Mat mask = cv::Mat::zeros(bv1 - bv0 + 1, bu1 - bu0 + 1, CV_8U);
   auto at = [&](int u, int v) -> unsigned char& { return mask.at<unsigned char>(v - bv0, u - bu0); };
   for (int v = iv0; v <= iv1; ++v)
     for (int u = iu0; u <= iu1; ++u)
-      if (inside(u, v) && differs(u, v)) at(u, v) = 255;
+      if (differs(u, v)) at(u, v) = 255;  // [iu0, iu1] x [iv0, iv1] lies inside the box
   // Rings of growing (chessboard) distance d from the box: a pixel joins when the pixel one step
   // back toward the box (distance d - 1) did.
   const int grow_max = std::max(iu0 - bu0, std::max(bu1 - iu1, std::max(iv0 - bv0, bv1 - iv1)));
