@@ -22,6 +22,7 @@ find_package(Ceres 2.1 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/ajarOnnxRuntime.cmake)
 
 add_subdirectory(lib)
 add_subdirectory(cli)
@@ -55,5 +56,8 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/ajarConfigVersion.c
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ajarConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/ajarConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
 install(EXPORT ajarTargets NAMESPACE ajar:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
-install(FILES models/handle_detector.onnx models/handle_detector.names
-  DESTINATION ${CMAKE_INSTALL_DATADIR}/ajar/models OPTIONAL)
+# Every committed model with its sidecars, and the detector profiles that name them.
+file(GLOB AJAR_MODEL_FILES ${CMAKE_CURRENT_SOURCE_DIR}/models/*.onnx ${CMAKE_CURRENT_SOURCE_DIR}/models/*.names
+  ${CMAKE_CURRENT_SOURCE_DIR}/models/*.json)
+list(FILTER AJAR_MODEL_FILES EXCLUDE REGEX "\\.metrics\\.json$")
+install(FILES ${AJAR_MODEL_FILES} DESTINATION ${CMAKE_INSTALL_DATADIR}/ajar/models OPTIONAL)

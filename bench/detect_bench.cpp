@@ -2,6 +2,11 @@
 // OpenCV dnn). The committed model's cases are skipped with a message when models/ lacks it.
 //   BM_Detect_Committed/T     whole Detect(): pre + inference + post (counters give each part);
 //                             T = tiles_per_side (1 = one pass, 2 = full image + 2x2 tiles)
+//                             (OpenCV dnn, the reference engine)
+//   BM_Detect_Engines/M/E/T/S the same Detect() per engine in one process (issue 31): M = model (0 the
+//                             fp32 handle_detector.onnx, 1 handle_detector_int8.onnx), E = engine (0
+//                             OpenCV dnn, 1 ONNX Runtime), T = tiles_per_side, S = ONNX Runtime
+//                             thread spinning (0 off, the default; 1 on). M0/E0 is the baseline.
 //   BM_DnnForward_Committed   baseline: bare cv::dnn setInput + forward of the same blob
 //   BM_Preprocess_640x480     ToBgr8 + LetterboxBlob at 416 (vs blobFromImage, the baseline below)
 //   BM_Postprocess_3549       decode + class-aware NMS of a (1, 3549, 8) output (416 px NanoDet grid)
@@ -54,6 +59,7 @@ void BM_Detect_Committed(benchmark::State& state) {
   o.model_path = kModel;
   o.score_threshold = 0.25;
   o.tiles_per_side = static_cast<int>(state.range(0));
+  o.engine = ajar::InferenceEngine::kOpenCv;
   ajar::Detector det(o);
   const cv::Mat img = BenchImage();
   double pre = 0, inf = 0, post = 0;
@@ -70,6 +76,49 @@ void BM_Detect_Committed(benchmark::State& state) {
   state.counters["passes"] = o.tiles_per_side > 1 ? 1 + o.tiles_per_side * o.tiles_per_side : 1;
 }
 BENCHMARK(BM_Detect_Committed)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+
+void BM_Detect_Engines(benchmark::State& state) {
+  const fs::path model = state.range(0) == 0 ? kModel : kModel.parent_path() / "handle_detector_int8.onnx";
+  if (!fs::exists(model)) {
+    state.SkipWithError(("model absent: " + model.string()).c_str());
+    return;
+  }
+  const bool ort = state.range(1) == 1;
+  if (ort && !ajar::ProbeOnnxRuntime().available) {
+    state.SkipWithError(("ONNX Runtime unavailable: " + ajar::ProbeOnnxRuntime().error).c_str());
+    return;
+  }
+  ajar::DetectorOptions o;
+  o.model_path = model;
+  o.score_threshold = 0.25;
+  o.engine = ort ? ajar::InferenceEngine::kOnnxRuntime : ajar::InferenceEngine::kOpenCv;
+  o.tiles_per_side = static_cast<int>(state.range(2));
+  o.ort_spinning = state.range(3) == 1;
+  ajar::Detector det(o);
+  const cv::Mat img = BenchImage();
+  det.Detect(img);  // warm-up
+  double inf = 0;
+  for (auto _ : state) {
+    const auto r = det.Detect(img);
+    benchmark::DoNotOptimize(r.detections.data());
+    inf += r.inference_ms;
+  }
+  state.counters["inference_ms"] = inf / static_cast<double>(state.iterations());
+  state.counters["input_px"] = det.input_width();
+}
+BENCHMARK(BM_Detect_Engines)
+    ->ArgNames({"int8", "ort", "tiles", "spin"})
+    ->Args({0, 0, 1, 0})
+    ->Args({0, 1, 1, 0})
+    ->Args({0, 1, 1, 1})
+    ->Args({1, 1, 1, 0})
+    ->Args({1, 1, 1, 1})
+    ->Args({0, 0, 2, 0})
+    ->Args({0, 1, 2, 0})
+    ->Args({1, 1, 2, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
 
 void BM_DnnForward_Committed(benchmark::State& state) {
   if (!fs::exists(kModel)) {

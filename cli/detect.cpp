@@ -37,6 +37,19 @@ std::filesystem::path FindDefaultModel() {
                            " (make model trains it)");
 }
 
+/// "  fast      summary" lines of the committed profiles, for --help; empty when none are found.
+std::string ProfileHelp() {
+  try {
+    const auto p = LoadDetectorProfiles(FindDefaultModel().parent_path());
+    std::string out;
+    for (const auto& q : p.profiles)
+      out += "\n  " + q.name + (q.name == p.default_name ? " (default)" : "") + ": " + q.summary;
+    return out;
+  } catch (const std::exception&) {
+    return "";
+  }
+}
+
 double Median(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::sort(v.begin(), v.end());
@@ -57,6 +70,8 @@ struct DetectArgs {
   std::string rescorer;
   double rescorer_alpha = -1.0;
   bool agnostic = false;
+  std::string engine = "auto", ort_library, profile;
+  bool ort_spinning = false;
 };
 
 }  // namespace
@@ -65,21 +80,28 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   auto a = std::make_shared<DetectArgs>();
   auto* sub = app.add_subcommand(
       "detect",
-      "Detect doors and handles with the DNN detector (OpenCV dnn, ONNX) and write one ajar/1 line per image\n"
+      "Detect doors and handles with the DNN detector (ONNX, on ONNX Runtime or OpenCV dnn) and write one ajar/1\n"
+      "line per image\n"
       "with \"detections\": [{class, score, box: [x, y, w, h] in original pixels}] after class-aware NMS.\n"
       "Decodes our model's output and YOLOv5 (1,N,5+C) / YOLOv8 (1,4+C,N) outputs, so you can bring your own\n"
       "network (class names: <model>.names next to it, one per line). Unreadable images become \"error\"\n"
       "lines; the exit code is 1 when any failed. images/s and the median ms per image go to stderr.\n\n"
-      "Default model: $AJAR_MODEL_DIR/handle_detector.onnx, else the source tree's models/, else the\n"
-      "installed share/ajar/models/.\n\n"
+      "Models: $AJAR_MODEL_DIR, else the source tree's models/, else the installed share/ajar/models/; without\n"
+      "--model the 'default' profile of detector_profiles.json there is used (--profile fast|default|accurate).\n\n"
       "Examples:\n"
       "  ajar detect datasets/samples -r --out out/detections.jsonl --draw out/detect\n"
       "  ajar detect photo.jpg --classes handle --threshold 0.4\n"
+      "  ajar detect photo.jpg --profile accurate   # slower, finds more of the small handles\n"
       "  ajar detect photo.jpg --tiles 2      # + 2x2 magnified tiles for small handles (5 passes)\n"
+      "  ajar detect photo.jpg --engine opencv   # the OpenCV dnn reference engine instead of ONNX Runtime\n"
       "  ajar detect imgs/ --model yolov8n.onnx --names coco.names --layout yolov8 --input-size 640\n"
       "  ajar detect ../shared/datasets/doordetect/test/images --threshold 0.01 --out test.jsonl");
   AddBatchOptions(*sub, a->batch);
-  sub->add_option("-m,--model", a->model, "ONNX model (default: the committed handle_detector.onnx)");
+  sub->add_option("-p,--profile", a->profile,
+                  "Detector profile: model, engine, tiles and re-scorer in one name, from detector_profiles.json beside "
+                  "the models (used when no --model is given; --model, --engine, --tiles and --rescorer given as well "
+                  "override it). Measured on DoorDetect, see eval/report.md:" + ProfileHelp());
+  sub->add_option("-m,--model", a->model, "ONNX model (default: the profile's model)");
   sub->add_option("--names", a->names, "Class names file, one per line (default: <model>.names)");
   sub->add_option("-c,--classes", a->classes, "Keep only these classes, comma-separated (e.g. handle,door)")
       ->delimiter(',');
@@ -93,7 +115,16 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "ajar", "yolov5", "yolov8"}));
   sub->add_option("--input-size", a->input_size, "Network input side in px (0 = from the model)")->capture_default_str();
-  sub->add_option("--threads", a->threads, "OpenCV threads (0 = OpenCV default)")->capture_default_str();
+  sub->add_option("--threads", a->threads, "Inference threads (0 = the engine's default)")->capture_default_str();
+  sub->add_option("--engine", a->engine,
+                  "Inference engine: ort (ONNX Runtime, 2-5x faster; runs int8 models), opencv (OpenCV dnn, the "
+                  "reference) or auto (ort where it loads, else opencv with a warning)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "ort", "opencv"}));
+  sub->add_option("--ort-library", a->ort_library,
+                  "libonnxruntime.so.1 to load (default: $AJAR_ONNXRUNTIME_LIB, the one found at build time, the "
+                  "installed copy, then the loader's path)");
+  sub->add_flag("--ort-spinning", a->ort_spinning, "Let ONNX Runtime's threads spin between work items (idle machines)");
   sub->add_option("--draw", a->draw, "Write each image with its boxes drawn to this folder (<stem>.jpg)");
   sub->add_option("--tiles", a->tiles,
                   "Also run the network on NxN overlapping tiles and keep their --tile-classes boxes "
@@ -122,9 +153,10 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       ->capture_default_str()
       ->check(CLI::Range(-1.0, 1.0));
 
-  sub->callback([a, &flags, &exit_code] {
+  sub->callback([a, sub, &flags, &exit_code] {
     DetectorOptions o;
     o.model_path = a->model.empty() ? FindDefaultModel() : std::filesystem::path(a->model);
+    std::string profile_name;
     o.names_path = a->names;
     o.input_size_px = a->input_size;
     o.layout = ParseOutputLayout(a->layout);
@@ -134,6 +166,9 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     o.max_detections = a->max_detections;
     o.classes = a->classes;
     o.num_threads = a->threads;
+    o.engine = ParseInferenceEngine(a->engine);
+    o.ort_library = a->ort_library;
+    o.ort_spinning = a->ort_spinning;
     o.tiles_per_side = a->tiles;
     o.tile_overlap = a->tile_overlap;
     o.tile_classes = a->tile_classes;
@@ -141,9 +176,28 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     o.fusion_iou = a->fusion_iou;
     o.rescorer_path = a->rescorer;
     o.rescorer_alpha = a->rescorer_alpha;
+    if (!a->profile.empty() || a->model.empty()) {
+      // The profile's model, engine, tiles and re-scorer, unless given on the command line. Without
+      // --profile and without a profiles file beside the default model, the model alone as before.
+      const std::filesystem::path dir = FindDefaultModel().parent_path();
+      std::error_code ec;
+      if (!a->profile.empty() || std::filesystem::exists(dir / "detector_profiles.json", ec)) {
+        const DetectorProfiles profiles = LoadDetectorProfiles(dir);
+        const DetectorProfile& p = profiles.Get(a->profile);
+        profile_name = p.name;
+        const DetectorOptions given = o;
+        o = ApplyProfile(p, o);
+        if (!a->model.empty()) o.model_path = given.model_path, o.names_path = given.names_path;
+        if (sub->count("--input-size")) o.input_size_px = given.input_size_px;
+        if (sub->count("--engine")) o.engine = given.engine;
+        if (sub->count("--tiles")) o.tiles_per_side = given.tiles_per_side;
+        if (sub->count("--rescorer")) o.rescorer_path = given.rescorer_path;
+      }
+    }
     Detector detector(o);  // throws with the file named; main() prints it and exits 2
     if (!flags.quiet) {
-      std::cerr << "detect: model " << o.model_path.string() << "\n";
+      std::cerr << "detect: " << (profile_name.empty() ? "" : "profile " + profile_name + ", ") << "model "
+                << o.model_path.string() << "\n";
       for (const auto& n : detector.load_notes()) std::cerr << "  " << n << "\n";
     }
     if (!a->draw.empty()) std::filesystem::create_directories(a->draw);
@@ -176,16 +230,16 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     });
     const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!flags.quiet && !total_ms.empty()) {
-      char line[256];
+      char line[384];
       char rescore[64] = "";
-      if (!a->rescorer.empty()) std::snprintf(rescore, sizeof(rescore), ", re-score %.1f", Median(rescore_ms));
+      if (!o.rescorer_path.empty()) std::snprintf(rescore, sizeof(rescore), ", re-score %.1f", Median(rescore_ms));
       std::snprintf(line, sizeof(line),
                     "detect: %zu images in %.2f s = %.1f images/s; median %.1f ms per image "
-                    "(pre %.1f, inference %.1f, post %.1f%s ms) at %dx%d x %d passes, layout %s\n",
+                    "(pre %.1f, inference %.1f, post %.1f%s ms) at %dx%d x %d passes, layout %s, engine %s\n",
                     total_ms.size(), wall_s, total_ms.size() / std::max(wall_s, 1e-9), Median(total_ms),
                     Median(pre_ms), Median(inf_ms), Median(post_ms), rescore, detector.input_width(),
-                    detector.input_height(), a->tiles > 1 ? 1 + a->tiles * a->tiles : 1,
-                    ToString(detector.layout()).c_str());
+                    detector.input_height(), o.tiles_per_side > 1 ? 1 + o.tiles_per_side * o.tiles_per_side : 1,
+                    ToString(detector.layout()).c_str(), ToString(detector.engine()).c_str());
       std::cerr << line;
     }
   });

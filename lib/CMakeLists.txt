@@ -17,6 +17,20 @@ target_link_libraries(ajar
 # PCL 1.13 exposes include dirs/definitions as variables, kept private to libajar.
 target_include_directories(ajar SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(ajar PRIVATE ${PCL_DEFINITIONS})
+# The detector's ONNX Runtime engine: headers at build time, the library dlopen'ed at run time
+# (cmake/ajarOnnxRuntime.cmake); the copy found now is installed beside libajar.
+target_link_libraries(ajar PRIVATE ${CMAKE_DL_LIBS})
+if(AJAR_HAVE_ONNXRUNTIME)
+  target_include_directories(ajar SYSTEM PRIVATE ${AJAR_ORT_INCLUDE_DIR})
+  target_compile_definitions(ajar PRIVATE AJAR_HAVE_ONNXRUNTIME=1)
+  if(AJAR_ORT_LIBRARY_FILE)
+    target_compile_definitions(ajar PRIVATE AJAR_ORT_BUILD_LIBRARY="${AJAR_ORT_LIBRARY_FILE}"
+      AJAR_ORT_INSTALL_LIBRARY="${CMAKE_INSTALL_FULL_LIBDIR}/ajar/libonnxruntime.so.1")
+    install(FILES ${AJAR_ORT_LIBRARY_FILE} DESTINATION ${CMAKE_INSTALL_LIBDIR}/ajar RENAME libonnxruntime.so.1)
+  endif()
+else()
+  target_compile_definitions(ajar PRIVATE AJAR_HAVE_ONNXRUNTIME=0)
+endif()
 
 install(TARGETS ajar EXPORT ajarTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -349,7 +349,10 @@ class EMA:
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--budget-min", type=float, default=80.0, help="wall-clock training budget")
-    ap.add_argument("--size", type=int, default=416, help="training input size")
+    ap.add_argument("--size", type=int, default=416, help="training input size (and the validation size)")
+    ap.add_argument("--multiscale", default="",
+                    help="comma list of input sizes, one drawn per batch (e.g. 512,640,768): one network for "
+                         "several export sizes (the detector profiles); empty = --size only")
     ap.add_argument("--export-sizes", default="416",
                     help="comma list of ONNX input sizes; chosen on val through OpenCV dnn")
     ap.add_argument("--export-only", action="store_true",
@@ -366,6 +369,11 @@ def main():
     ap.add_argument("--init", default=None,
                     help="start from this state dict (e.g. a previous run's best_ema.pt) instead of the "
                          "converted COCO weights: for fine-tuning experiments; the recipe does not use it")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue the run whose WORK/last.pt checkpoint is there (model, EMA, optimiser, "
+                         "iteration, elapsed budget, RNG): a run may span sessions")
+    ap.add_argument("--ckpt-every-min", type=float, default=5.0,
+                    help="write WORK/last.pt (the resumable state) this often")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--freeze-stem", type=int, default=5, help="number of stem convs to freeze (0-5)")
     ap.add_argument("--threads", type=int, default=2)
@@ -418,8 +426,9 @@ def main():
     opt = torch.optim.AdamW([{"params": old, "lr_mult": a.backbone_lr_mult},
                              {"params": new, "lr_mult": 1.0}], lr=a.lr, weight_decay=a.wd)
     ema = EMA(model)
-    points, strides = make_points(a.size, dev)
-    level_sizes = [int(math.ceil(a.size / s)) ** 2 for s in STRIDES]
+    sizes = [int(x) for x in a.multiscale.split(",") if x] or [a.size]
+    grids = {S: (*make_points(S, dev), [int(math.ceil(S / s)) ** 2 for s in STRIDES]) for S in sizes}
+    log(f"training sizes: {sizes}")
     budget = a.budget_min * 60
     t0 = time.time()
     it = 0
@@ -428,8 +437,36 @@ def main():
     last_eval = t0
     hist = []
     ckpt = os.path.join(a.work, "best_ema.pt")
+    last_path = os.path.join(a.work, "last.pt")
     run_loss = None
     done = False
+    if a.resume:
+        if not os.path.exists(last_path):
+            sys.exit(f"train.py --resume: {last_path} not found (nothing to resume)")
+        st = torch.load(last_path, map_location=dev)
+        if st["size"] != a.size or st["budget_min"] != a.budget_min:
+            sys.exit(f"train.py --resume: {last_path} is a run at {st['size']} px with a {st['budget_min']}-min "
+                     f"budget; give the same --size and --budget-min")
+        model.load_state_dict(st["model"])
+        ema.m.load_state_dict(st["ema"])
+        ema.n = st.get("ema_n", 0)
+        opt.load_state_dict(st["opt"])
+        it, epoch, best, hist = st["it"], st["epoch"], st["best"], st["hist"]
+        rng.bit_generator.state = st["rng"]
+        torch.set_rng_state(st["torch_rng"])
+        t0 = time.time() - st["elapsed_s"]
+        last_eval = time.time()
+        log(f"resumed {last_path}: iteration {it}, {st['elapsed_s'] / 60:.1f} of {a.budget_min} min used, best {best:.3f}")
+    last_ckpt = time.time()
+
+    def save_last():
+        tmp = last_path + ".tmp"
+        torch.save({"model": model.state_dict(), "ema": ema.m.state_dict(), "ema_n": getattr(ema, "n", 0),
+                    "opt": opt.state_dict(), "it": it, "epoch": epoch, "best": best, "hist": hist,
+                    "rng": rng.bit_generator.state, "torch_rng": torch.get_rng_state(),
+                    "elapsed_s": time.time() - t0, "size": a.size, "budget_min": a.budget_min,
+                    "multiscale": a.multiscale}, tmp)
+        os.replace(tmp, last_path)
     while not done:
         order = rng.permutation(train.n_real)
         for bi in range(0, len(order) - a.batch + 1, a.batch):
@@ -442,6 +479,8 @@ def main():
             for g in opt.param_groups:
                 g["lr"] = lr * g["lr_mult"]
             imgs, targets = [], []
+            train.size = sizes[int(rng.integers(len(sizes)))] if len(sizes) > 1 else sizes[0]
+            points, strides, level_sizes = grids[train.size]
             for i in order[bi:bi + a.batch]:
                 i = int(i)
                 if synth and rng.random() < a.synth_prob:  # a rendered frame instead (no draw without --synth)
@@ -474,6 +513,9 @@ def main():
                     best = sc
                     torch.save(ema.m.state_dict(), ckpt)
                 last_eval = time.time()
+            if time.time() - last_ckpt > a.ckpt_every_min * 60:
+                save_last()
+                last_ckpt = time.time()
         else:
             epoch += 1
     train_min = (time.time() - t0) / 60
@@ -488,7 +530,7 @@ def main():
     log(f"training done: {it} iterations, {epoch} full epochs + part, {train_min:.1f} min")
 
     metrics_train = {"iterations": it, "epochs": round(it * a.batch / train.n_real, 2), "synth_frames": len(synth), "synth_prob": a.synth_prob if synth else 0.0,
-                     "batch": a.batch, "train_size": a.size, "budget_min": a.budget_min,
+                     "batch": a.batch, "train_size": a.size, "multiscale": a.multiscale, "budget_min": a.budget_min,
                      "train_wall_min": round(train_min, 2), "seed": a.seed,
                      "lr": a.lr, "device": a.device, "threads": a.threads}
     json.dump({"train": metrics_train, "val_history_torch": hist},

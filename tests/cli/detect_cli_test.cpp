@@ -97,3 +97,29 @@ TEST(CliDetect, DefaultModelFromAjarModelDir) {
   EXPECT_EQ(r2.code, 0) << r2.err;
   EXPECT_NE(r2.err.find((dir / "handle_detector.onnx").string()), std::string::npos) << r2.err;
 }
+
+// A libonnxruntime that is not there, is not a shared library, or is not ONNX Runtime (issue 31):
+// --engine ort stops with exit code 2 and names the file; --engine auto warns, falls back to OpenCV
+// dnn and detects (exit 0). Each run is a fresh process, so each library is really tried.
+TEST(CliDetect, BadOnnxRuntimeLibraryIsAnErrorForOrtAndAFallBackForAuto) {
+  const fs::path dir = ajar::test::TempDir("cli_detect_badlib");
+  const fs::path fake = ajar::test::WriteFile(dir / "libonnxruntime.so.1", "not a shared library");
+  const fs::path missing = dir / "nowhere" / "libonnxruntime.so.1";
+  const fs::path not_ort = "libm.so.6";  // a real shared library without OrtGetApiBase
+  const std::string model = " --model " + (kData / "tiny_ajar.onnx").string() + " ";
+  const std::string img = (kData / "scene.png").string();
+  for (const fs::path& lib : {fake, missing, not_ort}) {
+    const auto r = ajar::test::RunCli("detect " + img + model + "--engine ort --ort-library " + lib.string());
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find(lib.string()), std::string::npos) << r.err;
+    EXPECT_TRUE(r.out.empty()) << r.out;
+    const auto a = ajar::test::RunCli("detect " + img + model + "--engine auto --ort-library " + lib.string());
+    EXPECT_EQ(a.code, 0) << a.err;
+    EXPECT_NE(a.err.find("warning: engine auto"), std::string::npos) << a.err;
+    EXPECT_NE(a.err.find("engine opencv"), std::string::npos) << a.err;
+    EXPECT_NE(a.out.find("\"detections\""), std::string::npos) << a.out;
+  }
+  const auto bad = ajar::test::RunCli("detect " + img + model + "--engine tensorrt");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("--engine"), std::string::npos) << bad.err;
+}

@@ -946,16 +946,22 @@ TEST(Rescorer, FlipAverageMeansTheCropAndItsMirror) {
 TEST(Rescorer, MissingOrCorruptRescorerAndSidecarAreClearErrors) {
   const fs::path dir = ajar::test::TempDir("detect_rescorer_bad");
   const std::string good_side = R"({"crop_size": 16, "context": 2.0, "min_side_px": 8, "alpha": 0.5})";
-  auto expect_error = [](const fs::path& rescorer, const std::string& file, const std::string& what) {
-    DetectorOptions o = Options("tiny_ajar.onnx");
-    o.rescorer_path = rescorer;
-    try {
-      Detector d(o);
-      ADD_FAILURE() << rescorer << ": expected an error";
-    } catch (const std::runtime_error& e) {
-      const std::string msg = e.what();
-      EXPECT_NE(msg.find(file), std::string::npos) << msg;
-      EXPECT_NE(msg.find(what), std::string::npos) << msg;
+  // On both engines (the re-scorer runs on the detector's): the same files, the same messages.
+  std::vector<ajar::InferenceEngine> engines = {ajar::InferenceEngine::kOpenCv};
+  if (ajar::ProbeOnnxRuntime().available) engines.push_back(ajar::InferenceEngine::kOnnxRuntime);
+  auto expect_error = [&engines](const fs::path& rescorer, const std::string& file, const std::string& what) {
+    for (const auto engine : engines) {
+      DetectorOptions o = Options("tiny_ajar.onnx");
+      o.rescorer_path = rescorer;
+      o.engine = engine;
+      try {
+        Detector d(o);
+        ADD_FAILURE() << rescorer << ": expected an error (engine " << ajar::ToString(engine) << ")";
+      } catch (const std::runtime_error& e) {
+        const std::string msg = e.what();
+        EXPECT_NE(msg.find(file), std::string::npos) << msg;
+        EXPECT_NE(msg.find(what), std::string::npos) << msg;
+      }
     }
   };
   expect_error(dir / "nope.onnx", (dir / "nope.onnx").string(), "not found");
@@ -977,7 +983,7 @@ TEST(Rescorer, MissingOrCorruptRescorerAndSidecarAreClearErrors) {
   // a crop size the model does not take (its pooling is fixed at 16)
   fs::copy_file(kRescorer, dir / "size.onnx", fs::copy_options::overwrite_existing);
   ajar::test::WriteFile(dir / "size.json", R"({"crop_size": 32, "context": 2.0, "min_side_px": 8, "alpha": 0.5})");
-  expect_error(dir / "size.onnx", (dir / "size.onnx").string(), "one probability");
+  expect_error(dir / "size.onnx", (dir / "size.onnx").string(), "32 px crop");
   // the detector itself as a "re-scorer": wrong input and output
   fs::copy_file(kData / "tiny_ajar.onnx", dir / "det.onnx", fs::copy_options::overwrite_existing);
   ajar::test::WriteFile(dir / "det.json", good_side);

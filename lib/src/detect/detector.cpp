@@ -1,5 +1,7 @@
 #include "ajar/detect/detector.hpp"
 
+#include "engine.hpp"
+
 #include <algorithm>
 #include <array>
 #include <chrono>
@@ -652,17 +654,16 @@ std::pair<int, int> TileSpan(int k, int n, double overlap, int extent) {
 
 struct Detector::Impl {
   DetectorOptions options;
-  cv::dnn::Net net;
+  std::unique_ptr<detail::Engine> net;
   std::string input_name;
-  std::string output_name;
   int input_w = 0, input_h = 0;
   OutputLayout layout = OutputLayout::kAuto;
   std::vector<std::string> names;
   std::vector<bool> class_enabled;
   std::vector<bool> tile_class_enabled;  ///< classes kept from tile passes
   std::vector<std::string> notes;
-  // Second-stage re-scorer (empty net = off).
-  cv::dnn::Net rescorer;
+  // Second-stage re-scorer (null = off).
+  std::unique_ptr<detail::Engine> rescorer;
   RescorerCropSpec crop;
   double alpha = 0.0;
   std::string rescore_class;
@@ -671,10 +672,38 @@ struct Detector::Impl {
   void Rescore(const cv::Mat& bgr, DetectionResult& r);
 
   cv::Mat Forward(const cv::Mat& blob) {
-    net.setInput(blob, input_name);
-    return net.forward(output_name);
+    try {
+      return net->Run(blob);
+    } catch (const cv::Exception& e) {
+      throw std::runtime_error(e.msg);
+    }
   }
+  /// The engine for `path` as DetectorOptions::engine says; kAuto tries ONNX Runtime, then OpenCV dnn.
+  std::unique_ptr<detail::Engine> MakeEngine(const std::filesystem::path& path, const std::string& in_name,
+                                             InferenceEngine kind, const std::string& what);
 };
+
+std::unique_ptr<detail::Engine> Detector::Impl::MakeEngine(const std::filesystem::path& path, const std::string& in_name,
+                                                           InferenceEngine kind, const std::string& what) {
+  detail::EngineSettings s;
+  s.num_threads = options.num_threads;
+  s.ort_library = options.ort_library;
+  s.ort_spinning = options.ort_spinning;
+  if (kind == InferenceEngine::kOpenCv) return detail::MakeOpenCvEngine(path, in_name, s, what);
+  if (kind == InferenceEngine::kOnnxRuntime) return detail::MakeOrtEngine(path, s, what);
+  try {
+    return detail::MakeOrtEngine(path, s, what);
+  } catch (const std::exception& e) {
+    std::string why = e.what();
+    if (const auto nl = why.find('\n'); nl != std::string::npos) why = why.substr(0, nl) + " ...";
+    notes.push_back("warning: engine auto: ONNX Runtime not used for the " + what + " (" + why + "); using OpenCV dnn");
+    try {
+      return detail::MakeOpenCvEngine(path, in_name, s, what);
+    } catch (const std::runtime_error& cv_error) {
+      throw std::runtime_error(std::string(cv_error.what()) + "\n(ONNX Runtime, tried first: " + e.what() + ")");
+    }
+  }
+}
 
 Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
   options.Validate();
@@ -713,27 +742,15 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
     m.notes.push_back("classes: " + sidecar_path.string());
   }
 
-  // Network.
-  try {
-    m.net = cv::dnn::readNetFromONNX(model.string());
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(model.string() + ": cannot load ONNX model (corrupt, or an operator OpenCV " CV_VERSION
-                             " does not support): " + e.msg);
-  }
-  if (m.net.empty()) throw std::runtime_error(model.string() + ": cannot load ONNX model (empty network)");
-  m.net.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
-  m.net.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
-  if (m.options.num_threads > 0) cv::setNumThreads(m.options.num_threads);
-  const auto outs = m.net.getUnconnectedOutLayersNames();
-  if (outs.empty()) throw std::runtime_error(model.string() + ": network has no outputs");
-  m.output_name = outs.front();
-  for (const auto& o : outs)
-    if (o == "output" || o == "output0") m.output_name = o;
-  if (outs.size() > 1) m.notes.push_back("output: '" + m.output_name + "' of " + std::to_string(outs.size()) + " outputs");
-
-  // Input size: the model's fixed shape, else the option, else the sidecar, else 640.
+  // Network: ONNX Runtime or OpenCV dnn (DetectorOptions::engine).
   const std::optional<OnnxInput> in = ReadOnnxInput(model);
   if (in) m.input_name = in->name;
+  m.net = m.MakeEngine(model, m.input_name, m.options.engine, "model");
+  m.notes.push_back("engine: " + m.net->description());
+  if (m.net->num_outputs() > 1)
+    m.notes.push_back("output: '" + m.net->output_name() + "' of " + std::to_string(m.net->num_outputs()) + " outputs");
+
+  // Input size: the model's fixed shape, else the option, else the sidecar, else 640.
   const bool fixed = in && in->dims.size() == 4 && in->dims[2] > 0 && in->dims[3] > 0;
   if (in && in->dims.size() == 4 && in->dims[1] > 0 && in->dims[1] != 3)
     throw std::runtime_error(model.string() + ": the model expects " + std::to_string(in->dims[1]) +
@@ -765,13 +782,13 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
   cv::Mat out;
   try {
     out = m.Forward(cv::dnn::blobFromImage(grey, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false, CV_32F));
-  } catch (const cv::Exception& e) {
+  } catch (const std::runtime_error& e) {
     throw std::runtime_error(model.string() + ": forward pass at " + std::to_string(m.input_w) + "x" +
-                             std::to_string(m.input_h) + " failed (wrong input size for this model?): " + e.msg);
+                             std::to_string(m.input_h) + " failed (wrong input size for this model?): " + e.what());
   }
   const std::vector<int> shape = ShapeOf(out);
   if (shape.size() != 2 && shape.size() != 3)
-    throw std::runtime_error(model.string() + ": output '" + m.output_name + "' has shape " + ShapeString(shape) +
+    throw std::runtime_error(model.string() + ": output '" + m.net->output_name() + "' has shape " + ShapeString(shape) +
                              "; expected (1, N, 4+C), (1, N, 5+C) or (1, 4+C, N)");
   m.layout = m.options.layout;
   std::string layout_from = "option";
@@ -872,27 +889,21 @@ void Detector::Impl::LoadRescorer(const std::filesystem::path& path, double alph
     crop.flip_average = side["flip_average"].get<bool>();
   }
   rescore_class = cls;
-  try {
-    rescorer = cv::dnn::readNetFromONNX(f);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(f + ": cannot load ONNX re-scorer (corrupt, or an operator OpenCV " CV_VERSION
-                             " does not support): " + e.msg);
-  }
-  if (rescorer.empty()) throw std::runtime_error(f + ": cannot load ONNX re-scorer (empty network)");
-  rescorer.setPreferableBackend(cv::dnn::DNN_BACKEND_OPENCV);
-  rescorer.setPreferableTarget(cv::dnn::DNN_TARGET_CPU);
+  // The detector's engine (an auto detector that fell back to OpenCV dnn does not retry ONNX Runtime).
+  rescorer = MakeEngine(path, "", net->kind(), "re-scorer");
   // Check pass: one grey crop must give exactly one probability in [0, 1].
   const cv::Mat grey(crop.size_px, crop.size_px, CV_8UC3, cv::Scalar::all(114));
   cv::Mat out;
   try {
-    rescorer.setInput(cv::dnn::blobFromImage(grey, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false, CV_32F));
-    out = rescorer.forward();
+    out = rescorer->Run(cv::dnn::blobFromImage(grey, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false, CV_32F));
   } catch (const cv::Exception& e) {
     throw std::runtime_error(f + ": re-scorer forward pass on a " + std::to_string(crop.size_px) + " px crop failed: " + e.msg);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(f + ": re-scorer forward pass on a " + std::to_string(crop.size_px) + " px crop failed: " + e.what());
   }
   if (out.total() != 1 || out.depth() != CV_32F || !(out.ptr<float>()[0] >= 0.0f && out.ptr<float>()[0] <= 1.0f))
     throw std::runtime_error(f + ": re-scorer must output one probability in [0, 1] per crop; got shape " +
-                             ShapeString(ShapeOf(out)));
+                             ShapeString(ShapeOf(out)) + " for a " + std::to_string(crop.size_px) + " px crop");
   notes.push_back("re-scorer: " + f + " (" + std::to_string(crop.size_px) + " px crops, context " +
                   std::to_string(crop.context) + (crop.flip_average ? ", mean with the mirrored crop" : "") + ", alpha " + std::to_string(alpha) + ", class " + cls + ")");
 }
@@ -921,10 +932,11 @@ void Detector::Impl::Rescore(const cv::Mat& bgr, DetectionResult& r) {
   }
   cv::Mat out;
   try {
-    rescorer.setInput(blob);
-    out = rescorer.forward();
+    out = rescorer->Run(blob);
   } catch (const cv::Exception& e) {
     throw std::runtime_error(options.rescorer_path.string() + ": re-scorer forward pass failed: " + e.msg);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(options.rescorer_path.string() + ": re-scorer forward pass failed: " + e.what());
   }
   if (static_cast<int>(out.total()) != views * n || out.depth() != CV_32F)
     throw std::runtime_error(options.rescorer_path.string() + ": re-scorer gave " + std::to_string(out.total()) +
@@ -957,6 +969,8 @@ Detector& Detector::operator=(Detector&&) noexcept = default;
 const DetectorOptions& Detector::options() const { return impl_->options; }
 const std::vector<std::string>& Detector::class_names() const { return impl_->names; }
 OutputLayout Detector::layout() const { return impl_->layout; }
+InferenceEngine Detector::engine() const { return impl_->net->kind(); }
+std::string Detector::engine_description() const { return impl_->net->description(); }
 int Detector::input_width() const { return impl_->input_w; }
 int Detector::input_height() const { return impl_->input_h; }
 const std::vector<std::string>& Detector::load_notes() const { return impl_->notes; }
@@ -970,6 +984,7 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
   r.image_width = bgr.cols;
   r.image_height = bgr.rows;
   r.letterbox = ComputeLetterbox(bgr.cols, bgr.rows, m.input_w, m.input_h);
+  r.engine = m.net->kind();
   r.preprocess_ms = MsSince(t0);
 
   const double low = o.keep_raw ? std::min(o.score_threshold, o.raw_score_threshold) : o.score_threshold;
@@ -983,8 +998,8 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
     cv::Mat out;
     try {
       out = m.Forward(blob);
-    } catch (const cv::Exception& e) {
-      throw std::runtime_error(o.model_path.string() + ": forward pass failed: " + e.msg);
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(o.model_path.string() + ": forward pass failed: " + e.what());
     }
     r.inference_ms += MsSince(t);
     t = std::chrono::steady_clock::now();
@@ -1065,7 +1080,7 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
   }
   if (dropped) r.diagnostics.push_back(std::to_string(dropped) + " boxes empty after clipping to the image were dropped");
   r.postprocess_ms += MsSince(t0);
-  if (!m.rescorer.empty()) m.Rescore(bgr, r);
+  if (m.rescorer) m.Rescore(bgr, r);
   t0 = std::chrono::steady_clock::now();
   if (o.keep_raw) {
     std::vector<int> order;

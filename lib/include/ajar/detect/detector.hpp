@@ -1,6 +1,6 @@
-// DNN door/handle detector on OpenCV dnn (DESIGN §3.1): letterbox pre-processing, decoding of our
+// DNN door/handle detector on ONNX Runtime or OpenCV dnn (DESIGN §3.1, issue 31): letterbox pre-processing, decoding of our
 // own ONNX output and of the YOLOv5 / YOLOv8 layouts, class-aware NMS, boxes in original pixels.
-// OpenCV dnn stays inside detector.cpp (pimpl); this header needs only opencv2/core.
+// Both runtimes stay inside lib/src/detect (pimpl); this header needs only opencv2/core.
 #pragma once
 
 #include <filesystem>
@@ -38,6 +38,33 @@ std::string ToString(TileMerge merge);
 /// Parses the names of ToString(TileMerge); throws std::invalid_argument listing the valid names.
 TileMerge ParseTileMerge(const std::string& name);
 
+/// Which runtime executes the ONNX network (issue 31). Both take the same model files (fp32); an int8
+/// QDQ model (models/tools/quantize.py) runs on ONNX Runtime only.
+enum class InferenceEngine {
+  kAuto,         ///< ONNX Runtime when it loads and accepts the model, else OpenCV dnn (a load note says why)
+  kOnnxRuntime,  ///< ONNX Runtime (CPU execution provider, loaded at run time); an error when it cannot be loaded
+  kOpenCv,       ///< OpenCV dnn (DNN_BACKEND_OPENCV, CPU): the reference the other engine is tested against
+};
+
+/// "auto" | "ort" | "opencv".
+std::string ToString(InferenceEngine engine);
+/// Parses the names of ToString(InferenceEngine); throws std::invalid_argument listing the valid names.
+InferenceEngine ParseInferenceEngine(const std::string& name);
+
+/// Whether the ONNX Runtime engine can run here (ProbeOnnxRuntime).
+struct OnnxRuntimeStatus {
+  bool compiled_in = false;  ///< libajar was built with the ONNX Runtime headers
+  bool available = false;    ///< the library loaded and offers the C API version libajar was built for
+  std::string version;       ///< e.g. "1.31.1"
+  std::string library;       ///< the file that was loaded
+  std::string error;         ///< why not, naming every library file tried
+};
+
+/// Loads ONNX Runtime (once per process) from `library`, or, when empty, from $AJAR_ONNXRUNTIME_LIB,
+/// the library found at build time, the copy installed beside libajar, then the loader's search
+/// path; reports what happened. Never throws.
+OnnxRuntimeStatus ProbeOnnxRuntime(const std::filesystem::path& library = {});
+
 /// Options of Detector. Thresholds are probabilities in [0, 1]; sizes are pixels.
 struct DetectorOptions {
   std::filesystem::path model_path;  ///< ONNX file (required)
@@ -57,8 +84,16 @@ struct DetectorOptions {
   /// Klingbeil §III-A / DESIGN §3.2) in DetectionResult::raw.
   bool keep_raw = false;
   double raw_score_threshold = 0.01;
-  /// OpenCV worker threads (cv::setNumThreads, which is process-wide); 0 = leave OpenCV's default.
+  /// Worker threads: ONNX Runtime's intra-op threads of this detector's sessions (0 = every logical
+  /// core), or for OpenCV dnn cv::setNumThreads (process-wide; 0 = OpenCV's default).
   int num_threads = 0;
+  /// The runtime (detector and re-scorer alike). kAuto: ONNX Runtime where it loads, else OpenCV dnn.
+  InferenceEngine engine = InferenceEngine::kAuto;
+  /// libonnxruntime.so.1 to load; empty = ProbeOnnxRuntime's search order.
+  std::filesystem::path ort_library;
+  /// Let ONNX Runtime's worker threads spin between work items (faster on an otherwise idle machine
+  /// with spare cores, slower on a shared one; `make bench` measures both).
+  bool ort_spinning = false;
   /// Tiled inference for small objects (slicing-aided inference, Akyon et al., ICIP 2022): besides
   /// the full-image pass the image is cut into tiles_per_side × tiles_per_side overlapping tiles,
   /// each letterboxed to the network input and so magnified, and the candidates of `tile_classes`
@@ -192,6 +227,34 @@ double CombineRescore(double detector_score, double probability, double alpha);
 std::optional<Detection> BestDetection(const std::vector<Detection>& detections, const std::string& class_name,
                                        double min_score = 0.0);
 
+/// A named detector configuration a user picks (`ajar detect --profile NAME`, issue 31): one row of
+/// the AP–time table in eval/report.md. Profiles live in `detector_profiles.json` beside the models:
+/// `{"profiles": {"fast": {"model": "handle_detector_int8.onnx", "engine": "ort", "tiles": 1,
+/// "rescorer": "", "summary": "..."}, ...}, "default": "default"}`; file names are relative to that
+/// folder.
+struct DetectorProfile {
+  std::string name;
+  std::string summary;              ///< one line: what it is for, and its measured AP and ms
+  std::filesystem::path model;      ///< absolute path of the detector ONNX
+  std::filesystem::path rescorer;   ///< absolute path of the re-scorer ONNX; empty = none
+  InferenceEngine engine = InferenceEngine::kAuto;
+  int tiles_per_side = 1;
+};
+
+/// The profiles of `<model_dir>/detector_profiles.json`, sorted by name, and the name of the default
+/// one. Throws std::runtime_error naming the file for a missing or malformed file, an unknown
+/// engine, a tile count outside 1..8, or a model file that does not exist.
+struct DetectorProfiles {
+  std::vector<DetectorProfile> profiles;
+  std::string default_name;
+  /// The profile called `name` ("" = the default); throws std::invalid_argument listing the names.
+  const DetectorProfile& Get(const std::string& name) const;
+};
+DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir);
+
+/// `options` with the profile's model, engine, tiles and re-scorer set (the rest unchanged).
+DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions options);
+
 /// What Detector::Detect found in one image, with timings and diagnostics.
 struct DetectionResult {
   std::vector<Detection> detections;  ///< after NMS, highest score first, boxes in original pixels, clipped
@@ -200,6 +263,7 @@ struct DetectionResult {
   int image_width = 0, image_height = 0;
   Letterbox letterbox;
   int passes = 1;                     ///< forward passes run (1 + tiles_per_side² with tiling)
+  InferenceEngine engine = InferenceEngine::kOpenCv;  ///< the engine that ran (never kAuto)
   double preprocess_ms = 0, inference_ms = 0, postprocess_ms = 0;  ///< summed over the passes
   int rescored = 0;        ///< detections the re-scorer classified (0 without one)
   double rescore_ms = 0;   ///< crops + classifier forward pass + combination
@@ -207,7 +271,7 @@ struct DetectionResult {
   double TotalMs() const { return preprocess_ms + inference_ms + postprocess_ms + rescore_ms; }
 };
 
-/// An ONNX detector loaded into OpenCV dnn. State lasts between calls (the network), so it is a
+/// An ONNX detector loaded into ONNX Runtime or OpenCV dnn (DetectorOptions::engine). State lasts between calls (the network), so it is a
 /// class (STYLE habit 4). Not thread-safe: use one Detector per thread.
 class Detector {
  public:
@@ -229,6 +293,9 @@ class Detector {
   const DetectorOptions& options() const;
   const std::vector<std::string>& class_names() const;
   OutputLayout layout() const;  ///< the resolved layout (never kAuto)
+  InferenceEngine engine() const;  ///< the resolved engine (never kAuto)
+  /// The engine with its version and, for ONNX Runtime, the library file.
+  std::string engine_description() const;
   int input_width() const;
   int input_height() const;
   /// Where the input size, names and layout came from (one line each), for logs.

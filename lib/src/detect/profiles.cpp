@@ -1,0 +1,77 @@
+// Named detector configurations (issue 31): detector_profiles.json beside the models.
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "ajar/detect/detector.hpp"
+
+namespace ajar {
+
+const DetectorProfile& DetectorProfiles::Get(const std::string& name) const {
+  const std::string want = name.empty() ? default_name : name;
+  std::string all;
+  for (const auto& p : profiles) {
+    if (p.name == want) return p;
+    all += (all.empty() ? "" : ", ") + p.name;
+  }
+  throw std::invalid_argument("unknown detector profile '" + want + "' (the profiles are: " + all + ")");
+}
+
+DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
+  const auto path = model_dir / "detector_profiles.json";
+  const std::string f = path.string();
+  std::ifstream in(path);
+  if (!in) throw std::runtime_error(f + ": detector profiles file not found or unreadable");
+  nlohmann::json j;
+  try {
+    j = nlohmann::json::parse(in);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(f + ": cannot parse: " + e.what());
+  }
+  if (!j.is_object() || !j.contains("profiles") || !j["profiles"].is_object() || j["profiles"].empty())
+    throw std::runtime_error(f + ": expected an object with a non-empty \"profiles\" object");
+  DetectorProfiles out;
+  for (const auto& [name, v] : j["profiles"].items()) {
+    auto bad = [&](const std::string& why) { throw std::runtime_error(f + ": profile '" + name + "': " + why); };
+    if (!v.is_object()) bad("must be an object");
+    DetectorProfile p;
+    p.name = name;
+    p.summary = v.value("summary", "");
+    if (!v.contains("model") || !v["model"].is_string() || v["model"].get<std::string>().empty()) bad("needs a \"model\" file name");
+    p.model = model_dir / v["model"].get<std::string>();
+    std::error_code ec;
+    if (!std::filesystem::is_regular_file(p.model, ec)) bad("model " + p.model.string() + " not found");
+    if (v.contains("rescorer") && v["rescorer"].is_string() && !v["rescorer"].get<std::string>().empty()) {
+      p.rescorer = model_dir / v["rescorer"].get<std::string>();
+      if (!std::filesystem::is_regular_file(p.rescorer, ec)) bad("re-scorer " + p.rescorer.string() + " not found");
+    }
+    try {
+      p.engine = ParseInferenceEngine(v.value("engine", std::string("auto")));
+    } catch (const std::invalid_argument& e) {
+      bad(e.what());
+    }
+    if (v.contains("tiles") && !v["tiles"].is_number_integer()) bad("\"tiles\" must be an integer");
+    p.tiles_per_side = v.value("tiles", 1);
+    if (p.tiles_per_side < 1 || p.tiles_per_side > 8) bad("\"tiles\" = " + std::to_string(p.tiles_per_side) + " is not in 1..8");
+    out.profiles.push_back(std::move(p));
+  }
+  out.default_name = j.value("default", out.profiles.front().name);
+  try {
+    out.Get(out.default_name);
+  } catch (const std::invalid_argument& e) {
+    throw std::runtime_error(f + ": \"default\": " + e.what());
+  }
+  return out;
+}
+
+DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions options) {
+  options.model_path = profile.model;
+  options.names_path.clear();
+  options.input_size_px = 0;
+  options.engine = profile.engine;
+  options.tiles_per_side = profile.tiles_per_side;
+  options.rescorer_path = profile.rescorer;
+  return options;
+}
+
+}  // namespace ajar
