@@ -158,32 +158,28 @@ def quantize(fp32_path, out_path, ranges, skip_prefixes=("m.cls.", "m.reg."), pr
     # weights and biases
     drop = set()
     wq_nodes = []
+
+    def dequantized(n, k, q, scale, tag):
+        """Replace input k of node n (an initialiser) by DequantizeLinear(q, scale, 0) per channel."""
+        name = n.input[k]
+        new_inits.extend([numpy_helper.from_array(q, f"{name}_{tag}"),
+                          numpy_helper.from_array(scale, f"{name}_{tag}_scale"),
+                          numpy_helper.from_array(np.zeros(q.shape[0], q.dtype), f"{name}_{tag}_zp")])
+        wq_nodes.append(helper.make_node("DequantizeLinear", [f"{name}_{tag}", f"{name}_{tag}_scale", f"{name}_{tag}_zp"],
+                                         [name + "_dq"], name=name + "_DQ", axis=0))
+        drop.add(name)
+        n.input[k] = name + "_dq"
+
     for n in convs:
         w = numpy_helper.to_array(inits[n.input[1]]).astype(np.float32)
         cmax = np.abs(w.reshape(w.shape[0], -1)).max(1)
         ws = np.where(cmax > 0, cmax / 127.0, 1.0).astype(np.float32)
-        wq = np.clip(np.round(w / ws.reshape(-1, 1, 1, 1)), -127, 127).astype(np.int8)
-        base = n.input[1]
-        new_inits += [numpy_helper.from_array(wq, base + "_int8"),
-                      numpy_helper.from_array(ws, base + "_wscale"),
-                      numpy_helper.from_array(np.zeros(w.shape[0], np.int8), base + "_wzp")]
-        wq_nodes.append(helper.make_node("DequantizeLinear", [base + "_int8", base + "_wscale", base + "_wzp"],
-                                         [base + "_dq"], name=base + "_DQ", axis=0))
-        drop.add(base)
-        n.input[1] = base + "_dq"
+        dequantized(n, 1, np.clip(np.round(w / ws.reshape(-1, 1, 1, 1)), -127, 127).astype(np.int8), ws, "int8")
         if len(n.input) > 2 and n.input[2] in inits:
             b = numpy_helper.to_array(inits[n.input[2]]).astype(np.float64)
             s_in = float(qp[n.input[0].removesuffix("_dq")][0])
             bs = (s_in * ws.astype(np.float64)).astype(np.float32)
-            bq = np.clip(np.round(b / bs), -2**31, 2**31 - 1).astype(np.int32)
-            bname = n.input[2]
-            new_inits += [numpy_helper.from_array(bq, bname + "_int32"),
-                          numpy_helper.from_array(bs, bname + "_bscale"),
-                          numpy_helper.from_array(np.zeros(w.shape[0], np.int32), bname + "_bzp")]
-            wq_nodes.append(helper.make_node("DequantizeLinear", [bname + "_int32", bname + "_bscale", bname + "_bzp"],
-                                             [bname + "_dq"], name=bname + "_DQ", axis=0))
-            drop.add(bname)
-            n.input[2] = bname + "_dq"
+            dequantized(n, 2, np.clip(np.round(b / bs), -2**31, 2**31 - 1).astype(np.int32), bs, "int32")
     # rebuild the node list in topological order: each activation's Q/DQ right after its producer
     # (or first, for the graph input)
     after = {}
