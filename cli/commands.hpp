@@ -11,6 +11,26 @@ struct GlobalFlags {
   bool quiet = false;  ///< --quiet: no progress on stderr
 };
 
+/// A CLI11 check that a number is finite and in [lo, hi]. CLI::Range and CLI::PositiveNumber let
+/// NaN through (every comparison with NaN is false), so `--frame-rate nan` passed them.
+inline CLI::Validator FiniteRange(double lo, double hi) {
+  return CLI::Validator(
+      [lo, hi](std::string& s) -> std::string {
+        double v = 0;
+        try {
+          std::size_t used = 0;
+          v = std::stod(s, &used);
+          if (used != s.size()) return "'" + s + "' is not a number";
+        } catch (const std::exception&) {
+          return "'" + s + "' is not a number";
+        }
+        if (!(v >= lo && v <= hi)) return "'" + s + "' is not a finite number in [" + CLI::detail::to_string(lo) + ", " +
+                                          CLI::detail::to_string(hi) + "]";
+        return "";
+      },
+      "FINITE in [" + CLI::detail::to_string(lo) + " - " + CLI::detail::to_string(hi) + "]");
+}
+
 /// Each Add*Command registers a subcommand on `app`; its callback sets `exit_code`.
 void AddCalibCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddInputsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);

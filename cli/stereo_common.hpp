@@ -36,6 +36,7 @@ struct StereoArgs {
   std::string hand;                // CSV t_s,x,y,z in the left camera frame; empty = no fusion
   double frame_rate_hz = 15.0;     // frame k is at time time_offset_s + k / frame_rate_hz
   double time_offset_s = 0.0;
+  double hand_max_age_s = 1.0;    // HandFrameOptions::max_age_s
   double hand_sigma_m = fusion::HandFrameOptions{}.hand_sigma_m;
   int hand_samples = fusion::HandFrameOptions{}.origin_samples;
   std::string hand_origin = "line";  // line | mean (fusion::HandFrameOptions::origin)
@@ -99,6 +100,7 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
       throw std::invalid_argument("--fusion '" + a.fusion + "': expected adaptive, covariance or gain");
     fusion::VisionHandFusionOptions fo;
     fo.hand.hand_sigma_m = a.hand_sigma_m;
+    fo.hand.max_age_s = a.hand_max_age_s;
     fo.hand.origin_samples = a.hand_samples;
     fo.hand.origin = a.hand_origin == "mean" ? fusion::HandFrameOptions::Origin::kMean : fusion::HandFrameOptions::Origin::kLine;
     fo.hand.down = rig.gravity_in_camera;
@@ -282,11 +284,21 @@ inline void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "fused with the force/kinematic frame (ARMAR §III-A: origin = the hand's position at the frame's time from "
                  "a line through its last samples, z = pull direction, put in the vision frame's axis convention) and "
                  "hand_hinge from a circle fit (meaningful when the camera stands still relative to the door)");
-  sub.add_option("--frame-rate", a.frame_rate_hz, "--hand: frames per second of the sequence (frame k at time-offset + k / rate)")
+  // CLI::Range lets NaN through (its comparisons are false): FiniteRange does not.
+  sub.add_option("--frame-rate", a.frame_rate_hz,
+                 "--hand: frames per second of the sequence (frame k at time-offset + k / rate), 0.001..10000")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
-  sub.add_option("--time-offset", a.time_offset_s, "--hand: time of the first frame on the trajectory's clock, seconds")
-      ->capture_default_str();
+      ->check(FiniteRange(1e-3, 1e4));
+  sub.add_option("--time-offset", a.time_offset_s,
+                 "--hand: time of the first frame on the trajectory's clock, seconds (finite; a frame more than "
+                 "--hand-max-age after the last sample gets no hand frame)")
+      ->capture_default_str()
+      ->check(FiniteRange(-1e9, 1e9));
+  sub.add_option("--hand-max-age", a.hand_max_age_s,
+                 "--hand: the newest hand sample must be at most this old at a frame's time, seconds (past it the "
+                 "trajectory is not extrapolated)")
+      ->capture_default_str()
+      ->check(FiniteRange(1e-6, 1e6));
   sub.add_option("--hand-sigma", a.hand_sigma_m, "--hand: position noise of one hand sample per axis, metres")
       ->capture_default_str()
       ->check(CLI::PositiveNumber);

@@ -77,8 +77,14 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   cmd->add_option("--glass", a->glass, "Probability that a door leaf has a glass pane (depth holes)")->capture_default_str();
   cmd->add_option("--hand", a->hand, "Single frames: probability of a hand-like occluder on the handle")->capture_default_str();
   cmd->add_option("--laser-height-m", a->laser_height_m, "Laser scan plane above the floor, m")->capture_default_str();
-  cmd->add_option("--camera-height-m", a->camera_height_m, "Camera height above the floor, m (default: sampled in [1.0, 1.6] per dataset)");
-  cmd->add_option("--pitch-deg", a->pitch_deg, "Downward camera pitch, degrees (default: 0 or sampled in [0, 11.5] per dataset)");
+  // NaN was the "not given" value and a given NaN silently fell back to the sampled default:
+  // FiniteRange refuses it (and heights / pitches no rig has).
+  cmd->add_option("--camera-height-m", a->camera_height_m,
+                  "Camera height above the floor, m, 0.05..5 (default: sampled in [1.0, 1.6] per dataset)")
+      ->check(FiniteRange(0.05, 5.0));
+  cmd->add_option("--pitch-deg", a->pitch_deg,
+                  "Downward camera pitch, degrees, -80..80 (default: 0 or sampled in [0, 11.5] per dataset)")
+      ->check(FiniteRange(-80.0, 80.0));
   cmd->add_option("--min-distance-m", a->min_distance_m, "Camera-to-handle distance, lower bound, m")->capture_default_str();
   cmd->add_option("--max-distance-m", a->max_distance_m, "Camera-to-handle distance, upper bound, m")->capture_default_str();
   cmd->add_option("--max-open-deg", a->max_open_deg, "Single frames: door opening angle in [0, this], degrees")->capture_default_str();

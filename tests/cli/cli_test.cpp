@@ -79,3 +79,28 @@ TEST(Cli, FeaturesContextStepsAreChecked) {
   EXPECT_NE(m.code, 0);
   EXPECT_NE(m.err.find("/nonexistent/r.onnx"), std::string::npos) << m.err;
 }
+
+// NaN passed CLI::Range / PositiveNumber checks (every comparison with NaN is false), so
+// `--frame-rate nan` reached the fusion and `synth --camera-height-m nan` fell back to the default
+// silently (issue 37). Each is now refused naming the option; a frame time far past the hand
+// trajectory gets no extrapolated hand frame.
+TEST(Cli, NanAndImplausibleNumbersAreRefusedNamingTheOption) {
+  const std::string seq = std::string(AJAR_SOURCE_DIR) + "/datasets/samples/sequence";
+  const auto dir = ajar::test::TempDir("cli_nan");
+  for (const auto& [args, option] : std::vector<std::pair<std::string, std::string>>{
+           {"synth --out " + (dir / "s").string() + " --frames 1 --camera-height-m nan", "--camera-height-m"},
+           {"synth --out " + (dir / "s").string() + " --frames 1 --pitch-deg inf", "--pitch-deg"},
+           {"synth --out " + (dir / "s").string() + " --frames 1 --camera-height-m 40", "--camera-height-m"},
+           {"track " + seq + "/frames --rig " + seq + "/rig.yaml --hand " + seq + "/hand.csv --frame-rate nan", "--frame-rate"},
+           {"track " + seq + "/frames --rig " + seq + "/rig.yaml --hand " + seq + "/hand.csv --time-offset 1e300", "--time-offset"}}) {
+    const auto r = ajar::test::RunCli(args);
+    EXPECT_NE(r.code, 0) << args;
+    EXPECT_NE(r.err.find(option), std::string::npos) << args << "\n" << r.err;
+    EXPECT_TRUE(r.out.empty()) << args;
+  }
+  if (!std::filesystem::exists(seq + "/hand.csv")) GTEST_SKIP() << seq << "/hand.csv not present";
+  const auto late = ajar::test::RunCli("track " + seq + "/frames --rig " + seq + "/rig.yaml --hand " + seq +
+                                       "/hand.csv --time-offset 60 -q");
+  EXPECT_EQ(late.code, 0) << late.err;
+  EXPECT_NE(late.out.find("after the last hand sample used"), std::string::npos);
+}

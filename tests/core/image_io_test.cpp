@@ -3,6 +3,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <fstream>
+#include <functional>
+#include <iterator>
+#include <opencv2/imgproc.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include "test_util.hpp"
@@ -59,6 +64,62 @@ TEST(ImageIo, DepthPngMillimetresAndFloatMetres) {
   } catch (const std::runtime_error& e) {
     EXPECT_NE(std::string(e.what()).find("8-bit"), std::string::npos) << e.what();
   }
+}
+
+namespace {
+std::string FileBytes(const std::filesystem::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+void ExpectErrorWith(const std::function<void()>& f, const std::vector<std::string>& parts) {
+  try {
+    f();
+    ADD_FAILURE() << "expected an error containing " << parts.front();
+  } catch (const std::runtime_error& e) {
+    for (const auto& p : parts) EXPECT_NE(std::string(e.what()).find(p), std::string::npos) << e.what();
+  }
+}
+}  // namespace
+
+// A JPEG cut short (700 bytes, half the file) was decoded with a grey remainder and no error
+// (issue 37); now it is an error naming the file. The whole file, and one with bytes after its end
+// marker, still load.
+TEST(ImageIo, TruncatedJpegIsAnErrorAndACompleteOneLoads) {
+  const auto dir = test::TempDir("imgio_jpeg");
+  cv::Mat img(240, 320, CV_8UC3);
+  cv::randu(img, cv::Scalar::all(0), cv::Scalar::all(255));
+  cv::GaussianBlur(img, img, cv::Size(5, 5), 0);
+  ASSERT_TRUE(cv::imwrite((dir / "full.jpg").string(), img));
+  const std::string bytes = FileBytes(dir / "full.jpg");
+  ASSERT_GT(bytes.size(), 2000u);
+  EXPECT_EQ(LoadImageBgr(dir / "full.jpg").size(), img.size());
+  test::WriteFile(dir / "trailing.jpg", bytes + std::string(100, '\0'));
+  EXPECT_EQ(LoadImageBgr(dir / "trailing.jpg").size(), img.size());
+  for (const std::size_t n : {std::size_t{700}, bytes.size() / 2, bytes.size() - 2}) {
+    const auto p = test::WriteFile(dir / ("cut" + std::to_string(n) + ".jpg"), bytes.substr(0, n));
+    ExpectErrorWith([&] { LoadImageBgr(p); }, {p.string(), "truncated JPEG"});
+  }
+  EXPECT_TRUE(JpegIsComplete({0x89, 'P', 'N', 'G'}));  // not a JPEG: not judged
+}
+
+// Depth that OpenCV reads but that is no depth (issue 37): a 16-bit RGB PNG was averaged into grey;
+// 65535 mm everywhere became a handle at 65.5 m.
+TEST(ImageIo, ColourDepthIsAnErrorAndOutOfRangeDepthIsInvalid) {
+  const auto dir = test::TempDir("imgio_depth_bad");
+  ASSERT_TRUE(cv::imwrite((dir / "rgb16.png").string(), cv::Mat(8, 8, CV_16UC3, cv::Scalar(1000, 1000, 1000))));
+  ExpectErrorWith([&] { LoadDepthMetres(dir / "rgb16.png"); }, {"rgb16.png", "single-channel", "3 channels"});
+  cv::Mat mm(4, 4, CV_16UC1, cv::Scalar(65535));
+  mm.at<std::uint16_t>(1, 1) = 1500;
+  mm.at<std::uint16_t>(2, 2) = 19999;
+  ASSERT_TRUE(cv::imwrite((dir / "sat.png").string(), mm));
+  const cv::Mat d = LoadDepthMetres(dir / "sat.png");
+  EXPECT_FLOAT_EQ(d.at<float>(1, 1), 1.5f);
+  EXPECT_FLOAT_EQ(d.at<float>(2, 2), 19.999f);
+  EXPECT_TRUE(std::isnan(d.at<float>(0, 0)));  // 65.535 m: beyond DepthLimits::max_m
+  const cv::Mat near = LoadDepthMetres(dir / "sat.png", DepthLimits{0.0, 5.0});
+  EXPECT_TRUE(std::isnan(near.at<float>(2, 2)));
+  EXPECT_FLOAT_EQ(near.at<float>(1, 1), 1.5f);
+  EXPECT_THROW(LoadDepthMetres(dir / "sat.png", DepthLimits{2.0, 1.0}), std::invalid_argument);
 }
 
 TEST(ImageIo, PcdRoundTripAndCorruptFile) {

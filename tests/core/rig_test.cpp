@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <map>
+
 #include <opencv2/core.hpp>
 
 #include "test_util.hpp"
@@ -222,6 +225,64 @@ TEST(OpenCvStereo, ReadsFileStorage) {
     fs << "M1" << cv::Mat::eye(3, 3, CV_64F);
   }
   ExpectError([&] { LoadRig(missing); }, {"missing.yml", "D1", "missing"});
+}
+
+// Files that OpenCV reads but that are no calibration (issue 37): each is an error naming the file,
+// the key and the problem, where they used to become a rig (T = NaN gave "baseline -nan m"; a
+// reflection became the identity) or an 80 GiB allocation (a corrupt rows: under D1).
+TEST(OpenCvStereo, ImplausibleFilesAreClearErrors) {
+  const auto dir = TempDir("cvstereo_bad");
+  auto file = [&](const std::string& name, const std::map<std::string, std::string>& change, const std::string& extra = "") {
+    std::map<std::string, std::string> m = {
+        {"M1", "[700., 0., 320., 0., 700., 240., 0., 0., 1.]"}, {"D1", "[0., 0., 0., 0., 0.]"},
+        {"M2", "[700., 0., 320., 0., 700., 240., 0., 0., 1.]"}, {"D2", "[0., 0., 0., 0., 0.]"},
+        {"R", "[1., 0., 0., 0., 1., 0., 0., 0., 1.]"}, {"T", "[-0.1, 0., 0.]"}};
+    for (const auto& [k, v] : change) m[k] = v;
+    std::string text = "%YAML:1.0\n---\nimage_width: 640\nimage_height: 480\n";
+    for (const auto& [k, v] : m) {
+      const int n = static_cast<int>(std::count(v.begin(), v.end(), ',')) + 1;
+      const std::string shape = k == "T" ? "rows: 3\n   cols: 1" : (k[0] == 'D' ? "rows: 1\n   cols: " + std::to_string(n) : "rows: 3\n   cols: 3");
+      text += k + ": !!opencv-matrix\n   " + shape + "\n   dt: d\n   data: " + v + "\n";
+    }
+    return WriteFile(dir / name, text + extra);
+  };
+  EXPECT_NEAR(LoadRig(file("ok.yml", {})).BaselineM(), 0.1, 1e-12);
+  ExpectError([&] { LoadRig(file("nan.yml", {{"T", "[.nan, 0., 0.]"}})); }, {"nan.yml", "T", "not finite"});
+  ExpectError([&] { LoadRig(file("reflect.yml", {{"R", "[-1., 0., 0., 0., 1., 0., 0., 0., 1.]"}})); },
+              {"reflect.yml", "R", "reflection"});
+  ExpectError([&] { LoadRig(file("row.yml", {{"M1", "[700., 0., 320., 0., 700., 240., 0., 1., 1.]"}})); },
+              {"row.yml", "M1", "bottom row"});
+  ExpectError([&] { LoadRig(file("tiny_f.yml", {{"M2", "[1e-300, 0., 320., 0., 700., 240., 0., 0., 1.]"}})); },
+              {"tiny_f.yml", "fx", "not in [1, 1e6] px"});
+  ExpectError([&] { LoadRig(file("dup.yml", {}, "T: !!opencv-matrix\n   rows: 3\n   cols: 1\n   dt: d\n   data: [-3., 0., 0.]\n")); },
+              {"dup.yml", "T", "given twice"});
+  // A corrupt rows: under D1 (found by fuzzing): refused from the header, before any allocation.
+  {
+    const std::string text = "%YAML:1.0\n---\nD1: !!opencv-matrix\n   rows: 2000000000\n   cols: 40\n   dt: d\n   data: [0.]\n";
+    const auto big = WriteFile(dir / "rows.yml", text);
+    std::string full = text;
+    for (const char* k : {"M1", "M2", "R"}) full += std::string(k) + ": !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [1., 0., 0., 0., 1., 0., 0., 0., 1.]\n";
+    WriteFile(big, full);
+    ExpectError([&] { LoadRig(big); }, {"rows.yml", "D1", "1..16 rows and cols"});
+  }
+}
+
+// The same plausibility limits for a ROS camera_info / rig YAML: a focal length of 1e-300 px, an
+// image side of 65536 px (the int overflow found by UBSan), a 65536 x 65536 matrix header.
+TEST(RigFile, ImplausibleCamerasAreClearErrors) {
+  const auto dir = TempDir("rig_implausible");
+  auto cam = [&](const std::string& name, int w, int h, const std::string& k, const std::string& krows = "3") {
+    return WriteFile(dir / name, "image_width: " + std::to_string(w) + "\nimage_height: " + std::to_string(h) +
+                                     "\ncamera_matrix:\n  rows: " + krows + "\n  cols: " + krows + "\n  data: " + k +
+                                     "\ndistortion_model: plumb_bob\ndistortion_coefficients:\n  rows: 1\n  cols: 5\n"
+                                     "  data: [0, 0, 0, 0, 0]\n");
+  };
+  const std::string k = "[500, 0, 320, 0, 500, 240, 0, 0, 1]";
+  EXPECT_DOUBLE_EQ(LoadCameraInfo(cam("ok.yaml", 640, 480, k)).fx, 500);
+  ExpectError([&] { LoadCameraInfo(cam("f.yaml", 640, 480, "[1e-300, 0, 320, 0, 500, 240, 0, 0, 1]")); },
+              {"f.yaml", "fx", "not in [1, 1e6] px"});
+  ExpectError([&] { LoadCameraInfo(cam("w.yaml", 65536, 65536, k)); }, {"w.yaml", "image_width", "1..32768"});
+  ExpectError([&] { LoadCameraInfo(cam("m.yaml", 640, 480, k, "65536")); }, {"m.yaml", "camera_matrix", "1..16 rows and cols"});
 }
 
 }  // namespace

@@ -456,8 +456,16 @@ TEST(HandFrame, FromTheSamplesUpToTheTime) {
   const double L = (traj[29].p - traj[22].p).norm();
   EXPECT_NEAR((*h.pose.covariance)(3, 3), 12.0 * 1e-6 / (8.0 * L * L), 1e-12);
   // The hinge circle from all 60 samples (0.59 rad of arc).
-  const HandFrame all = HandTaskFrameAt(traj, 100.0, o);
+  const HandFrame all = HandTaskFrameAt(traj, traj.back().t_s, o);
   EXPECT_EQ(all.samples, 60);
+  // Long after the last sample (more than max_age_s): no extrapolated hand frame, a reason instead.
+  const HandFrame late = HandTaskFrameAt(traj, 100.0, o);
+  EXPECT_FALSE(late.ok);
+  EXPECT_NE(late.reason.find("max_age_s"), std::string::npos) << late.reason;
+  EXPECT_FALSE(HandTaskFrameAt(traj, std::nan(""), o).ok);
+  HandFrameOptions long_age = o;
+  long_age.max_age_s = 1e3;
+  EXPECT_TRUE(HandTaskFrameAt(traj, 100.0, long_age).ok);
   ASSERT_TRUE(all.circle) << all.circle_reason;
   EXPECT_NEAR(all.circle->radius_m, 0.7, 0.02);
   EXPECT_LT(std::acos(std::min(1.0, std::abs(all.circle->axis.dot(Eigen::Vector3d::UnitY())))), 0.05);
@@ -470,7 +478,7 @@ TEST(HandFrame, FromTheSamplesUpToTheTime) {
   const auto exact = PullTrajectory(hinge, 0.7, 0.0, 8102);
   HandFrameOptions all_pts, capped;
   capped.circle_max_points = 10;
-  const HandFrame fa = HandTaskFrameAt(exact, 100.0, all_pts), fc = HandTaskFrameAt(exact, 100.0, capped);
+  const HandFrame fa = HandTaskFrameAt(exact, exact.back().t_s, all_pts), fc = HandTaskFrameAt(exact, exact.back().t_s, capped);
   ASSERT_TRUE(fa.circle && fc.circle);
   EXPECT_NEAR(fa.circle->radius_m, 0.7, 1e-6);
   EXPECT_NEAR(fc.circle->radius_m, 0.7, 1e-6);

@@ -226,7 +226,10 @@ TEST(PowerImage, ColourGateSplitsTheHandleFromAnAdjacentRegionOfAnotherColour) {
     };
     EXPECT_EQ(bar_blob(FindPowerBlobs(img, region)), nullptr) << trial;
     const ColourGate gate{Eigen::Vector3d(bar[0], bar[1], bar[2]), 30.0};
-    const PowerBlob* b = bar_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
+    // Kept in a variable: the blob pointer points into it (a temporary died at the end of the
+    // statement, a use after free that ASan reported).
+    const std::vector<PowerBlob> blobs_b = FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, nullptr, gate);
+    const PowerBlob* b = bar_blob(blobs_b);
     ASSERT_NE(b, nullptr) << trial;
     // Pixel edges of the drawn bar: x0 − 0.5 and x0 + len − 0.5 (pixel centres at integers).
     const double lo = std::min(b->end_plus.x(), b->end_minus.x()), hi = std::max(b->end_plus.x(), b->end_minus.x());
@@ -289,7 +292,8 @@ TEST(PowerImage, ChromaGateKeepsAShadedHandleAndDropsAnAdjacentSurfaceOfAnotherH
     ASSERT_GT((handle - learned).norm(), gate.max_dist_levels) << trial;  // out of the BGR gate
     EXPECT_EQ(s.Bar(FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate)), nullptr) << trial;
     gate.chroma_max = 0.02;
-    const PowerBlob* b = s.Bar(FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
+    const std::vector<PowerBlob> blobs_b = FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate);
+    const PowerBlob* b = s.Bar(blobs_b);
     ASSERT_NE(b, nullptr) << trial;
     s.ExpectBarAlone(*b, trial);
   }
@@ -315,7 +319,8 @@ TEST(PowerImage, ChromaRejectDropsADarkSurfaceOfAnotherHueWithinTheBgrRadius) {
     ColourGate gate{lever, 60.0};
     EXPECT_EQ(s.Bar(FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate)), nullptr) << trial;
     gate.chroma_reject = 0.08;
-    const PowerBlob* b = s.Bar(FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate));
+    const std::vector<PowerBlob> blobs_b = FindPowerBlobs(s.img, s.region, {}, {}, std::nullopt, std::nullopt, nullptr, gate);
+    const PowerBlob* b = s.Bar(blobs_b);
     ASSERT_NE(b, nullptr) << trial;
     s.ExpectBarAlone(*b, trial);
   }
@@ -356,7 +361,8 @@ TEST(PowerImage, GateContrastFractionKeepsAHandleWhoseContrastIsBelowTheRegionsT
     double thr_plain = 0, thr_capped = 0;
     EXPECT_EQ(lever_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, &thr_plain, gate)), nullptr) << trial;
     gate.contrast_fraction = 0.5;
-    const PowerBlob* b = lever_blob(FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, &thr_capped, gate));
+    const std::vector<PowerBlob> blobs_b = FindPowerBlobs(img, region, {}, {}, std::nullopt, std::nullopt, &thr_capped, gate);
+    const PowerBlob* b = lever_blob(blobs_b);
     ASSERT_NE(b, nullptr) << trial << " thresholds " << thr_plain << " / " << thr_capped;
     EXPECT_LT(thr_capped, thr_plain) << trial;
     EXPECT_NEAR(b->area_px, len * thick, 0.15 * len * thick) << trial;

@@ -28,10 +28,16 @@ void PinholeCamera::Validate() const {
   auto bad = [](const std::string& field, const std::string& why) {
     throw std::invalid_argument("camera field '" + field + "': " + why);
   };
-  if (width <= 0) bad("image_width", "must be > 0, got " + std::to_string(width));
-  if (height <= 0) bad("image_height", "must be > 0, got " + std::to_string(height));
-  if (!std::isfinite(fx) || fx <= 0) bad("camera_matrix", "fx must be finite and > 0");
-  if (!std::isfinite(fy) || fy <= 0) bad("camera_matrix", "fy must be finite and > 0");
+  if (width <= 0 || width > kMaxImageSidePx)
+    bad("image_width", "must be in 1.." + std::to_string(kMaxImageSidePx) + ", got " + std::to_string(width));
+  if (height <= 0 || height > kMaxImageSidePx)
+    bad("image_height", "must be in 1.." + std::to_string(kMaxImageSidePx) + ", got " + std::to_string(height));
+  // Focal lengths in pixels: below 1 px or above 1e6 px no lens-sensor pair exists (a 1e6 px focal
+  // length on a 640 px sensor is a 0.04 deg field of view); such values are a unit mistake.
+  if (!std::isfinite(fx) || fx < kMinFocalPx || fx > kMaxFocalPx)
+    bad("camera_matrix", "fx = " + std::to_string(fx) + " px is not in [1, 1e6] px");
+  if (!std::isfinite(fy) || fy < kMinFocalPx || fy > kMaxFocalPx)
+    bad("camera_matrix", "fy = " + std::to_string(fy) + " px is not in [1, 1e6] px");
   if (!std::isfinite(cx) || !std::isfinite(cy)) bad("camera_matrix", "principal point must be finite");
   const std::size_t max_coeffs = model == DistortionModel::kRational ? 8 : (model == DistortionModel::kPlumbBob ? 5 : 8);
   if (distortion.size() > max_coeffs)

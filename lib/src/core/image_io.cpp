@@ -5,6 +5,9 @@
 #include <pcl/conversions.h>
 
 #include <cmath>
+#include <cstdint>
+#include <fstream>
+#include <iterator>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -23,13 +26,42 @@ void CheckReadable(const std::filesystem::path& path) {
   if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(path.string() + ": is a directory, not a file");
   if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
 }
+
+/// The file's bytes (decoded from memory so that the bytes checked are the bytes decoded).
+std::vector<std::uint8_t> ReadBytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open for reading");
+  std::vector<std::uint8_t> buf((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  if (in.bad()) throw std::runtime_error(path.string() + ": read error");
+  return buf;
+}
+
 }  // namespace
+
+bool JpegIsComplete(const std::vector<std::uint8_t>& bytes) {
+  if (bytes.size() < 4 || bytes[0] != 0xFF || bytes[1] != 0xD8) return true;  // not a JPEG: not ours to judge
+  // The last start-of-scan marker (FF DA); a complete file has the end-of-image marker (FF D9) after
+  // it. Inside entropy-coded data 0xFF is always followed by 00 or a restart marker D0-D7, so FF D9
+  // there is the real end; an EXIF thumbnail's own FF D9 comes before the main scan's FF DA.
+  std::size_t last_sos = std::string::npos;
+  for (std::size_t i = 0; i + 1 < bytes.size(); ++i)
+    if (bytes[i] == 0xFF && bytes[i + 1] == 0xDA) last_sos = i;
+  if (last_sos == std::string::npos) return false;
+  for (std::size_t i = last_sos + 2; i + 1 < bytes.size(); ++i)
+    if (bytes[i] == 0xFF && bytes[i + 1] == 0xD9) return true;
+  return false;
+}
 
 cv::Mat LoadImageBgr(const std::filesystem::path& path) {
   CheckReadable(path);
   cv::Mat img;
   try {
-    img = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+    const std::vector<std::uint8_t> bytes = ReadBytes(path);
+    // libjpeg decodes a truncated file as far as it goes and fills the rest with grey, with only a
+    // warning on stderr ("Premature end of JPEG file"): a detector then sees a half-grey image.
+    if (!JpegIsComplete(bytes))
+      throw std::runtime_error(path.string() + ": truncated JPEG (no end-of-image marker after the last scan)");
+    img = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
     throw std::runtime_error(path.string() + ": cannot decode image: " + e.msg);
   }
@@ -44,27 +76,35 @@ cv::Mat LoadImageBgr(const std::filesystem::path& path) {
   return img;
 }
 
-cv::Mat LoadDepthMetres(const std::filesystem::path& path) {
+cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& limits) {
   CheckReadable(path);
   cv::Mat raw;
   try {
-    raw = cv::imread(path.string(), cv::IMREAD_ANYDEPTH | cv::IMREAD_GRAYSCALE);
+    // Unchanged, not IMREAD_GRAYSCALE: a colour (e.g. 16-bit RGB) file given as depth is an error,
+    // not silently averaged into "depth".
+    raw = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
     throw std::runtime_error(path.string() + ": cannot decode depth image: " + e.msg);
   }
   if (raw.empty()) throw std::runtime_error(path.string() + ": cannot decode depth image (corrupt or unsupported format)");
+  if (raw.channels() != 1)
+    throw std::runtime_error(path.string() + ": depth must be a single-channel image, got " + std::to_string(raw.channels()) +
+                             " channels (a colour image given as depth?)");
+  if (!(limits.min_m >= 0.0 && limits.max_m > limits.min_m))
+    throw std::invalid_argument("LoadDepthMetres: limits must satisfy 0 <= min_m < max_m");
   cv::Mat depth;
   if (raw.type() == CV_16UC1) {
     raw.convertTo(depth, CV_32F, 1e-3);
-    depth.setTo(std::numeric_limits<float>::quiet_NaN(), raw == 0);
   } else if (raw.type() == CV_32FC1) {
     depth = raw.clone();
-    cv::Mat bad = (depth <= 0.0f) | (depth != depth);
-    depth.setTo(std::numeric_limits<float>::quiet_NaN(), bad);
   } else {
     throw std::runtime_error(path.string() + ": depth must be 16-bit (mm) or 32-bit float (m), got " +
                              (raw.depth() == CV_8U ? std::string("8-bit") : "type " + std::to_string(raw.type())));
   }
+  // 0, NaN and values outside the sensor's range are invalid (NaN); 65535 mm is a saturated or
+  // "no return" code on several sensors, not a surface at 65.5 m.
+  const cv::Mat bad = (depth <= static_cast<float>(limits.min_m)) | (depth > static_cast<float>(limits.max_m)) | (depth != depth);
+  depth.setTo(std::numeric_limits<float>::quiet_NaN(), bad);
   return depth;
 }
 

@@ -2,6 +2,7 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <opencv2/core.hpp>
@@ -31,6 +32,10 @@ std::vector<double> ReadMatrix(const YAML::Node& node, const std::filesystem::pa
   } catch (const YAML::Exception&) {
     Fail(file, field, "rows/cols must be integers");
   }
+  // Calibration matrices are at most 4x4 (a transform) or 1x14 (distortion): refuse absurd sizes
+  // before rows * cols (a 65536 x 65536 header overflowed int).
+  if (rows < 1 || cols < 1 || rows > 16 || cols > 16)
+    Fail(file, field, "declares a " + std::to_string(rows) + "x" + std::to_string(cols) + " matrix (1..16 rows and cols expected)");
   if ((want_rows > 0 && rows != want_rows) || (want_cols > 0 && cols != want_cols))
     Fail(file, field,
          "wrong matrix size " + std::to_string(rows) + "x" + std::to_string(cols) + ", expected " +
@@ -209,10 +214,29 @@ Rig LoadOpenCvStereo(const std::filesystem::path& path) {
     throw std::runtime_error(path.string() + ": not a valid OpenCV FileStorage file: " + e.msg);
   }
   if (!fs.isOpened()) throw std::runtime_error(path.string() + ": cannot open as OpenCV FileStorage");
+  // A key given twice: FileStorage would silently take one of them.
+  {
+    std::vector<std::string> seen;
+    for (const cv::FileNode& n : fs.root()) {
+      const std::string name = n.name();
+      if (std::find(seen.begin(), seen.end(), name) != seen.end()) Fail(path, name, "given twice");
+      seen.push_back(name);
+    }
+  }
   auto mat = [&](const char* key, int rows, int cols) {
     cv::Mat m;
     const cv::FileNode n = fs[key];
     if (n.empty()) Fail(path, key, "missing");
+    // The declared size before OpenCV allocates it (a corrupt `rows:` made it try ~80 GiB).
+    if (n.isMap()) {
+      const cv::FileNode r = n["rows"], c = n["cols"], d = n["data"];
+      if (!r.isInt() || !c.isInt()) Fail(path, key, "rows and cols must be integers");
+      const int nr = static_cast<int>(r), nc = static_cast<int>(c);
+      if (nr < 1 || nc < 1 || nr > 16 || nc > 16)
+        Fail(path, key, "declares a " + std::to_string(nr) + "x" + std::to_string(nc) + " matrix (1..16 rows and cols expected)");
+      if (!d.isSeq() || static_cast<int>(d.size()) != nr * nc)
+        Fail(path, key, "data must hold rows x cols = " + std::to_string(nr * nc) + " numbers");
+    }
     try {
       n >> m;
     } catch (const cv::Exception&) {
@@ -222,6 +246,10 @@ Rig LoadOpenCvStereo(const std::filesystem::path& path) {
     if ((rows > 0 && m.rows != rows) || (cols > 0 && m.cols != cols))
       Fail(path, key, "wrong matrix size " + std::to_string(m.rows) + "x" + std::to_string(m.cols));
     m.convertTo(m, CV_64F);
+    for (int r = 0; r < m.rows; ++r)
+      for (int c = 0; c < m.cols; ++c)
+        if (!std::isfinite(m.at<double>(r, c)))
+          Fail(path, key, "entry (" + std::to_string(r) + ", " + std::to_string(c) + ") is not finite");
     return m;
   };
   int width = 640, height = 480;
@@ -229,6 +257,9 @@ Rig LoadOpenCvStereo(const std::filesystem::path& path) {
   if (!fs["image_height"].empty()) height = static_cast<int>(fs["image_height"]);
   auto camera = [&](const char* mk, const char* dk, const std::string& name) {
     const cv::Mat M = mat(mk, 3, 3);
+    if (M.at<double>(2, 0) != 0.0 || M.at<double>(2, 1) != 0.0 || M.at<double>(2, 2) != 1.0 || M.at<double>(1, 0) != 0.0)
+      Fail(path, mk, "not a camera matrix [fx 0 cx; 0 fy cy; 0 0 1] (bottom row must be 0 0 1)");
+    if (M.at<double>(0, 1) != 0.0) Fail(path, mk, "skew (entry 0,1) must be 0");
     const cv::Mat D = mat(dk, 0, 0);
     if (D.rows != 1 && D.cols != 1) Fail(path, dk, "must be a vector");
     PinholeCamera c;
@@ -253,6 +284,7 @@ Rig LoadOpenCvStereo(const std::filesystem::path& path) {
   for (int r = 0; r < 3; ++r)
     for (int c = 0; c < 3; ++c) Re(r, c) = R.at<double>(r, c);
   if ((Re.transpose() * Re - Eigen::Matrix3d::Identity()).norm() > 1e-4) Fail(path, "R", "not a rotation");
+  if (Re.determinant() < 0) Fail(path, "R", "not a rotation (determinant -1: a reflection)");
   Eigen::Isometry3d right_from_left = Eigen::Isometry3d::Identity();
   right_from_left.linear() = Eigen::Quaterniond(Re).normalized().toRotationMatrix();
   right_from_left.translation() = Eigen::Vector3d(T.at<double>(0), T.at<double>(1), T.at<double>(2));

@@ -264,6 +264,7 @@ void HandFrameOptions::Validate() const {
   if (circle_max_points < 0 || circle_max_points == 1 || circle_max_points == 2)
     throw std::invalid_argument("HandFrameOptions.circle_max_points must be 0 (every sample) or >= 3");
   if (!(hand_sigma_m > 0) || !std::isfinite(hand_sigma_m)) throw std::invalid_argument("HandFrameOptions.hand_sigma_m must be > 0");
+  if (!(max_age_s > 0) || !std::isfinite(max_age_s)) throw std::invalid_argument("HandFrameOptions.max_age_s must be finite and > 0");
   if (!down.allFinite() || down.norm() < 1e-9) throw std::invalid_argument("HandFrameOptions.down must be a non-zero vector");
   if (!(pull_circle_min_arc_rad >= 0) || !std::isfinite(pull_circle_min_arc_rad))
     throw std::invalid_argument("HandFrameOptions.pull_circle_min_arc_rad must be >= 0");
@@ -342,13 +343,23 @@ HandFrame HandTaskFrameAt(const std::vector<TimedPosition>& trajectory, double t
                                     [](double t, const TimedPosition& p) { return t < p.t_s; });
   const size_t count = static_cast<size_t>(end - trajectory.begin());
   out.samples = static_cast<int>(count);
+  if (!std::isfinite(t_s)) {
+    out.reason = "frame time is not finite";
+    return out;
+  }
   if (count == 0) {
     out.reason = "no hand sample at or before t = " + std::to_string(t_s) + " s";
     return out;
   }
-  out.ok = true;
   const TimedPosition& last = trajectory[count - 1];
   out.age_s = t_s - last.t_s;
+  if (out.age_s > options.max_age_s) {
+    out.reason = "t = " + std::to_string(t_s) + " s is " + std::to_string(out.age_s) +
+                 " s after the last hand sample used (more than max_age_s = " + std::to_string(options.max_age_s) +
+                 " s: the trajectory ended, or the frame times are off)";
+    return out;
+  }
+  out.ok = true;
   const size_t n = std::min(count, static_cast<size_t>(options.origin_samples));
   const double s2 = options.hand_sigma_m * options.hand_sigma_m;
   const LineFit l = FitLine(trajectory.data() + count - n, n);

@@ -23,6 +23,12 @@ DistortionModel ParseDistortionModel(const std::string& name);
 /// ROS name of a model ("plumb_bob", "rational_polynomial", "none").
 std::string DistortionModelName(DistortionModel model);
 
+/// Plausibility limits every loaded camera is checked against (PinholeCamera::Validate): image sides
+/// in 1..kMaxImageSidePx px, focal lengths in [kMinFocalPx, kMaxFocalPx] px.
+inline constexpr int kMaxImageSidePx = 32768;
+inline constexpr double kMinFocalPx = 1.0;
+inline constexpr double kMaxFocalPx = 1e6;
+
 /// A calibrated pinhole camera. The same model as OpenCV's `projectPoints` with the 5- or
 /// 8-coefficient distortion vector, so calibrations from `cv::calibrateCamera` and ROS
 /// `camera_info` files apply unchanged.

@@ -87,6 +87,10 @@ struct HandFrameOptions {
   Origin origin = Origin::kLine;
   int origin_samples = 8;         ///< positions the origin is made from (>= 1; the line needs >= 2, else the last sample)
   double hand_sigma_m = 0.008;    ///< σ of one hand position sample per axis (kinematics), metres (> 0)
+  /// The newest sample used must be at most this much older than t, seconds (> 0): past it the line
+  /// through the last samples would be extrapolated beyond the recording (a frame time 60 s after
+  /// the trajectory's end put the hand 11 m away), so no hand frame is made (HandFrame::reason).
+  double max_age_s = 1.0;
   /// Gravity in the frame of the positions (the left camera's "down" when the positions are in
   /// the camera frame, as Rig::gravity_in_camera).
   Eigen::Vector3d down = Eigen::Vector3d(0, 1, 0);
@@ -143,7 +147,7 @@ struct HandFrameOptions {
 
 /// The force/kinematic task frame at one time, with what it was made from.
 struct HandFrame {
-  bool ok = false;              ///< a position exists (at least one sample at or before t)
+  bool ok = false;              ///< a position exists (a sample at or before t, at most max_age_s old)
   std::string reason;           ///< why not ok, or why there is no orientation
   /// Origin: from the last `origin_samples` positions (HandFrameOptions::origin), isotropic
   /// covariance. Orientation (when `has_orientation`): ARMAR §III-A, z = trajectory tangent,
