@@ -1,8 +1,50 @@
 #include "batch.hpp"
 
+#include <fstream>
 #include <iostream>
+#include <opencv2/imgcodecs.hpp>
 
 namespace ajar::cli {
+
+namespace {
+int g_picture_failures = 0;  // pictures that could not be written during the current RunBatch
+
+bool SameFile(const std::filesystem::path& a, const std::filesystem::path& b) {
+  std::error_code ec;
+  const auto ca = std::filesystem::weakly_canonical(a, ec);
+  if (ec) return false;
+  const auto cb = std::filesystem::weakly_canonical(b, ec);
+  return !ec && ca == cb;
+}
+}  // namespace
+
+void PrepareDrawDir(const std::filesystem::path& dir) {
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw std::runtime_error(dir.string() + ": cannot create the --draw folder: " + ec.message());
+  if (!std::filesystem::is_directory(dir, ec)) throw std::runtime_error(dir.string() + ": --draw is not a folder");
+  const auto probe = dir / ".ajar_write_probe";
+  {
+    std::ofstream f(probe);
+    if (!(f << "x")) throw std::runtime_error(dir.string() + ": cannot write pictures into the --draw folder (permission?)");
+  }
+  std::filesystem::remove(probe, ec);
+}
+
+bool WritePicture(const std::filesystem::path& path, const cv::Mat& picture, FrameResult& r) {
+  bool ok = false;
+  try {
+    ok = cv::imwrite(path.string(), picture);
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
+  if (!ok) {
+    ++g_picture_failures;
+    if (!r.extra.contains("warnings")) r.extra["warnings"] = nlohmann::ordered_json::array();
+    r.extra["warnings"].push_back(path.string() + ": cannot write picture");
+  }
+  return ok;
+}
 
 void AddBatchOptions(CLI::App& sub, BatchArgs& args) {
   sub.add_option("INPUT", args.inputs, "Image files and/or folders (companions <stem>_right/_depth/_scan are found by stem)")
@@ -21,6 +63,14 @@ int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string&
     std::cerr << "no " << what << " found in the given inputs\n";
     return 1;
   }
+  if (args.out != "-") {
+    for (const auto& item : items)
+      for (const auto& p : {std::optional<std::filesystem::path>(item.image), item.right, item.depth, item.scan, item.cloud})
+        if (p && SameFile(*p, args.out))
+          throw std::runtime_error("--out " + args.out + " is one of the inputs (" + p->string() +
+                                   "); writing it would destroy that input: choose another file");
+  }
+  g_picture_failures = 0;
   JsonlWriter writer(args.out);
   BatchReport report;
   Progress progress(items.size(), what, !flags.quiet);
@@ -43,7 +93,12 @@ int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string&
     progress.Tick(result.error.has_value());
   }
   progress.Finish();
-  return report.Summarise(what);
+  int code = report.Summarise(what);
+  if (g_picture_failures > 0) {
+    std::cerr << g_picture_failures << " picture(s) could not be written (see \"warnings\" on their lines)\n";
+    code = std::max(code, 1);
+  }
+  return code;
 }
 
 }  // namespace ajar::cli

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <opencv2/core.hpp>
 #include <functional>
 #include <string>
 #include <vector>
@@ -23,8 +24,19 @@ struct BatchArgs {
 /// Registers INPUT..., --recursive and --out on a subcommand.
 void AddBatchOptions(CLI::App& sub, BatchArgs& args);
 
+/// Creates the --draw folder `dir` and checks that a file can be written in it, so that an
+/// unwritable folder stops the command before any work instead of losing every picture. Throws
+/// std::runtime_error naming the folder.
+void PrepareDrawDir(const std::filesystem::path& dir);
+
+/// Writes one picture; when that fails, a warning on `r` ("warnings" on its line) and the batch's
+/// exit code becomes 1 (RunBatch). Returns whether it was written.
+bool WritePicture(const std::filesystem::path& path, const cv::Mat& picture, FrameResult& r);
+
 /// Runs `process` on every input; a thrown exception becomes that input's "error" line and the
-/// batch goes on. Returns the exit code (0, or 1 when any input failed). `what` names the items
+/// batch goes on. Returns the exit code (0, or 1 when any input failed or a picture could not be
+/// written). Refuses (std::runtime_error, before opening it) an --out file that is one of the inputs
+/// or their companions: opening it for writing would truncate that input. `what` names the items
 /// in progress output ("images").
 int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string& what,
              const std::function<FrameResult(const InputItem&)>& process);

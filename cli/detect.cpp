@@ -200,7 +200,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
                 << o.model_path.string() << "\n";
       for (const auto& n : detector.load_notes()) std::cerr << "  " << n << "\n";
     }
-    if (!a->draw.empty()) std::filesystem::create_directories(a->draw);
+    if (!a->draw.empty()) PrepareDrawDir(a->draw);
 
     std::vector<double> total_ms, pre_ms, inf_ms, post_ms, rescore_ms;
     std::set<std::string> drawn;
@@ -223,7 +223,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
         for (int k = 2; drawn.count(name); ++k) name = item.stem + "_" + std::to_string(k);
         drawn.insert(name);
         const auto path = std::filesystem::path(a->draw) / (name + ".jpg");
-        if (!cv::imwrite(path.string(), pic)) throw std::runtime_error(path.string() + ": cannot write picture");
+        WritePicture(path, pic, f);
       }
       f.detections = std::move(r.detections);
       return f;

@@ -116,7 +116,7 @@ DetectedBoxes DetectWithContext(Detector& det, const cv::Mat& img, const Rig& ri
 }
 
 void Draw(const cv::Mat& bgr, const PinholeCamera& cam, const features::FrameFeatures& ff, const std::vector<Detection>& fronts,
-          const fs::path& out) {
+          const fs::path& out, FrameResult& r) {
   cv::Mat img = bgr.clone();
   for (const auto& f : fronts)
     cv::rectangle(img, cv::Rect2d(f.box.x, f.box.y, f.box.w, f.box.h), cv::Scalar(160, 160, 160), 1);
@@ -140,7 +140,7 @@ void Draw(const cv::Mat& bgr, const PinholeCamera& cam, const features::FrameFea
     if (o.box) cv::putText(img, label, cv::Point2d(o.box->x, o.box->y + o.box->h + 14), cv::FONT_HERSHEY_SIMPLEX, 0.4,
                            ok ? cv::Scalar(0, 220, 255) : cv::Scalar(0, 0, 255), 1);
   }
-  cv::imwrite(out.string(), img);
+  WritePicture(out, img, r);
 }
 
 }  // namespace
@@ -265,7 +265,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       const std::string prior_file = FindModelFile(a->prior, "handle_prior.json");
       if (!prior_file.empty()) prior = context::LoadLocationPrior(prior_file);
     }
-    if (!a->draw.empty()) fs::create_directories(a->draw);
+    if (!a->draw.empty()) PrepareDrawDir(a->draw);
     exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
       FrameResult r;
       const cv::Mat img = LoadImageBgr(item.image);
@@ -324,7 +324,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       const features::FrameFeatures ff = features::ExtractFeatures(in, model, opts);
       r.objects = ff.objects;
       if (ff.door) r.door = ff.door;
-      if (!a->draw.empty()) Draw(img, rig.left, ff, in.fronts, fs::path(a->draw) / (item.stem + ".png"));
+      if (!a->draw.empty()) Draw(img, rig.left, ff, in.fronts, fs::path(a->draw) / (item.stem + ".png"), r);
       return r;
     });
   });

@@ -158,7 +158,7 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
       std::cerr << "--init auto: no detector model found; the tracker starts from its whole-image blob search (--init blob)\n";
     }
   }
-  if (!a.draw.empty()) std::filesystem::create_directories(a.draw);
+  if (!a.draw.empty()) PrepareDrawDir(a.draw);
   BatchArgs batch;
   batch.inputs = {a.frames_dir};
   batch.out = a.out;
@@ -217,7 +217,7 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     if (!a.draw.empty()) {
       cv::Mat pic = stereo::DrawStereoFrame(left, rig.left, f);
       if (fuser) stereo::DrawFusedFrame(pic, rig.left, r.objects->back());
-      cv::imwrite((std::filesystem::path(a.draw) / (item.stem + ".png")).string(), pic);
+      WritePicture(std::filesystem::path(a.draw) / (item.stem + ".png"), pic, r);
     }
     return r;
   });

@@ -123,3 +123,28 @@ TEST(CliDetect, BadOnnxRuntimeLibraryIsAnErrorForOrtAndAFallBackForAuto) {
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.err.find("--engine"), std::string::npos) << bad.err;
 }
+
+// Output that would be lost or would destroy an input (issue 37): --out naming one of the inputs
+// is refused before anything is opened (the image is intact), stdout on a full device is an error,
+// and a --draw folder that cannot be made stops the command before any work.
+TEST(CliDetect, OutputThatWouldBeLostOrDestroyAnInputIsAnError) {
+  const fs::path dir = ajar::test::TempDir("cli_detect_out");
+  const fs::path img = dir / "scene.png";
+  fs::copy_file(kData / "scene.png", img);
+  const auto size = fs::file_size(img);
+  const std::string model = " --model " + (kData / "tiny_ajar.onnx").string();
+  const auto same = ajar::test::RunCli("detect " + img.string() + model + " --out " + img.string());
+  EXPECT_EQ(same.code, 2) << same.err;
+  EXPECT_NE(same.err.find("is one of the inputs"), std::string::npos) << same.err;
+  EXPECT_EQ(fs::file_size(img), size);
+  if (fs::exists("/dev/full")) {
+    const auto full = ajar::test::RunCli("detect " + img.string() + model + " -q > /dev/full");
+    EXPECT_NE(full.code, 0) << full.err;
+    EXPECT_NE(full.err.find("stdout: write failed"), std::string::npos) << full.err;
+  }
+  ajar::test::WriteFile(dir / "a_file", "x");
+  const auto draw = ajar::test::RunCli("detect " + img.string() + model + " --draw " + (dir / "a_file" / "pics").string());
+  EXPECT_EQ(draw.code, 2) << draw.err;
+  EXPECT_NE(draw.err.find("--draw folder"), std::string::npos) << draw.err;
+  EXPECT_TRUE(draw.out.empty());
+}

@@ -102,6 +102,33 @@ TEST(ImageIo, TruncatedJpegIsAnErrorAndACompleteOneLoads) {
   EXPECT_TRUE(JpegIsComplete({0x89, 'P', 'N', 'G'}));  // not a JPEG: not judged
 }
 
+// A decompression bomb (issue 36/37): a small PNG whose header declares 20000 x 20000 pixels took
+// 1.3 GB; now it is refused from the header, before decoding. The limit is an argument (and
+// $AJAR_MAX_IMAGE_PIXELS); the header reader knows PNG, JPEG and BMP.
+TEST(ImageIo, ImagesAboveThePixelLimitAreRefusedFromTheirHeader) {
+  const auto dir = test::TempDir("imgio_bomb");
+  cv::Mat img(300, 400, CV_8UC3, cv::Scalar(10, 20, 30));
+  for (const char* ext : {".png", ".jpg", ".bmp"}) {
+    const auto p = dir / (std::string("img") + ext);
+    ASSERT_TRUE(cv::imwrite(p.string(), img));
+    std::ifstream in(p, std::ios::binary);
+    const std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const auto wh = ImageHeaderSize(bytes);
+    ASSERT_TRUE(wh) << ext;
+    EXPECT_EQ(wh->first, 400) << ext;
+    EXPECT_EQ(wh->second, 300) << ext;
+    EXPECT_EQ(LoadImageBgr(p).size(), img.size()) << ext;
+    ExpectErrorWith([&] { LoadImageBgr(p, 400 * 300 - 1); }, {p.string(), "above the limit of 119999 pixels"});
+  }
+  // A real 16 x 16 PNG with its IHDR rewritten to 20000 x 20000 (CRC left stale: refused before decoding).
+  ASSERT_TRUE(cv::imwrite((dir / "small.png").string(), cv::Mat(16, 16, CV_8UC1, cv::Scalar(0))));
+  std::string png = FileBytes(dir / "small.png");
+  for (int k : {16, 20}) png[k] = 0, png[k + 1] = 0, png[k + 2] = static_cast<char>(0x4E), png[k + 3] = static_cast<char>(0x20);
+  const auto bomb = test::WriteFile(dir / "bomb.png", png);
+  ExpectErrorWith([&] { LoadImageBgr(bomb); }, {bomb.string(), "20000x20000", "AJAR_MAX_IMAGE_PIXELS"});
+  EXPECT_FALSE(ImageHeaderSize({'G', 'I', 'F', '8'}));
+}
+
 // Depth that OpenCV reads but that is no depth (issue 37): a 16-bit RGB PNG was averaged into grey;
 // 65535 mm everywhere became a handle at 65.5 m.
 TEST(ImageIo, ColourDepthIsAnErrorAndOutOfRangeDepthIsInvalid) {

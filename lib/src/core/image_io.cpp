@@ -10,7 +10,11 @@
 #include <iterator>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <algorithm>
+#include <cstdlib>
+#include <optional>
 #include <stdexcept>
+#include <utility>
 
 namespace ajar {
 
@@ -38,6 +42,41 @@ std::vector<std::uint8_t> ReadBytes(const std::filesystem::path& path) {
 
 }  // namespace
 
+std::optional<std::pair<long long, long long>> ImageHeaderSize(const std::vector<std::uint8_t>& b) {
+  auto be16 = [&](std::size_t i) { return (static_cast<long long>(b[i]) << 8) | b[i + 1]; };
+  auto be32 = [&](std::size_t i) { return (be16(i) << 16) | be16(i + 2); };
+  auto le32 = [&](std::size_t i) {
+    return static_cast<long long>(static_cast<std::int32_t>(b[i] | (b[i + 1] << 8) | (b[i + 2] << 16) |
+                                                            (static_cast<std::uint32_t>(b[i + 3]) << 24)));
+  };
+  static const std::uint8_t png[8] = {0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A};
+  if (b.size() >= 24 && std::equal(png, png + 8, b.begin()) && b[12] == 'I' && b[13] == 'H' && b[14] == 'D' && b[15] == 'R')
+    return std::make_pair(be32(16), be32(20));
+  if (b.size() >= 26 && b[0] == 'B' && b[1] == 'M') return std::make_pair(std::llabs(le32(18)), std::llabs(le32(22)));
+  if (b.size() >= 4 && b[0] == 0xFF && b[1] == 0xD8) {
+    // Markers up to the first start-of-frame (SOF0..SOF15 except DHT C4, JPG C8, DAC CC).
+    std::size_t i = 2;
+    while (i + 9 < b.size()) {
+      if (b[i] != 0xFF) return std::nullopt;
+      const std::uint8_t m = b[i + 1];
+      if (m == 0xFF) { ++i; continue; }
+      if (m >= 0xC0 && m <= 0xCF && m != 0xC4 && m != 0xC8 && m != 0xCC) return std::make_pair(be16(i + 7), be16(i + 5));
+      if (m == 0xD8 || (m >= 0xD0 && m <= 0xD7)) { i += 2; continue; }
+      i += 2 + static_cast<std::size_t>(be16(i + 2));
+    }
+  }
+  return std::nullopt;
+}
+
+long long DefaultMaxImagePixels() {
+  if (const char* env = std::getenv("AJAR_MAX_IMAGE_PIXELS"); env && *env) {
+    char* end = nullptr;
+    const long long v = std::strtoll(env, &end, 10);
+    if (end && *end == '\0' && v > 0) return v;
+  }
+  return kDefaultMaxImagePixels;
+}
+
 bool JpegIsComplete(const std::vector<std::uint8_t>& bytes) {
   if (bytes.size() < 4 || bytes[0] != 0xFF || bytes[1] != 0xD8) return true;  // not a JPEG: not ours to judge
   // The last start-of-scan marker (FF DA); a complete file has the end-of-image marker (FF D9) after
@@ -52,11 +91,22 @@ bool JpegIsComplete(const std::vector<std::uint8_t>& bytes) {
   return false;
 }
 
-cv::Mat LoadImageBgr(const std::filesystem::path& path) {
+cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels) {
   CheckReadable(path);
+  if (max_pixels <= 0) max_pixels = DefaultMaxImagePixels();
   cv::Mat img;
   try {
     const std::vector<std::uint8_t> bytes = ReadBytes(path);
+    // A 1 MB PNG may declare 20000 x 20000 pixels (1.2 GB decoded): refused from its header.
+    if (const auto wh = ImageHeaderSize(bytes)) {
+      if (wh->first < 1 || wh->second < 1)
+        throw std::runtime_error(path.string() + ": image header declares " + std::to_string(wh->first) + "x" +
+                                 std::to_string(wh->second) + " pixels");
+      if (wh->first * wh->second > max_pixels)
+        throw std::runtime_error(path.string() + ": image of " + std::to_string(wh->first) + "x" + std::to_string(wh->second) +
+                                 " pixels is above the limit of " + std::to_string(max_pixels) +
+                                 " pixels (AJAR_MAX_IMAGE_PIXELS raises it)");
+    }
     // libjpeg decodes a truncated file as far as it goes and fills the rest with grey, with only a
     // warning on stderr ("Premature end of JPEG file"): a detector then sees a half-grey image.
     if (!JpegIsComplete(bytes))

@@ -305,6 +305,8 @@ void JsonlWriter::WriteJson(const Json& j) {
   const std::string line = j.dump(-1, ' ', false, Json::error_handler_t::replace);
   if (to_stdout_) {
     std::cout << line << '\n' << std::flush;
+    // A full device or a closed pipe: say so instead of exiting 0 with nothing written.
+    if (!std::cout) throw std::runtime_error("stdout: write failed (disk full or closed pipe?)");
   } else {
     file_ << line << '\n';
     file_.flush();

@@ -5,6 +5,8 @@
 #include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
+#include <optional>
+#include <utility>
 #include <string>
 #include <vector>
 #include <opencv2/core.hpp>
@@ -14,10 +16,22 @@ namespace ajar {
 /// Image file extensions treated as inputs (lower case, with the dot).
 const std::vector<std::string>& ImageExtensions();
 
+/// Images above this many pixels are refused before decoding (a decompression bomb: a 1 MB PNG can
+/// declare 20000 x 20000 pixels). 64 MP = 9238 x 6928; $AJAR_MAX_IMAGE_PIXELS overrides it.
+inline constexpr long long kDefaultMaxImagePixels = 64LL * 1000 * 1000;
+
+/// kDefaultMaxImagePixels, or $AJAR_MAX_IMAGE_PIXELS when it is a positive integer.
+long long DefaultMaxImagePixels();
+
+/// Width and height declared by a PNG (IHDR), JPEG (first start-of-frame) or BMP header; nullopt
+/// for other formats or a header too short to tell.
+std::optional<std::pair<long long, long long>> ImageHeaderSize(const std::vector<std::uint8_t>& bytes);
+
 /// Reads a colour or grey image as 8-bit BGR (grey is expanded; 16-bit is scaled to 8 bits;
 /// alpha is dropped). Throws std::runtime_error "FILE: problem" for a missing, empty,
-/// undecodable or truncated (JPEG without its end marker, JpegIsComplete) file.
-cv::Mat LoadImageBgr(const std::filesystem::path& path);
+/// undecodable or truncated (JPEG without its end marker, JpegIsComplete) file, and for one whose
+/// header declares more than `max_pixels` pixels (<= 0: DefaultMaxImagePixels()) or a zero side.
+cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels = 0);
 
 /// False when `bytes` start like a JPEG (FF D8) but hold no end-of-image marker (FF D9) after their
 /// last start-of-scan marker: a file cut short, which libjpeg would decode with a grey remainder.
