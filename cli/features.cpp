@@ -62,6 +62,7 @@ struct FeaturesArgs {
 struct TruthBoxes {
   std::vector<features::HandleInput> handles;
   std::vector<Detection> fronts;
+  std::optional<std::string> error;  ///< a box of this image is no box: the image fails with this
 };
 
 std::map<std::string, TruthBoxes> LoadTruthBoxes(const fs::path& file) {
@@ -71,6 +72,14 @@ std::map<std::string, TruthBoxes> LoadTruthBoxes(const fs::path& file) {
     if (f.objects)
       for (const ObjectResult& o : *f.objects) {
         if (!o.box) continue;
+        const Box2d& b = *o.box;
+        if (!(std::isfinite(b.x) && std::isfinite(b.y) && std::isfinite(b.w) && std::isfinite(b.h) && b.w >= 1 && b.h >= 1)) {
+          // A box that is no box: this image gets an error line (the others go on).
+          tb.error = file.string() + ": " + f.image + ": " + o.class_name + " box [" + std::to_string(b.x) + ", " +
+                     std::to_string(b.y) + ", " + std::to_string(b.w) + ", " + std::to_string(b.h) +
+                     "] is not finite or smaller than 1 x 1 px";
+          continue;
+        }
         if (o.class_name == "handle") {
           features::HandleInput h;
           h.detection = Detection{"handle", 1.0, *o.box};
@@ -314,6 +323,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       } else {
         auto it = truth.find(item.stem);
         if (it == truth.end()) throw std::runtime_error("no truth boxes for image stem '" + item.stem + "'");
+        if (it->second.error) throw std::runtime_error(*it->second.error);
         in.handles = it->second.handles;
         in.fronts = it->second.fronts;
         std::vector<Detection> dets;

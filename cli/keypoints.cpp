@@ -34,6 +34,7 @@ void AddKeypointsCommand(CLI::App& app, const GlobalFlags& /*flags*/, int& exit_
     // A malformed line or an unreadable file is named and left out; the fit goes on with the
     // rest and the command exits with 1 (a batch loses nothing over one bad input).
     std::vector<std::string> errors;
+    int skipped = 0;  // handles whose box or keypoints are no handle (UsableKeypointSample)
     for (const auto& file : a->truth) {
       // The dataset's camera (rig.yaml beside truth.jsonl), for the rays of the view model.
       const std::filesystem::path rig_file = std::filesystem::path(file).parent_path() / "rig.yaml";
@@ -61,11 +62,18 @@ void AddKeypointsCommand(CLI::App& app, const GlobalFlags& /*flags*/, int& exit_
           if (o.extra.contains("proud_m") && o.extra["proud_m"].is_number()) s.offset_m = o.extra["proud_m"].get<double>();
           if (o.task_frame)  // truth view: the box-centre ray against the truth handle frame
             s.view = features::ViewOf(cam.UnprojectToRay(o.box->Centre()), o.task_frame->orientation.toRotationMatrix());
+          std::string why;
+          if (!features::UsableKeypointSample(s, &why)) {
+            ++skipped;
+            if (skipped <= 5) std::cerr << "error: " << file << ": " << f.image << ": handle left out: " << why << '\n';
+            continue;
+          }
           samples.push_back(s);
         }
       }
     }
     for (const auto& e : errors) std::cerr << "error: " << e << '\n';
+    if (skipped > 5) std::cerr << "error: ... and " << skipped - 5 << " more handle(s) left out\n";
     if (samples.empty()) {
       std::cerr << "keypoints: no usable handle in " << a->truth.size() << " file(s); nothing written\n";
       exit_code = 1;
@@ -81,8 +89,9 @@ void AddKeypointsCommand(CLI::App& app, const GlobalFlags& /*flags*/, int& exit_
                 << " offset " << p.offset_m << " m (" << p.samples << " handles)\n";
     std::cerr << "keypoints: " << samples.size() << " handles -> " << a->out;
     if (!errors.empty()) std::cerr << " (" << errors.size() << " bad line(s) or file(s) left out, listed above)";
+    if (skipped) std::cerr << " (" << skipped << " handle(s) with an unusable box or keypoint left out)";
     std::cerr << '\n';
-    exit_code = errors.empty() ? 0 : 1;
+    exit_code = errors.empty() && skipped == 0 ? 0 : 1;
   });
 }
 

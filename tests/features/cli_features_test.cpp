@@ -6,6 +6,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <random>
+#include <sstream>
 
 #include "ajar/context/location_prior.hpp"
 #include "ajar/core/image_io.hpp"
@@ -173,6 +174,47 @@ TEST(Cli, FeaturesReadsOnlyTheSiblingsItsSensorUses) {
     EXPECT_NE(e.find("000000_depth.png"), std::string::npos) << e;
     EXPECT_NE(e.find("000000_scan.csv"), std::string::npos) << e;
   }
+}
+
+// Truth boxes that are no box (w or h <= 0, NaN) were measured (issue 37): now the image that holds
+// one gets an error line naming the file, the image and the box; the other images are measured.
+TEST(Cli, FeaturesWithADegenerateTruthBoxFailThatImageOnly) {
+  const std::string samples = std::string(AJAR_SOURCE_DIR) + "/datasets/samples/mixed";
+  if (!std::filesystem::exists(samples + "/truth.jsonl")) GTEST_SKIP() << samples << "/truth.jsonl not present";
+  const auto dir = test::TempDir("cli_features_badbox");
+  std::ifstream in(samples + "/truth.jsonl");
+  std::ofstream out(dir / "truth.jsonl");
+  std::string first_image;
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty()) continue;
+    auto j = nlohmann::json::parse(line);
+    if (first_image.empty())
+      for (auto& o : j["objects"])
+        if (o["class"] == "handle") {
+          o["box"][2] = 0.0;
+          first_image = j["image"];
+          break;
+        }
+    out << j.dump() << "\n";
+  }
+  out.close();
+  ASSERT_FALSE(first_image.empty());
+  const auto r = test::RunCli("features " + samples + "/frames --rig " + samples + "/rig.yaml --boxes truth=" +
+                              (dir / "truth.jsonl").string() + " -q");
+  EXPECT_EQ(r.code, 1) << r.err;
+  int errors = 0, lines = 0;
+  std::istringstream ls(r.out);
+  for (std::string line; std::getline(ls, line);) {
+    const auto j = nlohmann::json::parse(line);
+    ++lines;
+    if (j.contains("error") && !j["error"].is_null()) {
+      ++errors;
+      EXPECT_NE(j["error"].get<std::string>().find("smaller than 1 x 1 px"), std::string::npos) << j["error"];
+      EXPECT_NE(j["image"].get<std::string>().find(std::filesystem::path(first_image).filename().string()), std::string::npos);
+    }
+  }
+  EXPECT_EQ(errors, 1);
+  EXPECT_GT(lines, 1);
 }
 
 }  // namespace

@@ -1,7 +1,10 @@
 // Keypoints α β γ, turn side, handle kind (Klingbeil §III-B, DESIGN §3.3).
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "ajar/features/keypoints.hpp"
 #include "test_util.hpp"
@@ -156,6 +159,47 @@ TEST(Keypoints, KindFromTheKnobWidthLine) {
   EXPECT_EQ(InferHandleKindKnobLine(w50, 0.065, s50, "door"), HandleKind::kKnob);
   EXPECT_EQ(InferHandleKindMetric(w50 - 0.05 * s50, 0.065, "door", 0.085, 0.0), HandleKind::kLever);
   EXPECT_EQ(InferHandleKindKnobLine(w50, 0.065, 0.0, "door"), HandleKind::kLever);
+}
+
+// Samples that are no handle are skipped by the fit (issue 37: zero-size or out-of-box labels gave
+// alpha = 32 and keypoints 800 px outside a 34 x 9 box), and a model file with such values is refused.
+TEST(Keypoints, UnusableSamplesAreSkippedAndAbsurdModelsRefused) {
+  KeypointSample ok;
+  ok.kind = HandleKind::kBar;
+  ok.box = {100, 100, 40, 10};
+  ok.p1_img = Eigen::Vector2d(120, 105);
+  std::string why;
+  EXPECT_TRUE(UsableKeypointSample(ok, &why)) << why;
+  auto bad = [&](auto change, const std::string& reason) {
+    KeypointSample s = ok;
+    change(s);
+    std::string w;
+    EXPECT_FALSE(UsableKeypointSample(s, &w)) << reason;
+    EXPECT_NE(w.find(reason), std::string::npos) << w;
+  };
+  bad([](KeypointSample& s) { s.box.w = 0; }, "smaller than 1 x 1");
+  bad([](KeypointSample& s) { s.box.h = -3; }, "smaller than 1 x 1");
+  bad([](KeypointSample& s) { s.box.x = std::nan(""); }, "not finite");
+  bad([](KeypointSample& s) { s.p1_img = Eigen::Vector2d(-829, 560); }, "p1_img");
+  bad([](KeypointSample& s) { s.p2_img = Eigen::Vector2d(100 + 40 * 1.6, 105); }, "p2_img");
+  std::vector<KeypointSample> samples(5, ok);
+  KeypointSample absurd = ok;
+  absurd.box = {1000, 560, 34, 9};
+  absurd.p1_img = Eigen::Vector2d(-829, 560);
+  samples.push_back(absurd);
+  const KeypointModel m = FitKeypointModel(samples);
+  EXPECT_NEAR(m.For(HandleKind::kBar).alpha, 0.5, 1e-12);
+  EXPECT_EQ(m.For(HandleKind::kBar).samples, 5);
+
+  const auto dir = test::TempDir("kp_absurd");
+  const auto file = test::WriteFile(dir / "kp.json", R"({"schema": "ajar/keypoints/1", "kinds": {"bar": {"alpha": 32, "beta": 0.5, "gamma": 0.5}}})");
+  try {
+    LoadKeypointModel(file);
+    ADD_FAILURE() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find("alpha = 32"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(file.string()), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

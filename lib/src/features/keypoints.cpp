@@ -76,6 +76,25 @@ double EvalLinear(const std::vector<double>& c, const Eigen::Vector4d& f) {
 }
 }  // namespace
 
+bool UsableKeypointSample(const KeypointSample& s, std::string* why) {
+  auto no = [&](const std::string& w) {
+    if (why) *why = w;
+    return false;
+  };
+  const Box2d& b = s.box;
+  if (!(std::isfinite(b.x) && std::isfinite(b.y) && std::isfinite(b.w) && std::isfinite(b.h)))
+    return no("box is not finite");
+  if (!(b.w >= 1.0 && b.h >= 1.0)) return no("box is smaller than 1 x 1 px");
+  auto inside = [&](const Eigen::Vector2d& p) {
+    const double rx = (p.x() - b.x) / b.w, ry = (p.y() - b.y) / b.h;
+    return p.allFinite() && rx >= -kKeypointRelMargin && rx <= 1 + kKeypointRelMargin && ry >= -kKeypointRelMargin &&
+           ry <= 1 + kKeypointRelMargin;
+  };
+  if (!inside(s.p1_img)) return no("p1_img lies more than half a box outside the box");
+  if (s.p2_img && !inside(*s.p2_img)) return no("p2_img lies more than half a box outside the box");
+  return true;
+}
+
 KeypointModel FitKeypointModel(const std::vector<KeypointSample>& samples) {
   KeypointModel model;
   for (HandleKind kind : {HandleKind::kLever, HandleKind::kKnob, HandleKind::kBar}) {
@@ -83,7 +102,7 @@ KeypointModel FitKeypointModel(const std::vector<KeypointSample>& samples) {
     std::vector<Eigen::Vector4d> Xa, Xg;
     std::vector<double> ya, yb, yg;
     for (const auto& s : samples) {
-      if (s.kind != kind || !(s.box.w > 0 && s.box.h > 0)) continue;
+      if (s.kind != kind || !UsableKeypointSample(s)) continue;
       const bool mirror = kind == HandleKind::kLever && s.side == TurnSide::kAxisRight;
       auto rel_x = [&](double u) {
         const double r = (u - s.box.x) / s.box.w;
@@ -184,6 +203,11 @@ KeypointModel LoadKeypointModel(const std::filesystem::path& path) {
         p.sigma_beta_view = w.value("sigma_beta", p.sigma_beta_view);
         p.sigma_gamma_view = w.value("sigma_gamma", p.sigma_gamma_view);
       }
+      for (const auto& [what, v] : {std::pair<const char*, double>{"alpha", p.alpha}, {"beta", p.beta}, {"gamma", p.gamma}})
+        if (!(v >= -kKeypointRelMargin && v <= 1 + kKeypointRelMargin))
+          throw std::runtime_error(std::string(what) + " = " + std::to_string(v) + " is outside [-0.5, 1.5] (box-relative)");
+      for (double v : {p.sigma_alpha, p.sigma_beta, p.sigma_gamma, p.offset_m, p.sigma_offset_m})
+        if (!std::isfinite(v)) throw std::runtime_error("a sigma or offset is not finite");
       m.params[ParseHandleKind(name)] = p;
     } catch (const std::exception& e) {
       throw std::runtime_error(path.string() + ": field 'kinds." + name + "': " + e.what());

@@ -84,10 +84,19 @@ struct KeypointSample {
   std::optional<KeypointView> view;      ///< truth view (for the view-dependent model)
 };
 
+/// Box-relative keypoint coordinates (α, β, γ) outside [-kKeypointRelMargin, 1 + kKeypointRelMargin]
+/// are no handle keypoint: a keypoint half a box or more outside its box is a labelling error.
+inline constexpr double kKeypointRelMargin = 0.5;
+
+/// Whether a sample can be fitted: a finite box at least 1 × 1 px and keypoints (finite) within
+/// kKeypointRelMargin box sizes of it. Sets `why` when not.
+bool UsableKeypointSample(const KeypointSample& sample, std::string* why = nullptr);
+
 /// Least-squares fit of α, β, γ (and the mean offset) per kind: α = mean((u1 − x)/w) after
 /// mirroring samples with the axis on the right, etc. (the least-squares solution of
 /// p1_img = x + α w in box-relative residuals), and of the view-dependent model where samples
-/// carry a view (≥ 8 of them). Kinds without samples are left out.
+/// carry a view (≥ 8 of them). Kinds without samples are left out; samples that are not
+/// UsableKeypointSample are skipped.
 KeypointModel FitKeypointModel(const std::vector<KeypointSample>& samples);
 
 /// Writes the model as JSON (`{"schema": "ajar/keypoints/1", "kinds": {lever: {...}, ...}}`).
