@@ -91,7 +91,12 @@ bool UsableKeypointSample(const KeypointSample& s, std::string* why) {
            ry <= 1 + kKeypointRelMargin;
   };
   if (!inside(s.p1_img)) return no("p1_img lies more than half a box outside the box");
-  if (s.p2_img && !inside(*s.p2_img)) return no("p2_img lies more than half a box outside the box");
+  // Only p2's x is fitted (γ; its y is β's), so only its x is checked.
+  if (s.p2_img) {
+    const double rx = (s.p2_img->x() - b.x) / b.w;
+    if (!(std::isfinite(rx) && rx >= -kKeypointRelMargin && rx <= 1 + kKeypointRelMargin))
+      return no("p2_img lies more than half a box outside the box");
+  }
   return true;
 }
 

@@ -88,8 +88,9 @@ struct KeypointSample {
 /// are no handle keypoint: a keypoint half a box or more outside its box is a labelling error.
 inline constexpr double kKeypointRelMargin = 0.5;
 
-/// Whether a sample can be fitted: a finite box at least 1 × 1 px and keypoints (finite) within
-/// kKeypointRelMargin box sizes of it. Sets `why` when not.
+/// Whether a sample can be fitted: a finite box at least 1 × 1 px, p1 (finite) within
+/// kKeypointRelMargin box sizes of it, and p2's x (the only coordinate of p2 that is fitted) too.
+/// Sets `why` when not.
 bool UsableKeypointSample(const KeypointSample& sample, std::string* why = nullptr);
 
 /// Least-squares fit of α, β, γ (and the mean offset) per kind: α = mean((u1 − x)/w) after
