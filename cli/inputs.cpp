@@ -42,7 +42,11 @@ void AddInputsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
         comp["scan"] = item.scan->string();
         comp["scan_beams"] = scan.ranges_m.size();
       }
-      if (item.cloud) comp["cloud"] = item.cloud->string();
+      if (item.cloud) {  // read like the others: a garbage .pcd is an error here, not a surprise later
+        const Eigen::Matrix3Xd cloud = LoadPcd(*item.cloud);
+        comp["cloud"] = item.cloud->string();
+        comp["cloud_points"] = cloud.cols();
+      }
       r.extra["companions"] = comp;
       return r;
     });

@@ -1,6 +1,7 @@
 // The `ajar` command-line tool: parse, call the library, write ajar/1 JSON Lines.
 #include <iostream>
 
+#include "ajar/core/logging.hpp"
 #include "ajar/core/version.hpp"
 #include "commands.hpp"
 
@@ -21,7 +22,17 @@ int main(int argc, char** argv) {
   app.fallthrough();  // global flags (--quiet) may follow the subcommand
   app.set_version_flag("--version", "ajar " + ajar::Version());
   ajar::cli::GlobalFlags flags;
-  app.add_flag("-q,--quiet", flags.quiet, "No progress output on stderr")->trigger_on_parse();
+  // Third-party warnings (PCL's RANSAC on degenerate depth printed thousands of lines) are off;
+  // their errors stay, unless --quiet.
+  ajar::SetThirdPartyLogLevel(ajar::LogLevel::kError);
+  app.add_flag_callback(
+         "-q,--quiet",
+         [&flags] {
+           flags.quiet = true;
+           ajar::SetThirdPartyLogLevel(ajar::LogLevel::kSilent);
+         },
+         "No progress output on stderr (and no PCL / OpenCV log lines)")
+      ->trigger_on_parse();
   int exit_code = 0;
   ajar::cli::AddCalibCommand(app, flags, exit_code);
   ajar::cli::AddInputsCommand(app, flags, exit_code);

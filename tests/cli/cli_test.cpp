@@ -6,6 +6,7 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <sstream>
 #include <string>
 
 #include "cli_util.hpp"
@@ -103,4 +104,24 @@ TEST(Cli, NanAndImplausibleNumbersAreRefusedNamingTheOption) {
                                        "/hand.csv --time-offset 60 -q");
   EXPECT_EQ(late.code, 0) << late.err;
   EXPECT_NE(late.out.find("after the last hand sample used"), std::string::npos);
+}
+
+// `ajar inputs` reads every companion it lists (issue 37): a garbage .pcd beside an image was listed
+// and never read; now that image gets an error line naming the file.
+TEST(Cli, InputsReadsTheCloudCompanion) {
+  const auto dir = ajar::test::TempDir("cli_inputs_pcd");
+  cv::imwrite((dir / "a.png").string(), cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)));
+  cv::imwrite((dir / "b.png").string(), cv::Mat(8, 8, CV_8UC3, cv::Scalar(1, 2, 3)));
+  ajar::test::WriteFile(dir / "a.pcd", "garbage, not a PCD file");
+  const auto r = ajar::test::RunCli("inputs " + dir.string() + " -q");
+  EXPECT_EQ(r.code, 1) << r.err;
+  std::istringstream lines(r.out);
+  std::string a, b;
+  std::getline(lines, a);
+  std::getline(lines, b);
+  EXPECT_NE(a.find("a.pcd"), std::string::npos) << a;
+  EXPECT_NE(a.find("\"error\":\""), std::string::npos) << a;
+  EXPECT_NE(b.find("\"error\":null"), std::string::npos) << b;
+  // With --quiet, PCL's own console lines ("[pcl::PCDReader::readHeader] ...") are off too.
+  EXPECT_EQ(r.err.find("[pcl::"), std::string::npos) << r.err;
 }

@@ -2,6 +2,11 @@
 #include "ajar/core/inputs.hpp"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <string>
+#include <vector>
 
 #include "test_util.hpp"
 
@@ -42,6 +47,46 @@ TEST(Inputs, FilesAsGivenAndMissingPaths) {
   EXPECT_EQ(*items[1].error, "no such file or folder");
   EXPECT_TRUE(IsCompanionStem("x_depth"));
   EXPECT_FALSE(IsCompanionStem("depthmap"));
+}
+
+// Nothing under a folder is dropped silently (issue 37): a dangling symbolic link and a FIFO with an
+// image extension become error items where they sort (a FIFO given to a reader blocked forever,
+// issue 36); so does a FIFO given as an argument; symbolic links to folders are not followed (a
+// link loop cannot recurse); a folder that cannot be read is an error item (only checkable when not
+// root: root reads every folder).
+TEST(Inputs, DanglingLinksFifosAndUnreadableFoldersAreErrorItems) {
+  const auto dir = test::TempDir("inputs_special");
+  std::filesystem::create_directories(dir / "sub");
+  test::WriteFile(dir / "a.png", "x");
+  test::WriteFile(dir / "sub" / "c.png", "x");
+  std::filesystem::create_symlink(dir / "nowhere.png", dir / "b_dangling.png");
+  ASSERT_EQ(::mkfifo((dir / "sub" / "d_fifo.png").c_str(), 0600), 0);
+  std::filesystem::create_directory_symlink(dir, dir / "sub" / "loop");
+  InputOptions o;
+  o.recursive = true;
+  const auto items = CollectInputs({dir}, o);
+  std::vector<std::string> names, errors;
+  for (const auto& i : items) {
+    names.push_back(i.image.filename().string());
+    errors.push_back(i.error.value_or(""));
+  }
+  ASSERT_EQ(names, (std::vector<std::string>{"a.png", "b_dangling.png", "c.png", "d_fifo.png"}));
+  EXPECT_EQ(errors[0], "");
+  EXPECT_NE(errors[1].find("dangling symbolic link"), std::string::npos) << errors[1];
+  EXPECT_EQ(errors[2], "");
+  EXPECT_NE(errors[3].find("FIFO"), std::string::npos) << errors[3];
+  const auto direct = CollectInputs({dir / "sub" / "d_fifo.png"});
+  ASSERT_EQ(direct.size(), 1u);
+  EXPECT_NE(direct[0].error.value_or("").find("FIFO"), std::string::npos);
+  if (::geteuid() != 0) {
+    std::filesystem::create_directories(dir / "locked");
+    std::filesystem::permissions(dir / "locked", std::filesystem::perms::none);
+    bool reported = false;
+    for (const auto& i : CollectInputs({dir}, o))
+      reported |= i.image.filename() == "locked" && i.error && i.error->find("cannot read folder") != std::string::npos;
+    std::filesystem::permissions(dir / "locked", std::filesystem::perms::owner_all);
+    EXPECT_TRUE(reported);
+  }
 }
 
 TEST(Inputs, BatchReportExitCode) {

@@ -179,7 +179,21 @@ Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path) {
   pcl::PCDReader reader;
   int rc = -1;
   try {
+    // The header first: PCL 1.13's read() goes on after a header it could not parse and crashes
+    // (SIGSEGV on a text file named .pcd), so read() runs only on a header that parsed, has x y z
+    // fields and points.
+    Eigen::Vector4f origin;
+    Eigen::Quaternionf orientation;
+    int version = 0, data_type = 0;
+    unsigned int data_idx = 0;
+    if (reader.readHeader(path.string(), blob, origin, orientation, version, data_type, data_idx) < 0)
+      throw std::runtime_error(path.string() + ": cannot read PCD (not a PCD header)");
+    if (blob.fields.empty() || static_cast<std::uint64_t>(blob.width) * blob.height == 0)
+      throw std::runtime_error(path.string() + ": PCD header declares no fields or no points");
+    blob = pcl::PCLPointCloud2{};
     rc = reader.read(path.string(), blob);
+  } catch (const std::runtime_error&) {
+    throw;
   } catch (const std::exception& e) {
     throw std::runtime_error(path.string() + ": cannot read PCD: " + e.what());
   }

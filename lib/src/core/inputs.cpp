@@ -54,6 +54,77 @@ bool IsCompanionStem(const std::string& stem) {
   return EndsWith(stem, "_right") || EndsWith(stem, "_depth") || EndsWith(stem, "_scan") || EndsWith(stem, "_cloud");
 }
 
+namespace {
+
+InputItem ErrorItem(const fs::path& path, const std::string& why) {
+  InputItem bad;
+  bad.image = path;
+  bad.stem = path.stem().string();
+  bad.error = why;
+  return bad;
+}
+
+/// What is wrong with a path that is not a regular file, or "" when it is one.
+std::string NotAFileReason(const fs::path& p) {
+  std::error_code ec;
+  const fs::file_status link = fs::symlink_status(p, ec);
+  if (ec) return "cannot stat: " + ec.message();
+  if (fs::is_symlink(link)) {
+    const fs::file_status target = fs::status(p, ec);
+    if (ec || !fs::exists(target)) return "dangling symbolic link (its target does not exist)";
+    if (fs::is_regular_file(target)) return "";
+    return "symbolic link to something that is not a regular file";
+  }
+  if (fs::is_regular_file(link)) return "";
+  if (fs::is_fifo(link)) return "a FIFO (named pipe), not a regular file: not read (it could block forever)";
+  if (fs::is_socket(link)) return "a socket, not a regular file";
+  if (fs::is_block_file(link) || fs::is_character_file(link)) return "a device, not a regular file";
+  return "not a regular file";
+}
+
+/// Image files under `dir` (its sub-folders too when `recursive`; symbolic links to folders are not
+/// followed, so a link loop cannot recurse). A folder that cannot be read and an entry with an
+/// image extension that is no readable regular file become error items: nothing is dropped silently.
+void Walk(const fs::path& dir, bool recursive, const std::vector<std::string>& exts, std::vector<fs::path>& found,
+          std::vector<InputItem>& errors) {
+  std::error_code ec;
+  fs::directory_iterator it(dir, ec), end;
+  if (ec) {
+    errors.push_back(ErrorItem(dir, "cannot read folder: " + ec.message()));
+    return;
+  }
+  std::vector<fs::path> subdirs;
+  for (; it != end; it.increment(ec)) {
+    if (ec) {
+      errors.push_back(ErrorItem(dir, "error while listing the folder: " + ec.message()));
+      break;
+    }
+    const fs::path p = it->path();
+    std::error_code e2;
+    if (it->is_directory(e2) && !it->is_symlink(e2)) {
+      if (recursive) subdirs.push_back(p);
+      continue;
+    }
+    const std::string ext = Lower(p.extension().string());
+    if (std::find(exts.begin(), exts.end(), ext) == exts.end()) continue;
+    if (IsCompanionStem(p.stem().string())) continue;
+    const std::string why = NotAFileReason(p);
+    if (!why.empty()) {
+      errors.push_back(ErrorItem(p, why));
+      continue;
+    }
+    if (::access(p.c_str(), R_OK) != 0) {
+      errors.push_back(ErrorItem(p, "not readable (permission denied)"));
+      continue;
+    }
+    found.push_back(p);
+  }
+  std::sort(subdirs.begin(), subdirs.end());
+  for (const auto& d : subdirs) Walk(d, recursive, exts, found, errors);
+}
+
+}  // namespace
+
 std::vector<InputItem> CollectInputs(const std::vector<fs::path>& paths, const InputOptions& options) {
   const std::vector<std::string>& exts = options.extensions.empty() ? ImageExtensions() : options.extensions;
   std::vector<InputItem> items;
@@ -61,30 +132,19 @@ std::vector<InputItem> CollectInputs(const std::vector<fs::path>& paths, const I
     std::error_code ec;
     if (fs::is_directory(arg, ec)) {
       std::vector<fs::path> found;
-      auto consider = [&](const fs::directory_entry& e) {
-        std::error_code ec2;
-        if (!e.is_regular_file(ec2)) return;
-        const std::string ext = Lower(e.path().extension().string());
-        if (std::find(exts.begin(), exts.end(), ext) == exts.end()) return;
-        if (IsCompanionStem(e.path().stem().string())) return;
-        found.push_back(e.path());
-      };
-      if (options.recursive) {
-        for (const auto& e : fs::recursive_directory_iterator(arg, fs::directory_options::skip_permission_denied, ec))
-          consider(e);
-      } else {
-        for (const auto& e : fs::directory_iterator(arg, ec)) consider(e);
-      }
-      std::sort(found.begin(), found.end());
-      for (const auto& p : found) items.push_back(MakeItem(p));
-    } else if (fs::exists(arg, ec)) {
-      items.push_back(MakeItem(arg));
+      std::vector<InputItem> errors;
+      Walk(arg, options.recursive, exts, found, errors);
+      // Files and error items in one sorted order, so an error line sits where its file would.
+      std::vector<InputItem> here;
+      for (const auto& p : found) here.push_back(MakeItem(p));
+      for (auto& e : errors) here.push_back(std::move(e));
+      std::stable_sort(here.begin(), here.end(), [](const InputItem& a, const InputItem& b) { return a.image < b.image; });
+      for (auto& i : here) items.push_back(std::move(i));
+    } else if (fs::exists(fs::symlink_status(arg, ec)) || fs::is_symlink(fs::symlink_status(arg, ec))) {
+      const std::string why = NotAFileReason(arg);
+      items.push_back(why.empty() ? MakeItem(arg) : ErrorItem(arg, why));
     } else {
-      InputItem bad;
-      bad.image = arg;
-      bad.stem = arg.stem().string();
-      bad.error = "no such file or folder";
-      items.push_back(bad);
+      items.push_back(ErrorItem(arg, "no such file or folder"));
     }
   }
   return items;
