@@ -115,7 +115,9 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "ajar", "yolov5", "yolov8"}));
   sub->add_option("--input-size", a->input_size, "Network input side in px (0 = from the model)")->capture_default_str();
-  sub->add_option("--threads", a->threads, "Inference threads (0 = the engine's default)")->capture_default_str();
+  sub->add_option("--threads", a->threads, "Inference threads, 0..256 (0 = the engine's default)")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 256));
   sub->add_option("--engine", a->engine,
                   "Inference engine: ort (ONNX Runtime, 2-5x faster; runs int8 models), opencv (OpenCV dnn, the "
                   "reference) or auto (ort where it loads, else opencv with a warning)")

@@ -119,6 +119,10 @@ TEST(CliDetect, BadOnnxRuntimeLibraryIsAnErrorForOrtAndAFallBackForAuto) {
     EXPECT_NE(a.err.find("engine opencv"), std::string::npos) << a.err;
     EXPECT_NE(a.out.find("\"detections\""), std::string::npos) << a.out;
   }
+  // --threads 99999 ended with SIGSEGV (issue 36): now a clear option error.
+  const auto threads = ajar::test::RunCli("detect " + img + model + "--threads 99999");
+  EXPECT_NE(threads.code, 0);
+  EXPECT_NE(threads.err.find("--threads"), std::string::npos) << threads.err;
   const auto bad = ajar::test::RunCli("detect " + img + model + "--engine tensorrt");
   EXPECT_NE(bad.code, 0);
   EXPECT_NE(bad.err.find("--engine"), std::string::npos) << bad.err;

@@ -59,7 +59,9 @@ void DetectorOptions::Validate() const {
   if (max_detections < 1) bad("max_detections", std::to_string(max_detections) + " must be >= 1");
   if (!(raw_score_threshold >= 0.0 && raw_score_threshold <= 1.0))
     bad("raw_score_threshold", std::to_string(raw_score_threshold) + " is not in [0, 1]");
-  if (num_threads < 0) bad("num_threads", std::to_string(num_threads) + " must be >= 0 (0 = OpenCV default)");
+  // 99999 threads crashed OpenCV's thread pool (SIGSEGV); no CPU this runs on has 256 cores to give.
+  if (num_threads < 0 || num_threads > 256)
+    bad("num_threads", std::to_string(num_threads) + " is not in 0..256 (0 = the engine's default)");
   for (const auto& c : classes)
     if (c.empty()) bad("classes", "contains an empty class name");
   if (tiles_per_side < 1 || tiles_per_side > 8) bad("tiles_per_side", std::to_string(tiles_per_side) + " is not in 1..8 (1 = no tiling)");
