@@ -18,7 +18,7 @@ foreach(module ${AJAR_TEST_MODULES})
     opencv_calib3d opencv_dnn opencv_video opencv_tracking)
   target_compile_definitions(ajar_${module}_tests PRIVATE
     AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" AJAR_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
-    AJAR_CLI="$<TARGET_FILE:ajar_cli>")
+    AJAR_CLI="$<TARGET_FILE:ajar_cli>" AJAR_TEST_ORT_COMPILED_IN=$<BOOL:${AJAR_HAVE_ONNXRUNTIME}>)
   gtest_discover_tests(ajar_${module}_tests WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR}
     DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endforeach()

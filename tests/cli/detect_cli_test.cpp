@@ -108,6 +108,22 @@ TEST(CliDetect, BadOnnxRuntimeLibraryIsAnErrorForOrtAndAFallBackForAuto) {
   const fs::path not_ort = "libm.so.6";  // a real shared library without OrtGetApiBase
   const std::string model = " --model " + (kData / "tiny_ajar.onnx").string() + " ";
   const std::string img = (kData / "scene.png").string();
+  // --threads 99999 ended with SIGSEGV (issue 36): now a clear option error.
+  const auto threads = ajar::test::RunCli("detect " + img + model + "--threads 99999");
+  EXPECT_NE(threads.code, 0);
+  EXPECT_NE(threads.err.find("--threads"), std::string::npos) << threads.err;
+  const auto bad = ajar::test::RunCli("detect " + img + model + "--engine tensorrt");
+  EXPECT_NE(bad.code, 0);
+  EXPECT_NE(bad.err.find("--engine"), std::string::npos) << bad.err;
+  if (!AJAR_TEST_ORT_COMPILED_IN) {  // a build without the ONNX Runtime headers: ort is a clear error
+    const auto r = ajar::test::RunCli("detect " + img + model + "--engine ort");
+    EXPECT_EQ(r.code, 2) << r.err;
+    EXPECT_NE(r.err.find("built without ONNX Runtime"), std::string::npos) << r.err;
+    const auto a = ajar::test::RunCli("detect " + img + model + "--engine auto");
+    EXPECT_EQ(a.code, 0) << a.err;
+    EXPECT_NE(a.err.find("engine opencv"), std::string::npos) << a.err;
+    return;
+  }
   for (const fs::path& lib : {fake, missing, not_ort}) {
     const auto r = ajar::test::RunCli("detect " + img + model + "--engine ort --ort-library " + lib.string());
     EXPECT_EQ(r.code, 2) << r.err;
@@ -119,13 +135,6 @@ TEST(CliDetect, BadOnnxRuntimeLibraryIsAnErrorForOrtAndAFallBackForAuto) {
     EXPECT_NE(a.err.find("engine opencv"), std::string::npos) << a.err;
     EXPECT_NE(a.out.find("\"detections\""), std::string::npos) << a.out;
   }
-  // --threads 99999 ended with SIGSEGV (issue 36): now a clear option error.
-  const auto threads = ajar::test::RunCli("detect " + img + model + "--threads 99999");
-  EXPECT_NE(threads.code, 0);
-  EXPECT_NE(threads.err.find("--threads"), std::string::npos) << threads.err;
-  const auto bad = ajar::test::RunCli("detect " + img + model + "--engine tensorrt");
-  EXPECT_NE(bad.code, 0);
-  EXPECT_NE(bad.err.find("--engine"), std::string::npos) << bad.err;
 }
 
 // Output that would be lost or would destroy an input (issue 37): --out naming one of the inputs

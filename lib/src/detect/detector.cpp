@@ -698,7 +698,10 @@ std::unique_ptr<detail::Engine> Detector::Impl::MakeEngine(const std::filesystem
   } catch (const std::exception& e) {
     std::string why = e.what();
     if (const auto nl = why.find('\n'); nl != std::string::npos) why = why.substr(0, nl) + " ...";
-    notes.push_back("warning: engine auto: ONNX Runtime not used for the " + what + " (" + why + "); using OpenCV dnn");
+    // Built without ONNX Runtime: OpenCV dnn is simply the engine (a note, not a warning).
+    const bool compiled_in = detail::OrtCompiledIn();
+    notes.push_back((compiled_in ? "warning: engine auto: ONNX Runtime not used for the " : "engine auto: OpenCV dnn for the ") +
+                    what + " (" + why + ")" + (compiled_in ? "; using OpenCV dnn" : ""));
     try {
       return detail::MakeOpenCvEngine(path, in_name, s, what);
     } catch (const std::runtime_error& cv_error) {

@@ -46,6 +46,9 @@ std::unique_ptr<Engine> MakeOpenCvEngine(const std::filesystem::path& model, con
 std::unique_ptr<Engine> MakeOrtEngine(const std::filesystem::path& model, const EngineSettings& settings,
                                       const std::string& what);
 
+/// Whether libajar was built with the ONNX Runtime headers (AJAR_HAVE_ONNXRUNTIME).
+constexpr bool OrtCompiledIn() { return AJAR_HAVE_ONNXRUNTIME != 0; }
+
 /// The files the ONNX Runtime engine tries, in order: `explicit_path` if given (only it), else
 /// $AJAR_ONNXRUNTIME_LIB, the library found at build time, the one installed beside libajar, and
 /// "libonnxruntime.so.1" (the dynamic loader's search path).
