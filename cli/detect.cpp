@@ -188,7 +188,9 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
         const DetectorProfile& p = profiles.Get(a->profile);
         profile_name = p.name;
         const DetectorOptions given = o;
-        o = ApplyProfile(p, o);
+        std::string note;
+        o = ApplyProfile(p, o, &note);
+        if (!note.empty() && !flags.quiet) std::cerr << note << "\n";
         if (!a->model.empty()) o.model_path = given.model_path, o.names_path = given.names_path;
         if (sub->count("--input-size")) o.input_size_px = given.input_size_px;
         if (sub->count("--engine")) o.engine = given.engine;

@@ -161,3 +161,20 @@ TEST(CliDetect, OutputThatWouldBeLostOrDestroyAnInputIsAnError) {
   EXPECT_NE(draw.err.find("--draw folder"), std::string::npos) << draw.err;
   EXPECT_TRUE(draw.out.empty());
 }
+
+// The int8 profiles need ONNX Runtime; where it cannot run (here: a library that is not there), the
+// profile's fp32 `opencv_model` runs on OpenCV dnn, with a warning, and still detects (issue 31).
+TEST(CliDetect, Int8ProfileFallsBackToItsFp32ModelWithoutOnnxRuntime) {
+  const fs::path models = fs::path(AJAR_SOURCE_DIR) / "models";
+  if (!fs::exists(models / "detector_profiles.json")) GTEST_SKIP() << "no models/detector_profiles.json";
+  const std::string img = (kData / "scene.png").string();
+  const auto r = ajar::test::RunCli("detect " + img + " --profile fast --ort-library /nowhere/libonnxruntime.so.1");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("warning: profile fast"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("handle_detector.onnx on OpenCV dnn"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("engine opencv"), std::string::npos) << r.err;
+  EXPECT_NE(r.out.find("\"detections\""), std::string::npos);
+  const auto unknown = ajar::test::RunCli("detect " + img + " --profile turbo");
+  EXPECT_EQ(unknown.code, 2);
+  EXPECT_NE(unknown.err.find("unknown detector profile 'turbo'"), std::string::npos) << unknown.err;
+}

@@ -41,6 +41,10 @@ DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
     p.model = model_dir / v["model"].get<std::string>();
     std::error_code ec;
     if (!std::filesystem::is_regular_file(p.model, ec)) bad("model " + p.model.string() + " not found");
+    if (v.contains("opencv_model") && v["opencv_model"].is_string() && !v["opencv_model"].get<std::string>().empty()) {
+      p.opencv_model = model_dir / v["opencv_model"].get<std::string>();
+      if (!std::filesystem::is_regular_file(p.opencv_model, ec)) bad("opencv_model " + p.opencv_model.string() + " not found");
+    }
     if (v.contains("rescorer") && v["rescorer"].is_string() && !v["rescorer"].get<std::string>().empty()) {
       p.rescorer = model_dir / v["rescorer"].get<std::string>();
       if (!std::filesystem::is_regular_file(p.rescorer, ec)) bad("re-scorer " + p.rescorer.string() + " not found");
@@ -64,11 +68,24 @@ DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
   return out;
 }
 
-DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions options) {
+DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions options, std::string* note) {
   options.model_path = profile.model;
   options.names_path.clear();
   options.input_size_px = 0;
   options.engine = profile.engine;
+  if (!profile.opencv_model.empty() && profile.engine != InferenceEngine::kOpenCv) {
+    const OnnxRuntimeStatus ort = ProbeOnnxRuntime(options.ort_library);
+    if (!ort.available) {
+      options.model_path = profile.opencv_model;
+      options.engine = InferenceEngine::kOpenCv;
+      if (note) {
+        std::string why = ort.error;
+        if (const auto nl = why.find('\n'); nl != std::string::npos) why = why.substr(0, nl) + " ...";
+        *note = "warning: profile " + profile.name + ": ONNX Runtime cannot run here (" + why + "); using " +
+                profile.opencv_model.filename().string() + " on OpenCV dnn";
+      }
+    }
+  }
   options.tiles_per_side = profile.tiles_per_side;
   options.rescorer_path = profile.rescorer;
   return options;

@@ -239,6 +239,9 @@ struct DetectorProfile {
   std::filesystem::path rescorer;   ///< absolute path of the re-scorer ONNX; empty = none
   InferenceEngine engine = InferenceEngine::kAuto;
   int tiles_per_side = 1;
+  /// The model used instead when ONNX Runtime cannot run here (`"opencv_model"`: the fp32 model an
+  /// int8 profile was made from); empty = none.
+  std::filesystem::path opencv_model;
 };
 
 /// The profiles of `<model_dir>/detector_profiles.json`, sorted by name, and the name of the default
@@ -252,8 +255,12 @@ struct DetectorProfiles {
 };
 DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir);
 
-/// `options` with the profile's model, engine, tiles and re-scorer set (the rest unchanged).
-DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions options);
+/// `options` with the profile's model, engine, tiles and re-scorer set (the rest unchanged). When the
+/// profile needs ONNX Runtime (engine ort, or an int8 model) and ProbeOnnxRuntime(options.ort_library)
+/// says it cannot run here, its `opencv_model` on OpenCV dnn is used instead and `note` (when given)
+/// says so; without an `opencv_model` the options stay as the profile says (the Detector then fails
+/// with the reason).
+DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions options, std::string* note = nullptr);
 
 /// What Detector::Detect found in one image, with timings and diagnostics.
 struct DetectionResult {
