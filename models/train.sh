@@ -35,30 +35,34 @@ SYN="$AJAR_CACHE/synth_train_7001_1200"
 SYN2="$AJAR_CACHE/synth_train_7002_1200_ss2"
 render "$SYN" 7001
 render "$SYN2" 7002 --supersample 2
-# 3. stage 1: train at 512 from COCO, export, check, evaluate (the eighth-session model)
-#    STAGE=2 skips it and starts stage 2 from $AJAR_CACHE/train/best_ema.pt (or, when the cache is
-#    gone, from the committed handle_detector.onnx via tools/onnx_state.py).
+# 3. stage 1: train at 512 from COCO, export, check, evaluate -> models/handle_detector.onnx (the
+#    eighth-session model) and its int8 version models/handle_detector_int8.onnx (the `fast`
+#    profile). STAGE=2 skips it and starts stage 2 from $AJAR_CACHE/train/best_ema.pt (or, when the
+#    cache is gone, from the committed handle_detector.onnx via tools/onnx_state.py).
 STAGE=${STAGE:-all}
 S1=$AJAR_CACHE/train
 if [ "$STAGE" != 2 ]; then
   "$PY" "$here/train.py" --budget-min 80 --size 512 --export-sizes 416,512 --synth "$SYN,$SYN2" --synth-prob 0.3 \
-      --work "$S1" --out "$AJAR_CACHE/stage1_out" "$@"
+      --work "$S1" --out "$here" "$@"
+  "$PY" "$here/tools/quantize.py" --model "$here/handle_detector.onnx" --out "$here/handle_detector_int8.onnx"
 fi
 if [ ! -f "$S1/best_ema.pt" ]; then
   "$PY" "$here/tools/onnx_state.py" --onnx "$here/handle_detector.onnx" --out "$S1/best_ema.pt"
 fi
 # 4. stage 2 (issue 31): fine-tune the stage-1 weights with one input size drawn per batch among
-#    512, 640 and 768, so that one network serves the profiles' sizes (exported at 512; 640 below);
-#    resumable (train.py --resume; checkpoint $AJAR_CACHE/train_ms/last.pt every 5 min)
+#    512, 640 and 768 (renders of seed 7001 only), so that one network serves the profiles' sizes;
+#    resumable (train.py --resume; checkpoint $AJAR_CACHE/train_ms/last.pt every 5 min). Exported at
+#    512 as models/handle_detector_ms.onnx (fp32, the OpenCV fallback of the ms profiles) and at 640
+#    into the cache; both quantised: models/handle_detector_ms_int8.onnx (`accurate`, with 2x2 tiles
+#    and the re-scorer) and models/handle_detector_ms_640_int8.onnx (`default`).
 S2=$AJAR_CACHE/train_ms
+O2=$AJAR_CACHE/stage2_out
 RESUME=""
 [ -f "$S2/last.pt" ] && [ "${AJAR_TRAIN_FRESH:-0}" != 1 ] && RESUME=--resume
 "$PY" "$here/train.py" --init "$S1/best_ema.pt" --size 640 --multiscale 512,640,768 --export-sizes 512 \
     --budget-min 100 --lr 5e-4 --warmup 100 --eval-every-min 20 --synth "$SYN" --synth-prob 0.3 \
-    --work "$S2" --out "$here" $RESUME "$@"
-# 5. the other input sizes of the same weights, and their int8 versions (calibrated on 64 val images)
-#    (the fp32 640 model stays in the cache: only the profiles' files are committed)
-"$PY" "$here/tools/onnx_state.py" --onnx "$here/handle_detector.onnx" \
-    --export 640:"$AJAR_CACHE/handle_detector_640.onnx"
-"$PY" "$here/tools/quantize.py" --model "$here/handle_detector.onnx" --out "$here/handle_detector_int8.onnx"
-"$PY" "$here/tools/quantize.py" --model "$AJAR_CACHE/handle_detector_640.onnx" --out "$here/handle_detector_640_int8.onnx"
+    --work "$S2" --out "$O2" $RESUME "$@"
+for ext in onnx json names; do cp "$O2/handle_detector.$ext" "$here/handle_detector_ms.$ext"; done
+"$PY" "$here/tools/onnx_state.py" --onnx "$here/handle_detector_ms.onnx" --export 640:"$O2/handle_detector_640.onnx"
+"$PY" "$here/tools/quantize.py" --model "$here/handle_detector_ms.onnx" --out "$here/handle_detector_ms_int8.onnx"
+"$PY" "$here/tools/quantize.py" --model "$O2/handle_detector_640.onnx" --out "$here/handle_detector_ms_640_int8.onnx"
