@@ -45,6 +45,7 @@ struct FeaturesArgs {
   double score_threshold = 0.25;
   int detector_tiles = 1;
   std::string detector_rescorer;
+  std::string detector_profile;
   bool no_context = false;
   std::string context = "prior";
   bool constant_keypoints = false;
@@ -178,6 +179,11 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                   "With --boxes detect: also detect handles in NxN magnified tiles (ajar detect --tiles; 1 = off)")
       ->capture_default_str()
       ->check(CLI::Range(1, 8));
+  sub->add_option("--detector-profile", a->detector_profile,
+                  "With --boxes detect: a detector profile of detector_profiles.json beside the models (fast, default, "
+                  "accurate: ajar detect --profile; --model, --detector-tiles and --detector-rescorer given as well "
+                  "override it). Without it, the detector is models/handle_detector.onnx alone, as the features "
+                  "figures in eval/report.md were measured");
   sub->add_option("--detector-rescorer", a->detector_rescorer,
                   "With --boxes detect: re-score the handle boxes with this second-stage ONNX (ajar detect --rescorer, "
                   "e.g. models/handle_rescorer.onnx; its .json sidecar beside it). Trained mostly on DoorDetect photos: "
@@ -223,7 +229,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                  "(0 = the width as is, with the 10 cm / wider-than-high rule)")
       ->capture_default_str();
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
-  sub->callback([a, &flags, &exit_code] {
+  sub->callback([a, sub, &flags, &exit_code] {
     context::ContextOptions copt;
     copt.use_prior = copt.use_kmeans = copt.use_band = false;
     if (!a->no_context && a->context != "none") {
@@ -270,6 +276,17 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       dopt.keep_raw = copt.use_kmeans;
       dopt.tiles_per_side = a->detector_tiles;
       dopt.rescorer_path = a->detector_rescorer;
+      if (!a->detector_profile.empty()) {
+        const DetectorProfiles profiles = LoadDetectorProfiles(fs::path(FindModelFile("", "handle_detector.onnx")).parent_path());
+        std::string note;
+        const DetectorOptions given = dopt;
+        dopt = ApplyProfile(profiles.Get(a->detector_profile), dopt, &note);
+        if (!note.empty() && !flags.quiet) std::cerr << note << "\n";
+        if (!a->model.empty()) dopt.model_path = given.model_path;
+        if (sub->count("--detector-tiles")) dopt.tiles_per_side = given.tiles_per_side;
+        if (sub->count("--detector-rescorer")) dopt.rescorer_path = given.rescorer_path;
+        if (!flags.quiet) std::cerr << "features: detector profile " << a->detector_profile << ", model " << dopt.model_path.string() << "\n";
+      }
       detector = std::make_unique<Detector>(dopt);
       const std::string prior_file = FindModelFile(a->prior, "handle_prior.json");
       if (!prior_file.empty()) prior = context::LoadLocationPrior(prior_file);

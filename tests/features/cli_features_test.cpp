@@ -217,5 +217,30 @@ TEST(Cli, FeaturesWithADegenerateTruthBoxFailThatImageOnly) {
   EXPECT_GT(lines, 1);
 }
 
+// `features --boxes detect --detector-profile NAME` takes the detector of a profile (issue 31): it
+// says which model it used, measures the sample frames, and an unknown name lists the profiles.
+TEST(Cli, FeaturesWithADetectorProfile) {
+  const std::string samples = std::string(AJAR_SOURCE_DIR) + "/datasets/samples/mixed";
+  const std::string models = std::string(AJAR_SOURCE_DIR) + "/models";
+  if (!std::filesystem::exists(samples + "/truth.jsonl") || !std::filesystem::exists(models + "/detector_profiles.json"))
+    GTEST_SKIP() << "sample frames or models/detector_profiles.json not present";
+  const std::string base = "features " + samples + "/frames --rig " + samples + "/rig.yaml --boxes detect";
+  const auto r = test::RunCli(base + " --detector-profile fast");
+  EXPECT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.err.find("detector profile fast, model"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("handle_detector_int8.onnx"), std::string::npos) << r.err;
+  int lines = 0, measured = 0;
+  std::istringstream ls(r.out);
+  for (std::string line; std::getline(ls, line);) {
+    ++lines;
+    measured += line.find("\"status\":\"measured\"") != std::string::npos;
+  }
+  EXPECT_GT(lines, 1);
+  EXPECT_GT(measured, 0);
+  const auto bad = test::RunCli(base + " --detector-profile turbo");
+  EXPECT_EQ(bad.code, 2);
+  EXPECT_NE(bad.err.find("the profiles are"), std::string::npos) << bad.err;
+}
+
 }  // namespace
 }  // namespace ajar
