@@ -673,13 +673,7 @@ struct Detector::Impl {
   void LoadRescorer(const std::filesystem::path& path, double alpha_option, const std::string& cls);
   void Rescore(const cv::Mat& bgr, DetectionResult& r);
 
-  cv::Mat Forward(const cv::Mat& blob) {
-    try {
-      return net->Run(blob);
-    } catch (const cv::Exception& e) {
-      throw std::runtime_error(e.msg);
-    }
-  }
+  cv::Mat Forward(const cv::Mat& blob) { return net->Run(blob); }
   /// The engine for `path` as DetectorOptions::engine says; kAuto tries ONNX Runtime, then OpenCV dnn.
   std::unique_ptr<detail::Engine> MakeEngine(const std::filesystem::path& path, const std::string& in_name,
                                              InferenceEngine kind, const std::string& what);
@@ -696,8 +690,7 @@ std::unique_ptr<detail::Engine> Detector::Impl::MakeEngine(const std::filesystem
   try {
     return detail::MakeOrtEngine(path, s, what);
   } catch (const std::exception& e) {
-    std::string why = e.what();
-    if (const auto nl = why.find('\n'); nl != std::string::npos) why = why.substr(0, nl) + " ...";
+    const std::string why = detail::FirstLine(e.what());
     // Built without ONNX Runtime: OpenCV dnn is simply the engine (a note, not a warning).
     const bool compiled_in = detail::OrtCompiledIn();
     notes.push_back((compiled_in ? "warning: engine auto: ONNX Runtime not used for the " : "engine auto: OpenCV dnn for the ") +
@@ -901,8 +894,6 @@ void Detector::Impl::LoadRescorer(const std::filesystem::path& path, double alph
   cv::Mat out;
   try {
     out = rescorer->Run(cv::dnn::blobFromImage(grey, 1.0 / 255.0, cv::Size(), cv::Scalar(), true, false, CV_32F));
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(f + ": re-scorer forward pass on a " + std::to_string(crop.size_px) + " px crop failed: " + e.msg);
   } catch (const std::runtime_error& e) {
     throw std::runtime_error(f + ": re-scorer forward pass on a " + std::to_string(crop.size_px) + " px crop failed: " + e.what());
   }
@@ -938,8 +929,6 @@ void Detector::Impl::Rescore(const cv::Mat& bgr, DetectionResult& r) {
   cv::Mat out;
   try {
     out = rescorer->Run(blob);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(options.rescorer_path.string() + ": re-scorer forward pass failed: " + e.msg);
   } catch (const std::runtime_error& e) {
     throw std::runtime_error(options.rescorer_path.string() + ": re-scorer forward pass failed: " + e.what());
   }

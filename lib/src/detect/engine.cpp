@@ -62,10 +62,14 @@ class OpenCvEngine final : public Engine {
     num_outputs_ = static_cast<int>(outs.size());
   }
   cv::Mat Run(const cv::Mat& blob) override {
-    net_.setInput(blob, input_name_);
-    // forward() returns a view of the network's own buffer: clone so that the next Run() does not
-    // overwrite a result the caller still holds.
-    return net_.forward(output_).clone();
+    try {
+      net_.setInput(blob, input_name_);
+      // forward() returns a view of the network's own buffer: clone so that the next Run() does not
+      // overwrite a result the caller still holds.
+      return net_.forward(output_).clone();
+    } catch (const cv::Exception& e) {
+      throw std::runtime_error("OpenCV dnn forward pass failed: " + e.msg);
+    }
   }
   InferenceEngine kind() const override { return InferenceEngine::kOpenCv; }
   std::string description() const override { return "OpenCV " CV_VERSION " dnn"; }
@@ -83,6 +87,11 @@ class OpenCvEngine final : public Engine {
 std::unique_ptr<Engine> MakeOpenCvEngine(const std::filesystem::path& model, const std::string& input_name,
                                          const EngineSettings& settings, const std::string& what) {
   return std::make_unique<OpenCvEngine>(model, input_name, settings, what);
+}
+
+std::string FirstLine(const std::string& text) {
+  const auto nl = text.find('\n');
+  return nl == std::string::npos ? text : text.substr(0, nl) + " ...";
 }
 
 std::vector<std::string> OrtLibraryCandidates(const std::filesystem::path& explicit_path) {

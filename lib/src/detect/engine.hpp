@@ -14,7 +14,8 @@
 namespace ajar::detail {
 
 /// One loaded network. Run() takes a 4-D CV_32F NCHW blob and returns the chosen output as a CV_32F
-/// Mat with the output tensor's dims. Not thread-safe (as Detector).
+/// Mat with the output tensor's dims; a failed pass throws std::runtime_error (either engine). Not
+/// thread-safe (as Detector).
 class Engine {
  public:
   virtual ~Engine() = default;
@@ -45,6 +46,9 @@ std::unique_ptr<Engine> MakeOpenCvEngine(const std::filesystem::path& model, con
 /// loaded (or libajar was built without its headers), and naming `model` when the session fails.
 std::unique_ptr<Engine> MakeOrtEngine(const std::filesystem::path& model, const EngineSettings& settings,
                                       const std::string& what);
+
+/// The first line of a (multi-line) error message, with " ..." when lines were cut.
+std::string FirstLine(const std::string& text);
 
 /// Whether libajar was built with the ONNX Runtime headers (AJAR_HAVE_ONNXRUNTIME).
 constexpr bool OrtCompiledIn() { return AJAR_HAVE_ONNXRUNTIME != 0; }

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #include "ajar/detect/detector.hpp"
+#include "engine.hpp"
 
 namespace ajar {
 
@@ -79,8 +80,7 @@ DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions opt
       options.model_path = profile.opencv_model;
       options.engine = InferenceEngine::kOpenCv;
       if (note) {
-        std::string why = ort.error;
-        if (const auto nl = why.find('\n'); nl != std::string::npos) why = why.substr(0, nl) + " ...";
+        const std::string why = detail::FirstLine(ort.error);
         *note = "warning: profile " + profile.name + ": ONNX Runtime cannot run here (" + why + "); using " +
                 profile.opencv_model.filename().string() + " on OpenCV dnn";
       }
