@@ -16,8 +16,9 @@ include(GNUInstallDirs)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d dnn video tracking)
-find_package(PCL 1.13 REQUIRED COMPONENTS common io sample_consensus segmentation filters)
+# calib3d, features2d, video and tracking: for the tests, benchmarks and evaluations (baselines).
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs dnn calib3d features2d video tracking)
+find_package(PCL 1.13 REQUIRED COMPONENTS common io sample_consensus segmentation)
 find_package(Ceres 2.1 REQUIRED)
 find_package(nlohmann_json 3.10 REQUIRED)
 find_package(yaml-cpp REQUIRED)
@@ -46,8 +47,17 @@ if(AJAR_WITH_VISP)
   endif()
 endif()
 
-# Package export: find_package(ajar) + target_link_libraries(x ajar::ajar).
+# Package export: find_package(ajar [COMPONENTS m...]) + target_link_libraries(x ajar::ajar or ajar::m).
 include(CMakePackageConfigHelpers)
+set(AJAR_CONFIG_MODULE_DEPS "")
+foreach(m ${AJAR_MODULES})
+  string(APPEND AJAR_CONFIG_MODULE_DEPS "set(_ajar_deps_${m} ${AJAR_MODULE_DEPS_${m}})\n")
+endforeach()
+if(BUILD_SHARED_LIBS)
+  set(AJAR_STATIC OFF)
+else()
+  set(AJAR_STATIC ON)
+endif()
 configure_package_config_file(cmake/ajarConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/ajarConfig.cmake
   INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
@@ -55,7 +65,6 @@ write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/ajarConfigVersion.c
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ajarConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/ajarConfigVersion.cmake
   DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
-install(EXPORT ajarTargets NAMESPACE ajar:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
 # Every committed model with its sidecars, and the detector profiles that name them.
 file(GLOB AJAR_MODEL_FILES ${CMAKE_CURRENT_SOURCE_DIR}/models/*.onnx ${CMAKE_CURRENT_SOURCE_DIR}/models/*.names
   ${CMAKE_CURRENT_SOURCE_DIR}/models/*.json)

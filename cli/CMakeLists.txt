@@ -3,8 +3,6 @@ add_executable(ajar_cli ${AJAR_CLI_SOURCES})
 set_target_properties(ajar_cli PROPERTIES OUTPUT_NAME ajar
   INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_compile_options(ajar_cli PRIVATE -Wall -Wextra)
-target_compile_definitions(ajar_cli PRIVATE AJAR_VERSION="${PROJECT_VERSION}"
-  AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
-  AJAR_INSTALL_DATADIR="${CMAKE_INSTALL_FULL_DATADIR}")
-target_link_libraries(ajar_cli PRIVATE ajar::ajar CLI11::CLI11 opencv_dnn)
+target_compile_definitions(ajar_cli PRIVATE AJAR_VERSION="${PROJECT_VERSION}")
+target_link_libraries(ajar_cli PRIVATE ajar::ajar CLI11::CLI11)
 install(TARGETS ajar_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

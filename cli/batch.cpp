@@ -1,10 +1,19 @@
 #include "batch.hpp"
 
+#include "ajar/core/models.hpp"
+
 #include <fstream>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
 
 namespace ajar::cli {
+
+std::string FindModelFile(const std::string& given, const std::string& name, const GlobalFlags& flags) {
+  if (!given.empty()) return given;
+  const auto p = FindModel(name, flags.model_dir);
+  return p ? p->string() : "";
+}
+
 
 namespace {
 int g_picture_failures = 0;  // pictures that could not be written during the current RunBatch

@@ -9,7 +9,12 @@ namespace ajar::cli {
 /// Shared flags of every subcommand.
 struct GlobalFlags {
   bool quiet = false;  ///< --quiet: no progress on stderr
+  std::string model_dir;  ///< --model-dir: the one folder models are taken from (ajar::ModelSearchPath)
 };
+
+/// A model file: `given` when not empty, else `name` in ajar::ModelSearchPath(flags.model_dir);
+/// "" when none is found.
+std::string FindModelFile(const std::string& given, const std::string& name, const GlobalFlags& flags);
 
 /// A CLI11 check that a number is finite and in [lo, hi]. CLI::Range and CLI::PositiveNumber let
 /// NaN through (every comparison with NaN is false), so `--frame-rate nan` passed them.

@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "ajar/core/image_io.hpp"
+#include "ajar/core/models.hpp"
 #include "ajar/detect/detector.hpp"
 #include "ajar/detect/draw.hpp"
 #include "batch.hpp"
@@ -20,21 +21,13 @@ namespace {
 
 constexpr const char* kModelFile = "handle_detector.onnx";
 
-/// The committed model: $AJAR_MODEL_DIR, the source tree, then the installed data dir.
-std::filesystem::path FindDefaultModel() {
-  std::vector<std::filesystem::path> tried;
-  if (const char* dir = std::getenv("AJAR_MODEL_DIR"); dir && *dir) tried.push_back(std::filesystem::path(dir) / kModelFile);
-  tried.push_back(std::filesystem::path(AJAR_SOURCE_DIR) / "models" / kModelFile);
-  tried.push_back(std::filesystem::path(AJAR_INSTALL_DATADIR) / "ajar" / "models" / kModelFile);
-  std::string list;
-  for (const auto& p : tried) {
-    std::error_code ec;
-    if (std::filesystem::is_regular_file(p, ec)) return p;
-    list += "\n  " + p.string();
+/// The committed model in ajar::ModelSearchPath (--model-dir, $AJAR_MODEL_DIR, installed, source tree).
+std::filesystem::path FindDefaultModel(const std::string& model_dir = "") {
+  try {
+    return RequireModel(kModelFile, model_dir);
+  } catch (const std::runtime_error& e) {
+    throw std::runtime_error(std::string(e.what()) + "\ngive --model FILE.onnx (make model trains " + kModelFile + ")");
   }
-  throw std::runtime_error("no detector model found; looked for" + list +
-                           "\ngive --model FILE.onnx or set AJAR_MODEL_DIR to the folder holding " + kModelFile +
-                           " (make model trains it)");
 }
 
 /// "  fast      summary" lines of the committed profiles, for --help; empty when none are found.
@@ -86,7 +79,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "Decodes our model's output and YOLOv5 (1,N,5+C) / YOLOv8 (1,4+C,N) outputs, so you can bring your own\n"
       "network (class names: <model>.names next to it, one per line). Unreadable images become \"error\"\n"
       "lines; the exit code is 1 when any failed. images/s and the median ms per image go to stderr.\n\n"
-      "Models: $AJAR_MODEL_DIR, else the source tree's models/, else the installed share/ajar/models/; without\n"
+      "Models: --model-dir, else $AJAR_MODEL_DIR, else the installed share/ajar/models/, else the source tree's models/; without\n"
       "--model the 'default' profile of detector_profiles.json there is used (--profile fast|default|accurate).\n\n"
       "Examples:\n"
       "  ajar detect datasets/samples -r --out out/detections.jsonl --draw out/detect\n"
@@ -157,7 +150,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
 
   sub->callback([a, sub, &flags, &exit_code] {
     DetectorOptions o;
-    o.model_path = a->model.empty() ? FindDefaultModel() : std::filesystem::path(a->model);
+    o.model_path = a->model.empty() ? FindDefaultModel(flags.model_dir) : std::filesystem::path(a->model);
     std::string profile_name;
     o.names_path = a->names;
     o.input_size_px = a->input_size;
@@ -181,7 +174,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     if (!a->profile.empty() || a->model.empty()) {
       // The profile's model, engine, tiles and re-scorer, unless given on the command line. Without
       // --profile and without a profiles file beside the default model, the model alone as before.
-      const std::filesystem::path dir = FindDefaultModel().parent_path();
+      const std::filesystem::path dir = FindDefaultModel(flags.model_dir).parent_path();
       std::error_code ec;
       if (!a->profile.empty() || std::filesystem::exists(dir / "detector_profiles.json", ec)) {
         const DetectorProfiles profiles = LoadDetectorProfiles(dir);

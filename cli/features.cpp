@@ -5,31 +5,16 @@
 #include <map>
 #include <memory>
 #include <sstream>
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
 
-#include "ajar/context/clustering.hpp"
-#include "ajar/context/location_prior.hpp"
-#include "ajar/core/image_io.hpp"
-#include "ajar/core/laser.hpp"
+#include "ajar/core/models.hpp"
 #include "ajar/core/rig.hpp"
 #include "ajar/detect/detector.hpp"
-#include "ajar/features/pipeline.hpp"
+#include "ajar/perception/door_perception.hpp"
 #include "batch.hpp"
 
 namespace ajar::cli {
 
 namespace fs = std::filesystem;
-
-/// Finds a bundled model file: as given, else models/NAME under the working dir, the source
-/// tree and the install data dir. Returns "" when none exists.
-std::string FindModelFile(const std::string& given, const std::string& name) {
-  if (!given.empty()) return given;
-  for (const fs::path& p : {fs::path("models") / name, fs::path(AJAR_SOURCE_DIR) / "models" / name,
-                            fs::path(AJAR_INSTALL_DATADIR) / "ajar/models" / name})
-    if (fs::exists(p)) return p.string();
-  return "";
-}
 
 namespace {
 
@@ -92,65 +77,6 @@ std::map<std::string, TruthBoxes> LoadTruthBoxes(const fs::path& file) {
     out[fs::path(f.image).stem().string()] = std::move(tb);
   }
   return out;
-}
-
-// Detector + context (Klingbeil §III-A): height prior when the rig knows its height, else the
-// image location prior; k-means over the raw candidates seeded at the NMS boxes; two-handle band.
-struct DetectedBoxes {
-  std::vector<features::HandleInput> handles;
-  std::vector<Detection> fronts;
-  std::vector<Detection> detections;  // as written to `detections`
-};
-
-DetectedBoxes DetectWithContext(Detector& det, const cv::Mat& img, const Rig& rig,
-                                const std::optional<context::LocationPrior>& prior, const context::ContextOptions& copt) {
-  const DetectionResult res = det.Detect(img);
-  DetectedBoxes out;
-  std::vector<Detection> nms_handles, raw_handles;
-  for (const auto& d : res.detections) {
-    if (d.class_name == "handle") nms_handles.push_back(d);
-    else out.fronts.push_back(d);
-  }
-  for (const auto& d : res.raw)
-    if (d.class_name == "handle") raw_handles.push_back(d);
-  const std::vector<Detection> handles =
-      context::ApplyContext(nms_handles, raw_handles, copt, prior ? &*prior : nullptr, &rig, img.cols, img.rows);
-  for (const auto& h : handles) {
-    features::HandleInput in;
-    in.detection = h;
-    out.handles.push_back(in);
-  }
-  out.detections = handles;
-  out.detections.insert(out.detections.end(), out.fronts.begin(), out.fronts.end());
-  return out;
-}
-
-void Draw(const cv::Mat& bgr, const PinholeCamera& cam, const features::FrameFeatures& ff, const std::vector<Detection>& fronts,
-          const fs::path& out, FrameResult& r) {
-  cv::Mat img = bgr.clone();
-  for (const auto& f : fronts)
-    cv::rectangle(img, cv::Rect2d(f.box.x, f.box.y, f.box.w, f.box.h), cv::Scalar(160, 160, 160), 1);
-  for (const ObjectResult& o : ff.objects) {
-    const bool ok = o.status == "measured";
-    if (o.box) cv::rectangle(img, cv::Rect2d(o.box->x, o.box->y, o.box->w, o.box->h), ok ? cv::Scalar(0, 220, 255) : cv::Scalar(0, 0, 255), 1);
-    if (o.p1_img) cv::circle(img, cv::Point2d(o.p1_img->x(), o.p1_img->y()), 3, cv::Scalar(0, 0, 255), -1);
-    if (o.p2_img) cv::circle(img, cv::Point2d(o.p2_img->x(), o.p2_img->y()), 3, cv::Scalar(255, 0, 0), -1);
-    if (o.task_frame) {
-      const Eigen::Isometry3d T = o.task_frame->Isometry();
-      const auto c = cam.Project(T.translation());
-      const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 200, 0), cv::Scalar(255, 0, 0)};
-      for (int k = 0; k < 3 && c; ++k) {
-        const auto e = cam.Project(T * (0.08 * Eigen::Vector3d::Unit(k)));
-        if (e) cv::line(img, cv::Point2d(c->x(), c->y()), cv::Point2d(e->x(), e->y()), colours[k], 2);
-      }
-    }
-    std::string label = o.type.value_or("handle");
-    if (o.turn && !o.turn->empty()) label += " " + *o.turn;
-    label += ok ? " " + o.source.value_or("") : " lost";
-    if (o.box) cv::putText(img, label, cv::Point2d(o.box->x, o.box->y + o.box->h + 14), cv::FONT_HERSHEY_SIMPLEX, 0.4,
-                           ok ? cv::Scalar(0, 220, 255) : cv::Scalar(0, 0, 255), 1);
-  }
-  WritePicture(out, img, r);
 }
 
 }  // namespace
@@ -230,7 +156,10 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       ->capture_default_str();
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, sub, &flags, &exit_code] {
-    context::ContextOptions copt;
+    DoorPerceptionOptions po;
+    po.model_dir = flags.model_dir;
+    po.mode = PerceptionMode::kFeatures;
+    context::ContextOptions& copt = po.context;
     copt.use_prior = copt.use_kmeans = copt.use_band = false;
     if (!a->no_context && a->context != "none") {
       std::stringstream ss(a->context);
@@ -241,8 +170,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
         else throw CLI::ValidationError("--context", "unknown step '" + step + "' (expected prior, kmeans, band or none)");
       }
     }
-    const Rig rig = LoadRig(a->rig);
-    features::FeatureOptions opts;
+    features::FeatureOptions& opts = po.features;
     opts.sensor = features::ParseSensorMode(a->sensor);
     opts.view_keypoints = !a->constant_keypoints;
     opts.depth_fallback_masks = !a->kmr_mask_only;
@@ -255,104 +183,62 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     opts.image.search_grow_fraction = a->image_search_grow;
     opts.image.search_grow_px = a->image_search_grow_px;
     if (!(a->kind_parallax_m > 0)) opts.lever_min_width_m = 0.10;
-    const std::string kp_file = FindModelFile(a->keypoints, "keypoints.json");
-    features::KeypointModel model;
-    if (!kp_file.empty()) model = features::LoadKeypointModel(kp_file);
-    else std::cerr << "ajar features: no models/keypoints.json found; using default keypoint constants\n";
+    po.keypoints_path = a->keypoints;
+    po.prior_path = a->prior;
     std::map<std::string, TruthBoxes> truth;
     if (a->boxes.rfind("truth=", 0) == 0) {
       truth = LoadTruthBoxes(a->boxes.substr(6));
+      po.load_detector = false;
     } else if (a->boxes != "detect") {
       throw CLI::ValidationError("--boxes", "expected 'detect' or 'truth=FILE', got '" + a->boxes + "'");
     }
-    std::unique_ptr<Detector> detector;
-    std::optional<context::LocationPrior> prior;
-    if (a->boxes == "detect") {
-      DetectorOptions dopt;
-      dopt.model_path = FindModelFile(a->model, "handle_detector.onnx");
-      if (dopt.model_path.empty())
-        throw std::runtime_error("--boxes detect: no detector model (models/handle_detector.onnx); give --model or use --boxes truth=FILE");
+    if (po.load_detector) {
+      DetectorOptions& dopt = po.detector;
+      dopt.model_path = a->model;
       dopt.score_threshold = a->score_threshold;
-      dopt.keep_raw = copt.use_kmeans;
       dopt.tiles_per_side = a->detector_tiles;
       dopt.rescorer_path = a->detector_rescorer;
       if (!a->detector_profile.empty()) {
-        const DetectorProfiles profiles = LoadDetectorProfiles(fs::path(FindModelFile("", "handle_detector.onnx")).parent_path());
+        // The profile, then what was given on the command line over it.
+        const fs::path dir = RequireModel("detector_profiles.json", flags.model_dir).parent_path();
         std::string note;
         const DetectorOptions given = dopt;
-        dopt = ApplyProfile(profiles.Get(a->detector_profile), dopt, &note);
+        dopt = ApplyProfile(LoadDetectorProfiles(dir).Get(a->detector_profile), dopt, &note);
         if (!note.empty() && !flags.quiet) std::cerr << note << "\n";
         if (!a->model.empty()) dopt.model_path = given.model_path;
         if (sub->count("--detector-tiles")) dopt.tiles_per_side = given.tiles_per_side;
         if (sub->count("--detector-rescorer")) dopt.rescorer_path = given.rescorer_path;
         if (!flags.quiet) std::cerr << "features: detector profile " << a->detector_profile << ", model " << dopt.model_path.string() << "\n";
       }
-      detector = std::make_unique<Detector>(dopt);
-      const std::string prior_file = FindModelFile(a->prior, "handle_prior.json");
-      if (!prior_file.empty()) prior = context::LoadLocationPrior(prior_file);
     }
+    po.draw = !a->draw.empty();
+    const Rig rig = LoadRig(a->rig);
+    DoorPerception perception(rig, po);
+    if (!flags.quiet)
+      for (const auto& n : perception.notes())
+        if (n.rfind("detector ", 0) != 0) std::cerr << "ajar features: " << n << "\n";
     if (!a->draw.empty()) PrepareDrawDir(a->draw);
+    PerceptionFrameLoad load;
+    load.right = false;
+    load.depth = opts.sensor != features::SensorMode::kLaser;  // only the siblings the sensor uses are read
+    load.scan = opts.sensor != features::SensorMode::kDepth;
+    // With --sensor auto, a sibling that cannot be read is a warning on the line and the other
+    // sensor carries on; both unreadable fail the input.
+    load.tolerate_one_sensor = opts.sensor == features::SensorMode::kAuto;
     exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
-      FrameResult r;
-      const cv::Mat img = LoadImageBgr(item.image);
-      r.width = img.cols;
-      r.height = img.rows;
-      features::FeatureInputs in;
-      in.rig = &rig;
-      in.image_bgr = img;
-      // Only the siblings the sensor uses are read. With --sensor auto, one that cannot be read is
-      // a warning on the line and the other sensor carries on; both unreadable fail the input.
-      const bool want_depth = opts.sensor != features::SensorMode::kLaser;
-      const bool want_scan = opts.sensor != features::SensorMode::kDepth;
-      std::vector<std::string> sibling_errors;
-      auto sibling = [&](const std::optional<fs::path>& path, auto&& load) {
-        if (!path) return;
-        try {
-          load(*path);
-        } catch (const std::exception& e) {
-          if (opts.sensor != features::SensorMode::kAuto) throw;
-          sibling_errors.push_back(e.what());
-        }
-      };
-      if (want_depth)
-        sibling(item.depth, [&](const fs::path& p) {
-          cv::Mat d = LoadDepthMetres(p);
-          RequireImageSize(d, img.cols, img.rows, p.string() + ": depth image", "the colour image",
-                           "the depth must be registered to the colour camera, pixel for pixel");
-          in.depth_m = std::move(d);
-        });
-      if (want_scan) sibling(item.scan, [&](const fs::path& p) { in.scan = LoadLaserScan(p); });
-      if (!sibling_errors.empty()) {
-        if (in.depth_m.empty() && !in.scan) {
-          std::string all = sibling_errors.front();
-          for (std::size_t i = 1; i < sibling_errors.size(); ++i) all += "; " + sibling_errors[i];
-          throw std::runtime_error(all);
-        }
-        r.extra["warnings"] = sibling_errors;
-        if (!flags.quiet)
-          for (const auto& w : sibling_errors) std::cerr << "warning: " << w << " (the other sensor is used)\n";
-      }
-      if (detector) {
-        DetectedBoxes db = DetectWithContext(*detector, img, rig, prior, copt);
-        in.handles = std::move(db.handles);
-        in.fronts = std::move(db.fronts);
-        r.detections = std::move(db.detections);
-      } else {
+      PerceptionFrame frame = LoadPerceptionFrame(item, load);
+      if (!flags.quiet)
+        for (const auto& w : frame.warnings) std::cerr << "warning: " << w << " (the other sensor is used)\n";
+      if (!po.load_detector) {
         auto it = truth.find(item.stem);
         if (it == truth.end()) throw std::runtime_error("no truth boxes for image stem '" + item.stem + "'");
         if (it->second.error) throw std::runtime_error(*it->second.error);
-        in.handles = it->second.handles;
-        in.fronts = it->second.fronts;
-        std::vector<Detection> dets;
-        for (const auto& h : in.handles) dets.push_back(h.detection);
-        for (const auto& f : in.fronts) dets.push_back(f);
-        r.detections = dets;
+        frame.handles = it->second.handles;
+        frame.fronts = it->second.fronts;
       }
-      const features::FrameFeatures ff = features::ExtractFeatures(in, model, opts);
-      r.objects = ff.objects;
-      if (ff.door) r.door = ff.door;
-      if (!a->draw.empty()) Draw(img, rig.left, ff, in.fronts, fs::path(a->draw) / (item.stem + ".png"), r);
-      return r;
+      PerceptionResult pr = perception.Process(frame);
+      if (!a->draw.empty()) WritePicture(fs::path(a->draw) / (item.stem + ".png"), pr.picture, pr.frame);
+      return pr.frame;
     });
   });
 }

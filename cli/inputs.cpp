@@ -2,6 +2,7 @@
 // every file, so broken inputs show up before a long run.
 #include <opencv2/core.hpp>
 
+#include "ajar/pcd/pcd_io.hpp"
 #include "ajar/core/image_io.hpp"
 #include "ajar/core/laser.hpp"
 #include "batch.hpp"

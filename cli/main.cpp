@@ -33,6 +33,12 @@ int main(int argc, char** argv) {
          },
          "No progress output on stderr (and no PCL / OpenCV log lines)")
       ->trigger_on_parse();
+  app.add_option("--model-dir", flags.model_dir,
+                 "The folder every model is taken from (detector, profiles, re-scorer, keypoints.json, "
+                 "handle_prior.json). Default: $AJAR_MODEL_DIR, else the installed share/ajar/models, else the "
+                 "source tree's models/")
+      ->check(CLI::ExistingDirectory)
+      ->trigger_on_parse();  // set before the subcommand's callback, wherever it is on the line
   int exit_code = 0;
   ajar::cli::AddCalibCommand(app, flags, exit_code);
   ajar::cli::AddInputsCommand(app, flags, exit_code);

@@ -9,7 +9,6 @@
 
 namespace ajar::cli {
 
-std::string FindModelFile(const std::string& given, const std::string& name);  // cli/features.cpp
 
 namespace {
 nlohmann::ordered_json DetJson(const std::vector<Detection>& v) {
@@ -80,12 +79,12 @@ void AddPriorCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   ablate->add_option("--score-threshold", b->score_threshold, "Detector threshold for the NMS boxes")->capture_default_str();
   ablate->callback([b, &flags, &exit_code] {
     DetectorOptions dopt;
-    dopt.model_path = FindModelFile(b->model, "handle_detector.onnx");
+    dopt.model_path = FindModelFile(b->model, "handle_detector.onnx", flags);
     if (dopt.model_path.empty()) throw std::runtime_error("no detector model (models/handle_detector.onnx); give --model");
     dopt.score_threshold = b->score_threshold;
     dopt.keep_raw = true;
     Detector det(dopt);
-    const std::string prior_file = FindModelFile(b->prior, "handle_prior.json");
+    const std::string prior_file = FindModelFile(b->prior, "handle_prior.json", flags);
     if (prior_file.empty()) throw std::runtime_error("no location prior (models/handle_prior.json); give --prior");
     const context::LocationPrior lp = context::LoadLocationPrior(prior_file);
     exit_code = RunBatch(b->batch, flags, "images", [&](const InputItem& item) {

@@ -1,25 +1,20 @@
 // Shared parsing and output of `ajar track` and `ajar axis` (stereo sequences): they only parse,
-// call ajar::stereo::StereoPipeline and write ajar/1 lines.
+// call ajar::DoorPerception (stereo mode) and write ajar/1 lines.
 #pragma once
 
 #include <filesystem>
 #include <iomanip>
 #include <memory>
-#include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 
 #include "ajar/core/image_io.hpp"
 #include "ajar/core/rig.hpp"
-#include "ajar/detect/detector.hpp"
-#include "ajar/fusion/fusion.hpp"
-#include "ajar/stereo/pipeline.hpp"
+#include "ajar/perception/door_perception.hpp"
 #include "batch.hpp"
 
 namespace ajar::cli {
-
-std::string FindModelFile(const std::string& given, const std::string& name);  // cli/features.cpp
 
 /// Arguments of the stereo sequence subcommands.
 struct StereoArgs {
@@ -59,15 +54,8 @@ inline std::optional<Box2d> ParseInitBox(const std::string& s) {
   return b;
 }
 
-/// A score with two decimals, for messages.
-inline std::string FormatScore(double score) {
-  std::ostringstream o;
-  o.precision(2);
-  o << std::fixed << score;
-  return o.str();
-}
-
-/// Runs the pipeline over a folder of stereo frames (`<stem>.png` + `<stem>_right.png`).
+/// Runs ajar::DoorPerception (stereo mode) over a folder of stereo frames (`<stem>.png` +
+/// `<stem>_right.png`): options in, ajar/1 lines and pictures out.
 inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_every_frame) {
   std::filesystem::path rig_path = a.rig;
   if (rig_path.empty()) {
@@ -75,7 +63,10 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     if (!std::filesystem::exists(rig_path)) throw std::invalid_argument("--rig is required (no rig.yaml beside " + a.frames_dir + ")");
   }
   const Rig rig = LoadRig(rig_path);
-  stereo::StereoPipelineOptions o;
+  DoorPerceptionOptions po;
+  po.model_dir = flags.model_dir;
+  po.mode = PerceptionMode::kStereo;
+  stereo::StereoPipelineOptions& o = po.stereo;
   o.axis.hinge = stereo::ParseHingeSide(a.hinge);
   o.axis_every_frame = axis_every_frame;
   o.tracker.roi_radius_px = a.roi_radius_px;
@@ -86,19 +77,29 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
   o.tracker.hinge_prediction = a.hinge_prediction;
   // Eq. 3 eigenvalue-ratio range per handle kind: levers and bars are elongated, knobs round;
   // auto: decided from the start box's blob (stereo::HandleKindFromBox) when the tracker starts.
-  const bool auto_kind = a.handle == "auto";
+  po.auto_handle_kind = a.handle == "auto";
   try {
-    stereo::SetHandleKind(o.tracker, auto_kind ? "lever" : a.handle);
+    stereo::SetHandleKind(o.tracker, po.auto_handle_kind ? "lever" : a.handle);
   } catch (const std::invalid_argument& e) {
     throw std::invalid_argument("--handle: " + std::string(e.what()) + " (or auto)");
   }
-  { const stereo::StereoPipeline validate(rig, o); }  // bad options fail here, before any frame
+  if (const std::optional<Box2d> box = ParseInitBox(a.init)) {
+    po.tracker_start = TrackerStart::kBox;
+    po.tracker_box = box;
+  } else {
+    po.tracker_start = ParseTrackerStart(a.init);
+  }
+  po.detector.model_path = a.model;
+  po.tracker_start_score = a.init_score;
+  po.frame_rate_hz = a.frame_rate_hz;
+  po.time_offset_s = a.time_offset_s;
+  po.draw = !a.draw.empty();
   // --hand: the fused frame of each pair from the hand trajectory up to the pair's time.
-  std::optional<fusion::VisionHandFuser> fuser;
   if (!a.hand.empty()) {
     if (a.fusion != "adaptive" && a.fusion != "covariance" && a.fusion != "gain")
       throw std::invalid_argument("--fusion '" + a.fusion + "': expected adaptive, covariance or gain");
-    fusion::VisionHandFusionOptions fo;
+    HandFusionSetup hand;
+    fusion::VisionHandFusionOptions& fo = hand.options;
     fo.hand.hand_sigma_m = a.hand_sigma_m;
     fo.hand.max_age_s = a.hand_max_age_s;
     fo.hand.origin_samples = a.hand_samples;
@@ -111,124 +112,51 @@ inline int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool
     fo.infer_swing = a.swing == "auto";
     fo.fusion.use_covariance = a.fusion != "gain";
     fo.adaptive = a.fusion == "adaptive";
-    const std::vector<fusion::TimedPosition> trajectory = fusion::LoadTrajectoryCsv(a.hand);  // throws "FILE: line N: ..."
-    fuser.emplace(trajectory, fo);
+    hand.trajectory = fusion::LoadTrajectoryCsv(a.hand);  // throws "FILE: line N: ..."
     if (!flags.quiet)
-      std::cerr << "--hand " << a.hand << ": " << trajectory.size() << " samples, " << trajectory.front().t_s << "–"
-                << trajectory.back().t_s << " s; frame k at " << a.time_offset_s << " + k / " << a.frame_rate_hz
+      std::cerr << "--hand " << a.hand << ": " << hand.trajectory.size() << " samples, " << hand.trajectory.front().t_s << "–"
+                << hand.trajectory.back().t_s << " s; frame k at " << a.time_offset_s << " + k / " << a.frame_rate_hz
                 << " s; fusion " << a.fusion << "\n";
+    po.hand = std::move(hand);
   }
-  int frame_index = -1;
-  int n_fused = 0;
-  int n_offset = 0;  // fused frames whose vision origin was moved by a significant offset (--fusion adaptive)
-  Eigen::Vector3d last_offset = Eigen::Vector3d::Zero();
-  // The pipeline is made when the tracker starts (the handle kind may come from its first frame).
-  std::optional<stereo::StereoPipeline> pipeline;
-  auto start = [&](const cv::Mat& left, const std::optional<Box2d>& box, FrameResult& r, const std::string& stem) {
-    stereo::StereoPipelineOptions po = o;
-    if (auto_kind) {
-      std::string kind = "lever";
-      const std::optional<std::string> k = box ? stereo::HandleKindFromBox(left, *box, po.tracker) : std::nullopt;
-      if (k) kind = *k;
-      stereo::SetHandleKind(po.tracker, kind);
-      r.extra["handle_kind"] = kind;
-      if (!flags.quiet)
-        std::cerr << stem << ": --handle auto: " << kind
-                  << (k ? " (from the start box's blob)" : box ? " (no blob in the start box; the default)" : " (no start box; the default)") << "\n";
-    }
-    pipeline.emplace(rig, po);
-    if (box) pipeline->InitBox(*box);
-  };
-  // Start: a given box; the handle detector's best handle box (detect; auto when a model is
-  // found), run on each frame until one is found; or the tracker's own whole-image search (blob).
-  std::unique_ptr<Detector> detector;
-  const std::optional<Box2d> given_box = ParseInitBox(a.init);
-  if (!given_box && a.init != "blob") {
-    const std::string model = FindModelFile(a.model, "handle_detector.onnx");
-    if (!model.empty()) {
-      DetectorOptions dopt;
-      dopt.model_path = model;
-      dopt.score_threshold = a.init_score;
-      dopt.classes = {"handle"};
-      detector = std::make_unique<Detector>(dopt);
-      if (!flags.quiet) std::cerr << "--init " << a.init << ": the tracker starts from the first handle the detector finds (" << model << ")\n";
-    } else if (a.init == "detect") {
-      throw std::runtime_error("--init detect: no detector model (models/handle_detector.onnx); give --model, a box x,y,w,h or --init blob");
-    } else if (!flags.quiet) {
-      std::cerr << "--init auto: no detector model found; the tracker starts from its whole-image blob search (--init blob)\n";
-    }
-  }
+  DoorPerception perception(rig, po);  // bad options and a missing model fail here, before any frame
+  if (!flags.quiet)
+    for (const auto& n : perception.notes()) std::cerr << n << "\n";
   if (!a.draw.empty()) PrepareDrawDir(a.draw);
   BatchArgs batch;
   batch.inputs = {a.frames_dir};
   batch.out = a.out;
-  int n_measured = 0, n_predicted = 0, n_lost = 0, longest_gap = 0;
+  int frame_index = -1;
+  PerceptionFrameLoad load;
+  load.depth = load.scan = false;
   const int code = RunBatch(batch, flags, "stereo pairs", [&](const InputItem& item) {
     ++frame_index;  // counted before anything can fail, so the times stay with the frames
     const double t_s = a.time_offset_s + frame_index / a.frame_rate_hz;
-    FrameResult r;
-    const cv::Mat left = LoadImageBgr(item.image);
     if (!item.right) throw std::runtime_error(item.image.string() + ": no right image (" + item.stem + "_right.*)");
-    const cv::Mat right = LoadImageBgr(*item.right);
-    // Checked here too (the tracker checks as well) so that the error names the file.
-    RequireImageSize(left, rig.left.width, rig.left.height, item.image.string() + ": image", "the rig's left camera");
+    PerceptionFrame frame = LoadPerceptionFrame(item, load);
+    // Checked here too (the pipeline checks as well) so that the error names the file.
+    RequireImageSize(frame.left_bgr, rig.left.width, rig.left.height, item.image.string() + ": image", "the rig's left camera");
     if (rig.right)
-      RequireImageSize(right, rig.right->width, rig.right->height, item.right->string() + ": image", "the rig's right camera");
-    r.width = left.cols;
-    r.height = left.rows;
-    if (detector) {
-      const auto best = BestDetection(detector->Detect(left).detections, "handle", a.init_score);
-      if (!best) {  // not started yet: no handle in view (or none found) so far
-        ObjectResult none;
-        none.status = "lost";
-        none.reason = "tracker not started: no handle detected yet (--init " + a.init + ", score >= " + FormatScore(a.init_score) + ")";
-        r.objects = std::vector<ObjectResult>{none};
-        if (fuser) {
-          r.objects->push_back(fuser->Update(t_s, none));
-          n_fused += r.objects->back().task_frame.has_value();
-          r.extra["t_s"] = t_s;
-        }
-        ++n_lost;
-        return r;
-      }
-      r.extra["init_detection"] = ToJson(*best);
-      if (!flags.quiet)
-        std::cerr << item.stem << ": tracker started from the detected handle box " << best->box.x << "," << best->box.y << ","
-                  << best->box.w << "," << best->box.h << " (score " << FormatScore(best->score) << ")\n";
-      start(left, best->box, r, item.stem);
-      detector.reset();
-    }
-    if (!pipeline) start(left, given_box, r, item.stem);
-    const stereo::StereoFrame f = pipeline->Update(left, right);
-    (f.track.status == "measured" ? n_measured : f.track.status == "predicted" ? n_predicted : n_lost)++;
-    longest_gap = std::max(longest_gap, f.track.frames_unmeasured);
-    r.objects = std::vector<ObjectResult>{stereo::ToObjectResult(f)};
-    if (fuser) {
-      r.objects->push_back(fuser->Update(t_s, r.objects->front()));
-      n_fused += r.objects->back().task_frame.has_value();
-      r.extra["t_s"] = t_s;
-      if (const auto it = r.objects->back().extra.find("vision_offset_m"); it != r.objects->back().extra.end()) {
-        const Eigen::Vector3d off((*it)[0].get<double>(), (*it)[1].get<double>(), (*it)[2].get<double>());
-        if (off.norm() > 0) ++n_offset, last_offset = off;
-      }
-    }
-    if (auto d = stereo::ToDoorResult(f)) r.door = *d;
-    if (f.axis_step && !f.axis_step->ok) r.extra["axis_reason"] = f.axis_step->reason;
-    if (!a.draw.empty()) {
-      cv::Mat pic = stereo::DrawStereoFrame(left, rig.left, f);
-      if (fuser) stereo::DrawFusedFrame(pic, rig.left, r.objects->back());
-      WritePicture(std::filesystem::path(a.draw) / (item.stem + ".png"), pic, r);
-    }
-    return r;
+      RequireImageSize(frame.right_bgr, rig.right->width, rig.right->height, item.right->string() + ": image",
+                       "the rig's right camera");
+    frame.t_s = t_s;
+    PerceptionResult pr = perception.Process(frame);
+    if (!flags.quiet)
+      for (const auto& n : pr.notes) std::cerr << n << "\n";
+    if (!a.draw.empty() && !pr.picture.empty())
+      WritePicture(std::filesystem::path(a.draw) / (item.stem + ".png"), pr.picture, pr.frame);
+    return pr.frame;
   });
+  const StereoSummary s = perception.stereo_summary();
   if (!flags.quiet)
-    std::cerr << "handle: " << n_measured << " measured, " << n_predicted << " predicted, " << n_lost
-              << " lost; longest run without a measurement " << longest_gap << " frames";
-  if (!flags.quiet && fuser) {
-    std::cerr << "; fused task frame on " << n_fused << " of " << frame_index + 1 << " frames (--hand)";
-    if (n_offset > 0)
-      std::cerr << "; vision offset removed on " << n_offset << " frames (last " << std::fixed << std::setprecision(1) << 1000 * last_offset.x()
-                << ", " << 1000 * last_offset.y() << ", " << 1000 * last_offset.z() << " mm)" << std::defaultfloat;
+    std::cerr << "handle: " << s.measured << " measured, " << s.predicted << " predicted, " << s.lost
+              << " lost; longest run without a measurement " << s.longest_unmeasured_run << " frames";
+  if (!flags.quiet && po.hand) {
+    std::cerr << "; fused task frame on " << s.fused << " of " << frame_index + 1 << " frames (--hand)";
+    if (s.offset_frames > 0)
+      std::cerr << "; vision offset removed on " << s.offset_frames << " frames (last " << std::fixed << std::setprecision(1)
+                << 1000 * s.last_offset_m.x() << ", " << 1000 * s.last_offset_m.y() << ", " << 1000 * s.last_offset_m.z()
+                << " mm)" << std::defaultfloat;
   }
   if (!flags.quiet) std::cerr << "\n";
   return code;

@@ -11,10 +11,14 @@ if(AJAR_WITH_VISP)
   if(VISP_FOUND)
     add_executable(ajar_eval_stereo stereo_eval.cpp)
     set_target_properties(ajar_eval_stereo PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
-    target_include_directories(ajar_eval_stereo PRIVATE $<TARGET_PROPERTY:ajar,INTERFACE_INCLUDE_DIRECTORIES>
+    target_include_directories(ajar_eval_stereo PRIVATE $<TARGET_PROPERTY:ajar_core,INTERFACE_INCLUDE_DIRECTORIES>
                                ${VISP_INCLUDE_DIRS})
-    target_link_libraries(ajar_eval_stereo PRIVATE $<TARGET_FILE:ajar> Eigen3::Eigen ${VISP_LIBRARIES}
+    set(_ajar_files)
+    foreach(m synth pcd stereo fusion detect core)
+      list(APPEND _ajar_files $<TARGET_FILE:ajar_${m}>)
+    endforeach()
+    target_link_libraries(ajar_eval_stereo PRIVATE ${_ajar_files} Eigen3::Eigen ${VISP_LIBRARIES}
                           opencv_tracking opencv_video opencv_imgcodecs opencv_imgproc opencv_core)
-    add_dependencies(ajar_eval_stereo ajar)
+    add_dependencies(ajar_eval_stereo ajar_synth ajar_pcd ajar_stereo ajar_fusion ajar_detect ajar_core)
   endif()
 endif()

@@ -1,39 +1,108 @@
-# Every module's sources: lib/src/<module>/*.cpp.
-file(GLOB_RECURSE AJAR_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(ajar ${AJAR_SOURCES})
-add_library(ajar::ajar ALIAS ajar)
-set_target_properties(ajar PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
-  EXPORT_NAME ajar)
-target_compile_features(ajar PUBLIC cxx_std_20)
-target_compile_options(ajar PRIVATE -Wall -Wextra)
-target_include_directories(ajar PUBLIC
-  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-target_compile_definitions(ajar PRIVATE AJAR_VERSION="${PROJECT_VERSION}")
-target_link_libraries(ajar
+# One library per module (issue 32): lib/src/<module>/*.cpp -> target ajar_<module>, exported as
+# ajar::<module>, file libajar_<module>.so. Each links only what its sources include, by named
+# component, so a consumer of ajar::detect loads neither PCL, VTK nor Ceres. ajar::ajar is the
+# umbrella (every module) for the consumers that existed before the split.
+#
+#   module    depends on (public)   links privately
+#   core      Eigen, nlohmann-json,  yaml-cpp (rig files)
+#             OpenCV core/imgproc/imgcodecs
+#   pcd       core                   pcl_io, pcl_common (PCD files in and out)
+#   detect    core                   opencv_dnn, libdl (ONNX Runtime is dlopen'ed)
+#   context   core
+#   features  core                   pcl_segmentation, pcl_sample_consensus, pcl_common (RANSAC plane)
+#   stereo    core                   Ceres (door-axis solve)
+#   fusion    core                   Ceres (hand/vision smoother)
+#   synth     core                   pcd (writes clouds), yaml-cpp (scene files)
+#   servo     Eigen
+#   eval      core
+#   perception core, detect, context, features, stereo, fusion: DoorPerception, one call per frame
+#
+# AJAR_MODULE_DEPS is read again by cmake/ajarConfig.cmake.in (find_package(ajar COMPONENTS ...)).
+set(AJAR_MODULES core pcd detect context features stereo fusion synth servo eval perception)
+set(AJAR_MODULE_DEPS_core "")
+set(AJAR_MODULE_DEPS_pcd core)
+set(AJAR_MODULE_DEPS_detect core)
+set(AJAR_MODULE_DEPS_context core)
+set(AJAR_MODULE_DEPS_features core)
+set(AJAR_MODULE_DEPS_stereo core)
+set(AJAR_MODULE_DEPS_fusion core)
+set(AJAR_MODULE_DEPS_synth core pcd)
+set(AJAR_MODULE_DEPS_servo "")
+set(AJAR_MODULE_DEPS_eval core)
+set(AJAR_MODULE_DEPS_perception core detect context features stereo fusion)
+foreach(m ${AJAR_MODULES})
+  set(AJAR_MODULE_DEPS_${m} "${AJAR_MODULE_DEPS_${m}}" PARENT_SCOPE)
+endforeach()
+set(AJAR_MODULES "${AJAR_MODULES}" PARENT_SCOPE)
+
+function(ajar_add_module name)
+  cmake_parse_arguments(M "" "" "PUBLIC;PRIVATE" ${ARGN})
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${name}/*.cpp)
+  set(t ajar_${name})
+  add_library(${t} ${sources})
+  add_library(ajar::${name} ALIAS ${t})
+  set_target_properties(${t} PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
+    EXPORT_NAME ${name} OUTPUT_NAME ajar_${name}
+    # No -Dajar_<module>_EXPORTS: nothing uses it, and without it a static build with
+    # CMAKE_POSITION_INDEPENDENT_CODE compiles with the shared build's flags (ccache hits; the
+    # static consumer test relies on that).
+    DEFINE_SYMBOL "")
+  target_compile_features(${t} PUBLIC cxx_std_20)
+  target_compile_options(${t} PRIVATE -Wall -Wextra)
+  target_include_directories(${t} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  set(deps)
+  foreach(d ${AJAR_MODULE_DEPS_${name}})
+    list(APPEND deps ajar_${d})
+  endforeach()
+  target_link_libraries(${t} PUBLIC ${deps} ${M_PUBLIC} PRIVATE ${M_PRIVATE})
+  install(TARGETS ${t} EXPORT ajar_${name}Targets
+    LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
+    RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+  install(EXPORT ajar_${name}Targets NAMESPACE ajar:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
+endfunction()
+
+ajar_add_module(core
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs
-  PRIVATE opencv_calib3d opencv_features2d opencv_dnn opencv_video opencv_tracking
-          ${PCL_LIBRARIES} Ceres::ceres yaml-cpp)
-# PCL 1.13 exposes include dirs/definitions as variables, kept private to libajar.
-target_include_directories(ajar SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_compile_definitions(ajar PRIVATE ${PCL_DEFINITIONS})
+  PRIVATE yaml-cpp)
+target_compile_definitions(ajar_core PRIVATE AJAR_VERSION="${PROJECT_VERSION}")
+# The source tree's models/ is the resolver's last folder (a build that was not installed).
+set_source_files_properties(src/core/models.cpp PROPERTIES COMPILE_DEFINITIONS AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+target_link_libraries(ajar_core PRIVATE ${CMAKE_DL_LIBS})  # dladdr: the installed model folder (core/models.cpp)
+ajar_add_module(pcd PRIVATE pcl_io pcl_common)
+ajar_add_module(detect PRIVATE opencv_dnn ${CMAKE_DL_LIBS})
+ajar_add_module(context)
+ajar_add_module(features PRIVATE pcl_segmentation pcl_sample_consensus pcl_common)
+ajar_add_module(stereo PRIVATE Ceres::ceres)
+ajar_add_module(fusion PRIVATE Ceres::ceres)
+ajar_add_module(synth PRIVATE yaml-cpp)
+ajar_add_module(servo PUBLIC Eigen3::Eigen)
+ajar_add_module(eval)
+ajar_add_module(perception)
+
 # The detector's ONNX Runtime engine: headers at build time, the library dlopen'ed at run time
-# (cmake/ajarOnnxRuntime.cmake); the copy found now is installed beside libajar.
-target_link_libraries(ajar PRIVATE ${CMAKE_DL_LIBS})
+# (cmake/ajarOnnxRuntime.cmake); the copy found now is installed beside the libraries.
 if(AJAR_HAVE_ONNXRUNTIME)
-  target_include_directories(ajar SYSTEM PRIVATE ${AJAR_ORT_INCLUDE_DIR})
-  target_compile_definitions(ajar PRIVATE AJAR_HAVE_ONNXRUNTIME=1)
+  target_include_directories(ajar_detect SYSTEM PRIVATE ${AJAR_ORT_INCLUDE_DIR})
+  target_compile_definitions(ajar_detect PRIVATE AJAR_HAVE_ONNXRUNTIME=1)
   if(AJAR_ORT_LIBRARY_FILE)
-    target_compile_definitions(ajar PRIVATE AJAR_ORT_BUILD_LIBRARY="${AJAR_ORT_LIBRARY_FILE}"
+    target_compile_definitions(ajar_detect PRIVATE AJAR_ORT_BUILD_LIBRARY="${AJAR_ORT_LIBRARY_FILE}"
       AJAR_ORT_INSTALL_LIBRARY="${CMAKE_INSTALL_FULL_LIBDIR}/ajar/libonnxruntime.so.1")
     install(FILES ${AJAR_ORT_LIBRARY_FILE} DESTINATION ${CMAKE_INSTALL_LIBDIR}/ajar RENAME libonnxruntime.so.1)
   endif()
 else()
-  target_compile_definitions(ajar PRIVATE AJAR_HAVE_ONNXRUNTIME=0)
+  target_compile_definitions(ajar_detect PRIVATE AJAR_HAVE_ONNXRUNTIME=0)
 endif()
 
-install(TARGETS ajar EXPORT ajarTargets
-  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
-  RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# The umbrella: ajar::ajar = every module (find_package(ajar) without COMPONENTS).
+add_library(ajar INTERFACE)
+add_library(ajar::ajar ALIAS ajar)
+set_target_properties(ajar PROPERTIES EXPORT_NAME ajar)
+foreach(m ${AJAR_MODULES})
+  target_link_libraries(ajar INTERFACE ajar_${m})
+endforeach()
+install(TARGETS ajar EXPORT ajar_ajarTargets)
+install(EXPORT ajar_ajarTargets NAMESPACE ajar:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ajar)
 install(DIRECTORY include/ajar DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -371,7 +371,8 @@ def main():
                          "converted COCO weights: for fine-tuning experiments; the recipe does not use it")
     ap.add_argument("--resume", action="store_true",
                     help="continue the run whose WORK/last.pt checkpoint is there (model, EMA, optimiser, "
-                         "iteration, elapsed budget, RNG): a run may span sessions")
+                         "iteration, elapsed budget, RNG): a run may span sessions; a different --budget-min "
+                         "re-maps the rest of the cosine schedule")
     ap.add_argument("--ckpt-every-min", type=float, default=5.0,
                     help="write WORK/last.pt (the resumable state) this often")
     ap.add_argument("--seed", type=int, default=0)
@@ -444,9 +445,15 @@ def main():
         if not os.path.exists(last_path):
             sys.exit(f"train.py --resume: {last_path} not found (nothing to resume)")
         st = torch.load(last_path, map_location=dev)
-        if st["size"] != a.size or st["budget_min"] != a.budget_min:
-            sys.exit(f"train.py --resume: {last_path} is a run at {st['size']} px with a {st['budget_min']}-min "
-                     f"budget; give the same --size and --budget-min")
+        if st["size"] != a.size:
+            sys.exit(f"train.py --resume: {last_path} is a run at {st['size']} px; give the same --size")
+        if st["budget_min"] != a.budget_min:
+            # The cosine schedule is a function of elapsed / budget: a new budget re-maps the rest of it
+            # (a shorter one anneals sooner), the iterations already done stay as they were.
+            if st["elapsed_s"] >= a.budget_min * 60:
+                sys.exit(f"train.py --resume: {last_path} has used {st['elapsed_s'] / 60:.1f} min, "
+                         f"more than the new --budget-min {a.budget_min}")
+            log(f"resume: budget {st['budget_min']} -> {a.budget_min} min (the rest of the schedule re-mapped)")
         model.load_state_dict(st["model"])
         ema.m.load_state_dict(st["ema"])
         ema.n = st.get("ema_n", 0)

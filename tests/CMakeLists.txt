@@ -16,6 +16,9 @@ foreach(module ${AJAR_TEST_MODULES})
   target_include_directories(ajar_${module}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(ajar_${module}_tests PRIVATE ajar::ajar GTest::gtest GTest::gtest_main
     opencv_calib3d opencv_dnn opencv_video opencv_tracking)
+  if(module STREQUAL "pcd")
+    target_link_libraries(ajar_${module}_tests PRIVATE pcl_common)  # reads PCL's console level
+  endif()
   target_compile_definitions(ajar_${module}_tests PRIVATE
     AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" AJAR_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"
     AJAR_CLI="$<TARGET_FILE:ajar_cli>" AJAR_TEST_ORT_COMPILED_IN=$<BOOL:${AJAR_HAVE_ONNXRUNTIME}>)
@@ -23,9 +26,36 @@ foreach(module ${AJAR_TEST_MODULES})
     DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endforeach()
 
-# The library-linking use case: install into a temp prefix, build a consumer with find_package(ajar).
+# The library-linking use cases (tests/consumer/run_consumer_test.cmake): an installed copy with the
+# umbrella and a detect-only consumer, and a static build of the library with a consumer.
 add_test(NAME consumer.find_package
-  COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+  COMMAND ${CMAKE_COMMAND} -DMODE=shared -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
           -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -DCXX=${CMAKE_CXX_COMPILER}
+          -DIMAGE=${PROJECT_SOURCE_DIR}/datasets/samples/mixed/frames/000000.png
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+if(BUILD_SHARED_LIBS)
+  cmake_host_system_information(RESULT _ajar_cores QUERY NUMBER_OF_LOGICAL_CORES)
+  add_test(NAME consumer.static
+    COMMAND ${CMAKE_COMMAND} -DMODE=static -DPROJECT_DIR=${PROJECT_SOURCE_DIR}
+            -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_static
+            -DCXX=${CMAKE_CXX_COMPILER} -DJOBS=${_ajar_cores}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
+  set_tests_properties(consumer.static PROPERTIES TIMEOUT 1500 RUN_SERIAL TRUE)
+endif()
+
+# The README's library snippet (examples/readme/task_frames.cpp, shown whole in README.md): compiled
+# here, run from the repository root on the bundled sample; it must print task frames, and README
+# must show the file as it is.
+add_executable(ajar_readme_example ${PROJECT_SOURCE_DIR}/examples/readme/task_frames.cpp)
+target_link_libraries(ajar_readme_example PRIVATE ajar::perception)
+add_test(NAME readme.library_snippet
+  COMMAND ${CMAKE_COMMAND} -DEXE=$<TARGET_FILE:ajar_readme_example> -DSNIPPET=${PROJECT_SOURCE_DIR}/examples/readme/task_frames.cpp
+          -DREADME=${PROJECT_SOURCE_DIR}/README.md -P ${CMAKE_CURRENT_SOURCE_DIR}/readme_snippet_test.cmake
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+set_tests_properties(readme.library_snippet PROPERTIES TIMEOUT 300)
+add_test(NAME readme.commands
+  COMMAND ${CMAKE_COMMAND} -DREADME=${PROJECT_SOURCE_DIR}/README.md -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
+          -DCLI=$<TARGET_FILE:ajar_cli> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/readme_commands
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/readme_commands_test.cmake)
+set_tests_properties(readme.commands PROPERTIES TIMEOUT 600)

@@ -186,7 +186,7 @@ TEST(StereoCli, HandleAutoPicksTheKnobModelForAKnob) {
   const fs::path l = Sequence();
   const auto r = ajar::test::RunCli("track " + (l / "frames").string() + " --out " + (l / "auto_kind.jsonl").string());
   ASSERT_EQ(r.code, 0) << r.err;
-  EXPECT_NE(r.err.find("--handle auto: lever"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("handle kind lever"), std::string::npos) << r.err;
 }
 
 TEST(StereoCli, AxisGivesTheHingeSideAndDirection) {

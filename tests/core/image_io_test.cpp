@@ -149,23 +149,6 @@ TEST(ImageIo, ColourDepthIsAnErrorAndOutOfRangeDepthIsInvalid) {
   EXPECT_THROW(LoadDepthMetres(dir / "sat.png", DepthLimits{2.0, 1.0}), std::invalid_argument);
 }
 
-TEST(ImageIo, PcdRoundTripAndCorruptFile) {
-  const auto dir = test::TempDir("pcd");
-  Eigen::Matrix3Xd pts(3, 3);
-  pts << 0, 1, 2, 0.5, 0.25, -1, 1, 2, 3;
-  SavePcd(pts, dir / "c.pcd");
-  const Eigen::Matrix3Xd back = LoadPcd(dir / "c.pcd");
-  ASSERT_EQ(back.cols(), 3);
-  EXPECT_NEAR((back - pts).norm(), 0.0, 1e-6);
-  test::WriteFile(dir / "bad.pcd", "VERSION .7\nFIELDS q\nthis is not a pcd\n");
-  try {
-    LoadPcd(dir / "bad.pcd");
-    FAIL();
-  } catch (const std::runtime_error& e) {
-    EXPECT_NE(std::string(e.what()).find("bad.pcd"), std::string::npos);
-  }
-}
-
 TEST(ImageIo, RequireImageSizeNamesBothSizes) {
   const cv::Mat img(24, 32, CV_8UC3);
   EXPECT_NO_THROW(RequireImageSize(img, 32, 24, "x", "y"));

@@ -15,6 +15,7 @@
 #include <opencv2/imgproc.hpp>
 #include <unistd.h>
 
+#include "ajar/pcd/pcd_io.hpp"
 #include "ajar/core/image_io.hpp"
 #include "ajar/core/laser.hpp"
 #include "ajar/core/output.hpp"

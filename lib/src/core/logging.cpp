@@ -1,24 +1,32 @@
 #include "ajar/core/logging.hpp"
 
-#include <pcl/console/print.h>
-
+#include <atomic>
 #include <opencv2/core/utils/logger.hpp>
 
 namespace ajar {
 
+namespace {
+// -1 = never set; otherwise a LogLevel value.
+std::atomic<int> g_level{-1};
+}  // namespace
+
 void SetThirdPartyLogLevel(LogLevel level) {
-  using pcl::console::VERBOSITY_LEVEL;
   using cv::utils::logging::LogLevel;
-  VERBOSITY_LEVEL pcl_level = pcl::console::L_INFO;
   LogLevel cv_level = LogLevel::LOG_LEVEL_INFO;
   switch (level) {
-    case ajar::LogLevel::kSilent: pcl_level = pcl::console::L_ALWAYS, cv_level = LogLevel::LOG_LEVEL_SILENT; break;
-    case ajar::LogLevel::kError: pcl_level = pcl::console::L_ERROR, cv_level = LogLevel::LOG_LEVEL_ERROR; break;
-    case ajar::LogLevel::kWarning: pcl_level = pcl::console::L_WARN, cv_level = LogLevel::LOG_LEVEL_WARNING; break;
+    case ajar::LogLevel::kSilent: cv_level = LogLevel::LOG_LEVEL_SILENT; break;
+    case ajar::LogLevel::kError: cv_level = LogLevel::LOG_LEVEL_ERROR; break;
+    case ajar::LogLevel::kWarning: cv_level = LogLevel::LOG_LEVEL_WARNING; break;
     case ajar::LogLevel::kInfo: break;
   }
-  pcl::console::setVerbosityLevel(pcl_level);
   cv::utils::logging::setLogLevel(cv_level);
+  g_level.store(static_cast<int>(level));
+}
+
+std::optional<LogLevel> ThirdPartyLogLevel() {
+  const int v = g_level.load();
+  if (v < 0) return std::nullopt;
+  return static_cast<LogLevel>(v);
 }
 
 }  // namespace ajar

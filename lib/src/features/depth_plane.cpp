@@ -11,6 +11,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "../common/pcl_log.hpp"
+
 namespace ajar::features {
 
 void DepthPlaneOptions::Validate() const {
@@ -140,6 +142,7 @@ DepthPlaneFit FitDoorPlaneInMask(const cv::Mat& depth, const PinholeCamera& cam,
   const double sigma_z = o.depth_noise_per_m * z_mean * z_mean;
   fit.threshold_m = std::max(o.ransac_threshold_m, o.noise_threshold_factor * sigma_z);
 
+  detail::ApplyPclLogLevel();
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
   cloud->resize(pts.size());
   for (std::size_t i = 0; i < pts.size(); ++i)

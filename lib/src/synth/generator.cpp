@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "ajar/core/image_io.hpp"
+#include "ajar/pcd/pcd_io.hpp"
 #include "ajar/synth/random.hpp"
 
 namespace ajar::synth {

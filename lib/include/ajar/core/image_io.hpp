@@ -55,12 +55,9 @@ cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& li
 /// Writes a CV_32F metres depth image as 16-bit PNG millimetres (NaN / <=0 / >65.535 m -> 0).
 void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path);
 
-/// Reads a PCD file (any PCL point type with x y z) into a 3×N matrix, dropping non-finite points.
-/// Throws std::runtime_error naming the file.
-Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path);
-
-/// Writes a 3×N cloud as binary PCD (pcl::PointXYZ).
-void SavePcd(const Eigen::Matrix3Xd& points, const std::filesystem::path& path);
+/// Throws std::runtime_error "PATH: file not found" / "is a directory, not a file" / "file is
+/// empty": the check every reader here runs before decoding.
+void RequireReadableFile(const std::filesystem::path& path);
 
 /// Throws std::invalid_argument "WHAT is WxH but EXPECTED is wxh[ (HINT)]" unless `image` is
 /// `width` × `height` pixels: the one check behind every "image of the wrong size" error (depth

@@ -39,6 +39,7 @@ std::vector<InputItem> CollectInputs(const std::vector<std::filesystem::path>& p
 
 /// Progress on stderr: a redrawn bar on a terminal, a line every `line_every_s` seconds (and at
 /// the end) otherwise; silent when disabled (--quiet).
+/// Thread safety: not thread-safe; tick it from the thread that runs the batch.
 class Progress {
  public:
   /// `total` items labelled `what` ("images", "frames").

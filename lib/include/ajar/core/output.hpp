@@ -98,6 +98,7 @@ FrameResult FrameFromJson(const nlohmann::ordered_json& j);
 
 /// Appends `ajar/1` lines to a file (or stdout for "-"), flushing after each line so a crashed
 /// batch keeps what it wrote.
+/// Thread safety: not thread-safe; one writer per file, written from one thread.
 class JsonlWriter {
  public:
   /// Opens (truncates) the file; "-" writes to stdout. Throws std::runtime_error when it cannot.

@@ -279,7 +279,7 @@ struct DetectionResult {
 };
 
 /// An ONNX detector loaded into ONNX Runtime or OpenCV dnn (DetectorOptions::engine). State lasts between calls (the network), so it is a
-/// class (STYLE habit 4). Not thread-safe: use one Detector per thread.
+/// class (STYLE habit 4). Thread safety: not thread-safe; use one Detector per thread.
 class Detector {
  public:
   /// Loads the model, its class names and sidecar, runs one warm-up pass to resolve the output

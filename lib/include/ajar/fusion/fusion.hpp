@@ -301,6 +301,7 @@ struct AdaptiveFusionOptions {
 /// passed to FuseTaskFrames unchanged and do not enter the window. Meant for a vision source whose
 /// covariance is not calibrated: on ajar's own tracker (covariance fitted on development
 /// sequences) it changed the mean fused error by less than 0.1 mm (eval/sections/30_stereo.md).
+/// Thread safety: stateful (the window), not thread-safe; one per sequence.
 class AdaptiveFuser {
  public:
   /// Throws std::invalid_argument on bad options.
@@ -394,6 +395,7 @@ struct VisionHandFusionOptions {
 /// samples up to that time (HandTaskFrameAt) and fuses the two (FuseVisionAndHand, the last
 /// vision orientation kept as the convention for hand-only frames). The result is an `ajar/1`
 /// object with `source: "fused"`.
+/// Thread safety: stateful (trajectory cursor, adaptive window), not thread-safe; one per sequence.
 class VisionHandFuser {
  public:
   /// `trajectory` sorted by time (LoadTrajectoryCsv). Throws std::invalid_argument on bad options

@@ -59,6 +59,7 @@ struct StereoFrame {
 };
 
 /// Stateful sequence pipeline (STYLE habit 4).
+/// Thread safety: not thread-safe; one pipeline per stereo sequence.
 class StereoPipeline {
  public:
   /// Throws std::invalid_argument on bad options or a rig without a right camera.
@@ -83,7 +84,7 @@ class StereoPipeline {
 /// The `ajar/1` object of a pipeline frame (DESIGN §5: ip_img, ip, mp, handle_axis, status,
 /// task_frame with a covariance: position = the tracker's, rotation = StereoFrame::normal_sigma_rad²
 /// about the task x and y axes (the tilt of z = N_p) and the tracker's handle-direction σ² about z,
-/// in camera axes; source "stereo" or "tracker"; extra: frames_unmeasured,
+/// in camera axes; source "stereo"; extra: frames_unmeasured,
 /// and colour_gated, gate_sigma_m, gated_axial_sigma_m on a measurement through the colour gate).
 ObjectResult ToObjectResult(const StereoFrame& frame);
 /// The `ajar/1` door block of a pipeline frame (hinge_point, hinge_direction, plane, angle_rad,

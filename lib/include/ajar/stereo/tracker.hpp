@@ -629,6 +629,7 @@ struct HandleTrack {
 };
 
 /// Stateful handle tracker (STYLE habit 4: state lasts between calls). ARMAR §III-B.
+/// Thread safety: not thread-safe; one tracker per sequence.
 class HandleTracker {
  public:
   /// A rig with a right camera enables stereo; without one the tracker runs in mono (2D only).

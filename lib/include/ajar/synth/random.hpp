@@ -13,6 +13,7 @@ namespace ajar::synth {
 std::uint64_t MixSeed(std::uint64_t seed, std::uint64_t stream_a, std::uint64_t stream_b = 0);
 
 /// A std::mt19937_64 with portable distributions. One instance per independent stream.
+/// Thread safety: not thread-safe; one instance per thread (MixSeed gives each its stream).
 class SynthRng {
  public:
   /// Seeds with MixSeed(seed, stream_a, stream_b).
