@@ -4,5 +4,5 @@ set_target_properties(ajar_cli PROPERTIES OUTPUT_NAME ajar
   INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 target_compile_options(ajar_cli PRIVATE -Wall -Wextra)
 target_compile_definitions(ajar_cli PRIVATE AJAR_VERSION="${PROJECT_VERSION}")
-target_link_libraries(ajar_cli PRIVATE ajar::ajar CLI11::CLI11)
+target_link_libraries(ajar_cli PRIVATE ajar::ajar CLI11::CLI11 opencv_imgcodecs)  # pictures (--draw)
 install(TARGETS ajar_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

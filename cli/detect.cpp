@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "ajar/core/image_io.hpp"
+#include "ajar/io/image_files.hpp"
 #include "ajar/core/models.hpp"
 #include "ajar/detect/detector.hpp"
 #include "ajar/detect/draw.hpp"

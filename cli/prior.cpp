@@ -4,6 +4,7 @@
 #include "ajar/context/clustering.hpp"
 #include "ajar/context/location_prior.hpp"
 #include "ajar/core/image_io.hpp"
+#include "ajar/io/image_files.hpp"
 #include "ajar/detect/detector.hpp"
 #include "batch.hpp"
 

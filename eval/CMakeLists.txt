@@ -14,11 +14,11 @@ if(AJAR_WITH_VISP)
     target_include_directories(ajar_eval_stereo PRIVATE $<TARGET_PROPERTY:ajar_core,INTERFACE_INCLUDE_DIRECTORIES>
                                ${VISP_INCLUDE_DIRS})
     set(_ajar_files)
-    foreach(m synth pcd stereo fusion detect core)
+    foreach(m synth pcd io stereo fusion detect core)
       list(APPEND _ajar_files $<TARGET_FILE:ajar_${m}>)
     endforeach()
     target_link_libraries(ajar_eval_stereo PRIVATE ${_ajar_files} Eigen3::Eigen ${VISP_LIBRARIES}
                           opencv_tracking opencv_video opencv_imgcodecs opencv_imgproc opencv_core)
-    add_dependencies(ajar_eval_stereo ajar_synth ajar_pcd ajar_stereo ajar_fusion ajar_detect ajar_core)
+    add_dependencies(ajar_eval_stereo ajar_synth ajar_pcd ajar_io ajar_stereo ajar_fusion ajar_detect ajar_core)
   endif()
 endif()

@@ -5,31 +5,33 @@
 #
 #   module    depends on (public)   links privately
 #   core      Eigen, nlohmann-json,  yaml-cpp (rig files)
-#             OpenCV core/imgproc/imgcodecs
+#             OpenCV core/imgproc
+#   io        core                   opencv_imgcodecs (image files; on Debian it loads GDAL, HDF5, ...)
 #   pcd       core                   pcl_io, pcl_common (PCD files in and out)
 #   detect    core                   opencv_dnn, libdl (ONNX Runtime is dlopen'ed)
 #   context   core
 #   features  core                   pcl_segmentation, pcl_sample_consensus, pcl_common (RANSAC plane)
 #   stereo    core                   Ceres (door-axis solve)
 #   fusion    core                   Ceres (hand/vision smoother)
-#   synth     core                   pcd (writes clouds), yaml-cpp (scene files)
+#   synth     core, io, pcd          yaml-cpp (scene files), opencv_imgcodecs
 #   servo     Eigen
 #   eval      core
-#   perception core, detect, context, features, stereo, fusion: DoorPerception, one call per frame
+#   perception core, io, detect, context, features, stereo, fusion: DoorPerception, one call per frame
 #
 # AJAR_MODULE_DEPS is read again by cmake/ajarConfig.cmake.in (find_package(ajar COMPONENTS ...)).
-set(AJAR_MODULES core pcd detect context features stereo fusion synth servo eval perception)
+set(AJAR_MODULES core io pcd detect context features stereo fusion synth servo eval perception)
 set(AJAR_MODULE_DEPS_core "")
+set(AJAR_MODULE_DEPS_io core)
 set(AJAR_MODULE_DEPS_pcd core)
 set(AJAR_MODULE_DEPS_detect core)
 set(AJAR_MODULE_DEPS_context core)
 set(AJAR_MODULE_DEPS_features core)
 set(AJAR_MODULE_DEPS_stereo core)
 set(AJAR_MODULE_DEPS_fusion core)
-set(AJAR_MODULE_DEPS_synth core pcd)
+set(AJAR_MODULE_DEPS_synth core io pcd)
 set(AJAR_MODULE_DEPS_servo "")
 set(AJAR_MODULE_DEPS_eval core)
-set(AJAR_MODULE_DEPS_perception core detect context features stereo fusion)
+set(AJAR_MODULE_DEPS_perception core io detect context features stereo fusion)
 foreach(m ${AJAR_MODULES})
   set(AJAR_MODULE_DEPS_${m} "${AJAR_MODULE_DEPS_${m}}" PARENT_SCOPE)
 endforeach()
@@ -65,19 +67,20 @@ function(ajar_add_module name)
 endfunction()
 
 ajar_add_module(core
-  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json opencv_core opencv_imgproc opencv_imgcodecs
+  PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json opencv_core opencv_imgproc
   PRIVATE yaml-cpp)
 target_compile_definitions(ajar_core PRIVATE AJAR_VERSION="${PROJECT_VERSION}")
 # The source tree's models/ is the resolver's last folder (a build that was not installed).
 set_source_files_properties(src/core/models.cpp PROPERTIES COMPILE_DEFINITIONS AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(ajar_core PRIVATE ${CMAKE_DL_LIBS})  # dladdr: the installed model folder (core/models.cpp)
+ajar_add_module(io PRIVATE opencv_imgcodecs)
 ajar_add_module(pcd PRIVATE pcl_io pcl_common)
 ajar_add_module(detect PRIVATE opencv_dnn ${CMAKE_DL_LIBS})
 ajar_add_module(context)
 ajar_add_module(features PRIVATE pcl_segmentation pcl_sample_consensus pcl_common)
 ajar_add_module(stereo PRIVATE Ceres::ceres)
 ajar_add_module(fusion PRIVATE Ceres::ceres)
-ajar_add_module(synth PRIVATE yaml-cpp)
+ajar_add_module(synth PRIVATE yaml-cpp opencv_imgcodecs)
 ajar_add_module(servo PUBLIC Eigen3::Eigen)
 ajar_add_module(eval)
 ajar_add_module(perception)

@@ -15,7 +15,7 @@ foreach(module ${AJAR_TEST_MODULES})
   target_compile_options(ajar_${module}_tests PRIVATE -Wall -Wextra)
   target_include_directories(ajar_${module}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(ajar_${module}_tests PRIVATE ajar::ajar GTest::gtest GTest::gtest_main
-    opencv_calib3d opencv_dnn opencv_video opencv_tracking)
+    opencv_calib3d opencv_dnn opencv_video opencv_tracking opencv_imgcodecs)
   if(module STREQUAL "pcd")
     target_link_libraries(ajar_${module}_tests PRIVATE pcl_common)  # reads PCL's console level
   endif()
@@ -31,7 +31,6 @@ endforeach()
 add_test(NAME consumer.find_package
   COMMAND ${CMAKE_COMMAND} -DMODE=shared -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
           -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -DCXX=${CMAKE_CXX_COMPILER}
-          -DIMAGE=${PROJECT_SOURCE_DIR}/datasets/samples/mixed/frames/000000.png
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
 if(BUILD_SHARED_LIBS)

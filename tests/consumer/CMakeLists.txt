@@ -7,7 +7,7 @@ set(AJAR_CONSUMER ajar CACHE STRING "ajar | detect")
 if(AJAR_CONSUMER STREQUAL "detect")
   find_package(ajar REQUIRED COMPONENTS detect)
   # The package config loads the modules asked for and those they need, nothing else.
-  foreach(t ajar::features ajar::stereo ajar::fusion ajar::pcd ajar::ajar)
+  foreach(t ajar::io ajar::features ajar::stereo ajar::fusion ajar::pcd ajar::ajar)
     if(TARGET ${t})
       message(FATAL_ERROR "find_package(ajar COMPONENTS detect) defined ${t}")
     endif()

@@ -1,7 +1,8 @@
 # The library-linking use cases (issue 32), run by ctest:
 #   MODE=shared  installs the built ajar into a temporary prefix, builds the umbrella consumer
 #                (find_package(ajar), ajar::ajar) and the detect-only one (COMPONENTS detect) and
-#                runs them; the detect-only binary must not need any PCL, VTK or Ceres library.
+#                runs them; the detect-only binary must not need any PCL, VTK, Ceres or OpenCV
+#                imgcodecs library (Debian's pulls GDAL, HDF5, ...).
 #   MODE=static  configures and builds ajar itself as static libraries (-fPIC, the shared build's
 #                compile flags, so ccache serves the objects), installs it and builds + runs the
 #                umbrella consumer: the package config must find every private dependency.
@@ -89,14 +90,14 @@ file(GLOB model ${prefix}/share/ajar/models/handle_detector.onnx)
 if(NOT model)
   message(FATAL_ERROR "cmake --install did not install share/ajar/models/handle_detector.onnx")
 endif()
-run("the detect-only consumer" ${bin} ${model} ${IMAGE})
+run("the detect-only consumer" ${bin} ${model})
 message(STATUS "${run_out}")
 if(NOT run_out MATCHES "detections [0-9]+ on [0-9]+x[0-9]+")
   message(FATAL_ERROR "the detect-only consumer printed: ${run_out}")
 endif()
 run("ldd" ldd ${bin})
 set(libs "${run_out}")
-if(libs MATCHES "(libpcl_[a-z_]*|libvtk[A-Za-z0-9_.-]*|libceres[a-z.]*)")
+if(libs MATCHES "(libpcl_[a-z_]*|libvtk[A-Za-z0-9_.-]*|libceres[a-z.]*|libopencv_imgcodecs[a-z.0-9]*|libgdal[a-z.0-9]*)")
   message(FATAL_ERROR "the detect-only consumer loads ${CMAKE_MATCH_1}:\n${libs}")
 endif()
 if(NOT libs MATCHES "libajar_detect")
@@ -104,4 +105,4 @@ if(NOT libs MATCHES "libajar_detect")
 endif()
 string(REGEX MATCHALL "\n" lines "${libs}")
 list(LENGTH lines n)
-message(STATUS "the detect-only consumer needs ${n} shared libraries, none of PCL, VTK or Ceres")
+message(STATUS "the detect-only consumer needs ${n} shared libraries, none of PCL, VTK, Ceres or OpenCV imgcodecs")

@@ -10,6 +10,7 @@
 
 #include "ajar/context/location_prior.hpp"
 #include "ajar/core/image_io.hpp"
+#include "ajar/io/image_files.hpp"
 #include "ajar/core/output.hpp"
 #include "ajar/core/rig.hpp"
 #include "ajar/features/keypoints.hpp"

@@ -17,6 +17,7 @@
 
 #include "ajar/pcd/pcd_io.hpp"
 #include "ajar/core/image_io.hpp"
+#include "ajar/io/image_files.hpp"
 #include "ajar/core/laser.hpp"
 #include "ajar/core/output.hpp"
 #include "ajar/core/rig.hpp"

@@ -262,6 +262,202 @@ Measured FromDepth(const FeatureInputs& in, const KeypointFn& make, const std::f
   return m;
 }
 
+/// Laser step 1: with the front's box known, the scan points seen inside its columns (their bearing
+/// from the camera): the door line is fitted on them, not on the casing, the wall or the room
+/// beyond a leaf whose edge the handle ray passes (extension of Klingbeil §III-B.1). Empty = the
+/// papers' window around the ray's first hit (no front box, or too few points on it).
+std::vector<char> ScanPointsOnFront(const std::vector<Eigen::Vector2d>& pts, const Eigen::Isometry3d& L, const PinholeCamera& cam,
+                                    const std::optional<Box2d>& front_box, const FeatureOptions& o) {
+  std::vector<char> on_front;
+  if (front_box && o.laser_points_in_front_box) {
+    const Eigen::Isometry3d C = L.inverse();
+    on_front.resize(pts.size(), 0);
+    int n_on = 0;
+    for (std::size_t i = 0; i < pts.size(); ++i) {
+      const Eigen::Vector3d pc = C * Eigen::Vector3d(pts[i].x(), pts[i].y(), 0.0);
+      if (!(pc.z() > 0)) continue;
+      const double u = cam.fx * pc.x() / pc.z() + cam.cx;
+      if (u > front_box->x + 2 && u < front_box->x + front_box->w - 2) on_front[i] = 1, ++n_on;
+    }
+    if (n_on < o.laser.line.min_inliers) on_front.clear();  // too few: the papers' window
+  }
+  return on_front;
+}
+
+/// Laser step 2: a horizontal scan measures only fronts that cross its plane: with the front's box
+/// known and its bottom edge inside the image, that edge (on the scanned vertical plane, below the
+/// handle) must not lie above the scan plane (a wall cabinet, an upper drawer: the scan shows the
+/// wall or another front there). Sets scan_plane_unverified where that cannot be checked; returns
+/// the reason when the front does not reach the scan plane.
+std::optional<std::string> CheckScanPlaneCrossing(const Eigen::Isometry3d& L, const PinholeCamera& cam, const Box2d& box,
+                                                  const std::optional<Box2d>& front_box, const LaserDoor& door,
+                                                  const HandleContext& hc, const FeatureOptions& o, Measured& m) {
+  const bool crossing_checked = front_box && front_box->y + front_box->h < cam.height - 1.5 - o.laser.front_border_margin_px &&
+                                std::isfinite(o.laser.max_front_bottom_above_scan_m);
+  m.scan_plane_unverified = front_box && !crossing_checked && hc.front_class != "door";
+  if (crossing_checked) {
+    const Eigen::Vector2d bottom(box.Centre().x(), front_box->y + front_box->h);
+    if (const auto pb = IntersectRayPlane(cam.UnprojectToRay(bottom), door.plane)) {
+      const double above = (L * *pb).z();
+      if (above > o.laser.max_front_bottom_above_scan_m) {
+        return "laser: the front does not reach the scan plane (its bottom edge is " +
+                   std::to_string(static_cast<int>(std::lround(above * 100))) +
+                   " cm above it: a wall cabinet or an upper drawer; the scan shows another surface there)";
+      }
+    }
+  }
+  return std::nullopt;
+}
+
+/// A close kind call's other kind: its p1_img and standoff (the frame becomes a two-kind mixture).
+struct OtherKind {
+  std::optional<Eigen::Vector2d> p1_img;
+  double offset_m = 0.0;
+};
+
+/// Laser step 3: the handle's silhouette in the colour image against the laser's door plane
+/// (MeasureHandleInImage; extension of Klingbeil §III-B): p1_img / p2_img, kind and lever turn side
+/// replace the box keypoints' where the silhouette gives them; the kind of a door handle seen from
+/// its free end's side from the silhouette's lower end; a close kind call's other kind. False
+/// (m.reason set) when the border cuts the handle where its point is.
+bool RefineWithSilhouette(const FeatureInputs& in, const PinholeCamera& cam, const Box2d& box,
+                          const std::optional<Box2d>& front_box, const LaserDoor& door, const KeypointModel& model,
+                          const HandleContext& hc, const FeatureOptions& o, Keypoints& kp, KeypointParams& kpar,
+                          OtherKind& alt, Measured& m) {
+  HandleImageMeasurement hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
+                                                         in.rig->gravity_in_camera,
+                                                         o.kind_from_image ? hc.given_kind : std::optional<HandleKind>(hc.kind()),
+                                                         hc.kind(), hc.side,
+                                                         model, o.image);
+  std::optional<KeypointView> view;
+  if (const auto Rh = HandleFrameRotation(door.plane.normal_in_cam, in.rig->gravity_in_camera))
+    view = ViewOf(cam.UnprojectToRay(box.Centre()), *Rh);
+  const double s_abs = view ? std::abs(view->s) : 0.0;
+  // A door handle seen from its free end's side, no wider than a knob there: the silhouette's
+  // lower end tells the lever's arm from a knob (see kind_image_min_tan).
+  const double lower_end_m = std::min(hm.end_height_left_m, hm.end_height_right_m);
+  bool zone_decided = false;
+  if (!hc.given_kind && !o.kind_from_image && o.kind_image_min_tan > 0 && hc.front_class == "door" && view &&
+      !hm.silhouette_is_box && lower_end_m > 0 && !hm.vertical) {
+    const double s_free = hc.side == TurnSide::kAxisLeft ? view->s : -view->s;  // > 0: seen from the axis side
+    const auto size = MetricSize(cam, box, door.plane, 0.03);
+    if (s_free < -o.kind_image_min_tan && size && size->first <= o.knob_line.At(view->s) + o.knob_line.margin_m) {
+      const HandleKind k = lower_end_m < o.kind_image_lever_end_m ? HandleKind::kLever : HandleKind::kKnob;
+      zone_decided = true;
+      if (k != hm.kind) {
+        hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane, in.rig->gravity_in_camera, k, k,
+                                  hc.side, model, o.image);
+        kp = ComputeKeypoints(box, k, hc.side, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt);
+        kpar = model.For(k);
+        m.kind = k;
+      }
+    }
+  }
+  // Whether a silhouette of kind k gives the keypoints (else the box keypoints α β γ do): levers
+  // up to image_lever_max_view_tangent (beyond it from the axis-side end), knobs from
+  // image_knob_min_view_tangent on, bars always.
+  auto silhouette_points = [&](const HandleImageMeasurement& h, HandleKind k) {
+    return h.ok && (k == HandleKind::kLever  ? s_abs <= o.image_lever_max_view_tangent || h.lever_from_axis_end
+                    : k == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
+                                             : true);
+  };
+  const bool use_points = silhouette_points(hm, hm.kind);
+  // A kind decided near its boundary (the width within kind_ambiguity_band_m of the knob line's
+  // margin, or by the silhouette's lower end): the other kind's p1 enters the covariance.
+  if (!hc.given_kind && !o.kind_from_image && o.kind_ambiguity_weight > 0 && view && !hm.vertical) {
+    const HandleKind cur = hm.ok || hm.kind_from_image ? hm.kind : m.kind.value_or(hc.kind());
+    const bool door_front = hc.front_class == "door";
+    std::optional<HandleKind> other;
+    if (cur == HandleKind::kKnob) other = door_front ? HandleKind::kLever : HandleKind::kBar;
+    else if ((cur == HandleKind::kLever && door_front) || (cur == HandleKind::kBar && !door_front)) other = HandleKind::kKnob;
+    const auto size = MetricSize(cam, box, door.plane, 0.03);
+    if (other && size &&
+        (zone_decided ||
+         std::abs(size->first - o.knob_line.At(view->s) - o.knob_line.margin_m) < o.kind_ambiguity_band_m)) {
+      const HandleImageMeasurement h2 = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
+                                                             in.rig->gravity_in_camera, *other, *other, hc.side, model,
+                                                             o.image);
+      if (silhouette_points(h2, *other)) alt.p1_img = h2.p1_img;
+      else if (!h2.truncated)
+        alt.p1_img = ComputeKeypoints(box, *other, hc.side, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt).p1_img;
+      alt.offset_m = model.For(*other).offset_m;
+    }
+  }
+  if (hm.ok && !use_points) {
+    // The silhouette's kind (and side), the box keypoints' points.
+    const TurnSide sd = hm.side_from_image && o.image.turn_side_from_image ? *hm.side_from_image : hc.side;
+    kp = ComputeKeypoints(box, hm.kind, sd, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt);
+    kpar = model.For(hm.kind);
+    m.kind = hm.kind;
+    if (hm.side_from_image && o.image.turn_side_from_image) m.side = hm.side_from_image;
+  } else if (hm.ok) {
+    kp.p1_img = hm.p1_img;
+    kp.p1_cov_px2 = hm.p1_cov_px2;
+    kp.p2_img = hm.p2_img;
+    kpar = model.For(hm.kind);
+    m.kind = hm.kind;
+    if (hm.side_from_image && o.image.turn_side_from_image) m.side = hm.side_from_image;
+    m.image = hm;
+  } else if (hm.truncated) {
+    m.kp = kp;
+    m.kind = hm.kind;
+    m.reason = "laser: handle: " + hm.reason;
+    return false;
+  }
+  return true;
+}
+
+/// Laser step 4: Klingbeil's Eq. 1 — p1's ray with the scan (FuseRayWithScan), the task frame on the
+/// door line's plane through that point, its covariance with the unverified-front and two-kind
+/// terms, and p2 on the scan (or the plane). False (m.reason set) when a step fails.
+bool FrameOnScan(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& pts, const Eigen::Isometry3d& L,
+                 const PinholeCamera& cam, const LaserDoor& door, const Keypoints& kp, const KeypointParams& kpar,
+                 const OtherKind& alt, const FeatureOptions& o, Measured& m) {
+  const Eigen::Vector3d ray1 = cam.UnprojectToRay(kp.p1_img);
+  const LaserPoint p1 = FuseRayWithScan(ray1, pts, door, L, kpar.offset_m, o.laser);
+  if (!p1.ok) {
+    m.reason = "laser: " + p1.reason;
+    return false;
+  }
+  // The frame's plane: the door line's normal, through the Eq. 1 point (moved back by the offset),
+  // so ComputeTaskFrame reproduces t* v and propagates the laser's local noise (σ_t along the ray).
+  DoorPlane plane = door.plane;
+  plane.d_m = kpar.offset_m - plane.normal_in_cam.dot(p1.p_in_cam);
+  const double cos_inc = std::abs(plane.normal_in_cam.dot(ray1.normalized()));
+  plane.cov(2, 2) = std::max(plane.cov(2, 2), std::pow(p1.sigma_t_m * cos_inc, 2));
+  const auto frame =
+      ComputeTaskFrame(cam, MakeTaskFrameInputs(kp, plane, kpar, in.rig->gravity_in_camera, o.gravity_sigma_rad));
+  if (!frame) {
+    m.reason = "laser: degenerate handle frame";
+    return false;
+  }
+  m.frame = *frame;
+  m.frame.position = p1.p_in_cam;
+  // A front not checked against the scan plane may stand out of the scanned surface: the offset's
+  // σ along the door normal, as a displacement along the ray (LaserFusionOptions::unverified_front_sigma_m).
+  if (m.scan_plane_unverified && o.laser.unverified_front_sigma_m > 0 && m.frame.covariance) {
+    const Eigen::Vector3d u = ray1.normalized() / std::max(0.2, cos_inc);
+    m.frame.covariance->topLeftCorner<3, 3>() += std::pow(o.laser.unverified_front_sigma_m, 2) * u * u.transpose();
+  }
+  // A close kind call: the frame is a two-kind mixture (weight w for the other kind), its position
+  // covariance grows by w (1 − w) d dᵀ, d the other kind's p1 − this p1.
+  if (alt.p1_img && m.frame.covariance) {
+    const LaserPoint pa = FuseRayWithScan(cam.UnprojectToRay(*alt.p1_img), pts, door, L, alt.offset_m, o.laser);
+    if (pa.ok) {
+      const Eigen::Vector3d d = pa.p_in_cam - p1.p_in_cam;
+      const double w = o.kind_ambiguity_weight;
+      m.frame.covariance->topLeftCorner<3, 3>() += w * (1 - w) * d * d.transpose();
+    }
+  }
+  m.plane = plane;
+  if (kp.p2_img) {
+    const LaserPoint p2 = FuseRayWithScan(cam.UnprojectToRay(*kp.p2_img), pts, door, L, kpar.offset_m, o.laser);
+    if (p2.ok) m.p2 = p2.p_in_cam;
+    else m.p2 = IntersectRayPlane(cam.UnprojectToRay(*kp.p2_img), plane, kpar.offset_m);
+  }
+  return true;
+}
+
 Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& pts, const KeypointFn& make,
                    const std::function<KeypointParams()>& params, const KeypointModel& model, const Box2d& box,
                    const std::optional<Box2d>& front_box, const HandleContext& hc, const FeatureOptions& o) {
@@ -277,182 +473,29 @@ Measured FromLaser(const FeatureInputs& in, const std::vector<Eigen::Vector2d>& 
   }
   const Eigen::Isometry3d& L = *in.rig->laser_from_camera;
   const PinholeCamera& cam = in.rig->left;
-  // With the front's box known, the door line is fitted on the scan points seen inside it
-  // (their bearing from the camera within its columns): not the casing, the wall or the room
-  // beyond a leaf whose edge the handle ray passes.
-  std::vector<char> on_front;
-  if (front_box && o.laser_points_in_front_box) {
-    const Eigen::Isometry3d C = L.inverse();
-    on_front.resize(pts.size(), 0);
-    int n_on = 0;
-    for (std::size_t i = 0; i < pts.size(); ++i) {
-      const Eigen::Vector3d pc = C * Eigen::Vector3d(pts[i].x(), pts[i].y(), 0.0);
-      if (!(pc.z() > 0)) continue;
-      const double u = cam.fx * pc.x() / pc.z() + cam.cx;
-      if (u > front_box->x + 2 && u < front_box->x + front_box->w - 2) on_front[i] = 1, ++n_on;
-    }
-    if (n_on < o.laser.line.min_inliers) on_front.clear();  // too few: the papers' window
-  }
+  const std::vector<char> on_front = ScanPointsOnFront(pts, L, cam, front_box, o);
   const LaserDoor door = FitDoorFromScan(pts, L, cam.UnprojectToRay(box.Centre()), in.rig->gravity_in_camera, o.laser, on_front);
   if (!door.ok) {
     m.reason = "laser: " + door.reason;
     return m;
   }
-  // A horizontal scan measures only fronts that cross its plane: with the front's box known and
-  // its bottom edge inside the image, that edge (on the scanned vertical plane, below the handle)
-  // must not lie above the scan plane (a wall cabinet, an upper drawer: the scan shows the wall or
-  // another front there).
-  const bool crossing_checked = front_box && front_box->y + front_box->h < cam.height - 1.5 - o.laser.front_border_margin_px &&
-                                std::isfinite(o.laser.max_front_bottom_above_scan_m);
-  m.scan_plane_unverified = front_box && !crossing_checked && hc.front_class != "door";
-  if (crossing_checked) {
-    const Eigen::Vector2d bottom(box.Centre().x(), front_box->y + front_box->h);
-    if (const auto pb = IntersectRayPlane(cam.UnprojectToRay(bottom), door.plane)) {
-      const double above = (L * *pb).z();
-      if (above > o.laser.max_front_bottom_above_scan_m) {
-        m.reason = "laser: the front does not reach the scan plane (its bottom edge is " +
-                   std::to_string(static_cast<int>(std::lround(above * 100))) +
-                   " cm above it: a wall cabinet or an upper drawer; the scan shows another surface there)";
-        return m;
-      }
-    }
+  if (auto reason = CheckScanPlaneCrossing(L, cam, box, front_box, door, hc, o, m)) {
+    m.reason = *reason;
+    return m;
   }
   Keypoints kp = KeypointsOnPlane(make, cam, box, door.plane, in.rig->gravity_in_camera, o.view_keypoints);
   KeypointParams kpar = params();
-  std::optional<Eigen::Vector2d> alt_p1_img;  // p1_img of the other kind when the kind was a close call
-  double alt_offset_m = 0.0;
-  // The handle's silhouette in the colour image against the laser's door plane: p1_img / p2_img,
-  // kind and lever turn side; the box keypoints α β γ where it does not stand out by colour.
-  if (o.handle_from_image && !in.image_bgr.empty()) {
-    HandleImageMeasurement hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
-                                                           in.rig->gravity_in_camera,
-                                                           o.kind_from_image ? hc.given_kind : std::optional<HandleKind>(hc.kind()),
-                                                           hc.kind(), hc.side,
-                                                           model, o.image);
-    std::optional<KeypointView> view;
-    if (const auto Rh = HandleFrameRotation(door.plane.normal_in_cam, in.rig->gravity_in_camera))
-      view = ViewOf(cam.UnprojectToRay(box.Centre()), *Rh);
-    const double s_abs = view ? std::abs(view->s) : 0.0;
-    // A door handle seen from its free end's side, no wider than a knob there: the silhouette's
-    // lower end tells the lever's arm from a knob (see kind_image_min_tan).
-    const double lower_end_m = std::min(hm.end_height_left_m, hm.end_height_right_m);
-    bool zone_decided = false;
-    if (!hc.given_kind && !o.kind_from_image && o.kind_image_min_tan > 0 && hc.front_class == "door" && view &&
-        !hm.silhouette_is_box && lower_end_m > 0 && !hm.vertical) {
-      const double s_free = hc.side == TurnSide::kAxisLeft ? view->s : -view->s;  // > 0: seen from the axis side
-      const auto size = MetricSize(cam, box, door.plane, 0.03);
-      if (s_free < -o.kind_image_min_tan && size && size->first <= o.knob_line.At(view->s) + o.knob_line.margin_m) {
-        const HandleKind k = lower_end_m < o.kind_image_lever_end_m ? HandleKind::kLever : HandleKind::kKnob;
-        zone_decided = true;
-        if (k != hm.kind) {
-          hm = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane, in.rig->gravity_in_camera, k, k,
-                                    hc.side, model, o.image);
-          kp = ComputeKeypoints(box, k, hc.side, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt);
-          kpar = model.For(k);
-          m.kind = k;
-        }
-      }
-    }
-    // Whether a silhouette of kind k gives the keypoints (else the box keypoints α β γ do): levers
-    // up to image_lever_max_view_tangent (beyond it from the axis-side end), knobs from
-    // image_knob_min_view_tangent on, bars always.
-    auto silhouette_points = [&](const HandleImageMeasurement& h, HandleKind k) {
-      return h.ok && (k == HandleKind::kLever  ? s_abs <= o.image_lever_max_view_tangent || h.lever_from_axis_end
-                      : k == HandleKind::kKnob ? s_abs >= o.image_knob_min_view_tangent
-                                               : true);
-    };
-    const bool use_points = silhouette_points(hm, hm.kind);
-    // A kind decided near its boundary (the width within kind_ambiguity_band_m of the knob line's
-    // margin, or by the silhouette's lower end): the other kind's p1 enters the covariance.
-    if (!hc.given_kind && !o.kind_from_image && o.kind_ambiguity_weight > 0 && view && !hm.vertical) {
-      const HandleKind cur = hm.ok || hm.kind_from_image ? hm.kind : m.kind.value_or(hc.kind());
-      const bool door_front = hc.front_class == "door";
-      std::optional<HandleKind> other;
-      if (cur == HandleKind::kKnob) other = door_front ? HandleKind::kLever : HandleKind::kBar;
-      else if ((cur == HandleKind::kLever && door_front) || (cur == HandleKind::kBar && !door_front)) other = HandleKind::kKnob;
-      const auto size = MetricSize(cam, box, door.plane, 0.03);
-      if (other && size &&
-          (zone_decided ||
-           std::abs(size->first - o.knob_line.At(view->s) - o.knob_line.margin_m) < o.kind_ambiguity_band_m)) {
-        const HandleImageMeasurement h2 = MeasureHandleInImage(in.image_bgr, cam, box, front_box, door.plane,
-                                                               in.rig->gravity_in_camera, *other, *other, hc.side, model,
-                                                               o.image);
-        if (silhouette_points(h2, *other)) alt_p1_img = h2.p1_img;
-        else if (!h2.truncated)
-          alt_p1_img = ComputeKeypoints(box, *other, hc.side, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt).p1_img;
-        alt_offset_m = model.For(*other).offset_m;
-      }
-    }
-    if (hm.ok && !use_points) {
-      // The silhouette's kind (and side), the box keypoints' points.
-      const TurnSide sd = hm.side_from_image && o.image.turn_side_from_image ? *hm.side_from_image : hc.side;
-      kp = ComputeKeypoints(box, hm.kind, sd, model, o.box_sigma_px, o.view_keypoints ? view : std::nullopt);
-      kpar = model.For(hm.kind);
-      m.kind = hm.kind;
-      if (hm.side_from_image && o.image.turn_side_from_image) m.side = hm.side_from_image;
-    } else if (hm.ok) {
-      kp.p1_img = hm.p1_img;
-      kp.p1_cov_px2 = hm.p1_cov_px2;
-      kp.p2_img = hm.p2_img;
-      kpar = model.For(hm.kind);
-      m.kind = hm.kind;
-      if (hm.side_from_image && o.image.turn_side_from_image) m.side = hm.side_from_image;
-      m.image = hm;
-    } else if (hm.truncated) {
-      m.kp = kp;
-      m.kind = hm.kind;
-      m.reason = "laser: handle: " + hm.reason;
-      return m;
-    }
-  }
+  OtherKind alt;
+  if (o.handle_from_image && !in.image_bgr.empty() &&
+      !RefineWithSilhouette(in, cam, box, front_box, door, model, hc, o, kp, kpar, alt, m))
+    return m;
   m.kp = kp;
   if (!m.image)
     if (const auto cut = BoxTruncation(box, m.kind.value_or(hc.kind()), hc.side, cam.width, cam.height)) {
       m.reason = "laser: " + *cut;
       return m;
     }
-  const Eigen::Vector3d ray1 = cam.UnprojectToRay(kp.p1_img);
-  const LaserPoint p1 = FuseRayWithScan(ray1, pts, door, L, kpar.offset_m, o.laser);
-  if (!p1.ok) {
-    m.reason = "laser: " + p1.reason;
-    return m;
-  }
-  // The frame's plane: the door line's normal, through the Eq. 1 point (moved back by the offset),
-  // so ComputeTaskFrame reproduces t* v and propagates the laser's local noise (σ_t along the ray).
-  DoorPlane plane = door.plane;
-  plane.d_m = kpar.offset_m - plane.normal_in_cam.dot(p1.p_in_cam);
-  const double cos_inc = std::abs(plane.normal_in_cam.dot(ray1.normalized()));
-  plane.cov(2, 2) = std::max(plane.cov(2, 2), std::pow(p1.sigma_t_m * cos_inc, 2));
-  const auto frame =
-      ComputeTaskFrame(cam, MakeTaskFrameInputs(kp, plane, kpar, in.rig->gravity_in_camera, o.gravity_sigma_rad));
-  if (!frame) {
-    m.reason = "laser: degenerate handle frame";
-    return m;
-  }
-  m.frame = *frame;
-  m.frame.position = p1.p_in_cam;
-  // A front not checked against the scan plane may stand out of the scanned surface: the offset's
-  // σ along the door normal, as a displacement along the ray (LaserFusionOptions::unverified_front_sigma_m).
-  if (m.scan_plane_unverified && o.laser.unverified_front_sigma_m > 0 && m.frame.covariance) {
-    const Eigen::Vector3d u = ray1.normalized() / std::max(0.2, cos_inc);
-    m.frame.covariance->topLeftCorner<3, 3>() += std::pow(o.laser.unverified_front_sigma_m, 2) * u * u.transpose();
-  }
-  // A close kind call: the frame is a two-kind mixture (weight w for the other kind), its position
-  // covariance grows by w (1 − w) d dᵀ, d the other kind's p1 − this p1.
-  if (alt_p1_img && m.frame.covariance) {
-    const LaserPoint pa = FuseRayWithScan(cam.UnprojectToRay(*alt_p1_img), pts, door, L, alt_offset_m, o.laser);
-    if (pa.ok) {
-      const Eigen::Vector3d d = pa.p_in_cam - p1.p_in_cam;
-      const double w = o.kind_ambiguity_weight;
-      m.frame.covariance->topLeftCorner<3, 3>() += w * (1 - w) * d * d.transpose();
-    }
-  }
-  m.plane = plane;
-  if (kp.p2_img) {
-    const LaserPoint p2 = FuseRayWithScan(cam.UnprojectToRay(*kp.p2_img), pts, door, L, kpar.offset_m, o.laser);
-    if (p2.ok) m.p2 = p2.p_in_cam;
-    else m.p2 = IntersectRayPlane(cam.UnprojectToRay(*kp.p2_img), plane, kpar.offset_m);
-  }
+  if (!FrameOnScan(in, pts, L, cam, door, kp, kpar, alt, o, m)) return m;
   m.laser_door = door;
   m.ok = true;
   return m;

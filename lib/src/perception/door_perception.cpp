@@ -9,6 +9,7 @@
 
 #include "ajar/context/location_prior.hpp"
 #include "ajar/core/image_io.hpp"
+#include "ajar/io/image_files.hpp"
 #include "ajar/core/models.hpp"
 #include "ajar/features/keypoints.hpp"
 

@@ -9,6 +9,7 @@
 #include <stdexcept>
 
 #include "ajar/core/image_io.hpp"
+#include "ajar/io/image_files.hpp"
 #include "ajar/pcd/pcd_io.hpp"
 #include "ajar/synth/random.hpp"
 

@@ -1,8 +1,9 @@
-// Reading images, depth images and point clouds with errors a user can act on.
-// OpenCV and PCL stay at this edge (STYLE habit 8): depth comes back as cv::Mat, clouds as Eigen.
+// Checks on image files and images that need no image codec: the input extensions, the size a
+// header declares, truncated JPEGs, readable files, matching sizes. Decoding and writing image
+// files is ajar::io (ajar/io/image_files.hpp), so that ajar::core does not load OpenCV's
+// imgcodecs (on Debian 12 it pulls GDAL, HDF5 and ~120 more libraries: ~100 ms of CPU at start).
 #pragma once
 
-#include <Eigen/Core>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -27,33 +28,10 @@ long long DefaultMaxImagePixels();
 /// for other formats or a header too short to tell.
 std::optional<std::pair<long long, long long>> ImageHeaderSize(const std::vector<std::uint8_t>& bytes);
 
-/// Reads a colour or grey image as 8-bit BGR (grey is expanded; 16-bit is scaled to 8 bits;
-/// alpha is dropped). Throws std::runtime_error "FILE: problem" for a missing, empty,
-/// undecodable or truncated (JPEG without its end marker, JpegIsComplete) file, and for one whose
-/// header declares more than `max_pixels` pixels (<= 0: DefaultMaxImagePixels()) or a zero side.
-cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels = 0);
-
 /// False when `bytes` start like a JPEG (FF D8) but hold no end-of-image marker (FF D9) after their
 /// last start-of-scan marker: a file cut short, which libjpeg would decode with a grey remainder.
 /// True for anything that is not a JPEG.
 bool JpegIsComplete(const std::vector<std::uint8_t>& bytes);
-
-/// The depth a depth image may plausibly hold (metres); values outside are invalid.
-struct DepthLimits {
-  double min_m = 0.0;   ///< at or below: invalid (0 is the "no depth" code)
-  double max_m = 20.0;  ///< above: invalid. No RGB-D sensor measures a handle beyond ~10 m; 65.535 m is
-                        ///< a 16-bit "no return"/saturation code
-};
-
-/// Reads a depth image as CV_32F metres, NaN = invalid. Accepts single-channel 16-bit PNG in
-/// millimetres and 32-bit float metres (TIFF; EXR when OpenCV is built with it and
-/// OPENCV_IO_ENABLE_OPENEXR=1); values <= limits.min_m, > limits.max_m or NaN become NaN. Throws
-/// std::runtime_error naming the file and the problem (several channels, 8-bit or other type,
-/// unreadable).
-cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& limits = {});
-
-/// Writes a CV_32F metres depth image as 16-bit PNG millimetres (NaN / <=0 / >65.535 m -> 0).
-void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path);
 
 /// Throws std::runtime_error "PATH: file not found" / "is a directory, not a file" / "file is
 /// empty": the check every reader here runs before decoding.

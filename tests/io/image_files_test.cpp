@@ -1,5 +1,6 @@
-// Image, depth and PCD readers on real files written by OpenCV and PCL.
+// The image readers of ajar::io and the header checks of ajar::core on real files written by OpenCV.
 #include "ajar/core/image_io.hpp"
+#include "ajar/io/image_files.hpp"
 
 #include <gtest/gtest.h>
 

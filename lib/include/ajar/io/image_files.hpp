@@ -1,0 +1,37 @@
+// Reading and writing image files with errors a user can act on (OpenCV imgcodecs): colour images
+// as 8-bit BGR, depth images as CV_32F metres. The one module that links opencv_imgcodecs, whose
+// Debian 12 build loads GDAL, HDF5 and ~120 more libraries (issue 32: ajar::core and ajar::detect
+// start in ~15 ms of CPU without it, ~110 ms with it).
+#pragma once
+
+#include <filesystem>
+#include <opencv2/core.hpp>
+
+namespace ajar {
+
+// Thread safety: every function here is reentrant (no shared state).
+
+/// Reads a colour or grey image as 8-bit BGR (grey is expanded; 16-bit is scaled to 8 bits;
+/// alpha is dropped). Throws std::runtime_error "FILE: problem" for a missing, empty,
+/// undecodable or truncated (JPEG without its end marker, JpegIsComplete) file, and for one whose
+/// header declares more than `max_pixels` pixels (<= 0: DefaultMaxImagePixels()) or a zero side.
+cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels = 0);
+
+/// The depth a depth image may plausibly hold (metres); values outside are invalid.
+struct DepthLimits {
+  double min_m = 0.0;   ///< at or below: invalid (0 is the "no depth" code)
+  double max_m = 20.0;  ///< above: invalid. No RGB-D sensor measures a handle beyond ~10 m; 65.535 m is
+                        ///< a 16-bit "no return"/saturation code
+};
+
+/// Reads a depth image as CV_32F metres, NaN = invalid. Accepts single-channel 16-bit PNG in
+/// millimetres and 32-bit float metres (TIFF; EXR when OpenCV is built with it and
+/// OPENCV_IO_ENABLE_OPENEXR=1); values <= limits.min_m, > limits.max_m or NaN become NaN. Throws
+/// std::runtime_error naming the file and the problem (several channels, 8-bit or other type,
+/// unreadable).
+cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& limits = {});
+
+/// Writes a CV_32F metres depth image as 16-bit PNG millimetres (NaN / <=0 / >65.535 m -> 0).
+void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path);
+
+}  // namespace ajar
