@@ -178,9 +178,226 @@ struct BaselineStats {
   int lost = 0, frames = 0;
 };
 
-}  // namespace
 
-int main(int argc, char** argv) {
+// The evaluation's options: set once by ParseArgs, read by every step below.
+std::string out_str;
+int frames = 120, axis_frames = 8;
+int supersample = 3, compare_ss = 1;  // main renders N×N rays per pixel; the comparison rows (0 = none)
+double pixel_sigma = -1;              // < 0: the tracker's default (HandleTrackerOptions::pixel_sigma_px)
+bool skip_axis = false;
+bool reacquire_by_colour = ajar::stereo::HandleTrackerOptions{}.reacquire_by_colour;  // before/after comparisons on dev seeds
+double gate_spread_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_spread_factor;
+double gated_sigma_m = ajar::stereo::HandleTrackerOptions{}.gated_sigma_m;
+double gated_axial_fraction = ajar::stereo::HandleTrackerOptions{}.gated_axial_length_fraction;
+bool half_contrast_boundary_only = ajar::stereo::PowerImageOptions{}.half_contrast_boundary_only;
+double hysteresis_low_ratio = ajar::stereo::PowerImageOptions{}.hysteresis_low_ratio;
+double roi_radius_m = -1;  // < 0: the tracker's default (HandleTrackerOptions::roi_radius_m); 0 = fixed pixel radius
+double motion_gate_radius_m = ajar::stereo::HandleTrackerOptions{}.motion_gate_radius_m;  // 0 = no motion bound
+double reacquire_colour_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_colour_dist;
+double reacquire_area_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_area_factor;
+double learn_area_factor = ajar::stereo::HandleTrackerOptions{}.learn_area_factor;
+double learn_colour_dist = ajar::stereo::HandleTrackerOptions{}.learn_colour_dist;
+int learn_relearn_frames = ajar::stereo::HandleTrackerOptions{}.learn_relearn_frames;
+bool hinge_prediction = ajar::stereo::HandleTrackerOptions{}.hinge_prediction;
+bool knob_centre_model = ajar::stereo::HandleTrackerOptions{}.knob_centre_model;
+double tile_step_fraction = ajar::stereo::HandleTrackerOptions{}.tile_step_fraction;
+double reacquire_chroma_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_chroma_dist;
+double max_image_axis_change = ajar::stereo::HandleTrackerOptions{}.max_image_axis_change_rad;
+double image_axis_growth = ajar::stereo::HandleTrackerOptions{}.image_axis_growth_rad_per_frame;
+double hinge_max_radius_change = ajar::stereo::HandleTrackerOptions{}.hinge_max_radius_change_m;
+int hinge_rate_span = ajar::stereo::HandleTrackerOptions{}.hinge_rate_max_span_frames;
+double pair_retry_factor = ajar::stereo::HandleTrackerOptions{}.pair_retry_threshold_factor;
+int pair_retry_steps = ajar::stereo::HandleTrackerOptions{}.pair_retry_steps;
+double vertical_blob_axis_y = ajar::stereo::HandleTrackerOptions{}.vertical_blob_axis_y;
+bool vertical_row_disparity = ajar::stereo::HandleTrackerOptions{}.vertical_row_disparity;
+bool recentre_cut_blobs = ajar::stereo::HandleTrackerOptions{}.recentre_cut_blobs;
+bool fragment_keeps_references = ajar::stereo::HandleTrackerOptions{}.fragment_keeps_references;
+bool pair_retry_colour = ajar::stereo::HandleTrackerOptions{}.pair_retry_colour;
+double gate_chroma_reject = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma_reject;
+double max_length_factor = ajar::stereo::HandleTrackerOptions{}.max_length_factor;
+bool require_far_end = ajar::stereo::HandleTrackerOptions{}.require_far_end;
+double offset_min_chi2 = ajar::fusion::AdaptiveFusionOptions{}.offset_min_chi2;
+double offset_correlation = ajar::fusion::AdaptiveFusionOptions{}.offset_correlation_frames;
+double predicted_gate_area_factor = ajar::stereo::HandleTrackerOptions{}.predicted_gate_area_factor;
+double gate_contrast_fraction = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_contrast_fraction;
+double gate_chroma = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma;
+int fusion_draws = 20;
+std::string init_mode = "truth";  // how ajar's tracker starts: truth box | detect | blob
+std::string init_model = "models/handle_detector.onnx";
+double midpoint_model_sigma_m = ajar::stereo::StereoPipelineOptions{}.midpoint_model_sigma_m;
+double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
+std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
+
+/// One tracker sequence's frames: rendered, or read from $STEREO_EVAL_CACHE (development only:
+/// rendered images + truth lines kept on disk so a rerun skips the renderer; the same frames as
+/// RenderSynthFrame: lossless PNG, ajar/1 truth).
+std::vector<ajar::synth::SynthFrame> RenderSequence(const ajar::synth::SynthOptions& opt, const ajar::synth::SynthRig& srig,
+                                                    std::uint64_t seed, int ss) {
+  std::vector<ajar::synth::SynthFrame> seq;
+  seq.reserve(frames);
+  // STEREO_EVAL_CACHE=DIR (development only): rendered images + truth lines kept on disk so a
+  // rerun skips the renderer; the same frames as RenderSynthFrame (lossless PNG, ajar/1 truth).
+  const char* cache_env = std::getenv("STEREO_EVAL_CACHE");
+  for (int f = 0; f < frames; ++f) {
+    if (!cache_env) {
+      seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
+      continue;
+    }
+    const fs::path base = fs::path(cache_env) / (std::to_string(seed) + "_" + std::to_string(ss) + "_" + std::to_string(frames) +
+                                                         (seq_min_distance != 1.2 ? "_d" + std::to_string(seq_min_distance) : "")) /
+                        std::to_string(f);
+    if (fs::exists(base.string() + "_truth.json")) {
+      ajar::synth::SynthFrame fr;
+      fr.index = f;
+      fr.left.bgr = cv::imread(base.string() + "_l.png", cv::IMREAD_COLOR);
+      fr.right.emplace();
+      fr.right->bgr = cv::imread(base.string() + "_r.png", cv::IMREAD_COLOR);
+      std::ifstream in(base.string() + "_truth.json");
+      const nlohmann::ordered_json j = nlohmann::ordered_json::parse(in);
+      fr.truth = ajar::FrameFromJson(j.at("truth"));
+      for (const auto& e : j.at("events")) fr.scene.events.push_back(e.get<std::string>());
+      seq.push_back(std::move(fr));
+      continue;
+    }
+    seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
+    fs::create_directories(base.parent_path());
+    cv::imwrite(base.string() + "_l.png", seq.back().left.bgr);
+    cv::imwrite(base.string() + "_r.png", seq.back().right->bgr);
+    nlohmann::ordered_json j;
+    j["truth"] = ajar::ToJson(seq.back().truth);
+    j["events"] = seq.back().scene.events;
+    std::ofstream(base.string() + "_truth.json") << j.dump();
+  }
+  return seq;
+}
+
+/// The pipeline options of one sequence: the tracker options given on the command line, the
+/// handle kind and hinge side from the scene model (as a user gives `ajar track --handle`,
+/// `--hinge`), and the model offset tip → M_p (ARMAR takes it from the world model).
+ajar::stereo::StereoPipelineOptions EvalPipelineOptions(const Truth& t0, const ajar::synth::SynthFrame& first) {
+  ajar::stereo::StereoPipelineOptions po;
+  if (pixel_sigma >= 0) po.tracker.pixel_sigma_px = pixel_sigma;
+  po.tracker.reacquire_by_colour = reacquire_by_colour;
+  po.tracker.reacquire_gate_spread_factor = gate_spread_factor;
+  po.tracker.gated_sigma_m = gated_sigma_m;
+  po.tracker.gated_axial_length_fraction = gated_axial_fraction;
+  po.tracker.power.half_contrast_boundary_only = half_contrast_boundary_only;
+  po.tracker.power.hysteresis_low_ratio = hysteresis_low_ratio;
+  po.tracker.motion_gate_radius_m = motion_gate_radius_m;
+  po.tracker.reacquire_colour_dist = reacquire_colour_dist;
+  po.tracker.reacquire_area_factor = reacquire_area_factor;
+  po.tracker.learn_area_factor = learn_area_factor;
+  po.tracker.learn_colour_dist = learn_colour_dist;
+  po.tracker.learn_relearn_frames = learn_relearn_frames;
+  po.tracker.hinge_prediction = hinge_prediction;
+  po.tracker.knob_centre_model = knob_centre_model;
+  po.tracker.tile_step_fraction = tile_step_fraction;
+  po.tracker.reacquire_chroma_dist = reacquire_chroma_dist;
+  po.tracker.max_image_axis_change_rad = max_image_axis_change;
+  po.tracker.image_axis_growth_rad_per_frame = image_axis_growth;
+  po.tracker.hinge_max_radius_change_m = hinge_max_radius_change;
+  po.tracker.hinge_rate_max_span_frames = hinge_rate_span;
+  po.tracker.pair_retry_threshold_factor = pair_retry_factor;
+  po.tracker.pair_retry_steps = pair_retry_steps;
+  po.tracker.recentre_cut_blobs = recentre_cut_blobs;
+  po.tracker.fragment_keeps_references = fragment_keeps_references;
+  po.tracker.pair_retry_colour = pair_retry_colour;
+  po.tracker.reacquire_gate_chroma_reject = gate_chroma_reject;
+  po.tracker.max_length_factor = max_length_factor;
+  po.tracker.require_far_end = require_far_end;
+  po.tracker.predicted_gate_area_factor = predicted_gate_area_factor;
+  po.tracker.vertical_blob_axis_y = vertical_blob_axis_y;
+  po.tracker.reacquire_gate_contrast_fraction = gate_contrast_fraction;
+  po.tracker.reacquire_gate_chroma = gate_chroma;
+  po.midpoint_model_sigma_m = midpoint_model_sigma_m;
+  if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
+    po.tracker.roi_radius_m = roi_radius_m;
+    po.tracker.roi_growth_m_per_frame = roi_radius_m * 15.0 / 40.0;
+  }
+  // The handle kind from the scene model, as a user gives `ajar track --handle` (the blob
+  // rejection range of Eq. 3; before the ninth session every sequence ran with the lever range).
+  ajar::stereo::SetHandleKind(po.tracker, t0.type);
+  if (!vertical_row_disparity) po.tracker.vertical_row_disparity = false;  // --vertical-row-disparity 0 (after the kind's choice)
+  po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
+  // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
+  const auto& tobj = first.truth.objects->front();
+  if (tobj.ends && tobj.mp) po.tracker.midpoint_offset_m = ((*tobj.ends)[1] - *tobj.mp).norm();
+  return po;
+}
+
+/// One sequence's tracker results (a row of the tracker table).
+struct SeqRow {
+  std::uint64_t seed;
+  int ss = 1;
+  std::vector<double> nees_measured, nees_predicted, nees_gated;  // gated: measured in view through the colour gate
+  int n, measured = 0, predicted = 0, lost = 0;
+  std::vector<double> ip_err, centre_err, mp_err, ms_roi, ms_all, tip_err;
+  std::vector<double> extent_err;  // blob extent centre (midpoint of the ends) vs the truth box centre, px
+  std::vector<double> mp_err_near;          // in-view measured frames with the handle ≤ 1.2 m from the camera
+  std::vector<double> mp_err_hidden;        // predicted frames while a hand or a cover hides the handle, mm
+  std::vector<Eigen::Vector3d> mp_ray_lat;  // (along the viewing ray, lateral horizontal, lateral vertical) error, mm
+  // In-view frames: the true handle direction's angle to the viewing ray at M_p (degrees; 0 =
+  // seen end-on) and the M_p error (mm; NaN when the frame is not measured).
+  std::vector<std::pair<double, double>> view_angle_err;
+  double dist_min = 1e9, dist_max = 0;      // camera–M_p distance over the frames, m
+  std::string type;                         // handle type (scene truth)
+  std::vector<int> reacq;
+  std::vector<int> reacq3d;  // the same events, re-acquired with M_p within kReacquire3dM of the truth
+  BaselineStats csrt, kcf, dot;
+};
+
+/// One sequence's fusion inputs and outputs (the fusion tables).
+struct FusionRun {
+  std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_adapt;
+  std::vector<double> cov_offset, cov_offset_on_circle;  // the recommended fusion (adaptive scale + vision offset)
+  std::vector<double> force_mean4, cov_gate_mean4;  // the previous force definition (mean of the last 4 samples)
+  // The force origin on the hinge circle (HandFrameOptions::origin_on_circle, world-frame samples)
+  // and the recommended fusion with it; frames whose origin came from the circle.
+  std::vector<double> force_on_circle;
+  int on_circle_frames = 0;
+  std::vector<double> z_vis, z_force, z_fused;       // task-frame z against the true door normal, degrees
+  // The force z from the hinge circle (HandFrameOptions::pull_from_circle) and the frames it came from the circle.
+  std::vector<double> z_force_circle, z_force_normal;  // ... and turned into the door normal (front_point)
+  int z_circle_frames = 0;
+  // Fusion variants, keyed "vision covariance / force pull / gate" (see the orientation table).
+  std::map<std::string, std::vector<double>> z_variant;
+  std::vector<double> z_nees_np;  // vision z error² / normal_sigma_rad² (χ² with 2 dof when honest)
+  // Hinge from the hand trajectory (FitCircle on world-frame hand samples up to a frame).
+  struct CircleRow {
+    int frame = 0, samples = 0;
+    bool ok = false;
+    std::string reason;
+    double arc_deg = 0, dir_deg = 0, pos_mm = 0, radius_mm = 0, rms_mm = 0;
+  };
+  std::vector<CircleRow> circle;
+  int rejected = 0;  // by the gate, recommended configuration (the vision frame as adjusted)
+  // Repeated hand-noise draws (--fusion-draws): per draw, the run's summed force and recommended
+  // fused errors (mm) over the same frames; the vision input is the same in every draw.
+  std::vector<double> draw_force_sum, draw_fused_sum;
+  std::vector<double> draw_adapt_sum, circle_adapt_sum;  // the adaptive vision scale (variant), same draws
+  std::vector<double> draw_offset_sum, circle_offset_sum;  // the same + the vision offset estimate (variant)
+  int draw_frames = 0;
+  // The same draws for the still-frame model (world-frame samples, `--hand-model circle --swing
+  // pull`): position sums over draw_frames; z sums over circle_z_frames[k].
+  std::vector<double> circle_force_sum, circle_fused_sum, circle_zv_sum, circle_zf_sum, circle_zu_sum;
+  std::vector<int> circle_z_frames;
+};
+
+/// What the steps share: the output folder, the report being written, the per-frame CSV, and the
+/// tracker runs the tracker and fusion sections summarise.
+struct EvalState {
+  fs::path out;
+  std::ostringstream md;
+  std::ofstream csv;
+  std::vector<int> ss_list;
+  std::vector<SeqRow> rows;
+  std::vector<double> plot_ours, plot_csrt, plot_kcf, plot_dot;
+  std::vector<std::pair<std::uint64_t, FusionRun>> fusion_runs;
+};
+
+/// Step 1: the command line into the options above. Returns the exit code when the program should
+/// stop (--help, a bad option), else -1.
+int ParseArgs(int argc, char** argv) {
   CLI::App app{
       "Stereo evaluation (issue 6, DESIGN §6): the power-image handle tracker vs OpenCV CSRT/KCF and ViSP vpDot2\n"
       "on synthetic stereo door sequences with hand occlusion and covered cameras; the line-plane door axis vs\n"
@@ -192,53 +409,6 @@ int main(int argc, char** argv) {
       "  ajar_eval_stereo /tmp/near --seq-min-distance 0.8      # cameras from 0.8 m\n"
       "Rendered sequences are cached in $STEREO_EVAL_CACHE when it is set.",
       "ajar_eval_stereo"};
-  std::string out_str;
-  int frames = 120, axis_frames = 8;
-  int supersample = 3, compare_ss = 1;  // main renders N×N rays per pixel; the comparison rows (0 = none)
-  double pixel_sigma = -1;              // < 0: the tracker's default (HandleTrackerOptions::pixel_sigma_px)
-  bool skip_axis = false;
-  bool reacquire_by_colour = ajar::stereo::HandleTrackerOptions{}.reacquire_by_colour;  // before/after comparisons on dev seeds
-  double gate_spread_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_spread_factor;
-  double gated_sigma_m = ajar::stereo::HandleTrackerOptions{}.gated_sigma_m;
-  double gated_axial_fraction = ajar::stereo::HandleTrackerOptions{}.gated_axial_length_fraction;
-  bool half_contrast_boundary_only = ajar::stereo::PowerImageOptions{}.half_contrast_boundary_only;
-  double hysteresis_low_ratio = ajar::stereo::PowerImageOptions{}.hysteresis_low_ratio;
-  double roi_radius_m = -1;  // < 0: the tracker's default (HandleTrackerOptions::roi_radius_m); 0 = fixed pixel radius
-  double motion_gate_radius_m = ajar::stereo::HandleTrackerOptions{}.motion_gate_radius_m;  // 0 = no motion bound
-  double reacquire_colour_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_colour_dist;
-  double reacquire_area_factor = ajar::stereo::HandleTrackerOptions{}.reacquire_area_factor;
-  double learn_area_factor = ajar::stereo::HandleTrackerOptions{}.learn_area_factor;
-  double learn_colour_dist = ajar::stereo::HandleTrackerOptions{}.learn_colour_dist;
-  int learn_relearn_frames = ajar::stereo::HandleTrackerOptions{}.learn_relearn_frames;
-  bool hinge_prediction = ajar::stereo::HandleTrackerOptions{}.hinge_prediction;
-  bool knob_centre_model = ajar::stereo::HandleTrackerOptions{}.knob_centre_model;
-  double tile_step_fraction = ajar::stereo::HandleTrackerOptions{}.tile_step_fraction;
-  double reacquire_chroma_dist = ajar::stereo::HandleTrackerOptions{}.reacquire_chroma_dist;
-  double max_image_axis_change = ajar::stereo::HandleTrackerOptions{}.max_image_axis_change_rad;
-  double image_axis_growth = ajar::stereo::HandleTrackerOptions{}.image_axis_growth_rad_per_frame;
-  double hinge_max_radius_change = ajar::stereo::HandleTrackerOptions{}.hinge_max_radius_change_m;
-  int hinge_rate_span = ajar::stereo::HandleTrackerOptions{}.hinge_rate_max_span_frames;
-  double pair_retry_factor = ajar::stereo::HandleTrackerOptions{}.pair_retry_threshold_factor;
-  int pair_retry_steps = ajar::stereo::HandleTrackerOptions{}.pair_retry_steps;
-  double vertical_blob_axis_y = ajar::stereo::HandleTrackerOptions{}.vertical_blob_axis_y;
-  bool vertical_row_disparity = ajar::stereo::HandleTrackerOptions{}.vertical_row_disparity;
-  bool recentre_cut_blobs = ajar::stereo::HandleTrackerOptions{}.recentre_cut_blobs;
-  bool fragment_keeps_references = ajar::stereo::HandleTrackerOptions{}.fragment_keeps_references;
-  bool pair_retry_colour = ajar::stereo::HandleTrackerOptions{}.pair_retry_colour;
-  double gate_chroma_reject = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma_reject;
-  double max_length_factor = ajar::stereo::HandleTrackerOptions{}.max_length_factor;
-  bool require_far_end = ajar::stereo::HandleTrackerOptions{}.require_far_end;
-  double offset_min_chi2 = ajar::fusion::AdaptiveFusionOptions{}.offset_min_chi2;
-  double offset_correlation = ajar::fusion::AdaptiveFusionOptions{}.offset_correlation_frames;
-  double predicted_gate_area_factor = ajar::stereo::HandleTrackerOptions{}.predicted_gate_area_factor;
-  double gate_contrast_fraction = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_contrast_fraction;
-  double gate_chroma = ajar::stereo::HandleTrackerOptions{}.reacquire_gate_chroma;
-  int fusion_draws = 20;
-  std::string init_mode = "truth";  // how ajar's tracker starts: truth box | detect | blob
-  std::string init_model = "models/handle_detector.onnx";
-  double midpoint_model_sigma_m = ajar::stereo::StereoPipelineOptions{}.midpoint_model_sigma_m;
-  double seq_min_distance = 1.2;  // SequenceOptions::min_camera_distance_m of the tracker sequences (development: closer cameras)
-  std::vector<std::uint64_t> seeds = {9104, 9106, 9110};
   app.add_option("OUT_DIR", out_str, "Output folder (created)")->required();
   app.add_option("--frames", frames, "Frames per tracker sequence")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--seeds", seeds, "Sequence seeds (never the development seeds for reported figures)")
@@ -324,19 +494,24 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--midpoint-model-sigma-m", midpoint_model_sigma_m, "StereoPipelineOptions::midpoint_model_sigma_m, m")
       ->capture_default_str();
-  CLI11_PARSE(app, argc, argv);
-  const fs::path out = out_str;
-  fs::create_directories(out);
-  std::ostringstream md;
-  // Per-frame tracker record (diagnosis: bias vs noise, ray vs lateral, per handle type).
-  std::ofstream csv(out / "track_frames.csv");
-  csv << "ss,seed,frame,status,in_view,visible,type,tmp_x,tmp_y,tmp_z,mp_x,mp_y,mp_z,c_xx,c_xy,c_xz,c_yy,c_yz,c_zz,"
-         "tip_x,tip_y,tip_z,start_x,start_y,start_z,far_x,far_y,far_z,ip_x,ip_y,ip_z,vbar,frames_unmeasured,reason,"
-         "tipimg_u,tipimg_v,ttipimg_u,ttipimg_v,ipimg_u,ipimg_v,tipimg_ru,tipimg_rv,ttipimg_ru,ttipimg_rv,far_radius_m,"
-         "ax_x,ax_y,ax_z,tax_x,tax_y,tax_z,f_xx,f_xy,f_xz,f_yy,f_yz,f_zz,shape_sigma,dist,gated,length_change,gated_axial_sigma,gate_sigma,"
-         "n_left_blobs,nb_dist_px,nb_area,nb_eigen_ratio,nb_rim_px,nb_accepted,nb_rejected_by,"
-         "n_right_blobs,rb_dist_px,rb_area,rb_eigen_ratio,rb_accepted,rb_rejected_by,rb_dy_px,rb_area_ratio\n";
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  return -1;
+}
 
+/// Step 2: every tracker sequence (rays per pixel × seed): render (or read the cache), run ajar's
+/// pipeline, its tracker alone for timing, CSRT, KCF and vpDot2, the fusion variants; one row each.
+void RunTrackerSequences(EvalState& s) {
+  fs::path& out = s.out;
+  std::ostringstream& md = s.md;
+  std::ofstream& csv = s.csv;
+  std::vector<int>& ss_list = s.ss_list;
+  std::vector<SeqRow>& rows = s.rows;
+  std::vector<double>&plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
+  std::vector<std::pair<std::uint64_t, FusionRun>>& fusion_runs = s.fusion_runs;
   // ---------------------------------------------------------------- tracking
   md << "### Handle tracker (ARMAR power image) vs CSRT, KCF, vpDot2\n\n";
   md << "Synthetic door sequences (`--sequence`, stereo 640×480, f = 525 px, baseline 9 cm, camera placed 1.2–1.3 m (horizontally) from the "
@@ -347,160 +522,23 @@ int main(int argc, char** argv) {
         "ajar runs the StereoPipeline (tracker + door axis from the first 5 pairs, N_p, task frame; an unmeasured handle is predicted by turning it about that axis, HandleTrackerOptions::hinge_prediction) with the hinge side (Γ_R) "
         "and the model offset tip → M_p taken from the scene model (ARMAR takes both from its world model); its times are "
         "per stereo pair (both images) on the frames without the axis step, the baselines' per left image.\n\n";
-  std::vector<int> ss_list = {supersample};
+  ss_list = {supersample};
   if (compare_ss > 0 && compare_ss != supersample) ss_list.push_back(compare_ss);
-  struct SeqRow {
-    std::uint64_t seed;
-    int ss = 1;
-    std::vector<double> nees_measured, nees_predicted, nees_gated;  // gated: measured in view through the colour gate
-    int n, measured = 0, predicted = 0, lost = 0;
-    std::vector<double> ip_err, centre_err, mp_err, ms_roi, ms_all, tip_err;
-    std::vector<double> extent_err;  // blob extent centre (midpoint of the ends) vs the truth box centre, px
-    std::vector<double> mp_err_near;          // in-view measured frames with the handle ≤ 1.2 m from the camera
-    std::vector<double> mp_err_hidden;        // predicted frames while a hand or a cover hides the handle, mm
-    std::vector<Eigen::Vector3d> mp_ray_lat;  // (along the viewing ray, lateral horizontal, lateral vertical) error, mm
-    // In-view frames: the true handle direction's angle to the viewing ray at M_p (degrees; 0 =
-    // seen end-on) and the M_p error (mm; NaN when the frame is not measured).
-    std::vector<std::pair<double, double>> view_angle_err;
-    double dist_min = 1e9, dist_max = 0;      // camera–M_p distance over the frames, m
-    std::string type;                         // handle type (scene truth)
-    std::vector<int> reacq;
-    std::vector<int> reacq3d;  // the same events, re-acquired with M_p within kReacquire3dM of the truth
-    BaselineStats csrt, kcf, dot;
-  };
-  std::vector<SeqRow> rows;
-  std::vector<double> plot_ours, plot_csrt, plot_kcf, plot_dot;
-  // Fusion errors (mm) per seed; the plot shows the first seed.
-  struct FusionRun {
-    std::vector<double> vis, force, fused, gain, cov_plain, cov_gate, cov_adapt;
-    std::vector<double> cov_offset, cov_offset_on_circle;  // the recommended fusion (adaptive scale + vision offset)
-    std::vector<double> force_mean4, cov_gate_mean4;  // the previous force definition (mean of the last 4 samples)
-    // The force origin on the hinge circle (HandFrameOptions::origin_on_circle, world-frame samples)
-    // and the recommended fusion with it; frames whose origin came from the circle.
-    std::vector<double> force_on_circle;
-    int on_circle_frames = 0;
-    std::vector<double> z_vis, z_force, z_fused;       // task-frame z against the true door normal, degrees
-    // The force z from the hinge circle (HandFrameOptions::pull_from_circle) and the frames it came from the circle.
-    std::vector<double> z_force_circle, z_force_normal;  // ... and turned into the door normal (front_point)
-    int z_circle_frames = 0;
-    // Fusion variants, keyed "vision covariance / force pull / gate" (see the orientation table).
-    std::map<std::string, std::vector<double>> z_variant;
-    std::vector<double> z_nees_np;  // vision z error² / normal_sigma_rad² (χ² with 2 dof when honest)
-    // Hinge from the hand trajectory (FitCircle on world-frame hand samples up to a frame).
-    struct CircleRow {
-      int frame = 0, samples = 0;
-      bool ok = false;
-      std::string reason;
-      double arc_deg = 0, dir_deg = 0, pos_mm = 0, radius_mm = 0, rms_mm = 0;
-    };
-    std::vector<CircleRow> circle;
-    int rejected = 0;  // by the gate, recommended configuration (the vision frame as adjusted)
-    // Repeated hand-noise draws (--fusion-draws): per draw, the run's summed force and recommended
-    // fused errors (mm) over the same frames; the vision input is the same in every draw.
-    std::vector<double> draw_force_sum, draw_fused_sum;
-    std::vector<double> draw_adapt_sum, circle_adapt_sum;  // the adaptive vision scale (variant), same draws
-    std::vector<double> draw_offset_sum, circle_offset_sum;  // the same + the vision offset estimate (variant)
-    int draw_frames = 0;
-    // The same draws for the still-frame model (world-frame samples, `--hand-model circle --swing
-    // pull`): position sums over draw_frames; z sums over circle_z_frames[k].
-    std::vector<double> circle_force_sum, circle_fused_sum, circle_zv_sum, circle_zf_sum, circle_zu_sum;
-    std::vector<int> circle_z_frames;
-  };
-  std::vector<std::pair<std::uint64_t, FusionRun>> fusion_runs;
   for (int ss : ss_list)
   for (std::uint64_t seed : seeds) {
     const bool main_ss = ss == supersample;
     auto opt = SeqOptions(frames, seed, 0.7, 1.2, 1.5, true, ss);
     opt.sequence.min_camera_distance_m = seq_min_distance;
     const auto srig = ajar::synth::MakeSynthRig(opt);
-    std::vector<ajar::synth::SynthFrame> seq;
-    seq.reserve(frames);
-    // STEREO_EVAL_CACHE=DIR (development only): rendered images + truth lines kept on disk so a
-    // rerun skips the renderer; the same frames as RenderSynthFrame (lossless PNG, ajar/1 truth).
-    const char* cache_env = std::getenv("STEREO_EVAL_CACHE");
-    for (int f = 0; f < frames; ++f) {
-      if (!cache_env) {
-        seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
-        continue;
-      }
-      const fs::path base = fs::path(cache_env) / (std::to_string(seed) + "_" + std::to_string(ss) + "_" + std::to_string(frames) +
-                                                           (seq_min_distance != 1.2 ? "_d" + std::to_string(seq_min_distance) : "")) /
-                          std::to_string(f);
-      if (fs::exists(base.string() + "_truth.json")) {
-        ajar::synth::SynthFrame fr;
-        fr.index = f;
-        fr.left.bgr = cv::imread(base.string() + "_l.png", cv::IMREAD_COLOR);
-        fr.right.emplace();
-        fr.right->bgr = cv::imread(base.string() + "_r.png", cv::IMREAD_COLOR);
-        std::ifstream in(base.string() + "_truth.json");
-        const nlohmann::ordered_json j = nlohmann::ordered_json::parse(in);
-        fr.truth = ajar::FrameFromJson(j.at("truth"));
-        for (const auto& e : j.at("events")) fr.scene.events.push_back(e.get<std::string>());
-        seq.push_back(std::move(fr));
-        continue;
-      }
-      seq.push_back(ajar::synth::RenderSynthFrame(opt, srig, f));
-      fs::create_directories(base.parent_path());
-      cv::imwrite(base.string() + "_l.png", seq.back().left.bgr);
-      cv::imwrite(base.string() + "_r.png", seq.back().right->bgr);
-      nlohmann::ordered_json j;
-      j["truth"] = ajar::ToJson(seq.back().truth);
-      j["events"] = seq.back().scene.events;
-      std::ofstream(base.string() + "_truth.json") << j.dump();
-    }
+    const std::vector<ajar::synth::SynthFrame> seq = RenderSequence(opt, srig, seed, ss);
     std::cerr << "seed " << seed << " (supersample " << ss << "): rendered " << frames << " frames\n";
     SeqRow row;
     row.seed = seed;
     row.ss = ss;
     row.n = frames;
     const Truth t0 = GetTruth(seq[0]);
-    ajar::stereo::StereoPipelineOptions po;
-    if (pixel_sigma >= 0) po.tracker.pixel_sigma_px = pixel_sigma;
-    po.tracker.reacquire_by_colour = reacquire_by_colour;
-    po.tracker.reacquire_gate_spread_factor = gate_spread_factor;
-    po.tracker.gated_sigma_m = gated_sigma_m;
-    po.tracker.gated_axial_length_fraction = gated_axial_fraction;
-    po.tracker.power.half_contrast_boundary_only = half_contrast_boundary_only;
-    po.tracker.power.hysteresis_low_ratio = hysteresis_low_ratio;
-    po.tracker.motion_gate_radius_m = motion_gate_radius_m;
-    po.tracker.reacquire_colour_dist = reacquire_colour_dist;
-    po.tracker.reacquire_area_factor = reacquire_area_factor;
-    po.tracker.learn_area_factor = learn_area_factor;
-    po.tracker.learn_colour_dist = learn_colour_dist;
-    po.tracker.learn_relearn_frames = learn_relearn_frames;
-    po.tracker.hinge_prediction = hinge_prediction;
-    po.tracker.knob_centre_model = knob_centre_model;
-    po.tracker.tile_step_fraction = tile_step_fraction;
-    po.tracker.reacquire_chroma_dist = reacquire_chroma_dist;
-    po.tracker.max_image_axis_change_rad = max_image_axis_change;
-    po.tracker.image_axis_growth_rad_per_frame = image_axis_growth;
-    po.tracker.hinge_max_radius_change_m = hinge_max_radius_change;
-    po.tracker.hinge_rate_max_span_frames = hinge_rate_span;
-    po.tracker.pair_retry_threshold_factor = pair_retry_factor;
-    po.tracker.pair_retry_steps = pair_retry_steps;
-    po.tracker.recentre_cut_blobs = recentre_cut_blobs;
-    po.tracker.fragment_keeps_references = fragment_keeps_references;
-    po.tracker.pair_retry_colour = pair_retry_colour;
-    po.tracker.reacquire_gate_chroma_reject = gate_chroma_reject;
-    po.tracker.max_length_factor = max_length_factor;
-    po.tracker.require_far_end = require_far_end;
-    po.tracker.predicted_gate_area_factor = predicted_gate_area_factor;
-    po.tracker.vertical_blob_axis_y = vertical_blob_axis_y;
-    po.tracker.reacquire_gate_contrast_fraction = gate_contrast_fraction;
-    po.tracker.reacquire_gate_chroma = gate_chroma;
-    po.midpoint_model_sigma_m = midpoint_model_sigma_m;
-    if (roi_radius_m >= 0) {  // growth in proportion (40 px : 15 px per frame)
-      po.tracker.roi_radius_m = roi_radius_m;
-      po.tracker.roi_growth_m_per_frame = roi_radius_m * 15.0 / 40.0;
-    }
-    // The handle kind from the scene model, as a user gives `ajar track --handle` (the blob
-    // rejection range of Eq. 3; before the ninth session every sequence ran with the lever range).
-    ajar::stereo::SetHandleKind(po.tracker, t0.type);
-    if (!vertical_row_disparity) po.tracker.vertical_row_disparity = false;  // --vertical-row-disparity 0 (after the kind's choice)
-    po.axis.hinge = t0.hinge_side == "left" ? ajar::stereo::HingeSide::kLeft : ajar::stereo::HingeSide::kRight;
-    // The model offset tip → M_p (ARMAR takes it from the world model; here from the scene model).
+    const ajar::stereo::StereoPipelineOptions po = EvalPipelineOptions(t0, seq[0]);
     const auto& tobj = seq[0].truth.objects->front();
-    if (tobj.ends && tobj.mp) po.tracker.midpoint_offset_m = ((*tobj.ends)[1] - *tobj.mp).norm();
     ajar::stereo::StereoPipeline pipeline(srig.rig, po);
     std::optional<ajar::Box2d> init_box;
     if (init_mode == "truth") {
@@ -1068,6 +1106,18 @@ int main(int argc, char** argv) {
     }
     rows.push_back(std::move(row));
   }
+}
+
+/// Step 3: the tracker section of the report from the rows: the table, the M_p diagnosis, the
+/// side-by-side comparison, the targets and the error plot.
+void WriteTrackerSection(EvalState& s) {
+  fs::path& out = s.out;
+  std::ostringstream& md = s.md;
+  std::ofstream& csv = s.csv;
+  std::vector<int>& ss_list = s.ss_list;
+  std::vector<SeqRow>& rows = s.rows;
+  std::vector<double>&plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
+  std::vector<std::pair<std::uint64_t, FusionRun>>& fusion_runs = s.fusion_runs;
   md << "| seed | rays/pixel | frames | measured / predicted / lost | I_p err px (median, p90) | far-end (tip) err px (median) | blob-centre err px (median) | "
         "M_p err mm (median, p90) | re-acquired after (frames) | ms/pair ROI (median) | ms/pair all (median) | M_p NEES measured (mean, median; in 95 %) | NEES predicted (mean, median; in 95 %) |\n";
   md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
@@ -1275,6 +1325,17 @@ int main(int argc, char** argv) {
        40.0);
   md << "![tracking error](figures/stereo_tracking_error.png)\n\n";
 
+}
+
+/// Step 4: the door-axis noise study (line planes vs image noise) and its section.
+void RunAxisStudy(EvalState& s) {
+  fs::path& out = s.out;
+  std::ostringstream& md = s.md;
+  std::ofstream& csv = s.csv;
+  std::vector<int>& ss_list = s.ss_list;
+  std::vector<SeqRow>& rows = s.rows;
+  std::vector<double>&plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
+  std::vector<std::pair<std::uint64_t, FusionRun>>& fusion_runs = s.fusion_runs;
   // ---------------------------------------------------------------- axis
   md << "### Door axis (line planes) vs image noise\n\n";
   md << "Door sequences without events, camera 1.4–1.6 m from the handle, first " << axis_frames
@@ -1328,6 +1389,18 @@ int main(int argc, char** argv) {
         "the main rows render with pixel-area integration (" << supersample << "×" << supersample << " rays per pixel, "
         "adaptive on edges; `RenderOptions::supersample`), so the edge pixels hold the coverage.\n\n";
 
+}
+
+/// Step 5: the vision/force fusion section from the runs of step 2: position and orientation
+/// errors, the variants, the hinge from the hand trajectory, and the plots.
+void WriteFusionSection(EvalState& s) {
+  fs::path& out = s.out;
+  std::ostringstream& md = s.md;
+  std::ofstream& csv = s.csv;
+  std::vector<int>& ss_list = s.ss_list;
+  std::vector<SeqRow>& rows = s.rows;
+  std::vector<double>&plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
+  std::vector<std::pair<std::uint64_t, FusionRun>>& fusion_runs = s.fusion_runs;
   // ---------------------------------------------------------------- fusion
   md << "### Vision/force task-frame fusion (ARMAR §IV-E)\n\n";
   md << "Each seed: vision = the tracker's M_p (measured or predicted); force = a simulated hand "
@@ -1553,7 +1626,29 @@ int main(int argc, char** argv) {
         {"fused", plot_run.z_fused}},
        30.0);
   md << "![fusion orientation](figures/stereo_fusion_orientation.png)\n\n";
-  std::ofstream(out / "stereo_eval.md") << md.str();
-  std::cout << md.str();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (const int rc = ParseArgs(argc, argv); rc >= 0) return rc;
+  EvalState s;
+  s.out = out_str;
+  fs::create_directories(s.out);
+  // Per-frame tracker record (diagnosis: bias vs noise, ray vs lateral, per handle type).
+  s.csv.open(s.out / "track_frames.csv");
+  s.csv << "ss,seed,frame,status,in_view,visible,type,tmp_x,tmp_y,tmp_z,mp_x,mp_y,mp_z,c_xx,c_xy,c_xz,c_yy,c_yz,c_zz,"
+         "tip_x,tip_y,tip_z,start_x,start_y,start_z,far_x,far_y,far_z,ip_x,ip_y,ip_z,vbar,frames_unmeasured,reason,"
+         "tipimg_u,tipimg_v,ttipimg_u,ttipimg_v,ipimg_u,ipimg_v,tipimg_ru,tipimg_rv,ttipimg_ru,ttipimg_rv,far_radius_m,"
+         "ax_x,ax_y,ax_z,tax_x,tax_y,tax_z,f_xx,f_xy,f_xz,f_yy,f_yz,f_zz,shape_sigma,dist,gated,length_change,gated_axial_sigma,gate_sigma,"
+         "n_left_blobs,nb_dist_px,nb_area,nb_eigen_ratio,nb_rim_px,nb_accepted,nb_rejected_by,"
+         "n_right_blobs,rb_dist_px,rb_area,rb_eigen_ratio,rb_accepted,rb_rejected_by,rb_dy_px,rb_area_ratio\n";
+
+  RunTrackerSequences(s);
+  WriteTrackerSection(s);
+  RunAxisStudy(s);
+  WriteFusionSection(s);
+  std::ofstream(s.out / "stereo_eval.md") << s.md.str();
+  std::cout << s.md.str();
   return 0;
 }
