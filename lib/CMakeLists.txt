@@ -37,20 +37,35 @@ foreach(m ${AJAR_MODULES})
 endforeach()
 set(AJAR_MODULES "${AJAR_MODULES}" PARENT_SCOPE)
 
+# Each module's sources compile in an OBJECT library (ajar_<module>_obj) that carries only the
+# external usage requirements, so the Makefile generator does not hold a module's compiles back
+# until the modules it links are built: every object of the library compiles in parallel, as in
+# the single-library build (measured in issue 32: clean lib + CLI build 200 s -> see the note).
 function(ajar_add_module name)
   cmake_parse_arguments(M "" "" "PUBLIC;PRIVATE" ${ARGN})
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${name}/*.cpp)
   set(t ajar_${name})
-  add_library(${t} ${sources})
+  set(o ajar_${name}_obj)
+  add_library(${o} OBJECT ${sources})
+  # -fPIC always (the objects go into a shared or a static library), and no
+  # -Dajar_<module>_EXPORTS: a static build compiles with the shared build's exact flags, so
+  # ccache serves it (the static consumer test relies on that).
+  set_target_properties(${o} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  target_compile_features(${o} PUBLIC cxx_std_20)
+  target_compile_options(${o} PRIVATE -Wall -Wextra)
+  target_include_directories(${o} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+  # The public external dependencies of this module and of the modules it depends on (their
+  # headers are included), without a build-order dependency on those modules.
+  set(ext ${M_PUBLIC})
+  foreach(d ${AJAR_MODULE_DEPS_${name}})
+    list(APPEND ext ${AJAR_MODULE_PUBLIC_${d}})
+  endforeach()
+  target_link_libraries(${o} PRIVATE ${ext} ${M_PRIVATE})
+  add_library(${t} $<TARGET_OBJECTS:${o}>)
   add_library(ajar::${name} ALIAS ${t})
   set_target_properties(${t} PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
-    EXPORT_NAME ${name} OUTPUT_NAME ajar_${name}
-    # No -Dajar_<module>_EXPORTS: nothing uses it, and without it a static build with
-    # CMAKE_POSITION_INDEPENDENT_CODE compiles with the shared build's flags (ccache hits; the
-    # static consumer test relies on that).
-    DEFINE_SYMBOL "")
+    EXPORT_NAME ${name} OUTPUT_NAME ajar_${name} DEFINE_SYMBOL "")
   target_compile_features(${t} PUBLIC cxx_std_20)
-  target_compile_options(${t} PRIVATE -Wall -Wextra)
   target_include_directories(${t} PUBLIC
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
@@ -59,6 +74,7 @@ function(ajar_add_module name)
     list(APPEND deps ajar_${d})
   endforeach()
   target_link_libraries(${t} PUBLIC ${deps} ${M_PUBLIC} PRIVATE ${M_PRIVATE})
+  set(AJAR_MODULE_PUBLIC_${name} ${ext} PARENT_SCOPE)
   install(TARGETS ${t} EXPORT ajar_${name}Targets
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
@@ -69,9 +85,9 @@ endfunction()
 ajar_add_module(core
   PUBLIC Eigen3::Eigen nlohmann_json::nlohmann_json opencv_core opencv_imgproc
   PRIVATE yaml-cpp)
-target_compile_definitions(ajar_core PRIVATE AJAR_VERSION="${PROJECT_VERSION}")
+target_compile_definitions(ajar_core_obj PRIVATE AJAR_VERSION="${PROJECT_VERSION}")
 # The source tree's models/ is the resolver's last folder (a build that was not installed).
-set_source_files_properties(src/core/models.cpp PROPERTIES COMPILE_DEFINITIONS AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+set_source_files_properties(src/core/models.cpp TARGET_DIRECTORY ajar_core_obj PROPERTIES COMPILE_DEFINITIONS AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(ajar_core PRIVATE ${CMAKE_DL_LIBS})  # dladdr: the installed model folder (core/models.cpp)
 ajar_add_module(io PRIVATE opencv_imgcodecs)
 ajar_add_module(pcd PRIVATE pcl_io pcl_common)
@@ -88,15 +104,15 @@ ajar_add_module(perception)
 # The detector's ONNX Runtime engine: headers at build time, the library dlopen'ed at run time
 # (cmake/ajarOnnxRuntime.cmake); the copy found now is installed beside the libraries.
 if(AJAR_HAVE_ONNXRUNTIME)
-  target_include_directories(ajar_detect SYSTEM PRIVATE ${AJAR_ORT_INCLUDE_DIR})
-  target_compile_definitions(ajar_detect PRIVATE AJAR_HAVE_ONNXRUNTIME=1)
+  target_include_directories(ajar_detect_obj SYSTEM PRIVATE ${AJAR_ORT_INCLUDE_DIR})
+  target_compile_definitions(ajar_detect_obj PRIVATE AJAR_HAVE_ONNXRUNTIME=1)
   if(AJAR_ORT_LIBRARY_FILE)
-    target_compile_definitions(ajar_detect PRIVATE AJAR_ORT_BUILD_LIBRARY="${AJAR_ORT_LIBRARY_FILE}"
+    target_compile_definitions(ajar_detect_obj PRIVATE AJAR_ORT_BUILD_LIBRARY="${AJAR_ORT_LIBRARY_FILE}"
       AJAR_ORT_INSTALL_LIBRARY="${CMAKE_INSTALL_FULL_LIBDIR}/ajar/libonnxruntime.so.1")
     install(FILES ${AJAR_ORT_LIBRARY_FILE} DESTINATION ${CMAKE_INSTALL_LIBDIR}/ajar RENAME libonnxruntime.so.1)
   endif()
 else()
-  target_compile_definitions(ajar_detect PRIVATE AJAR_HAVE_ONNXRUNTIME=0)
+  target_compile_definitions(ajar_detect_obj PRIVATE AJAR_HAVE_ONNXRUNTIME=0)
 endif()
 
 # The umbrella: ajar::ajar = every module (find_package(ajar) without COMPONENTS).
