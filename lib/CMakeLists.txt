@@ -40,7 +40,9 @@ set(AJAR_MODULES "${AJAR_MODULES}" PARENT_SCOPE)
 # Each module's sources compile in an OBJECT library (ajar_<module>_obj) that carries only the
 # external usage requirements, so the Makefile generator does not hold a module's compiles back
 # until the modules it links are built: every object of the library compiles in parallel, as in
-# the single-library build (measured in issue 32: clean lib + CLI build 200 s -> see the note).
+# the single-library build. (Measured, issue 32, 2 cores, no ccache: a clean library + CLI build
+# took 194 s as one library, 196-201 s as modules, 194 s with these object libraries and the CLI's
+# stereo code compiled once.)
 function(ajar_add_module name)
   cmake_parse_arguments(M "" "" "PUBLIC;PRIVATE" ${ARGN})
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/${name}/*.cpp)

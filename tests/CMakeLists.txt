@@ -32,7 +32,7 @@ add_test(NAME consumer.find_package
   COMMAND ${CMAKE_COMMAND} -DMODE=shared -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
           -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -DCXX=${CMAKE_CXX_COMPILER}
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
-set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600 RUN_SERIAL TRUE)
+set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600)
 if(BUILD_SHARED_LIBS)
   cmake_host_system_information(RESULT _ajar_cores QUERY NUMBER_OF_LOGICAL_CORES)
   add_test(NAME consumer.static
@@ -40,7 +40,7 @@ if(BUILD_SHARED_LIBS)
             -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_static
             -DCXX=${CMAKE_CXX_COMPILER} -DJOBS=${_ajar_cores}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
-  set_tests_properties(consumer.static PROPERTIES TIMEOUT 1500 RUN_SERIAL TRUE)
+  set_tests_properties(consumer.static PROPERTIES TIMEOUT 1500)
 endif()
 
 # The README's library snippet (examples/readme/task_frames.cpp, shown whole in README.md): compiled

@@ -3,9 +3,10 @@
 #                (find_package(ajar), ajar::ajar) and the detect-only one (COMPONENTS detect) and
 #                runs them; the detect-only binary must not need any PCL, VTK, Ceres or OpenCV
 #                imgcodecs library (Debian's pulls GDAL, HDF5, ...).
-#   MODE=static  configures and builds ajar itself as static libraries (-fPIC, the shared build's
-#                compile flags, so ccache serves the objects), installs it and builds + runs the
-#                umbrella consumer: the package config must find every private dependency.
+#   MODE=static  configures and builds ajar's libraries as static libraries (-fPIC, the shared
+#                build's compile flags, so ccache serves the objects; no tool), installs them and
+#                builds + runs the umbrella consumer: the package config must find every private
+#                dependency.
 cmake_minimum_required(VERSION 3.25)
 file(REMOVE_RECURSE ${WORK})
 
@@ -40,7 +41,7 @@ if(MODE STREQUAL "static")
   endif()
   run("configuring the static build" ${CMAKE_COMMAND} -S ${PROJECT_DIR} -B ${build} -DCMAKE_BUILD_TYPE=Release
       -DCMAKE_CXX_COMPILER=${CXX} ${launcher} -DBUILD_SHARED_LIBS=OFF -DCMAKE_POSITION_INDEPENDENT_CODE=ON
-      -DAJAR_BUILD_TESTS=OFF -DAJAR_BUILD_BENCH=OFF -DAJAR_WITH_VISP=OFF)
+      -DAJAR_BUILD_TESTS=OFF -DAJAR_BUILD_BENCH=OFF -DAJAR_BUILD_TOOLS=OFF -DAJAR_WITH_VISP=OFF)
   run("building ajar as static libraries" ${CMAKE_COMMAND} --build ${build} -j ${JOBS})
   run("installing the static build" ${CMAKE_COMMAND} --install ${build} --prefix ${prefix})
   file(GLOB shared_libs ${prefix}/lib/libajar_*.so* ${prefix}/lib/*/libajar_*.so*)
