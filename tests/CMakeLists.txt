@@ -12,6 +12,8 @@ foreach(module ${AJAR_TEST_MODULES})
     continue()
   endif()
   add_executable(ajar_${module}_tests ${sources})
+  # One translation unit per test program: gtest and the ajar headers are parsed once, not per file.
+  set_target_properties(ajar_${module}_tests PROPERTIES UNITY_BUILD ON)
   target_compile_options(ajar_${module}_tests PRIVATE -Wall -Wextra)
   target_include_directories(ajar_${module}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(ajar_${module}_tests PRIVATE ajar::ajar GTest::gtest GTest::gtest_main

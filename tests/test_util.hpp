@@ -1,11 +1,15 @@
 // Small helpers shared by the test executables.
 #pragma once
 
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 #include <unistd.h>
 
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <initializer_list>
+#include <stdexcept>
 #include <string>
 #include <system_error>
 #include <vector>
@@ -62,6 +66,26 @@ inline Rig StereoTestRig(double baseline_m = 0.09) {
 inline std::filesystem::path SharedDir() {
   const std::filesystem::path p = AJAR_SHARED_DIR;
   return std::filesystem::exists(p / "datasets") ? p : std::filesystem::path();
+}
+
+/// Expects `f` to throw std::runtime_error whose message holds every fragment.
+template <class F>
+void ExpectError(F&& f, std::initializer_list<std::string> fragments) {
+  try {
+    f();
+    FAIL() << "expected an error";
+  } catch (const std::runtime_error& e) {
+    for (const auto& frag : fragments) EXPECT_NE(std::string(e.what()).find(frag), std::string::npos) << e.what();
+  }
+}
+
+/// The JSON objects of a JSON Lines file (empty lines skipped).
+inline std::vector<nlohmann::json> ReadJsonLines(const std::filesystem::path& p) {
+  std::vector<nlohmann::json> v;
+  std::ifstream in(p);
+  for (std::string line; std::getline(in, line);)
+    if (!line.empty()) v.push_back(nlohmann::json::parse(line));
+  return v;
 }
 
 }  // namespace ajar::test

@@ -1,6 +1,8 @@
 // `ajar detect` end to end with the tiny test models of tests/data/detect.
 #include <gtest/gtest.h>
 
+#include "test_util.hpp"
+
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -14,12 +16,6 @@ namespace fs = std::filesystem;
 namespace {
 const fs::path kData = fs::path(AJAR_SOURCE_DIR) / "tests" / "data" / "detect";
 
-std::vector<nlohmann::json> ReadLines(const fs::path& p) {
-  std::ifstream in(p);
-  std::vector<nlohmann::json> lines;
-  for (std::string line; std::getline(in, line);) lines.push_back(nlohmann::json::parse(line));
-  return lines;
-}
 }  // namespace
 
 TEST(CliDetect, FolderWithACorruptFileDrawsAndTimes) {
@@ -35,7 +31,7 @@ TEST(CliDetect, FolderWithACorruptFileDrawsAndTimes) {
   EXPECT_EQ(r.code, 1) << "one input failed: " << r.err;
   EXPECT_NE(r.err.find("images/s"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("median"), std::string::npos) << r.err;
-  const auto lines = ReadLines(out);
+  const auto lines = ajar::test::ReadJsonLines(out);
   ASSERT_EQ(lines.size(), 3u);
   EXPECT_NE(lines[0]["error"].get<std::string>().find("a_corrupt.jpg"), std::string::npos);
   EXPECT_FALSE(lines[0].contains("detections"));

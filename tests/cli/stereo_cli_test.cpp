@@ -3,6 +3,8 @@
 // against the truth visibility and events, M_p and hinge errors within bounds.
 #include <gtest/gtest.h>
 
+#include "test_util.hpp"
+
 #include <Eigen/Core>
 #include <algorithm>
 #include <cmath>
@@ -22,14 +24,6 @@ using nlohmann::json;
 
 namespace {
 
-std::vector<json> ReadLines(const fs::path& p) {
-  std::vector<json> v;
-  std::ifstream in(p);
-  std::string line;
-  while (std::getline(in, line))
-    if (!line.empty()) v.push_back(json::parse(line));
-  return v;
-}
 
 Eigen::Vector3d V(const json& j) { return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>()); }
 
@@ -55,7 +49,7 @@ const fs::path& Sequence() {
 
 TEST(StereoCli, TrackStatusesFollowVisibilityAndMpIsNearTheTruth) {
   const fs::path d = Sequence();
-  const auto truth = ReadLines(d / "truth.jsonl");
+  const auto truth = ajar::test::ReadJsonLines(d / "truth.jsonl");
   ASSERT_EQ(truth.size(), 24u);
   const json& box = truth[0]["objects"][0]["box"];
   const std::string init = std::to_string(box[0].get<double>()) + "," + std::to_string(box[1].get<double>()) + "," +
@@ -65,7 +59,7 @@ TEST(StereoCli, TrackStatusesFollowVisibilityAndMpIsNearTheTruth) {
   const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --rig " + (d / "rig.yaml").string() + " --init " +
                                     init + " --hinge " + hinge + " --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.err;
-  const auto lines = ReadLines(out);
+  const auto lines = ajar::test::ReadJsonLines(out);
   ASSERT_EQ(lines.size(), truth.size());
   int in_view = 0, in_view_measured = 0, reacquired_after = -1, covered_end = -1;
   std::vector<double> mp_err;
@@ -121,14 +115,14 @@ static ajar::Box2d BoxOf(const json& b) { return ajar::Box2d{b[0], b[1], b[2], b
 // from the truth box.
 TEST(StereoCli, TrackStartsFromTheDetectedHandle) {
   const fs::path d = Sequence();
-  const auto truth = ReadLines(d / "truth.jsonl");
+  const auto truth = ajar::test::ReadJsonLines(d / "truth.jsonl");
   const fs::path out = d / "track_detect.jsonl";
   const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --rig " + (d / "rig.yaml").string() +
                                     " --init detect --hinge " + truth[0]["door"]["hinge_side"].get<std::string>() +
                                     " --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("tracker started from the detected handle box"), std::string::npos) << r.err;
-  const auto lines = ReadLines(out);
+  const auto lines = ajar::test::ReadJsonLines(out);
   ASSERT_EQ(lines.size(), truth.size());
   ASSERT_TRUE(lines[0].contains("init_detection")) << lines[0].dump();
   EXPECT_EQ(lines[0]["init_detection"]["class"], "handle");
@@ -161,13 +155,13 @@ TEST(StereoCli, HandleAutoPicksTheKnobModelForAKnob) {
                                         "--height 360 --focal-px 393.75 --min-distance-m 1.0 --max-distance-m 1.2 "
                                         "--final-angle-deg 8 --quiet");
   ASSERT_EQ(synth.code, 0) << synth.err;
-  const auto truth = ReadLines(d / "truth.jsonl");
+  const auto truth = ajar::test::ReadJsonLines(d / "truth.jsonl");
   ASSERT_EQ(truth[0]["objects"][0]["type"], "knob") << "the test needs a knob scene";
   auto median_mp_error = [&](const std::string& handle, std::string* kind) {
     const fs::path out = d / ("track_" + handle + ".jsonl");
     const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --handle " + handle + " --out " + out.string());
     EXPECT_EQ(r.code, 0) << r.err;
-    const auto lines = ReadLines(out);
+    const auto lines = ajar::test::ReadJsonLines(out);
     std::vector<double> e;
     for (size_t f = 0; f < lines.size() && f < truth.size(); ++f) {
       const json& o = lines[f]["objects"][0];
@@ -191,12 +185,12 @@ TEST(StereoCli, HandleAutoPicksTheKnobModelForAKnob) {
 
 TEST(StereoCli, AxisGivesTheHingeSideAndDirection) {
   const fs::path d = Sequence();
-  const auto truth = ReadLines(d / "truth.jsonl");
+  const auto truth = ajar::test::ReadJsonLines(d / "truth.jsonl");
   const fs::path out = d / "axis.jsonl";
   const auto r = ajar::test::RunCli("axis " + (d / "frames").string() + " --rig " + (d / "rig.yaml").string() +
                                     " --hinge auto --out " + out.string());
   ASSERT_EQ(r.code, 0) << r.err;
-  const auto lines = ReadLines(out);
+  const auto lines = ajar::test::ReadJsonLines(out);
   ASSERT_EQ(lines.size(), truth.size());
   std::vector<double> dir_err_deg;
   int with_door = 0;
@@ -221,7 +215,7 @@ TEST(StereoCli, AxisGivesTheHingeSideAndDirection) {
 TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
   const fs::path d = Sequence();
   ASSERT_TRUE(fs::exists(d / "hand.csv"));
-  const auto truth = ReadLines(d / "truth.jsonl");
+  const auto truth = ajar::test::ReadJsonLines(d / "truth.jsonl");
   const json& box = truth[0]["objects"][0]["box"];
   const std::string init = std::to_string(box[0].get<double>()) + "," + std::to_string(box[1].get<double>()) + "," +
                            std::to_string(box[2].get<double>()) + "," + std::to_string(box[3].get<double>());
@@ -231,7 +225,7 @@ TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
                                     " --out " + out.string() + " --draw " + (d / "draw_hand").string());
   ASSERT_EQ(r.code, 0) << r.err;
   EXPECT_NE(r.err.find("fused task frame on 24 of 24 frames"), std::string::npos) << r.err;
-  const auto lines = ReadLines(out);
+  const auto lines = ajar::test::ReadJsonLines(out);
   ASSERT_EQ(lines.size(), truth.size());
   std::vector<double> fused_err, vision_err_predicted, fused_err_predicted;
   int adapted = 0;  // fused objects with the adaptive fusion's diagnostics (--fusion adaptive, the default)
@@ -274,7 +268,7 @@ TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
                                        truth[0]["door"]["hinge_side"].get<std::string>() + " --hand " + (d / "hand.csv").string() +
                                        " --fusion covariance --out " + out_cov.string());
   ASSERT_EQ(rcov.code, 0) << rcov.err;
-  for (const json& l : ReadLines(out_cov)) EXPECT_FALSE(l["objects"][1].contains("vision_scale"));
+  for (const json& l : ajar::test::ReadJsonLines(out_cov)) EXPECT_FALSE(l["objects"][1].contains("vision_scale"));
   // The hinge from the trajectory's circle, on a sequence with a still camera (this one's camera
   // drifts, which bends the hand's path in the camera frame): the truth hinge direction within
   // 10°, the radius within 25 % (60° of arc, 8 mm noise per sample; a sanity bound).
@@ -283,12 +277,12 @@ TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
                                      " --frames 24 --seed 101 --kind door --sequence --sensors stereo --min-distance-m 0.7 "
                                      "--max-distance-m 1.0 --glass 0 --final-angle-deg 60 --camera-motion 0 --quiet");
   ASSERT_EQ(rs.code, 0) << rs.err;
-  const auto st = ReadLines(still / "truth.jsonl");
+  const auto st = ajar::test::ReadJsonLines(still / "truth.jsonl");
   EXPECT_LT((V(st.front()["camera_in_world"]) - V(st.back()["camera_in_world"])).norm(), 1e-9);
   const auto rh = ajar::test::RunCli("track " + (still / "frames").string() + " --init blob --hand " + (still / "hand.csv").string() +
                                      " --out " + (still / "t.jsonl").string());
   ASSERT_EQ(rh.code, 0) << rh.err;
-  const json last = ReadLines(still / "t.jsonl").back()["objects"][1];
+  const json last = ajar::test::ReadJsonLines(still / "t.jsonl").back()["objects"][1];
   ASSERT_TRUE(last.contains("hand_hinge")) << last.dump();
   const Eigen::Vector3d axis = V(last["hand_hinge"]["direction"]), hd = V(st.back()["door"]["hinge_direction"]).normalized();
   EXPECT_GT(std::abs(axis.dot(hd)), std::cos(10.0 * M_PI / 180.0));
@@ -301,7 +295,7 @@ TEST(StereoCli, TrackWithAHandTrajectoryAddsTheFusedFrame) {
   const auto rc = ajar::test::RunCli("track " + (still / "frames").string() + " --init blob --hand " + (still / "hand.csv").string() +
                                      " --hand-model circle --out " + (still / "tc.jsonl").string());
   ASSERT_EQ(rc.code, 0) << rc.err;
-  const json lc = ReadLines(still / "tc.jsonl").back()["objects"][1];
+  const json lc = ajar::test::ReadJsonLines(still / "tc.jsonl").back()["objects"][1];
   EXPECT_EQ(lc["hand_pull"], "circle") << lc.dump();
   EXPECT_EQ(lc["hand_origin"], "circle") << lc.dump();
   EXPECT_EQ(lc["swing"], "pull") << lc.dump();  // --swing auto: the hand comes toward vision's N_p
@@ -362,7 +356,7 @@ TEST(StereoCli, TrackPairsOfTheWrongSizeAreErrorsNamingTheFile) {
   const auto r = ajar::test::RunCli("track " + (d / "frames").string() + " --rig " + (src / "rig.yaml").string() +
                                     " --quiet --out " + out.string());
   EXPECT_NE(r.code, 0);
-  const auto lines = ReadLines(out);
+  const auto lines = ajar::test::ReadJsonLines(out);
   ASSERT_EQ(lines.size(), 6u);
   auto error = [&](int i) { return lines[i]["error"].is_string() ? lines[i]["error"].get<std::string>() : std::string(); };
   EXPECT_NE(error(2).find("000002.png: image is 1x1 but the rig's left camera is"), std::string::npos) << error(2);

@@ -13,15 +13,6 @@ namespace {
 using test::TempDir;
 using test::WriteFile;
 
-template <typename F>
-void ExpectError(F&& f, std::initializer_list<std::string> fragments) {
-  try {
-    f();
-    FAIL() << "expected an error";
-  } catch (const std::runtime_error& e) {
-    for (const auto& frag : fragments) EXPECT_NE(std::string(e.what()).find(frag), std::string::npos) << e.what();
-  }
-}
 
 TEST(LaserScan, CsvRoundTripAndPoints) {
   const auto dir = TempDir("laser_csv");
@@ -61,19 +52,19 @@ TEST(LaserScan, JsonLikeSensorMsgs) {
 
 TEST(LaserScan, MalformedFilesNameTheProblem) {
   const auto dir = TempDir("laser_bad");
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "e.csv", "")); }, {"e.csv", "empty"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "h.csv", "angle_rad,range_m\n")); }, {"h.csv", "empty scan"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "n.csv", "0.0,1.0\n0.1,abc\n")); }, {"n.csv", "line 2", "range_m", "abc"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "c.csv", "0.0 1.0\n")); }, {"c.csv", "line 1", "angle_rad,range_m"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "u.csv", "0.0,1\n0.1,1\n0.5,1\n")); }, {"u.csv", "evenly spaced"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "m.json", R"({"angle_min": 0, "ranges": [1]})")); },
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "e.csv", "")); }, {"e.csv", "empty"});
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "h.csv", "angle_rad,range_m\n")); }, {"h.csv", "empty scan"});
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "n.csv", "0.0,1.0\n0.1,abc\n")); }, {"n.csv", "line 2", "range_m", "abc"});
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "c.csv", "0.0 1.0\n")); }, {"c.csv", "line 1", "angle_rad,range_m"});
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "u.csv", "0.0,1\n0.1,1\n0.5,1\n")); }, {"u.csv", "evenly spaced"});
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "m.json", R"({"angle_min": 0, "ranges": [1]})")); },
               {"m.json", "angle_increment", "missing"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "t.json", R"({"angle_min": 0, "angle_increment": 0.1, "ranges": ["x"]})")); },
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "t.json", R"({"angle_min": 0, "angle_increment": 0.1, "ranges": ["x"]})")); },
               {"t.json", "ranges[0]", "not a number"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "z.json", R"({"angle_min": 0, "angle_increment": 0.1, "ranges": []})")); },
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "z.json", R"({"angle_min": 0, "angle_increment": 0.1, "ranges": []})")); },
               {"z.json", "empty scan"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "j.json", "{not json")); }, {"j.json", "not valid JSON"});
-  ExpectError([&] { LoadLaserScan(WriteFile(dir / "x.bin", "1")); }, {"x.bin", "unknown scan format"});
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "j.json", "{not json")); }, {"j.json", "not valid JSON"});
+  test::ExpectError([&] { LoadLaserScan(WriteFile(dir / "x.bin", "1")); }, {"x.bin", "unknown scan format"});
 }
 
 }  // namespace

@@ -39,15 +39,6 @@ projection_matrix:
 )";
 
 // Expects LoadRig/LoadCameraInfo to throw a runtime_error whose message contains every fragment.
-template <typename F>
-void ExpectError(F&& f, std::initializer_list<std::string> fragments) {
-  try {
-    f();
-    FAIL() << "expected an error";
-  } catch (const std::runtime_error& e) {
-    for (const auto& frag : fragments) EXPECT_NE(std::string(e.what()).find(frag), std::string::npos) << e.what();
-  }
-}
 
 TEST(CameraInfo, ReadsRosFile) {
   const auto dir = TempDir("caminfo");
@@ -109,11 +100,11 @@ INSTANTIATE_TEST_SUITE_P(
 
 TEST(CameraInfo, EmptyAndMissingFiles) {
   const auto dir = TempDir("empty");
-  ExpectError([&] { LoadCameraInfo(WriteFile(dir / "empty.yaml", "")); }, {"empty.yaml", "file is empty"});
-  ExpectError([&] { LoadCameraInfo(WriteFile(dir / "blank.yaml", "\n\n")); }, {"blank.yaml", "empty"});
-  ExpectError([&] { LoadCameraInfo(dir / "nope.yaml"); }, {"nope.yaml", "not found"});
-  ExpectError([&] { LoadCameraInfo(WriteFile(dir / "list.yaml", "- 1\n- 2\n")); }, {"list.yaml", "map"});
-  ExpectError([&] { LoadCameraInfo(WriteFile(dir / "bad.yaml", "a: [1, 2\nb: }")); }, {"bad.yaml", "not valid YAML"});
+  test::ExpectError([&] { LoadCameraInfo(WriteFile(dir / "empty.yaml", "")); }, {"empty.yaml", "file is empty"});
+  test::ExpectError([&] { LoadCameraInfo(WriteFile(dir / "blank.yaml", "\n\n")); }, {"blank.yaml", "empty"});
+  test::ExpectError([&] { LoadCameraInfo(dir / "nope.yaml"); }, {"nope.yaml", "not found"});
+  test::ExpectError([&] { LoadCameraInfo(WriteFile(dir / "list.yaml", "- 1\n- 2\n")); }, {"list.yaml", "map"});
+  test::ExpectError([&] { LoadCameraInfo(WriteFile(dir / "bad.yaml", "a: [1, 2\nb: }")); }, {"bad.yaml", "not valid YAML"});
 }
 
 Rig StereoRig() {
@@ -162,27 +153,27 @@ TEST(RigFile, MalformedRigsNameTheField) {
     indented += "  " + cam.substr(s, e - s) + "\n";
   }
   const std::string ok_t = "right_from_left:\n  rows: 4\n  cols: 4\n  data: [1,0,0,-0.09, 0,1,0,0, 0,0,1,0, 0,0,0,1]\n";
-  ExpectError([&] { LoadRig(WriteFile(dir / "r1.yaml", "left:\n" + indented + "right:\n" + indented)); },
+  test::ExpectError([&] { LoadRig(WriteFile(dir / "r1.yaml", "left:\n" + indented + "right:\n" + indented)); },
               {"r1.yaml", "right_from_left", "missing"});
-  ExpectError([&] { LoadRig(WriteFile(dir / "r2.yaml", "left:\n" + indented + ok_t)); }, {"r2.yaml", "'right'", "missing"});
-  ExpectError(
+  test::ExpectError([&] { LoadRig(WriteFile(dir / "r2.yaml", "left:\n" + indented + ok_t)); }, {"r2.yaml", "'right'", "missing"});
+  test::ExpectError(
       [&] {
         LoadRig(WriteFile(dir / "r3.yaml", "left:\n" + indented + "right:\n" + indented +
                                                "right_from_left:\n  rows: 3\n  cols: 3\n  data: [1,0,0,0,1,0,0,0,1]\n"));
       },
       {"r3.yaml", "right_from_left", "wrong matrix size 3x3"});
-  ExpectError(
+  test::ExpectError(
       [&] {
         LoadRig(WriteFile(dir / "r4.yaml", "left:\n" + indented +
                                                "laser_from_camera:\n  rows: 4\n  cols: 4\n  data: [2,0,0,0, 0,1,0,0, 0,0,1,0, 0,0,0,1]\n"));
       },
       {"r4.yaml", "laser_from_camera", "not a rotation"});
-  ExpectError([&] { LoadRig(WriteFile(dir / "r5.yaml", "left:\n" + indented + "gravity_in_camera: [0, 1]\n")); },
+  test::ExpectError([&] { LoadRig(WriteFile(dir / "r5.yaml", "left:\n" + indented + "gravity_in_camera: [0, 1]\n")); },
               {"r5.yaml", "gravity_in_camera"});
-  ExpectError([&] { LoadRig(WriteFile(dir / "r6.yaml", "left:\n" + indented + "camera_height_m: tall\n")); },
+  test::ExpectError([&] { LoadRig(WriteFile(dir / "r6.yaml", "left:\n" + indented + "camera_height_m: tall\n")); },
               {"r6.yaml", "camera_height_m"});
-  ExpectError([&] { LoadRig(WriteFile(dir / "r7.yaml", "foo: 1\n")); }, {"r7.yaml", "left", "missing"});
-  ExpectError(
+  test::ExpectError([&] { LoadRig(WriteFile(dir / "r7.yaml", "foo: 1\n")); }, {"r7.yaml", "left", "missing"});
+  test::ExpectError(
       [&] {
         LoadRig(WriteFile(dir / "r8.yaml",
                           "left:\n" + indented + "right:\n" + indented +
@@ -218,13 +209,13 @@ TEST(OpenCvStereo, ReadsFileStorage) {
     fs << "M1" << cv::Mat::eye(3, 3, CV_64F) << "D1" << cv::Mat::zeros(1, 5, CV_64F);
     fs << "M2" << cv::Mat::eye(2, 2, CV_64F);
   }
-  ExpectError([&] { LoadRig(bad); }, {"bad.yml", "M2", "wrong matrix size 2x2"});
+  test::ExpectError([&] { LoadRig(bad); }, {"bad.yml", "M2", "wrong matrix size 2x2"});
   const auto missing = dir / "missing.yml";
   {
     cv::FileStorage fs(missing.string(), cv::FileStorage::WRITE);
     fs << "M1" << cv::Mat::eye(3, 3, CV_64F);
   }
-  ExpectError([&] { LoadRig(missing); }, {"missing.yml", "D1", "missing"});
+  test::ExpectError([&] { LoadRig(missing); }, {"missing.yml", "D1", "missing"});
 }
 
 // Files that OpenCV reads but that are no calibration (issue 37): each is an error naming the file,
@@ -247,14 +238,14 @@ TEST(OpenCvStereo, ImplausibleFilesAreClearErrors) {
     return WriteFile(dir / name, text + extra);
   };
   EXPECT_NEAR(LoadRig(file("ok.yml", {})).BaselineM(), 0.1, 1e-12);
-  ExpectError([&] { LoadRig(file("nan.yml", {{"T", "[.nan, 0., 0.]"}})); }, {"nan.yml", "T", "not finite"});
-  ExpectError([&] { LoadRig(file("reflect.yml", {{"R", "[-1., 0., 0., 0., 1., 0., 0., 0., 1.]"}})); },
+  test::ExpectError([&] { LoadRig(file("nan.yml", {{"T", "[.nan, 0., 0.]"}})); }, {"nan.yml", "T", "not finite"});
+  test::ExpectError([&] { LoadRig(file("reflect.yml", {{"R", "[-1., 0., 0., 0., 1., 0., 0., 0., 1.]"}})); },
               {"reflect.yml", "R", "reflection"});
-  ExpectError([&] { LoadRig(file("row.yml", {{"M1", "[700., 0., 320., 0., 700., 240., 0., 1., 1.]"}})); },
+  test::ExpectError([&] { LoadRig(file("row.yml", {{"M1", "[700., 0., 320., 0., 700., 240., 0., 1., 1.]"}})); },
               {"row.yml", "M1", "bottom row"});
-  ExpectError([&] { LoadRig(file("tiny_f.yml", {{"M2", "[1e-300, 0., 320., 0., 700., 240., 0., 0., 1.]"}})); },
+  test::ExpectError([&] { LoadRig(file("tiny_f.yml", {{"M2", "[1e-300, 0., 320., 0., 700., 240., 0., 0., 1.]"}})); },
               {"tiny_f.yml", "fx", "not in [1, 1e6] px"});
-  ExpectError([&] { LoadRig(file("dup.yml", {}, "T: !!opencv-matrix\n   rows: 3\n   cols: 1\n   dt: d\n   data: [-3., 0., 0.]\n")); },
+  test::ExpectError([&] { LoadRig(file("dup.yml", {}, "T: !!opencv-matrix\n   rows: 3\n   cols: 1\n   dt: d\n   data: [-3., 0., 0.]\n")); },
               {"dup.yml", "T", "given twice"});
   // A corrupt rows: under D1 (found by fuzzing): refused from the header, before any allocation.
   {
@@ -263,7 +254,7 @@ TEST(OpenCvStereo, ImplausibleFilesAreClearErrors) {
     std::string full = text;
     for (const char* k : {"M1", "M2", "R"}) full += std::string(k) + ": !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [1., 0., 0., 0., 1., 0., 0., 0., 1.]\n";
     WriteFile(big, full);
-    ExpectError([&] { LoadRig(big); }, {"rows.yml", "D1", "1..16 rows and cols"});
+    test::ExpectError([&] { LoadRig(big); }, {"rows.yml", "D1", "1..16 rows and cols"});
   }
 }
 
@@ -279,10 +270,10 @@ TEST(RigFile, ImplausibleCamerasAreClearErrors) {
   };
   const std::string k = "[500, 0, 320, 0, 500, 240, 0, 0, 1]";
   EXPECT_DOUBLE_EQ(LoadCameraInfo(cam("ok.yaml", 640, 480, k)).fx, 500);
-  ExpectError([&] { LoadCameraInfo(cam("f.yaml", 640, 480, "[1e-300, 0, 320, 0, 500, 240, 0, 0, 1]")); },
+  test::ExpectError([&] { LoadCameraInfo(cam("f.yaml", 640, 480, "[1e-300, 0, 320, 0, 500, 240, 0, 0, 1]")); },
               {"f.yaml", "fx", "not in [1, 1e6] px"});
-  ExpectError([&] { LoadCameraInfo(cam("w.yaml", 65536, 65536, k)); }, {"w.yaml", "image_width", "1..32768"});
-  ExpectError([&] { LoadCameraInfo(cam("m.yaml", 640, 480, k, "65536")); }, {"m.yaml", "camera_matrix", "1..16 rows and cols"});
+  test::ExpectError([&] { LoadCameraInfo(cam("w.yaml", 65536, 65536, k)); }, {"w.yaml", "image_width", "1..32768"});
+  test::ExpectError([&] { LoadCameraInfo(cam("m.yaml", 640, 480, k, "65536")); }, {"m.yaml", "camera_matrix", "1..16 rows and cols"});
 }
 
 }  // namespace

@@ -27,7 +27,7 @@ namespace {
 const fs::path kModels = fs::path(AJAR_SOURCE_DIR) / "models";
 const fs::path kModel = kModels / "handle_detector.onnx";
 const fs::path kInt8 = kModels / "handle_detector_int8.onnx";
-const fs::path kRescorer = kModels / "handle_rescorer.onnx";
+const fs::path kCommittedRescorer = kModels / "handle_rescorer.onnx";
 const fs::path kTestData = fs::path(AJAR_SOURCE_DIR) / "tests" / "data" / "detect";
 
 bool OrtHere() { return ajar::ProbeOnnxRuntime().available; }
@@ -131,9 +131,9 @@ TEST(Engine, OnnxRuntimeMatchesOpenCvOnTheCommittedModel) {
 // The re-scorer runs on the detector's engine; both engines give the same re-scored boxes.
 TEST(Engine, RescorerAgreesAcrossEngines) {
   SKIP_WITHOUT_ORT();
-  if (!fs::exists(kModel) || !fs::exists(kRescorer)) GTEST_SKIP() << kModel << " or " << kRescorer << " not present";
+  if (!fs::exists(kModel) || !fs::exists(kCommittedRescorer)) GTEST_SKIP() << kModel << " or " << kCommittedRescorer << " not present";
   auto o = Low(kModel, InferenceEngine::kOpenCv);
-  o.rescorer_path = kRescorer;
+  o.rescorer_path = kCommittedRescorer;
   Detector cv(o);
   o.engine = InferenceEngine::kOnnxRuntime;
   Detector ort(o);
