@@ -505,12 +505,13 @@ int ParseArgs(int argc, char** argv) {
 /// Step 2: every tracker sequence (rays per pixel × seed): render (or read the cache), run ajar's
 /// pipeline, its tracker alone for timing, CSRT, KCF and vpDot2, the fusion variants; one row each.
 void RunTrackerSequences(EvalState& s) {
+  // The shared state under the names the step used when it was part of main.
   fs::path& out = s.out;
   std::ostringstream& md = s.md;
   std::ofstream& csv = s.csv;
   std::vector<int>& ss_list = s.ss_list;
   std::vector<SeqRow>& rows = s.rows;
-  std::vector<double>&plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
+  std::vector<double> &plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
   std::vector<std::pair<std::uint64_t, FusionRun>>& fusion_runs = s.fusion_runs;
   // ---------------------------------------------------------------- tracking
   md << "### Handle tracker (ARMAR power image) vs CSRT, KCF, vpDot2\n\n";
@@ -1111,13 +1112,11 @@ void RunTrackerSequences(EvalState& s) {
 /// Step 3: the tracker section of the report from the rows: the table, the M_p diagnosis, the
 /// side-by-side comparison, the targets and the error plot.
 void WriteTrackerSection(EvalState& s) {
+  // The shared state under the names the step used when it was part of main.
   fs::path& out = s.out;
   std::ostringstream& md = s.md;
-  std::ofstream& csv = s.csv;
-  std::vector<int>& ss_list = s.ss_list;
   std::vector<SeqRow>& rows = s.rows;
-  std::vector<double>&plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
-  std::vector<std::pair<std::uint64_t, FusionRun>>& fusion_runs = s.fusion_runs;
+  std::vector<double> &plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
   md << "| seed | rays/pixel | frames | measured / predicted / lost | I_p err px (median, p90) | far-end (tip) err px (median) | blob-centre err px (median) | "
         "M_p err mm (median, p90) | re-acquired after (frames) | ms/pair ROI (median) | ms/pair all (median) | M_p NEES measured (mean, median; in 95 %) | NEES predicted (mean, median; in 95 %) |\n";
   md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
@@ -1329,13 +1328,10 @@ void WriteTrackerSection(EvalState& s) {
 
 /// Step 4: the door-axis noise study (line planes vs image noise) and its section.
 void RunAxisStudy(EvalState& s) {
-  fs::path& out = s.out;
+  // The shared state under the names the step used when it was part of main.
   std::ostringstream& md = s.md;
-  std::ofstream& csv = s.csv;
   std::vector<int>& ss_list = s.ss_list;
   std::vector<SeqRow>& rows = s.rows;
-  std::vector<double>&plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
-  std::vector<std::pair<std::uint64_t, FusionRun>>& fusion_runs = s.fusion_runs;
   // ---------------------------------------------------------------- axis
   md << "### Door axis (line planes) vs image noise\n\n";
   md << "Door sequences without events, camera 1.4–1.6 m from the handle, first " << axis_frames
@@ -1394,12 +1390,10 @@ void RunAxisStudy(EvalState& s) {
 /// Step 5: the vision/force fusion section from the runs of step 2: position and orientation
 /// errors, the variants, the hinge from the hand trajectory, and the plots.
 void WriteFusionSection(EvalState& s) {
+  // The shared state under the names the step used when it was part of main.
   fs::path& out = s.out;
   std::ostringstream& md = s.md;
-  std::ofstream& csv = s.csv;
-  std::vector<int>& ss_list = s.ss_list;
   std::vector<SeqRow>& rows = s.rows;
-  std::vector<double>&plot_ours = s.plot_ours, &plot_csrt = s.plot_csrt, &plot_kcf = s.plot_kcf, &plot_dot = s.plot_dot;
   std::vector<std::pair<std::uint64_t, FusionRun>>& fusion_runs = s.fusion_runs;
   // ---------------------------------------------------------------- fusion
   md << "### Vision/force task-frame fusion (ARMAR §IV-E)\n\n";

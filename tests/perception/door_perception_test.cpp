@@ -100,6 +100,22 @@ TEST(DoorPerception, GivenBoxesMatchExtractFeaturesCalledDirectly) {
   ASSERT_EQ(r.frame.detections->size(), 1u);
 }
 
+TEST(DoorPerception, ADetectorProfileChoosesItsModel) {
+  const Rig rig = LoadRig(kSamples / "mixed" / "rig.yaml");
+  DoorPerceptionOptions o = FeatureModeOptions();
+  o.detector_profile = "fast";
+  DoorPerception perception(rig, o);
+  ASSERT_NE(perception.detector(), nullptr);
+  // The profile's int8 model on ONNX Runtime, or its fp32 opencv_model where that cannot run.
+  const DetectorProfiles profiles = LoadDetectorProfiles(o.model_dir);
+  const DetectorProfile& fast = profiles.Get("fast");
+  const std::string used = perception.detector()->options().model_path.filename().string();
+  EXPECT_TRUE(used == fs::path(fast.model).filename().string() || used == fs::path(fast.opencv_model).filename().string())
+      << used;
+  o.detector_profile = "no_such_profile";
+  EXPECT_THROW(DoorPerception(rig, o), std::invalid_argument);
+}
+
 TEST(DoorPerception, GravityOfTheFrameReplacesTheRigs) {
   const Rig rig = LoadRig(kSamples / "mixed" / "rig.yaml");
   DoorPerceptionOptions o = FeatureModeOptions();

@@ -278,10 +278,7 @@ DoorPerception::DoorPerception(Rig rig, DoorPerceptionOptions options) : impl_(s
     if (!m.rig.right) throw std::invalid_argument("DoorPerception: stereo mode needs a rig with a right camera");
     const stereo::StereoPipeline validate(m.rig, m.o.stereo);  // bad options fail here, before any frame
   }
-  if (m.o.hand) {
-    fusion::VisionHandFusionOptions fo = m.o.hand->options;
-    m.fuser.emplace(m.o.hand->trajectory, fo);
-  }
+  if (m.o.hand) m.fuser.emplace(m.o.hand->trajectory, m.o.hand->options);
   m.LoadModels();
 }
 
