@@ -4,12 +4,14 @@
 #   make bench  - Google Benchmark cases (medians, baselines in the same process)
 #   make eval   - evaluations -> eval/report.md
 #   make model  - the detector training recipe (models/train.sh, <= 100 min on 2 cores)
+#   make test-sanitize - the whole ctest suite built with ASan + UBSan (own folder build-sanitize/)
+#   make fuzz   - libFuzzer harnesses for every reader (clang, build-fuzz/), FUZZ_SECONDS each
 BUILD ?= build
 JOBS ?= $(shell nproc 2>/dev/null || echo 2)
 CMAKE_FLAGS ?=
 LAUNCHER := $(shell command -v ccache >/dev/null 2>&1 && echo -DCMAKE_CXX_COMPILER_LAUNCHER=ccache -DCMAKE_C_COMPILER_LAUNCHER=ccache)
 
-.PHONY: all deps configure build test demo bench eval model rescorer clean
+.PHONY: all deps configure build test test-sanitize fuzz demo bench eval model rescorer clean
 
 all: build
 
@@ -26,6 +28,34 @@ build: configure
 
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+
+# ASan + UBSan: own build folder, no benchmarks; leaks are checked with the third-party
+# suppressions in tests/sanitizer/lsan.supp (libraries that keep one-time allocations).
+SAN_BUILD ?= build-sanitize
+test-sanitize: deps
+	@mkdir -p $(SAN_BUILD)
+	@cmake -S . -B $(SAN_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAJAR_SANITIZE=ON -DAJAR_BUILD_BENCH=OFF \
+	  -DAJAR_WITH_VISP=OFF $(LAUNCHER) $(CMAKE_FLAGS) > $(SAN_BUILD)/configure.log 2>&1 || (cat $(SAN_BUILD)/configure.log; exit 1)
+	cmake --build $(SAN_BUILD) -j $(JOBS)
+	ASAN_OPTIONS=detect_leaks=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1 \
+	LSAN_OPTIONS=suppressions=$(CURDIR)/tests/sanitizer/lsan.supp:print_suppressions=0 \
+	UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
+	  ctest --test-dir $(SAN_BUILD) --output-on-failure -j $(JOBS) $(CTEST_ARGS)
+
+# libFuzzer: clang 14, the readers' libraries with coverage + ASan + UBSan, one harness per reader,
+# each run FUZZ_SECONDS on a copy of its seed corpus (fuzz/corpus/<name>, made from the bundled
+# samples); a crash leaves its input in $(FUZZ_BUILD)/crashes/ and fails the target.
+FUZZ_BUILD ?= build-fuzz
+FUZZ_SECONDS ?= 60
+fuzz:
+	@AJAR_FUZZ=1 scripts/install-deps
+	@mkdir -p $(FUZZ_BUILD)
+	@CC=clang CXX=clang++ cmake -S . -B $(FUZZ_BUILD) -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAJAR_BUILD_FUZZ=ON \
+	  -DAJAR_BUILD_TESTS=OFF -DAJAR_BUILD_TOOLS=OFF -DAJAR_BUILD_BENCH=OFF -DAJAR_WITH_VISP=OFF -DBUILD_SHARED_LIBS=OFF \
+	  $(LAUNCHER) $(CMAKE_FLAGS) \
+	  > $(FUZZ_BUILD)/configure.log 2>&1 || (cat $(FUZZ_BUILD)/configure.log; exit 1)
+	cmake --build $(FUZZ_BUILD) -j $(JOBS) --target ajar_fuzzers
+	fuzz/run.sh $(FUZZ_BUILD) $(FUZZ_SECONDS)
 
 demo: build
 	scripts/demo.sh $(BUILD)

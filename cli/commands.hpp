@@ -36,6 +36,10 @@ inline CLI::Validator FiniteRange(double lo, double hi) {
       "FINITE in [" + CLI::detail::to_string(lo) + " - " + CLI::detail::to_string(hi) + "]");
 }
 
+/// Adds a check to every floating-point option (CLI11 type name FLOAT) of `app` and its
+/// subcommands that refuses NaN and infinities: "'nan' is not a finite number".
+void RequireFiniteFloats(CLI::App& app);
+
 /// Each Add*Command registers a subcommand on `app`; its callback sets `exit_code`.
 void AddCalibCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddInputsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);

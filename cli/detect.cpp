@@ -108,7 +108,9 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   sub->add_option("--layout", a->layout, "Output layout of the model")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "ajar", "yolov5", "yolov8"}));
-  sub->add_option("--input-size", a->input_size, "Network input side in px (0 = from the model)")->capture_default_str();
+  sub->add_option("--input-size", a->input_size, "Network input side in px (0 = from the model), 0..8192")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 8192));
   sub->add_option("--threads", a->threads, "Inference threads, 0..256 (0 = the engine's default)")
       ->capture_default_str()
       ->check(CLI::Range(0, 256));
@@ -186,6 +188,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
         o = ApplyProfile(p, o, &note);
         if (!note.empty() && !flags.quiet) std::cerr << note << "\n";
         if (!a->model.empty()) o.model_path = given.model_path, o.names_path = given.names_path;
+        if (sub->count("--names")) o.names_path = given.names_path;
         if (sub->count("--input-size")) o.input_size_px = given.input_size_px;
         if (sub->count("--engine")) o.engine = given.engine;
         if (sub->count("--tiles")) o.tiles_per_side = given.tiles_per_side;

@@ -1,6 +1,7 @@
 // The `ajar` command-line tool: parse, call the library, write ajar/1 JSON Lines.
 #include <iostream>
 
+#include "ajar/core/image_io.hpp"
 #include "ajar/core/logging.hpp"
 #include "ajar/core/version.hpp"
 #include "commands.hpp"
@@ -39,6 +40,12 @@ int main(int argc, char** argv) {
                  "source tree's models/")
       ->check(CLI::ExistingDirectory)
       ->trigger_on_parse();  // set before the subcommand's callback, wherever it is on the line
+  app.add_option_function<long long>(
+         "--max-image-pixels", [](long long n) { ajar::SetDefaultMaxImagePixels(n); },
+         "Images whose header declares more pixels are refused before decoding (a decompression bomb). "
+         "Default 64000000, or $AJAR_MAX_IMAGE_PIXELS")
+      ->check(CLI::Range(1LL, 1LL << 40))
+      ->trigger_on_parse();
   int exit_code = 0;
   ajar::cli::AddCalibCommand(app, flags, exit_code);
   ajar::cli::AddInputsCommand(app, flags, exit_code);
@@ -49,10 +56,15 @@ int main(int argc, char** argv) {
   ajar::cli::AddFeaturesCommand(app, flags, exit_code);
   ajar::cli::AddPriorCommand(app, flags, exit_code);
   ajar::cli::AddKeypointsCommand(app, flags, exit_code);
+  // No NaN or infinity reaches the library through any floating-point option (CLI::Range and
+  // CLI::PositiveNumber let NaN through); the options' own checks give their physical ranges.
+  ajar::cli::RequireFiniteFloats(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // Exit codes (docs/cli.md): 0 all fine, 1 some inputs failed, 2 usage or fatal error. CLI11's
+    // own codes (105 for a failed check, ...) are folded into 2; --help and --version stay 0.
+    return app.exit(e) == 0 ? 0 : 2;
   } catch (const std::exception& e) {
     std::cerr << "ajar: error: " << e.what() << '\n';
     return 2;

@@ -36,6 +36,9 @@ int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_e
     if (!std::filesystem::exists(rig_path)) throw std::invalid_argument("--rig is required (no rig.yaml beside " + a.frames_dir + ")");
   }
   const Rig rig = LoadRig(rig_path);
+  if (!rig.right)
+    throw std::runtime_error(rig_path.string() + ": a mono rig; track and axis need a stereo rig (blocks 'right' and "
+                             "'right_from_left', or an OpenCV stereo file)");
   DoorPerceptionOptions po;
   po.model_dir = flags.model_dir;
   po.mode = PerceptionMode::kStereo;

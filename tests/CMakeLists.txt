@@ -32,7 +32,7 @@ endforeach()
 # umbrella and a detect-only consumer, and a static build of the library with a consumer.
 add_test(NAME consumer.find_package
   COMMAND ${CMAKE_COMMAND} -DMODE=shared -DBUILD_DIR=${PROJECT_BINARY_DIR} -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer
-          -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -DCXX=${CMAKE_CXX_COMPILER}
+          -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_work -DCXX=${CMAKE_CXX_COMPILER} -DSANITIZE=${AJAR_SANITIZE}
           -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
 set_tests_properties(consumer.find_package PROPERTIES TIMEOUT 600)
 if(BUILD_SHARED_LIBS)
@@ -40,7 +40,7 @@ if(BUILD_SHARED_LIBS)
   add_test(NAME consumer.static
     COMMAND ${CMAKE_COMMAND} -DMODE=static -DPROJECT_DIR=${PROJECT_SOURCE_DIR}
             -DSOURCE_DIR=${CMAKE_CURRENT_SOURCE_DIR}/consumer -DWORK=${CMAKE_CURRENT_BINARY_DIR}/consumer_static
-            -DCXX=${CMAKE_CXX_COMPILER} -DJOBS=${_ajar_cores}
+            -DCXX=${CMAKE_CXX_COMPILER} -DJOBS=${_ajar_cores} -DSANITIZE=${AJAR_SANITIZE}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/run_consumer_test.cmake)
   set_tests_properties(consumer.static PROPERTIES TIMEOUT 1500)
 endif()
@@ -60,3 +60,26 @@ add_test(NAME readme.commands
           -DCLI=$<TARGET_FILE:ajar_cli> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/readme_commands
           -P ${CMAKE_CURRENT_SOURCE_DIR}/readme_commands_test.cmake)
 set_tests_properties(readme.commands PROPERTIES TIMEOUT 600)
+
+
+# The bad-input corpus (issues 36, 37; tests/badinput/corpus.py): one test per kind of bad input,
+# each running the real CLI on files the script makes from the bundled samples. Under sanitizers
+# (make test-sanitize) the time bounds are 4x longer.
+find_program(AJAR_SYSTEM_PYTHON NAMES python3 PATHS /usr/bin NO_DEFAULT_PATH)
+if(AJAR_SYSTEM_PYTHON)
+  execute_process(COMMAND ${AJAR_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/badinput/corpus.py --list
+    OUTPUT_VARIABLE _ajar_bad_kinds OUTPUT_STRIP_TRAILING_WHITESPACE RESULT_VARIABLE _ajar_bad_rc)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/badinput/corpus.py)
+  if(NOT _ajar_bad_rc EQUAL 0)
+    message(FATAL_ERROR "tests/badinput/corpus.py --list failed")
+  endif()
+  foreach(kind ${_ajar_bad_kinds})
+    add_test(NAME badinput.${kind}
+      COMMAND ${AJAR_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/badinput/corpus.py --cli $<TARGET_FILE:ajar_cli>
+              --work ${CMAKE_CURRENT_BINARY_DIR}/badinput --case ${kind})
+    set_tests_properties(badinput.${kind} PROPERTIES TIMEOUT 900
+      ENVIRONMENT "AJAR_CORPUS_TIME_SCALE=$<IF:$<BOOL:${AJAR_SANITIZE}>,4,1>")
+  endforeach()
+else()
+  message(WARNING "no /usr/bin/python3: the bad-input corpus tests are not registered")
+endif()

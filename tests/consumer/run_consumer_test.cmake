@@ -7,8 +7,15 @@
 #                build's compile flags, so ccache serves the objects; no tool), installs them and
 #                builds + runs the umbrella consumer: the package config must find every private
 #                dependency.
+#   SANITIZE=ON  (make test-sanitize) the consumers and the static build get ASan + UBSan too.
 cmake_minimum_required(VERSION 3.25)
 file(REMOVE_RECURSE ${WORK})
+set(consumer_flags)
+set(static_flags)
+if(SANITIZE)
+  set(consumer_flags "-DCMAKE_CXX_FLAGS=-fsanitize=address,undefined -fno-omit-frame-pointer")
+  set(static_flags -DAJAR_SANITIZE=ON -DCMAKE_BUILD_TYPE=RelWithDebInfo)
+endif()
 
 function(run what)
   execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
@@ -21,7 +28,7 @@ endfunction()
 function(build_consumer kind prefix)
   set(b ${WORK}/consumer_${kind})
   run("configuring the ${kind} consumer" ${CMAKE_COMMAND} -S ${SOURCE_DIR} -B ${b} -DCMAKE_PREFIX_PATH=${prefix}
-      -DCMAKE_CXX_COMPILER=${CXX} -DCMAKE_BUILD_TYPE=Release -DAJAR_CONSUMER=${kind})
+      -DCMAKE_CXX_COMPILER=${CXX} -DCMAKE_BUILD_TYPE=Release -DAJAR_CONSUMER=${kind} ${consumer_flags})
   run("building the ${kind} consumer" ${CMAKE_COMMAND} --build ${b})
 endfunction()
 
@@ -41,7 +48,7 @@ if(MODE STREQUAL "static")
   endif()
   run("configuring the static build" ${CMAKE_COMMAND} -S ${PROJECT_DIR} -B ${build} -DCMAKE_BUILD_TYPE=Release
       -DCMAKE_CXX_COMPILER=${CXX} ${launcher} -DBUILD_SHARED_LIBS=OFF -DCMAKE_POSITION_INDEPENDENT_CODE=ON
-      -DAJAR_BUILD_TESTS=OFF -DAJAR_BUILD_BENCH=OFF -DAJAR_BUILD_TOOLS=OFF -DAJAR_WITH_VISP=OFF)
+      -DAJAR_BUILD_TESTS=OFF -DAJAR_BUILD_BENCH=OFF -DAJAR_BUILD_TOOLS=OFF -DAJAR_WITH_VISP=OFF ${static_flags})
   run("building ajar as static libraries" ${CMAKE_COMMAND} --build ${build} -j ${JOBS})
   run("installing the static build" ${CMAKE_COMMAND} --install ${build} --prefix ${prefix})
   file(GLOB shared_libs ${prefix}/lib/libajar_*.so* ${prefix}/lib/*/libajar_*.so*)

@@ -44,7 +44,7 @@ TEST(Inputs, FilesAsGivenAndMissingPaths) {
   ASSERT_EQ(items.size(), 2u);
   EXPECT_FALSE(items[0].error.has_value());
   ASSERT_TRUE(items[1].error.has_value());
-  EXPECT_EQ(*items[1].error, "no such file or folder");
+  EXPECT_EQ(*items[1].error, items[1].image.string() + ": no such file or folder");
   EXPECT_TRUE(IsCompanionStem("x_depth"));
   EXPECT_FALSE(IsCompanionStem("depthmap"));
 }

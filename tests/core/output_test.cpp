@@ -101,6 +101,41 @@ TEST(Output, JsonlRoundTrip) {
   EXPECT_EQ(*frames[1].error, "broken.jpg: cannot decode");
 }
 
+// File names that are not UTF-8 keep their bytes (issue 37): written as \udcXX escapes (Python's
+// surrogateescape), read back to the same bytes; valid UTF-8 (also the private-use code points
+// the escaping uses internally) is unchanged. Seeded random byte strings.
+TEST(Output, NonUtf8NamesRoundTripByteForByte) {
+  const auto dir = test::TempDir("jsonl_bytes");
+  std::mt19937 rng(36);
+  std::vector<std::string> names = {"caf\xe9.png", "\xff\xfe", "ok_\xc3\xa9.png", "\xf4\x8f\xbe\x80 pua.png",
+                                    "\xed\xa0\x80 surrogate", "back\\slash \\udc80 \"q\".png", "\xc0\xaf overlong"};
+  for (int i = 0; i < 200; ++i) {
+    std::string s(1 + rng() % 24, '\0');
+    for (char& c : s) c = static_cast<char>(1 + rng() % 255);
+    names.push_back(s);
+  }
+  {
+    JsonlWriter w(dir / "names.jsonl");
+    for (const auto& n : names) {
+      FrameResult f;
+      f.image = n;
+      f.error = n + ": cannot decode";
+      w.Write(f);
+    }
+  }
+  std::ifstream in(dir / "names.jsonl", std::ios::binary);
+  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_NE(text.find("caf\\udce9.png"), std::string::npos);
+  EXPECT_NE(text.find("ok_\xc3\xa9.png"), std::string::npos) << "valid UTF-8 is written as it is";
+  EXPECT_EQ(text.find("\xef\xbf\xbd"), std::string::npos) << "no U+FFFD replacement character";
+  const auto frames = ReadJsonl(dir / "names.jsonl");
+  ASSERT_EQ(frames.size(), names.size());
+  for (std::size_t i = 0; i < names.size(); ++i) {
+    EXPECT_EQ(frames[i].image, names[i]) << i;
+    EXPECT_EQ(*frames[i].error, names[i] + ": cannot decode") << i;
+  }
+}
+
 TEST(Output, ReaderNamesLineAndField) {
   const auto dir = test::TempDir("jsonl_bad");
   const auto p = test::WriteFile(dir / "bad.jsonl",

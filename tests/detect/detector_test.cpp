@@ -975,7 +975,7 @@ TEST(Rescorer, MissingOrCorruptRescorerAndSidecarAreClearErrors) {
   expect_error(dir / "badalpha.onnx", (dir / "badalpha.json").string(), "'alpha'");
   fs::copy_file(kRescorer, dir / "badjson.onnx", fs::copy_options::overwrite_existing);
   ajar::test::WriteFile(dir / "badjson.json", "{crop_size: ");
-  expect_error(dir / "badjson.onnx", (dir / "badjson.json").string(), "cannot parse");
+  expect_error(dir / "badjson.onnx", (dir / "badjson.json").string(), "not valid JSON");
   fs::copy_file(kRescorer, dir / "badflip.onnx", fs::copy_options::overwrite_existing);
   ajar::test::WriteFile(dir / "badflip.json",
                         R"({"crop_size": 16, "context": 2.0, "min_side_px": 8, "alpha": 0.5, "flip_average": 1})");

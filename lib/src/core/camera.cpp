@@ -39,13 +39,19 @@ void PinholeCamera::Validate() const {
   if (!std::isfinite(fy) || fy < kMinFocalPx || fy > kMaxFocalPx)
     bad("camera_matrix", "fy = " + std::to_string(fy) + " px is not in [1, 1e6] px");
   if (!std::isfinite(cx) || !std::isfinite(cy)) bad("camera_matrix", "principal point must be finite");
+  // A principal point farther than one image size from the image is a unit or entry mistake.
+  if (cx < -width || cx > 2.0 * width || cy < -height || cy > 2.0 * height)
+    bad("camera_matrix", "principal point (" + std::to_string(cx) + ", " + std::to_string(cy) +
+                             ") px is more than one image size outside the " + std::to_string(width) + "x" +
+                             std::to_string(height) + " image");
   const std::size_t max_coeffs = model == DistortionModel::kRational ? 8 : (model == DistortionModel::kPlumbBob ? 5 : 8);
   if (distortion.size() > max_coeffs)
     bad("distortion_coefficients", "model " + DistortionModelName(model) + " takes at most " +
                                        std::to_string(max_coeffs) + " coefficients, got " +
                                        std::to_string(distortion.size()));
   for (double d : distortion)
-    if (!std::isfinite(d)) bad("distortion_coefficients", "must be finite");
+    if (!std::isfinite(d) || std::abs(d) > kMaxDistortionCoefficient)
+      bad("distortion_coefficients", "must be finite and of magnitude <= 1e4, got " + std::to_string(d));
 }
 
 Eigen::Matrix3d PinholeCamera::K() const {

@@ -1,8 +1,9 @@
 #include "ajar/core/image_io.hpp"
 
+#include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
-#include <algorithm>
 #include <cstdlib>
 #include <optional>
 #include <stdexcept>
@@ -48,7 +49,14 @@ std::optional<std::pair<long long, long long>> ImageHeaderSize(const std::vector
   return std::nullopt;
 }
 
+namespace {
+std::atomic<long long> g_max_image_pixels{0};
+}  // namespace
+
+void SetDefaultMaxImagePixels(long long max_pixels) { g_max_image_pixels.store(max_pixels > 0 ? max_pixels : 0); }
+
 long long DefaultMaxImagePixels() {
+  if (const long long set = g_max_image_pixels.load(); set > 0) return set;
   if (const char* env = std::getenv("AJAR_MAX_IMAGE_PIXELS"); env && *env) {
     char* end = nullptr;
     const long long v = std::strtoll(env, &end, 10);

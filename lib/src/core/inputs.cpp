@@ -60,7 +60,7 @@ InputItem ErrorItem(const fs::path& path, const std::string& why) {
   InputItem bad;
   bad.image = path;
   bad.stem = path.stem().string();
-  bad.error = why;
+  bad.error = path.string() + ": " + why;  // "FILE: why", as every reader writes it
   return bad;
 }
 

@@ -15,7 +15,7 @@ namespace ajar {
 bool LaserScan::Valid(std::size_t i) const {
   if (i >= ranges_m.size()) return false;
   const double r = ranges_m[i];
-  return std::isfinite(r) && r >= range_min_m && r <= range_max_m && r > 0.0;
+  return std::isfinite(r) && r >= range_min_m && r <= range_max_m && r > 0.0 && r <= kMaxLaserRangeM;
 }
 
 std::vector<Eigen::Vector2d> LaserScan::PointsInLaser() const {
@@ -111,8 +111,26 @@ LaserScan LoadJson(const std::filesystem::path& path) {
     else throw std::runtime_error(path.string() + ": field 'ranges[" + std::to_string(i) + "]': not a number");
   }
   if (scan.ranges_m.empty()) throw std::runtime_error(path.string() + ": field 'ranges': empty scan");
-  if (scan.ranges_m.size() > 1 && scan.angle_increment_rad == 0.0)
-    throw std::runtime_error(path.string() + ": field 'angle_increment': must not be 0");
+  return scan;
+}
+
+// The scan geometry a real scanner can have (LoadLaserScan's doc).
+LaserScan Checked(LaserScan scan, const std::filesystem::path& path) {
+  constexpr double kTurn = 2.0 * 3.14159265358979323846;
+  auto bad = [&](const char* field, const std::string& why) {
+    throw std::runtime_error(path.string() + ": field '" + field + "': " + why);
+  };
+  if (!(std::abs(scan.angle_min_rad) <= kTurn)) bad("angle_min", std::to_string(scan.angle_min_rad) + " rad is not in [-2 pi, 2 pi]");
+  const double n = static_cast<double>(scan.ranges_m.size());
+  if (n > 1) {
+    const double inc = std::abs(scan.angle_increment_rad);
+    if (!(inc > 0.0 && inc <= kTurn)) bad("angle_increment", std::to_string(scan.angle_increment_rad) + " rad is 0 or not in [-2 pi, 2 pi]");
+    if (inc * (n - 1) > kTurn * (1.0 + 1e-6))
+      bad("angle_increment", std::to_string(static_cast<long long>(n)) + " beams of " + std::to_string(scan.angle_increment_rad) +
+                                 " rad span more than one turn");
+  }
+  if (!(scan.range_min_m >= 0.0 && std::isfinite(scan.range_min_m))) bad("range_min", "must be finite and >= 0");
+  if (!(scan.range_max_m > scan.range_min_m)) bad("range_max", "must be above range_min");
   return scan;
 }
 
@@ -123,8 +141,8 @@ LaserScan LoadLaserScan(const std::filesystem::path& path) {
   if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
   if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
   const std::string ext = path.extension().string();
-  if (ext == ".json") return LoadJson(path);
-  if (ext == ".csv" || ext == ".txt") return LoadCsv(path);
+  if (ext == ".json") return Checked(LoadJson(path), path);
+  if (ext == ".csv" || ext == ".txt") return Checked(LoadCsv(path), path);
   throw std::runtime_error(path.string() + ": unknown scan format '" + ext + "' (expected .csv or .json)");
 }
 

@@ -1,9 +1,11 @@
 #include "ajar/core/output.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <iostream>
 #include <stdexcept>
+#include <type_traits>
 
 namespace ajar {
 
@@ -33,6 +35,163 @@ PoseWithCovariance PoseWithCovariance::FromIsometry(const Eigen::Isometry3d& T, 
 }
 
 namespace {
+
+// ---------------------------------------------------------------------------------------------
+// File names that are not UTF-8 (issue 37). JSON text is UTF-8, and nlohmann's dump would turn
+// each invalid byte into U+FFFD: the line would not name the real file. Such a byte b is written
+// as the escape \udcXX instead (a lone low surrogate, "surrogateescape": Python's json.loads
+// accepts it and os.fsencode() gives the original bytes back), and ReadJsonl maps it back.
+// Internally the byte (always >= 0x80) travels as the private-use code point U+10FF00 + b (valid
+// UTF-8 F4 8F BE|BF xx); a real name holding such a code point has its bytes escaped too, so the
+// mapping stays one to one.
+
+bool IsEscapeCodePoint(const unsigned char* p, std::size_t left) {
+  return left >= 4 && p[0] == 0xF4 && p[1] == 0x8F && (p[2] == 0xBE || p[2] == 0xBF) && (p[3] & 0xC0) == 0x80;
+}
+
+// Length of the valid UTF-8 sequence at p (RFC 3629: no overlongs, no surrogates, <= U+10FFFF), 0 if invalid.
+std::size_t Utf8Length(const unsigned char* p, std::size_t left) {
+  const unsigned char c = p[0];
+  if (c < 0x80) return 1;
+  auto cont = [&](std::size_t i) { return i < left && (p[i] & 0xC0) == 0x80; };
+  if (c >= 0xC2 && c <= 0xDF) return cont(1) ? 2 : 0;
+  if (c >= 0xE0 && c <= 0xEF) {
+    if (!cont(1) || !cont(2)) return 0;
+    if ((c == 0xE0 && p[1] < 0xA0) || (c == 0xED && p[1] >= 0xA0)) return 0;
+    return 3;
+  }
+  if (c >= 0xF0 && c <= 0xF4) {
+    if (!cont(1) || !cont(2) || !cont(3)) return 0;
+    if ((c == 0xF0 && p[1] < 0x90) || (c == 0xF4 && p[1] >= 0x90)) return 0;
+    return 4;
+  }
+  return 0;
+}
+
+// Each byte that is not part of valid UTF-8 (or of an escape code point) -> U+10FF00 + byte.
+bool EscapeInvalidUtf8(std::string& s) {
+  bool changed = false;
+  std::string out;
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  for (std::size_t i = 0; i < s.size();) {
+    const std::size_t n = Utf8Length(p + i, s.size() - i);
+    if (n > 0 && !IsEscapeCodePoint(p + i, s.size() - i)) {
+      out.append(s, i, n);
+      i += n;
+      continue;
+    }
+    const std::size_t bytes = n > 0 ? n : 1;  // an escape code point's own bytes are escaped one by one
+    for (std::size_t k = 0; k < bytes; ++k) {
+      const unsigned b = p[i + k];  // U+10FF00 + b = F4 8F (BC | b >> 6) (80 | b & 3F)
+      out += static_cast<char>(0xF4);
+      out += static_cast<char>(0x8F);
+      out += static_cast<char>(0xBC | (b >> 6));
+      out += static_cast<char>(0x80 | (b & 0x3F));
+    }
+    i += bytes;
+    changed = true;
+  }
+  if (changed) s = std::move(out);
+  return changed;
+}
+
+// Escape code points back to their bytes.
+void UnescapeBytes(std::string& s) {
+  if (s.find('\xF4') == std::string::npos) return;
+  std::string out;
+  const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+  for (std::size_t i = 0; i < s.size();) {
+    if (IsEscapeCodePoint(p + i, s.size() - i)) {
+      out += static_cast<char>(((p[i + 2] & 0x03) << 6) | (p[i + 3] & 0x3F));
+      i += 4;
+    } else {
+      out += s[i++];
+    }
+  }
+  s = std::move(out);
+}
+
+template <class J, class F>
+void ForEachString(J& j, const F& f) {
+  using Ref = std::conditional_t<std::is_const_v<J>, const std::string&, std::string&>;
+  if (j.is_string()) f(j.template get_ref<Ref>());
+  else if (j.is_object() || j.is_array())
+    for (auto& v : j) ForEachString(v, f);
+}
+
+// The dumped line with each escape code point (as UTF-8 in the text) written as \udcXX.
+std::string DumpLine(const Json& j) {
+  bool any = false;
+  Json copy;
+  const Json* src = &j;
+  // Only lines with a string that is not valid UTF-8 pay for a copy.
+  {
+    bool invalid = false;
+    ForEachString(j, [&](const std::string& s) {
+      const auto* p = reinterpret_cast<const unsigned char*>(s.data());
+      for (std::size_t i = 0; i < s.size() && !invalid;) {
+        const std::size_t n = Utf8Length(p + i, s.size() - i);
+        if (n == 0 || IsEscapeCodePoint(p + i, s.size() - i)) invalid = true;
+        i += n > 0 ? n : 1;
+      }
+    });
+    if (invalid) {
+      copy = j;
+      ForEachString(copy, [&](std::string& s) { any |= EscapeInvalidUtf8(s); });
+      src = &copy;
+    }
+  }
+  std::string line = src->dump(-1, ' ', false, Json::error_handler_t::replace);
+  if (!any) return line;
+  std::string out;
+  const auto* p = reinterpret_cast<const unsigned char*>(line.data());
+  static const char* hex = "0123456789abcdef";
+  for (std::size_t i = 0; i < line.size();) {
+    if (IsEscapeCodePoint(p + i, line.size() - i)) {
+      const unsigned b = ((p[i + 2] & 0x03) << 6) | (p[i + 3] & 0x3F);
+      out += "\\udc";
+      out += hex[b >> 4];
+      out += hex[b & 15];
+      i += 4;
+    } else {
+      out += line[i++];
+    }
+  }
+  return out;
+}
+
+// A line's \udcXX escapes (XX >= 80, not after a high surrogate) -> the escape code point's
+// UTF-16 pair \udbff\udfXX, which nlohmann parses (it rejects lone surrogates).
+std::string PrepareLine(const std::string& line) {
+  if (line.find("\\udc") == std::string::npos && line.find("\\uDC") == std::string::npos) return line;
+  std::string out;
+  for (std::size_t i = 0; i < line.size();) {
+    if (line[i] == '\\' && i + 5 < line.size() && line[i + 1] == 'u' && (line[i + 2] == 'd' || line[i + 2] == 'D') &&
+        (line[i + 3] == 'c' || line[i + 3] == 'C') && std::isxdigit(static_cast<unsigned char>(line[i + 4])) &&
+        std::isxdigit(static_cast<unsigned char>(line[i + 5])) && std::string("89abcdefABCDEF").find(line[i + 4]) != std::string::npos) {
+      // Not the second half of a pair: the text before is not a \ud800-\udbff escape.
+      const bool after_high = out.size() >= 6 && out[out.size() - 6] == '\\' && out[out.size() - 5] == 'u' &&
+                              (out[out.size() - 4] == 'd' || out[out.size() - 4] == 'D') &&
+                              std::string("89abAB").find(out[out.size() - 3]) != std::string::npos;
+      if (!after_high) {
+        out += "\\udbff\\udf";
+        out += line[i + 4];
+        out += line[i + 5];
+        i += 6;
+        continue;
+      }
+    }
+    // Copy an escape pair as a unit so that "\\\\udc80" (an escaped backslash) is not read as an escape.
+    if (line[i] == '\\' && i + 1 < line.size()) {
+      out += line[i];
+      out += line[i + 1];
+      i += 2;
+      continue;
+    }
+    out += line[i++];
+  }
+  return out;
+}
 
 // Non-finite numbers are not valid JSON; DESIGN §5 says unknown is null.
 Json Num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
@@ -295,6 +454,7 @@ JsonlWriter::JsonlWriter(const std::filesystem::path& path) {
     return;
   }
   if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());
+  path_ = path;
   file_.open(path, std::ios::out | std::ios::trunc);
   if (!file_) throw std::runtime_error(path.string() + ": cannot open for writing");
 }
@@ -302,7 +462,7 @@ JsonlWriter::JsonlWriter(const std::filesystem::path& path) {
 void JsonlWriter::Write(const FrameResult& frame) { WriteJson(ToJson(frame)); }
 
 void JsonlWriter::WriteJson(const Json& j) {
-  const std::string line = j.dump(-1, ' ', false, Json::error_handler_t::replace);
+  const std::string line = DumpLine(j);
   if (to_stdout_) {
     std::cout << line << '\n' << std::flush;
     // A full device or a closed pipe: say so instead of exiting 0 with nothing written.
@@ -310,7 +470,7 @@ void JsonlWriter::WriteJson(const Json& j) {
   } else {
     file_ << line << '\n';
     file_.flush();
-    if (!file_) throw std::runtime_error("write failed (disk full?)");
+    if (!file_) throw std::runtime_error(path_.string() + ": write failed (disk full?)");
   }
 }
 
@@ -324,7 +484,9 @@ std::vector<FrameResult> ReadJsonl(const std::filesystem::path& path, std::vecto
     ++n;
     if (line.find_first_not_of(" \t\r") == std::string::npos) continue;
     try {
-      out.push_back(FrameFromJson(Json::parse(line)));
+      Json j = Json::parse(PrepareLine(line));
+      ForEachString(j, [](std::string& s) { UnescapeBytes(s); });
+      out.push_back(FrameFromJson(j));
     } catch (const std::exception& e) {
       std::string message = path.string() + ": line " + std::to_string(n) + ": " + e.what();
       if (!line_errors) throw std::runtime_error(message);

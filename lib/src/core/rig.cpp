@@ -17,12 +17,27 @@ namespace {
   throw std::runtime_error(file.string() + ": field '" + field + "': " + why);
 }
 
+// A key given twice in a map: yaml-cpp keeps both and operator[] silently takes the first. Checked on
+// the maps ajar reads (not the whole tree: an aliased tree can be exponentially larger than its text).
+void RequireUniqueKeys(const YAML::Node& node, const std::filesystem::path& file, const std::string& where) {
+  if (!node.IsMap()) return;
+  std::vector<std::string> seen;
+  for (const auto& kv : node) {
+    const std::string key = kv.first.IsScalar() ? kv.first.Scalar() : std::string("<non-scalar key>");
+    if (std::find(seen.begin(), seen.end(), key) != seen.end())
+      Fail(file, where.empty() ? key : where + "." + key,
+           "given twice (line " + std::to_string(kv.first.Mark().line + 1) + ")");
+    seen.push_back(key);
+  }
+}
+
 // Reads a {rows, cols, data} matrix block and checks its size against the expectation
 // (0 = any). Non-numeric entries are reported with their index.
 std::vector<double> ReadMatrix(const YAML::Node& node, const std::filesystem::path& file, const std::string& field,
                                int want_rows, int want_cols, int* rows_out = nullptr, int* cols_out = nullptr) {
   if (!node) Fail(file, field, "missing");
   if (!node.IsMap()) Fail(file, field, "expected a map with rows, cols, data");
+  RequireUniqueKeys(node, file, field);
   int rows = 0, cols = 0;
   try {
     if (!node["rows"]) Fail(file, field + ".rows", "missing");
@@ -91,6 +106,7 @@ Eigen::Isometry3d ReadTransform(const YAML::Node& node, const std::filesystem::p
 PinholeCamera ReadCameraBlock(const YAML::Node& node, const std::filesystem::path& file, const std::string& prefix) {
   if (!node || !node.IsMap()) Fail(file, prefix.empty() ? "camera" : prefix, "missing or not a map");
   const std::string p = prefix.empty() ? "" : prefix + ".";
+  RequireUniqueKeys(node, file, prefix);
   PinholeCamera cam;
   cam.width = ReadScalar<int>(node["image_width"], file, p + "image_width");
   cam.height = ReadScalar<int>(node["image_height"], file, p + "image_height");
@@ -102,6 +118,8 @@ PinholeCamera ReadCameraBlock(const YAML::Node& node, const std::filesystem::pat
   cam.fy = k[4];
   cam.cy = k[5];
   if (k[1] != 0.0) Fail(file, p + "camera_matrix", "skew (entry 0,1) must be 0");
+  if (k[3] != 0.0 || k[6] != 0.0 || k[7] != 0.0 || k[8] != 1.0)
+    Fail(file, p + "camera_matrix", "not a camera matrix [fx 0 cx; 0 fy cy; 0 0 1] (entry 1,0 must be 0, the bottom row 0 0 1)");
   const std::string model = node["distortion_model"]
                                 ? ReadScalar<std::string>(node["distortion_model"], file, p + "distortion_model")
                                 : std::string("plumb_bob");
@@ -135,6 +153,7 @@ YAML::Node LoadYamlFile(const std::filesystem::path& path) {
     YAML::Node root = YAML::LoadFile(path.string());
     if (!root || root.IsNull()) throw std::runtime_error(path.string() + ": file is empty");
     if (!root.IsMap()) throw std::runtime_error(path.string() + ": expected a YAML map at the top level");
+    RequireUniqueKeys(root, path, "");
     return root;
   } catch (const YAML::Exception& e) {
     throw std::runtime_error(path.string() + ": not valid YAML: " + e.what());
@@ -157,10 +176,18 @@ void Rig::Validate() const {
   if (right) right->Validate();
   if (right.has_value() != right_from_left.has_value())
     throw std::invalid_argument("rig: 'right' and 'right_from_left' must be given together");
-  if (right_from_left && right_from_left->translation().norm() < 1e-6)
+  if (right_from_left && right_from_left->translation().norm() < kMinBaselineM)
     throw std::invalid_argument("rig field 'right_from_left': stereo baseline is 0");
-  if (camera_height_m && !(std::isfinite(*camera_height_m) && *camera_height_m > 0))
-    throw std::invalid_argument("rig field 'camera_height_m': must be finite and > 0");
+  if (right_from_left && !(right_from_left->translation().norm() <= kMaxBaselineM))
+    throw std::invalid_argument("rig field 'right_from_left': stereo baseline " +
+                                std::to_string(right_from_left->translation().norm()) +
+                                " m is above 10 m (a unit mistake? the translation is in metres)");
+  if (laser_from_camera && !(laser_from_camera->translation().norm() <= kMaxSensorOffsetM))
+    throw std::invalid_argument("rig field 'laser_from_camera': the laser is " +
+                                std::to_string(laser_from_camera->translation().norm()) +
+                                " m from the camera (above 100 m; the translation is in metres)");
+  if (camera_height_m && !(std::isfinite(*camera_height_m) && *camera_height_m > 0 && *camera_height_m <= kMaxCameraHeightM))
+    throw std::invalid_argument("rig field 'camera_height_m': must be in (0, 100] m");
   if (!gravity_in_camera.allFinite() || std::abs(gravity_in_camera.norm() - 1.0) > 1e-3)
     throw std::invalid_argument("rig field 'gravity_in_camera': must be a unit vector");
 }

@@ -1,6 +1,8 @@
 #include "ajar/detect/detector.hpp"
 
 #include "engine.hpp"
+#include "model_files.hpp"
+#include "ajar/core/json_file.hpp"
 
 #include <algorithm>
 #include <array>
@@ -481,153 +483,7 @@ std::vector<DetectionCandidate> WeightedBoxFusion(const std::vector<DetectionCan
   return out;
 }
 
-// ---------------------------------------------------------------------------------------------
-// ONNX graph input shape (a minimal protobuf reader: ModelProto.graph.input[*].type.tensor_type.shape)
-
 namespace {
-
-struct OnnxInput {
-  std::string name;
-  std::vector<std::int64_t> dims;  // -1 = symbolic / unknown
-};
-
-class ProtoReader {
- public:
-  ProtoReader(const std::uint8_t* p, std::size_t n) : p_(p), end_(p + n) {}
-  bool Done() const { return p_ >= end_; }
-  bool Varint(std::uint64_t& v) {
-    v = 0;
-    for (int shift = 0; shift < 64; shift += 7) {
-      if (p_ >= end_) return false;
-      const std::uint8_t b = *p_++;
-      v |= static_cast<std::uint64_t>(b & 0x7f) << shift;
-      if (!(b & 0x80)) return true;
-    }
-    return false;
-  }
-  // Reads a field key; for wire type 2 also its payload. Skips other payloads.
-  bool Next(int& field, int& wire, ProtoReader& payload, std::uint64_t& value) {
-    std::uint64_t key;
-    if (!Varint(key)) return false;
-    field = static_cast<int>(key >> 3);
-    wire = static_cast<int>(key & 7);
-    switch (wire) {
-      case 0: return Varint(value);
-      case 1: return Skip(8);
-      case 5: return Skip(4);
-      case 2: {
-        std::uint64_t len;
-        if (!Varint(len) || len > static_cast<std::uint64_t>(end_ - p_)) return false;
-        payload = ProtoReader(p_, len);
-        p_ += len;
-        return true;
-      }
-      default: return false;
-    }
-  }
-  std::string String() const { return std::string(reinterpret_cast<const char*>(p_), end_ - p_); }
-
- private:
-  bool Skip(std::size_t n) {
-    if (static_cast<std::size_t>(end_ - p_) < n) return false;
-    p_ += n;
-    return true;
-  }
-  const std::uint8_t* p_;
-  const std::uint8_t* end_;
-};
-
-// Parses ValueInfoProto {1: name, 2: TypeProto {1: Tensor {2: TensorShapeProto {1: Dimension {1: value, 2: param}}}}}.
-std::optional<OnnxInput> ParseValueInfo(ProtoReader r) {
-  OnnxInput in;
-  int f, w;
-  std::uint64_t v;
-  ProtoReader sub(nullptr, 0);
-  bool has_shape = false;
-  while (!r.Done()) {
-    if (!r.Next(f, w, sub, v)) return std::nullopt;
-    if (f == 1 && w == 2) in.name = sub.String();
-    if (f == 2 && w == 2) {
-      ProtoReader type = sub;
-      while (!type.Done()) {
-        if (!type.Next(f, w, sub, v)) return std::nullopt;
-        if (f != 1 || w != 2) continue;
-        ProtoReader tensor = sub;
-        while (!tensor.Done()) {
-          if (!tensor.Next(f, w, sub, v)) return std::nullopt;
-          if (f != 2 || w != 2) continue;
-          has_shape = true;
-          ProtoReader shape = sub;
-          while (!shape.Done()) {
-            if (!shape.Next(f, w, sub, v)) return std::nullopt;
-            if (f != 1 || w != 2) continue;
-            ProtoReader dim = sub;
-            std::int64_t d = -1;
-            while (!dim.Done()) {
-              if (!dim.Next(f, w, sub, v)) return std::nullopt;
-              if (f == 1 && w == 0) d = static_cast<std::int64_t>(v);
-            }
-            in.dims.push_back(d > 0 ? d : -1);
-          }
-        }
-      }
-    }
-  }
-  if (!has_shape) return std::nullopt;
-  return in;
-}
-
-// The graph's first real input (not an initializer); nullopt when the file cannot be parsed.
-std::optional<OnnxInput> ReadOnnxInput(const std::filesystem::path& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(f)), std::istreambuf_iterator<char>());
-  ProtoReader model(bytes.data(), bytes.size());
-  int field, wire;
-  std::uint64_t value;
-  ProtoReader sub(nullptr, 0);
-  while (!model.Done()) {
-    if (!model.Next(field, wire, sub, value)) return std::nullopt;
-    if (field != 7 || wire != 2) continue;  // ModelProto.graph
-    ProtoReader graph = sub;
-    std::vector<std::string> initializers;
-    std::vector<OnnxInput> inputs;
-    while (!graph.Done()) {
-      if (!graph.Next(field, wire, sub, value)) return std::nullopt;
-      if (field == 5 && wire == 2) {  // GraphProto.initializer: TensorProto, name = field 8
-        ProtoReader t = sub;
-        ProtoReader s2(nullptr, 0);
-        int f2, w2;
-        std::uint64_t v2;
-        while (!t.Done() && t.Next(f2, w2, s2, v2))
-          if (f2 == 8 && w2 == 2) initializers.push_back(s2.String());
-      } else if (field == 11 && wire == 2) {  // GraphProto.input
-        if (auto in = ParseValueInfo(sub)) inputs.push_back(*in);
-      }
-    }
-    for (const auto& in : inputs)
-      if (std::find(initializers.begin(), initializers.end(), in.name) == initializers.end()) return in;
-    return std::nullopt;
-  }
-  return std::nullopt;
-}
-
-std::string Trim(const std::string& s) {
-  const auto b = s.find_first_not_of(" \t\r\n");
-  if (b == std::string::npos) return "";
-  return s.substr(b, s.find_last_not_of(" \t\r\n") - b + 1);
-}
-
-std::vector<std::string> ReadNames(const std::filesystem::path& path) {
-  std::ifstream f(path);
-  if (!f) throw std::runtime_error(path.string() + ": cannot read class names file");
-  std::vector<std::string> names;
-  for (std::string line; std::getline(f, line);) {
-    line = Trim(line);
-    if (!line.empty()) names.push_back(line);
-  }
-  if (names.empty()) throw std::runtime_error(path.string() + ": class names file has no names");
-  return names;
-}
 
 double MsSince(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
@@ -714,34 +570,27 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
   if (std::filesystem::file_size(model, ec) == 0) throw std::runtime_error(model.string() + ": model file is empty");
 
   // Sidecar <stem>.json (written by models/train.py): input_size, layout, classes.
-  nlohmann::json sidecar;
+  detail::ModelSidecar sidecar;
   const auto sidecar_path = std::filesystem::path(model).replace_extension(".json");
-  if (std::filesystem::exists(sidecar_path, ec)) {
-    try {
-      std::ifstream f(sidecar_path);
-      sidecar = nlohmann::json::parse(f);
-    } catch (const std::exception& e) {
-      throw std::runtime_error(sidecar_path.string() + ": cannot parse model sidecar JSON: " + e.what());
-    }
-    if (!sidecar.is_object()) throw std::runtime_error(sidecar_path.string() + ": model sidecar must be a JSON object");
-  }
+  if (std::filesystem::exists(sidecar_path, ec))
+    sidecar = detail::ParseModelSidecar(ReadJsonFile(sidecar_path), sidecar_path.string());
 
   // Class names.
   if (!m.options.names_path.empty()) {
     if (!std::filesystem::exists(m.options.names_path, ec))
       throw std::runtime_error(m.options.names_path.string() + ": class names file not found");
-    m.names = ReadNames(m.options.names_path);
+    m.names = detail::ReadNames(m.options.names_path);
     m.notes.push_back("classes: " + m.options.names_path.string());
   } else if (const auto p = std::filesystem::path(model).replace_extension(".names"); std::filesystem::exists(p, ec)) {
-    m.names = ReadNames(p);
+    m.names = detail::ReadNames(p);
     m.notes.push_back("classes: " + p.string());
-  } else if (sidecar.contains("classes") && sidecar["classes"].is_array()) {
-    for (const auto& c : sidecar["classes"]) m.names.push_back(c.is_string() ? c.get<std::string>() : c.dump());
+  } else if (!sidecar.classes.empty()) {
+    m.names = sidecar.classes;
     m.notes.push_back("classes: " + sidecar_path.string());
   }
 
   // Network: ONNX Runtime or OpenCV dnn (DetectorOptions::engine).
-  const std::optional<OnnxInput> in = ReadOnnxInput(model);
+  const std::optional<detail::OnnxInput> in = detail::ReadOnnxInput(model);
   if (in) m.input_name = in->name;
   m.net = m.MakeEngine(model, m.input_name, m.options.engine, "model");
   m.notes.push_back("engine: " + m.net->description());
@@ -766,9 +615,8 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
   } else if (opt > 0) {
     m.input_w = m.input_h = opt;
     m.notes.push_back("input: " + std::to_string(opt) + " (option)");
-  } else if (sidecar.contains("input_size") && sidecar["input_size"].is_number_integer() &&
-             sidecar["input_size"].get<int>() >= 8) {
-    m.input_w = m.input_h = sidecar["input_size"].get<int>();
+  } else if (sidecar.input_size) {
+    m.input_w = m.input_h = *sidecar.input_size;
     m.notes.push_back("input: " + std::to_string(m.input_w) + " (" + sidecar_path.string() + ")");
   } else {
     m.input_w = m.input_h = 640;
@@ -790,13 +638,9 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
                              "; expected (1, N, 4+C), (1, N, 5+C) or (1, 4+C, N)");
   m.layout = m.options.layout;
   std::string layout_from = "option";
-  if (m.layout == OutputLayout::kAuto && sidecar.contains("layout") && sidecar["layout"].is_string()) {
-    try {
-      m.layout = ParseOutputLayout(sidecar["layout"].get<std::string>());
-      layout_from = sidecar_path.string();
-    } catch (const std::invalid_argument& e) {
-      throw std::runtime_error(sidecar_path.string() + ": " + e.what());
-    }
+  if (m.layout == OutputLayout::kAuto && sidecar.layout) {
+    m.layout = *sidecar.layout;
+    layout_from = sidecar_path.string();
   }
   if (m.layout == OutputLayout::kAuto) {
     try {
@@ -860,32 +704,14 @@ void Detector::Impl::LoadRescorer(const std::filesystem::path& path, double alph
   const std::string sf = side_path.string();
   if (!std::filesystem::exists(side_path, ec))
     throw std::runtime_error(sf + ": re-scorer sidecar not found (it gives crop_size, context, min_side_px, alpha)");
-  nlohmann::json side;
-  try {
-    std::ifstream in(side_path);
-    side = nlohmann::json::parse(in);
-  } catch (const std::exception& e) {
-    throw std::runtime_error(sf + ": cannot parse re-scorer sidecar JSON: " + e.what());
-  }
-  auto number = [&](const char* key, double lo, double hi) {
-    if (!side.is_object() || !side.contains(key) || !side[key].is_number())
-      throw std::runtime_error(sf + ": re-scorer sidecar needs a number '" + key + "'");
-    const double v = side[key].get<double>();
-    if (!(v >= lo && v <= hi))
-      throw std::runtime_error(sf + ": '" + key + "' = " + std::to_string(v) + " is not in [" + std::to_string(lo) + ", " +
-                               std::to_string(hi) + "]");
-    return v;
-  };
-  const double size = number("crop_size", 4, 1024);
-  if (size != std::floor(size)) throw std::runtime_error(sf + ": 'crop_size' must be an integer");
-  crop.size_px = static_cast<int>(size);
-  crop.context = number("context", 0.1, 100);
-  crop.min_side_px = number("min_side_px", 0, 1e5);
-  alpha = alpha_option >= 0.0 ? alpha_option : number("alpha", 0, 1);
-  if (side.contains("flip_average")) {
-    if (!side["flip_average"].is_boolean()) throw std::runtime_error(sf + ": 'flip_average' must be true or false");
-    crop.flip_average = side["flip_average"].get<bool>();
-  }
+  const detail::RescorerSidecar side = detail::ParseRescorerSidecar(ReadJsonFile(side_path), sf);
+  crop = side.crop;
+  if (alpha_option >= 0.0)
+    alpha = alpha_option;
+  else if (side.alpha)
+    alpha = *side.alpha;
+  else
+    throw std::runtime_error(sf + ": re-scorer sidecar needs a number 'alpha' (or give the option rescorer_alpha)");
   rescore_class = cls;
   // The detector's engine (an auto detector that fell back to OpenCV dnn does not retry ONNX Runtime).
   rescorer = MakeEngine(path, "", net->kind(), "re-scorer");

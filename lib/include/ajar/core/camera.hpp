@@ -24,10 +24,13 @@ DistortionModel ParseDistortionModel(const std::string& name);
 std::string DistortionModelName(DistortionModel model);
 
 /// Plausibility limits every loaded camera is checked against (PinholeCamera::Validate): image sides
-/// in 1..kMaxImageSidePx px, focal lengths in [kMinFocalPx, kMaxFocalPx] px.
+/// in 1..kMaxImageSidePx px, focal lengths in [kMinFocalPx, kMaxFocalPx] px, the principal point
+/// within one image size of the image (cx in [-width, 2 width], cy likewise), distortion
+/// coefficients of magnitude at most kMaxDistortionCoefficient.
 inline constexpr int kMaxImageSidePx = 32768;
 inline constexpr double kMinFocalPx = 1.0;
 inline constexpr double kMaxFocalPx = 1e6;
+inline constexpr double kMaxDistortionCoefficient = 1e4;
 
 /// A calibrated pinhole camera. The same model as OpenCV's `projectPoints` with the 5- or
 /// 8-coefficient distortion vector, so calibrations from `cv::calibrateCamera` and ROS
@@ -44,8 +47,8 @@ struct PinholeCamera {
   std::vector<double> distortion;
   std::string name = "camera";  ///< camera_name / frame id used in outputs
 
-  /// Throws std::invalid_argument naming the bad field (non-positive size/focal, NaN, too many
-  /// coefficients for the model).
+  /// Throws std::invalid_argument naming the bad field (a size, focal length, principal point or
+  /// coefficient outside the limits above, NaN, too many coefficients for the model).
   void Validate() const;
 
   /// 3×3 intrinsic matrix K.

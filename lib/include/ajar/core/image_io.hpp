@@ -21,8 +21,14 @@ const std::vector<std::string>& ImageExtensions();
 /// declare 20000 x 20000 pixels). 64 MP = 9238 x 6928; $AJAR_MAX_IMAGE_PIXELS overrides it.
 inline constexpr long long kDefaultMaxImagePixels = 64LL * 1000 * 1000;
 
-/// kDefaultMaxImagePixels, or $AJAR_MAX_IMAGE_PIXELS when it is a positive integer.
+/// The pixel limit image readers use when they are given none: the value of
+/// SetDefaultMaxImagePixels() when one was set, else $AJAR_MAX_IMAGE_PIXELS when it is a positive
+/// integer, else kDefaultMaxImagePixels.
 long long DefaultMaxImagePixels();
+
+/// Sets the process-wide pixel limit (`ajar --max-image-pixels`); <= 0 goes back to the
+/// environment / built-in default. Thread-safe.
+void SetDefaultMaxImagePixels(long long max_pixels);
 
 /// Width and height declared by a PNG (IHDR), JPEG (first start-of-frame) or BMP header; nullopt
 /// for other formats or a header too short to tell.

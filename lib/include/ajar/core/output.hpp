@@ -103,13 +103,18 @@ class JsonlWriter {
  public:
   /// Opens (truncates) the file; "-" writes to stdout. Throws std::runtime_error when it cannot.
   explicit JsonlWriter(const std::filesystem::path& path);
-  /// Writes one line.
+  /// Writes one line and flushes it (a killed run keeps every finished line). A string that is not
+  /// valid UTF-8 (a file name in another encoding) keeps its bytes: each invalid byte b is written as
+  /// the escape \udcXX (XX = b; Python: json.loads then os.fsencode gives the bytes back), which
+  /// ReadJsonl() reads back to the same bytes. Throws std::runtime_error naming the file (or
+  /// "stdout") when the write fails.
   void Write(const FrameResult& frame);
   /// Writes a raw JSON object as one line.
   void WriteJson(const nlohmann::ordered_json& j);
 
  private:
   std::ofstream file_;
+  std::filesystem::path path_;
   bool to_stdout_ = false;
 };
 

@@ -10,6 +10,14 @@
 
 namespace ajar {
 
+/// Plausibility limits of a rig (Rig::Validate): a stereo baseline in [kMinBaselineM, kMaxBaselineM]
+/// (stereo heads are centimetres to a metre apart; 10 m is a unit mistake), a laser within
+/// kMaxSensorOffsetM of the camera, a camera height in (0, kMaxCameraHeightM].
+inline constexpr double kMinBaselineM = 1e-6;
+inline constexpr double kMaxBaselineM = 10.0;
+inline constexpr double kMaxSensorOffsetM = 100.0;
+inline constexpr double kMaxCameraHeightM = 100.0;
+
 /// The sensors of one robot head, all expressed relative to the left (reference) camera.
 /// Depth images are assumed registered to the left camera (same intrinsics and pixel grid).
 struct Rig {
@@ -27,7 +35,8 @@ struct Rig {
 
   /// Stereo baseline |t| of right_from_left, metres; 0 when there is no right camera.
   double BaselineM() const;
-  /// Throws std::invalid_argument naming the bad field.
+  /// Throws std::invalid_argument naming the bad field (the cameras' limits, PinholeCamera::Validate,
+  /// and the rig's above).
   void Validate() const;
 };
 

@@ -1,0 +1,8 @@
+// libFuzzer harness (issue 36): handle location prior JSON, ajar::LoadLocationPrior
+#include "fuzz_util.hpp"
+#include "ajar/context/location_prior.hpp"
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  ajar::fuzz::FuzzFile(data, size, "prior.json", [](const auto& p) { (void)ajar::LoadLocationPrior(p); });
+  return 0;
+}
