@@ -1,4 +1,5 @@
 #include "batch.hpp"
+#include "ajar/io/image_files.hpp"
 
 #include "ajar/core/models.hpp"
 
@@ -41,10 +42,10 @@ void PrepareDrawDir(const std::filesystem::path& dir) {
 }
 
 bool WritePicture(const std::filesystem::path& path, const cv::Mat& picture, FrameResult& r) {
-  bool ok = false;
+  bool ok = true;
   try {
-    ok = cv::imwrite(path.string(), picture);
-  } catch (const cv::Exception&) {
+    WriteImageFile(path, picture);
+  } catch (const std::exception&) {
     ok = false;
   }
   if (!ok) {

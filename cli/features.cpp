@@ -66,6 +66,12 @@ std::map<std::string, TruthBoxes> LoadTruthBoxes(const fs::path& file) {
                      "] is not finite or smaller than 1 x 1 px";
           continue;
         }
+        if (f.width && f.height && (b.x >= *f.width || b.y >= *f.height || b.x + b.w <= 0 || b.y + b.h <= 0)) {
+          tb.error = file.string() + ": " + f.image + ": " + o.class_name + " box [" + std::to_string(b.x) + ", " +
+                     std::to_string(b.y) + ", " + std::to_string(b.w) + ", " + std::to_string(b.h) +
+                     "] lies outside the " + std::to_string(*f.width) + "x" + std::to_string(*f.height) + " image";
+          continue;
+        }
         if (o.class_name == "handle") {
           features::HandleInput h;
           h.detection = Detection{"handle", 1.0, *o.box};

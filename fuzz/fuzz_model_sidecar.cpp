@@ -8,7 +8,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   nlohmann::json j;
   try {
     j = nlohmann::json::parse(data, data + size);
-  } catch (const nlohmann::json::parse_error&) {
+  } catch (const nlohmann::json::exception&) {
     return 0;  // not JSON: the file readers report it through ReadJsonFile
   }
   ajar::fuzz::ExpectCleanRead([&] { (void)ajar::detail::ParseModelSidecar(j, "model.json"); }, "model.json");

@@ -1,4 +1,4 @@
-// libFuzzer harness (issue 36): YOLO label files, ajar::ReadYoloLabels and ajar::ReadYoloCentres
+// libFuzzer harness (issue 36): YOLO label files, ajar::ReadYoloLabels and ajar::context::ReadYoloCentres
 #include "fuzz_util.hpp"
 #include "ajar/context/location_prior.hpp"
 #include "ajar/eval/detection_metrics.hpp"
@@ -11,8 +11,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     (void)ajar::ReadYoloLabels(p, names, 640, 480);
   });
   const auto dir = ajar::fuzz::ScratchDir() / "labels";
-  ajar::fuzz::ExpectCleanRead([&] { (void)ajar::ReadYoloCentres(dir, 1); }, dir.string());
+  ajar::fuzz::ExpectCleanRead([&] { (void)ajar::context::ReadYoloCentres(dir, 1); }, dir.string());
   std::vector<std::string> errors;
-  ajar::fuzz::ExpectCleanRead([&] { (void)ajar::ReadYoloCentres(dir, 1, &errors); }, dir.string());
+  ajar::fuzz::ExpectCleanRead([&] { (void)ajar::context::ReadYoloCentres(dir, 1, &errors); }, dir.string());
   return 0;
 }

@@ -28,7 +28,7 @@ run_one() {
   # Leaks count (detect_leaks); 2 GB RSS and 4 s per input bound the bombs; -timeout catches hangs.
   ASAN_OPTIONS=detect_leaks=1:allocator_may_return_null=0 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
     "$bin" "$build/corpus/$n" -max_total_time="$secs" -timeout=4 -rss_limit_mb=2048 -malloc_limit_mb=2048 \
-      -artifact_prefix="$build/crashes/$n-" -print_final_stats=1 -close_fd_mask=3 > "$log" 2>&1
+      -artifact_prefix="$build/crashes/$n-" -print_final_stats=1 -close_fd_mask=1 > "$log" 2>&1
   local rc=$?
   local execs cov
   execs=$(sed -n 's/^stat::number_of_executed_units: *//p' "$log" | tail -1)

@@ -298,6 +298,15 @@ def depth_saturated_65535(d):
 
 
 @case("depth")
+def depth_in_metres_not_mm(d):
+    # Metres written as 16-bit integers (1-3 "mm"): below every sensor's minimum range, invalid.
+    f = mixed_frames(d, companions=("_depth.png",))
+    png(d / f / "000001_depth.png", 640, 480, channels=1, depth=16, fill=2)
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--boxes", "truth=" + str(truth_lines(d))],
+               0, good=2, check=lambda lines, err: status_not_measured(lines, err, "000001"))
+
+
+@case("depth")
 def depth_all_zero(d):
     f = mixed_frames(d, companions=("_depth.png",))
     png(d / f / "000001_depth.png", 640, 480, channels=1, depth=16, fill=0)
@@ -526,6 +535,11 @@ def opencv_stereo_reflection_R(d):
 
 
 @case("calibration")
+def opencv_stereo_tiny_focal(d):
+    return calib_run(d, cv_stereo(M1="[1e-300, 0., 400., 0., 701., 300., 0., 0., 1.]"), ["fx"], name="stereo.yml")
+
+
+@case("calibration")
 def opencv_stereo_bad_K(d):
     return calib_run(d, cv_stereo(M1="[700., 0., 400., 0., 701., 300., 0., 1., 1.]"), ["M1"], name="stereo.yml")
 
@@ -627,6 +641,18 @@ def truth_box_zero_size(d):
         for obj in o["objects"]:
             if obj["class"] == "handle" and o["frame"] == 1:
                 obj["box"][2] = 0.0
+    t = truth_lines(d, edit=edit)
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--boxes", "truth=" + str(t)], 1,
+               err=["truth.jsonl", "box"], good=1, bad=[("000001", "box")])
+
+
+@case("truth")
+def truth_box_outside_image(d):
+    f = mixed_frames(d, companions=("_depth.png",))
+    def edit(o):
+        for obj in o["objects"]:
+            if obj["class"] == "handle" and o["frame"] == 1:
+                obj["box"] = [-900.0, 560.0, 34.0, 9.0]
     t = truth_lines(d, edit=edit)
     return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--boxes", "truth=" + str(t)], 1,
                err=["truth.jsonl", "box"], good=1, bad=[("000001", "box")])
@@ -849,10 +875,83 @@ def synth_camera_height_nan(d):
 
 
 @case("options")
+def synth_pitch_nan(d):
+    return Run(["synth", "--out", "s", "--frames", "1", "--pitch-deg", "nan"], 2, err=["--pitch-deg"])
+
+
+@case("options")
 def input_size_absurd(d):
     f = good_images(d)
     return Run(["detect", f, "--input-size", "100000"], 2, err=["--input-size"])
 
+
+
+# ---------------------------------------------------------------------------------------------
+# Regressions: inputs the fuzz harnesses (fuzz/, make fuzz) found crashing, as the user meets them
+
+@case("fuzz regression")
+def fuzz_png_header_overflow(d):
+    # IHDR 4278202112 x 2303741695: w * h overflowed the pixel-limit check (UBSan).
+    f = good_images(d)
+    head = b"\x89PNG\r\n\x1a\n" + struct.pack(">I", 13) + b"IHDR" + struct.pack(">IIBBBBB", 0xFEFF0000, 0x89504EFF, 8, 2, 0, 0, 0)
+    write(d / f / "huge.png", head + b"\0" * 64)
+    return Run(["detect", f], 1, err=["huge.png", "pixels"], good=2, bad=[("huge.png", "pixels")])
+
+
+@case("fuzz regression")
+def fuzz_keypoint_model_not_an_object(d):
+    # A JSON number as the keypoint model: nlohmann's type_error escaped the reader.
+    f = mixed_frames(d, companions=("_depth.png",))
+    write(d / "kp.json", "5")
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--keypoints", "kp.json",
+                "--boxes", "truth=" + str(truth_lines(d))], 2, err=["kp.json", "schema"])
+
+
+@case("fuzz regression")
+def fuzz_sidecar_number_overflow(d):
+    f = good_images(d)
+    for ext in ("onnx", "names"):
+        shutil.copy(ROOT / "models" / f"handle_detector.{ext}", d / f"m.{ext}")
+    write(d / "m.json", '{"input_size": 8888888882060862008E000000010000000000000000000000}')
+    return Run(["detect", f, "--model", "m.onnx"], 2, err=["m.json"])
+
+
+@case("fuzz regression")
+def fuzz_opencv_stereo_key_without_name(d):
+    # A map entry with an empty key under D1: std::length_error from OpenCV's FileStorage parser.
+    text = (b"%YAML:1.0\n---\nimage_width: 800\nimage_height: 600\nM1: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n"
+            b"   data: [ 700., 0., 400., 0., 701., 300., 0., 0., 1. ]\nD1: !!opencv-matrix\n   rows: 1\n   : 3\n   dt: d\n"
+            b"   data: [ 700., 0., 400., 0., 701., 300., 0., 0., 1. ]\nD1: !!opencv-matrix\n   rows: 1\n   cols: 5\n   dt: d\n"
+            b"   data: [ -1.0e-01, 1.0e-02, 0., 0., 0. ]\nM2: !! 0. ]\n")
+    write(d / "stereo.yml", text)
+    return Run(["calib", "show", "stereo.yml"], 1, err=["stereo.yml"])
+
+
+@case("fuzz regression")
+def fuzz_opencv_stereo_nul_bytes(d):
+    # NUL bytes in the header line: a failed assertion (cv::Exception) inside OpenCV's parser.
+    text = (b"%YAML:1.0\n--" + b"\0" * 90 + b"-\nimage_width: 800\nimage_heigh 06t:0\nM1: !!opencv -1.2\n   cols: 3\n"
+            b"   dt: d\n   d\xf4ata: [ 700., 0., 1. ]\nT: !!opencv-matrix\n   rows: 3\n   \xff\xff\xff\xffcols: 1\n   dt: d\n"
+            b"   data:$[ -1.2e-01, 0., 0. ] ")
+    write(d / "rig.yaml", text)
+    return Run(["calib", "show", "rig.yaml"], 1, err=["rig.yaml"])
+
+
+@case("fuzz regression")
+def fuzz_pcd_field_size(d):
+    # SIZE 4 2 4: PCL's fromPCLPointCloud2 copied 4 bytes from a 2-byte field (heap overflow).
+    f = good_images(d)
+    write(d / f / "000001_cloud.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 2 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\n"
+          "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n0.1 0.2 1.5\n0.2 0.2 1.5\n0.3 0.2 1.5\n")
+    return Run(["inputs", f], 1, err=["000001_cloud.pcd", "'y'"], good=1, bad=[("000001", "'y'")])
+
+
+@case("fuzz regression")
+def fuzz_yolo_class_id_huge(d):
+    # A class id of 2.2e74: its conversion to int was undefined behaviour (UBSan).
+    write(d / "labels" / "a.txt", "1 0.5 0.5 0.1 0.1\n")
+    write(d / "labels" / "b.txt", "0" + "2" * 75 + " 0.5 0.4 0.8 0.1\n")
+    return Run(["prior", "fit", "labels", "--out", "prior.json"], 1, err=["b.txt", "class id"])
 
 # ---------------------------------------------------------------------------------------------
 # Runner

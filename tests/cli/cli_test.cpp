@@ -1,6 +1,9 @@
 // End-to-end tests of the `ajar` binary on real files.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -8,7 +11,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
+#include <thread>
+#include <vector>
 
+#include "ajar/core/output.hpp"
 #include "cli_util.hpp"
 
 namespace fs = std::filesystem;
@@ -124,4 +130,64 @@ TEST(Cli, InputsReadsTheCloudCompanion) {
   EXPECT_NE(b.find("\"error\":null"), std::string::npos) << b;
   // With --quiet, PCL's own console lines ("[pcl::PCDReader::readHeader] ...") are off too.
   EXPECT_EQ(r.err.find("[pcl::"), std::string::npos) << r.err;
+}
+
+// Nothing lost (issue 36): a run killed with SIGKILL mid-batch keeps every finished line, each
+// complete and valid ajar/1 JSON (each line is flushed as its input finishes).
+TEST(CliNothingLost, KillMidBatchKeepsEveryFinishedLine) {
+  const auto dir = ajar::test::TempDir("kill_mid_batch");
+  const fs::path sample = fs::path(AJAR_SOURCE_DIR) / "datasets/samples/mixed/frames/000000.png";
+  constexpr int kImages = 40;
+  fs::create_directories(dir / "in");
+  for (int i = 0; i < kImages; ++i) fs::copy_file(sample, dir / "in" / ("img_" + std::to_string(100 + i) + ".png"));
+  const fs::path out = dir / "out.jsonl";
+  const pid_t pid = ::fork();
+  ASSERT_GE(pid, 0);
+  if (pid == 0) {
+    const std::string in = (dir / "in").string(), o = out.string();
+    ::execl(AJAR_CLI, AJAR_CLI, "-q", "detect", in.c_str(), "--out", o.c_str(), "--threads", "1",
+            static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  auto lines_now = [&] {
+    std::ifstream f(out);
+    int n = 0;
+    for (std::string l; std::getline(f, l);) n += !l.empty();
+    return n;
+  };
+  const auto t0 = std::chrono::steady_clock::now();
+  while (lines_now() < 3 && std::chrono::steady_clock::now() - t0 < std::chrono::seconds(120))
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  ::kill(pid, SIGKILL);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the run ended before it was killed; the test needs a longer batch";
+  std::vector<std::string> line_errors;
+  const auto frames = ajar::ReadJsonl(out, &line_errors);
+  EXPECT_TRUE(line_errors.empty()) << line_errors.front();
+  EXPECT_GE(frames.size(), 3u);
+  EXPECT_LT(frames.size(), static_cast<std::size_t>(kImages));
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    EXPECT_FALSE(frames[i].error) << *frames[i].error;
+    EXPECT_NE(frames[i].image.find("img_" + std::to_string(100 + i)), std::string::npos) << "lines in input order";
+  }
+}
+
+// The same input and options give the same output, byte for byte (issue 36): detect, features
+// (depth and laser, truth boxes) and track, each run twice.
+TEST(CliNothingLost, SameInputSameOutput) {
+  const std::string mixed = std::string(AJAR_SOURCE_DIR) + "/datasets/samples/mixed";
+  const std::string seq = std::string(AJAR_SOURCE_DIR) + "/datasets/samples/sequence";
+  const std::vector<std::string> runs = {
+      "-q detect " + mixed + "/frames",
+      "-q features " + mixed + "/frames --rig " + mixed + "/rig.yaml --boxes truth=" + mixed + "/truth.jsonl --sensor depth",
+      "-q features " + mixed + "/frames --rig " + mixed + "/rig.yaml --boxes truth=" + mixed + "/truth.jsonl --sensor laser",
+      "-q track " + seq + "/frames --rig " + seq + "/rig.yaml --init blob"};
+  for (const auto& args : runs) {
+    const auto a = ajar::test::RunCli(args), b = ajar::test::RunCli(args);
+    ASSERT_EQ(a.code, 0) << args << "\n" << a.err;
+    ASSERT_EQ(b.code, 0) << args << "\n" << b.err;
+    EXPECT_GT(std::count(a.out.begin(), a.out.end(), '\n'), 5) << args;
+    EXPECT_EQ(a.out, b.out) << args;
+  }
 }

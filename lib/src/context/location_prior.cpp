@@ -88,6 +88,8 @@ std::vector<Eigen::Vector2d> ReadYoloCentres(const std::filesystem::path& label_
         problem = "centre (cx, cy) must be in [0, 1] (normalised image coordinates)";
       else if (!(w > 0 && h > 0))
         problem = "w and h must be > 0";
+      else if (!(c >= 0 && c < 1e6 && c == std::floor(c)))
+        problem = "class id must be an integer in 0..999999";
       else if (static_cast<int>(c) == class_id)
         mine.emplace_back(cx, cy);
     }

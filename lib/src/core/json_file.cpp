@@ -1,4 +1,5 @@
 #include "ajar/core/json_file.hpp"
+#include "ajar/core/atomic_file.hpp"
 
 #include <fstream>
 #include <stdexcept>
@@ -16,10 +17,7 @@ nlohmann::json ReadJsonFile(const std::filesystem::path& path) {
 }
 
 void WriteJsonFile(const nlohmann::ordered_json& j, const std::filesystem::path& path, int indent) {
-  std::ofstream out(path);
-  if (!out) throw std::runtime_error(path.string() + ": cannot write");
-  out << j.dump(indent) << '\n';
-  if (!out) throw std::runtime_error(path.string() + ": write failed");
+  WriteFileAtomically(path, j.dump(indent) + '\n');
 }
 
 }  // namespace ajar

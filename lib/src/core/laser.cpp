@@ -1,4 +1,5 @@
 #include "ajar/core/laser.hpp"
+#include "ajar/core/atomic_file.hpp"
 
 #include "ajar/core/json_file.hpp"
 
@@ -147,16 +148,15 @@ LaserScan LoadLaserScan(const std::filesystem::path& path) {
 }
 
 void SaveLaserScanCsv(const LaserScan& scan, const std::filesystem::path& path) {
-  std::ofstream out(path);
-  if (!out) throw std::runtime_error(path.string() + ": cannot open for writing");
-  out << "angle_rad,range_m\n" << std::setprecision(9);
-  for (std::size_t i = 0; i < scan.ranges_m.size(); ++i) {
-    out << scan.AngleRad(i) << ',';
-    if (scan.Valid(i)) out << scan.ranges_m[i];
-    else out << "nan";
-    out << '\n';
-  }
-  if (!out) throw std::runtime_error(path.string() + ": write failed");
+  WriteFileAtomically(path, [&](std::ostream& out) {
+    out << "angle_rad,range_m\n" << std::setprecision(9);
+    for (std::size_t i = 0; i < scan.ranges_m.size(); ++i) {
+      out << scan.AngleRad(i) << ',';
+      if (scan.Valid(i)) out << scan.ranges_m[i];
+      else out << "nan";
+      out << '\n';
+    }
+  });
 }
 
 }  // namespace ajar

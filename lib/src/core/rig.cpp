@@ -1,4 +1,5 @@
 #include "ajar/core/rig.hpp"
+#include "ajar/core/atomic_file.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -230,7 +231,9 @@ Rig LoadRig(const std::filesystem::path& path) {
   return rig;
 }
 
-Rig LoadOpenCvStereo(const std::filesystem::path& path) {
+namespace {
+
+Rig ReadOpenCvStereo(const std::filesystem::path& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
   if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
@@ -279,9 +282,14 @@ Rig LoadOpenCvStereo(const std::filesystem::path& path) {
           Fail(path, key, "entry (" + std::to_string(r) + ", " + std::to_string(c) + ") is not finite");
     return m;
   };
-  int width = 640, height = 480;
-  if (!fs["image_width"].empty()) width = static_cast<int>(fs["image_width"]);
-  if (!fs["image_height"].empty()) height = static_cast<int>(fs["image_height"]);
+  // Integers only: FileNode's int conversion of a real (e.g. 1e300) is an overflowing cvRound.
+  auto int_key = [&](const char* key, int def) {
+    const cv::FileNode n = fs[key];
+    if (n.empty()) return def;
+    if (!n.isInt()) Fail(path, key, "must be an integer");
+    return static_cast<int>(n);
+  };
+  const int width = int_key("image_width", 640), height = int_key("image_height", 480);
   auto camera = [&](const char* mk, const char* dk, const std::string& name) {
     const cv::Mat M = mat(mk, 3, 3);
     if (M.at<double>(2, 0) != 0.0 || M.at<double>(2, 1) != 0.0 || M.at<double>(2, 2) != 1.0 || M.at<double>(1, 0) != 0.0)
@@ -322,6 +330,23 @@ Rig LoadOpenCvStereo(const std::filesystem::path& path) {
     throw std::runtime_error(path.string() + ": " + e.what());
   }
   return rig;
+}
+
+}  // namespace
+
+Rig LoadOpenCvStereo(const std::filesystem::path& path) {
+  // OpenCV's FileStorage parser throws cv::Exception (failed assertions on corrupt files) and
+  // std::length_error from its strings (found by fuzz/fuzz_opencv_stereo.cpp): all become errors
+  // naming the file.
+  try {
+    return ReadOpenCvStereo(path);
+  } catch (const std::runtime_error&) {
+    throw;
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path.string() + ": not a valid OpenCV FileStorage file: " + e.msg);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(path.string() + ": not a valid OpenCV FileStorage file: " + e.what());
+  }
 }
 
 namespace {
@@ -385,10 +410,7 @@ void SaveRig(const Rig& rig, const std::filesystem::path& path) {
   out << YAML::Key << "gravity_in_camera" << YAML::Value << YAML::Flow << YAML::BeginSeq << rig.gravity_in_camera.x()
       << rig.gravity_in_camera.y() << rig.gravity_in_camera.z() << YAML::EndSeq;
   out << YAML::EndMap;
-  std::ofstream f(path);
-  if (!f) throw std::runtime_error(path.string() + ": cannot open for writing");
-  f << "# ajar rig file (see README.md, 'Rig file')\n" << out.c_str() << "\n";
-  if (!f) throw std::runtime_error(path.string() + ": write failed");
+  WriteFileAtomically(path, std::string("# ajar rig file (see README.md, 'Rig file')\n") + out.c_str() + "\n");
 }
 
 }  // namespace ajar

@@ -32,7 +32,10 @@ DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
   if (!j.is_object() || !j.contains("profiles") || !j["profiles"].is_object() || j["profiles"].empty())
     throw std::runtime_error(f + ": expected an object with a non-empty \"profiles\" object");
   DetectorProfiles out;
-  for (const auto& [name, v] : j["profiles"].items()) {
+  for (const auto& item : j["profiles"].items()) {
+    // Named copies, not structured bindings: clang 14 (the fuzz build) cannot capture those.
+    const std::string name = item.key();
+    const nlohmann::json& v = item.value();
     auto bad = [&](const std::string& why) { throw std::runtime_error(f + ": profile '" + name + "': " + why); };
     if (!v.is_object()) bad("must be an object");
     DetectorProfile p;

@@ -148,8 +148,10 @@ std::optional<Silhouette> Segment(const cv::Mat& bgr, const Box2d& box, const Se
   std::tie(s.iv0, s.iv1) = clip_v(box.y, box.y + box.h);
   if (s.iu1 < s.iu0 || s.iv1 < s.iv0) return std::nullopt;
   const int iu0 = s.iu0, iu1 = s.iu1, iv0 = s.iv0, iv1 = s.iv1;
-  const auto [bu0, bu1] = clip_u(c.sbox.x, c.sbox.x + c.sbox.w);
-  const auto [bv0, bv1] = clip_v(c.sbox.y, c.sbox.y + c.sbox.h);
+  // Plain ints, not structured bindings: clang 14 (the fuzz build) cannot capture those in lambdas.
+  int bu0, bu1, bv0, bv1;
+  std::tie(bu0, bu1) = clip_u(c.sbox.x, c.sbox.x + c.sbox.w);
+  std::tie(bv0, bv1) = clip_v(c.sbox.y, c.sbox.y + c.sbox.h);
   auto differs = [&](int u, int v) { return cv::norm(c.Lab(u, v) - door.lab) > door.tau; };
   cv::Mat mask = cv::Mat::zeros(bv1 - bv0 + 1, bu1 - bu0 + 1, CV_8U);
   auto at = [&](int u, int v) -> unsigned char& { return mask.at<unsigned char>(v - bv0, u - bu0); };

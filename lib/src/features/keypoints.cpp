@@ -180,11 +180,14 @@ void SaveKeypointModel(const KeypointModel& model, const std::filesystem::path& 
 
 KeypointModel LoadKeypointModel(const std::filesystem::path& path) {
   const nlohmann::json j = ReadJsonFile(path);
-  if (j.value("schema", "") != "ajar/keypoints/1")
+  if (!j.is_object() || !j.contains("schema") || j["schema"] != "ajar/keypoints/1")
     throw std::runtime_error(path.string() + ": field 'schema': expected \"ajar/keypoints/1\"");
   if (!j.contains("kinds") || !j["kinds"].is_object()) throw std::runtime_error(path.string() + ": field 'kinds' missing");
   KeypointModel m;
-  m.fitted_from = j.value("fitted_from", "");
+  if (j.contains("fitted_from")) {
+    if (!j["fitted_from"].is_string()) throw std::runtime_error(path.string() + ": field 'fitted_from': not a string");
+    m.fitted_from = j["fitted_from"].get<std::string>();
+  }
   for (const auto& [name, v] : j["kinds"].items()) {
     try {
       KeypointParams p;
@@ -204,6 +207,9 @@ KeypointModel LoadKeypointModel(const std::filesystem::path& path) {
         p.gamma_view = w.at("gamma").get<std::vector<double>>();
         if (p.alpha_view.size() != 4 || p.beta_view.size() != 4 || p.gamma_view.size() != 4)
           throw std::runtime_error("view_model coefficients need 4 values each");
+        for (const auto* c : {&p.alpha_view, &p.beta_view, &p.gamma_view})
+          for (double x : *c)
+            if (!(std::abs(x) <= 100)) throw std::runtime_error("a view_model coefficient is above 100 in magnitude or not finite");
         p.sigma_alpha_view = w.value("sigma_alpha", p.sigma_alpha_view);
         p.sigma_beta_view = w.value("sigma_beta", p.sigma_beta_view);
         p.sigma_gamma_view = w.value("sigma_gamma", p.sigma_gamma_view);
@@ -211,8 +217,9 @@ KeypointModel LoadKeypointModel(const std::filesystem::path& path) {
       for (const auto& [what, v] : {std::pair<const char*, double>{"alpha", p.alpha}, {"beta", p.beta}, {"gamma", p.gamma}})
         if (!(v >= -kKeypointRelMargin && v <= 1 + kKeypointRelMargin))
           throw std::runtime_error(std::string(what) + " = " + std::to_string(v) + " is outside [-0.5, 1.5] (box-relative)");
-      for (double v : {p.sigma_alpha, p.sigma_beta, p.sigma_gamma, p.offset_m, p.sigma_offset_m})
-        if (!std::isfinite(v)) throw std::runtime_error("a sigma or offset is not finite");
+      for (double v : {p.sigma_alpha, p.sigma_beta, p.sigma_gamma, p.sigma_offset_m})
+        if (!(v >= 0 && v <= 10)) throw std::runtime_error("a sigma is negative, above 10 or not finite");
+      if (!(std::abs(p.offset_m) <= 1.0)) throw std::runtime_error("offset_m is above 1 m in magnitude or not finite");
       m.params[ParseHandleKind(name)] = p;
     } catch (const std::exception& e) {
       throw std::runtime_error(path.string() + ": field 'kinds." + name + "': " + e.what());

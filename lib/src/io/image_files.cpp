@@ -1,5 +1,7 @@
 #include "ajar/io/image_files.hpp"
 
+#include "ajar/core/atomic_file.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -37,7 +39,7 @@ cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels) {
       if (wh->first < 1 || wh->second < 1)
         throw std::runtime_error(path.string() + ": image header declares " + std::to_string(wh->first) + "x" +
                                  std::to_string(wh->second) + " pixels");
-      if (wh->first * wh->second > max_pixels)
+      if (wh->first > max_pixels / wh->second)  // w * h > max without overflowing (sides reach 2^32)
         throw std::runtime_error(path.string() + ": image of " + std::to_string(wh->first) + "x" + std::to_string(wh->second) +
                                  " pixels is above the limit of " + std::to_string(max_pixels) +
                                  " pixels (AJAR_MAX_IMAGE_PIXELS raises it)");
@@ -93,6 +95,18 @@ cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& li
   return depth;
 }
 
+void WriteImageFile(const std::filesystem::path& path, const cv::Mat& image, const std::vector<int>& params) {
+  std::vector<std::uint8_t> bytes;
+  bool ok = false;
+  try {
+    ok = cv::imencode(path.extension().string(), image, bytes, params);
+  } catch (const cv::Exception& e) {
+    throw std::runtime_error(path.string() + ": cannot encode image: " + e.msg);
+  }
+  if (!ok) throw std::runtime_error(path.string() + ": cannot encode image");
+  WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+}
+
 void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path) {
   if (depth_m.type() != CV_32FC1) throw std::invalid_argument("SaveDepthPngMm: expected CV_32FC1 metres");
   cv::Mat mm(depth_m.size(), CV_16UC1);
@@ -104,7 +118,7 @@ void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path) {
       d[c] = (std::isfinite(z) && z > 0.0f && z < 65.5349f) ? static_cast<std::uint16_t>(std::lround(z * 1000.0f)) : 0;
     }
   }
-  if (!cv::imwrite(path.string(), mm)) throw std::runtime_error(path.string() + ": cannot write depth PNG");
+  WriteImageFile(path, mm);
 }
 
 }  // namespace ajar

@@ -4,6 +4,7 @@
 #include <pcl/io/pcd_io.h>
 #include <pcl/point_types.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
@@ -40,11 +41,19 @@ Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path) {
     throw std::runtime_error(path.string() + ": cannot read PCD: " + e.what());
   }
   if (rc < 0) throw std::runtime_error(path.string() + ": cannot read PCD (corrupt header or data)");
+  // x, y, z must be single 4-byte floats inside the point record, and the data must hold every
+  // point: pcl::fromPCLPointCloud2 copies 4 bytes per axis without checking (a header declaring
+  // `SIZE 4 2 4` overflowed the buffer, found by fuzz/fuzz_pcd.cpp).
   for (const char* axis : {"x", "y", "z"}) {
-    bool found = false;
-    for (const auto& f : blob.fields) found |= f.name == axis;
-    if (!found) throw std::runtime_error(path.string() + ": PCD has no '" + axis + "' field");
+    const auto it = std::find_if(blob.fields.begin(), blob.fields.end(), [&](const pcl::PCLPointField& f) { return f.name == axis; });
+    if (it == blob.fields.end()) throw std::runtime_error(path.string() + ": PCD has no '" + axis + "' field");
+    if (it->datatype != pcl::PCLPointField::FLOAT32 || it->count != 1)
+      throw std::runtime_error(path.string() + ": PCD field '" + axis + "' must be one 4-byte float (SIZE 4, TYPE F, COUNT 1)");
+    if (static_cast<std::uint64_t>(it->offset) + 4 > blob.point_step)
+      throw std::runtime_error(path.string() + ": PCD field '" + axis + "' lies outside the point record (SIZE entries wrong?)");
   }
+  if (blob.data.size() < static_cast<std::uint64_t>(blob.point_step) * blob.width * blob.height)
+    throw std::runtime_error(path.string() + ": PCD data holds fewer bytes than WIDTH x HEIGHT points");
   pcl::PointCloud<pcl::PointXYZ> cloud;
   pcl::fromPCLPointCloud2(blob, cloud);
   Eigen::Matrix3Xd pts(3, static_cast<Eigen::Index>(cloud.size()));

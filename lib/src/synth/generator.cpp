@@ -391,9 +391,7 @@ void WriteSynthDataset(const SynthOptions& options, const std::filesystem::path&
     hand.precision(9);
   }
   const std::vector<int> png = {cv::IMWRITE_PNG_COMPRESSION, options.png_compression};
-  auto write = [&](const fs::path& p, const cv::Mat& m) {
-    if (!cv::imwrite(p.string(), m, png)) throw std::runtime_error(p.string() + ": cannot write image");
-  };
+  auto write = [&](const fs::path& p, const cv::Mat& m) { WriteImageFile(p, m, png); };
   for (int i = 0; i < options.frames; ++i) {
     const SynthFrame f = RenderSynthFrame(options, rig, i);
     const fs::path base = out_dir / "frames" / f.stem;

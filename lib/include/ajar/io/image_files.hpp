@@ -5,6 +5,7 @@
 #pragma once
 
 #include <filesystem>
+#include <vector>
 #include <opencv2/core.hpp>
 
 namespace ajar {
@@ -19,7 +20,10 @@ cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels = 0
 
 /// The depth a depth image may plausibly hold (metres); values outside are invalid.
 struct DepthLimits {
-  double min_m = 0.0;   ///< at or below: invalid (0 is the "no depth" code)
+  /// At or below: invalid (0 is the "no depth" code). No RGB-D sensor measures closer than ~0.1 m
+  /// (synthetic depth starts at 0.3 m): values of a few millimetres are metres written as integer
+  /// "millimetres" (a unit mistake) or noise.
+  double min_m = 0.05;
   double max_m = 20.0;  ///< above: invalid. No RGB-D sensor measures a handle beyond ~10 m; 65.535 m is
                         ///< a 16-bit "no return"/saturation code
 };
@@ -30,6 +34,11 @@ struct DepthLimits {
 /// std::runtime_error naming the file and the problem (several channels, 8-bit or other type,
 /// unreadable).
 cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& limits = {});
+
+/// Encodes `image` in the format of `path`'s extension (cv::imencode with `params`) and writes it
+/// with WriteFileAtomically (never half-written). Throws std::runtime_error "PATH: cannot encode
+/// image" or the write's error.
+void WriteImageFile(const std::filesystem::path& path, const cv::Mat& image, const std::vector<int>& params = {});
 
 /// Writes a CV_32F metres depth image as 16-bit PNG millimetres (NaN / <=0 / >65.535 m -> 0).
 void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path);
