@@ -102,9 +102,9 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   sub->add_option("-t,--threshold", a->threshold, "Score threshold (0..1)")->capture_default_str()->check(CLI::Range(0.0, 1.0));
   sub->add_option("--nms-iou", a->nms_iou, "NMS IoU threshold (0..1)")->capture_default_str()->check(CLI::Range(0.0, 1.0));
   sub->add_flag("--agnostic-nms", a->agnostic, "NMS across classes instead of within each class");
-  sub->add_option("--max-detections", a->max_detections, "At most this many boxes per image")
+  sub->add_option("--max-detections", a->max_detections, "At most this many boxes per image, 1..100000")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 100000));
   sub->add_option("--layout", a->layout, "Output layout of the model")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "ajar", "yolov5", "yolov8"}));

@@ -106,7 +106,9 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
   sub->add_option("--keypoints", a->keypoints, "Keypoint model (default models/keypoints.json)");
   sub->add_option("--prior", a->prior, "Location prior for --boxes detect (default models/handle_prior.json)");
   sub->add_option("--model", a->model, "Detector ONNX model for --boxes detect (default models/handle_detector.onnx)");
-  sub->add_option("--score-threshold", a->score_threshold, "Detector score threshold after NMS")->capture_default_str();
+  sub->add_option("--score-threshold", a->score_threshold, "Detector score threshold after NMS, 0..1")
+      ->capture_default_str()
+      ->check(FiniteRange(0.0, 1.0));
   sub->add_option("--detector-tiles", a->detector_tiles,
                   "With --boxes detect: also detect handles in NxN magnified tiles (ajar detect --tiles; 1 = off)")
       ->capture_default_str()
@@ -158,8 +160,9 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       ->capture_default_str();
   sub->add_option("--kind-parallax", a->kind_parallax_m,
                  "Box keypoints: metres per unit view tangent taken off the box width before the lever/knob decision "
-                 "(0 = the width as is, with the 10 cm / wider-than-high rule)")
-      ->capture_default_str();
+                 "(0 = the width as is, with the 10 cm / wider-than-high rule), 0..1")
+      ->capture_default_str()
+      ->check(FiniteRange(0.0, 1.0));
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, sub, &flags, &exit_code] {
     DoorPerceptionOptions po;

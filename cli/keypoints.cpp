@@ -27,8 +27,9 @@ void AddKeypointsCommand(CLI::App& app, const GlobalFlags& /*flags*/, int& exit_
       "Example:\n  ajar keypoints fit /tmp/fit/truth.jsonl --out models/keypoints.json");
   fit->add_option("TRUTH", a->truth, "truth.jsonl files of synthetic datasets")->required();
   fit->add_option("-o,--out", a->out, "Output JSON file")->capture_default_str();
-  fit->add_option("--min-visible", a->min_visible, "Use handles at least this visible and not truncated")
-      ->capture_default_str();
+  fit->add_option("--min-visible", a->min_visible, "Use handles at least this visible (fraction 0..1) and not truncated")
+      ->capture_default_str()
+      ->check(FiniteRange(0.0, 1.0));
   fit->callback([a, &exit_code] {
     std::vector<features::KeypointSample> samples;
     // A malformed line or an unreadable file is named and left out; the fit goes on with the

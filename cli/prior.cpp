@@ -37,9 +37,13 @@ void AddPriorCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "Example:\n  ajar prior fit ../shared/datasets/doordetect/train/labels --out models/handle_prior.json");
   fit->add_option("LABELDIR", a->dirs, "Folders of YOLO .txt label files")->required();
   fit->add_option("-o,--out", a->out, "Output JSON file")->capture_default_str();
-  fit->add_option("--class", a->class_id, "Handle class id in the labels")->capture_default_str();
-  fit->add_option("--grid", a->grid, "Grid cells per side")->capture_default_str();
-  fit->add_option("--laplace", a->laplace, "Laplace pseudocount per cell")->capture_default_str();
+  fit->add_option("--class", a->class_id, "Handle class id in the labels, 0..999999")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 999999));
+  fit->add_option("--grid", a->grid, "Grid cells per side, 1..1000")->capture_default_str()->check(CLI::Range(1, 1000));
+  fit->add_option("--laplace", a->laplace, "Laplace pseudocount per cell, 0..1e6")
+      ->capture_default_str()
+      ->check(FiniteRange(0.0, 1e6));
   fit->callback([a, &exit_code] {
     // A malformed label file is reported and left out; the fit goes on with the others and the
     // exit code says that some failed.
@@ -77,7 +81,9 @@ void AddPriorCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   AddBatchOptions(*ablate, b->batch);
   ablate->add_option("--model", b->model, "Detector ONNX model (default models/handle_detector.onnx)");
   ablate->add_option("--prior", b->prior, "Location prior (default models/handle_prior.json)");
-  ablate->add_option("--score-threshold", b->score_threshold, "Detector threshold for the NMS boxes")->capture_default_str();
+  ablate->add_option("--score-threshold", b->score_threshold, "Detector threshold for the NMS boxes, 0..1")
+      ->capture_default_str()
+      ->check(FiniteRange(0.0, 1.0));
   ablate->callback([b, &flags, &exit_code] {
     DetectorOptions dopt;
     dopt.model_path = FindModelFile(b->model, "handle_detector.onnx", flags);

@@ -155,21 +155,26 @@ void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
   sub.add_option("--hinge", a.hinge, "Hinge side seen from the camera: left | right | auto (Γ_R)")->capture_default_str();
   sub.add_option("-o,--out", a.out, "ajar/1 JSON Lines output (- = stdout)")->capture_default_str();
   sub.add_option("--draw", a.draw, "Folder for pictures: blobs, I_p, re-projected axis, task frame");
-  sub.add_option("--roi-radius", a.roi_radius_px, "Tracker search radius around the prediction, pixels")->capture_default_str();
-  sub.add_option("--lost-after", a.lost_after, "Unmeasured frames before status lost")->capture_default_str();
+  sub.add_option("--roi-radius", a.roi_radius_px, "Tracker search radius around the prediction, pixels, 1..10000")
+      ->capture_default_str()
+      ->check(FiniteRange(1.0, 1e4));
+  sub.add_option("--lost-after", a.lost_after, "Unmeasured frames before status lost, 0..1000000")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 1000000));
   sub.add_option("--prediction-gate", a.prediction_gate,
                  "Re-acquire with looser appearance gates when the candidate agrees with the prediction (chi2 on the "
                  "predicted M_p): true | false")
       ->capture_default_str();
   sub.add_option("--motion-bound", a.motion_bound_m,
                  "A blob pair farther than this + --motion-speed x frames from the last measured handle (3D) is not "
-                 "the handle, metres; 0 = no bound")
+                 "the handle, metres, 0..100; 0 = no bound")
       ->capture_default_str()
+      ->check(FiniteRange(0.0, 100.0))
       ->check(CLI::NonNegativeNumber);
   sub.add_option("--motion-speed", a.motion_speed_m,
-                 "Fastest handle motion relative to the camera for --motion-bound, metres per frame")
+                 "Fastest handle motion relative to the camera for --motion-bound, metres per frame, 0..10")
       ->capture_default_str()
-      ->check(CLI::NonNegativeNumber);
+      ->check(FiniteRange(0.0, 10.0));
   sub.add_option("--hinge-prediction", a.hinge_prediction,
                  "Predict an unmeasured handle by turning it about the door axis at the fitted angular rate (else "
                  "the damped linear velocity): true | false")
@@ -203,12 +208,12 @@ void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "trajectory is not extrapolated)")
       ->capture_default_str()
       ->check(FiniteRange(1e-6, 1e6));
-  sub.add_option("--hand-sigma", a.hand_sigma_m, "--hand: position noise of one hand sample per axis, metres")
+  sub.add_option("--hand-sigma", a.hand_sigma_m, "--hand: position noise of one hand sample per axis, metres, 1e-6..1")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
-  sub.add_option("--hand-samples", a.hand_samples, "--hand: the force frame's origin is made from the last N samples")
+      ->check(FiniteRange(1e-6, 1.0));
+  sub.add_option("--hand-samples", a.hand_samples, "--hand: the force frame's origin is made from the last N samples, 1..10000")
       ->capture_default_str()
-      ->check(CLI::PositiveNumber);
+      ->check(CLI::Range(1, 10000));
   sub.add_option("--hand-origin", a.hand_origin,
                  "--hand: line (least-squares line through the last N samples at the frame's time: no lag) | mean (their "
                  "mean: less noise, but it trails a moving handle)")

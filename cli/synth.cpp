@@ -58,7 +58,9 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "  ajar synth --out /tmp/glass --frames 10 --seed 9 --glass 1 --noise 3 --blur 0.8");
   cmd->add_option("--out", a->out, "Output folder (created)")->required();
   cmd->add_option("--frames", a->frames, "Number of frames (>= 1)")->capture_default_str();
-  cmd->add_option("--seed", a->seed, "Random seed (same seed => same files)")->capture_default_str();
+  cmd->add_option("--seed", a->seed, "Random seed (same seed => same files), >= 0")
+      ->capture_default_str()
+      ->check(CLI::NonNegativeNumber);  // an unsigned option: "-5" would wrap to 2^64 - 5
   cmd->add_option("--sensors", a->sensors, "Comma list of mono, stereo, depth, laser, cloud")->capture_default_str();
   cmd->add_flag("--sequence", a->sequence,
                 "One scene over all frames: the target door/drawer opens; hand occlusion and covered-camera events; "
@@ -66,7 +68,7 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   cmd->add_option("--kind", a->kind, "door | cabinet | drawer | mixed")->capture_default_str();
   cmd->add_option("--width", a->width, "Image width, px")->capture_default_str();
   cmd->add_option("--height", a->height, "Image height, px")->capture_default_str();
-  cmd->add_option("--focal-px", a->focal_px, "Focal length fx = fy, px")->capture_default_str();
+  cmd->add_option("--focal-px", a->focal_px, "Focal length fx = fy, px, 1..1e6")->capture_default_str()->check(FiniteRange(1.0, 1e6));
   cmd->add_option("--baseline-m", a->baseline_m, "Stereo baseline, m")->capture_default_str();
   cmd->add_option("--noise", a->noise, "Image noise sigma, 8-bit levels (0 = none)")->capture_default_str();
   cmd->add_option("--blur", a->blur, "Gaussian blur sigma of the colour images, px (0 = none)")->capture_default_str();
@@ -94,9 +96,12 @@ void AddSynthCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
                   "--sequence: probability that the camera drifts slowly over the sequence (else it stands still; 0 = still)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 1.0));
-  cmd->add_option("--frame-rate", a->frame_rate_hz, "--sequence: frames per second (the times in hand.csv)")->capture_default_str();
-  cmd->add_option("--hand-sigma", a->hand_sigma_m, "--sequence: noise of the simulated hand positions in hand.csv, m per axis")
-      ->capture_default_str();
+  cmd->add_option("--frame-rate", a->frame_rate_hz, "--sequence: frames per second (the times in hand.csv), 0.1..1000")
+      ->capture_default_str()
+      ->check(FiniteRange(0.1, 1000.0));
+  cmd->add_option("--hand-sigma", a->hand_sigma_m, "--sequence: noise of the simulated hand positions in hand.csv, m per axis, 0..1")
+      ->capture_default_str()
+      ->check(FiniteRange(0.0, 1.0));
   cmd->add_option("--png-compression", a->png_compression, "PNG zlib level 0-9")->capture_default_str();
   cmd->callback([a, &flags, &exit_code] {
     try {

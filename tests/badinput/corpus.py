@@ -879,6 +879,44 @@ def synth_pitch_nan(d):
     return Run(["synth", "--out", "s", "--frames", "1", "--pitch-deg", "nan"], 2, err=["--pitch-deg"])
 
 
+def numeric_options(sub):
+    """(name, kind) of every FLOAT / INT / UINT option in `ajar SUB --help`."""
+    import re
+    text = subprocess.run([CLI] + sub.split() + ["--help"], capture_output=True, text=True).stdout
+    return re.findall(r"^\s+(?:-\w,)?(--[\w-]+) (FLOAT|INT|UINT)\b", text, re.M)
+
+
+@case("options", timeout=900)
+def every_numeric_option_absurd(d):
+    # Every number option of every subcommand, read from its --help: 1e300 / -1e300 for floats,
+    # +-2e9 for integers must be refused (exit 2) naming the option or field, before any work.
+    S = ROOT / "datasets" / "samples"
+    (d / "labels").mkdir()
+    inputs = {"detect": [str(S / "mixed/frames/000000.png")], "inputs": [str(S / "mixed/frames/000000.png")],
+              "features": [str(S / "mixed/frames/000000.png"), "--rig", str(S / "mixed/rig.yaml")],
+              "track": [str(S / "sequence/frames")], "axis": [str(S / "sequence/frames")],
+              "synth": ["--out", str(d / "s"), "--frames", "1"], "prior fit": [str(d / "labels"), "--out", str(d / "p.json")],
+              "prior ablate": [str(S / "mixed/frames/000000.png")],
+              "keypoints fit": [str(S / "mixed/truth.jsonl"), "--out", str(d / "kp.json")]}
+    allowed = {("synth", "--seed", "2000000000")}  # any non-negative seed is a seed
+    holes, tried = [], 0
+    for sub, args in inputs.items():
+        for opt, kind in numeric_options(sub):
+            for v in (("1e300", "-1e300") if kind == "FLOAT" else ("2000000000", "-2000000000")):
+                if (sub, opt, v) in allowed:
+                    continue
+                tried += 1
+                r = subprocess.run([CLI, "-q"] + sub.split() + args + [f"{opt}={v}"], capture_output=True, text=True,
+                                   stdin=subprocess.DEVNULL, timeout=120 * float(os.environ.get("AJAR_CORPUS_TIME_SCALE", "1")))
+                field = opt[2:].replace("-", "_")
+                if r.returncode != 2 or not (opt in r.stderr or field.split("_")[0] in r.stderr):
+                    holes.append(f"ajar {sub} {opt}={v}: exit {r.returncode}: {r.stderr.strip()[:160]}")
+    def check(_lines, _err):
+        assert tried > 60, f"only {tried} option values tried: is --help parsed?"
+        assert not holes, "numbers accepted or refused without naming the option:\n" + "\n".join(holes)
+    return Run(["--version"], 0, check=check, stdout_to="/dev/null")
+
+
 @case("options")
 def input_size_absurd(d):
     f = good_images(d)
@@ -896,6 +934,23 @@ def fuzz_png_header_overflow(d):
     head = b"\x89PNG\r\n\x1a\n" + struct.pack(">I", 13) + b"IHDR" + struct.pack(">IIBBBBB", 0xFEFF0000, 0x89504EFF, 8, 2, 0, 0, 0)
     write(d / f / "huge.png", head + b"\0" * 64)
     return Run(["detect", f], 1, err=["huge.png", "pixels"], good=2, bad=[("huge.png", "pixels")])
+
+
+@case("fuzz regression")
+def fuzz_image_dicom_decoder_abort(d):
+    # 0xFF 0xEE ...: OpenCV's imdecode handed it to its GDCM (DICOM) decoder, which aborted the
+    # process. Only PNG/JPEG/BMP/TIFF/PNM/WebP are decoded now.
+    f = good_images(d)
+    write(d / f / "noise.jpg", b"\xff" + b"\xee" * 58 + b"&" + b"\xee" * 200)
+    return Run(["detect", f], 1, err=["noise.jpg", "not an image file"], good=2, bad=[("noise.jpg", "not an image file")])
+
+
+@case("fuzz regression")
+def fuzz_depth_not_png_tiff_exr(d):
+    f = mixed_frames(d, companions=("_depth.png",))
+    write(d / f / "000001_depth.png", b"\xff" + b"\xee" * 300)
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--boxes", "truth=" + str(truth_lines(d))],
+               1, err=["000001_depth.png", "not an image file"], good=1, bad=[("000001", "not an image file")])
 
 
 @case("fuzz regression")

@@ -1,4 +1,5 @@
 #include "ajar/core/camera.hpp"
+#include "../common/format.hpp"
 
 #include <Eigen/Dense>
 #include <cmath>
@@ -35,13 +36,13 @@ void PinholeCamera::Validate() const {
   // Focal lengths in pixels: below 1 px or above 1e6 px no lens-sensor pair exists (a 1e6 px focal
   // length on a 640 px sensor is a 0.04 deg field of view); such values are a unit mistake.
   if (!std::isfinite(fx) || fx < kMinFocalPx || fx > kMaxFocalPx)
-    bad("camera_matrix", "fx = " + std::to_string(fx) + " px is not in [1, 1e6] px");
+    bad("camera_matrix", "fx = " + detail::Num(fx) + " px is not in [1, 1e6] px");
   if (!std::isfinite(fy) || fy < kMinFocalPx || fy > kMaxFocalPx)
-    bad("camera_matrix", "fy = " + std::to_string(fy) + " px is not in [1, 1e6] px");
+    bad("camera_matrix", "fy = " + detail::Num(fy) + " px is not in [1, 1e6] px");
   if (!std::isfinite(cx) || !std::isfinite(cy)) bad("camera_matrix", "principal point must be finite");
   // A principal point farther than one image size from the image is a unit or entry mistake.
   if (cx < -width || cx > 2.0 * width || cy < -height || cy > 2.0 * height)
-    bad("camera_matrix", "principal point (" + std::to_string(cx) + ", " + std::to_string(cy) +
+    bad("camera_matrix", "principal point (" + detail::Num(cx) + ", " + detail::Num(cy) +
                              ") px is more than one image size outside the " + std::to_string(width) + "x" +
                              std::to_string(height) + " image");
   const std::size_t max_coeffs = model == DistortionModel::kRational ? 8 : (model == DistortionModel::kPlumbBob ? 5 : 8);
@@ -51,7 +52,7 @@ void PinholeCamera::Validate() const {
                                        std::to_string(distortion.size()));
   for (double d : distortion)
     if (!std::isfinite(d) || std::abs(d) > kMaxDistortionCoefficient)
-      bad("distortion_coefficients", "must be finite and of magnitude <= 1e4, got " + std::to_string(d));
+      bad("distortion_coefficients", "must be finite and of magnitude <= 1e4, got " + detail::Num(d));
 }
 
 Eigen::Matrix3d PinholeCamera::K() const {

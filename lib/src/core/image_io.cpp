@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -21,6 +22,24 @@ void RequireReadableFile(const std::filesystem::path& path) {
   if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
   if (std::filesystem::is_directory(path, ec)) throw std::runtime_error(path.string() + ": is a directory, not a file");
   if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
+}
+
+std::string ImageFormatFromMagic(const std::vector<std::uint8_t>& b) {
+  auto starts = [&](std::initializer_list<int> m) {
+    if (b.size() < m.size()) return false;
+    std::size_t i = 0;
+    for (int c : m)
+      if (b[i++] != c) return false;
+    return true;
+  };
+  if (starts({0x89, 'P', 'N', 'G', 0x0D, 0x0A, 0x1A, 0x0A})) return "png";
+  if (starts({0xFF, 0xD8, 0xFF})) return "jpeg";
+  if (starts({'B', 'M'})) return "bmp";
+  if (starts({'I', 'I', 0x2A, 0x00}) || starts({'M', 'M', 0x00, 0x2A})) return "tiff";
+  if (b.size() >= 3 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6' && std::isspace(b[2])) return "pnm";
+  if (b.size() >= 12 && starts({'R', 'I', 'F', 'F'}) && b[8] == 'W' && b[9] == 'E' && b[10] == 'B' && b[11] == 'P') return "webp";
+  if (starts({0x76, 0x2F, 0x31, 0x01})) return "exr";
+  return "";
 }
 
 std::optional<std::pair<long long, long long>> ImageHeaderSize(const std::vector<std::uint8_t>& b) {

@@ -1,4 +1,5 @@
 #include "ajar/core/laser.hpp"
+#include "../common/format.hpp"
 #include "ajar/core/atomic_file.hpp"
 
 #include "ajar/core/json_file.hpp"
@@ -81,7 +82,7 @@ LaserScan LoadCsv(const std::filesystem::path& path) {
     const double expect = scan.AngleRad(i);
     if (std::abs(angles[i] - expect) > 1e-4 + 1e-3 * std::abs(scan.angle_increment_rad))
       throw std::runtime_error(path.string() + ": angles are not evenly spaced (entry " + std::to_string(i) + ": " +
-                               std::to_string(angles[i]) + " rad, expected " + std::to_string(expect) + ")");
+                               detail::Num(angles[i]) + " rad, expected " + detail::Num(expect) + ")");
   }
   scan.ranges_m = std::move(ranges);
   return scan;
@@ -121,13 +122,13 @@ LaserScan Checked(LaserScan scan, const std::filesystem::path& path) {
   auto bad = [&](const char* field, const std::string& why) {
     throw std::runtime_error(path.string() + ": field '" + field + "': " + why);
   };
-  if (!(std::abs(scan.angle_min_rad) <= kTurn)) bad("angle_min", std::to_string(scan.angle_min_rad) + " rad is not in [-2 pi, 2 pi]");
+  if (!(std::abs(scan.angle_min_rad) <= kTurn)) bad("angle_min", detail::Num(scan.angle_min_rad) + " rad is not in [-2 pi, 2 pi]");
   const double n = static_cast<double>(scan.ranges_m.size());
   if (n > 1) {
     const double inc = std::abs(scan.angle_increment_rad);
-    if (!(inc > 0.0 && inc <= kTurn)) bad("angle_increment", std::to_string(scan.angle_increment_rad) + " rad is 0 or not in [-2 pi, 2 pi]");
+    if (!(inc > 0.0 && inc <= kTurn)) bad("angle_increment", detail::Num(scan.angle_increment_rad) + " rad is 0 or not in [-2 pi, 2 pi]");
     if (inc * (n - 1) > kTurn * (1.0 + 1e-6))
-      bad("angle_increment", std::to_string(static_cast<long long>(n)) + " beams of " + std::to_string(scan.angle_increment_rad) +
+      bad("angle_increment", std::to_string(static_cast<long long>(n)) + " beams of " + detail::Num(scan.angle_increment_rad) +
                                  " rad span more than one turn");
   }
   if (!(scan.range_min_m >= 0.0 && std::isfinite(scan.range_min_m))) bad("range_min", "must be finite and >= 0");

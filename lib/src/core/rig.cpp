@@ -1,4 +1,5 @@
 #include "ajar/core/rig.hpp"
+#include "../common/format.hpp"
 #include "ajar/core/atomic_file.hpp"
 
 #include <yaml-cpp/yaml.h>
@@ -181,11 +182,11 @@ void Rig::Validate() const {
     throw std::invalid_argument("rig field 'right_from_left': stereo baseline is 0");
   if (right_from_left && !(right_from_left->translation().norm() <= kMaxBaselineM))
     throw std::invalid_argument("rig field 'right_from_left': stereo baseline " +
-                                std::to_string(right_from_left->translation().norm()) +
+                                detail::Num(right_from_left->translation().norm()) +
                                 " m is above 10 m (a unit mistake? the translation is in metres)");
   if (laser_from_camera && !(laser_from_camera->translation().norm() <= kMaxSensorOffsetM))
     throw std::invalid_argument("rig field 'laser_from_camera': the laser is " +
-                                std::to_string(laser_from_camera->translation().norm()) +
+                                detail::Num(laser_from_camera->translation().norm()) +
                                 " m from the camera (above 100 m; the translation is in metres)");
   if (camera_height_m && !(std::isfinite(*camera_height_m) && *camera_height_m > 0 && *camera_height_m <= kMaxCameraHeightM))
     throw std::invalid_argument("rig field 'camera_height_m': must be in (0, 100] m");

@@ -28,22 +28,42 @@ std::vector<std::uint8_t> ReadBytes(const std::filesystem::path& path) {
 
 }  // namespace
 
-cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels) {
+namespace {
+
+// The bytes of an image file after the checks both readers share: the format's magic bytes (only
+// the formats below are decoded) and the header's size against the pixel limit.
+std::vector<std::uint8_t> CheckedImageBytes(const std::filesystem::path& path, long long max_pixels,
+                                            std::initializer_list<const char*> formats, const char* what) {
   RequireReadableFile(path);
   if (max_pixels <= 0) max_pixels = DefaultMaxImagePixels();
+  std::vector<std::uint8_t> bytes = ReadBytes(path);
+  const std::string fmt = ImageFormatFromMagic(bytes);
+  if (std::find_if(formats.begin(), formats.end(), [&](const char* f) { return fmt == f; }) == formats.end()) {
+    std::string names;
+    for (const char* f : formats) names += (names.empty() ? "" : ", ") + std::string(f);
+    throw std::runtime_error(path.string() + ": cannot decode " + what + ": " +
+                             (fmt.empty() ? std::string("not an image file") : "a " + fmt + " file") + " (expected " + names + ")");
+  }
+  // A 1 MB PNG may declare 20000 x 20000 pixels (1.2 GB decoded): refused from its header.
+  if (const auto wh = ImageHeaderSize(bytes)) {
+    if (wh->first < 1 || wh->second < 1)
+      throw std::runtime_error(path.string() + ": image header declares " + std::to_string(wh->first) + "x" +
+                               std::to_string(wh->second) + " pixels");
+    if (wh->first > max_pixels / wh->second)  // w * h > max without overflowing (sides reach 2^32)
+      throw std::runtime_error(path.string() + ": image of " + std::to_string(wh->first) + "x" + std::to_string(wh->second) +
+                               " pixels is above the limit of " + std::to_string(max_pixels) +
+                               " pixels (--max-image-pixels or AJAR_MAX_IMAGE_PIXELS raise it)");
+  }
+  return bytes;
+}
+
+}  // namespace
+
+cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels) {
   cv::Mat img;
   try {
-    const std::vector<std::uint8_t> bytes = ReadBytes(path);
-    // A 1 MB PNG may declare 20000 x 20000 pixels (1.2 GB decoded): refused from its header.
-    if (const auto wh = ImageHeaderSize(bytes)) {
-      if (wh->first < 1 || wh->second < 1)
-        throw std::runtime_error(path.string() + ": image header declares " + std::to_string(wh->first) + "x" +
-                                 std::to_string(wh->second) + " pixels");
-      if (wh->first > max_pixels / wh->second)  // w * h > max without overflowing (sides reach 2^32)
-        throw std::runtime_error(path.string() + ": image of " + std::to_string(wh->first) + "x" + std::to_string(wh->second) +
-                                 " pixels is above the limit of " + std::to_string(max_pixels) +
-                                 " pixels (AJAR_MAX_IMAGE_PIXELS raises it)");
-    }
+    const std::vector<std::uint8_t> bytes =
+        CheckedImageBytes(path, max_pixels, {"png", "jpeg", "bmp", "tiff", "pnm", "webp"}, "image");
     // libjpeg decodes a truncated file as far as it goes and fills the rest with grey, with only a
     // warning on stderr ("Premature end of JPEG file"): a detector then sees a half-grey image.
     if (!JpegIsComplete(bytes))
@@ -64,12 +84,12 @@ cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels) {
 }
 
 cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& limits) {
-  RequireReadableFile(path);
   cv::Mat raw;
   try {
+    const std::vector<std::uint8_t> bytes = CheckedImageBytes(path, 0, {"png", "tiff", "exr"}, "depth image");
     // Unchanged, not IMREAD_GRAYSCALE: a colour (e.g. 16-bit RGB) file given as depth is an error,
     // not silently averaged into "depth".
-    raw = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+    raw = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
     throw std::runtime_error(path.string() + ": cannot decode depth image: " + e.msg);
   }

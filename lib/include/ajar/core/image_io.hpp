@@ -30,6 +30,12 @@ long long DefaultMaxImagePixels();
 /// environment / built-in default. Thread-safe.
 void SetDefaultMaxImagePixels(long long max_pixels);
 
+/// The container a file's first bytes declare: "png", "jpeg", "bmp", "tiff", "pnm" (P1–P6),
+/// "webp", "exr", or "" for anything else. The image readers decode only these: OpenCV's imdecode
+/// otherwise tries every decoder it was built with, and Debian's includes GDCM (DICOM), which
+/// aborts the process on some garbage files (found by fuzz/fuzz_image.cpp).
+std::string ImageFormatFromMagic(const std::vector<std::uint8_t>& bytes);
+
 /// Width and height declared by a PNG (IHDR), JPEG (first start-of-frame) or BMP header; nullopt
 /// for other formats or a header too short to tell.
 std::optional<std::pair<long long, long long>> ImageHeaderSize(const std::vector<std::uint8_t>& bytes);

@@ -13,9 +13,11 @@ namespace ajar {
 // Thread safety: every function here is reentrant (no shared state).
 
 /// Reads a colour or grey image as 8-bit BGR (grey is expanded; 16-bit is scaled to 8 bits;
-/// alpha is dropped). Throws std::runtime_error "FILE: problem" for a missing, empty,
-/// undecodable or truncated (JPEG without its end marker, JpegIsComplete) file, and for one whose
-/// header declares more than `max_pixels` pixels (<= 0: DefaultMaxImagePixels()) or a zero side.
+/// alpha is dropped). Only PNG, JPEG, BMP, TIFF, PNM and WebP files are decoded (by their magic
+/// bytes, ImageFormatFromMagic). Throws std::runtime_error "FILE: problem" for a missing, empty,
+/// undecodable, other-format or truncated (JPEG without its end marker, JpegIsComplete) file, and
+/// for one whose header declares more than `max_pixels` pixels (<= 0: DefaultMaxImagePixels()) or
+/// a zero side.
 cv::Mat LoadImageBgr(const std::filesystem::path& path, long long max_pixels = 0);
 
 /// The depth a depth image may plausibly hold (metres); values outside are invalid.
@@ -31,8 +33,8 @@ struct DepthLimits {
 /// Reads a depth image as CV_32F metres, NaN = invalid. Accepts single-channel 16-bit PNG in
 /// millimetres and 32-bit float metres (TIFF; EXR when OpenCV is built with it and
 /// OPENCV_IO_ENABLE_OPENEXR=1); values <= limits.min_m, > limits.max_m or NaN become NaN. Throws
-/// std::runtime_error naming the file and the problem (several channels, 8-bit or other type,
-/// unreadable).
+/// std::runtime_error naming the file and the problem (another format than PNG / TIFF / EXR,
+/// a header above DefaultMaxImagePixels(), several channels, 8-bit or other type, unreadable).
 cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& limits = {});
 
 /// Encodes `image` in the format of `path`'s extension (cv::imencode with `params`) and writes it
