@@ -1001,6 +1001,23 @@ def fuzz_pcd_field_size(d):
     return Run(["inputs", f], 1, err=["000001_cloud.pcd", "'y'"], good=1, bad=[("000001", "'y'")])
 
 
+@case("fuzz regression", timeout=30)
+def fuzz_opencv_stereo_parser_hang(d):
+    # OpenCV 4.6's FileStorage YAML parser never returned on this (a repeated header line): the
+    # OpenCV YAML flavour is read with yaml-cpp now.
+    write(d / "stereo.yml", "%YAML:1.0\n------------------------YAML:1.0\n----------------`-------4---\n4---\n0")
+    return Run(["calib", "show", "stereo.yml"], 1, err=["stereo.yml"])
+
+
+@case("fuzz regression", timeout=30)
+def fuzz_pcd_count_huge(d):
+    # COUNT 555555555552 made PCL allocate gigabytes: the header is checked before PCL reads it.
+    f = good_images(d)
+    write(d / f / "000001_cloud.pcd", "# .PCD v0.7\nVERSION 5.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
+          "COUNT 555555555552 1 1\nWIDTH 3\nPOINTS 3\nDATA ascii\n0.1 0.2 1.5\n0.2 0.2 1.5\n0.3 0.2 1.5\n")
+    return Run(["inputs", f], 1, err=["000001_cloud.pcd", "COUNT"], good=1, bad=[("000001", "COUNT")])
+
+
 @case("fuzz regression")
 def fuzz_yolo_class_id_huge(d):
     # A class id of 2.2e74: its conversion to int was undefined behaviour (UBSan).

@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <fstream>
+#include <iterator>
 #include <opencv2/core.hpp>
 #include <sstream>
 #include <stdexcept>
@@ -234,63 +235,106 @@ Rig LoadRig(const std::filesystem::path& path) {
 
 namespace {
 
-Rig ReadOpenCvStereo(const std::filesystem::path& path) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
-  if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
-  cv::FileStorage fs;
-  try {
-    fs.open(path.string(), cv::FileStorage::READ);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(path.string() + ": not a valid OpenCV FileStorage file: " + e.msg);
-  }
-  if (!fs.isOpened()) throw std::runtime_error(path.string() + ": cannot open as OpenCV FileStorage");
-  // A key given twice: FileStorage would silently take one of them.
-  {
+// cv::FileStorage XML (the YAML flavour is read with yaml-cpp: YamlStereoSource).
+class FileStorageSource {
+ public:
+  explicit FileStorageSource(const std::filesystem::path& path) : path_(path) {
+    try {
+      fs_.open(path.string(), cv::FileStorage::READ);
+    } catch (const cv::Exception& e) {
+      throw std::runtime_error(path.string() + ": not a valid OpenCV FileStorage file: " + e.msg);
+    }
+    if (!fs_.isOpened()) throw std::runtime_error(path.string() + ": cannot open as OpenCV FileStorage");
+    // A key given twice: FileStorage would silently take one of them.
     std::vector<std::string> seen;
-    for (const cv::FileNode& n : fs.root()) {
+    for (const cv::FileNode& n : fs_.root()) {
       const std::string name = n.name();
       if (std::find(seen.begin(), seen.end(), name) != seen.end()) Fail(path, name, "given twice");
       seen.push_back(name);
     }
   }
-  auto mat = [&](const char* key, int rows, int cols) {
+  cv::Mat Mat(const char* key, int rows, int cols) {
     cv::Mat m;
-    const cv::FileNode n = fs[key];
-    if (n.empty()) Fail(path, key, "missing");
+    const cv::FileNode n = fs_[key];
+    if (n.empty()) Fail(path_, key, "missing");
     // The declared size before OpenCV allocates it (a corrupt `rows:` made it try ~80 GiB).
     if (n.isMap()) {
       const cv::FileNode r = n["rows"], c = n["cols"], d = n["data"];
-      if (!r.isInt() || !c.isInt()) Fail(path, key, "rows and cols must be integers");
+      if (!r.isInt() || !c.isInt()) Fail(path_, key, "rows and cols must be integers");
       const int nr = static_cast<int>(r), nc = static_cast<int>(c);
       if (nr < 1 || nc < 1 || nr > 16 || nc > 16)
-        Fail(path, key, "declares a " + std::to_string(nr) + "x" + std::to_string(nc) + " matrix (1..16 rows and cols expected)");
+        Fail(path_, key, "declares a " + std::to_string(nr) + "x" + std::to_string(nc) + " matrix (1..16 rows and cols expected)");
       if (!d.isSeq() || static_cast<int>(d.size()) != nr * nc)
-        Fail(path, key, "data must hold rows x cols = " + std::to_string(nr * nc) + " numbers");
+        Fail(path_, key, "data must hold rows x cols = " + std::to_string(nr * nc) + " numbers");
     }
     try {
       n >> m;
     } catch (const cv::Exception&) {
-      Fail(path, key, "not a matrix");
+      Fail(path_, key, "not a matrix");
     }
-    if (m.empty()) Fail(path, key, "not a matrix");
+    if (m.empty()) Fail(path_, key, "not a matrix");
     if ((rows > 0 && m.rows != rows) || (cols > 0 && m.cols != cols))
-      Fail(path, key, "wrong matrix size " + std::to_string(m.rows) + "x" + std::to_string(m.cols));
+      Fail(path_, key, "wrong matrix size " + std::to_string(m.rows) + "x" + std::to_string(m.cols));
     m.convertTo(m, CV_64F);
     for (int r = 0; r < m.rows; ++r)
       for (int c = 0; c < m.cols; ++c)
         if (!std::isfinite(m.at<double>(r, c)))
-          Fail(path, key, "entry (" + std::to_string(r) + ", " + std::to_string(c) + ") is not finite");
+          Fail(path_, key, "entry (" + std::to_string(r) + ", " + std::to_string(c) + ") is not finite");
     return m;
-  };
+  }
   // Integers only: FileNode's int conversion of a real (e.g. 1e300) is an overflowing cvRound.
-  auto int_key = [&](const char* key, int def) {
-    const cv::FileNode n = fs[key];
+  int Int(const char* key, int def) {
+    const cv::FileNode n = fs_[key];
     if (n.empty()) return def;
-    if (!n.isInt()) Fail(path, key, "must be an integer");
+    if (!n.isInt()) Fail(path_, key, "must be an integer");
     return static_cast<int>(n);
-  };
-  const int width = int_key("image_width", 640), height = int_key("image_height", 480);
+  }
+
+ private:
+  std::filesystem::path path_;
+  cv::FileStorage fs_;
+};
+
+// OpenCV's YAML flavour ("%YAML:1.0", "!!opencv-matrix" maps of rows, cols, dt, data), read with
+// yaml-cpp: OpenCV 4.6's own YAML parser loops forever on some corrupt files (a header line
+// repeated, found by fuzz/fuzz_opencv_stereo.cpp) and aborts on others.
+class YamlStereoSource {
+ public:
+  explicit YamlStereoSource(const std::filesystem::path& path) : path_(path) {
+    std::ifstream in(path, std::ios::binary);
+    if (!in) throw std::runtime_error(path.string() + ": cannot open");
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    // "%YAML:1.0" is OpenCV's directive, not YAML syntax: the first line goes.
+    if (text.rfind("%YAML", 0) == 0) text.erase(0, std::min(text.size(), text.find('\n')));
+    try {
+      root_ = YAML::Load(text);
+    } catch (const YAML::Exception& e) {
+      throw std::runtime_error(path.string() + ": not valid YAML: " + e.what());
+    }
+    if (!root_.IsMap()) throw std::runtime_error(path.string() + ": expected a YAML map of M1, D1, M2, D2, R, T");
+    RequireUniqueKeys(root_, path, "");
+  }
+  cv::Mat Mat(const char* key, int rows, int cols) {
+    int r = 0, c = 0;
+    const std::vector<double> v = ReadMatrix(Root()[key], path_, key, rows, cols, &r, &c);
+    return cv::Mat(r, c, CV_64F, const_cast<double*>(v.data())).clone();
+  }
+  int Int(const char* key, int def) { return Root()[key] ? ReadScalar<int>(Root()[key], path_, key) : def; }
+
+ private:
+  const YAML::Node& Root() const { return root_; }  // const access: a missing key is not inserted
+  std::filesystem::path path_;
+  YAML::Node root_;
+};
+
+template <class Source>
+Rig ReadOpenCvStereo(const std::filesystem::path& path) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
+  if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
+  Source src(path);
+  auto mat = [&](const char* key, int rows, int cols) { return src.Mat(key, rows, cols); };
+  const int width = src.Int("image_width", 640), height = src.Int("image_height", 480);
   auto camera = [&](const char* mk, const char* dk, const std::string& name) {
     const cv::Mat M = mat(mk, 3, 3);
     if (M.at<double>(2, 0) != 0.0 || M.at<double>(2, 1) != 0.0 || M.at<double>(2, 2) != 1.0 || M.at<double>(1, 0) != 0.0)
@@ -340,7 +384,8 @@ Rig LoadOpenCvStereo(const std::filesystem::path& path) {
   // std::length_error from its strings (found by fuzz/fuzz_opencv_stereo.cpp): all become errors
   // naming the file.
   try {
-    return ReadOpenCvStereo(path);
+    if (path.extension() == ".xml" || path.extension() == ".XML") return ReadOpenCvStereo<FileStorageSource>(path);
+    return ReadOpenCvStereo<YamlStereoSource>(path);
   } catch (const std::runtime_error&) {
     throw;
   } catch (const cv::Exception& e) {

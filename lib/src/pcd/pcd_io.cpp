@@ -7,15 +7,93 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <fstream>
+#include <sstream>
 #include <stdexcept>
+#include <string>
+#include <vector>
 
 #include "ajar/core/image_io.hpp"
 #include "../common/pcl_log.hpp"
 
 namespace ajar {
 
+namespace {
+
+// The PCD header checked by ajar before PCL reads anything: PCL 1.13 trusts it, and a fuzzed
+// `COUNT 555555555552` made it allocate gigabytes, `SIZE 4 2 4` overflow a buffer (fuzz/fuzz_pcd.cpp).
+void CheckPcdHeader(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error(path.string() + ": cannot open");
+  auto bad = [&](const std::string& key, const std::string& why) {
+    throw std::runtime_error(path.string() + ": PCD header " + key + ": " + why);
+  };
+  std::vector<std::string> fields, sizes, types, counts;
+  long long width = -1, height = 1, points = -1;
+  std::string data;
+  auto integer = [&](const std::string& key, const std::string& tok, long long lo, long long hi) {
+    std::size_t used = 0;
+    long long v = 0;
+    try {
+      v = std::stoll(tok, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != tok.size() || v < lo || v > hi)
+      bad(key, "'" + tok.substr(0, 40) + "' is not an integer in " + std::to_string(lo) + ".." + std::to_string(hi));
+    return v;
+  };
+  std::string line;
+  std::size_t header_bytes = 0;
+  for (int n = 0; n < 64 && data.empty() && std::getline(in, line); ++n) {
+    header_bytes += line.size() + 1;
+    std::istringstream ss(line);
+    std::string key;
+    if (!(ss >> key) || key[0] == '#') continue;
+    std::vector<std::string> toks;
+    for (std::string t; ss >> t && toks.size() <= 1000;) toks.push_back(t);
+    if (toks.size() > 1000) bad(key, "more than 1000 entries");
+    if (key == "FIELDS") fields = toks;
+    else if (key == "SIZE") sizes = toks;
+    else if (key == "TYPE") types = toks;
+    else if (key == "COUNT") counts = toks;
+    else if (key == "WIDTH" && toks.size() == 1) width = integer(key, toks[0], 1, 1000000000);
+    else if (key == "HEIGHT" && toks.size() == 1) height = integer(key, toks[0], 1, 1000000000);
+    else if (key == "POINTS" && toks.size() == 1) points = integer(key, toks[0], 1, 1000000000000LL);
+    else if (key == "DATA" && toks.size() == 1) data = toks[0];
+    else if (key == "WIDTH" || key == "HEIGHT" || key == "POINTS" || key == "DATA") bad(key, "expects one value");
+  }
+  if (data.empty()) throw std::runtime_error(path.string() + ": cannot read PCD (no DATA line in the header)");
+  if (data != "ascii" && data != "binary" && data != "binary_compressed") bad("DATA", "'" + data.substr(0, 40) + "' is not ascii, binary or binary_compressed");
+  if (fields.empty()) bad("FIELDS", "missing");
+  if (width < 0) bad("WIDTH", "missing");
+  if (sizes.size() != fields.size() || types.size() != fields.size() || (!counts.empty() && counts.size() != fields.size()))
+    bad("SIZE/TYPE/COUNT", "must have one entry per field (" + std::to_string(fields.size()) + ")");
+  long long record = 0;
+  for (std::size_t i = 0; i < fields.size(); ++i) {
+    const long long size = integer("SIZE", sizes[i], 1, 8);
+    if (size != 1 && size != 2 && size != 4 && size != 8) bad("SIZE", sizes[i] + " is not 1, 2, 4 or 8");
+    if (types[i] != "I" && types[i] != "U" && types[i] != "F") bad("TYPE", "'" + types[i].substr(0, 10) + "' is not I, U or F");
+    record += size * (counts.empty() ? 1 : integer("COUNT", counts[i], 1, 100000));
+  }
+  const long long n = width * height;
+  if (points >= 0 && points != n) bad("POINTS", std::to_string(points) + " is not WIDTH x HEIGHT = " + std::to_string(n));
+  if (n > DefaultMaxImagePixels())
+    bad("WIDTH x HEIGHT", std::to_string(n) + " points is above the limit of " + std::to_string(DefaultMaxImagePixels()));
+  if (data == "binary") {
+    std::error_code ec;
+    const auto file_bytes = static_cast<long long>(std::filesystem::file_size(path, ec));
+    if (ec || file_bytes - static_cast<long long>(header_bytes) < n * record)
+      throw std::runtime_error(path.string() + ": PCD binary data is shorter than " + std::to_string(n) + " points of " +
+                               std::to_string(record) + " bytes (truncated file?)");
+  }
+}
+
+}  // namespace
+
 Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path) {
   RequireReadableFile(path);
+  CheckPcdHeader(path);
   detail::ApplyPclLogLevel();
   // Read the untyped blob first so a file without x/y/z is an error, not a silent cloud of zeros.
   pcl::PCLPointCloud2 blob;
