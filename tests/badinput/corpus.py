@@ -954,6 +954,29 @@ def fuzz_depth_not_png_tiff_exr(d):
 
 
 @case("fuzz regression")
+def fuzz_depth_exr_magic_dicom_inside(d):
+    # EXR magic, then PNG bytes and "DICM" at byte 128: imdecode gave it to the DICOM decoder,
+    # which aborted.
+    f = mixed_frames(d, companions=("_depth.png",))
+    body = b"v/1\x01" + (b"\x89PNG\r\n\x1a\n" + b"\x00" * 116)[:124] + b"DICM" + b"\xe4\x0c\x10\x00" * 16
+    write(d / f / "000001_depth.png", body)
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--boxes", "truth=" + str(truth_lines(d))],
+               1, err=["000001_depth.png"], good=1, bad=[("000001", "000001_depth.png")])
+
+
+@case("fuzz regression")
+def fuzz_profiles_wrong_type(d):
+    # A number as a profile's "summary": nlohmann's type_error escaped LoadDetectorProfiles.
+    f = good_images(d)
+    (d / "models").mkdir()
+    for ext in ("onnx", "names", "json"):
+        shutil.copy(ROOT / "models" / f"handle_detector.{ext}", d / "models" / f"handle_detector.{ext}")
+    write(d / "models" / "detector_profiles.json",
+          '{"default": "fast", "profiles": {"fast": {"model": "handle_detector.onnx", "summary": 5}}}')
+    return Run(["--model-dir", "models", "detect", f], 2, err=["detector_profiles.json", "summary"])
+
+
+@case("fuzz regression")
 def fuzz_keypoint_model_not_an_object(d):
     # A JSON number as the keypoint model: nlohmann's type_error escaped the reader.
     f = mixed_frames(d, companions=("_depth.png",))

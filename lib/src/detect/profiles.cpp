@@ -18,7 +18,9 @@ const DetectorProfile& DetectorProfiles::Get(const std::string& name) const {
   throw std::invalid_argument("unknown detector profile '" + want + "' (the profiles are: " + all + ")");
 }
 
-DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
+namespace {
+
+DetectorProfiles ReadProfiles(const std::filesystem::path& model_dir) {
   const auto path = model_dir / "detector_profiles.json";
   const std::string f = path.string();
   std::ifstream in(path);
@@ -40,6 +42,8 @@ DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
     if (!v.is_object()) bad("must be an object");
     DetectorProfile p;
     p.name = name;
+    for (const char* key : {"summary", "model", "opencv_model", "rescorer", "engine"})
+      if (v.contains(key) && !v[key].is_string()) bad(std::string("\"") + key + "\" must be a string");
     p.summary = v.value("summary", "");
     if (!v.contains("model") || !v["model"].is_string() || v["model"].get<std::string>().empty()) bad("needs a \"model\" file name");
     p.model = model_dir / v["model"].get<std::string>();
@@ -63,6 +67,7 @@ DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
     if (p.tiles_per_side < 1 || p.tiles_per_side > 8) bad("\"tiles\" = " + std::to_string(p.tiles_per_side) + " is not in 1..8");
     out.profiles.push_back(std::move(p));
   }
+  if (j.contains("default") && !j["default"].is_string()) throw std::runtime_error(f + ": \"default\" must be a profile name");
   out.default_name = j.value("default", out.profiles.front().name);
   try {
     out.Get(out.default_name);
@@ -70,6 +75,18 @@ DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
     throw std::runtime_error(f + ": \"default\": " + e.what());
   }
   return out;
+}
+
+}  // namespace
+
+DetectorProfiles LoadDetectorProfiles(const std::filesystem::path& model_dir) {
+  // A value of the wrong JSON type (e.g. a number as "summary") is nlohmann's type_error: it
+  // becomes an error naming the file (found by fuzz/fuzz_detector_profiles.cpp).
+  try {
+    return ReadProfiles(model_dir);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::runtime_error((model_dir / "detector_profiles.json").string() + ": a value of the wrong type: " + e.what());
+  }
 }
 
 DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions options, std::string* note) {

@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstdlib>
 #include <fstream>
 #include <iterator>
 #include <opencv2/imgcodecs.hpp>
@@ -44,6 +45,15 @@ std::vector<std::uint8_t> CheckedImageBytes(const std::filesystem::path& path, l
     throw std::runtime_error(path.string() + ": cannot decode " + what + ": " +
                              (fmt.empty() ? std::string("not an image file") : "a " + fmt + " file") + " (expected " + names + ")");
   }
+  // imdecode hands a file to the first decoder whose signature matches, and OpenCV's DICOM decoder
+  // (GDCM; "DICM" at byte 128) comes before TIFF and EXR: on a corrupt file it aborts the process
+  // (found by fuzz/fuzz_depth.cpp). No PNG, TIFF or EXR file carries that signature by design.
+  if (bytes.size() >= 132 && std::equal(bytes.begin() + 128, bytes.begin() + 132, "DICM"))
+    throw std::runtime_error(path.string() + ": cannot decode " + what + ": carries a DICOM signature (not decoded)");
+  // Without OPENCV_IO_ENABLE_OPENEXR OpenCV does not decode EXR, and would try other decoders.
+  if (fmt == "exr" && !std::getenv("OPENCV_IO_ENABLE_OPENEXR"))
+    throw std::runtime_error(path.string() + ": cannot decode " + what + ": an EXR file; set OPENCV_IO_ENABLE_OPENEXR=1 " +
+                             "(where OpenCV is built with OpenEXR) or give a 16-bit PNG / 32-bit float TIFF");
   // A 1 MB PNG may declare 20000 x 20000 pixels (1.2 GB decoded): refused from its header.
   if (const auto wh = ImageHeaderSize(bytes)) {
     if (wh->first < 1 || wh->second < 1)
