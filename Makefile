@@ -29,8 +29,8 @@ build: configure
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
 
-# ASan + UBSan: own build folder, no benchmarks; leaks are checked with the third-party
-# suppressions in tests/sanitizer/lsan.supp (libraries that keep one-time allocations).
+# ASan + UBSan: own build folder, no benchmarks; leaks are checked (tests/sanitizer/lsan.supp holds
+# the suppressions: none needed so far). CTEST_ARGS picks a part, e.g. CTEST_ARGS="-R badinput".
 SAN_BUILD ?= build-sanitize
 test-sanitize: deps
 	@mkdir -p $(SAN_BUILD)
