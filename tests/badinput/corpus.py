@@ -46,7 +46,8 @@ def case(kind, timeout=60):
 class Run:
     """One CLI run and what must hold after it."""
 
-    def __init__(self, args, code, err=(), good=None, bad=(), out=None, check=None, stdout_to=None, env=None):
+    def __init__(self, args, code, err=(), good=None, bad=(), out=None, check=None, stdout_to=None, env=None,
+                 unprivileged=False):
         self.args = args            # argv after `ajar` (str items; paths relative to the case folder)
         self.code = code            # expected exit code
         self.err = err              # substrings stderr must hold
@@ -56,6 +57,7 @@ class Run:
         self.check = check          # fn(lines, stderr) -> None, raises AssertionError
         self.stdout_to = stdout_to  # a path stdout is redirected to (e.g. /dev/full)
         self.env = env or {}
+        self.unprivileged = unprivileged  # run as user nobody (root reads files whatever their mode)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -256,9 +258,9 @@ def unreadable_image(d):
     f = good_images(d)
     p = write(d / f / "secret.png", (d / f / "000000.png").read_bytes())
     os.chmod(p, 0)
-    if os.geteuid() == 0:  # root reads it anyway: then it is a good image, and must be read as one
-        return Run(["detect", f], 0, good=3)
-    return Run(["detect", f], 1, err=["secret.png", "permission"], good=2, bad=[("secret.png", "ermission")])
+    # In the folder (listing check) and named on the command line (open error).
+    return Run(["detect", f, f + "/secret.png"], 1, err=["secret.png", "ermission"], good=2,
+               bad=[("secret.png", "not readable (permission denied)"), ("secret.png", "Permission denied")], unprivileged=True)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -747,9 +749,8 @@ def unreadable_subfolder(d):
     (d / f / "locked").mkdir()
     shutil.copy(d / f / "000000.png", d / f / "locked" / "x.png")
     os.chmod(d / f / "locked", 0)
-    if os.geteuid() == 0:
-        return Run(["detect", "-r", f], 0, good=3)
-    return Run(["detect", "-r", f], 1, err=["locked"], good=2)
+    return Run(["detect", "-r", f], 1, err=["locked", "cannot read folder"], good=2,
+               bad=[("locked", "cannot read folder")], unprivileged=True)
 
 
 @case("output")
@@ -1051,6 +1052,10 @@ def fuzz_yolo_class_id_huge(d):
 # ---------------------------------------------------------------------------------------------
 # Runner
 
+class Skip(Exception):
+    pass
+
+
 def parse_lines(text, where):
     lines = []
     for i, line in enumerate(text.splitlines(), 1):
@@ -1081,8 +1086,17 @@ def run_case(name, work):
     scale = float(os.environ.get("AJAR_CORPUS_TIME_SCALE", "1"))  # sanitizer builds run slower
     t0 = time.monotonic()
     stdout = open(r.stdout_to, "wb") if r.stdout_to else subprocess.PIPE
+    prefix = []
+    if r.unprivileged and os.geteuid() == 0:
+        if not shutil.which("setpriv"):
+            raise AssertionError("running as root and no setpriv (util-linux) to drop to user nobody")
+        os.chmod(d, 0o755)
+        prefix = ["setpriv", "--reuid=65534", "--regid=65534", "--clear-groups"]
+        reach = subprocess.run(prefix + ["sh", "-c", f'test -x "{CLI}" && cd "{d}"'], capture_output=True)
+        if reach.returncode != 0:  # e.g. a checkout under /root (mode 700): nobody cannot run the tool
+            raise Skip(f"user nobody cannot reach {CLI} or {d}; the permission check needs a checkout others can read")
     try:
-        p = subprocess.run([CLI] + r.args, cwd=d, stdout=stdout, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
+        p = subprocess.run(prefix + [CLI] + r.args, cwd=d, stdout=stdout, stderr=subprocess.PIPE, stdin=subprocess.DEVNULL,
                            timeout=timeout * scale, env={**os.environ, **r.env})
     except subprocess.TimeoutExpired:
         raise AssertionError(f"hang: `ajar {' '.join(r.args)}` did not return within {timeout * scale:.0f} s")
@@ -1136,6 +1150,8 @@ def main():
         try:
             kind, secs = run_case(n, work)
             print(f"ok    {n:40s} ({kind}, {secs:.1f} s)")
+        except Skip as e:
+            print(f"skip  {n}: {e}")
         except AssertionError as e:
             failed.append(n)
             print(f"FAIL  {n}: {e}")
