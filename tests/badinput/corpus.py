@@ -1141,7 +1141,7 @@ def main():
     CLI = str(pathlib.Path(a.cli).resolve())
     work = pathlib.Path(a.work)
     work.mkdir(parents=True, exist_ok=True)
-    failed = []
+    failed, skipped = [], []
     names = a.case or list(CASES)
     for n in names:
         if n not in CASES:
@@ -1151,11 +1151,13 @@ def main():
             kind, secs = run_case(n, work)
             print(f"ok    {n:40s} ({kind}, {secs:.1f} s)")
         except Skip as e:
+            skipped.append(n)
             print(f"skip  {n}: {e}")
         except AssertionError as e:
             failed.append(n)
             print(f"FAIL  {n}: {e}")
-    print(f"corpus: {len(names) - len(failed)}/{len(names)} kinds handled cleanly" + (f"; failed: {', '.join(failed)}" if failed else ""))
+    print(f"corpus: {len(names) - len(failed) - len(skipped)}/{len(names)} kinds handled cleanly" +
+          (f"; skipped: {', '.join(skipped)}" if skipped else "") + (f"; failed: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0
 
 
