@@ -1022,7 +1022,7 @@ def fuzz_pcd_field_size(d):
     f = good_images(d)
     write(d / f / "000001_cloud.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 4 2 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\n"
           "VIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n0.1 0.2 1.5\n0.2 0.2 1.5\n0.3 0.2 1.5\n")
-    return Run(["inputs", f], 1, err=["000001_cloud.pcd", "'y'"], good=1, bad=[("000001", "'y'")])
+    return Run(["inputs", f], 1, err=["000001_cloud.pcd", "SIZE"], good=1, bad=[("000001", "SIZE 4 or 8")])
 
 
 @case("fuzz regression", timeout=30)
@@ -1040,6 +1040,15 @@ def fuzz_pcd_count_huge(d):
     write(d / f / "000001_cloud.pcd", "# .PCD v0.7\nVERSION 5.7\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\n"
           "COUNT 555555555552 1 1\nWIDTH 3\nPOINTS 3\nDATA ascii\n0.1 0.2 1.5\n0.2 0.2 1.5\n0.3 0.2 1.5\n")
     return Run(["inputs", f], 1, err=["000001_cloud.pcd", "COUNT"], good=1, bad=[("000001", "COUNT")])
+
+
+@case("fuzz regression")
+def fuzz_pcd_two_headers_half_float(d):
+    # Two FIELDS lines and a 2-byte float: PCL's readBodyASCII freed memory it never allocated (ASan).
+    f = good_images(d)
+    write(d / f / "000001_cloud.pcd", "VERSION 0.7\nFIELDS x y z\nSIZE 2 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\n"
+          "FIELDS x fz z\nPOINTS 3\nDATA ascii\n0.1 0.2 1.5\n0.2 0.2 1.5\n0.3 0.2 1.5\n")
+    return Run(["inputs", f], 1, err=["000001_cloud.pcd", "given twice"], good=1, bad=[("000001", "given twice")])
 
 
 @case("fuzz regression")

@@ -44,12 +44,21 @@ void CheckPcdHeader(const std::filesystem::path& path) {
     return v;
   };
   std::string line;
+  std::vector<std::string> seen;
   std::size_t header_bytes = 0;
   for (int n = 0; n < 64 && data.empty() && std::getline(in, line); ++n) {
     header_bytes += line.size() + 1;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    for (const char c : line)
+      if (static_cast<unsigned char>(c) < 0x20 && c != '\t')
+        throw std::runtime_error(path.string() + ": PCD header line " + std::to_string(n + 1) + " holds a control byte (not a PCD file?)");
     std::istringstream ss(line);
     std::string key;
     if (!(ss >> key) || key[0] == '#') continue;
+    // A key given twice: PCL 1.13 mixes the two (a fuzzed file with two FIELDS lines and a 2-byte
+    // float made readBodyASCII free memory it never allocated).
+    if (std::find(seen.begin(), seen.end(), key) != seen.end()) bad(key, "given twice");
+    seen.push_back(key);
     std::vector<std::string> toks;
     for (std::string t; ss >> t && toks.size() <= 1000;) toks.push_back(t);
     if (toks.size() > 1000) bad(key, "more than 1000 entries");
@@ -74,6 +83,7 @@ void CheckPcdHeader(const std::filesystem::path& path) {
     const long long size = integer("SIZE", sizes[i], 1, 8);
     if (size != 1 && size != 2 && size != 4 && size != 8) bad("SIZE", sizes[i] + " is not 1, 2, 4 or 8");
     if (types[i] != "I" && types[i] != "U" && types[i] != "F") bad("TYPE", "'" + types[i].substr(0, 10) + "' is not I, U or F");
+    if (types[i] == "F" && size != 4 && size != 8) bad("SIZE", "a float field (TYPE F) must have SIZE 4 or 8, not " + sizes[i]);
     record += size * (counts.empty() ? 1 : integer("COUNT", counts[i], 1, 100000));
   }
   const long long n = width * height;
