@@ -1052,6 +1052,17 @@ def fuzz_pcd_two_headers_half_float(d):
 
 
 @case("fuzz regression")
+def fuzz_pcd_key_prefix(d):
+    # PCL 1.13 reads any word starting with FIELDS as FIELDS ("FIELDS0PoCloud", "FIELDSVIEWPO..."):
+    # three FIELDS lines the exact-key check did not see, and readBodyASCII freed memory it never
+    # allocated (ASan bad-free). Only the exact header keys are accepted now.
+    f = good_images(d)
+    write(d / f / "000001_cloud.pcd", b"#SION 0.7\nFIELDS0PoCloud llll fi format\nFIELDSVIEWPOENSIZ 0 0\xff\xf3\n"
+          b"POINTS 3\nFIELDS x y j\nSIZE 4 4 4\nTYPE F F F\nCOTNT 1 1 1\nWIDTH 3\nDATA ascii\n0.1 0.2 rm\n")
+    return Run(["inputs", f], 1, err=["000001_cloud.pcd", "unknown key"], good=1, bad=[("000001", "unknown key")])
+
+
+@case("fuzz regression")
 def fuzz_yolo_class_id_huge(d):
     # A class id of 2.2e74: its conversion to int was undefined behaviour (UBSan).
     write(d / "labels" / "a.txt", "1 0.5 0.5 0.1 0.1\n")

@@ -55,6 +55,15 @@ void CheckPcdHeader(const std::filesystem::path& path) {
     std::istringstream ss(line);
     std::string key;
     if (!(ss >> key) || key[0] == '#') continue;
+    // PCL 1.13 takes any word that starts with a key for that key ("FIELDSxyz" is FIELDS, a fuzzed
+    // header had three) and skips lines it does not know: only the exact keys pass here.
+    static const std::vector<std::string> kKeys = {"VERSION", "FIELDS", "COLUMNS", "SIZE", "TYPE", "COUNT",
+                                                   "WIDTH", "HEIGHT", "VIEWPOINT", "POINTS", "DATA"};
+    if (std::find(kKeys.begin(), kKeys.end(), key) == kKeys.end())
+      throw std::runtime_error(path.string() + ": PCD header line " + std::to_string(n + 1) + ": unknown key '" +
+                               key.substr(0, 40) + "' (expected one of VERSION FIELDS SIZE TYPE COUNT WIDTH HEIGHT "
+                               "VIEWPOINT POINTS DATA)");
+    if (key == "COLUMNS") key = "FIELDS";  // PCL's old name of FIELDS
     // A key given twice: PCL 1.13 mixes the two (a fuzzed file with two FIELDS lines and a 2-byte
     // float made readBodyASCII free memory it never allocated).
     if (std::find(seen.begin(), seen.end(), key) != seen.end()) bad(key, "given twice");
