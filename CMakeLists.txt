@@ -14,6 +14,7 @@ option(AJAR_BUILD_TOOLS "Build the ajar command-line tool and the evaluation pro
 option(AJAR_WITH_VISP "Build the optional ViSP controller example/test when ViSP is found" ON)
 option(AJAR_SANITIZE "Instrument everything with AddressSanitizer + UndefinedBehaviorSanitizer (make test-sanitize)" OFF)
 option(AJAR_BUILD_FUZZ "Build the libFuzzer harnesses in fuzz/ (needs clang; make fuzz)" OFF)
+option(AJAR_BUILD_PYTHON "Build the Python bindings (python/, pybind11) when pybind11 is found" ON)
 
 # Sanitizers (issue 36): -O1 -g1 after the build type's flags, so reports have lines and the
 # build stays about as fast as Release; UB aborts (no recovery) so ctest sees it as a failure.
@@ -43,6 +44,25 @@ find_package(CLI11 REQUIRED)
 include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/ajarOnnxRuntime.cmake)
 
 add_subdirectory(lib)
+# Python bindings (issue 35): a shared, uninstrumented build only (an ASan extension would need
+# libasan preloaded into the interpreter; a static libajar is for C++ consumers).
+set(AJAR_HAVE_PYTHON OFF)
+if(AJAR_BUILD_PYTHON AND (AJAR_SANITIZE OR AJAR_BUILD_FUZZ OR NOT BUILD_SHARED_LIBS))
+  message(STATUS "ajar: Python bindings off in a sanitizer, fuzz or static build")
+elseif(AJAR_BUILD_PYTHON)
+  # Debian's system interpreter (python3-numpy, python3-pytest) rather than another python3 on PATH.
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 3.9 QUIET COMPONENTS Interpreter Development.Module)
+  find_package(pybind11 2.6 CONFIG QUIET)
+  if(Python3_FOUND AND pybind11_FOUND)
+    add_subdirectory(python)
+    set(AJAR_HAVE_PYTHON ON)
+  else()
+    message(STATUS "ajar: Python bindings off: pybind11-dev or python3-dev not found (scripts/install-deps installs them)")
+  endif()
+endif()
 if(AJAR_BUILD_TOOLS)
   add_subdirectory(cli)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/eval/CMakeLists.txt)

@@ -67,6 +67,9 @@ function(ajar_add_module name)
   add_library(ajar::${name} ALIAS ${t})
   set_target_properties(${t} PROPERTIES VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}
     EXPORT_NAME ${name} OUTPUT_NAME ajar_${name} DEFINE_SYMBOL "")
+  # Installed, each module finds the modules it links beside itself (a loader that did not come
+  # through the CLI's RPATH: the Python extension, a dlopen'ed plugin; RUNPATH is not transitive).
+  set_target_properties(${t} PROPERTIES INSTALL_RPATH "$ORIGIN")
   target_compile_features(${t} PUBLIC cxx_std_20)
   target_include_directories(${t} PUBLIC
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

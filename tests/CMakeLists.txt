@@ -83,3 +83,11 @@ if(AJAR_SYSTEM_PYTHON)
 else()
   message(WARNING "no /usr/bin/python3: the bad-input corpus tests are not registered")
 endif()
+
+# The Python bindings (issue 35): pytest on the build tree's package, against the CLI.
+if(AJAR_HAVE_PYTHON)
+  add_test(NAME python.pytest
+    COMMAND ${Python3_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python.pytest PROPERTIES TIMEOUT 600
+    ENVIRONMENT "PYTHONPATH=${AJAR_PYTHON_PACKAGE_DIR};AJAR_CLI=$<TARGET_FILE:ajar_cli>;AJAR_BUILD_DIR=${PROJECT_BINARY_DIR}")
+endif()

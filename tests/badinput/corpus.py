@@ -1063,6 +1063,19 @@ def fuzz_pcd_key_prefix(d):
 
 
 @case("fuzz regression")
+def fuzz_jsonl_frame_huge(d):
+    # "frame": 1.1e54 in a truth line: its conversion to int was undefined behaviour (UBSan).
+    f = mixed_frames(d, companions=("_depth.png",))
+    t = truth_lines(d)
+    lines = pathlib.Path(t).read_text().splitlines()
+    second = json.loads(lines[1])
+    second["frame"] = 1.1e54
+    write(t, lines[0] + "\n" + json.dumps(second) + "\n")
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--boxes", "truth=" + str(t)], 2,
+               err=["truth.jsonl", "line 2", "frame", "whole number"])
+
+
+@case("fuzz regression")
 def fuzz_yolo_class_id_huge(d):
     # A class id of 2.2e74: its conversion to int was undefined behaviour (UBSan).
     write(d / "labels" / "a.txt", "1 0.5 0.5 0.1 0.1\n")

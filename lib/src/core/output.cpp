@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cmath>
+#include <limits>
 #include <iostream>
 #include <stdexcept>
 #include <type_traits>
@@ -212,6 +213,15 @@ double GetNum(const Json& j, const std::string& field) {
   return j.get<double>();
 }
 
+/// A whole number in 0..INT_MAX (a frame index, an image side): converting a larger or fractional
+/// double to int is undefined behaviour (found by fuzz/fuzz_jsonl.cpp: "frame": 1.1e54).
+int GetCount(const Json& j, const std::string& field) {
+  const double v = GetNum(j, field);
+  if (!(v >= 0 && v <= static_cast<double>(std::numeric_limits<int>::max()) && v == std::floor(v)))
+    Bad(field, "expected a whole number in 0.." + std::to_string(std::numeric_limits<int>::max()) + ", got " + j.dump());
+  return static_cast<int>(v);
+}
+
 template <int N>
 Eigen::Matrix<double, N, 1> GetVec(const Json& j, const std::string& field) {
   if (!j.is_array() || j.size() != static_cast<std::size_t>(N)) Bad(field, "expected an array of " + std::to_string(N) + " numbers");
@@ -368,9 +378,9 @@ FrameResult FrameFromJson(const Json& j) {
   FrameResult f;
   if (!j.contains("image") || !j["image"].is_string()) Bad("image", "missing or not a string");
   f.image = j["image"].get<std::string>();
-  if (j.contains("frame") && !j["frame"].is_null()) f.frame = static_cast<int>(GetNum(j["frame"], "frame"));
-  if (j.contains("width") && !j["width"].is_null()) f.width = static_cast<int>(GetNum(j["width"], "width"));
-  if (j.contains("height") && !j["height"].is_null()) f.height = static_cast<int>(GetNum(j["height"], "height"));
+  if (j.contains("frame") && !j["frame"].is_null()) f.frame = GetCount(j["frame"], "frame");
+  if (j.contains("width") && !j["width"].is_null()) f.width = GetCount(j["width"], "width");
+  if (j.contains("height") && !j["height"].is_null()) f.height = GetCount(j["height"], "height");
   f.error = OptStr(j, "error", "");
   if (j.contains("detections") && !j["detections"].is_null()) {
     if (!j["detections"].is_array()) Bad("detections", "expected an array");

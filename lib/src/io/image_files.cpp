@@ -109,17 +109,22 @@ cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& li
   if (raw.channels() != 1)
     throw std::runtime_error(path.string() + ": depth must be a single-channel image, got " + std::to_string(raw.channels()) +
                              " channels (a colour image given as depth?)");
-  if (!(limits.min_m >= 0.0 && limits.max_m > limits.min_m))
-    throw std::invalid_argument("LoadDepthMetres: limits must satisfy 0 <= min_m < max_m");
-  cv::Mat depth;
-  if (raw.type() == CV_16UC1) {
-    raw.convertTo(depth, CV_32F, 1e-3);
-  } else if (raw.type() == CV_32FC1) {
-    depth = raw.clone();
-  } else {
+  if (raw.type() != CV_16UC1 && raw.type() != CV_32FC1)
     throw std::runtime_error(path.string() + ": depth must be 16-bit (mm) or 32-bit float (m), got " +
                              (raw.depth() == CV_8U ? std::string("8-bit") : "type " + std::to_string(raw.type())));
-  }
+  return DepthToMetres(raw, limits);
+}
+
+cv::Mat DepthToMetres(const cv::Mat& raw, const DepthLimits& limits) {
+  if (!(limits.min_m >= 0.0 && limits.max_m > limits.min_m))
+    throw std::invalid_argument("depth limits must satisfy 0 <= min_m < max_m");
+  if (raw.channels() != 1)
+    throw std::invalid_argument("depth must have one channel, got " + std::to_string(raw.channels()));
+  cv::Mat depth;
+  if (raw.depth() == CV_16U) raw.convertTo(depth, CV_32F, 1e-3);
+  else if (raw.depth() == CV_32F) depth = raw.clone();
+  else if (raw.depth() == CV_64F) raw.convertTo(depth, CV_32F);
+  else throw std::invalid_argument("depth must be 16-bit millimetres or float metres, got OpenCV type " + std::to_string(raw.type()));
   // 0, NaN and values outside the sensor's range are invalid (NaN); 65535 mm is a saturated or
   // "no return" code on several sensors, not a surface at 65.5 m.
   const cv::Mat bad = (depth <= static_cast<float>(limits.min_m)) | (depth > static_cast<float>(limits.max_m)) | (depth != depth);

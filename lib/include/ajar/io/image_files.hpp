@@ -37,6 +37,12 @@ struct DepthLimits {
 /// a header above DefaultMaxImagePixels(), several channels, 8-bit or other type, unreadable).
 cv::Mat LoadDepthMetres(const std::filesystem::path& path, const DepthLimits& limits = {});
 
+/// The depth conversion of LoadDepthMetres on an image already in memory (a camera driver's frame,
+/// a numpy array): CV_16UC1 millimetres or CV_32FC1 / CV_64FC1 metres to CV_32F metres, values
+/// <= limits.min_m, > limits.max_m or NaN set to NaN. Throws std::invalid_argument for several
+/// channels, another type, or limits that are not 0 <= min_m < max_m.
+cv::Mat DepthToMetres(const cv::Mat& depth, const DepthLimits& limits = {});
+
 /// Encodes `image` in the format of `path`'s extension (cv::imencode with `params`) and writes it
 /// with WriteFileAtomically (never half-written). Throws std::runtime_error "PATH: cannot encode
 /// image" or the write's error.

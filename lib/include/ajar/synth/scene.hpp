@@ -124,7 +124,8 @@ struct SceneOptions {
   double min_distance_m = 0.5;        ///< horizontal camera-to-target-handle distance, lower bound
   double max_distance_m = 2.5;        ///< upper bound
   double max_yaw_rad = 0.349;         ///< viewing direction within ±this of the front's normal (20°)
-  double max_open_angle_rad = 1.047;  ///< single frames: opening angle uniform in [0, this] (60°)
+  /// Single frames: opening angle uniform in [0, this]; 60° (the `ajar synth --max-open-deg` default).
+  double max_open_angle_rad = 1.0471975511965976;  // 60.0 * M_PI / 180.0 to the bit (public headers stay C++17)
   double max_drawer_open_m = 0.3;     ///< single frames: drawer pull-out uniform in [0, this]
   double glass_probability = 0.15;    ///< probability that a door leaf has a glass pane
   double hand_probability = 0.0;      ///< single frames: probability of a hand-like occluder on the handle
@@ -135,7 +136,8 @@ struct SceneOptions {
 /// Options of `--sequence`: the target front opens over the frames.
 struct SequenceOptions {
   bool enabled = false;               ///< render a sequence instead of independent frames
-  double final_angle_rad = 1.45;      ///< door/cabinet angle at the last frame (0 at the first)
+  /// Door/cabinet angle at the last frame (0 at the first); 83° (the `ajar synth --final-angle-deg` default).
+  double final_angle_rad = 1.4486232791552935;  // 83.0 * M_PI / 180.0 to the bit
   double final_drawer_open_m = 0.35;  ///< drawer pull-out at the last frame
   bool events = true;                 ///< hand occlusion and covered cameras (sequences of >= 10 frames)
   double hand_begin = 0.12, hand_end = 0.30;        ///< hand occluder over this fraction of the frames
