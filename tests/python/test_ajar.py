@@ -273,3 +273,12 @@ def test_installed_package_imports_from_the_prefix(tmp_path):
     assert r.returncode == 0, r.stderr
     file, models = r.stdout.split()
     assert file.startswith(str(prefix)) and models.startswith(str(prefix))  # the installed copy, its models
+
+
+def test_readme_python_example_runs_as_written():
+    example = ROOT / "examples" / "readme" / "task_frames.py"
+    assert example.read_text() in (ROOT / "README.md").read_text(), "README.md must show examples/readme/task_frames.py as it is"
+    r = subprocess.run([sys.executable, str(example)], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    lines = [json.loads(line) for line in r.stdout.splitlines()]
+    assert len(lines) >= 5 and all(len(line["task_frame"]) == 3 for line in lines)
