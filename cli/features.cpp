@@ -40,6 +40,8 @@ struct FeaturesArgs {
   double laser_unverified_sigma_m = features::LaserFusionOptions{}.unverified_front_sigma_m;
   bool no_cut_bars = false;
   double kind_parallax_m = 0.05;
+  double frame_rate_hz = 15.0, time_offset_s = 0.0;  // each line's t_s = time_offset + k / frame_rate
+  std::string frame_id;                              // empty: the rig's camera_name
   double image_search_grow = features::HandleImageOptions{}.search_grow_fraction;
   double image_search_grow_px = features::HandleImageOptions{}.search_grow_px;
 };
@@ -163,6 +165,14 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
                  "(0 = the width as is, with the 10 cm / wider-than-high rule), 0..1")
       ->capture_default_str()
       ->check(FiniteRange(0.0, 1.0));
+  sub->add_option("--frame-id", a->frame_id,
+                  "frame_id of the task frames (ROS header.frame_id); default: the left camera's camera_name in the rig");
+  sub->add_option("--frame-rate", a->frame_rate_hz, "Input k is at time --time-offset + k / rate (each line's t_s), 0.001..10000")
+      ->capture_default_str()
+      ->check(FiniteRange(1e-3, 1e4));
+  sub->add_option("--time-offset", a->time_offset_s, "Time of the first input (t_s), seconds")
+      ->capture_default_str()
+      ->check(FiniteRange(-1e9, 1e9));
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
   sub->callback([a, sub, &flags, &exit_code] {
     DoorPerceptionOptions po;
@@ -221,6 +231,9 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       }
     }
     po.draw = !a->draw.empty();
+    po.frame_rate_hz = a->frame_rate_hz;
+    po.time_offset_s = a->time_offset_s;
+    po.frame_id = a->frame_id;
     const Rig rig = LoadRig(a->rig);
     DoorPerception perception(rig, po);
     if (!flags.quiet)
@@ -234,8 +247,11 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     // With --sensor auto, a sibling that cannot be read is a warning on the line and the other
     // sensor carries on; both unreadable fail the input.
     load.tolerate_one_sensor = opts.sensor == features::SensorMode::kAuto;
+    int index = -1;
     exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
+      const double t_s = a->time_offset_s + ++index / a->frame_rate_hz;  // counted before anything can fail
       PerceptionFrame frame = LoadPerceptionFrame(item, load);
+      frame.t_s = t_s;
       if (!flags.quiet)
         for (const auto& w : frame.warnings) std::cerr << "warning: " << w << " (the other sensor is used)\n";
       if (!po.load_detector) {

@@ -69,6 +69,7 @@ int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_e
   po.tracker_start_score = a.init_score;
   po.frame_rate_hz = a.frame_rate_hz;
   po.time_offset_s = a.time_offset_s;
+  po.frame_id = a.frame_id;
   po.draw = !a.draw.empty();
   // --hand: the fused frame of each pair from the hand trajectory up to the pair's time.
   if (!a.hand.empty()) {
@@ -195,11 +196,14 @@ void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
                  "hand_hinge from a circle fit (meaningful when the camera stands still relative to the door)");
   // CLI::Range lets NaN through (its comparisons are false): FiniteRange does not.
   sub.add_option("--frame-rate", a.frame_rate_hz,
-                 "--hand: frames per second of the sequence (frame k at time-offset + k / rate), 0.001..10000")
+                 "Frames per second of the sequence: frame k is at time-offset + k / rate (each line's t_s; the "
+                 "time on --hand's clock), 0.001..10000")
       ->capture_default_str()
       ->check(FiniteRange(1e-3, 1e4));
+  sub.add_option("--frame-id", a.frame_id,
+                 "frame_id of the poses written (ROS header.frame_id); default: the left camera's camera_name in the rig");
   sub.add_option("--time-offset", a.time_offset_s,
-                 "--hand: time of the first frame on the trajectory's clock, seconds (finite; a frame more than "
+                 "Time of the first frame (t_s), on --hand's trajectory clock, seconds (finite; a frame more than "
                  "--hand-max-age after the last sample gets no hand frame)")
       ->capture_default_str()
       ->check(FiniteRange(-1e9, 1e9));

@@ -27,6 +27,7 @@ struct StereoArgs {
   std::string hand;                // CSV t_s,x,y,z in the left camera frame; empty = no fusion
   double frame_rate_hz = 15.0;     // frame k is at time time_offset_s + k / frame_rate_hz
   double time_offset_s = 0.0;
+  std::string frame_id;            // empty: the rig's camera_name
   double hand_max_age_s = 1.0;    // HandFrameOptions::max_age_s
   double hand_sigma_m = fusion::HandFrameOptions{}.hand_sigma_m;
   int hand_samples = fusion::HandFrameOptions{}.origin_samples;

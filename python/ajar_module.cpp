@@ -372,7 +372,7 @@ ajar::DoorPerceptionOptions PerceptionOptions(const ajar::Rig& rig, const std::s
                                              bool load_detector, const std::string& tracker_start,
                                              const std::optional<std::vector<double>>& tracker_box, double frame_rate_hz,
                                              double time_offset_s, bool draw, const std::optional<double>& score_threshold,
-                                             const std::optional<fs::path>& hand_trajectory) {
+                                             const std::optional<fs::path>& hand_trajectory, const std::string& frame_id) {
   ajar::DoorPerceptionOptions o;
   o.mode = ajar::ParsePerceptionMode(mode);
   o.model_dir = model_dir;
@@ -387,6 +387,7 @@ ajar::DoorPerceptionOptions PerceptionOptions(const ajar::Rig& rig, const std::s
   o.frame_rate_hz = frame_rate_hz;
   o.time_offset_s = time_offset_s;
   o.draw = draw;
+  o.frame_id = frame_id;
   if (score_threshold) o.detector.score_threshold = *score_threshold;
   if (hand_trajectory) {
     ajar::HandFusionSetup h;
@@ -581,19 +582,19 @@ input_size, threads, tiles, classes, names, rescorer, engine ("auto" | "ort" | "
 DoorPerception(rig, mode="auto"|"features"|"stereo", model_dir=None, detector_profile="",
                load_detector=True, tracker_start="auto"|"detect"|"blob", tracker_box=None,
                frame_rate_hz=15.0, time_offset_s=0.0, draw=False, score_threshold=None,
-               hand_trajectory=None)
+               hand_trajectory=None, frame_id="")
 State lasts between frames (tracker, door axis): one object per sequence.)")
       .def(py::init([](const ajar::Rig& rig, const std::string& mode, const std::optional<fs::path>& model_dir, const std::string& profile,
                        bool load_detector, const std::string& tracker_start, const std::optional<std::vector<double>>& box,
                        double rate, double offset, bool draw, const std::optional<double>& thr,
-                       const std::optional<fs::path>& hand) {
+                       const std::optional<fs::path>& hand, const std::string& frame_id) {
              return std::make_unique<PyPerception>(rig, PerceptionOptions(rig, mode, model_dir.value_or(fs::path()), profile, load_detector, tracker_start,
-                                                                          box, rate, offset, draw, thr, hand));
+                                                                          box, rate, offset, draw, thr, hand, frame_id));
            }),
            py::arg("rig"), py::arg("mode") = "auto", py::arg("model_dir") = py::none(), py::arg("detector_profile") = "",
            py::arg("load_detector") = true, py::arg("tracker_start") = "auto", py::arg("tracker_box") = py::none(),
            py::arg("frame_rate_hz") = 15.0, py::arg("time_offset_s") = 0.0, py::arg("draw") = false,
-           py::arg("score_threshold") = py::none(), py::arg("hand_trajectory") = py::none())
+           py::arg("score_threshold") = py::none(), py::arg("hand_trajectory") = py::none(), py::arg("frame_id") = "")
       .def("process", &PyPerception::Process, py::arg("left"), py::arg("right") = py::none(), py::arg("depth") = py::none(),
            py::arg("scan") = py::none(), py::arg("gravity") = py::none(), py::arg("t_s") = py::none(),
            py::arg("image") = "", py::arg("handles") = py::none(), py::arg("fronts") = py::none(),

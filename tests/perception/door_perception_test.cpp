@@ -100,6 +100,40 @@ TEST(DoorPerception, GivenBoxesMatchExtractFeaturesCalledDirectly) {
   ASSERT_EQ(r.frame.detections->size(), 1u);
 }
 
+TEST(DoorPerception, PosesCarryTheCameraNameOrTheGivenFrameIdAndEveryLineItsTime) {
+  Rig rig = LoadRig(kSamples / "mixed" / "rig.yaml");
+  rig.left.name = "head_camera_optical";  // camera_name of the calibration
+  DoorPerceptionOptions o = FeatureModeOptions();
+  o.frame_rate_hz = 4.0;
+  o.time_offset_s = 100.0;
+  DoorPerception by_name(rig, o);
+  o.frame_id = "base_link_optical";
+  DoorPerception given(rig, o);
+  const std::vector<InputItem> items = MixedInputs();
+  int poses = 0;
+  for (std::size_t k = 0; k < 4; ++k) {
+    PerceptionFrame f = LoadPerceptionFrame(items[k]);
+    const PerceptionResult a = by_name.Process(f);
+    EXPECT_DOUBLE_EQ(a.frame.extra.at("t_s").get<double>(), 100.0 + 0.25 * static_cast<double>(k));
+    f.t_s = 7.5;  // a stamp given with the frame (a bag, a video) wins
+    const PerceptionResult b = given.Process(f);
+    EXPECT_DOUBLE_EQ(b.frame.extra.at("t_s").get<double>(), 7.5);
+    ASSERT_TRUE(a.frame.objects && b.frame.objects);
+    ASSERT_EQ(a.frame.objects->size(), b.frame.objects->size());
+    for (std::size_t i = 0; i < a.frame.objects->size(); ++i) {
+      const auto& ta = (*a.frame.objects)[i].task_frame;
+      const auto& tb = (*b.frame.objects)[i].task_frame;
+      ASSERT_EQ(ta.has_value(), tb.has_value());
+      if (!ta) continue;
+      ++poses;
+      EXPECT_EQ(ta->frame_id, "head_camera_optical");
+      EXPECT_EQ(tb->frame_id, "base_link_optical");
+      EXPECT_EQ(ta->position, tb->position);  // the name changes nothing else
+    }
+  }
+  EXPECT_GT(poses, 0);
+}
+
 TEST(DoorPerception, ADetectorProfileChoosesItsModel) {
   const Rig rig = LoadRig(kSamples / "mixed" / "rig.yaml");
   DoorPerceptionOptions o = FeatureModeOptions();

@@ -306,6 +306,11 @@ PerceptionResult DoorPerception::Process(const PerceptionFrame& frame) {
   out.frame.image = frame.image;
   out.frame.width = frame.left_bgr.cols;
   out.frame.height = frame.left_bgr.rows;
+  out.frame.extra["t_s"] = t_s;
+  const std::string frame_id = !m.o.frame_id.empty() ? m.o.frame_id : !m.rig.left.name.empty() ? m.rig.left.name : "camera";
+  if (out.frame.objects)
+    for (ObjectResult& o : *out.frame.objects)
+      if (o.task_frame) o.task_frame->frame_id = frame_id;
   return out;
 }
 

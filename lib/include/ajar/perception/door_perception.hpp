@@ -105,6 +105,9 @@ struct DoorPerceptionOptions {
   std::optional<HandFusionSetup> hand;  ///< fuse a hand trajectory on stereo frames
   double frame_rate_hz = 15.0;          ///< PerceptionFrame::t_s default: time_offset_s + k / frame_rate_hz
   double time_offset_s = 0.0;
+  /// frame_id of every pose written (the task frames; ROS header.frame_id); empty = the left
+  /// camera's camera_name (rig.left.name), "camera" when the calibration has none.
+  std::string frame_id;
   bool draw = false;                    ///< also make PerceptionResult::picture
 
   /// The ContextOptions default here: the height / location prior only (k-means and the band
@@ -116,7 +119,9 @@ struct DoorPerceptionOptions {
 
 /// What Process made of one frame.
 struct PerceptionResult {
-  FrameResult frame;               ///< the `ajar/1` line (ToJson(frame)); "image" = PerceptionFrame::image
+  /// The `ajar/1` line (ToJson(frame)); "image" = PerceptionFrame::image, "t_s" = the frame's time
+  /// (PerceptionFrame::t_s, else time_offset_s + k / frame_rate_hz), poses in options' frame_id.
+  FrameResult frame;
   cv::Mat picture;                 ///< with DoorPerceptionOptions::draw: boxes, keypoints, tracker, task-frame axes
   std::vector<std::string> notes;  ///< events worth a log line (the tracker started, the handle kind chosen)
 };
