@@ -63,6 +63,26 @@ void AddBatchOptions(CLI::App& sub, BatchArgs& args) {
   sub.add_option("-o,--out", args.out, "Output JSON Lines file ('-' = stdout)")->capture_default_str();
 }
 
+std::filesystem::path MirroredPath(const BatchArgs& args, const InputItem& item, const std::filesystem::path& dir,
+                                   const std::string& extension, std::set<std::filesystem::path>& taken) {
+  namespace fs = std::filesystem;
+  fs::path rel = item.image.filename();
+  std::error_code ec;
+  for (const std::string& in : args.inputs) {
+    if (!fs::is_directory(in, ec)) continue;
+    const fs::path r = item.image.lexically_normal().lexically_relative(fs::path(in).lexically_normal());
+    if (!r.empty() && *r.begin() != "..") {
+      rel = r;
+      break;
+    }
+  }
+  const fs::path out = dir / rel.replace_extension(extension);
+  if (!taken.insert(out).second)
+    throw std::runtime_error(item.image.string() + ": its output " + out.string() +
+                             " was already written for another input (same name in two inputs: give one folder)");
+  return out;
+}
+
 int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string& what,
              const std::function<FrameResult(const InputItem&)>& process) {
   std::vector<std::filesystem::path> paths(args.inputs.begin(), args.inputs.end());
@@ -81,7 +101,8 @@ int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string&
                                    "); writing it would destroy that input: choose another file");
   }
   g_picture_failures = 0;
-  JsonlWriter writer(args.out);
+  std::optional<JsonlWriter> writer;
+  if (args.jsonl) writer.emplace(args.out);
   BatchReport report;
   Progress progress(items.size(), what, !flags.quiet);
   for (const auto& item : items) {
@@ -98,7 +119,14 @@ int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string&
       }
       result.image = item.image.string();
     }
-    writer.Write(result);
+    if (args.sink && !result.error) {
+      try {
+        args.sink(item, result);
+      } catch (const std::exception& e) {
+        result.error = e.what();
+      }
+    }
+    if (writer) writer->Write(result);
     report.Add(item.image.string(), result.error);
     progress.Tick(result.error.has_value());
   }

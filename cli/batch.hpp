@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <functional>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -19,7 +20,17 @@ struct BatchArgs {
   std::vector<std::string> inputs;  ///< files and folders
   bool recursive = false;
   std::string out = "-";  ///< JSONL file, "-" = stdout
+  bool jsonl = true;      ///< false: no JSON Lines are written (--format yolo / coco: `sink` writes)
+  /// Called with every input that did not fail and its line, after `process`.
+  std::function<void(const InputItem&, const FrameResult&)> sink;
 };
+
+/// Where an input's own output file goes under `dir`: its path relative to the input folder it was
+/// found in (the file's name when it was given as a file), with `extension` — so outputs mirror
+/// the input tree (`-r`) and never clash. Throws std::runtime_error when two inputs map to the same
+/// file (`taken` holds the paths handed out so far).
+std::filesystem::path MirroredPath(const BatchArgs& args, const InputItem& item, const std::filesystem::path& dir,
+                                   const std::string& extension, std::set<std::filesystem::path>& taken);
 
 /// Registers INPUT..., --recursive and --out on a subcommand.
 void AddBatchOptions(CLI::App& sub, BatchArgs& args);

@@ -14,6 +14,9 @@
 #include "ajar/core/models.hpp"
 #include "ajar/detect/detector.hpp"
 #include "ajar/detect/draw.hpp"
+#include "ajar/core/atomic_file.hpp"
+#include "ajar/core/json_file.hpp"
+#include "ajar/eval/detection_metrics.hpp"
 #include "batch.hpp"
 
 namespace ajar::cli {
@@ -53,7 +56,7 @@ double Median(std::vector<double> v) {
 
 struct DetectArgs {
   BatchArgs batch;
-  std::string model, names, layout = "auto", draw;
+  std::string model, names, layout = "auto", draw, format = "ajar";
   std::vector<std::string> classes;
   double threshold = 0.25, nms_iou = 0.45;
   int max_detections = 100, input_size = 0, threads = 0, tiles = 1;
@@ -89,7 +92,9 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "  ajar detect photo.jpg --tiles 2      # + 2x2 magnified tiles for small handles (5 passes)\n"
       "  ajar detect photo.jpg --engine opencv   # the OpenCV dnn reference engine instead of ONNX Runtime\n"
       "  ajar detect imgs/ --model yolov8n.onnx --names coco.names --layout yolov8 --input-size 640\n"
-      "  ajar detect ../shared/datasets/doordetect/test/images --threshold 0.01 --out test.jsonl");
+      "  ajar detect ../shared/datasets/doordetect/test/images --threshold 0.01 --out test.jsonl\n"
+      "  ajar detect imgs/ -r --format yolo --out labels/     # labels/<same sub-folders>/<stem>.txt\n"
+      "  ajar detect imgs/ --format coco --out results.json  # COCO detection results (pycocotools loadRes)");
   AddBatchOptions(*sub, a->batch);
   sub->add_option("-p,--profile", a->profile,
                   "Detector profile: model, engine, tiles and re-scorer in one name, from detector_profiles.json beside "
@@ -123,6 +128,12 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
                   "libonnxruntime.so.1 to load (default: $AJAR_ONNXRUNTIME_LIB, the one found at build time, the "
                   "installed copy, then the loader's path)");
   sub->add_flag("--ort-spinning", a->ort_spinning, "Let ONNX Runtime's threads spin between work items (idle machines)");
+  sub->add_option("--format", a->format,
+                  "Output: ajar (ajar/1 JSON Lines to --out), yolo (a label file per image, 'class cx cy w h score' "
+                  "normalised, under the --out folder mirroring the input folders; class = line of the names file) "
+                  "or coco (COCO detection results to --out: [{image_id, category_id, bbox, score, file_name}])")
+      ->check(CLI::IsMember({"ajar", "yolo", "coco"}))
+      ->capture_default_str();
   sub->add_option("--draw", a->draw, "Write each image with its boxes drawn to this folder (<stem>.jpg)");
   sub->add_option("--tiles", a->tiles,
                   "Also run the network on NxN overlapping tiles and keep their --tile-classes boxes "
@@ -202,11 +213,32 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       for (const auto& n : detector.load_notes()) std::cerr << "  " << n << "\n";
     }
     if (!a->draw.empty()) PrepareDrawDir(a->draw);
+    // --format yolo / coco: the batch writes no JSON Lines; the sink writes each image's labels
+    // (yolo) or collects the results written at the end (coco).
+    BatchArgs batch = a->batch;
+    std::set<std::filesystem::path> label_files;
+    nlohmann::ordered_json coco = nlohmann::ordered_json::array();
+    long long coco_id = 0;
+    if (a->format == "yolo") {
+      if (batch.out == "-") throw CLI::ValidationError("--format yolo", "needs --out FOLDER for the label files");
+      PrepareDrawDir(batch.out);
+      batch.jsonl = false;
+      batch.sink = [&](const InputItem& item, const FrameResult& f) {
+        const auto path = MirroredPath(batch, item, batch.out, ".txt", label_files);
+        std::filesystem::create_directories(path.parent_path());
+        WriteFileAtomically(path, FormatYoloLabels(*f.detections, detector.class_names(), *f.width, *f.height));
+      };
+    } else if (a->format == "coco") {
+      batch.jsonl = false;
+      batch.sink = [&](const InputItem& item, const FrameResult& f) {
+        for (auto& r : CocoResults(coco_id++, item.image.string(), *f.detections, detector.class_names())) coco.push_back(std::move(r));
+      };
+    }
 
     std::vector<double> total_ms, pre_ms, inf_ms, post_ms, rescore_ms;
     std::set<std::string> drawn;
     const auto t0 = std::chrono::steady_clock::now();
-    exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
+    exit_code = RunBatch(batch, flags, "images", [&](const InputItem& item) {
       const cv::Mat img = LoadImageBgr(item.image);
       DetectionResult r = detector.Detect(img);
       total_ms.push_back(r.TotalMs());
@@ -229,6 +261,11 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       f.detections = std::move(r.detections);
       return f;
     });
+    if (a->format == "coco") {
+      if (batch.out == "-") std::cout << coco.dump() << std::endl;
+      else WriteJsonFile(coco, batch.out);
+      if (!std::cout) throw std::runtime_error("cannot write the COCO results to stdout");
+    }
     const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!flags.quiet && !total_ms.empty()) {
       char line[384];

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "ajar/eval/detection_metrics.hpp"
 #include "cli_util.hpp"
 
 namespace fs = std::filesystem;
@@ -173,4 +174,66 @@ TEST(CliDetect, Int8ProfileFallsBackToItsFp32ModelWithoutOnnxRuntime) {
   const auto unknown = ajar::test::RunCli("detect " + img + " --profile turbo");
   EXPECT_EQ(unknown.code, 2);
   EXPECT_NE(unknown.err.find("unknown detector profile 'turbo'"), std::string::npos) << unknown.err;
+}
+
+TEST(CliDetect, YoloLabelsMirrorTheInputTreeAndCocoResultsHoldTheSameBoxes) {
+  const fs::path dir = ajar::test::TempDir("cli_detect_formats");
+  fs::create_directories(dir / "in" / "sub");
+  fs::copy_file(kData / "scene.png", dir / "in" / "scene.png");
+  fs::copy_file(kData / "scene_grey.png", dir / "in" / "sub" / "scene.png");  // the same name, another folder
+  std::ofstream(dir / "in" / "broken.png") << "not a png";
+  const std::string common = " --model " + (kData / "tiny_ajar.onnx").string() + " --threshold 0.3 -q";
+  const auto ref = ajar::test::RunCli("detect " + (dir / "in").string() + " -r" + common + " --out " + (dir / "a.jsonl").string());
+  ASSERT_EQ(ref.code, 1) << ref.err;
+  const auto lines = ajar::test::ReadJsonLines(dir / "a.jsonl");
+  ASSERT_EQ(lines.size(), 3u);
+  const auto yolo = ajar::test::RunCli("detect " + (dir / "in").string() + " -r" + common + " --format yolo --out " +
+                                       (dir / "labels").string());
+  EXPECT_EQ(yolo.code, 1) << "the broken image still fails: " << yolo.err;
+  EXPECT_NE(yolo.err.find("broken.png"), std::string::npos) << yolo.err;
+  EXPECT_FALSE(fs::exists(dir / "labels" / "broken.txt"));
+  const auto coco = ajar::test::RunCli("detect " + (dir / "in").string() + " -r" + common + " --format coco");
+  EXPECT_EQ(coco.code, 1) << coco.err;
+  const auto results = nlohmann::json::parse(coco.out);
+  std::size_t coco_boxes = 0;
+  std::vector<std::string> names;
+  {
+    std::ifstream f(kData / "tiny_ajar.names");
+    for (std::string n; std::getline(f, n);) names.push_back(n);
+  }
+  for (const auto& line : lines) {
+    if (!line["error"].is_null()) continue;
+    const fs::path image = line["image"].get<std::string>();
+    const fs::path label = dir / "labels" / fs::path(image).lexically_relative(dir / "in").replace_extension(".txt");
+    ASSERT_TRUE(fs::exists(label)) << label;
+    const auto back = ajar::ReadYoloLabels(label, names, line["width"].get<int>(), line["height"].get<int>());
+    ASSERT_EQ(back.size(), line["detections"].size()) << label;
+    for (std::size_t i = 0; i < back.size(); ++i) {
+      const auto& d = line["detections"][i];
+      EXPECT_EQ(back[i].class_name, d["class"].get<std::string>());
+      EXPECT_NEAR(back[i].box.x, d["box"][0].get<double>(), 1e-3);
+      EXPECT_NEAR(back[i].box.h, d["box"][3].get<double>(), 1e-3);
+    }
+    std::vector<nlohmann::json> mine;
+    for (const auto& r : results)
+      if (r["file_name"] == image.string()) mine.push_back(r);
+    ASSERT_EQ(mine.size(), line["detections"].size()) << image;
+    for (std::size_t i = 0; i < mine.size(); ++i) {
+      const auto& d = line["detections"][i];
+      EXPECT_EQ(names[mine[i]["category_id"].get<int>()], d["class"].get<std::string>());
+      EXPECT_EQ(mine[i]["bbox"], d["box"]);
+      EXPECT_EQ(mine[i]["score"], d["score"]);
+      EXPECT_EQ(mine[i]["image_id"], mine[0]["image_id"]);
+    }
+    coco_boxes += mine.size();
+  }
+  EXPECT_TRUE(fs::exists(dir / "labels" / "sub" / "scene.txt"));
+  std::size_t boxes = 0;
+  for (const auto& line : lines)
+    if (line.contains("detections")) boxes += line["detections"].size();
+  EXPECT_EQ(coco_boxes, boxes);
+  EXPECT_GT(boxes, 0u);
+  const auto no_out = ajar::test::RunCli("detect " + (dir / "in" / "scene.png").string() + common + " --format yolo");
+  EXPECT_EQ(no_out.code, 2) << no_out.err;
+  EXPECT_NE(no_out.err.find("--out"), std::string::npos) << no_out.err;
 }

@@ -4,6 +4,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
 
 #include "test_util.hpp"
 
@@ -116,4 +117,43 @@ TEST(YoloLabels, ReadsNormalisedBoxesAndRejectsBadLines) {
     EXPECT_NE(std::string(e.what()).find("b.txt: line 2: class id 7"), std::string::npos) << e.what();
   }
   EXPECT_THROW(ajar::ReadYoloLabels(ajar::test::WriteFile(dir / "c.txt", "0 0.5 x\n"), names, 10, 10), std::runtime_error);
+}
+
+TEST(YoloLabels, WrittenDetectionsReadBackWithinRoundingOnRandomBoxes) {
+  // Property: FormatYoloLabels -> ReadYoloLabels returns every box to 6-decimal rounding of the
+  // normalised values (<= 0.5e-6 of the image side per coordinate, and the centre's error adds to
+  // the corner's), on seeded random boxes and image sizes.
+  std::mt19937 rng(20261225);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  const std::vector<std::string> names = {"door", "handle", "cabinet_door", "refrigerator_door"};
+  const auto dir = ajar::test::TempDir("yolo_roundtrip");
+  for (int trial = 0; trial < 200; ++trial) {
+    const int w = 1 + static_cast<int>(u(rng) * 4000), h = 1 + static_cast<int>(u(rng) * 3000);
+    std::vector<Detection> dets;
+    for (int k = static_cast<int>(u(rng) * 6); k-- > 0;) {
+      const double bw = 1 + u(rng) * w, bh = 1 + u(rng) * h;
+      dets.push_back(Det(names[static_cast<std::size_t>(u(rng) * 4) % 4], u(rng), Box2d{u(rng) * w - bw / 2, u(rng) * h - bh / 2, bw, bh}));
+    }
+    const std::string text = ajar::FormatYoloLabels(dets, names, w, h);
+    const auto back = ajar::ReadYoloLabels(ajar::test::WriteFile(dir / "l.txt", text), names, w, h);
+    ASSERT_EQ(back.size(), dets.size()) << text;
+    for (std::size_t i = 0; i < dets.size(); ++i) {
+      EXPECT_EQ(back[i].class_name, dets[i].class_name);
+      EXPECT_NEAR(back[i].box.x, dets[i].box.x, 1e-6 * w);
+      EXPECT_NEAR(back[i].box.y, dets[i].box.y, 1e-6 * h);
+      EXPECT_NEAR(back[i].box.w, dets[i].box.w, 0.5e-6 * w + 1e-9);
+      EXPECT_NEAR(back[i].box.h, dets[i].box.h, 0.5e-6 * h + 1e-9);
+    }
+    const auto coco = ajar::CocoResults(trial, "a.png", dets, names);
+    ASSERT_EQ(coco.size(), dets.size());
+    for (std::size_t i = 0; i < dets.size(); ++i) {
+      EXPECT_EQ(names[coco[i]["category_id"].get<int>()], dets[i].class_name);
+      EXPECT_EQ(coco[i]["bbox"][2].get<double>(), dets[i].box.w);
+      EXPECT_EQ(coco[i]["score"].get<double>(), dets[i].score);
+    }
+  }
+  EXPECT_EQ(ajar::FormatYoloLabels({Det("handle", 0.5, Box2d{10, 20, 30, 40})}, names, 100, 200, false),
+            "1 0.250000 0.200000 0.300000 0.200000\n");
+  EXPECT_THROW(ajar::FormatYoloLabels({Det("window", 0.5, Box2d{0, 0, 1, 1})}, names, 10, 10), std::invalid_argument);
+  EXPECT_THROW(ajar::CocoResults(0, "a", {Det("window", 0.5, Box2d{0, 0, 1, 1})}, names), std::invalid_argument);
 }

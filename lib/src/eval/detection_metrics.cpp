@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <numeric>
 #include <sstream>
@@ -45,6 +46,50 @@ std::vector<GroundTruthBox> ReadYoloLabels(const std::filesystem::path& file, co
     g.class_name = class_names[cls];
     g.box = Box2d{(cx - 0.5 * w) * width, (cy - 0.5 * h) * height, w * width, h * height};
     out.push_back(g);
+  }
+  return out;
+}
+
+namespace {
+
+int ClassIndex(const std::vector<std::string>& names, const std::string& name) {
+  const auto it = std::find(names.begin(), names.end(), name);
+  if (it == names.end()) throw std::invalid_argument("class '" + name + "' is not in the model's class names");
+  return static_cast<int>(it - names.begin());
+}
+
+}  // namespace
+
+std::string FormatYoloLabels(const std::vector<Detection>& detections, const std::vector<std::string>& class_names,
+                             int width, int height, bool with_score) {
+  if (width < 1 || height < 1) throw std::invalid_argument("FormatYoloLabels: image size must be at least 1 x 1 px");
+  std::string out;
+  char line[160];
+  for (const Detection& d : detections) {
+    const Box2d& b = d.box;
+    std::snprintf(line, sizeof(line), "%d %.6f %.6f %.6f %.6f", ClassIndex(class_names, d.class_name),
+                  (b.x + 0.5 * b.w) / width, (b.y + 0.5 * b.h) / height, b.w / width, b.h / height);
+    out += line;
+    if (with_score) {
+      std::snprintf(line, sizeof(line), " %.5f", d.score);
+      out += line;
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+nlohmann::ordered_json CocoResults(long long image_id, const std::string& file_name,
+                                   const std::vector<Detection>& detections, const std::vector<std::string>& class_names) {
+  nlohmann::ordered_json out = nlohmann::ordered_json::array();
+  for (const Detection& d : detections) {
+    nlohmann::ordered_json r;
+    r["image_id"] = image_id;
+    r["category_id"] = ClassIndex(class_names, d.class_name);
+    r["bbox"] = {d.box.x, d.box.y, d.box.w, d.box.h};
+    r["score"] = d.score;
+    r["file_name"] = file_name;
+    out.push_back(std::move(r));
   }
   return out;
 }

@@ -32,6 +32,22 @@ struct EvalImage {
 std::vector<GroundTruthBox> ReadYoloLabels(const std::filesystem::path& file, const std::vector<std::string>& class_names,
                                            int width, int height);
 
+/// Detections as the lines of a YOLO label file for a width × height image, the format of
+/// `yolo predict --save-txt --save-conf`: `class cx cy w h score` per box, class = the box's index
+/// in `class_names`, centre and size normalised to [0, 1] (6 decimals), the score last (5 decimals;
+/// left out with `with_score` false, which gives training labels). ReadYoloLabels reads them back
+/// (the score column is ignored there). Throws std::invalid_argument for a class not in
+/// `class_names` or a size below 1 px.
+std::string FormatYoloLabels(const std::vector<Detection>& detections, const std::vector<std::string>& class_names,
+                             int width, int height, bool with_score = true);
+
+/// Detections of one image as COCO detection results (the list `pycocotools` COCO.loadRes reads):
+/// one `{"image_id", "category_id", "bbox": [x, y, w, h] px, "score", "file_name"}` per box,
+/// category_id = the class's index in `class_names` (0-based, as in the YOLO labels); file_name is
+/// an extra key COCO readers ignore. Throws std::invalid_argument for a class not in `class_names`.
+nlohmann::ordered_json CocoResults(long long image_id, const std::string& file_name,
+                                   const std::vector<Detection>& detections, const std::vector<std::string>& class_names);
+
 /// VOC all-point interpolated average precision (PASCAL VOC 2010+ devkit `VOCap`): the area
 /// under the precision envelope p_interp(r) = max_{r' >= r} p(r'), with sentinels (0, 0) and
 /// (1, 0). `recall` is non-decreasing; both have one entry per ranked detection.
