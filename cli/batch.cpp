@@ -63,6 +63,14 @@ void AddBatchOptions(CLI::App& sub, BatchArgs& args) {
   sub.add_option("-o,--out", args.out, "Output JSON Lines file ('-' = stdout)")->capture_default_str();
 }
 
+Rig LoadRigWarning(const std::filesystem::path& path, const GlobalFlags& flags) {
+  std::vector<std::string> warnings;
+  Rig rig = LoadRig(path, &warnings);
+  if (!flags.quiet)
+    for (const auto& w : warnings) std::cerr << "warning: " << w << "\n";
+  return rig;
+}
+
 std::filesystem::path MirroredPath(const BatchArgs& args, const InputItem& item, const std::filesystem::path& dir,
                                    const std::string& extension, std::set<std::filesystem::path>& taken) {
   namespace fs = std::filesystem;

@@ -11,6 +11,7 @@
 
 #include "ajar/core/inputs.hpp"
 #include "ajar/core/output.hpp"
+#include "ajar/core/rig.hpp"
 #include "commands.hpp"
 
 namespace ajar::cli {
@@ -31,6 +32,9 @@ struct BatchArgs {
 /// file (`taken` holds the paths handed out so far).
 std::filesystem::path MirroredPath(const BatchArgs& args, const InputItem& item, const std::filesystem::path& dir,
                                    const std::string& extension, std::set<std::filesystem::path>& taken);
+
+/// LoadRig, with its warnings (an implausible stereo baseline) printed to stderr unless --quiet.
+Rig LoadRigWarning(const std::filesystem::path& path, const GlobalFlags& flags);
 
 /// Registers INPUT..., --recursive and --out on a subcommand.
 void AddBatchOptions(CLI::App& sub, BatchArgs& args);

@@ -234,7 +234,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     po.frame_rate_hz = a->frame_rate_hz;
     po.time_offset_s = a->time_offset_s;
     po.frame_id = a->frame_id;
-    const Rig rig = LoadRig(a->rig);
+    const Rig rig = LoadRigWarning(a->rig, flags);
     DoorPerception perception(rig, po);
     if (!flags.quiet)
       for (const auto& n : perception.notes())

@@ -35,7 +35,7 @@ int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_e
     rig_path = std::filesystem::path(a.frames_dir).parent_path() / "rig.yaml";
     if (!std::filesystem::exists(rig_path)) throw std::invalid_argument("--rig is required (no rig.yaml beside " + a.frames_dir + ")");
   }
-  const Rig rig = LoadRig(rig_path);
+  const Rig rig = LoadRigWarning(rig_path, flags);
   if (!rig.right)
     throw std::runtime_error(rig_path.string() + ": a mono rig; track and axis need a stereo rig (blocks 'right' and "
                              "'right_from_left', or an OpenCV stereo file)");

@@ -189,6 +189,11 @@ py::dict ScanDict(const ajar::LaserScan& s) {
   return d;
 }
 
+void WarnAll(const std::vector<std::string>& warnings) {
+  for (const auto& w : warnings)
+    if (PyErr_WarnEx(PyExc_UserWarning, w.c_str(), 1) != 0) throw py::error_already_set();
+}
+
 // --- Detector ------------------------------------------------------------------------------------
 
 /// The options `ajar detect` resolves: with no model named, the committed handle_detector.onnx and
@@ -542,10 +547,27 @@ PYBIND11_MODULE(_ajar, m) {
         return std::string("<ajar.Rig ") + (r.right ? "stereo" : "mono") + " " + r.left.name + ">";
       });
 
-  m.def("load_rig", &ajar::LoadRig, py::arg("path"),
-        "Reads a rig.yaml, an OpenCV stereo file or a camera_info file (RuntimeError names the file and field)");
+  m.def("load_rig", [](const fs::path& p) {
+          std::vector<std::string> warnings;
+          ajar::Rig rig = ajar::LoadRig(p, &warnings);
+          WarnAll(warnings);
+          return rig;
+        }, py::arg("path"),
+        "Reads a rig.yaml, an OpenCV stereo file or a camera_info file (RuntimeError names the file and field; an "
+        "implausible baseline is a UserWarning)");
   m.def("load_camera_info", &ajar::LoadCameraInfo, py::arg("path"), "Reads a ROS camera_info YAML file");
-  m.def("load_opencv_stereo", &ajar::LoadOpenCvStereo, py::arg("path"), "Reads an OpenCV stereo calibration (M1 D1 M2 D2 R T)");
+  m.def("load_opencv_stereo", [](const fs::path& p, const std::optional<std::pair<int, int>>& image_size,
+                                 const std::optional<fs::path>& extrinsics) {
+          ajar::OpenCvStereoOptions o;
+          o.image_size = image_size;
+          if (extrinsics) o.extrinsics = *extrinsics;
+          std::vector<std::string> warnings;
+          ajar::Rig rig = ajar::LoadOpenCvStereo(p, o, &warnings);
+          WarnAll(warnings);
+          return rig;
+        }, py::arg("path"), py::arg("image_size") = py::none(), py::arg("extrinsics") = py::none(),
+        "Reads an OpenCV stereo calibration: M1 D1 M2 D2 R T in one file, or stereo_calib's intrinsics.yml "
+        "(+ extrinsics.yml beside it, or `extrinsics`); image_size=(w, h) when the files hold none");
   m.def("load_scan", [](const fs::path& p) { return ScanDict(ajar::LoadLaserScan(p)); }, py::arg("path"),
         "Reads a laser scan (.csv or .json) as {angle_min, angle_increment, range_min, range_max, ranges}");
   m.def("read_jsonl", [](const fs::path& p) {

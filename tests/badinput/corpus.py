@@ -526,6 +526,33 @@ def cv_stereo(T="[-0.12, 0., 0.]", R="[1., 0., 0., 0., 1., 0., 0., 0., 1.]", M1=
             m("D2", 1, 5, "[-0.11, 0.012, 0., 0., 0.]") + m("R", 3, 3, R) + m("T", 3, 1, T) + extra)
 
 
+def stereo_calib_files(d, T="[-0.06, 0., 0.]"):
+    # What OpenCV's samples/cpp/stereo_calib writes: intrinsics.yml (M1 D1 M2 D2), extrinsics.yml
+    # (R T R1 R2 P1 P2 Q), no image size.
+    full = cv_stereo(T=T)
+    head, body = "%YAML:1.0\n---\n", full.split("image_height: 600\n", 1)[1]
+    intr, rest = body.split("R: !!opencv-matrix", 1)
+    write(d / "intrinsics.yml", head + intr)
+    write(d / "extrinsics.yml", head + "R: !!opencv-matrix" + rest)
+
+
+@case("calibration")
+def opencv_stereo_calib_no_image_size(d):
+    # stereo_calib's two files have no image size: an error saying how to give it, never 640x480.
+    stereo_calib_files(d)
+    return Run(["calib", "show", "intrinsics.yml"], 1, err=["intrinsics.yml", "image_width", "--image-size"])
+
+
+@case("calibration")
+def opencv_stereo_baseline_in_squares(d):
+    # T in chessboard squares (3.33 "m"): legal, converted, with a warning naming the file and the unit.
+    stereo_calib_files(d, T="[-3.33, 0., 0.]")
+    def check(lines, err):
+        assert (d / "rig.yaml").exists(), "no rig.yaml written"
+    return Run(["calib", "convert", "intrinsics.yml", "--image-size", "800x600", "--out", "rig.yaml"], 0,
+               err=["warning", "extrinsics.yml", "3.33 m", "chessboard squares"], check=check)
+
+
 @case("calibration")
 def opencv_stereo_nan_T(d):
     return calib_run(d, cv_stereo(T="[.nan, 0., 0.]"), ["T"], name="stereo.yml")

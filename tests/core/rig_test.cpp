@@ -276,5 +276,55 @@ TEST(RigFile, ImplausibleCamerasAreClearErrors) {
   test::ExpectError([&] { LoadCameraInfo(cam("m.yaml", 640, 480, k, "65536")); }, {"m.yaml", "camera_matrix", "1..16 rows and cols"});
 }
 
+
+// OpenCV's samples/cpp/stereo_calib writes intrinsics.yml (M1 D1 M2 D2) and extrinsics.yml (R T R1
+// R2 P1 P2 Q), without the image size and with T in the unit of the board's squares (issue 35).
+TEST(OpenCvStereo, StereoCalibsTwoFilesNeedTheImageSizeAndAnImplausibleBaselineWarns) {
+  const auto dir = TempDir("stereo_calib");
+  auto write_pair = [&](const std::string& prefix, double tx) {
+    {
+      cv::FileStorage fs((dir / (prefix + "intrinsics.yml")).string(), cv::FileStorage::WRITE);
+      fs << "M1" << (cv::Mat_<double>(3, 3) << 700, 0, 320, 0, 701, 240, 0, 0, 1);
+      fs << "D1" << (cv::Mat_<double>(1, 5) << -0.1, 0.01, 0, 0, 0);
+      fs << "M2" << (cv::Mat_<double>(3, 3) << 702, 0, 321, 0, 703, 239, 0, 0, 1);
+      fs << "D2" << (cv::Mat_<double>(1, 5) << -0.11, 0.012, 0, 0, 0);
+    }
+    cv::FileStorage fs((dir / (prefix + "extrinsics.yml")).string(), cv::FileStorage::WRITE);
+    fs << "R" << cv::Mat::eye(3, 3, CV_64F) << "T" << (cv::Mat_<double>(3, 1) << tx, 0, 0);
+    fs << "R1" << cv::Mat::eye(3, 3, CV_64F) << "R2" << cv::Mat::eye(3, 3, CV_64F);
+    return dir / (prefix + "intrinsics.yml");
+  };
+  const auto metres = write_pair("", -0.06);
+  // No image size anywhere: an error naming the file and the way out, never a guessed 640x480.
+  test::ExpectError([&] { LoadRig(metres); }, {"intrinsics.yml", "image_width", "missing", "--image-size"});
+  OpenCvStereoOptions o;
+  o.image_size = std::make_pair(640, 480);
+  std::vector<std::string> warnings;
+  const Rig rig = LoadOpenCvStereo(metres, o, &warnings);  // extrinsics.yml found beside it
+  EXPECT_EQ(rig.left.width, 640);
+  EXPECT_EQ(rig.right->height, 480);
+  EXPECT_DOUBLE_EQ(rig.right->fx, 702);
+  EXPECT_NEAR(rig.BaselineM(), 0.06, 1e-12);
+  EXPECT_TRUE(warnings.empty()) << warnings.front();
+  // T in squares of 3.33 (or in mm): loaded, with a warning naming the file and the unit.
+  const auto squares = write_pair("sq_", -3.33);
+  const Rig big = LoadOpenCvStereo(squares, o, &warnings);
+  EXPECT_NEAR(big.BaselineM(), 3.33, 1e-12);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("sq_extrinsics.yml"), std::string::npos) << warnings[0];
+  EXPECT_NE(warnings[0].find("3.33 m"), std::string::npos) << warnings[0];
+  EXPECT_NE(warnings[0].find("chessboard"), std::string::npos) << warnings[0];
+  // An extrinsics file named explicitly; without one R and T are missing from intrinsics.yml.
+  std::filesystem::rename(dir / "sq_extrinsics.yml", dir / "other.yml");
+  test::ExpectError([&] { LoadOpenCvStereo(squares, o); }, {"sq_intrinsics.yml", "'R'", "missing"});
+  o.extrinsics = dir / "other.yml";
+  EXPECT_NEAR(LoadOpenCvStereo(squares, o).BaselineM(), 3.33, 1e-12);
+  // The size in the file wins over the option; a rig.yaml with a 3.33 m baseline warns too.
+  SaveRig(big, dir / "rig.yaml");
+  warnings.clear();
+  EXPECT_EQ(LoadRig(dir / "rig.yaml", &warnings).left.width, 640);
+  EXPECT_EQ(warnings.size(), 1u);
+}
+
 }  // namespace
 }  // namespace ajar

@@ -282,3 +282,20 @@ def test_readme_python_example_runs_as_written():
     assert r.returncode == 0, r.stderr
     lines = [json.loads(line) for line in r.stdout.splitlines()]
     assert len(lines) >= 5 and all(len(line["task_frame"]) == 3 for line in lines)
+
+
+def test_opencv_stereo_calib_files(tmp_path):
+    fs = cv2.FileStorage(str(tmp_path / "intrinsics.yml"), cv2.FILE_STORAGE_WRITE)
+    for k, v in (("M1", np.array([[700.0, 0, 320], [0, 700, 240], [0, 0, 1]])), ("D1", np.zeros((1, 5))),
+                 ("M2", np.array([[701.0, 0, 321], [0, 701, 239], [0, 0, 1]])), ("D2", np.zeros((1, 5)))):
+        fs.write(k, v)
+    fs.release()
+    fs = cv2.FileStorage(str(tmp_path / "extrinsics.yml"), cv2.FILE_STORAGE_WRITE)
+    fs.write("R", np.eye(3))
+    fs.write("T", np.array([[-3.33], [0.0], [0.0]]))
+    fs.release()
+    with pytest.raises(RuntimeError, match="image_width"):
+        ajar.load_rig(tmp_path / "intrinsics.yml")
+    with pytest.warns(UserWarning, match="chessboard"):
+        rig = ajar.load_opencv_stereo(tmp_path / "intrinsics.yml", image_size=(640, 480))
+    assert rig.left.width == 640 and rig.baseline_m == pytest.approx(3.33)

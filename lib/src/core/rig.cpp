@@ -148,6 +148,17 @@ PinholeCamera ReadCameraBlock(const YAML::Node& node, const std::filesystem::pat
   return cam;
 }
 
+/// A legal but implausible stereo baseline: a warning (a T in chessboard squares or millimetres).
+void WarnImplausibleBaseline(const Rig& rig, const std::filesystem::path& path, const OpenCvStereoOptions& o,
+                             std::vector<std::string>* warnings) {
+  if (!warnings || !rig.right_from_left) return;
+  const double b = rig.BaselineM();
+  if (b < o.min_plausible_baseline_m || b > o.max_plausible_baseline_m)
+    warnings->push_back(path.string() + ": the stereo baseline " + detail::Num(b) + " m is outside the plausible " +
+                        detail::Num(o.min_plausible_baseline_m) + ".." + detail::Num(o.max_plausible_baseline_m) +
+                        " m (a translation in chessboard squares or millimetres? ajar expects metres)");
+}
+
 YAML::Node LoadYamlFile(const std::filesystem::path& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
@@ -199,8 +210,8 @@ PinholeCamera LoadCameraInfo(const std::filesystem::path& path) {
   return ReadCameraBlock(LoadYamlFile(path), path, "");
 }
 
-Rig LoadRig(const std::filesystem::path& path) {
-  if (LooksLikeOpenCvStorage(path)) return LoadOpenCvStereo(path);
+Rig LoadRig(const std::filesystem::path& path, std::vector<std::string>* warnings) {
+  if (LooksLikeOpenCvStorage(path)) return LoadOpenCvStereo(path, {}, warnings);
   const YAML::Node root = LoadYamlFile(path);
   Rig rig;
   if (root["left"]) rig.left = ReadCameraBlock(root["left"], path, "left");
@@ -230,6 +241,7 @@ Rig LoadRig(const std::filesystem::path& path) {
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(path.string() + ": " + e.what());
   }
+  WarnImplausibleBaseline(rig, path, OpenCvStereoOptions{}, warnings);
   return rig;
 }
 
@@ -282,6 +294,7 @@ class FileStorageSource {
           Fail(path_, key, "entry (" + std::to_string(r) + ", " + std::to_string(c) + ") is not finite");
     return m;
   }
+  bool Has(const char* key) const { return !fs_[key].empty(); }
   // Integers only: FileNode's int conversion of a real (e.g. 1e300) is an overflowing cvRound.
   int Int(const char* key, int def) {
     const cv::FileNode n = fs_[key];
@@ -320,6 +333,7 @@ class YamlStereoSource {
     return cv::Mat(r, c, CV_64F, const_cast<double*>(v.data())).clone();
   }
   int Int(const char* key, int def) { return Root()[key] ? ReadScalar<int>(Root()[key], path_, key) : def; }
+  bool Has(const char* key) const { return static_cast<bool>(Root()[key]); }
 
  private:
   const YAML::Node& Root() const { return root_; }  // const access: a missing key is not inserted
@@ -327,14 +341,33 @@ class YamlStereoSource {
   YAML::Node root_;
 };
 
-template <class Source>
-Rig ReadOpenCvStereo(const std::filesystem::path& path) {
+void RequireNonEmptyFile(const std::filesystem::path& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw std::runtime_error(path.string() + ": file not found");
   if (std::filesystem::file_size(path, ec) == 0) throw std::runtime_error(path.string() + ": file is empty");
+}
+
+/// `path` holds M1 D1 M2 D2 and, unless `extrinsics` is given, R T; a key missing from the first
+/// file is read from the second (stereo_calib's intrinsics.yml + extrinsics.yml).
+template <class Source>
+Rig ReadOpenCvStereo(const std::filesystem::path& path, const std::filesystem::path& extrinsics,
+                     const OpenCvStereoOptions& options, std::vector<std::string>* warnings) {
+  RequireNonEmptyFile(path);
   Source src(path);
-  auto mat = [&](const char* key, int rows, int cols) { return src.Mat(key, rows, cols); };
-  const int width = src.Int("image_width", 640), height = src.Int("image_height", 480);
+  std::optional<Source> ext;
+  if (!extrinsics.empty()) {
+    RequireNonEmptyFile(extrinsics);
+    ext.emplace(extrinsics);
+  }
+  auto from = [&](const char* key) -> Source& { return src.Has(key) || !ext ? src : *ext; };
+  auto mat = [&](const char* key, int rows, int cols) { return from(key).Mat(key, rows, cols); };
+  auto size_key = [&](const char* key) -> std::optional<int> {
+    if (!from(key).Has(key)) return std::nullopt;
+    return from(key).Int(key, 0);
+  };
+  std::optional<int> w = size_key("image_width"), h = size_key("image_height");
+  if (!w && !h && options.image_size) w = options.image_size->first, h = options.image_size->second;
+  const int width = w.value_or(0), height = h.value_or(0);  // checked once the matrices are read
   auto camera = [&](const char* mk, const char* dk, const std::string& name) {
     const cv::Mat M = mat(mk, 3, 3);
     if (M.at<double>(2, 0) != 0.0 || M.at<double>(2, 1) != 0.0 || M.at<double>(2, 2) != 1.0 || M.at<double>(1, 0) != 0.0)
@@ -369,23 +402,40 @@ Rig ReadOpenCvStereo(const std::filesystem::path& path) {
   right_from_left.linear() = Eigen::Quaterniond(Re).normalized().toRotationMatrix();
   right_from_left.translation() = Eigen::Vector3d(T.at<double>(0), T.at<double>(1), T.at<double>(2));
   rig.right_from_left = right_from_left;
+  if (!w || !h)
+    Fail(path, !w ? "image_width" : "image_height",
+         "missing (OpenCV's stereo_calib does not write the image size): add 'image_width: W' and 'image_height: H' "
+         "to the file, or give the size (ajar calib convert --image-size WxH)");
   try {
     rig.Validate();
   } catch (const std::invalid_argument& e) {
     throw std::runtime_error(path.string() + ": " + e.what());
   }
+  WarnImplausibleBaseline(rig, ext ? extrinsics : path, options, warnings);
   return rig;
+}
+
+/// stereo_calib's pair: intrinsics.<ext> -> extrinsics.<ext> beside it, when that file exists.
+std::filesystem::path ExtrinsicsBeside(const std::filesystem::path& path) {
+  const std::string stem = path.stem().string();
+  const auto at = stem.rfind("intrinsics");
+  if (at == std::string::npos) return {};
+  const auto other = path.parent_path() / (stem.substr(0, at) + "extrinsics" + stem.substr(at + 10) + path.extension().string());
+  std::error_code ec;
+  return std::filesystem::exists(other, ec) ? other : std::filesystem::path();
 }
 
 }  // namespace
 
-Rig LoadOpenCvStereo(const std::filesystem::path& path) {
+Rig LoadOpenCvStereo(const std::filesystem::path& path, const OpenCvStereoOptions& options, std::vector<std::string>* warnings) {
+  const std::filesystem::path extrinsics = !options.extrinsics.empty() ? options.extrinsics : ExtrinsicsBeside(path);
   // OpenCV's FileStorage parser throws cv::Exception (failed assertions on corrupt files) and
   // std::length_error from its strings (found by fuzz/fuzz_opencv_stereo.cpp): all become errors
   // naming the file.
   try {
-    if (path.extension() == ".xml" || path.extension() == ".XML") return ReadOpenCvStereo<FileStorageSource>(path);
-    return ReadOpenCvStereo<YamlStereoSource>(path);
+    if (path.extension() == ".xml" || path.extension() == ".XML")
+      return ReadOpenCvStereo<FileStorageSource>(path, extrinsics, options, warnings);
+    return ReadOpenCvStereo<YamlStereoSource>(path, extrinsics, options, warnings);
   } catch (const std::runtime_error&) {
     throw;
   } catch (const cv::Exception& e) {

@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "ajar/core/camera.hpp"
 
@@ -49,14 +51,34 @@ PinholeCamera LoadCameraInfo(const std::filesystem::path& path);
 /// Reads a rig file (format in README.md "Rig file"): blocks `left` (or `camera`) and optional
 /// `right`, each with exactly the ROS camera_info keys, plus optional `right_from_left` and
 /// `laser_from_camera` (4×4 {rows, cols, data} matrices), `camera_height_m`, `gravity_in_camera`.
-/// Also accepts an OpenCV FileStorage stereo file (M1 D1 M2 D2 R T) or a bare camera_info file.
-/// Throws std::runtime_error naming the file and field.
-Rig LoadRig(const std::filesystem::path& path);
+/// Also accepts an OpenCV FileStorage stereo file (M1 D1 M2 D2 R T, or stereo_calib's
+/// intrinsics.yml with its extrinsics.yml beside it: LoadOpenCvStereo) or a bare camera_info file.
+/// Throws std::runtime_error naming the file and field. `warnings` (when given) receives what is
+/// legal but suspicious (an implausible stereo baseline).
+Rig LoadRig(const std::filesystem::path& path, std::vector<std::string>* warnings = nullptr);
 
-/// Reads an OpenCV FileStorage stereo calibration (`M1 D1 M2 D2 R T`, optional `R1 R2 P1 P2 Q`,
-/// optional `image_width`/`image_height`, default 640×480). R, T map left to right coordinates
-/// (as cv::stereoCalibrate), T in the file's unit (metres expected).
-Rig LoadOpenCvStereo(const std::filesystem::path& path);
+/// How LoadOpenCvStereo reads OpenCV calibration files.
+struct OpenCvStereoOptions {
+  /// Image size (width, height) in pixels when the files hold no image_width / image_height
+  /// (OpenCV's samples/cpp/stereo_calib writes none); empty = such files are an error.
+  std::optional<std::pair<int, int>> image_size;
+  /// The file with R and T (stereo_calib's extrinsics.yml) when `path` holds only M1 D1 M2 D2;
+  /// empty = `extrinsics.<ext>` beside a file named `intrinsics.<ext>`.
+  std::filesystem::path extrinsics;
+  /// A baseline |T| outside [min, max] metres is legal but gets a warning: a T in chessboard
+  /// squares or millimetres (cv::stereoCalibrate keeps the unit of the board's square size).
+  double min_plausible_baseline_m = 0.01;
+  double max_plausible_baseline_m = 1.0;
+};
+
+/// Reads an OpenCV FileStorage stereo calibration: `M1 D1 M2 D2 R T` in one file (optional
+/// `R1 R2 P1 P2 Q`), or stereo_calib's `intrinsics.yml` (M1 D1 M2 D2) + `extrinsics.yml` (R T ...),
+/// and `image_width` / `image_height` from either file or options.image_size (neither: an error,
+/// never a guessed 640×480). R, T map left to right coordinates (as cv::stereoCalibrate), T in
+/// metres expected. Throws std::runtime_error naming the file and field; `warnings` (when given)
+/// receives an implausible baseline.
+Rig LoadOpenCvStereo(const std::filesystem::path& path, const OpenCvStereoOptions& options = {},
+                     std::vector<std::string>* warnings = nullptr);
 
 /// Writes a rig file readable by LoadRig(). Throws std::runtime_error when the file cannot be written.
 void SaveRig(const Rig& rig, const std::filesystem::path& path);
