@@ -1103,6 +1103,28 @@ def fuzz_jsonl_frame_huge(d):
 
 
 @case("fuzz regression")
+def fuzz_prior_rows_huge(d):
+    # "rows": 3.2e66 in a location prior: nlohmann's get<int>() of it was undefined behaviour (UBSan).
+    f = mixed_frames(d, companions=("_depth.png",))
+    prior = json.loads((ROOT / "models" / "handle_prior.json").read_text())
+    prior["rows"] = 3.2e66
+    write(d / "prior.json", json.dumps(prior))
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--prior", "prior.json"], 2,
+               err=["prior.json", "rows", "whole number"])
+
+
+@case("fuzz regression")
+def fuzz_keypoint_samples_huge(d):
+    # The same conversion in the keypoint model's "samples" (found reading the code after the prior's).
+    f = mixed_frames(d, companions=("_depth.png",))
+    model = json.loads((ROOT / "models" / "keypoints.json").read_text())
+    next(iter(model["kinds"].values()))["samples"] = -1e300
+    write(d / "kp.json", json.dumps(model))
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--keypoints", "kp.json",
+                "--boxes", "truth=" + str(truth_lines(d))], 2, err=["kp.json", "samples", "whole number"])
+
+
+@case("fuzz regression")
 def fuzz_yolo_class_id_huge(d):
     # A class id of 2.2e74: its conversion to int was undefined behaviour (UBSan).
     write(d / "labels" / "a.txt", "1 0.5 0.5 0.1 0.1\n")

@@ -282,7 +282,8 @@ TEST(Profiles, BadFilesNameTheFileAndTheProblem) {
   expect(R"({"profiles": {}})", "non-empty");
   expect(R"({"profiles": {"a": {"model": "nope.onnx"}}})", "not found");
   expect(R"({"profiles": {"a": {"model": "m.onnx", "engine": "gpu"}}})", "unknown inference engine");
-  expect(R"({"profiles": {"a": {"model": "m.onnx", "tiles": 0}}})", "not in 1..8");
+  expect(R"({"profiles": {"a": {"model": "m.onnx", "tiles": 0}}})", "\"tiles\": expected a whole number in 1..8, got 0");
+  expect(R"({"profiles": {"a": {"model": "m.onnx", "tiles": 4294967297}}})", "whole number in 1..8");
   expect(R"({"profiles": {"a": {"model": "m.onnx"}}, "default": "b"})", "unknown detector profile 'b'");
   ajar::test::WriteFile(dir / "detector_profiles.json", R"({"profiles": {"a": {"model": "m.onnx", "tiles": 2}}})");
   const auto ok = ajar::LoadDetectorProfiles(dir);

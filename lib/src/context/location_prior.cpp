@@ -1,5 +1,7 @@
 #include "ajar/context/location_prior.hpp"
 
+#include <limits>
+
 #include "ajar/core/json_file.hpp"
 
 #include <algorithm>
@@ -126,10 +128,10 @@ LocationPrior LoadLocationPrior(const std::filesystem::path& path) {
     throw std::runtime_error(path.string() + ": field 'schema': expected \"ajar/handle_prior/1\"");
   LocationPrior prior;
   try {
-    prior.cols = field("cols").get<int>();
-    prior.rows = field("rows").get<int>();
+    prior.cols = JsonInt(field("cols"), "field 'cols'", 1, 1 << 20);
+    prior.rows = JsonInt(field("rows"), "field 'rows'", 1, 1 << 20);
     prior.laplace_pseudocount = j.value("laplace", 1.0);
-    prior.samples = j.value("samples", 0);
+    prior.samples = j.contains("samples") ? JsonInt(j["samples"], "field 'samples'", 0, std::numeric_limits<int>::max()) : 0;
     prior.p = field("p").get<std::vector<double>>();
     prior.Validate();
   } catch (const std::exception& e) {

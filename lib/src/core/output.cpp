@@ -1,4 +1,5 @@
 #include "ajar/core/output.hpp"
+#include "ajar/core/json_file.hpp"
 
 #include <algorithm>
 #include <cctype>
@@ -216,10 +217,12 @@ double GetNum(const Json& j, const std::string& field) {
 /// A whole number in 0..INT_MAX (a frame index, an image side): converting a larger or fractional
 /// double to int is undefined behaviour (found by fuzz/fuzz_jsonl.cpp: "frame": 1.1e54).
 int GetCount(const Json& j, const std::string& field) {
-  const double v = GetNum(j, field);
-  if (!(v >= 0 && v <= static_cast<double>(std::numeric_limits<int>::max()) && v == std::floor(v)))
-    Bad(field, "expected a whole number in 0.." + std::to_string(std::numeric_limits<int>::max()) + ", got " + j.dump());
-  return static_cast<int>(v);
+  GetNum(j, field);
+  try {
+    return JsonInt(j, field, 0, std::numeric_limits<int>::max());
+  } catch (const std::runtime_error& e) {
+    Bad(field, std::string(e.what()).substr(field.size() + 2));
+  }
 }
 
 template <int N>

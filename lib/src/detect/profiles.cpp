@@ -3,6 +3,7 @@
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
+#include "ajar/core/json_file.hpp"
 #include "ajar/detect/detector.hpp"
 #include "engine.hpp"
 
@@ -63,8 +64,11 @@ DetectorProfiles ReadProfiles(const std::filesystem::path& model_dir) {
       bad(e.what());
     }
     if (v.contains("tiles") && !v["tiles"].is_number_integer()) bad("\"tiles\" must be an integer");
-    p.tiles_per_side = v.value("tiles", 1);
-    if (p.tiles_per_side < 1 || p.tiles_per_side > 8) bad("\"tiles\" = " + std::to_string(p.tiles_per_side) + " is not in 1..8");
+    try {
+      p.tiles_per_side = v.contains("tiles") ? JsonInt(v["tiles"], "\"tiles\"", 1, 8) : 1;
+    } catch (const std::runtime_error& e) {
+      bad(e.what());
+    }
     out.profiles.push_back(std::move(p));
   }
   if (j.contains("default") && !j["default"].is_string()) throw std::runtime_error(f + ": \"default\" must be a profile name");

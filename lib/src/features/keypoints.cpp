@@ -199,7 +199,7 @@ KeypointModel LoadKeypointModel(const std::filesystem::path& path) {
       p.sigma_gamma = v.value("sigma_gamma", p.sigma_gamma);
       p.offset_m = v.value("offset_m", p.offset_m);
       p.sigma_offset_m = v.value("sigma_offset_m", p.sigma_offset_m);
-      p.samples = v.value("samples", 0);
+      p.samples = v.contains("samples") ? JsonInt(v["samples"], "samples", 0, std::numeric_limits<int>::max()) : 0;
       if (v.contains("view_model")) {
         const auto& w = v["view_model"];
         p.alpha_view = w.at("alpha").get<std::vector<double>>();
