@@ -50,5 +50,6 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddPriorCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddKeypointsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
+void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);     // ajar eval detect
 
 }  // namespace ajar::cli

@@ -3,7 +3,6 @@
 // rate with highest-confidence selection. Writes a JSON summary (with PR curves) and a Markdown
 // table; eval/plot_pr.py draws the curves, eval/run_detection.sh runs the whole thing.
 #include <CLI/CLI.hpp>
-#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -11,55 +10,6 @@
 
 #include "ajar/core/output.hpp"
 #include "ajar/eval/detection_metrics.hpp"
-
-namespace {
-
-using Json = nlohmann::ordered_json;
-
-Json Num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
-
-// At most ~max_points of a curve, always with the last point (the final recall).
-Json Curve(const ajar::PrCurve& c, std::size_t max_points = 800) {
-  Json j = {{"recall", Json::array()}, {"precision", Json::array()}, {"score", Json::array()}};
-  const std::size_t n = c.recall.size();
-  const std::size_t step = n > max_points ? (n + max_points - 1) / max_points : 1;
-  for (std::size_t i = 0; i < n; i += step) {
-    j["recall"].push_back(c.recall[i]);
-    j["precision"].push_back(c.precision[i]);
-    j["score"].push_back(c.score[i]);
-  }
-  if (n && (n - 1) % step) {
-    j["recall"].push_back(c.recall.back());
-    j["precision"].push_back(c.precision.back());
-    j["score"].push_back(c.score.back());
-  }
-  return j;
-}
-
-Json RateJson(const ajar::TopBoxRate& r) {
-  return {{"rate", Num(r.rate)}, {"hits", r.hits}, {"images", r.images}, {"negative_images", r.negative_images},
-          {"false_alarms", r.false_alarms}};
-}
-
-std::string Pct(double v) {
-  if (!std::isfinite(v)) return "–";
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(1);
-  s << 100.0 * v;
-  return s.str();
-}
-
-std::string Fixed(double v, int digits = 3) {
-  if (!std::isfinite(v)) return "–";
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(digits);
-  s << v;
-  return s.str();
-}
-
-}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{
@@ -87,62 +37,17 @@ int main(int argc, char** argv) {
   CLI11_PARSE(app, argc, argv);
 
   try {
-    const std::vector<ajar::FrameResult> frames = ajar::ReadJsonl(detections);
-    std::vector<ajar::EvalImage> images;
-    int failed = 0, labelled = 0;
-    for (const auto& f : frames) {
-      if (f.error || !f.detections) {
-        ++failed;
-        continue;
-      }
-      if (!f.width || !f.height) throw std::runtime_error(detections + ": " + f.image + ": no width/height in the line");
-      ajar::EvalImage e;
-      e.image = f.image;
-      e.detections = *f.detections;
-      const auto label_file = std::filesystem::path(labels) / (std::filesystem::path(f.image).stem().string() + ".txt");
-      labelled += std::filesystem::exists(label_file);
-      e.truth = ajar::ReadYoloLabels(label_file, classes, *f.width, *f.height);
-      images.push_back(std::move(e));
-    }
-    if (images.empty()) throw std::runtime_error(detections + ": no successfully processed images");
-    const ajar::DetectionEvaluation ev = ajar::EvaluateDetections(images, classes, opt);
-
-    Json j;
+    // The same loading, metrics and report as `ajar eval detect` (ajar::eval).
+    const ajar::EvalInputs in = ajar::LoadEvalImages(detections, labels, classes);
+    const ajar::DetectionEvaluation ev = ajar::EvaluateDetections(in.images, classes, opt);
+    nlohmann::ordered_json j;
     j["split"] = split;
     j["detections_file"] = detections;
     j["labels"] = labels;
-    j["images"] = ev.images;
-    j["images_with_label_file"] = labelled;
-    j["failed_inputs"] = failed;
-    j["ap_iou"] = opt.ap_iou;
-    j["map"] = Num(ev.map);
-    j["classes"] = Json::array();
-    for (const auto& c : ev.classes)
-      j["classes"].push_back({{"class", c.class_name}, {"ap", Num(c.ap)}, {"num_truth", c.num_truth},
-                              {"num_detections", c.num_detections}, {"true_positives", c.true_positives},
-                              {"max_recall", c.curve.recall.empty() ? 0.0 : c.curve.recall.back()},
-                              {"curve", Curve(c.curve)}});
-    j["recognition"] = RateJson(ev.recognition);
-    j["recognition"]["definition"] = "Klingbeil: top-scoring handle box IoU > " + Fixed(opt.recognition_iou, 2);
-    j["detection"] = RateJson(ev.detection);
-    j["detection"]["definition"] = "KMR iiwa: highest-confidence handle box with score >= " +
-                                   Fixed(opt.operating_threshold, 2) + " (ties: larger area), IoU >= " +
-                                   Fixed(opt.detection_iou, 2);
-    j["detection"]["operating_threshold"] = opt.operating_threshold;
-
+    j.update(ajar::DetectionEvaluationJson(ev, in, opt));
     std::ostringstream md;
-    md << "| class | labels | detections | AP@0.5 | max recall |\n|---|---:|---:|---:|---:|\n";
-    for (const auto& c : ev.classes)
-      md << "| " << c.class_name << " | " << c.num_truth << " | " << c.num_detections << " | " << Fixed(c.ap) << " | "
-         << Fixed(c.curve.recall.empty() ? 0.0 : c.curve.recall.back()) << " |\n";
-    md << "| **mAP** | | | **" << Fixed(ev.map) << "** | |\n\n";
-    md << "| rate | value | hits / images with a handle | false alarms / images without |\n|---|---:|---:|---:|\n";
-    md << "| recognition (Klingbeil: top handle box IoU > " << Fixed(opt.recognition_iou, 1) << ") | "
-       << Pct(ev.recognition.rate) << " % | " << ev.recognition.hits << " / " << ev.recognition.images << " | "
-       << ev.recognition.false_alarms << " / " << ev.recognition.negative_images << " |\n";
-    md << "| detection (KMR iiwa: best handle box, score >= " << Fixed(opt.operating_threshold, 2) << ") | "
-       << Pct(ev.detection.rate) << " % | " << ev.detection.hits << " / " << ev.detection.images << " | "
-       << ev.detection.false_alarms << " / " << ev.detection.negative_images << " |\n";
+    md << ajar::DetectionEvaluationMarkdown(ev, opt);
+    const int failed = in.failed_inputs;
 
     if (!json_out.empty()) {
       std::ofstream f(json_out);

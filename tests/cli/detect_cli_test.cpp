@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 #include <vector>
 
@@ -236,4 +237,44 @@ TEST(CliDetect, YoloLabelsMirrorTheInputTreeAndCocoResultsHoldTheSameBoxes) {
   const auto no_out = ajar::test::RunCli("detect " + (dir / "in" / "scene.png").string() + common + " --format yolo");
   EXPECT_EQ(no_out.code, 2) << no_out.err;
   EXPECT_NE(no_out.err.find("--out"), std::string::npos) << no_out.err;
+}
+
+TEST(CliEval, DetectScoresAgainstYoloLabelsWithAKnownAnswer) {
+  // One 200x100 image with two labelled handles; detections ranked TP, FP, TP: recall .5 .5 1,
+  // precision 1 .5 2/3 -> AP = 0.5 * 1 + 0.5 * 2/3 (VOC all-point). A second image failed in detect.
+  const fs::path dir = ajar::test::TempDir("cli_eval_detect");
+  fs::create_directories(dir / "labels");
+  ajar::test::WriteFile(dir / "labels" / "a.txt", "1 0.25 0.5 0.1 0.2\n1 0.75 0.5 0.1 0.2\n");
+  ajar::test::WriteFile(
+      dir / "det.jsonl",
+      R"({"schema":"ajar/1","image":"imgs/a.png","width":200,"height":100,"error":null,"detections":[)"
+      R"({"class":"handle","score":0.9,"box":[40,40,20,20]},{"class":"handle","score":0.8,"box":[100,0,20,20]},)"
+      R"({"class":"handle","score":0.7,"box":[140,40,20,20]}]})"
+      "\n"
+      R"({"schema":"ajar/1","image":"imgs/b.png","error":"imgs/b.png: truncated PNG"})"
+      "\n");
+  const auto r = ajar::test::RunCli("eval detect " + (dir / "det.jsonl").string() + " --labels " + (dir / "labels").string() +
+                                    " --json " + (dir / "e.json").string() + " --plot " + (dir / "pr.png").string() +
+                                    " --md " + (dir / "e.md").string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  EXPECT_NE(r.out.find("| handle | 2 | 3 | 0.833 |"), std::string::npos) << r.out;
+  EXPECT_NE(r.err.find("1 failed inputs skipped"), std::string::npos) << r.err;
+  const auto j = nlohmann::json::parse(std::ifstream(dir / "e.json"));
+  EXPECT_EQ(j["images"], 1);
+  EXPECT_EQ(j["failed_inputs"], 1);
+  EXPECT_NEAR(j["classes"][1]["ap"].get<double>(), 0.5 + 0.5 * 2.0 / 3.0, 1e-12);
+  EXPECT_EQ(j["classes"][1]["true_positives"], 2);
+  EXPECT_TRUE(j["classes"][0]["ap"].is_null()) << "door has no labels";
+  EXPECT_EQ(j["recognition"]["hits"], 1);
+  const cv::Mat plot = cv::imread((dir / "pr.png").string());
+  EXPECT_EQ(plot.cols, 800);
+  EXPECT_EQ(plot.rows, 600);
+  std::ifstream md(dir / "e.md");
+  EXPECT_EQ(std::string(std::istreambuf_iterator<char>(md), {}), r.out);
+  // A malformed label file is an error naming it; a missing folder is a usage error.
+  ajar::test::WriteFile(dir / "labels" / "a.txt", "1 0.25 x\n");
+  const auto bad = ajar::test::RunCli("eval detect " + (dir / "det.jsonl").string() + " --labels " + (dir / "labels").string());
+  EXPECT_EQ(bad.code, 2) << bad.err;
+  EXPECT_NE(bad.err.find("a.txt: line 1"), std::string::npos) << bad.err;
+  EXPECT_EQ(ajar::test::RunCli("eval detect " + (dir / "det.jsonl").string() + " --labels " + (dir / "nope").string()).code, 2);
 }

@@ -1,6 +1,7 @@
 #include "ajar/eval/detection_metrics.hpp"
 
 #include <algorithm>
+#include <opencv2/imgproc.hpp>
 #include <cmath>
 #include <cstdio>
 #include <fstream>
@@ -227,6 +228,184 @@ DetectionEvaluation EvaluateDetections(const std::vector<EvalImage>& images, con
   e.detection = DetectionRateHighestConfidence(images, options.handle_class, options.detection_iou,
                                                options.operating_threshold);
   return e;
+}
+
+}  // namespace ajar
+
+namespace ajar {
+
+namespace {
+
+using Json = nlohmann::ordered_json;
+
+Json Num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+
+// At most ~max_points of a curve, always with the last point (the final recall).
+Json Curve(const PrCurve& c, std::size_t max_points = 800) {
+  Json j = {{"recall", Json::array()}, {"precision", Json::array()}, {"score", Json::array()}};
+  const std::size_t n = c.recall.size();
+  const std::size_t step = n > max_points ? (n + max_points - 1) / max_points : 1;
+  for (std::size_t i = 0; i < n; i += step) {
+    j["recall"].push_back(c.recall[i]);
+    j["precision"].push_back(c.precision[i]);
+    j["score"].push_back(c.score[i]);
+  }
+  if (n && (n - 1) % step) {
+    j["recall"].push_back(c.recall.back());
+    j["precision"].push_back(c.precision.back());
+    j["score"].push_back(c.score.back());
+  }
+  return j;
+}
+
+Json RateJson(const TopBoxRate& r) {
+  return {{"rate", Num(r.rate)}, {"hits", r.hits}, {"images", r.images}, {"negative_images", r.negative_images},
+          {"false_alarms", r.false_alarms}};
+}
+
+std::string Fixed(double v, int digits = 3) {
+  if (!std::isfinite(v)) return "–";
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(digits);
+  s << v;
+  return s.str();
+}
+
+std::string Pct(double v) { return std::isfinite(v) ? Fixed(100.0 * v, 1) : "–"; }
+
+double MaxRecall(const ClassMetrics& c) { return c.curve.recall.empty() ? 0.0 : c.curve.recall.back(); }
+
+}  // namespace
+
+EvalInputs LoadEvalImages(const std::filesystem::path& detections_jsonl, const std::filesystem::path& labels_dir,
+                          const std::vector<std::string>& class_names) {
+  EvalInputs out;
+  std::error_code ec;
+  if (!std::filesystem::is_directory(labels_dir, ec)) throw std::runtime_error(labels_dir.string() + ": not a label folder");
+  for (const FrameResult& f : ReadJsonl(detections_jsonl)) {
+    if (f.error || !f.detections) {
+      ++out.failed_inputs;
+      continue;
+    }
+    if (!f.width || !f.height)
+      throw std::runtime_error(detections_jsonl.string() + ": " + f.image + ": no width/height in the line");
+    EvalImage e;
+    e.image = f.image;
+    e.detections = *f.detections;
+    const auto label_file = labels_dir / (std::filesystem::path(f.image).stem().string() + ".txt");
+    out.images_with_label_file += std::filesystem::exists(label_file, ec);
+    e.truth = ReadYoloLabels(label_file, class_names, *f.width, *f.height);
+    out.images.push_back(std::move(e));
+  }
+  if (out.images.empty()) throw std::runtime_error(detections_jsonl.string() + ": no successfully processed images");
+  return out;
+}
+
+nlohmann::ordered_json DetectionEvaluationJson(const DetectionEvaluation& ev, const EvalInputs& inputs,
+                                               const DetectionEvalOptions& opt) {
+  Json j;
+  j["images"] = ev.images;
+  j["images_with_label_file"] = inputs.images_with_label_file;
+  j["failed_inputs"] = inputs.failed_inputs;
+  j["ap_iou"] = opt.ap_iou;
+  j["map"] = Num(ev.map);
+  j["classes"] = Json::array();
+  for (const auto& c : ev.classes)
+    j["classes"].push_back({{"class", c.class_name}, {"ap", Num(c.ap)}, {"num_truth", c.num_truth},
+                            {"num_detections", c.num_detections}, {"true_positives", c.true_positives},
+                            {"max_recall", MaxRecall(c)}, {"curve", Curve(c.curve)}});
+  j["recognition"] = RateJson(ev.recognition);
+  j["recognition"]["definition"] = "Klingbeil: top-scoring handle box IoU > " + Fixed(opt.recognition_iou, 2);
+  j["detection"] = RateJson(ev.detection);
+  j["detection"]["definition"] = "KMR iiwa: highest-confidence handle box with score >= " +
+                                 Fixed(opt.operating_threshold, 2) + " (ties: larger area), IoU >= " +
+                                 Fixed(opt.detection_iou, 2);
+  j["detection"]["operating_threshold"] = opt.operating_threshold;
+  return j;
+}
+
+std::string DetectionEvaluationMarkdown(const DetectionEvaluation& ev, const DetectionEvalOptions& opt) {
+  std::ostringstream md;
+  md << "| class | labels | detections | AP@0.5 | max recall |\n|---|---:|---:|---:|---:|\n";
+  for (const auto& c : ev.classes)
+    md << "| " << c.class_name << " | " << c.num_truth << " | " << c.num_detections << " | " << Fixed(c.ap) << " | "
+       << Fixed(MaxRecall(c)) << " |\n";
+  md << "| **mAP** | | | **" << Fixed(ev.map) << "** | |\n\n";
+  md << "| rate | value | hits / images with a handle | false alarms / images without |\n|---|---:|---:|---:|\n";
+  md << "| recognition (Klingbeil: top handle box IoU > " << Fixed(opt.recognition_iou, 1) << ") | "
+     << Pct(ev.recognition.rate) << " % | " << ev.recognition.hits << " / " << ev.recognition.images << " | "
+     << ev.recognition.false_alarms << " / " << ev.recognition.negative_images << " |\n";
+  md << "| detection (KMR iiwa: best handle box, score >= " << Fixed(opt.operating_threshold, 2) << ") | "
+     << Pct(ev.detection.rate) << " % | " << ev.detection.hits << " / " << ev.detection.images << " | "
+     << ev.detection.false_alarms << " / " << ev.detection.negative_images << " |\n";
+  return md.str();
+}
+
+// Hand-drawn with cv::line / cv::putText rather than a plotting library: the library's only drawing
+// dependency is OpenCV's imgproc, and these are four step curves on a fixed unit square.
+cv::Mat DrawPrCurves(const DetectionEvaluation& ev, int width, int height) {
+  if (width < 200 || height < 150) throw std::invalid_argument("DrawPrCurves: the picture must be at least 200 x 150 px");
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int left = 70, right = 20, top = 40, bottom = 55;
+  const int pw = width - left - right, ph = height - top - bottom;
+  auto px = [&](double recall, double precision) {
+    return cv::Point(left + static_cast<int>(std::lround(recall * pw)), top + static_cast<int>(std::lround((1.0 - precision) * ph)));
+  };
+  const auto font = cv::FONT_HERSHEY_SIMPLEX;
+  for (int k = 0; k <= 10; ++k) {  // grid and tick labels every 0.1
+    const double v = k / 10.0;
+    cv::line(img, px(v, 0), px(v, 1), cv::Scalar(225, 225, 225), 1);
+    cv::line(img, px(0, v), px(1, v), cv::Scalar(225, 225, 225), 1);
+    if (k % 2 == 0) {
+      cv::putText(img, Fixed(v, 1), px(v, 0) + cv::Point(-10, 20), font, 0.45, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+      cv::putText(img, Fixed(v, 1), px(0, v) + cv::Point(-38, 5), font, 0.45, cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
+    }
+  }
+  cv::rectangle(img, px(0, 1), px(1, 0), cv::Scalar(0, 0, 0), 1);
+  cv::putText(img, "recall", cv::Point(left + pw / 2 - 25, height - 12), font, 0.55, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  cv::putText(img, "precision", cv::Point(6, top - 14), font, 0.55, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  cv::putText(img, "AP@0.5 (VOC all-point), " + std::to_string(ev.images) + " images, mAP " + Fixed(ev.map),
+              cv::Point(left + 80, top - 14), font, 0.55, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  // Distinct colours (BGR) for up to 8 classes: Okabe–Ito, readable by colour-blind viewers.
+  const cv::Scalar colours[] = {{178, 114, 0}, {0, 94, 213}, {115, 158, 0}, {167, 121, 204},
+                                {233, 180, 86}, {66, 228, 240}, {0, 159, 230}, {0, 0, 0}};
+  std::vector<std::pair<std::string, cv::Scalar>> legend;
+  for (std::size_t i = 0; i < ev.classes.size(); ++i) {
+    const ClassMetrics& c = ev.classes[i];
+    if (c.num_truth == 0) continue;
+    const cv::Scalar col = colours[i % 8];
+    // The precision envelope (what AP integrates), as a step curve.
+    const auto& r = c.curve.recall;
+    std::vector<double> env(c.curve.precision);
+    for (std::size_t k = env.size(); k-- > 1;) env[k - 1] = std::max(env[k - 1], env[k]);
+    cv::Point prev = px(0, env.empty() ? 0 : env[0]);
+    for (std::size_t k = 0; k < r.size(); ++k) {
+      const cv::Point a = px(r[k], env[k]);
+      cv::line(img, prev, cv::Point(a.x, prev.y), col, 2, cv::LINE_AA);
+      cv::line(img, cv::Point(a.x, prev.y), a, col, 2, cv::LINE_AA);
+      prev = a;
+    }
+    legend.emplace_back(c.class_name + "  AP " + Fixed(c.ap) + "  (" + std::to_string(c.num_truth) + " labels)", col);
+  }
+  // The legend in the lower-left corner (low recall and low precision: where PR curves never run),
+  // on white, sized to its text.
+  int text_w = 0;
+  for (const auto& [text, col] : legend) text_w = std::max(text_w, cv::getTextSize(text, font, 0.5, 1, nullptr).width);
+  const int row_h = 22, box_w = text_w + 50, box_h = row_h * static_cast<int>(legend.size()) + 10;
+  const cv::Point box_tl(left + 8, top + ph - 8 - box_h);
+  if (!legend.empty()) {
+    cv::rectangle(img, box_tl, box_tl + cv::Point(box_w, box_h), cv::Scalar(255, 255, 255), cv::FILLED);
+    cv::rectangle(img, box_tl, box_tl + cv::Point(box_w, box_h), cv::Scalar(160, 160, 160), 1);
+  }
+  for (std::size_t k = 0; k < legend.size(); ++k) {
+    const cv::Point at = box_tl + cv::Point(8, 20 + row_h * static_cast<int>(k));
+    cv::line(img, at + cv::Point(0, -5), at + cv::Point(28, -5), legend[k].second, 3, cv::LINE_AA);
+    cv::putText(img, legend[k].first, at + cv::Point(36, 0), font, 0.5, cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+  }
+  if (legend.empty())
+    cv::putText(img, "no labelled objects", px(0.35, 0.5), font, 0.8, cv::Scalar(0, 0, 200), 2, cv::LINE_AA);
+  return img;
 }
 
 }  // namespace ajar

@@ -5,6 +5,8 @@
 
 #include <filesystem>
 #include <limits>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
@@ -119,5 +121,31 @@ TopBoxRate DetectionRateHighestConfidence(const std::vector<EvalImage>& images, 
 /// All of the above for `class_names`.
 DetectionEvaluation EvaluateDetections(const std::vector<EvalImage>& images, const std::vector<std::string>& class_names,
                                        const DetectionEvalOptions& options = {});
+
+/// What LoadEvalImages found.
+struct EvalInputs {
+  std::vector<EvalImage> images;   ///< the lines that were processed (error null, with detections)
+  int failed_inputs = 0;           ///< lines with an error (or without detections): skipped
+  int images_with_label_file = 0;  ///< of `images`, those with a <stem>.txt (the others are negatives)
+};
+
+/// Pairs the lines of an `ajar detect` JSON Lines file with the YOLO label files
+/// `labels_dir/<image stem>.txt` (ReadYoloLabels; class ids index `class_names`; a missing file =
+/// no objects). Throws std::runtime_error naming the file for a malformed line or label file, a
+/// line without width / height, or a file without a processed image.
+EvalInputs LoadEvalImages(const std::filesystem::path& detections_jsonl, const std::filesystem::path& labels_dir,
+                          const std::vector<std::string>& class_names);
+
+/// The summary `ajar eval detect` and eval/ajar_eval_detection write: images, mAP, per class AP,
+/// counts and the PR curve (at most ~800 points), the two top-box rates with their definitions.
+nlohmann::ordered_json DetectionEvaluationJson(const DetectionEvaluation& evaluation, const EvalInputs& inputs,
+                                               const DetectionEvalOptions& options);
+
+/// The same as two Markdown tables (per class: labels, detections, AP@0.5, max recall; the rates).
+std::string DetectionEvaluationMarkdown(const DetectionEvaluation& evaluation, const DetectionEvalOptions& options);
+
+/// Precision–recall curves of every class with labels, one colour each, AP in the legend, on a
+/// white width × height BGR picture with axes and grid (the plot `ajar eval detect --plot` writes).
+cv::Mat DrawPrCurves(const DetectionEvaluation& evaluation, int width = 800, int height = 600);
 
 }  // namespace ajar
