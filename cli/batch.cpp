@@ -4,6 +4,7 @@
 #include "ajar/core/models.hpp"
 
 #include <fstream>
+#include <CLI/CLI.hpp>
 #include <iostream>
 #include <opencv2/imgcodecs.hpp>
 
@@ -57,8 +58,7 @@ bool WritePicture(const std::filesystem::path& path, const cv::Mat& picture, Fra
 }
 
 void AddBatchOptions(CLI::App& sub, BatchArgs& args) {
-  sub.add_option("INPUT", args.inputs, "Image files and/or folders (companions <stem>_right/_depth/_scan are found by stem)")
-      ->required();
+  sub.add_option("INPUT", args.inputs, "Image files and/or folders (companions <stem>_right/_depth/_scan are found by stem)");
   sub.add_flag("-r,--recursive", args.recursive, "Descend into sub-folders");
   sub.add_option("-o,--out", args.out, "Output JSON Lines file ('-' = stdout)")->capture_default_str();
 }
@@ -72,7 +72,7 @@ Rig LoadRigWarning(const std::filesystem::path& path, const GlobalFlags& flags) 
 }
 
 std::filesystem::path MirroredPath(const BatchArgs& args, const InputItem& item, const std::filesystem::path& dir,
-                                   const std::string& extension, std::set<std::filesystem::path>& taken) {
+                                   const std::string& suffix, std::set<std::filesystem::path>& taken) {
   namespace fs = std::filesystem;
   fs::path rel = item.image.filename();
   std::error_code ec;
@@ -84,20 +84,73 @@ std::filesystem::path MirroredPath(const BatchArgs& args, const InputItem& item,
       break;
     }
   }
-  const fs::path out = dir / rel.replace_extension(extension);
+  const fs::path out = dir / rel.parent_path() / (rel.stem().string() + suffix);
   if (!taken.insert(out).second)
     throw std::runtime_error(item.image.string() + ": its output " + out.string() +
                              " was already written for another input (same name in two inputs: give one folder)");
   return out;
 }
 
+void AddVideoOptions(CLI::App& sub, BatchArgs& args) {
+  sub.add_option("--camera", args.camera, "Also read frames from camera N (/dev/videoN), after the INPUTs; stop with "
+                                          "--max-frames or Ctrl-C (every finished line is kept)")
+      ->check(CLI::Range(0, 1000));
+  sub.add_option("--max-frames", args.max_frames, "Video files and --camera: at most this many frames each (0 = all)")
+      ->check(CLI::Range(0, 100000000))
+      ->capture_default_str();
+}
+
+namespace {
+
+/// The frames of one video (or camera) through args.video_process, one line each.
+void RunVideo(const BatchArgs& args, const GlobalFlags& flags, VideoReader& video, std::optional<VideoReader>& right,
+              JsonlWriter* writer, BatchReport& report, const InputItem& item) {
+  Progress progress(video.frame_count() > 0 ? static_cast<std::size_t>(video.frame_count()) : 0,
+                    "frames of " + video.name(), !flags.quiet);
+  for (int n = 0; args.max_frames <= 0 || n < args.max_frames; ++n) {
+    std::optional<VideoFrame> f = video.Next();
+    if (!f) break;
+    FrameResult result;
+    const std::string where = video.name() + ": frame " + std::to_string(f->index);
+    try {
+      std::vector<cv::Mat> frames{f->bgr};
+      if (right) {
+        std::optional<VideoFrame> r = right->Next();
+        if (!r) throw std::runtime_error("the right video " + right->name() + " has no frame " + std::to_string(f->index));
+        frames.push_back(r->bgr);
+      }
+      result = args.video_process(item, frames, *f);
+    } catch (const std::exception& e) {
+      result = FrameResult{};
+      result.error = where + ": " + e.what();
+    }
+    result.image = video.name();
+    result.frame = f->index;
+    if (!result.error && !result.extra.contains("t_s")) result.extra["t_s"] = f->t_s;
+    if (args.sink && !result.error) {
+      try {
+        args.sink(item, result);
+      } catch (const std::exception& e) {
+        result.error = where + ": " + e.what();
+      }
+    }
+    if (writer) writer->Write(result);
+    report.Add(where, result.error);
+    progress.Tick(result.error.has_value());
+  }
+  progress.Finish();
+}
+
+}  // namespace
+
 int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string& what,
              const std::function<FrameResult(const InputItem&)>& process) {
   std::vector<std::filesystem::path> paths(args.inputs.begin(), args.inputs.end());
   InputOptions opts;
   opts.recursive = args.recursive;
+  if (paths.empty() && !args.camera) throw CLI::RequiredError("INPUT (or --camera)");
   const std::vector<InputItem> items = CollectInputs(paths, opts);
-  if (items.empty()) {
+  if (items.empty() && !args.camera) {
     std::cerr << "no " << what << " found in the given inputs\n";
     return 1;
   }
@@ -113,7 +166,37 @@ int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string&
   if (args.jsonl) writer.emplace(args.out);
   BatchReport report;
   Progress progress(items.size(), what, !flags.quiet);
+  auto video_error = [&](const InputItem& item, const std::string& why) {
+    FrameResult r;
+    r.image = item.image.string();
+    r.error = why;
+    if (writer) writer->Write(r);
+    report.Add(item.image.string(), r.error);
+  };
   for (const auto& item : items) {
+    if (!item.error && IsVideoFile(item.image)) {
+      if (!args.video_process) {
+        video_error(item, item.image.string() + ": a video file (`ajar detect` and `ajar track` read videos)");
+      } else {
+        try {
+          VideoReader video(item.image);
+          std::optional<VideoReader> right;
+          if (args.video_stereo) {
+            const auto r = item.image.parent_path() / (item.image.stem().string() + "_right" + item.image.extension().string());
+            std::error_code ec;
+            if (!std::filesystem::exists(r, ec))
+              throw std::runtime_error(item.image.string() + ": no right video " + r.string() + " (stereo needs <stem>_right" +
+                                       item.image.extension().string() + ")");
+            right.emplace(r);
+          }
+          RunVideo(args, flags, video, right, writer ? &*writer : nullptr, report, item);
+        } catch (const std::exception& e) {
+          video_error(item, e.what());
+        }
+      }
+      progress.Tick(false);
+      continue;
+    }
     FrameResult result;
     if (item.error) {
       result.image = item.image.string();
@@ -139,6 +222,20 @@ int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string&
     progress.Tick(result.error.has_value());
   }
   progress.Finish();
+  if (args.camera) {
+    InputItem cam;
+    cam.image = "camera " + std::to_string(*args.camera);
+    cam.stem = "camera" + std::to_string(*args.camera);
+    try {
+      if (!args.video_process) throw std::runtime_error("this command does not read cameras");
+      if (args.video_stereo) throw std::runtime_error("a stereo camera pair is not supported (record two videos: left.mp4, left_right.mp4)");
+      VideoReader video(*args.camera);
+      std::optional<VideoReader> none;
+      RunVideo(args, flags, video, none, writer ? &*writer : nullptr, report, cam);
+    } catch (const std::exception& e) {
+      video_error(cam, e.what());
+    }
+  }
   int code = report.Summarise(what);
   if (g_picture_failures > 0) {
     std::cerr << g_picture_failures << " picture(s) could not be written (see \"warnings\" on their lines)\n";

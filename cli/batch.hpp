@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <opencv2/core.hpp>
 #include <functional>
+#include <optional>
 #include <set>
 #include <string>
 #include <vector>
@@ -12,6 +13,7 @@
 #include "ajar/core/inputs.hpp"
 #include "ajar/core/output.hpp"
 #include "ajar/core/rig.hpp"
+#include "ajar/io/video.hpp"
 #include "commands.hpp"
 
 namespace ajar::cli {
@@ -24,14 +26,26 @@ struct BatchArgs {
   bool jsonl = true;      ///< false: no JSON Lines are written (--format yolo / coco: `sink` writes)
   /// Called with every input that did not fail and its line, after `process`.
   std::function<void(const InputItem&, const FrameResult&)> sink;
+  /// Frames of a video input (ajar::IsVideoFile) or of --camera: `frames[0]` is the video's frame,
+  /// `frames[1]` the same frame of its `<stem>_right<ext>` companion when `video_stereo`. Each frame
+  /// is one line (image = the video, frame = its index, t_s = its time). Unset: a video input is an
+  /// error line.
+  std::function<FrameResult(const InputItem& video, const std::vector<cv::Mat>& frames, const VideoFrame& frame)> video_process;
+  bool video_stereo = false;
+  std::optional<int> camera;  ///< --camera N: frames from /dev/videoN (after the INPUTs)
+  int max_frames = 0;         ///< per video / camera: stop after this many frames; 0 = all (a camera: until it stops)
 };
 
+/// Registers --camera and --max-frames (detect).
+void AddVideoOptions(CLI::App& sub, BatchArgs& args);
+
 /// Where an input's own output file goes under `dir`: its path relative to the input folder it was
-/// found in (the file's name when it was given as a file), with `extension` — so outputs mirror
+/// found in (the file's name when it was given as a file), its extension replaced by `suffix`
+/// (".txt", "_000012.txt" for a video's frame) — so outputs mirror
 /// the input tree (`-r`) and never clash. Throws std::runtime_error when two inputs map to the same
 /// file (`taken` holds the paths handed out so far).
 std::filesystem::path MirroredPath(const BatchArgs& args, const InputItem& item, const std::filesystem::path& dir,
-                                   const std::string& extension, std::set<std::filesystem::path>& taken);
+                                   const std::string& suffix, std::set<std::filesystem::path>& taken);
 
 /// LoadRig, with its warnings (an implausible stereo baseline) printed to stderr unless --quiet.
 Rig LoadRigWarning(const std::filesystem::path& path, const GlobalFlags& flags);

@@ -96,6 +96,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "  ajar detect imgs/ -r --format yolo --out labels/     # labels/<same sub-folders>/<stem>.txt\n"
       "  ajar detect imgs/ --format coco --out results.json  # COCO detection results (pycocotools loadRes)");
   AddBatchOptions(*sub, a->batch);
+  AddVideoOptions(*sub, a->batch);
   sub->add_option("-p,--profile", a->profile,
                   "Detector profile: model, engine, tiles and re-scorer in one name, from detector_profiles.json beside "
                   "the models (used when no --model is given; --model, --engine, --tiles and --rescorer given as well "
@@ -224,7 +225,10 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       PrepareDrawDir(batch.out);
       batch.jsonl = false;
       batch.sink = [&](const InputItem& item, const FrameResult& f) {
-        const auto path = MirroredPath(batch, item, batch.out, ".txt", label_files);
+        // A video's frames: <video stem>_<frame>.txt (the frame lines carry "frame").
+        char idx[16] = "";
+        if (f.frame) std::snprintf(idx, sizeof(idx), "_%06d", *f.frame);
+        const auto path = MirroredPath(batch, item, batch.out, std::string(idx) + ".txt", label_files);
         std::filesystem::create_directories(path.parent_path());
         WriteFileAtomically(path, FormatYoloLabels(*f.detections, detector.class_names(), *f.width, *f.height));
       };
@@ -238,8 +242,8 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     std::vector<double> total_ms, pre_ms, inf_ms, post_ms, rescore_ms;
     std::set<std::string> drawn;
     const auto t0 = std::chrono::steady_clock::now();
-    exit_code = RunBatch(batch, flags, "images", [&](const InputItem& item) {
-      const cv::Mat img = LoadImageBgr(item.image);
+    // One image or video frame: detect, time, draw (`name`: the picture's file stem).
+    auto detect_one = [&](const cv::Mat& img, const std::string& name) {
       DetectionResult r = detector.Detect(img);
       total_ms.push_back(r.TotalMs());
       pre_ms.push_back(r.preprocess_ms);
@@ -252,14 +256,22 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       if (!a->draw.empty()) {
         cv::Mat pic = img.clone();
         DrawDetections(pic, r.detections);
-        std::string name = item.stem;
-        for (int k = 2; drawn.count(name); ++k) name = item.stem + "_" + std::to_string(k);
-        drawn.insert(name);
-        const auto path = std::filesystem::path(a->draw) / (name + ".jpg");
-        WritePicture(path, pic, f);
+        std::string unique = name;
+        for (int k = 2; drawn.count(unique); ++k) unique = name + "_" + std::to_string(k);
+        drawn.insert(unique);
+        WritePicture(std::filesystem::path(a->draw) / (unique + ".jpg"), pic, f);
       }
       f.detections = std::move(r.detections);
       return f;
+    };
+    batch.video_process = [&](const InputItem& video, const std::vector<cv::Mat>& frames, const VideoFrame& vf) {
+      char idx[16];
+      std::snprintf(idx, sizeof(idx), "_%06d", vf.index);
+      const std::string stem = video.stem.empty() ? "camera" : video.stem;
+      return detect_one(frames[0], stem + idx);
+    };
+    exit_code = RunBatch(batch, flags, "images", [&](const InputItem& item) {
+      return detect_one(LoadImageBgr(item.image), item.stem);
     });
     if (a->format == "coco") {
       if (batch.out == "-") std::cout << coco.dump() << std::endl;

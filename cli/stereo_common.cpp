@@ -106,6 +106,26 @@ int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_e
   int frame_index = -1;
   PerceptionFrameLoad load;
   load.depth = load.scan = false;
+  // A stereo video pair (FRAMES_DIR = left.mp4 with left_right.mp4 beside it): frame k at
+  // --time-offset + the video's own time of the frame.
+  batch.video_stereo = true;
+  batch.video_process = [&](const InputItem& item, const std::vector<cv::Mat>& frames, const VideoFrame& vf) {
+    ++frame_index;
+    PerceptionFrame frame;
+    frame.image = item.image.string();
+    frame.left_bgr = frames[0];
+    frame.right_bgr = frames[1];
+    frame.t_s = a.time_offset_s + vf.t_s;
+    PerceptionResult pr = perception.Process(frame);
+    if (!flags.quiet)
+      for (const auto& n : pr.notes) std::cerr << n << "\n";
+    if (!a.draw.empty() && !pr.picture.empty()) {
+      char idx[16];
+      std::snprintf(idx, sizeof(idx), "_%06d", vf.index);
+      WritePicture(std::filesystem::path(a.draw) / (item.stem + idx + ".png"), pr.picture, pr.frame);
+    }
+    return pr.frame;
+  };
   const int code = RunBatch(batch, flags, "stereo pairs", [&](const InputItem& item) {
     ++frame_index;  // counted before anything can fail, so the times stay with the frames
     const double t_s = a.time_offset_s + frame_index / a.frame_rate_hz;
@@ -141,7 +161,10 @@ int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_e
 
 /// Registers the options shared by track and axis.
 void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
-  sub.add_option("FRAMES_DIR", a.frames_dir, "Folder of stereo frames: <stem>.png and <stem>_right.png")->required();
+  sub.add_option("FRAMES_DIR", a.frames_dir,
+                 "Folder of stereo frames (<stem>.png and <stem>_right.png), or a stereo video pair: left.mp4 with "
+                 "left_right.mp4 beside it")
+      ->required();
   sub.add_option("--rig", a.rig, "Rig file with the right camera (default: rig.yaml beside FRAMES_DIR)");
   sub.add_option("--init", a.init,
                  "How the tracker starts: auto (detect when a detector model is found, else blob) | detect (the "

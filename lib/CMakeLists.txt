@@ -6,7 +6,8 @@
 #   module    depends on (public)   links privately
 #   core      Eigen, nlohmann-json,  yaml-cpp (rig files)
 #             OpenCV core/imgproc
-#   io        core                   opencv_imgcodecs (image files; on Debian it loads GDAL, HDF5, ...)
+#   io        core                   opencv_imgcodecs (image files; on Debian it loads GDAL, HDF5, ...),
+#                                    opencv_videoio (video files, cameras: io/video.hpp)
 #   pcd       core                   pcl_io, pcl_common (PCD files in and out)
 #   detect    core                   opencv_dnn, libdl (ONNX Runtime is dlopen'ed)
 #   context   core
@@ -94,7 +95,7 @@ target_compile_definitions(ajar_core_obj PRIVATE AJAR_VERSION="${PROJECT_VERSION
 # The source tree's models/ is the resolver's last folder (a build that was not installed).
 set_source_files_properties(src/core/models.cpp TARGET_DIRECTORY ajar_core_obj PROPERTIES COMPILE_DEFINITIONS AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_link_libraries(ajar_core PRIVATE ${CMAKE_DL_LIBS})  # dladdr: the installed model folder (core/models.cpp)
-ajar_add_module(io PRIVATE opencv_imgcodecs)
+ajar_add_module(io PRIVATE opencv_imgcodecs opencv_videoio)
 ajar_add_module(pcd PRIVATE pcl_io pcl_common)
 ajar_add_module(detect PRIVATE opencv_dnn ${CMAKE_DL_LIBS})
 ajar_add_module(context)

@@ -17,7 +17,7 @@ foreach(module ${AJAR_TEST_MODULES})
   target_compile_options(ajar_${module}_tests PRIVATE -Wall -Wextra)
   target_include_directories(ajar_${module}_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(ajar_${module}_tests PRIVATE ajar::ajar GTest::gtest GTest::gtest_main
-    opencv_calib3d opencv_dnn opencv_video opencv_tracking opencv_imgcodecs)
+    opencv_calib3d opencv_dnn opencv_video opencv_tracking opencv_imgcodecs opencv_videoio)
   if(module STREQUAL "pcd")
     target_link_libraries(ajar_${module}_tests PRIVATE pcl_common)  # reads PCL's console level
   endif()

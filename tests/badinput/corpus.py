@@ -955,6 +955,29 @@ def input_size_absurd(d):
 # ---------------------------------------------------------------------------------------------
 # Regressions: inputs the fuzz harnesses (fuzz/, make fuzz) found crashing, as the user meets them
 
+@case("image")
+def video_corrupt_and_truncated(d):
+    # A text file named .mp4 and a video cut in half: error lines naming each; the good image goes on.
+    f = good_images(d)
+    write(d / f / "broken.mp4", "not a video")
+    try:
+        import cv2
+        import numpy as np
+    except ImportError:
+        raise Skip("python3-opencv is needed to write the test video")
+    w = cv2.VideoWriter(str(d / "whole.avi"), cv2.VideoWriter_fourcc(*"MJPG"), 10, (64, 48))
+    for k in range(10):
+        w.write(np.full((48, 64, 3), 20 * k, np.uint8))
+    w.release()
+    data = (d / "whole.avi").read_bytes()
+    write(d / "half.avi", data[: len(data) // 2])
+    def check(lines, err):
+        frames = [l for l in lines if l.get("image", "").endswith("half.avi") and l.get("error") is None]
+        assert len(frames) < 10, f"{len(frames)} frames of a half video"
+    return Run(["detect", str(d / f / "broken.mp4"), str(d / f), "half.avi"], 1,
+               err=["broken.mp4", "cannot open video"], bad=[("broken.mp4", "cannot open video")], check=check)
+
+
 @case("fuzz regression")
 def fuzz_png_header_overflow(d):
     # IHDR 4278202112 x 2303741695: w * h overflowed the pixel-limit check (UBSan).

@@ -13,6 +13,8 @@
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -366,4 +368,62 @@ TEST(StereoCli, TrackPairsOfTheWrongSizeAreErrorsNamingTheFile) {
     EXPECT_TRUE(lines[i]["error"].is_null()) << lines[i].dump();
     EXPECT_EQ(lines[i]["objects"].size(), 1u);
   }
+}
+
+namespace {
+/// The bundled stereo sequence as an MJPEG AVI pair (OpenCV's own encoder: no FFmpeg needed).
+int WriteSequenceVideos(const fs::path& left, const fs::path& right) {
+  const fs::path frames = fs::path(AJAR_SOURCE_DIR) / "datasets" / "samples" / "sequence" / "frames";
+  cv::VideoWriter l(left.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 15, cv::Size(480, 360));
+  cv::VideoWriter r(right.string(), cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 15, cv::Size(480, 360));
+  int n = 0;
+  for (char name[32]; std::snprintf(name, sizeof(name), "%06d", n), fs::exists(frames / (std::string(name) + ".png")); ++n) {
+    l.write(cv::imread((frames / (std::string(name) + ".png")).string()));
+    r.write(cv::imread((frames / (std::string(name) + "_right.png")).string()));
+  }
+  return n;
+}
+}  // namespace
+
+TEST(StereoCli, TrackReadsAStereoVideoPairAndDetectReadsVideos) {
+  const fs::path dir = ajar::test::TempDir("cli_video");
+  const int n = WriteSequenceVideos(dir / "door.avi", dir / "door_right.avi");
+  ASSERT_GT(n, 10);
+  const fs::path rig = fs::path(AJAR_SOURCE_DIR) / "datasets" / "samples" / "sequence" / "rig.yaml";
+  const auto r = ajar::test::RunCli("track " + (dir / "door.avi").string() + " --rig " + rig.string() + " -q --out " +
+                                    (dir / "t.jsonl").string());
+  ASSERT_EQ(r.code, 0) << r.err;
+  const auto lines = ajar::test::ReadJsonLines(dir / "t.jsonl");
+  ASSERT_EQ(static_cast<int>(lines.size()), n);
+  int measured = 0;
+  for (int k = 0; k < n; ++k) {
+    EXPECT_EQ(lines[k]["image"], (dir / "door.avi").string());
+    EXPECT_EQ(lines[k]["frame"], k);
+    EXPECT_NEAR(lines[k]["t_s"].get<double>(), k / 15.0, 1e-3) << "the video's time of frame " << k;
+    measured += lines[k]["objects"][0]["status"] == "measured";
+  }
+  EXPECT_GT(measured, n / 3);
+  // detect: one line per frame; a corrupt video is an error line and the other input goes on.
+  ajar::test::WriteFile(dir / "broken.mp4", "not a video at all");
+  const auto d = ajar::test::RunCli("detect " + (dir / "broken.mp4").string() + " " + (dir / "door.avi").string() +
+                                    " --max-frames 5 -q");
+  EXPECT_EQ(d.code, 1) << d.err;
+  std::vector<nlohmann::json> det;
+  std::istringstream ss(d.out);
+  for (std::string l; std::getline(ss, l);) det.push_back(nlohmann::json::parse(l));
+  ASSERT_EQ(det.size(), 6u) << d.out;
+  EXPECT_NE(det[0]["error"].get<std::string>().find("broken.mp4: cannot open video"), std::string::npos) << det[0];
+  for (int k = 0; k < 5; ++k) {
+    EXPECT_EQ(det[k + 1]["frame"], k);
+    EXPECT_TRUE(det[k + 1]["error"].is_null());
+    EXPECT_EQ(det[k + 1]["width"], 480);
+  }
+  // A stereo video without its right companion; a camera that is not there.
+  fs::rename(dir / "door_right.avi", dir / "other.avi");
+  const auto no_right = ajar::test::RunCli("track " + (dir / "door.avi").string() + " --rig " + rig.string() + " -q");
+  EXPECT_EQ(no_right.code, 1);
+  EXPECT_NE(no_right.out.find("no right video"), std::string::npos) << no_right.out;
+  const auto cam = ajar::test::RunCli("detect --camera 999 -q");
+  EXPECT_EQ(cam.code, 1) << cam.err;
+  EXPECT_NE(cam.out.find("camera 999: cannot open"), std::string::npos) << cam.out;
 }
