@@ -45,6 +45,7 @@ void PrepareDrawDir(const std::filesystem::path& dir) {
 bool WritePicture(const std::filesystem::path& path, const cv::Mat& picture, FrameResult& r) {
   bool ok = true;
   try {
+    if (path.has_parent_path()) std::filesystem::create_directories(path.parent_path());  // mirrored sub-folders
     WriteImageFile(path, picture);
   } catch (const std::exception&) {
     ok = false;

@@ -135,7 +135,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
                   "or coco (COCO detection results to --out: [{image_id, category_id, bbox, score, file_name}])")
       ->check(CLI::IsMember({"ajar", "yolo", "coco"}))
       ->capture_default_str();
-  sub->add_option("--draw", a->draw, "Write each image with its boxes drawn to this folder (<stem>.jpg)");
+  sub->add_option("--draw", a->draw, "Write each image with its boxes drawn to this folder (<stem>.png, mirroring the input folders)");
   sub->add_option("--tiles", a->tiles,
                   "Also run the network on NxN overlapping tiles and keep their --tile-classes boxes "
                   "(small handles; 1 + N^2 passes; 1 = off)")
@@ -240,10 +240,11 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     }
 
     std::vector<double> total_ms, pre_ms, inf_ms, post_ms, rescore_ms;
-    std::set<std::string> drawn;
     const auto t0 = std::chrono::steady_clock::now();
-    // One image or video frame: detect, time, draw (`name`: the picture's file stem).
-    auto detect_one = [&](const cv::Mat& img, const std::string& name) {
+    // One image or video frame: detect, time, draw. Pictures mirror the input tree (MirroredPath),
+    // PNG like every --draw picture; a video's frames are <video stem>_<frame>.png.
+    std::set<std::filesystem::path> pictures;
+    auto detect_one = [&](const cv::Mat& img, const InputItem& item, const std::string& suffix, const std::string& caption) {
       DetectionResult r = detector.Detect(img);
       total_ms.push_back(r.TotalMs());
       pre_ms.push_back(r.preprocess_ms);
@@ -255,23 +256,22 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       f.height = img.rows;
       if (!a->draw.empty()) {
         cv::Mat pic = img.clone();
-        DrawDetections(pic, r.detections);
-        std::string unique = name;
-        for (int k = 2; drawn.count(unique); ++k) unique = name + "_" + std::to_string(k);
-        drawn.insert(unique);
-        WritePicture(std::filesystem::path(a->draw) / (unique + ".jpg"), pic, f);
+        DetectionDrawOptions d;
+        d.caption = caption;
+        DrawDetections(pic, r.detections, d);
+        WritePicture(MirroredPath(batch, item, a->draw, suffix + ".png", pictures), pic, f);
       }
       f.detections = std::move(r.detections);
       return f;
     };
     batch.video_process = [&](const InputItem& video, const std::vector<cv::Mat>& frames, const VideoFrame& vf) {
-      char idx[16];
+      char idx[16], cap[64];
       std::snprintf(idx, sizeof(idx), "_%06d", vf.index);
-      const std::string stem = video.stem.empty() ? "camera" : video.stem;
-      return detect_one(frames[0], stem + idx);
+      std::snprintf(cap, sizeof(cap), " frame %d  t %.3f s", vf.index, vf.t_s);
+      return detect_one(frames[0], video, idx, video.image.filename().string() + cap);
     };
     exit_code = RunBatch(batch, flags, "images", [&](const InputItem& item) {
-      return detect_one(LoadImageBgr(item.image), item.stem);
+      return detect_one(LoadImageBgr(item.image), item, "", item.image.filename().string());
     });
     if (a->format == "coco") {
       if (batch.out == "-") std::cout << coco.dump() << std::endl;

@@ -3,6 +3,7 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <set>
 #include <memory>
 #include <sstream>
 
@@ -248,6 +249,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     // sensor carries on; both unreadable fail the input.
     load.tolerate_one_sensor = opts.sensor == features::SensorMode::kAuto;
     int index = -1;
+    std::set<fs::path> pictures;
     exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
       const double t_s = a->time_offset_s + ++index / a->frame_rate_hz;  // counted before anything can fail
       PerceptionFrame frame = LoadPerceptionFrame(item, load);
@@ -262,7 +264,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
         frame.fronts = it->second.fronts;
       }
       PerceptionResult pr = perception.Process(frame);
-      if (!a->draw.empty()) WritePicture(fs::path(a->draw) / (item.stem + ".png"), pr.picture, pr.frame);
+      if (!a->draw.empty()) WritePicture(MirroredPath(a->batch, item, a->draw, ".png", pictures), pr.picture, pr.frame);
       return pr.frame;
     });
   });

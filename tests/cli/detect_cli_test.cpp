@@ -46,8 +46,9 @@ TEST(CliDetect, FolderWithACorruptFileDrawsAndTimes) {
   EXPECT_GT(d["score"].get<double>(), 0.3);
   EXPECT_EQ(d["box"].size(), 4u);
   EXPECT_TRUE(lines[2]["detections"].is_array());
-  EXPECT_TRUE(fs::exists(dir / "draw" / "b_scene.jpg"));
-  EXPECT_TRUE(fs::exists(dir / "draw" / "c_grey.jpg"));
+  EXPECT_TRUE(fs::exists(dir / "draw" / "b_scene.png"));  // PNG, mirroring the input tree
+  EXPECT_TRUE(fs::exists(dir / "draw" / "sub" / "c_grey.png"));
+  EXPECT_FALSE(fs::exists(dir / "draw" / "a_corrupt.png")) << "no picture for a failed input";
 }
 
 TEST(CliDetect, ClassFilterLayoutAndStdout) {

@@ -8,6 +8,8 @@
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
+#include "ajar/core/overlay.hpp"
+
 namespace ajar {
 
 cv::Scalar ClassColour(const std::string& class_name) {
@@ -23,34 +25,46 @@ cv::Scalar ClassColour(const std::string& class_name) {
   return {static_cast<double>(c[0]), static_cast<double>(c[1]), static_cast<double>(c[2])};
 }
 
-void DrawDetections(cv::Mat& bgr, const std::vector<Detection>& detections) {
+void DrawDetections(cv::Mat& bgr, const std::vector<Detection>& detections, const DetectionDrawOptions& options) {
   if (bgr.empty() || bgr.type() != CV_8UC3) throw std::invalid_argument("DrawDetections: expected a CV_8UC3 image");
-  const double side = std::max(bgr.cols, bgr.rows);
-  const int thickness = std::max(1, static_cast<int>(std::lround(side / 400.0)));
-  const double font = std::max(0.35, side / 1600.0);
+  const OverlayStyle style = OverlayStyle::For(bgr.size());
   std::vector<std::size_t> order(detections.size());
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(),
                    [&](std::size_t a, std::size_t b) { return detections[a].score < detections[b].score; });
-  for (std::size_t i : order) {
-    const auto& d = detections[i];
-    const cv::Scalar colour = ClassColour(d.class_name);
-    const cv::Point p1(static_cast<int>(std::lround(d.box.x)), static_cast<int>(std::lround(d.box.y)));
-    const cv::Point p2(static_cast<int>(std::lround(d.box.x + d.box.w)), static_cast<int>(std::lround(d.box.y + d.box.h)));
-    cv::rectangle(bgr, p1, p2, colour, thickness, cv::LINE_AA);
+  auto rect = [](const Box2d& b) {
+    return cv::Rect(cv::Point(static_cast<int>(std::lround(b.x)), static_cast<int>(std::lround(b.y))),
+                    cv::Point(static_cast<int>(std::lround(b.x + b.w)), static_cast<int>(std::lround(b.y + b.h))));
+  };
+  for (std::size_t i : order) cv::rectangle(bgr, rect(detections[i].box), ClassColour(detections[i].class_name), style.thickness, cv::LINE_AA);
+  LabelLayout layout(bgr.size());
+  if (!options.caption.empty()) layout.Reserve(DrawCaption(bgr, options.caption, style));
+  // The legend's corner is kept free of labels (its size from the rows it will have).
+  std::vector<std::string> classes;
+  for (const auto& d : detections)
+    if (std::find(classes.begin(), classes.end(), d.class_name) == classes.end()) classes.push_back(d.class_name);
+  std::vector<LegendRow> rows;
+  for (const auto& c : classes)
+    rows.emplace_back(c + " (" + std::to_string(std::count_if(detections.begin(), detections.end(),
+                                                              [&](const Detection& d) { return d.class_name == c; })) + ")",
+                      ClassColour(c));
+  if (options.legend && !rows.empty()) {
+    int w = 0;
+    for (const auto& r : rows) w = std::max(w, LabelSize(r.first + "  ", style).width);
+    const int h = (LabelSize("M", style).height + 3) * (static_cast<int>(rows.size()) + 1) + 3;
+    layout.Reserve(cv::Rect(bgr.cols - w - 30, bgr.rows - h - 4, w + 30, h + 4));
+  }
+  for (auto it = order.rbegin(); it != order.rend(); ++it) {
+    const auto& d = detections[*it];
     char text[128];
     std::snprintf(text, sizeof(text), "%s %.2f", d.class_name.c_str(), d.score);
-    int baseline = 0;
-    const cv::Size ts = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, font, 1, &baseline);
-    // Label above the box, or inside it at the top when there is no room above.
-    int ty = p1.y - 2 >= ts.height + baseline ? p1.y - 2 : p1.y + ts.height + 2;
-    const int tx = std::clamp(p1.x, 0, std::max(0, bgr.cols - ts.width));
-    cv::rectangle(bgr, cv::Point(tx, ty - ts.height - 2), cv::Point(tx + ts.width + 2, ty + baseline - 1), colour,
-                  cv::FILLED);
-    const double lum = 0.114 * colour[0] + 0.587 * colour[1] + 0.299 * colour[2];
-    cv::putText(bgr, text, cv::Point(tx + 1, ty - 1), cv::FONT_HERSHEY_SIMPLEX, font,
-                lum > 140 ? cv::Scalar(0, 0, 0) : cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+    if (const auto at = layout.Place(rect(d.box), LabelSize(text, style))) DrawLabel(bgr, text, *at, ClassColour(d.class_name), style);
   }
+  if (options.legend && !rows.empty()) {
+    if (layout.dropped() > 0) rows.emplace_back(std::to_string(layout.dropped()) + " labels left out (no room)", cv::Scalar(255, 255, 255));
+    DrawLegend(bgr, rows, style);
+  }
+  if (detections.empty() && options.note_when_empty) DrawNote(bgr, "no detections", style);
 }
 
 }  // namespace ajar

@@ -1,5 +1,7 @@
 #include "ajar/perception/door_perception.hpp"
 
+#include "ajar/core/overlay.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -224,7 +226,7 @@ struct DoorPerception::Impl {
     if (auto d = stereo::ToDoorResult(sf)) r.door = *d;
     if (sf.axis_step && !sf.axis_step->ok) r.extra["axis_reason"] = sf.axis_step->reason;
     if (o.draw) {
-      out.picture = stereo::DrawStereoFrame(f.left_bgr, rig.left, sf);
+      out.picture = stereo::DrawStereoFrame(f.left_bgr, rig.left, sf, fs::path(f.image).filename().string());
       if (fuser) stereo::DrawFusedFrame(out.picture, rig.left, r.objects->back());
     }
     return out;
@@ -263,7 +265,7 @@ struct DoorPerception::Impl {
     const features::FrameFeatures ff = features::ExtractFeatures(in, keypoints, o.features);
     r.objects = ff.objects;
     if (ff.door) r.door = ff.door;
-    if (o.draw) out.picture = DrawFeatures(f.left_bgr, rig.left, ff.objects, in.fronts);
+    if (o.draw) out.picture = DrawFeatures(f.left_bgr, rig.left, ff.objects, in.fronts, fs::path(f.image).filename().string());
     return out;
   }
 };
@@ -358,29 +360,70 @@ PerceptionFrame LoadPerceptionFrame(const InputItem& item, const PerceptionFrame
 }
 
 cv::Mat DrawFeatures(const cv::Mat& bgr, const PinholeCamera& camera, const std::vector<ObjectResult>& objects,
-                     const std::vector<Detection>& fronts) {
+                     const std::vector<Detection>& fronts, const std::string& caption) {
   cv::Mat img = bgr.clone();
-  for (const auto& f : fronts) cv::rectangle(img, cv::Rect2d(f.box.x, f.box.y, f.box.w, f.box.h), cv::Scalar(160, 160, 160), 1);
+  const OverlayStyle style = OverlayStyle::For(img.size());
+  const cv::Scalar kMeasured(0, 220, 255), kLost(0, 0, 255), kFront(170, 170, 170), kP1(0, 0, 255), kP2(255, 80, 0);
+  const cv::Scalar kAxis[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 200, 0), cv::Scalar(255, 0, 0)};
+  auto rect = [](const Box2d& b) { return cv::Rect(cv::Point(cvRound(b.x), cvRound(b.y)), cv::Point(cvRound(b.x + b.w), cvRound(b.y + b.h))); };
+  for (const auto& f : fronts) cv::rectangle(img, rect(f.box), kFront, style.thickness, cv::LINE_AA);
+  double axis_m = 0.08;  // one length for every frame of the picture: the longest any handle needs
+  for (const ObjectResult& o : objects) {
+    if (!o.task_frame) continue;
+    const Eigen::Isometry3d T = o.task_frame->Isometry();
+    const auto c = camera.Project(T.translation());
+    const auto e = camera.Project(T * Eigen::Vector3d(0.08, 0, 0));
+    const auto e2 = camera.Project(T * Eigen::Vector3d(0, 0.08, 0));
+    if (!c || !e || !e2) continue;
+    const double px = std::max((*e - *c).norm(), (*e2 - *c).norm());
+    if (px > 1e-6 && px < style.min_axis_px) axis_m = std::max(axis_m, std::min(0.5, 0.08 * style.min_axis_px / px));
+  }
+  LabelLayout layout(img.size());
+  if (!caption.empty()) layout.Reserve(DrawCaption(img, caption, style));
+  layout.Reserve(cv::Rect(img.cols * 2 / 3, img.rows * 3 / 4, img.cols - img.cols * 2 / 3, img.rows - img.rows * 3 / 4));  // legend corner
+  bool any_lost = false;
   for (const ObjectResult& o : objects) {
     const bool ok = o.status == "measured";
-    const cv::Scalar colour = ok ? cv::Scalar(0, 220, 255) : cv::Scalar(0, 0, 255);
-    if (o.box) cv::rectangle(img, cv::Rect2d(o.box->x, o.box->y, o.box->w, o.box->h), colour, 1);
-    if (o.p1_img) cv::circle(img, cv::Point2d(o.p1_img->x(), o.p1_img->y()), 3, cv::Scalar(0, 0, 255), -1);
-    if (o.p2_img) cv::circle(img, cv::Point2d(o.p2_img->x(), o.p2_img->y()), 3, cv::Scalar(255, 0, 0), -1);
+    any_lost |= !ok;
+    const cv::Scalar colour = ok ? kMeasured : kLost;
+    if (o.box) cv::rectangle(img, rect(*o.box), colour, style.thickness, cv::LINE_AA);
     if (o.task_frame) {
       const Eigen::Isometry3d T = o.task_frame->Isometry();
       const auto c = camera.Project(T.translation());
-      const cv::Scalar colours[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 200, 0), cv::Scalar(255, 0, 0)};
       for (int k = 0; k < 3 && c; ++k) {
-        const auto e = camera.Project(T * (0.08 * Eigen::Vector3d::Unit(k)));
-        if (e) cv::line(img, cv::Point2d(c->x(), c->y()), cv::Point2d(e->x(), e->y()), colours[k], 2);
+        const auto e = camera.Project(T * (axis_m * Eigen::Vector3d::Unit(k)));
+        if (e) cv::arrowedLine(img, cv::Point2d(c->x(), c->y()), cv::Point2d(e->x(), e->y()), kAxis[k], style.thickness + 1, cv::LINE_AA, 0, 0.15);
       }
     }
-    std::string label = o.type.value_or("handle");
-    if (o.turn && !o.turn->empty()) label += " " + *o.turn;
-    label += ok ? " " + o.source.value_or("") : " lost";
-    if (o.box) cv::putText(img, label, cv::Point2d(o.box->x, o.box->y + o.box->h + 14), cv::FONT_HERSHEY_SIMPLEX, 0.4, colour, 1);
+    // Rings, not dots: the handle under them stays visible.
+    if (o.p1_img) cv::circle(img, cv::Point2d(o.p1_img->x(), o.p1_img->y()), style.marker_px, kP1, style.thickness + 1, cv::LINE_AA);
+    if (o.p2_img) cv::circle(img, cv::Point2d(o.p2_img->x(), o.p2_img->y()), style.marker_px, kP2, style.thickness + 1, cv::LINE_AA);
   }
+  for (const ObjectResult& o : objects) {
+    if (!o.box) continue;
+    const bool ok = o.status == "measured";
+    std::string label = o.type.value_or("handle");
+    if (ok) {
+      if (o.turn && !o.turn->empty()) label += " " + *o.turn;
+      label += " " + o.source.value_or("");
+    } else {
+      label += " " + o.status.value_or("lost") + (o.reason ? ": " + o.reason->substr(0, 48) + (o.reason->size() > 48 ? "..." : "") : "");
+    }
+    if (const auto at = layout.Place(rect(*o.box), LabelSize(label, style))) DrawLabel(img, label, *at, ok ? kMeasured : kLost, style);
+  }
+  char axes[64];
+  std::snprintf(axes, sizeof(axes), "axes x red, y green, z blue (%.0f cm)", axis_m * 100);
+  std::vector<LegendRow> rows = {{"handle measured", kMeasured}};
+  if (any_lost) rows.push_back({"handle not measured", kLost});
+  if (!fronts.empty()) rows.push_back({"door / front box", kFront});
+  rows.push_back({"p1 rotation axis point", kP1});
+  rows.push_back({"p2 push / grasp point", kP2});
+  rows.push_back({axes, kAxis[0]});
+  if (layout.dropped() > 0) rows.push_back({std::to_string(layout.dropped()) + " labels left out (no room)", cv::Scalar(255, 255, 255)});
+  OverlayStyle small = style;
+  small.font_scale *= 0.85;
+  DrawLegend(img, rows, small);
+  if (objects.empty()) DrawNote(img, "no handle", style);
   return img;
 }
 

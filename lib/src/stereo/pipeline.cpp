@@ -222,38 +222,80 @@ std::optional<DoorResult> ToDoorResult(const StereoFrame& f) {
 
 }  // namespace ajar::stereo
 
+#include <cstdio>
 #include <opencv2/imgproc.hpp>
+
+#include "ajar/core/overlay.hpp"
 
 namespace ajar::stereo {
 
-cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, const StereoFrame& f) {
+cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, const StereoFrame& f, const std::string& caption) {
   cv::Mat img = left_bgr.clone();
+  const OverlayStyle style = OverlayStyle::For(img.size());
+  const int t = style.thickness;
   auto P = [](const Eigen::Vector2d& p) { return cv::Point(cvRound(p.x()), cvRound(p.y())); };
+  const cv::Scalar kSearch(0, 220, 255), kChosen(255, 255, 0), kAccepted(0, 200, 0), kRejected(150, 150, 150),
+      kHinge(0, 140, 255), kIp(255, 0, 255);
+  const cv::Scalar kAxis[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
   if (f.track.searched.radius_px > 0)
-    cv::circle(img, P(f.track.searched.centre_px), cvRound(f.track.searched.radius_px), cv::Scalar(0, 220, 255), 1, cv::LINE_AA);
+    cv::circle(img, P(f.track.searched.centre_px), cvRound(f.track.searched.radius_px), kSearch, t, cv::LINE_AA);
   for (int i = 0; i < static_cast<int>(f.track.left_blobs.size()); ++i) {
     const PowerBlob& b = f.track.left_blobs[i];
-    const cv::Scalar c = i == f.track.left_blob ? cv::Scalar(255, 255, 0) : b.accepted ? cv::Scalar(0, 200, 0) : cv::Scalar(150, 150, 150);
+    const cv::Scalar c = i == f.track.left_blob ? kChosen : b.accepted ? kAccepted : kRejected;
     const double ang = std::atan2(b.main_axis.y(), b.main_axis.x()) * 180.0 / M_PI;
     cv::ellipse(img, P(b.centroid), cv::Size(std::max(1, cvRound(2 * b.sigma1_px)), std::max(1, cvRound(2 * b.sigma2_px))), ang, 0,
-                360, c, 1, cv::LINE_AA);
+                360, c, i == f.track.left_blob ? t + 1 : t, cv::LINE_AA);
   }
   if (f.axis) {
     const auto a = camera.Project(f.axis->point - 1.0 * f.axis->direction);
     const auto b = camera.Project(f.axis->point + 1.0 * f.axis->direction);
-    if (a && b) cv::line(img, P(*a), P(*b), cv::Scalar(0, 140, 255), 2, cv::LINE_AA);
+    if (a && b) cv::line(img, P(*a), P(*b), kHinge, t + 1, cv::LINE_AA);
   }
+  double axis_m = 0.05;
   if (f.camera_from_task) {
     const Eigen::Isometry3d& T = *f.camera_from_task;
     const auto o = camera.Project(T.translation());
-    const cv::Scalar col[3] = {cv::Scalar(0, 0, 255), cv::Scalar(0, 255, 0), cv::Scalar(255, 0, 0)};
-    for (int k = 0; k < 3 && o; ++k)
-      if (const auto e = camera.Project(T * Eigen::Vector3d(0.05 * Eigen::Vector3d::Unit(k))))
-        cv::line(img, P(*o), P(*e), col[k], 2, cv::LINE_AA);
-    if (o) cv::circle(img, P(*o), 3, cv::Scalar(0, 0, 255), cv::FILLED);
+    if (o) {  // at least OverlayStyle::min_axis_px long (the length is in the legend)
+      double px = 0;
+      for (int k = 0; k < 2; ++k)
+        if (const auto e = camera.Project(T * Eigen::Vector3d(0.05 * Eigen::Vector3d::Unit(k)))) px = std::max(px, (*e - *o).norm());
+      if (px > 1e-6 && px < style.min_axis_px) axis_m = std::min(0.5, 0.05 * style.min_axis_px / px);
+      for (int k = 0; k < 3; ++k)
+        if (const auto e = camera.Project(T * Eigen::Vector3d(axis_m * Eigen::Vector3d::Unit(k))))
+          cv::arrowedLine(img, P(*o), P(*e), kAxis[k], t + 1, cv::LINE_AA, 0, 0.15);
+      cv::circle(img, P(*o), style.marker_px / 2 + 1, kAxis[0], cv::FILLED, cv::LINE_AA);
+    }
   }
-  if (f.track.initialised) cv::circle(img, P(f.track.ip_img), 6, cv::Scalar(255, 0, 255), 2, cv::LINE_AA);
-  cv::putText(img, f.track.status, cv::Point(8, 20), cv::FONT_HERSHEY_SIMPLEX, 0.6, cv::Scalar(0, 255, 255), 1, cv::LINE_AA);
+  if (f.track.initialised) cv::circle(img, P(f.track.ip_img), style.marker_px + 2, kIp, t + 1, cv::LINE_AA);
+  // Caption: the file, the status and M_p, so a sequence of pictures reads as a log.
+  std::string cap = caption.empty() ? "" : caption + "  ";
+  cap += f.track.status;
+  if (f.track.mp) {
+    char mp[96];
+    std::snprintf(mp, sizeof(mp), "  M_p %.3f %.3f %.3f m", f.track.mp->x(), f.track.mp->y(), f.track.mp->z());
+    cap += mp;
+  }
+  if (!f.hinge_side.empty()) cap += "  hinge " + f.hinge_side;
+  DrawCaption(img, cap, style);
+  char axes[64];
+  std::snprintf(axes, sizeof(axes), "task frame x y z (%.0f cm)", axis_m * 100);
+  // Only what this picture shows.
+  std::vector<LegendRow> rows;
+  if (f.track.searched.radius_px > 0) rows.push_back({"search area", kSearch});
+  bool accepted = false, rejected = false;
+  for (int i = 0; i < static_cast<int>(f.track.left_blobs.size()); ++i) {
+    if (i == f.track.left_blob) continue;
+    (f.track.left_blobs[i].accepted ? accepted : rejected) = true;
+  }
+  if (f.track.left_blob >= 0) rows.push_back({"blob chosen", kChosen});
+  if (accepted) rows.push_back({"blob accepted", kAccepted});
+  if (rejected) rows.push_back({"blob rejected", kRejected});
+  if (f.track.initialised) rows.push_back({"I_p", kIp});
+  if (f.axis) rows.push_back({"hinge axis", kHinge});
+  if (f.camera_from_task) rows.push_back({axes, kAxis[0]});
+  OverlayStyle small = style;
+  small.font_scale *= 0.85;
+  DrawLegend(img, rows, small);
   return img;
 }
 
@@ -265,7 +307,9 @@ void DrawFusedFrame(cv::Mat& img, const PinholeCamera& camera, const ObjectResul
   if (fused.extra.contains("fusion_mode")) line += " " + fused.extra["fusion_mode"].get<std::string>();
   if (fused.extra.contains("vision_rejected") && fused.extra["vision_rejected"].get<bool>()) line += " gated";
   if (fused.extra.contains("hand_pull") && fused.extra["hand_pull"].get<std::string>() == "circle") line += " z:circle";
-  cv::putText(img, line, cv::Point(8, 42), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  const OverlayStyle style = OverlayStyle::For(img.size());
+  const cv::Size s = LabelSize(line, style);
+  DrawLabel(img, line, cv::Rect(0, s.height + 2, std::min(s.width, img.cols), s.height), cv::Scalar(40, 40, 40), style);
   if (!fused.task_frame) return;
   const Eigen::Isometry3d T = fused.task_frame->Isometry();
   const auto o = camera.Project(T.translation());

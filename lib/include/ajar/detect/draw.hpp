@@ -13,9 +13,18 @@ namespace ajar {
 /// cabinet_door green, refrigerator_door magenta), a stable hash-derived hue for any other name.
 cv::Scalar ClassColour(const std::string& class_name);
 
-/// Draws each detection's box (original-image pixels, DESIGN §5 box = [x, y, w, h]) with a filled
-/// "class score" label onto an 8-bit BGR image, lowest score first so the best box is on top.
-/// Line width and font scale grow with the image size. Throws std::invalid_argument unless CV_8UC3.
-void DrawDetections(cv::Mat& bgr, const std::vector<Detection>& detections);
+/// What DrawDetections adds besides the boxes.
+struct DetectionDrawOptions {
+  std::string caption;          ///< a top-left caption (e.g. the file or frame); empty = none
+  bool legend = true;           ///< a legend: each class drawn with its count, and the labels left out
+  bool note_when_empty = true;  ///< "no detections" across the picture when there are none
+};
+
+/// Draws each detection's box (original-image pixels, DESIGN §5 box = [x, y, w, h]) onto an 8-bit
+/// BGR image, lowest score first so the best box is on top, and a filled "class score" label per
+/// box placed without overlap (LabelLayout, best scores first; a label with no free spot is left
+/// out and counted in the legend). Sizes follow the image (OverlayStyle). Throws
+/// std::invalid_argument unless CV_8UC3.
+void DrawDetections(cv::Mat& bgr, const std::vector<Detection>& detections, const DetectionDrawOptions& options = {});
 
 }  // namespace ajar

@@ -191,10 +191,13 @@ struct PerceptionFrameLoad {
 PerceptionFrame LoadPerceptionFrame(const InputItem& item, const PerceptionFrameLoad& load = {});
 
 /// Draws the features of a frame on a copy of the colour image (`ajar features --draw`): front
-/// boxes grey, handle boxes yellow (measured) or red (lost), p1 red and p2 blue dots, the task
-/// frame's axes (x red, y green, z blue, 8 cm) and a label "kind turn source".
+/// boxes grey, handle boxes yellow (measured) or red (not measured), p1 (red ring) and p2 (blue
+/// ring) sized to the image, the task frame's axes (x red, y green, z blue; 8 cm, longer when 8 cm
+/// would be shorter than OverlayStyle::min_axis_px, the length in the legend), a label
+/// "kind turn source" (or the reason it was not measured) per handle placed without overlap, a
+/// legend, `caption` at the top (e.g. the file), and "no handle" when there is none.
 cv::Mat DrawFeatures(const cv::Mat& bgr, const PinholeCamera& camera, const std::vector<ObjectResult>& objects,
-                     const std::vector<Detection>& fronts);
+                     const std::vector<Detection>& fronts, const std::string& caption = "");
 
 /// "auto" | "features" | "stereo".
 PerceptionMode ParsePerceptionMode(const std::string& name);

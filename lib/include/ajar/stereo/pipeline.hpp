@@ -96,9 +96,12 @@ std::optional<DoorResult> ToDoorResult(const StereoFrame& frame);
 namespace ajar::stereo {
 
 /// Draws a pipeline frame on a copy of the left image (`--draw`): search circle (yellow), blobs
-/// (accepted green, rejected grey, chosen cyan), I_p (magenta circle, ARMAR Fig. 6), the 3D hinge
-/// axis re-projected (orange) and the task frame axes x red, y green, z blue (5 cm).
-cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, const StereoFrame& frame);
+/// (accepted green, rejected grey, chosen cyan), I_p (magenta ring, ARMAR Fig. 6), the 3D hinge
+/// axis re-projected (orange) and the task frame axes x red, y green, z blue (5 cm, longer when
+/// that would be shorter than OverlayStyle::min_axis_px), sized to the image; a caption with
+/// `caption` (e.g. the file), the status, M_p and the hinge side; a legend.
+cv::Mat DrawStereoFrame(const cv::Mat& left_bgr, const PinholeCamera& camera, const StereoFrame& frame,
+                        const std::string& caption = "");
 
 /// Adds a fused task frame (`ajar track --hand`, fusion::VisionHandFuser) to a DrawStereoFrame
 /// picture: its axes (x red, y green, z blue, 8 cm, thin) from a white ring at the origin, and
