@@ -180,11 +180,12 @@ def truncated_jpeg(d):
     jpeg = d / "whole.jpg"
     r = subprocess.run([CLI, "synth", "--out", str(d / "syn"), "--frames", "1", "--seed", "3", "-q"], capture_output=True)
     assert r.returncode == 0, r.stderr.decode()
-    # A JPEG of the rendered frame, written by detect --draw, then cut at 700 bytes.
-    r = subprocess.run([CLI, "detect", str(d / "syn" / "frames"), "--draw", str(d / "drawn"), "-q"], capture_output=True)
-    drawn = sorted((d / "drawn").glob("*.jpg"))
-    assert drawn, r.stderr.decode()
-    shutil.copy(drawn[0], jpeg)
+    # The rendered frame as a JPEG (python3-opencv, as the training tools use), cut at 700 bytes.
+    try:
+        import cv2
+    except ImportError:
+        raise Skip("python3-opencv is needed to encode the JPEG")
+    assert cv2.imwrite(str(jpeg), cv2.imread(str(d / "syn" / "frames" / "000000.png"))), "cannot write the JPEG"
     write(d / f / "cut.jpg", jpeg.read_bytes()[:700])
     return Run(["detect", f], 1, err=["cut.jpg", "truncated"], good=2, bad=[("cut.jpg", "truncated")])
 
