@@ -1,4 +1,4 @@
-// `ajar eval detect`: an `ajar detect` JSON Lines file scored against YOLO labels with the same code
+// `ajar eval detect` and `ajar eval features`: an `ajar detect` JSON Lines file scored against YOLO labels with the same code
 // and report as eval/ajar_eval_detection (ajar::LoadEvalImages, EvaluateDetections,
 // DetectionEvaluationJson / Markdown), plus a precision-recall picture.
 #include <iostream>
@@ -7,6 +7,7 @@
 #include "ajar/core/atomic_file.hpp"
 #include "ajar/core/json_file.hpp"
 #include "ajar/eval/detection_metrics.hpp"
+#include "ajar/eval/feature_metrics.hpp"
 #include "ajar/io/image_files.hpp"
 #include "commands.hpp"
 
@@ -58,6 +59,50 @@ void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     if (!flags.quiet)
       std::cerr << "eval detect: " << ev.images << " images (" << in.images_with_label_file << " with a label file, "
                 << in.failed_inputs << " failed inputs skipped)\n";
+    std::cout << md << std::flush;
+    if (!std::cout) throw std::runtime_error("cannot write to stdout");
+    exit_code = 0;
+  });
+
+  struct FeatureArgs {
+    std::string results, truth, json, md, plot;
+    FeatureEvalOptions opt;
+  };
+  auto f = std::make_shared<FeatureArgs>();
+  auto* feat = eval->add_subcommand(
+      "features",
+      "Key features (an `ajar features` or `ajar track` JSON Lines file) against synthetic truth (`ajar synth`'s\n"
+      "truth.jsonl): each target handle is matched to the result object of highest box IoU >= 0.5 in the line of\n"
+      "the same image stem; p1 / p2 error (mm: median, p90, worst), the p1 error per axis of the truth task frame,\n"
+      "the v1 angle, the fraction within 2 cm (lost handles count as failures), the position NEES against the\n"
+      "reported covariance, turn-side and type accuracy - the numbers of eval/features_eval.py.\n\n"
+      "Examples:\n"
+      "  ajar synth --out /tmp/s --frames 20 --seed 5 --sensors depth,laser\n"
+      "  ajar features /tmp/s/frames --rig /tmp/s/rig.yaml --out /tmp/f.jsonl\n"
+      "  ajar eval features /tmp/f.jsonl --truth /tmp/s/truth.jsonl --plot p1_cdf.png --json f.json");
+  feat->add_option("RESULTS", f->results, "ajar/1 JSON Lines of `ajar features` (or track / axis)")->required()->check(CLI::ExistingFile);
+  feat->add_option("--truth", f->truth, "Truth JSON Lines (ajar synth's truth.jsonl)")->required()->check(CLI::ExistingFile);
+  feat->add_flag("--all-handles", f->opt.all_handles, "Every truth handle with a box, not only each frame's target");
+  feat->add_option("--json", f->json, "Write the summary and every match (JSON)");
+  feat->add_option("--md", f->md, "Write the Markdown table");
+  feat->add_option("--plot", f->plot, "Write the p1 error's cumulative distribution as a picture");
+  feat->callback([f, &flags, &exit_code] {
+    std::vector<std::string> errors;
+    const std::vector<FrameResult> results = ReadJsonl(f->results, &errors);
+    for (const auto& e : errors) std::cerr << "warning: " << e << " (line skipped)\n";
+    const std::vector<FeatureMatch> matches = MatchFeatures(ReadJsonl(f->truth), results, f->opt);
+    if (matches.empty()) throw std::runtime_error(f->truth + ": no target handles with a box (--all-handles for every handle)");
+    const FeatureEvaluation ev = SummariseFeatures(matches);
+    nlohmann::ordered_json j;
+    j["results_file"] = f->results;
+    j["truth"] = f->truth;
+    j.update(FeatureEvaluationJson(ev, matches));
+    const std::string md = FeatureEvaluationMarkdown(ev);
+    if (!f->json.empty()) WriteJsonFile(j, f->json, 1);
+    if (!f->md.empty()) WriteFileAtomically(f->md, md);
+    if (!f->plot.empty()) WriteImageFile(f->plot, DrawP1ErrorCdf(matches));
+    if (!flags.quiet)
+      std::cerr << "eval features: " << ev.targets << " target handles, " << ev.matched << " matched, " << ev.measured << " measured\n";
     std::cout << md << std::flush;
     if (!std::cout) throw std::runtime_error("cannot write to stdout");
     exit_code = 0;

@@ -299,3 +299,33 @@ def test_opencv_stereo_calib_files(tmp_path):
     with pytest.warns(UserWarning, match="chessboard"):
         rig = ajar.load_opencv_stereo(tmp_path / "intrinsics.yml", image_size=(640, 480))
     assert rig.left.width == 640 and rig.baseline_m == pytest.approx(3.33)
+
+
+@need_cli
+def test_eval_features_gives_the_numbers_of_eval_features_eval_py(tmp_path):
+    # The same protocol from the tool (ajar::MatchFeatures / SummariseFeatures) as from the eval
+    # script, on a fresh synthetic set.
+    pytest.importorskip("matplotlib")
+    run_cli("synth", "--out", tmp_path / "s", "--frames", 8, "--seed", 4242, "--sensors", "depth,laser")
+    run_cli("features", tmp_path / "s" / "frames", "--rig", tmp_path / "s" / "rig.yaml", "--out", tmp_path / "f.jsonl")
+    run_cli("eval", "features", tmp_path / "f.jsonl", "--truth", tmp_path / "s" / "truth.jsonl", "--json", tmp_path / "a.json",
+            "--plot", tmp_path / "cdf.png")
+    script = ROOT / "eval" / "features_eval.py"
+    r = subprocess.run([sys.executable, str(script), "--truth", str(tmp_path / "s" / "truth.jsonl"), "--run",
+                        f"x={tmp_path / 'f.jsonl'}", "--out-md", str(tmp_path / "b.md"), "--fig-dir", str(tmp_path / "fig"),
+                        "--json", str(tmp_path / "b.json")], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    a = json.load(open(tmp_path / "a.json"))
+    b = json.load(open(tmp_path / "b.json"))["x"]
+    assert a["targets"] == b["n"] and a["matched"] == b["matched"] and a["measured"] == b["measured"] > 0
+
+    def same(x, y):
+        return (x is None and (y is None or math.isnan(y))) or (x is not None and abs(x - y) <= 1e-9 * max(1.0, abs(y)))
+    for key, stats in (("p1_mm", "p1"), ("p2_mm", "p2"), ("v1_deg", "v1"), ("p1_img_px", "p1_img_px")):
+        assert same(a[key]["median"], b[stats][0]) and same(a[key]["mean"], b[stats][1]) and same(a[key]["p95"], b[stats][2]), key
+    for key in ("within_2cm", "within_2cm_measured", "nees_in95", "turn_accuracy", "type_accuracy"):
+        assert same(a[key], b[key.replace("turn_accuracy", "turn_acc").replace("type_accuracy", "type_acc")]), key
+    assert same(a["nees"]["mean"], b["nees_mean"])
+    assert all(same(x, y) for x, y in zip(a["p1_axis_mae_mm"], b["mae_xyz"]))
+    cdf = cv2.imread(str(tmp_path / "cdf.png"))
+    assert cdf.shape == (600, 800, 3)
