@@ -34,6 +34,7 @@
 #include "ajar/core/version.hpp"
 #include "ajar/detect/detector.hpp"
 #include "ajar/io/image_files.hpp"
+#include "ajar/io/video.hpp"
 #include "ajar/perception/door_perception.hpp"
 #include "ajar/stereo/pipeline.hpp"
 #include "ajar/synth/generator.hpp"
@@ -643,6 +644,30 @@ State lasts between frames (tracker, door axis): one object per sequence.)")
       .def("init_box", &PyStereoPipeline::InitBox, py::arg("box"), "start the tracker from a left-image box [x, y, w, h]")
       .def("update", &PyStereoPipeline::Update, py::arg("left"), py::arg("right"),
            "one stereo pair -> {object, door, hinge_side} (ajar/1 dicts)");
+
+  py::class_<ajar::VideoReader>(m, "VideoReader", R"(Frames of a video file or a camera, in order (OpenCV videoio).
+
+for frame in ajar.VideoReader("door.mp4"):      # or VideoReader(0) for /dev/video0
+    line = perception.process(frame["bgr"], t_s=frame["t_s"], image="door.mp4"))")
+      .def(py::init<const fs::path&>(), py::arg("path"))
+      .def(py::init<int>(), py::arg("camera_index"))
+      .def("__iter__", [](ajar::VideoReader& v) -> ajar::VideoReader& { return v; })
+      .def("__next__", [](ajar::VideoReader& v) {
+        std::optional<ajar::VideoFrame> f;
+        {
+          py::gil_scoped_release nogil;
+          f = v.Next();
+        }
+        if (!f) throw py::stop_iteration();
+        py::dict d;
+        d["bgr"] = ToArray(f->bgr);
+        d["index"] = f->index;
+        d["t_s"] = f->t_s;
+        return d;
+      }, "{bgr, index, t_s}: the next frame (StopIteration at the end)")
+      .def_property_readonly("fps", &ajar::VideoReader::fps)
+      .def_property_readonly("frame_count", &ajar::VideoReader::frame_count, "-1 when unknown")
+      .def_property_readonly("name", &ajar::VideoReader::name);
 
   py::module_ synth = m.def_submodule("synth", "The synthetic scene renderer (as `ajar synth`)");
   synth.def("render", &RenderFrame, py::arg("index") = 0,

@@ -25,6 +25,7 @@ from ._ajar import (  # noqa: F401
     Detector,
     DoorPerception,
     StereoPipeline,
+    VideoReader,
     load_rig,
     load_camera_info,
     load_opencv_stereo,
@@ -35,6 +36,6 @@ from ._ajar import (  # noqa: F401
 )
 
 __all__ = [
-    "Camera", "Rig", "Detector", "DoorPerception", "StereoPipeline", "load_rig", "load_camera_info",
+    "Camera", "Rig", "Detector", "DoorPerception", "StereoPipeline", "VideoReader", "load_rig", "load_camera_info",
     "load_opencv_stereo", "load_scan", "read_jsonl", "model_search_path", "synth",
 ]

@@ -329,3 +329,28 @@ def test_eval_features_gives_the_numbers_of_eval_features_eval_py(tmp_path):
     assert all(same(x, y) for x, y in zip(a["p1_axis_mae_mm"], b["mae_xyz"]))
     cdf = cv2.imread(str(tmp_path / "cdf.png"))
     assert cdf.shape == (600, 800, 3)
+
+
+def test_video_reader_frames_equal_the_written_frames_and_feed_the_tracker(tmp_path):
+    frames = sorted(p for p in (SEQUENCE / "frames").glob("*.png") if "_" not in p.stem)
+    for suffix, name in (("", "door.avi"), ("_right", "door_right.avi")):
+        w = cv2.VideoWriter(str(tmp_path / name), cv2.VideoWriter_fourcc(*"MJPG"), 15, (480, 360))
+        for f in frames:
+            w.write(cv2.imread(str(f).replace(".png", suffix + ".png")))
+        w.release()
+    left, right = ajar.VideoReader(tmp_path / "door.avi"), ajar.VideoReader(tmp_path / "door_right.avi")
+    assert left.fps == pytest.approx(15) and left.frame_count == len(frames)
+    decoded = cv2.VideoCapture(str(tmp_path / "door.avi"))
+    p = ajar.DoorPerception(ajar.load_rig(SEQUENCE / "rig.yaml"), mode="stereo")
+    n = measured = 0
+    for l, r in zip(left, right):
+        ok, ref = decoded.read()
+        assert ok and np.array_equal(l["bgr"], ref)  # the frames OpenCV decodes, unchanged
+        assert l["index"] == n and l["t_s"] == pytest.approx(n / 15, abs=1e-3)
+        line = p.process(l["bgr"], right=r["bgr"], t_s=l["t_s"], image="door.avi")
+        assert line["t_s"] == l["t_s"]
+        measured += line["objects"][0]["status"] == "measured"
+        n += 1
+    assert n == len(frames) and measured > n // 3
+    with pytest.raises(RuntimeError, match="nope.mp4"):
+        ajar.VideoReader(tmp_path / "nope.mp4")
