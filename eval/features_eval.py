@@ -279,50 +279,71 @@ def main():
         if reasons:
             md.append(f"Not measured in `{name}`: " + "; ".join(f"{k} ({v})" for k, v in sorted(reasons.items(), key=lambda kv: -kv[1])) + ".")
             md.append("")
-    # Plots.
+    # Plots. Up to ~14 runs: every run gets its own colour + line-style pair (Okabe-Ito colours,
+    # solid / dashed), cumulative curves instead of overlapping step histograms, binned medians
+    # instead of a scatter, and the legend beside the axes instead of over the data.
+    okabe = ["#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9", "#000000"]
+    styles = [(okabe[i % 7], "-" if i < 7 else "--") for i in range(64)]
     if rows_by:
-        fig, axes = plt.subplots(1, 2, figsize=(11, 4))
-        for name, rows in rows_by.items():
-            e = np.array([r["p1_mm"] for r in rows if r["measured"]])
+        fig, axes = plt.subplots(1, 2, figsize=(13, 4.6))
+        for k, (name, rows) in enumerate(rows_by.items()):
+            e = np.sort(np.array([r["p1_mm"] for r in rows if r["measured"]]))
             d = np.array([r["dist"] for r in rows if r["measured"]])
             if len(e) == 0:
                 continue
-            axes[0].hist(np.clip(e, 0, 60), bins=60, range=(0, 60), histtype="step", label=name)
-            axes[1].scatter(d, e, s=6, label=name, alpha=0.6)
-        axes[0].axvline(20, color="k", ls="--", lw=0.8)
-        axes[0].set_xlabel("p1 error (mm, clipped at 60)")
-        axes[0].set_ylabel("handles")
-        axes[0].legend(fontsize=7)
-        axes[1].axhline(20, color="k", ls="--", lw=0.8)
+            col, ls = styles[k]
+            # CDF over all targets: lost handles keep the curve below 1.
+            axes[0].step(np.concatenate([[0], e]), np.arange(len(e) + 1) / max(1, len(rows)), where="post", color=col, ls=ls, lw=1.4, label=name)
+            ee = np.array([r["p1_mm"] for r in rows if r["measured"]])
+            bins = np.linspace(0.5, 2.75, 10)
+            mid, med = [], []
+            for lo, hi in zip(bins[:-1], bins[1:]):
+                sel = ee[(d >= lo) & (d < hi)]
+                if len(sel) >= 3:
+                    mid.append(0.5 * (lo + hi))
+                    med.append(np.median(sel))
+            axes[1].plot(mid, med, color=col, ls=ls, lw=1.4, marker="o", ms=3, label=name)
+        axes[0].axvline(20, color="k", ls=":", lw=0.8)
+        axes[0].set_xlim(0, 60)
+        axes[0].set_ylim(0, 1)
+        axes[0].set_xlabel("p1 error (mm)")
+        axes[0].set_ylabel("fraction of target handles (lost = never)")
+        axes[1].axhline(20, color="k", ls=":", lw=0.8)
         axes[1].set_xlabel("camera-to-p1 distance (m)")
-        axes[1].set_ylabel("p1 error (mm)")
+        axes[1].set_ylabel("median p1 error (mm), 0.25 m bins")
         axes[1].set_yscale("log")
-        axes[1].legend(fontsize=7)
+        axes[1].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
         fig.tight_layout()
         fig.savefig(os.path.join(a.fig_dir, "features_p1_error.png"), dpi=110)
         plt.close(fig)
         fig, axes = plt.subplots(1, 3, figsize=(13, 3.6))
         for k, lab in enumerate("xyz"):
-            for name, rows in rows_by.items():
-                e = np.array([r["axis_mm"][k] for r in rows if r["measured"]])
+            for j, (name, rows) in enumerate(rows_by.items()):
+                e = np.sort(np.array([r["axis_mm"][k] for r in rows if r["measured"]]))
                 if len(e):
-                    axes[k].hist(np.clip(e, 0, 30), bins=60, range=(0, 30), histtype="step", label=name)
+                    col, ls = styles[j]
+                    axes[k].step(np.concatenate([[0], e]), np.arange(len(e) + 1) / max(1, len(rows)), where="post", color=col, ls=ls, lw=1.2, label=name)
+            axes[k].set_xlim(0, 30)
             axes[k].set_xlabel(f"|error| along handle-frame {lab} (mm)")
-        axes[0].legend(fontsize=7)
+        axes[0].set_ylabel("fraction of target handles")
+        axes[2].legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
         fig.tight_layout()
         fig.savefig(os.path.join(a.fig_dir, "features_axis_error.png"), dpi=110)
         plt.close(fig)
-        fig, ax = plt.subplots(figsize=(5.5, 3.6))
-        for name, rows in rows_by.items():
-            e = np.array([r["v1_deg"] for r in rows if r["measured"]])
+        fig, ax = plt.subplots(figsize=(9, 3.8))
+        for j, (name, rows) in enumerate(rows_by.items()):
+            e = np.sort(np.array([r["v1_deg"] for r in rows if r["measured"]]))
             if len(e):
-                ax.hist(np.clip(e, 0, 10), bins=50, range=(0, 10), histtype="step", label=name)
-        ax.set_xlabel("v1 angle error (°, clipped at 10)")
-        ax.legend(fontsize=7)
+                col, ls = styles[j]
+                ax.step(np.concatenate([[0], e]), np.arange(len(e) + 1) / max(1, len(rows)), where="post", color=col, ls=ls, lw=1.2, label=name)
+        ax.set_xlim(0, 10)
+        ax.set_xlabel("v1 angle error (°)")
+        ax.set_ylabel("fraction of target handles")
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), frameon=False)
         fig.tight_layout()
         fig.savefig(os.path.join(a.fig_dir, "features_v1_error.png"), dpi=110)
         plt.close(fig)
-        md.append(f"![p1 error histogram and error vs distance]({rel}/features_p1_error.png)")
+        md.append(f"![p1 error: cumulative distribution, and median by distance]({rel}/features_p1_error.png)")
         md.append(f"![per-axis error in the handle frame]({rel}/features_axis_error.png)")
         md.append(f"![v1 angle error]({rel}/features_v1_error.png)")
         md.append("")

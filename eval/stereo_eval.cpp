@@ -24,6 +24,7 @@
 #include <visp3/blob/vpDot2.h>
 #include <visp3/core/vpImage.h>
 
+#include "ajar/core/overlay.hpp"
 #include "ajar/detect/detector.hpp"
 #include "ajar/fusion/fusion.hpp"
 #include "ajar/stereo/door_axis.hpp"
@@ -155,15 +156,22 @@ void Plot(const fs::path& path, const std::string& title, const std::string& yla
   }
   auto X = [&](size_t i) { return L + static_cast<int>((W - L - R) * (n > 1 ? i / double(n - 1) : 0)); };
   auto Y = [&](double v) { return H - B - static_cast<int>((H - B - T) * std::min(1.0, v / ymax)); };
+  std::vector<ajar::LegendRow> legend;
   for (size_t s = 0; s < series.size(); ++s) {
     const auto& v = series[s].second;
     for (size_t i = 1; i < v.size(); ++i)
       if (std::isfinite(v[i - 1]) && std::isfinite(v[i]))
         cv::line(img, cv::Point(X(i - 1), Y(v[i - 1])), cv::Point(X(i), Y(v[i])), cols[s % 5], 2, cv::LINE_AA);
-    cv::putText(img, series[s].first, cv::Point(L + 10 + 140 * static_cast<int>(s), H - 30), cv::FONT_HERSHEY_SIMPLEX, 0.5,
-                cols[s % 5], 2);
+    legend.emplace_back(series[s].first, cols[s % 5]);
   }
-  cv::putText(img, title, cv::Point(L, H - 15), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0));
+  for (int k = 0; k <= 4 && n > 1; ++k) {  // frame ticks under the x axis
+    const size_t i = (n - 1) * k / 4;
+    cv::putText(img, std::to_string(i), cv::Point(X(i) - 6, H - B + 18), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0));
+  }
+  // The legend inside the plot's top-right corner (it was written along the x axis).
+  cv::Mat plot = img(cv::Rect(L + 1, T + 1, W - R - L - 2, (H - B - T) / 2));
+  ajar::DrawLegend(plot, legend, ajar::OverlayStyle::For(cv::Size(640, 480)));
+  cv::putText(img, title, cv::Point(L + (W - L - R) / 2 - 60, H - 25), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(0, 0, 0));
   cv::putText(img, ylabel, cv::Point(8, T - 10), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(0, 0, 0));
   cv::imwrite(path.string(), img);
 }
