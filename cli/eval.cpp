@@ -17,7 +17,7 @@ void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   auto* eval = app.add_subcommand("eval", "Score results against labels or truth (the figures of eval/, from the tool)");
   eval->require_subcommand(1);
   struct Args {
-    std::string detections, labels, json, md, plot;
+    std::string detections, labels, truth, json, md, plot;
     std::vector<std::string> classes = {"door", "handle", "cabinet_door", "refrigerator_door"};
     DetectionEvalOptions opt;
   };
@@ -27,14 +27,20 @@ void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "Detections (an `ajar detect` JSON Lines file) against YOLO labels (LABELS/<image stem>.txt, 'class cx cy w h'\n"
       "normalised; a missing file = no objects): per-class AP@0.5 (VOC all-point), mAP, the recognition rate\n"
       "(Klingbeil: top handle box IoU > 0.5) and the detection rate (KMR iiwa: best handle box above the\n"
-      "operating threshold, IoU >= 0.5). Prints Markdown tables; --json, --md and --plot write them to files.\n\n"
+      "operating threshold, IoU >= 0.5). Prints Markdown tables; --json, --md and --plot write them to files.\n"
+      "The labels may also come from an ajar/1 truth file (--truth: ajar synth's truth.jsonl).\n\n"
       "Examples:\n"
       "  ajar detect ../shared/datasets/doordetect/test/images --threshold 0.01 --out test.jsonl\n"
-      "  ajar eval detect test.jsonl --labels ../shared/datasets/doordetect/test/labels --plot pr.png --json test.json");
+      "  ajar eval detect test.jsonl --labels ../shared/datasets/doordetect/test/labels --plot pr.png --json test.json\n"
+      "  ajar eval detect det.jsonl --truth /tmp/scenes/truth.jsonl --classes door,handle");
   det->add_option("DETECTIONS", a->detections, "ajar/1 JSON Lines from `ajar detect` (use --threshold 0.01 for AP)")
       ->required()
       ->check(CLI::ExistingFile);
-  det->add_option("--labels", a->labels, "YOLO label folder")->required()->check(CLI::ExistingDirectory);
+  auto* labels = det->add_option("--labels", a->labels, "YOLO label folder")->check(CLI::ExistingDirectory);
+  auto* truth = det->add_option("--truth", a->truth, "Or: an ajar/1 truth file (ajar synth's truth.jsonl) holding the labelled boxes")
+                    ->check(CLI::ExistingFile);
+  labels->excludes(truth);
+  truth->excludes(labels);
   det->add_option("--classes", a->classes, "Class names in label-id order")->delimiter(',')->capture_default_str();
   det->add_option("--iou", a->opt.ap_iou, "IoU of a true positive, 0..1")->capture_default_str()->check(CLI::Range(0.0, 1.0));
   det->add_option("--operating-threshold", a->opt.operating_threshold,
@@ -46,11 +52,13 @@ void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   det->add_option("--plot", a->plot, "Write the precision-recall curves as a picture (.png / .jpg)");
   det->callback([a, &flags, &exit_code] {
     a->opt.Validate();
-    const EvalInputs in = LoadEvalImages(a->detections, a->labels, a->classes);
+    if (a->labels.empty() == a->truth.empty()) throw CLI::RequiredError("--labels DIR or --truth FILE");
+    const EvalInputs in = a->labels.empty() ? LoadEvalImagesFromTruth(a->detections, a->truth, a->classes)
+                                            : LoadEvalImages(a->detections, a->labels, a->classes);
     const DetectionEvaluation ev = EvaluateDetections(in.images, a->classes, a->opt);
     nlohmann::ordered_json j;
     j["detections_file"] = a->detections;
-    j["labels"] = a->labels;
+    j["labels"] = a->labels.empty() ? a->truth : a->labels;
     j.update(DetectionEvaluationJson(ev, in, a->opt));
     const std::string md = DetectionEvaluationMarkdown(ev, a->opt);
     if (!a->json.empty()) WriteJsonFile(j, a->json, 1);

@@ -272,6 +272,15 @@ TEST(CliEval, DetectScoresAgainstYoloLabelsWithAKnownAnswer) {
   EXPECT_EQ(plot.rows, 600);
   std::ifstream md(dir / "e.md");
   EXPECT_EQ(std::string(std::istreambuf_iterator<char>(md), {}), r.out);
+  // The same labels as an ajar/1 truth file (ajar synth's truth.jsonl): the same AP.
+  ajar::test::WriteFile(dir / "truth.jsonl",
+                        R"({"schema":"ajar/1","image":"frames/a.png","width":200,"height":100,"error":null,"objects":[)"
+                        R"({"class":"handle","box":[40,40,20,20]},{"class":"handle","box":[140,40,20,20]}]})"
+                        "\n");
+  const auto t = ajar::test::RunCli("eval detect " + (dir / "det.jsonl").string() + " --truth " + (dir / "truth.jsonl").string());
+  ASSERT_EQ(t.code, 0) << t.err;
+  EXPECT_EQ(t.out, r.out);
+  EXPECT_EQ(ajar::test::RunCli("eval detect " + (dir / "det.jsonl").string()).code, 2) << "--labels or --truth is required";
   // A malformed label file is an error naming it; a missing folder is a usage error.
   ajar::test::WriteFile(dir / "labels" / "a.txt", "1 0.25 x\n");
   const auto bad = ajar::test::RunCli("eval detect " + (dir / "det.jsonl").string() + " --labels " + (dir / "labels").string());

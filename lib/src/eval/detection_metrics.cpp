@@ -4,6 +4,7 @@
 #include <opencv2/imgproc.hpp>
 #include <cmath>
 #include <cstdio>
+#include <map>
 #include <fstream>
 #include <numeric>
 #include <sstream>
@@ -296,6 +297,36 @@ EvalInputs LoadEvalImages(const std::filesystem::path& detections_jsonl, const s
     const auto label_file = labels_dir / (std::filesystem::path(f.image).stem().string() + ".txt");
     out.images_with_label_file += std::filesystem::exists(label_file, ec);
     e.truth = ReadYoloLabels(label_file, class_names, *f.width, *f.height);
+    out.images.push_back(std::move(e));
+  }
+  if (out.images.empty()) throw std::runtime_error(detections_jsonl.string() + ": no successfully processed images");
+  return out;
+}
+
+EvalInputs LoadEvalImagesFromTruth(const std::filesystem::path& detections_jsonl, const std::filesystem::path& truth_jsonl,
+                                   const std::vector<std::string>& class_names) {
+  std::map<std::string, std::vector<GroundTruthBox>> truth;
+  for (const FrameResult& t : ReadJsonl(truth_jsonl)) {
+    auto& boxes = truth[std::filesystem::path(t.image).stem().string()];
+    if (!t.objects) continue;
+    for (const ObjectResult& o : *t.objects)
+      if (o.box && std::find(class_names.begin(), class_names.end(), o.class_name) != class_names.end())
+        boxes.push_back(GroundTruthBox{o.class_name, *o.box});
+  }
+  EvalInputs out;
+  for (const FrameResult& f : ReadJsonl(detections_jsonl)) {
+    if (f.error || !f.detections) {
+      ++out.failed_inputs;
+      continue;
+    }
+    EvalImage e;
+    e.image = f.image;
+    e.detections = *f.detections;
+    const auto it = truth.find(std::filesystem::path(f.image).stem().string());
+    if (it != truth.end()) {
+      e.truth = it->second;
+      ++out.images_with_label_file;
+    }
     out.images.push_back(std::move(e));
   }
   if (out.images.empty()) throw std::runtime_error(detections_jsonl.string() + ": no successfully processed images");

@@ -136,6 +136,12 @@ struct EvalInputs {
 EvalInputs LoadEvalImages(const std::filesystem::path& detections_jsonl, const std::filesystem::path& labels_dir,
                           const std::vector<std::string>& class_names);
 
+/// As LoadEvalImages with the labelled boxes from an `ajar/1` truth file instead (`ajar synth`'s
+/// truth.jsonl: every object with a box whose class is in `class_names`), paired by image stem; an
+/// image without a truth line has no objects.
+EvalInputs LoadEvalImagesFromTruth(const std::filesystem::path& detections_jsonl, const std::filesystem::path& truth_jsonl,
+                                   const std::vector<std::string>& class_names);
+
 /// The summary `ajar eval detect` and eval/ajar_eval_detection write: images, mAP, per class AP,
 /// counts and the PR curve (at most ~800 points), the two top-box rates with their definitions.
 nlohmann::ordered_json DetectionEvaluationJson(const DetectionEvaluation& evaluation, const EvalInputs& inputs,
