@@ -79,7 +79,7 @@ void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
   auto f = std::make_shared<FeatureArgs>();
   auto* feat = eval->add_subcommand(
       "features",
-      "Key features (an `ajar features` or `ajar track` JSON Lines file) against synthetic truth (`ajar synth`'s\n"
+      "Key features (an `ajar features` JSON Lines file) against synthetic truth (`ajar synth`'s\n"
       "truth.jsonl): each target handle is matched to the result object of highest box IoU >= 0.5 in the line of\n"
       "the same image stem; p1 / p2 error (mm: median, p90, worst), the p1 error per axis of the truth task frame,\n"
       "the v1 angle, the fraction within 2 cm (lost handles count as failures), the position NEES against the\n"
@@ -88,7 +88,7 @@ void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "  ajar synth --out /tmp/s --frames 20 --seed 5 --sensors depth,laser\n"
       "  ajar features /tmp/s/frames --rig /tmp/s/rig.yaml --out /tmp/f.jsonl\n"
       "  ajar eval features /tmp/f.jsonl --truth /tmp/s/truth.jsonl --plot p1_cdf.png --json f.json");
-  feat->add_option("RESULTS", f->results, "ajar/1 JSON Lines of `ajar features` (or track / axis)")->required()->check(CLI::ExistingFile);
+  feat->add_option("RESULTS", f->results, "ajar/1 JSON Lines of `ajar features`")->required()->check(CLI::ExistingFile);
   feat->add_option("--truth", f->truth, "Truth JSON Lines (ajar synth's truth.jsonl)")->required()->check(CLI::ExistingFile);
   feat->add_flag("--all-handles", f->opt.all_handles, "Every truth handle with a box, not only each frame's target");
   feat->add_option("--json", f->json, "Write the summary and every match (JSON)");
