@@ -19,7 +19,7 @@ foreach(module ${AJAR_TEST_MODULES})
   target_link_libraries(ajar_${module}_tests PRIVATE ajar::ajar GTest::gtest GTest::gtest_main
     opencv_calib3d opencv_dnn opencv_video opencv_tracking opencv_imgcodecs opencv_videoio)
   if(module STREQUAL "pcd")
-    target_link_libraries(ajar_${module}_tests PRIVATE pcl_common)  # reads PCL's console level
+    target_link_libraries(ajar_${module}_tests PRIVATE pcl_common pcl_io)  # PCL console level; PCL-written files
   endif()
   target_compile_definitions(ajar_${module}_tests PRIVATE
     AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}" AJAR_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared"

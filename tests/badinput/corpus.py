@@ -1149,6 +1149,19 @@ def fuzz_keypoint_samples_huge(d):
 
 
 @case("fuzz regression")
+def fuzz_pcd_ascii_body_garbage(d):
+    # A valid header, then comment lines, NUL and control bytes as "points": PCL 1.13's readBodyASCII
+    # corrupted the heap (ASan bad-free). ASCII bodies are read by ajar now. The fuzzer's input:
+    f = good_images(d)
+    write(d / f / "000001_cloud.pcd", b'# .SIO 0.70\nFIELDS x f z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 1\nVIEWPOINT 0 0 0 1 0 0 0\nPOINTS 3\nDATA ascii\n#\n\n#LDS x y\x01\x00\x00\x00\x00\x00\x00\x0fIELDS \xff\xf9I 0 0 x y z\xc7IE0I 0 1 0\xe0\xd5 0 0jx z\xc70 I0EP \x7f##I\n#\n#\n# \nFIELDS x y\x01\x00\x00\x00\x00\x00\x00\x0fIELDS \xff\xf9I 0 0 x y z\xc7IE0I 0 1 0\xe0\xd5 0 0jx z\xc70 I0EP  F an\n')
+    # The same body behind fields x y z reaches the ASCII reader: an error naming the data line.
+    body = (d / f / "000001_cloud.pcd").read_bytes().replace(b"FIELDS x f z", b"FIELDS x y z", 1)
+    write(d / f / "000000_cloud.pcd", body)
+    return Run(["inputs", f], 1, err=["000000_cloud.pcd", "PCD data line", "000001_cloud.pcd", "no 'y' field"], good=0,
+               bad=[("000000", "not a number"), ("000001", "no 'y' field")])
+
+
+@case("fuzz regression")
 def fuzz_yolo_class_id_huge(d):
     # A class id of 2.2e74: its conversion to int was undefined behaviour (UBSan).
     write(d / "labels" / "a.txt", "1 0.5 0.5 0.1 0.1\n")

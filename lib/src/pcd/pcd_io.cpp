@@ -5,6 +5,9 @@
 #include <pcl/point_types.h>
 
 #include <algorithm>
+#include <array>
+#include <cstdlib>
+#include <limits>
 #include <cmath>
 #include <cstdint>
 #include <fstream>
@@ -20,9 +23,18 @@ namespace ajar {
 
 namespace {
 
+// What CheckPcdHeader read.
+struct PcdHeader {
+  std::vector<std::string> fields, types;
+  std::vector<long long> sizes, counts;
+  long long points = 0;          // WIDTH x HEIGHT
+  std::string data;              // ascii | binary | binary_compressed
+  std::size_t header_bytes = 0;  // where the data starts
+};
+
 // The PCD header checked by ajar before PCL reads anything: PCL 1.13 trusts it, and a fuzzed
 // `COUNT 555555555552` made it allocate gigabytes, `SIZE 4 2 4` overflow a buffer (fuzz/fuzz_pcd.cpp).
-void CheckPcdHeader(const std::filesystem::path& path) {
+PcdHeader CheckPcdHeader(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) throw std::runtime_error(path.string() + ": cannot open");
   auto bad = [&](const std::string& key, const std::string& why) {
@@ -87,13 +99,19 @@ void CheckPcdHeader(const std::filesystem::path& path) {
   if (width < 0) bad("WIDTH", "missing");
   if (sizes.size() != fields.size() || types.size() != fields.size() || (!counts.empty() && counts.size() != fields.size()))
     bad("SIZE/TYPE/COUNT", "must have one entry per field (" + std::to_string(fields.size()) + ")");
+  PcdHeader h;
+  h.fields = fields;
+  h.types = types;
   long long record = 0;
   for (std::size_t i = 0; i < fields.size(); ++i) {
     const long long size = integer("SIZE", sizes[i], 1, 8);
     if (size != 1 && size != 2 && size != 4 && size != 8) bad("SIZE", sizes[i] + " is not 1, 2, 4 or 8");
     if (types[i] != "I" && types[i] != "U" && types[i] != "F") bad("TYPE", "'" + types[i].substr(0, 10) + "' is not I, U or F");
     if (types[i] == "F" && size != 4 && size != 8) bad("SIZE", "a float field (TYPE F) must have SIZE 4 or 8, not " + sizes[i]);
-    record += size * (counts.empty() ? 1 : integer("COUNT", counts[i], 1, 100000));
+    const long long count = counts.empty() ? 1 : integer("COUNT", counts[i], 1, 100000);
+    h.sizes.push_back(size);
+    h.counts.push_back(count);
+    record += size * count;
   }
   const long long n = width * height;
   if (points >= 0 && points != n) bad("POINTS", std::to_string(points) + " is not WIDTH x HEIGHT = " + std::to_string(n));
@@ -106,13 +124,90 @@ void CheckPcdHeader(const std::filesystem::path& path) {
       throw std::runtime_error(path.string() + ": PCD binary data is shorter than " + std::to_string(n) + " points of " +
                                std::to_string(record) + " bytes (truncated file?)");
   }
+  h.points = n;
+  h.data = data;
+  h.header_bytes = header_bytes;
+  return h;
+}
+
+// The x, y, z columns of a point line (the index of each axis's value), checked as LoadPcd's rules.
+std::array<std::size_t, 3> XyzColumns(const PcdHeader& h, const std::filesystem::path& path) {
+  std::array<std::size_t, 3> col{};
+  const char* axes[3] = {"x", "y", "z"};
+  for (int a = 0; a < 3; ++a) {
+    std::size_t at = 0;
+    bool found = false;
+    for (std::size_t i = 0; i < h.fields.size() && !found; ++i) {
+      if (h.fields[i] == axes[a]) {
+        if (h.types[i] != "F" || h.sizes[i] != 4 || h.counts[i] != 1)
+          throw std::runtime_error(path.string() + ": PCD field '" + axes[a] + "' must be one 4-byte float (SIZE 4, TYPE F, COUNT 1)");
+        col[a] = at;
+        found = true;
+      }
+      at += static_cast<std::size_t>(h.counts[i]);
+    }
+    if (!found) throw std::runtime_error(path.string() + ": PCD has no '" + std::string(axes[a]) + "' field");
+  }
+  return col;
+}
+
+// DATA ascii, read here rather than by PCL: PCL 1.13's readBodyASCII corrupted the heap on a
+// malformed body behind a valid header (ASan bad-free, found by fuzz/fuzz_pcd.cpp twice), and the
+// format is one line of numbers per point. Every line must hold one value per field element;
+// fewer or more lines than WIDTH x HEIGHT are an error.
+Eigen::Matrix3Xd ReadAsciiPcd(const std::filesystem::path& path, const PcdHeader& h) {
+  const std::array<std::size_t, 3> col = XyzColumns(h, path);
+  std::size_t per_line = 0;
+  for (long long c : h.counts) per_line += static_cast<std::size_t>(c);
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(h.header_bytes));
+  Eigen::Matrix3Xd pts(3, static_cast<Eigen::Index>(h.points));
+  Eigen::Index kept = 0;
+  long long read = 0, line_no = 0;
+  std::vector<double> v(per_line);
+  for (std::string line; std::getline(in, line);) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.find_first_not_of(" \t") == std::string::npos) continue;
+    auto where = [&] { return path.string() + ": PCD data line " + std::to_string(line_no) + ": "; };
+    if (read == h.points) throw std::runtime_error(where() + "more points than WIDTH x HEIGHT = " + std::to_string(h.points));
+    const char* p = line.c_str();
+    for (std::size_t k = 0; k < per_line; ++k) {
+      while (*p == ' ' || *p == '\t') ++p;
+      char* end = nullptr;
+      v[k] = std::strtod(p, &end);
+      if (end == p || (*end != '\0' && *end != ' ' && *end != '\t'))
+        throw std::runtime_error(where() + "expected " + std::to_string(per_line) + " numbers, value " + std::to_string(k + 1) +
+                                 " is not a number");
+      p = end;
+    }
+    while (*p == ' ' || *p == '\t') ++p;
+    if (*p != '\0') throw std::runtime_error(where() + "more than " + std::to_string(per_line) + " values");
+    ++read;
+    // As the 4-byte float fields hold them; a value beyond float's range (whose conversion would
+    // be undefined) or not finite drops the point, as a NaN point in a binary file does.
+    Eigen::Vector3d q;
+    bool finite = true;
+    for (int a = 0; a < 3; ++a) {
+      const double d = v[col[a]];
+      finite = finite && std::isfinite(d) && std::abs(d) <= static_cast<double>(std::numeric_limits<float>::max());
+      q[a] = finite ? static_cast<double>(static_cast<float>(d)) : 0.0;
+    }
+    if (finite) pts.col(kept++) = q;
+  }
+  if (read < h.points)
+    throw std::runtime_error(path.string() + ": PCD data holds " + std::to_string(read) + " of WIDTH x HEIGHT = " +
+                             std::to_string(h.points) + " points (truncated file?)");
+  pts.conservativeResize(3, kept);
+  return pts;
 }
 
 }  // namespace
 
 Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path) {
   RequireReadableFile(path);
-  CheckPcdHeader(path);
+  const PcdHeader header = CheckPcdHeader(path);
+  if (header.data == "ascii") return ReadAsciiPcd(path, header);
   detail::ApplyPclLogLevel();
   // Read the untyped blob first so a file without x/y/z is an error, not a silent cloud of zeros.
   pcl::PCLPointCloud2 blob;
