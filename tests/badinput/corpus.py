@@ -1162,6 +1162,19 @@ def fuzz_pcd_ascii_body_garbage(d):
 
 
 @case("fuzz regression")
+def fuzz_pcd_binary_body(d):
+    # A header that passes every check (WIDTH 3 HEIGHT 3, DATA binary, enough bytes) with comment
+    # and junk lines around it: PCL 1.13's readBodyBinary crashed (SIGSEGV). Binary bodies are read
+    # by ajar now: 9 records of x y z, 7 of them finite. The fuzzer's input:
+    f = good_images(d)
+    write(d / f / "000001_cloud.pcd", b'# .P*#\n\n#{##I\n#\n#tSSS#udt\nVERSION 4.3\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 1\nWIDTH 3\nHEIGHT 3\nVIEWPOINT F 0INT 0 0# s0 0# ZE\nDATA binary\nCOLUMNS\xff# ZE\nDATA binary\nCOLUMNS\xff`CD \xff\xff`\xad\xad\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xff\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad#u\xff\xffIO3\nFIELDS x y z\nSIZE 4 4 4\nTYPE F F F\nCOUNT 1 1 -1\nWIDTH\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad\xad@\xad 3\nHEIGHT 1\nVIEWPOINT 0 7 0 1 0 0 0\nPOINTS 3\nD \x00Z\x89\xff\xff_0\x00;\xb5\xb9\x0eION 0H.5\nna\x00\nSSann')
+    def check(lines, err):
+        c = [l for l in lines if l["image"].endswith("000001.png")][0]["companions"]
+        assert c.get("cloud_points") == 7, c
+    return Run(["inputs", f], 0, good=2, check=check)
+
+
+@case("fuzz regression")
 def fuzz_yolo_class_id_huge(d):
     # A class id of 2.2e74: its conversion to int was undefined behaviour (UBSan).
     write(d / "labels" / "a.txt", "1 0.5 0.5 0.1 0.1\n")

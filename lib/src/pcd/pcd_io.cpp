@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdlib>
+#include <cstring>
 #include <limits>
 #include <cmath>
 #include <cstdint>
@@ -202,13 +203,44 @@ Eigen::Matrix3Xd ReadAsciiPcd(const std::filesystem::path& path, const PcdHeader
   return pts;
 }
 
+// DATA binary, read here too: PCL 1.13's readBodyBinary crashed (SIGSEGV) on a fuzzed file whose
+// header passed every check (fuzz/fuzz_pcd.cpp). The body is WIDTH x HEIGHT records of the fields
+// in order, little-endian; CheckPcdHeader made sure the file holds them all.
+Eigen::Matrix3Xd ReadBinaryPcd(const std::filesystem::path& path, const PcdHeader& h) {
+  XyzColumns(h, path);  // x, y, z present, 4-byte floats
+  std::size_t record = 0;
+  std::array<std::size_t, 3> offset{};
+  const char* axes[3] = {"x", "y", "z"};
+  for (std::size_t i = 0; i < h.fields.size(); ++i) {
+    for (int a = 0; a < 3; ++a)
+      if (h.fields[i] == axes[a]) offset[a] = record;
+    record += static_cast<std::size_t>(h.sizes[i] * h.counts[i]);
+  }
+  std::ifstream in(path, std::ios::binary);
+  in.seekg(static_cast<std::streamoff>(h.header_bytes));
+  std::vector<char> data(record * static_cast<std::size_t>(h.points));
+  if (!in.read(data.data(), static_cast<std::streamsize>(data.size())))
+    throw std::runtime_error(path.string() + ": PCD binary data is shorter than " + std::to_string(h.points) + " points");
+  Eigen::Matrix3Xd pts(3, static_cast<Eigen::Index>(h.points));
+  Eigen::Index kept = 0;
+  for (long long i = 0; i < h.points; ++i) {
+    Eigen::Vector3f p;
+    for (int a = 0; a < 3; ++a) std::memcpy(&p[a], data.data() + static_cast<std::size_t>(i) * record + offset[a], sizeof(float));
+    if (p.allFinite()) pts.col(kept++) = p.cast<double>();
+  }
+  pts.conservativeResize(3, kept);
+  return pts;
+}
+
 }  // namespace
 
 Eigen::Matrix3Xd LoadPcd(const std::filesystem::path& path) {
   RequireReadableFile(path);
+  detail::ApplyPclLogLevel();  // also for SavePcd's PCL calls after a load
   const PcdHeader header = CheckPcdHeader(path);
   if (header.data == "ascii") return ReadAsciiPcd(path, header);
-  detail::ApplyPclLogLevel();
+  if (header.data == "binary") return ReadBinaryPcd(path, header);
+  // binary_compressed (LZF): PCL's reader.
   // Read the untyped blob first so a file without x/y/z is an error, not a silent cloud of zeros.
   pcl::PCLPointCloud2 blob;
   pcl::PCDReader reader;
