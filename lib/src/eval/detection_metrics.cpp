@@ -1,5 +1,7 @@
 #include "ajar/eval/detection_metrics.hpp"
 
+#include "report_util.hpp"
+
 #include <algorithm>
 #include <opencv2/imgproc.hpp>
 #include <cmath>
@@ -239,7 +241,7 @@ namespace {
 
 using Json = nlohmann::ordered_json;
 
-Json Num(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
+Json Num(double v) { return detail::JsonNumber(v); }
 
 // At most ~max_points of a curve, always with the last point (the final recall).
 Json Curve(const PrCurve& c, std::size_t max_points = 800) {
@@ -264,14 +266,7 @@ Json RateJson(const TopBoxRate& r) {
           {"false_alarms", r.false_alarms}};
 }
 
-std::string Fixed(double v, int digits = 3) {
-  if (!std::isfinite(v)) return "–";
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(digits);
-  s << v;
-  return s.str();
-}
+std::string Fixed(double v, int digits = 3) { return detail::Fixed(v, digits); }
 
 std::string Pct(double v) { return std::isfinite(v) ? Fixed(100.0 * v, 1) : "–"; }
 

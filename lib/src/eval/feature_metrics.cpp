@@ -1,5 +1,7 @@
 #include "ajar/eval/feature_metrics.hpp"
 
+#include "report_util.hpp"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 #include <algorithm>
@@ -37,20 +39,13 @@ double Percentile(const std::vector<double>& sorted, double q) {
   return sorted[lo] + (pos - static_cast<double>(lo)) * (sorted[hi] - sorted[lo]);
 }
 
-nlohmann::ordered_json Num(double v) { return std::isfinite(v) ? nlohmann::ordered_json(v) : nlohmann::ordered_json(nullptr); }
+nlohmann::ordered_json Num(double v) { return detail::JsonNumber(v); }
 
 nlohmann::ordered_json StatsJson(const ErrorStats& s) {
   return {{"n", s.n}, {"median", Num(s.median)}, {"mean", Num(s.mean)}, {"p90", Num(s.p90)}, {"p95", Num(s.p95)}, {"worst", Num(s.worst)}};
 }
 
-std::string Fmt(double v, int digits = 1) {
-  if (!std::isfinite(v)) return "–";
-  std::ostringstream s;
-  s.setf(std::ios::fixed);
-  s.precision(digits);
-  s << v;
-  return s.str();
-}
+std::string Fmt(double v, int digits = 1) { return detail::Fixed(v, digits); }
 
 }  // namespace
 
