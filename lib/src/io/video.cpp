@@ -32,14 +32,19 @@ struct VideoReader::Impl {
 VideoReader::VideoReader(const std::filesystem::path& path) : impl_(std::make_unique<Impl>()) {
   impl_->name = path.string();
   RequireReadableFile(path);  // "FILE: no such file" / "not a regular file" / "permission denied"
-  bool ok = false;
-  try {
-    ok = impl_->cap.open(path.string(), cv::CAP_ANY);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(impl_->name + ": cannot open video (" + e.msg + ")");
+  // The file backends only, in this order: CAP_ANY also probes image-sequence patterns (an error
+  // printed for every file) and the OpenNI / Intel MFX backends (libusb device lists that leak).
+  std::string why;
+  for (const int api : {cv::CAP_FFMPEG, cv::CAP_GSTREAMER, cv::CAP_OPENCV_MJPEG}) {
+    try {
+      if (impl_->cap.open(path.string(), api) && impl_->cap.isOpened()) break;
+    } catch (const cv::Exception& e) {
+      why = " (" + e.msg + ")";
+    }
   }
-  if (!ok || !impl_->cap.isOpened())
-    throw std::runtime_error(impl_->name + ": cannot open video (no OpenCV backend decodes it: corrupt, or not a video)");
+  if (!impl_->cap.isOpened())
+    throw std::runtime_error(impl_->name + ": cannot open video (neither FFmpeg, GStreamer nor OpenCV's MJPEG reader decodes it: "
+                             "corrupt, or not a video)" + why);
   const double w = impl_->cap.get(cv::CAP_PROP_FRAME_WIDTH), h = impl_->cap.get(cv::CAP_PROP_FRAME_HEIGHT);
   if (w * h > static_cast<double>(DefaultMaxImagePixels()))
     throw std::runtime_error(impl_->name + ": video frames of " + std::to_string(static_cast<long long>(w)) + "x" +
@@ -51,14 +56,16 @@ VideoReader::VideoReader(int camera_index) : impl_(std::make_unique<Impl>()) {
   impl_->name = "camera " + std::to_string(camera_index);
   impl_->camera = true;
   if (camera_index < 0) throw std::invalid_argument(impl_->name + ": the index must be >= 0");
-  bool ok = false;
-  try {
-    ok = impl_->cap.open(camera_index, cv::CAP_ANY);
-  } catch (const cv::Exception& e) {
-    throw std::runtime_error(impl_->name + ": cannot open (" + e.msg + ")");
+  std::string why;
+  for (const int api : {cv::CAP_V4L2, cv::CAP_GSTREAMER}) {
+    try {
+      if (impl_->cap.open(camera_index, api) && impl_->cap.isOpened()) break;
+    } catch (const cv::Exception& e) {
+      why = " (" + e.msg + ")";
+    }
   }
-  if (!ok || !impl_->cap.isOpened())
-    throw std::runtime_error(impl_->name + ": cannot open (no /dev/video" + std::to_string(camera_index) + ", or it is busy)");
+  if (!impl_->cap.isOpened())
+    throw std::runtime_error(impl_->name + ": cannot open (no /dev/video" + std::to_string(camera_index) + ", or it is busy)" + why);
   impl_->opened = std::chrono::steady_clock::now();
 }
 

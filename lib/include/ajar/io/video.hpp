@@ -25,8 +25,8 @@ struct VideoFrame {
   double t_s = 0;   ///< the frame's time: the container's timestamp (files), else index / fps; cameras: seconds since opening
 };
 
-/// Reads frames in order from a video file or a camera (cv::VideoCapture with OpenCV's default
-/// backends: FFmpeg and GStreamer on Debian 12).
+/// Reads frames in order from a video file (cv::VideoCapture with FFmpeg, else GStreamer, else
+/// OpenCV's own MJPEG reader) or a camera (V4L2, else GStreamer).
 /// Thread safety: not thread-safe; one reader per thread.
 class VideoReader {
  public:
