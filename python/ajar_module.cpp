@@ -180,6 +180,21 @@ Eigen::Isometry3d FromMatrix(const Eigen::Matrix4d& m, const char* what) {
   return t;
 }
 
+/// An optional rig transform as a Python property: a 4x4 numpy matrix or None, checked on assignment.
+void DefTransform(py::class_<ajar::Rig>& c, const char* name, std::optional<Eigen::Isometry3d> ajar::Rig::*member,
+                  const char* doc) {
+  c.def_property(
+      name,
+      [member](const ajar::Rig& r) -> std::optional<Eigen::Matrix4d> {
+        if (!(r.*member)) return std::nullopt;
+        return ToMatrix(*(r.*member));
+      },
+      [member, name](ajar::Rig& r, const std::optional<Eigen::Matrix4d>& m) {
+        r.*member = m ? std::optional(FromMatrix(*m, name)) : std::nullopt;
+      },
+      doc);
+}
+
 py::dict ScanDict(const ajar::LaserScan& s) {
   py::dict d;
   d["angle_min"] = s.angle_min_rad;
@@ -514,30 +529,11 @@ PYBIND11_MODULE(_ajar, m) {
                " fx=" + std::to_string(c.fx) + ">";
       });
 
-  py::class_<ajar::Rig>(m, "Rig", "The sensors of one head, relative to the left camera (rig.yaml)")
+  py::class_<ajar::Rig> rig_class(m, "Rig", "The sensors of one head, relative to the left camera (rig.yaml)");
+  rig_class
       .def(py::init<>())
       .def_readwrite("left", &ajar::Rig::left)
       .def_readwrite("right", &ajar::Rig::right, "right camera of a stereo pair, or None")
-      .def_property(
-          "right_from_left",
-          [](const ajar::Rig& r) -> std::optional<Eigen::Matrix4d> {
-            if (!r.right_from_left) return std::nullopt;
-            return ToMatrix(*r.right_from_left);
-          },
-          [](ajar::Rig& r, const std::optional<Eigen::Matrix4d>& m) {
-            r.right_from_left = m ? std::optional(FromMatrix(*m, "right_from_left")) : std::nullopt;
-          },
-          "4x4 p_in_right = T p_in_left (metres), or None")
-      .def_property(
-          "laser_from_camera",
-          [](const ajar::Rig& r) -> std::optional<Eigen::Matrix4d> {
-            if (!r.laser_from_camera) return std::nullopt;
-            return ToMatrix(*r.laser_from_camera);
-          },
-          [](ajar::Rig& r, const std::optional<Eigen::Matrix4d>& m) {
-            r.laser_from_camera = m ? std::optional(FromMatrix(*m, "laser_from_camera")) : std::nullopt;
-          },
-          "4x4 laser-from-left-camera transform (metres), or None")
       .def_readwrite("camera_height_m", &ajar::Rig::camera_height_m)
       .def_readwrite("gravity_in_camera", &ajar::Rig::gravity_in_camera, "unit gravity direction, left camera frame")
       .def_property_readonly("baseline_m", &ajar::Rig::BaselineM)
@@ -547,6 +543,9 @@ PYBIND11_MODULE(_ajar, m) {
       .def("__repr__", [](const ajar::Rig& r) {
         return std::string("<ajar.Rig ") + (r.right ? "stereo" : "mono") + " " + r.left.name + ">";
       });
+  DefTransform(rig_class, "right_from_left", &ajar::Rig::right_from_left, "4x4 p_in_right = T p_in_left (metres), or None");
+  DefTransform(rig_class, "laser_from_camera", &ajar::Rig::laser_from_camera,
+               "4x4 laser-from-left-camera transform (metres), or None");
 
   m.def("load_rig", [](const fs::path& p) {
           std::vector<std::string> warnings;

@@ -218,11 +218,7 @@ double GetNum(const Json& j, const std::string& field) {
 /// double to int is undefined behaviour (found by fuzz/fuzz_jsonl.cpp: "frame": 1.1e54).
 int GetCount(const Json& j, const std::string& field) {
   GetNum(j, field);
-  try {
-    return JsonInt(j, field, 0, std::numeric_limits<int>::max());
-  } catch (const std::runtime_error& e) {
-    Bad(field, std::string(e.what()).substr(field.size() + 2));
-  }
+  return JsonInt(j, "field '" + field + "'", 0, std::numeric_limits<int>::max());  // Bad()'s wording
 }
 
 template <int N>
