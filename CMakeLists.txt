@@ -15,6 +15,7 @@ option(AJAR_WITH_VISP "Build the optional ViSP controller example/test when ViSP
 option(AJAR_SANITIZE "Instrument everything with AddressSanitizer + UndefinedBehaviorSanitizer (make test-sanitize)" OFF)
 option(AJAR_BUILD_FUZZ "Build the libFuzzer harnesses in fuzz/ (needs clang; make fuzz)" OFF)
 option(AJAR_BUILD_PYTHON "Build the Python bindings (python/, pybind11) when pybind11 is found" ON)
+option(AJAR_BUILD_ROS "Build the ROS 1 adapter (ros/: ajar_ros_node, bag input) when ROS 1 is found" ON)
 
 # Sanitizers (issue 36): -O1 -g1 after the build type's flags, so reports have lines and the
 # build stays about as fast as Release; UB aborts (no recovery) so ctest sees it as a failure.
@@ -42,6 +43,7 @@ find_package(nlohmann_json 3.10 REQUIRED)
 find_package(yaml-cpp REQUIRED)
 find_package(CLI11 REQUIRED)
 include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/ajarOnnxRuntime.cmake)
+include(${CMAKE_CURRENT_SOURCE_DIR}/cmake/ajarRos.cmake)
 
 add_subdirectory(lib)
 # Python bindings (issue 35): a shared, uninstrumented build only (an ASan extension would need
@@ -62,6 +64,9 @@ elseif(AJAR_BUILD_PYTHON)
   else()
     message(STATUS "ajar: Python bindings off: pybind11-dev or python3-dev not found (scripts/install-deps installs them)")
   endif()
+endif()
+if(AJAR_HAVE_ROS)
+  add_subdirectory(ros)
 endif()
 if(AJAR_BUILD_TOOLS)
   add_subdirectory(cli)

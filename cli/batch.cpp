@@ -3,6 +3,10 @@
 
 #include "ajar/core/models.hpp"
 
+#ifdef AJAR_HAVE_ROS
+#include "ajar_ros/bag.hpp"
+#endif
+
 #include <fstream>
 #include <CLI/CLI.hpp>
 #include <iostream>
@@ -18,6 +22,11 @@ std::string FindModelFile(const std::string& given, const std::string& name, con
 
 
 namespace {
+std::string NoRosMessage(const std::filesystem::path& bag) {
+  return bag.string() + ": this ajar was built without the ROS 1 adapter, so it reads no bags (scripts/install-deps "
+         "installs ROS 1 from Debian: ros-core-dev librosbag-dev libcv-bridge-dev libmessage-filters-dev; then rebuild)";
+}
+
 int g_picture_failures = 0;  // pictures that could not be written during the current RunBatch
 
 bool SameFile(const std::filesystem::path& a, const std::filesystem::path& b) {
@@ -92,6 +101,41 @@ std::filesystem::path MirroredPath(const BatchArgs& args, const InputItem& item,
   return out;
 }
 
+bool IsBagFile(const std::filesystem::path& path) {
+  std::string ext = path.extension().string();
+  for (char& c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+  return ext == ".bag";
+}
+
+bool HaveRos() {
+#ifdef AJAR_HAVE_ROS
+  return true;
+#else
+  return false;
+#endif
+}
+
+void AddBagOptions(CLI::App& sub, BatchArgs& args) {
+  sub.add_option("--topics", args.topics,
+                 "ROS 1 bag inputs (<name>.bag): which topics carry what, KEY=/topic,... with keys image (required), "
+                 "depth, right, camera_info, right_camera_info, scan; each line's t_s is the image's header stamp")
+      ->type_name("SPEC");
+}
+
+Rig RigFromBag(const BatchArgs& args, const Rig& base) {
+  for (const std::string& in : args.inputs) {
+    if (!IsBagFile(in)) continue;
+#ifdef AJAR_HAVE_ROS
+    if (args.topics.empty()) throw std::runtime_error(in + ": no --rig, and no --topics camera_info=/topic to take the cameras from");
+    return ajar_ros::BagReader(in, ajar_ros::BagTopics::Parse(args.topics)).RigFromCameraInfo(base);
+#else
+    (void)base;
+    throw std::runtime_error(NoRosMessage(in));
+#endif
+  }
+  throw std::runtime_error("--rig is required (no .bag input with a camera_info topic to take the cameras from)");
+}
+
 void AddVideoOptions(CLI::App& sub, BatchArgs& args) {
   sub.add_option("--camera", args.camera, "Also read frames from camera N (/dev/videoN), after the INPUTs; stop with "
                                           "--max-frames or Ctrl-C (every finished line is kept)")
@@ -103,29 +147,31 @@ void AddVideoOptions(CLI::App& sub, BatchArgs& args) {
 
 namespace {
 
-/// The frames of one video (or camera) through args.video_process, one line each.
-void RunVideo(const BatchArgs& args, const GlobalFlags& flags, VideoReader& video, std::optional<VideoReader>& right,
-              JsonlWriter* writer, BatchReport& report, const InputItem& item) {
-  Progress progress(video.frame_count() > 0 ? static_cast<std::size_t>(video.frame_count()) : 0,
-                    "frames of " + video.name(), !flags.quiet);
+/// One frame of a video, camera or bag, for RunFrames.
+struct SourceFrame {
+  int index = 0;
+  double t_s = 0;
+  std::function<FrameResult()> process;  ///< the frame's line (throws: an error line)
+};
+
+/// One line per frame of a frame source (video, camera, bag): `next` gives the frames in order,
+/// std::nullopt at the end; at most args.max_frames of them.
+void RunFrames(const BatchArgs& args, const GlobalFlags& flags, std::size_t total, const std::string& name,
+               const std::function<std::optional<SourceFrame>()>& next, JsonlWriter* writer, BatchReport& report,
+               const InputItem& item) {
+  Progress progress(total, "frames of " + name, !flags.quiet);
   for (int n = 0; args.max_frames <= 0 || n < args.max_frames; ++n) {
-    std::optional<VideoFrame> f = video.Next();
+    std::optional<SourceFrame> f = next();
     if (!f) break;
     FrameResult result;
-    const std::string where = video.name() + ": frame " + std::to_string(f->index);
+    const std::string where = name + ": frame " + std::to_string(f->index);
     try {
-      std::vector<cv::Mat> frames{f->bgr};
-      if (right) {
-        std::optional<VideoFrame> r = right->Next();
-        if (!r) throw std::runtime_error("the right video " + right->name() + " has no frame " + std::to_string(f->index));
-        frames.push_back(r->bgr);
-      }
-      result = args.video_process(item, frames, *f);
+      result = f->process();
     } catch (const std::exception& e) {
       result = FrameResult{};
       result.error = where + ": " + e.what();
     }
-    result.image = video.name();
+    result.image = name;
     result.frame = f->index;
     if (!result.error && !result.extra.contains("t_s")) result.extra["t_s"] = f->t_s;
     if (args.sink && !result.error) {
@@ -140,6 +186,54 @@ void RunVideo(const BatchArgs& args, const GlobalFlags& flags, VideoReader& vide
     progress.Tick(result.error.has_value());
   }
   progress.Finish();
+}
+
+/// The frames of one video (or camera) through args.video_process, one line each.
+void RunVideo(const BatchArgs& args, const GlobalFlags& flags, VideoReader& video, std::optional<VideoReader>& right,
+              JsonlWriter* writer, BatchReport& report, const InputItem& item) {
+  const std::size_t total = video.frame_count() > 0 ? static_cast<std::size_t>(video.frame_count()) : 0;
+  RunFrames(args, flags, total, video.name(), [&]() -> std::optional<SourceFrame> {
+    std::optional<VideoFrame> f = video.Next();
+    if (!f) return std::nullopt;
+    SourceFrame s;
+    s.index = f->index;
+    s.t_s = f->t_s;
+    s.process = [&, f] {
+      std::vector<cv::Mat> frames{f->bgr};
+      if (right) {
+        std::optional<VideoFrame> r = right->Next();
+        if (!r) throw std::runtime_error("the right video " + right->name() + " has no frame " + std::to_string(f->index));
+        frames.push_back(r->bgr);
+      }
+      return args.video_process(item, frames, *f);
+    };
+    return s;
+  }, writer, report, item);
+}
+
+/// The frames of one ROS 1 bag through args.bag_process, one line each.
+void RunBag(const BatchArgs& args, const GlobalFlags& flags, JsonlWriter* writer, BatchReport& report, const InputItem& item) {
+#ifdef AJAR_HAVE_ROS
+  if (args.topics.empty())
+    throw std::runtime_error(item.image.string() + ": a ROS bag needs --topics image=/topic[,depth=/topic,camera_info=/topic,...]");
+  ajar_ros::BagReader bag(item.image, ajar_ros::BagTopics::Parse(args.topics));
+  std::optional<ajar_ros::BagFrame> current;
+  RunFrames(args, flags, static_cast<std::size_t>(bag.frame_count()), item.image.string(), [&]() -> std::optional<SourceFrame> {
+    current = bag.Next();
+    if (!current) return std::nullopt;
+    SourceFrame s;
+    s.index = current->index;
+    s.t_s = current->t_s;
+    s.process = [&] {
+      if (current->error) throw std::runtime_error(*current->error);
+      return args.bag_process(item, current->frame, current->index);
+    };
+    return s;
+  }, writer, report, item);
+#else
+  (void)args, (void)flags, (void)writer, (void)report;
+  throw std::runtime_error(NoRosMessage(item.image));
+#endif
 }
 
 }  // namespace
@@ -175,6 +269,19 @@ int RunBatch(const BatchArgs& args, const GlobalFlags& flags, const std::string&
     report.Add(item.image.string(), r.error);
   };
   for (const auto& item : items) {
+    if (!item.error && IsBagFile(item.image)) {
+      if (!args.bag_process) {
+        video_error(item, item.image.string() + ": a ROS bag (`ajar detect`, `features` and `track` read bags with --topics)");
+      } else {
+        try {
+          RunBag(args, flags, writer ? &*writer : nullptr, report, item);
+        } catch (const std::exception& e) {
+          video_error(item, e.what());
+        }
+      }
+      progress.Tick(false);
+      continue;
+    }
     if (!item.error && IsVideoFile(item.image)) {
       if (!args.video_process) {
         video_error(item, item.image.string() + ": a video file (`ajar detect` and `ajar track` read videos)");

@@ -14,6 +14,7 @@
 #include "ajar/core/output.hpp"
 #include "ajar/core/rig.hpp"
 #include "ajar/io/video.hpp"
+#include "ajar/perception/door_perception.hpp"
 #include "commands.hpp"
 
 namespace ajar::cli {
@@ -33,8 +34,28 @@ struct BatchArgs {
   std::function<FrameResult(const InputItem& video, const std::vector<cv::Mat>& frames, const VideoFrame& frame)> video_process;
   bool video_stereo = false;
   std::optional<int> camera;  ///< --camera N: frames from /dev/videoN (after the INPUTs)
-  int max_frames = 0;         ///< per video / camera: stop after this many frames; 0 = all (a camera: until it stops)
+  int max_frames = 0;         ///< per video / camera / bag: stop after this many frames; 0 = all (a camera: until it stops)
+  /// --topics: which topics of a ROS 1 bag input (`<name>.bag`) carry what (ajar_ros::BagTopics::Parse).
+  std::string topics;
+  /// Frames of a bag input: `frame` holds the image and what the topics give (right image, depth,
+  /// scan; t_s = the image's header stamp), `index` the image message's index. Each frame is one line
+  /// (image = the bag, frame = index, t_s). Unset: a bag input is an error line.
+  std::function<FrameResult(const InputItem& bag, PerceptionFrame& frame, int index)> bag_process;
 };
+
+/// Registers --topics (a bag input's topics).
+void AddBagOptions(CLI::App& sub, BatchArgs& args);
+
+/// True for a path ending in ".bag" (a ROS 1 bag input).
+bool IsBagFile(const std::filesystem::path& path);
+
+/// Whether this ajar reads ROS 1 bags (built with the ROS adapter, cmake/ajarRos.cmake).
+bool HaveRos();
+
+/// The rig from the camera_info topics (--topics camera_info=..., right_camera_info=...) of the
+/// first bag among args.inputs, over `base`. Throws std::runtime_error naming the bag when there
+/// is none, no camera_info topic, or no ROS support.
+Rig RigFromBag(const BatchArgs& args, const Rig& base = {});
 
 /// Registers --camera and --max-frames (detect).
 void AddVideoOptions(CLI::App& sub, BatchArgs& args);

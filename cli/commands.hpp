@@ -51,5 +51,6 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
 void AddPriorCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddKeypointsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);
 void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);     // ajar eval detect
+void AddBagCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code);      // ajar bag write (ROS 1)
 
 }  // namespace ajar::cli

@@ -97,6 +97,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       "  ajar detect imgs/ --format coco --out results.json  # COCO detection results (pycocotools loadRes)");
   AddBatchOptions(*sub, a->batch);
   AddVideoOptions(*sub, a->batch);
+  AddBagOptions(*sub, a->batch);
   sub->add_option("-p,--profile", a->profile,
                   "Detector profile: model, engine, tiles and re-scorer in one name, from detector_profiles.json beside "
                   "the models (used when no --model is given; --model, --engine, --tiles and --rescorer given as well "
@@ -269,6 +270,12 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       std::snprintf(idx, sizeof(idx), "_%06d", vf.index);
       std::snprintf(cap, sizeof(cap), " frame %d  t %.3f s", vf.index, vf.t_s);
       return detect_one(frames[0], video, idx, video.image.filename().string() + cap);
+    };
+    batch.bag_process = [&](const InputItem& bag, PerceptionFrame& frame, int k) {
+      char idx[16], cap[64];
+      std::snprintf(idx, sizeof(idx), "_%06d", k);
+      std::snprintf(cap, sizeof(cap), " frame %d  t %.3f s", k, frame.t_s.value_or(0.0));
+      return detect_one(frame.left_bgr, bag, idx, bag.image.filename().string() + cap);
     };
     exit_code = RunBatch(batch, flags, "images", [&](const InputItem& item) {
       return detect_one(LoadImageBgr(item.image), item, "", item.image.filename().string());

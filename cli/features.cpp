@@ -99,9 +99,12 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       "scan (Klingbeil Eq. 1) found beside each image by stem. Writes ajar/1 objects.\n\n"
       "Examples:\n  ajar features datasets/samples/mixed/frames --rig datasets/samples/mixed/rig.yaml "
       "--boxes truth=datasets/samples/mixed/truth.jsonl --draw out/features\n"
-      "  ajar features frames/ --rig rig.yaml --sensor laser --out features.jsonl");
+      "  ajar features frames/ --rig rig.yaml --sensor laser --out features.jsonl\n"
+      "  ajar features recording.bag --topics image=/camera/color/image_raw,depth=/camera/aligned_depth_to_color/image_raw,"
+      "camera_info=/camera/color/camera_info   (ROS 1 bag; the rig from camera_info)");
   AddBatchOptions(*sub, a->batch);
-  sub->add_option("--rig", a->rig, "Rig file (cameras, laser_from_camera, gravity)")->required();
+  sub->add_option("--rig", a->rig, "Rig file (cameras, laser_from_camera, gravity); a ROS bag input without one: the "
+                                   "cameras of its --topics camera_info");
   sub->add_option("--boxes", a->boxes, "Where the handle boxes come from: 'detect' (the DNN detector + context) or "
                                        "'truth=FILE' (boxes of an ajar/1 truth file, matched by image stem)")
       ->capture_default_str();
@@ -175,6 +178,7 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
       ->capture_default_str()
       ->check(FiniteRange(-1e9, 1e9));
   sub->add_option("--draw", a->draw, "Folder for pictures with keypoints and task-frame axes (<stem>.png)");
+  AddBagOptions(*sub, a->batch);
   sub->callback([a, sub, &flags, &exit_code] {
     DoorPerceptionOptions po;
     po.model_dir = flags.model_dir;
@@ -235,7 +239,8 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     po.frame_rate_hz = a->frame_rate_hz;
     po.time_offset_s = a->time_offset_s;
     po.frame_id = a->frame_id;
-    const Rig rig = LoadRigWarning(a->rig, flags);
+    if (a->rig.empty() && a->batch.topics.empty()) throw CLI::RequiredError("--rig");
+    const Rig rig = a->rig.empty() ? RigFromBag(a->batch) : LoadRigWarning(a->rig, flags);
     DoorPerception perception(rig, po);
     if (!flags.quiet)
       for (const auto& n : perception.notes())
@@ -250,6 +255,21 @@ void AddFeaturesCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code)
     load.tolerate_one_sensor = opts.sensor == features::SensorMode::kAuto;
     int index = -1;
     std::set<fs::path> pictures;
+    // A bag's frames: the topics give the image, depth and scan; t_s is the image's stamp.
+    a->batch.bag_process = [&](const InputItem& bag, PerceptionFrame& frame, int k) {
+      if (!po.load_detector) throw std::runtime_error("--boxes truth=FILE names images by stem: not with a bag input");
+      if (opts.sensor == features::SensorMode::kDepth) frame.scan.reset();
+      if (opts.sensor == features::SensorMode::kLaser) frame.depth_m = cv::Mat();
+      if (frame.depth_m.empty() && !frame.scan)
+        throw std::runtime_error("no depth image and no scan for --sensor " + a->sensor + " (--topics depth=/topic or scan=/topic)");
+      PerceptionResult pr = perception.Process(frame);
+      if (!a->draw.empty()) {
+        char idx[16];
+        std::snprintf(idx, sizeof(idx), "_%06d.png", k);
+        WritePicture(MirroredPath(a->batch, bag, a->draw, idx, pictures), pr.picture, pr.frame);
+      }
+      return pr.frame;
+    };
     exit_code = RunBatch(a->batch, flags, "images", [&](const InputItem& item) {
       const double t_s = a->time_offset_s + ++index / a->frame_rate_hz;  // counted before anything can fail
       PerceptionFrame frame = LoadPerceptionFrame(item, load);

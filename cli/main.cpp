@@ -57,6 +57,7 @@ int main(int argc, char** argv) {
   ajar::cli::AddPriorCommand(app, flags, exit_code);
   ajar::cli::AddKeypointsCommand(app, flags, exit_code);
   ajar::cli::AddEvalCommand(app, flags, exit_code);
+  ajar::cli::AddBagCommand(app, flags, exit_code);
   // No NaN or infinity reaches the library through any floating-point option (CLI::Range and
   // CLI::PositiveNumber let NaN through); the options' own checks give their physical ranges.
   ajar::cli::RequireFiniteFloats(app);

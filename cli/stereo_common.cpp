@@ -31,11 +31,18 @@ std::optional<Box2d> ParseInitBox(const std::string& s) {
 /// `<stem>_right.png`): options in, ajar/1 lines and pictures out.
 int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_every_frame) {
   std::filesystem::path rig_path = a.rig;
-  if (rig_path.empty()) {
+  BatchArgs batch;
+  batch.inputs = {a.frames_dir};
+  batch.out = a.out;
+  batch.topics = a.topics;
+  // A bag without --rig: the cameras of its camera_info topics.
+  const bool rig_from_bag = rig_path.empty() && IsBagFile(a.frames_dir) && !a.topics.empty();
+  if (rig_path.empty() && !rig_from_bag) {
     rig_path = std::filesystem::path(a.frames_dir).parent_path() / "rig.yaml";
     if (!std::filesystem::exists(rig_path)) throw std::invalid_argument("--rig is required (no rig.yaml beside " + a.frames_dir + ")");
   }
-  const Rig rig = LoadRigWarning(rig_path, flags);
+  if (rig_from_bag) rig_path = a.frames_dir + " (camera_info)";
+  const Rig rig = rig_from_bag ? RigFromBag(batch) : LoadRigWarning(rig_path, flags);
   if (!rig.right)
     throw std::runtime_error(rig_path.string() + ": a mono rig; track and axis need a stereo rig (blocks 'right' and "
                              "'right_from_left', or an OpenCV stereo file)");
@@ -100,9 +107,6 @@ int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_e
   if (!flags.quiet)
     for (const auto& n : perception.notes()) std::cerr << n << "\n";
   if (!a.draw.empty()) PrepareDrawDir(a.draw);
-  BatchArgs batch;
-  batch.inputs = {a.frames_dir};
-  batch.out = a.out;
   int frame_index = -1;
   PerceptionFrameLoad load;
   load.depth = load.scan = false;
@@ -123,6 +127,20 @@ int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_e
       char idx[16];
       std::snprintf(idx, sizeof(idx), "_%06d", vf.index);
       WritePicture(std::filesystem::path(a.draw) / (item.stem + idx + ".png"), pr.picture, pr.frame);
+    }
+    return pr.frame;
+  };
+  // A ROS 1 bag (--topics image=...,right=...): each frame's time is its image's header stamp.
+  batch.bag_process = [&](const InputItem&, PerceptionFrame& frame, int k) {
+    ++frame_index;
+    if (frame.right_bgr.empty()) throw std::runtime_error("no right image (--topics right=/topic)");
+    PerceptionResult pr = perception.Process(frame);
+    if (!flags.quiet)
+      for (const auto& n : pr.notes) std::cerr << n << "\n";
+    if (!a.draw.empty() && !pr.picture.empty()) {
+      char idx[16];
+      std::snprintf(idx, sizeof(idx), "_%06d", k);
+      WritePicture(std::filesystem::path(a.draw) / (std::filesystem::path(a.frames_dir).stem().string() + idx + ".png"), pr.picture, pr.frame);
     }
     return pr.frame;
   };
@@ -162,9 +180,13 @@ int RunStereoSequence(const StereoArgs& a, const GlobalFlags& flags, bool axis_e
 /// Registers the options shared by track and axis.
 void AddStereoOptions(CLI::App& sub, StereoArgs& a) {
   sub.add_option("FRAMES_DIR", a.frames_dir,
-                 "Folder of stereo frames (<stem>.png and <stem>_right.png), or a stereo video pair: left.mp4 with "
-                 "left_right.mp4 beside it")
+                 "Folder of stereo frames (<stem>.png and <stem>_right.png), a stereo video pair: left.mp4 with "
+                 "left_right.mp4 beside it, or a ROS 1 bag with --topics")
       ->required();
+  sub.add_option("--topics", a.topics,
+                 "FRAMES_DIR a ROS 1 bag: image=/left/topic,right=/right/topic[,camera_info=...,right_camera_info=...] "
+                 "(without --rig the rig comes from the two camera_info topics); t_s = the left image's stamp")
+      ->type_name("SPEC");
   sub.add_option("--rig", a.rig, "Rig file with the right camera (default: rig.yaml beside FRAMES_DIR)");
   sub.add_option("--init", a.init,
                  "How the tracker starts: auto (detect when a detector model is found, else blob) | detect (the "

@@ -28,6 +28,7 @@ struct StereoArgs {
   double frame_rate_hz = 15.0;     // frame k is at time time_offset_s + k / frame_rate_hz
   double time_offset_s = 0.0;
   std::string frame_id;            // empty: the rig's camera_name
+  std::string topics;              // FRAMES_DIR a ROS 1 bag: --topics image=...,right=...[,camera_info=...,right_camera_info=...]
   double hand_max_age_s = 1.0;    // HandFrameOptions::max_age_s
   double hand_sigma_m = fusion::HandFrameOptions{}.hand_sigma_m;
   int hand_samples = fusion::HandFrameOptions{}.origin_samples;

@@ -4,7 +4,8 @@ include(GoogleTest)
 # One gtest executable per library module: tests/<module>/*_test.cpp -> ajar_<module>_tests.
 file(GLOB AJAR_TEST_MODULES LIST_DIRECTORIES true RELATIVE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(module ${AJAR_TEST_MODULES})
-  if(NOT IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${module} OR module STREQUAL "consumer" OR module STREQUAL "data")
+  if(NOT IS_DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/${module} OR module STREQUAL "consumer" OR module STREQUAL "data"
+     OR module STREQUAL "ros")
     continue()
   endif()
   file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/*_test.cpp)
@@ -82,6 +83,29 @@ if(AJAR_SYSTEM_PYTHON)
   endforeach()
 else()
   message(WARNING "no /usr/bin/python3: the bad-input corpus tests are not registered")
+endif()
+
+# The ROS 1 adapter (issue 35; ros/): conversions and bags (gtest, C++17 like the adapter), and the
+# node's round trips with a real ROS master, rosbag play and the CLI's JSON (tests/ros/node_roundtrip.py).
+if(AJAR_HAVE_ROS)
+  add_executable(ajar_ros_tests ros/ros_test.cpp)
+  set_target_properties(ajar_ros_tests PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)
+  target_compile_options(ajar_ros_tests PRIVATE -Wall -Wextra -Wno-deprecated-declarations)
+  target_include_directories(ajar_ros_tests PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(ajar_ros_tests PRIVATE ajar_ros GTest::gtest GTest::gtest_main opencv_imgcodecs)
+  target_compile_definitions(ajar_ros_tests PRIVATE AJAR_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    AJAR_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared" AJAR_CLI="$<TARGET_FILE:ajar_cli>")
+  add_dependencies(ajar_ros_tests ajar_cli)
+  gtest_discover_tests(ajar_ros_tests WORKING_DIRECTORY ${CMAKE_CURRENT_BINARY_DIR} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  if(AJAR_SYSTEM_PYTHON)
+    foreach(mode rgbd stereo)
+      add_test(NAME ros.node_roundtrip_${mode}
+        COMMAND ${AJAR_SYSTEM_PYTHON} ${CMAKE_CURRENT_SOURCE_DIR}/ros/node_roundtrip.py --ajar $<TARGET_FILE:ajar_cli>
+                --node $<TARGET_FILE:ajar_ros_node> --mode ${mode} --work ${CMAKE_CURRENT_BINARY_DIR}/ros_roundtrip_${mode})
+      # Each starts its own ROS master on a free port: they may run in parallel.
+      set_tests_properties(ros.node_roundtrip_${mode} PROPERTIES TIMEOUT 400 SKIP_RETURN_CODE 77)
+    endforeach()
+  endif()
 endif()
 
 # The Python bindings (issue 35): pytest on the build tree's package, against the CLI.
