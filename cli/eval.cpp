@@ -8,6 +8,7 @@
 #include "ajar/core/json_file.hpp"
 #include "ajar/eval/detection_metrics.hpp"
 #include "ajar/eval/feature_metrics.hpp"
+#include "ajar/eval/track_metrics.hpp"
 #include "ajar/io/image_files.hpp"
 #include "commands.hpp"
 
@@ -111,6 +112,57 @@ void AddEvalCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     if (!f->plot.empty()) WriteImageFile(f->plot, DrawP1ErrorCdf(matches));
     if (!flags.quiet)
       std::cerr << "eval features: " << ev.targets << " target handles, " << ev.matched << " matched, " << ev.measured << " measured\n";
+    std::cout << md << std::flush;
+    if (!std::cout) throw std::runtime_error("cannot write to stdout");
+    exit_code = 0;
+  });
+
+  struct TrackArgs {
+    std::string results, truth, json, md, plot;
+    TrackEvalOptions opt;
+  };
+  auto t = std::make_shared<TrackArgs>();
+  auto* track = eval->add_subcommand(
+      "track",
+      "Tracker and door axis (an `ajar track` or `ajar axis` JSON Lines file) against synthetic truth (`ajar synth\n"
+      "--sequence`'s truth.jsonl): lines paired by frame index, else image stem; the tracked handle (source stereo) vs\n"
+      "the truth's target handle: the fraction of frames with the handle visible that are measured, M_p error (mm:\n"
+      "median, p90, worst; gross errors beyond --far), the I_p image error, the door axis's direction (°) and position\n"
+      "(mm, at the truth hinge point) - the measures of eval/stereo_eval.cpp.\n\n"
+      "Examples:\n"
+      "  ajar synth --out /tmp/q --frames 60 --sensors stereo --sequence --seed 9\n"
+      "  ajar track /tmp/q/frames --out /tmp/t.jsonl\n"
+      "  ajar eval track /tmp/t.jsonl --truth /tmp/q/truth.jsonl --plot mp_error.png --json t.json");
+  track->add_option("RESULTS", t->results, "ajar/1 JSON Lines of `ajar track` or `ajar axis`")->required()->check(CLI::ExistingFile);
+  track->add_option("--truth", t->truth, "Truth JSON Lines (ajar synth's truth.jsonl)")->required()->check(CLI::ExistingFile);
+  track->add_option("--visible", t->opt.visible_min, "A handle counts as visible above this visible fraction")
+      ->check(FiniteRange(0, 1))
+      ->capture_default_str();
+  track->add_option("--far", t->opt.far_error_m, "A measured M_p further than this from the truth is a gross error, m")
+      ->check(FiniteRange(1e-4, 10))
+      ->capture_default_str();
+  track->add_option("--json", t->json, "Write the summary and every frame (JSON)");
+  track->add_option("--md", t->md, "Write the Markdown table");
+  track->add_option("--plot", t->plot, "Write the M_p error per frame as a picture");
+  track->callback([t, &flags, &exit_code] {
+    std::vector<std::string> errors;
+    const std::vector<FrameResult> results = ReadJsonl(t->results, &errors);
+    for (const auto& e : errors) std::cerr << "warning: " << e << " (line skipped)\n";
+    int unmatched = 0;
+    const std::vector<TrackMatch> matches = MatchTrack(ReadJsonl(t->truth), results, t->opt, &unmatched);
+    if (matches.empty()) throw std::runtime_error(t->results + ": no line pairs with a frame of " + t->truth);
+    const TrackEvaluation ev = SummariseTrack(matches, t->opt);
+    nlohmann::ordered_json j;
+    j["results_file"] = t->results;
+    j["truth"] = t->truth;
+    j.update(TrackEvaluationJson(ev, matches));
+    const std::string md = TrackEvaluationMarkdown(ev, t->opt);
+    if (!t->json.empty()) WriteJsonFile(j, t->json, 1);
+    if (!t->md.empty()) WriteFileAtomically(t->md, md);
+    if (!t->plot.empty()) WriteImageFile(t->plot, DrawTrackErrors(matches, t->opt));
+    if (!flags.quiet)
+      std::cerr << "eval track: " << ev.frames << " frames paired with the truth" << (unmatched ? ", " + std::to_string(unmatched) + " lines without a truth frame" : "")
+                << "\n";
     std::cout << md << std::flush;
     if (!std::cout) throw std::runtime_error("cannot write to stdout");
     exit_code = 0;

@@ -16,7 +16,7 @@
 #   fusion    core                   Ceres (hand/vision smoother)
 #   synth     core, io, pcd          yaml-cpp (scene files), opencv_imgcodecs
 #   servo     Eigen
-#   eval      core
+#   eval      core, stereo (axis distances of the track metrics)
 #   perception core, io, detect, context, features, stereo, fusion: DoorPerception, one call per frame
 #
 # AJAR_MODULE_DEPS is read again by cmake/ajarConfig.cmake.in (find_package(ajar COMPONENTS ...)).
@@ -31,7 +31,7 @@ set(AJAR_MODULE_DEPS_stereo core)
 set(AJAR_MODULE_DEPS_fusion core)
 set(AJAR_MODULE_DEPS_synth core io pcd)
 set(AJAR_MODULE_DEPS_servo "")
-set(AJAR_MODULE_DEPS_eval core)
+set(AJAR_MODULE_DEPS_eval core stereo)
 set(AJAR_MODULE_DEPS_perception core io detect context features stereo fusion)
 foreach(m ${AJAR_MODULES})
   set(AJAR_MODULE_DEPS_${m} "${AJAR_MODULE_DEPS_${m}}" PARENT_SCOPE)

@@ -97,8 +97,9 @@ class PerceptionNode {
     if (received_ == 0) return;
     // stderr, not ROS_INFO: at shutdown rosconsole may already be gone.
     std::fprintf(stderr, "ajar: %ld frames processed, %ld image messages dropped before processing (header.seq gaps: "
-                 "%.1f %%), %ld failed; processing median %.1f ms\n",
-                 processed_, dropped_, 100.0 * dropped_ / std::max<long>(1, dropped_ + received_), failed_, MedianMs());
+                 "%.1f %%), %ld failed; processing median %.1f ms, p90 %.1f ms\n",
+                 processed_, dropped_, 100.0 * dropped_ / std::max<long>(1, dropped_ + received_), failed_, QuantileMs(0.5),
+                 QuantileMs(0.9));
   }
 
  private:
@@ -211,11 +212,12 @@ class PerceptionNode {
     if (processed_ % 100 == 0) Report();
   }
 
-  double MedianMs() const {
+  double QuantileMs(double q) const {
     if (ms_.empty()) return 0;
     std::vector<double> v = ms_;
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    return v[v.size() / 2];
+    const auto k = static_cast<std::size_t>(q * static_cast<double>(v.size() - 1) + 0.5);
+    std::nth_element(v.begin(), v.begin() + static_cast<long>(k), v.end());
+    return v[k];
   }
 
   ros::NodeHandle& nh_;

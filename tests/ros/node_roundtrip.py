@@ -12,9 +12,7 @@ Exit code 0 = pass, 1 = a check failed, 77 = ROS missing (ctest SKIP_RETURN_CODE
 """
 import argparse
 import json
-import os
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -22,12 +20,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = ROOT / "datasets" / "samples"
-
-
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+sys.path.insert(0, str(ROOT / "ros" / "tools"))
+from ros_local import LocalMaster, stop  # noqa: E402
 
 
 def fail(msg):
@@ -79,68 +73,49 @@ def main():
     cli = [json.loads(line) for line in ref.read_text().splitlines()]
     n = len(cli)
 
-    port = free_port()
-    env = dict(os.environ, ROS_MASTER_URI=f"http://127.0.0.1:{port}", ROS_IP="127.0.0.1", ROS_HOME=str(work / "ros_home"),
-               ROS_LOG_DIR=str(work / "ros_log"), ROSCONSOLE_STDOUT_LINE_BUFFERED="1")
-    env.pop("ROS_HOSTNAME", None)
-    os.environ.update(env)
     procs = []
     node_log = open(work / "node.log", "w")
     try:
-        procs.append(subprocess.Popen(["rosmaster", "--core", "-p", str(port)], env=env, stdout=subprocess.DEVNULL,
-                                      stderr=subprocess.DEVNULL))
-        import rosgraph
-        master = rosgraph.Master("/ajar_test")
-        t0 = time.time()
-        while not master.is_online():
-            if time.time() - t0 > 30:
-                fail("the ROS master did not come up in 30 s")
-            time.sleep(0.2)
-        rospy.init_node("ajar_test", anonymous=True, disable_signals=True)
-        lines, poses, markers = [], [], []
-        rospy.Subscriber("/ajar/result", String, lambda m: lines.append(json.loads(m.data)), queue_size=1000)
-        rospy.Subscriber("/ajar/task_frames", PoseWithCovarianceStamped, lambda m: poses.append(m), queue_size=1000)
-        rospy.Subscriber("/ajar/markers", MarkerArray, lambda m: markers.append(m), queue_size=1000)
-        # The node: rig from the bag's camera_info (+ the rig file's camera height), default profile.
-        height = [ln.split(":")[1].strip() for ln in rig.read_text().splitlines() if ln.startswith("camera_height_m")][0]
-        cmd = [a.node, "__name:=ajar", "image:=/camera/image_raw", "camera_info:=/camera/camera_info", "_queue_size:=1000",
-               "_approximate_sync:=false", f"_camera_height_m:={height}", f"_mode:={a.mode}"]
-        if a.mode == "rgbd":
-            cmd += ["depth:=/camera/depth/image_raw", "_detector_profile:=default"]
-        else:
-            cmd += ["right/image:=/camera/right/image_raw", "right/camera_info:=/camera/right/camera_info"]
-        print("+ " + " ".join(str(c) for c in cmd), file=sys.stderr)
-        procs.append(subprocess.Popen([str(c) for c in cmd], env=env, stdout=node_log, stderr=subprocess.STDOUT))
-        # Subscribed on both ends before the bag plays (--wait-for-subscribers covers the node's side).
-        t0 = time.time()
-        while True:
-            _, subs, _ = master.getSystemState()
-            have = {t for t, nodes in subs if "/ajar" in nodes}
-            if "/camera/image_raw" in have and all(
-                any(t == topic and "/ajar_test" in "".join(nodes) for t, nodes in subs)
-                for topic in ("/ajar/result", "/ajar/task_frames")):
-                break
-            if procs[-1].poll() is not None:
-                fail("ajar_ros_node exited: " + (work / "node.log").read_text()[-2000:])
-            if time.time() - t0 > 60:
-                fail("the node did not subscribe in 60 s: " + (work / "node.log").read_text()[-2000:])
-            time.sleep(0.2)
-        time.sleep(1.0)  # publisher <-> subscriber connections of the test's own subscribers
-        run(["rosbag", "play", "-q", "--wait-for-subscribers", bag], env=env)
-        t0 = time.time()
-        while len(lines) < n and time.time() - t0 < a.timeout:
-            if procs[-1].poll() is not None:
-                break
-            time.sleep(0.2)
-        time.sleep(0.5)
+        local = LocalMaster(work)
+        with local as env:
+            lines, poses, markers = [], [], []
+            rospy.init_node("ajar_test", anonymous=True, disable_signals=True)
+            rospy.Subscriber("/ajar/result", String, lambda m: lines.append(json.loads(m.data)), queue_size=1000)
+            rospy.Subscriber("/ajar/task_frames", PoseWithCovarianceStamped, lambda m: poses.append(m), queue_size=1000)
+            rospy.Subscriber("/ajar/markers", MarkerArray, lambda m: markers.append(m), queue_size=1000)
+            # The node: rig from the bag's camera_info (+ the rig file's camera height), default profile.
+            height = [ln.split(":")[1].strip() for ln in rig.read_text().splitlines() if ln.startswith("camera_height_m")][0]
+            cmd = [a.node, "__name:=ajar", "image:=/camera/image_raw", "camera_info:=/camera/camera_info",
+                   "_queue_size:=1000", "_approximate_sync:=false", f"_camera_height_m:={height}", f"_mode:={a.mode}"]
+            if a.mode == "rgbd":
+                cmd += ["depth:=/camera/depth/image_raw", "_detector_profile:=default"]
+            else:
+                cmd += ["right/image:=/camera/right/image_raw", "right/camera_info:=/camera/right/camera_info"]
+            print("+ " + " ".join(str(c) for c in cmd), file=sys.stderr)
+            procs.append(subprocess.Popen([str(c) for c in cmd], env=env, stdout=node_log, stderr=subprocess.STDOUT))
+            # Subscribed on both ends before the bag plays (--wait-for-subscribers covers the node's side).
+            t0 = time.time()
+            while True:
+                if "/ajar" in local.subscribers("/camera/image_raw") and all(
+                        any(n.startswith("/ajar_test") for n in local.subscribers(t)) for t in ("/ajar/result", "/ajar/task_frames")):
+                    break
+                if procs[-1].poll() is not None:
+                    fail("ajar_ros_node exited: " + (work / "node.log").read_text()[-2000:])
+                if time.time() - t0 > 60:
+                    fail("the node did not subscribe in 60 s: " + (work / "node.log").read_text()[-2000:])
+                time.sleep(0.2)
+            time.sleep(1.0)  # publisher <-> subscriber connections of the test's own subscribers
+            run(["rosbag", "play", "-q", "--wait-for-subscribers", bag], env=env)
+            t0 = time.time()
+            while len(lines) < n and time.time() - t0 < a.timeout:
+                if procs[-1].poll() is not None:
+                    break
+                time.sleep(0.2)
+            time.sleep(0.5)
+            stop(procs)
+            rospy.signal_shutdown("done")
     finally:
-        for p in reversed(procs):
-            p.send_signal(2)
-        for p in reversed(procs):
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        stop(procs)
         node_log.close()
     log = (work / "node.log").read_text()
     print(log[-1500:], file=sys.stderr)

@@ -41,10 +41,6 @@ double Percentile(const std::vector<double>& sorted, double q) {
 
 nlohmann::ordered_json Num(double v) { return detail::JsonNumber(v); }
 
-nlohmann::ordered_json StatsJson(const ErrorStats& s) {
-  return {{"n", s.n}, {"median", Num(s.median)}, {"mean", Num(s.mean)}, {"p90", Num(s.p90)}, {"p95", Num(s.p95)}, {"worst", Num(s.worst)}};
-}
-
 std::string Fmt(double v, int digits = 1) { return detail::Fixed(v, digits); }
 
 }  // namespace
@@ -160,18 +156,18 @@ nlohmann::ordered_json FeatureEvaluationJson(const FeatureEvaluation& ev, const 
   j["targets"] = ev.targets;
   j["matched"] = ev.matched;
   j["measured"] = ev.measured;
-  j["p1_mm"] = StatsJson(ev.p1_mm);
-  j["p2_mm"] = StatsJson(ev.p2_mm);
+  j["p1_mm"] = detail::StatsJson(ev.p1_mm);
+  j["p2_mm"] = detail::StatsJson(ev.p2_mm);
   j["p1_axis_mae_mm"] = {Num(ev.p1_axis_mae_mm.x()), Num(ev.p1_axis_mae_mm.y()), Num(ev.p1_axis_mae_mm.z())};
-  j["v1_deg"] = StatsJson(ev.v1_deg);
+  j["v1_deg"] = detail::StatsJson(ev.v1_deg);
   j["within_2cm"] = Num(ev.within_2cm);
   j["within_2cm_measured"] = Num(ev.within_2cm_measured);
-  j["nees"] = StatsJson(ev.nees);
+  j["nees"] = detail::StatsJson(ev.nees);
   j["nees_in95"] = Num(ev.nees_in95);
   j["turn_accuracy"] = Num(ev.turn_accuracy);
   j["turn_n"] = ev.turn_n;
   j["type_accuracy"] = Num(ev.type_accuracy);
-  j["p1_img_px"] = StatsJson(ev.p1_img_px);
+  j["p1_img_px"] = detail::StatsJson(ev.p1_img_px);
   j["matches"] = nlohmann::ordered_json::array();
   for (const FeatureMatch& m : matches) {
     nlohmann::ordered_json r;

@@ -1,10 +1,12 @@
-// Formatting shared by the evaluation reports (detection and feature metrics); internal.
+// Formatting shared by the evaluation reports (detection, feature and track metrics); internal.
 #pragma once
 
 #include <cmath>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
+
+#include "ajar/eval/feature_metrics.hpp"
 
 namespace ajar::detail {
 
@@ -20,6 +22,12 @@ inline std::string Fixed(double v, int digits) {
   s.precision(digits);
   s << v;
   return s.str();
+}
+
+/// Error statistics as JSON: n, median, mean, p90, p95, worst (null where not finite).
+inline nlohmann::ordered_json StatsJson(const ErrorStats& s) {
+  return {{"n", s.n}, {"median", JsonNumber(s.median)}, {"mean", JsonNumber(s.mean)}, {"p90", JsonNumber(s.p90)},
+          {"p95", JsonNumber(s.p95)}, {"worst", JsonNumber(s.worst)}};
 }
 
 }  // namespace ajar::detail
