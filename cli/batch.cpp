@@ -22,10 +22,12 @@ std::string FindModelFile(const std::string& given, const std::string& name, con
 
 
 namespace {
+#ifndef AJAR_HAVE_ROS
 std::string NoRosMessage(const std::filesystem::path& bag) {
   return bag.string() + ": this ajar was built without the ROS 1 adapter, so it reads no bags (scripts/install-deps "
          "installs ROS 1 from Debian: ros-core-dev librosbag-dev libcv-bridge-dev libmessage-filters-dev; then rebuild)";
 }
+#endif
 
 int g_picture_failures = 0;  // pictures that could not be written during the current RunBatch
 

@@ -61,6 +61,8 @@ struct DetectArgs {
   double threshold = 0.25, nms_iou = 0.45;
   int max_detections = 100, input_size = 0, threads = 0, tiles = 1;
   double tile_overlap = 0.15;
+  int front_crops = 0;
+  double front_min_score = DetectorOptions{}.front_min_score, front_crop_max_fraction = DetectorOptions{}.front_crop_max_fraction;
   std::vector<std::string> tile_classes = {"handle"};
   std::string tile_merge = "fusion";
   double fusion_iou = 0.45;
@@ -157,6 +159,18 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       ->capture_default_str()
       ->check(CLI::Range(0.01, 1.0));
 
+  sub->add_option("--front-crops", a->front_crops,
+                  "Also search up to N regions around the door, cabinet and fridge fronts the full pass found, each "
+                  "magnified to the network input, for --tile-classes boxes (handles live on fronts); 0 = off")
+      ->capture_default_str()
+      ->check(CLI::Range(0, 16));
+  sub->add_option("--front-min-score", a->front_min_score, "Fronts below this score open no --front-crops region")
+      ->capture_default_str()
+      ->check(CLI::Range(0.0, 1.0));
+  sub->add_option("--front-crop-max", a->front_crop_max_fraction,
+                  "A --front-crops region spans at most this fraction of the image width and height (nearby fronts share one)")
+      ->capture_default_str()
+      ->check(CLI::Range(0.05, 1.0));
   sub->add_option("--rescorer", a->rescorer,
                   "Second-stage handle re-scorer: ONNX classifier on a crop around each handle box, score =\n"
                   "det^(1-alpha) * p^alpha (e.g. models/handle_rescorer.onnx; crop and alpha from its .json)");
@@ -185,6 +199,9 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     o.tile_classes = a->tile_classes;
     o.tile_merge = ParseTileMerge(a->tile_merge);
     o.fusion_iou = a->fusion_iou;
+    o.front_crops = a->front_crops;
+    o.front_min_score = a->front_min_score;
+    o.front_crop_max_fraction = a->front_crop_max_fraction;
     o.rescorer_path = a->rescorer;
     o.rescorer_alpha = a->rescorer_alpha;
     if (!a->profile.empty() || a->model.empty()) {
@@ -205,6 +222,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
         if (sub->count("--input-size")) o.input_size_px = given.input_size_px;
         if (sub->count("--engine")) o.engine = given.engine;
         if (sub->count("--tiles")) o.tiles_per_side = given.tiles_per_side;
+        if (sub->count("--front-crops")) o.front_crops = given.front_crops;
         if (sub->count("--rescorer")) o.rescorer_path = given.rescorer_path;
       }
     }
@@ -241,6 +259,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
     }
 
     std::vector<double> total_ms, pre_ms, inf_ms, post_ms, rescore_ms;
+    long long passes = 0;
     const auto t0 = std::chrono::steady_clock::now();
     // One image or video frame: detect, time, draw. Pictures mirror the input tree (MirroredPath),
     // PNG like every --draw picture; a video's frames are <video stem>_<frame>.png.
@@ -252,6 +271,7 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       inf_ms.push_back(r.inference_ms);
       post_ms.push_back(r.postprocess_ms);
       rescore_ms.push_back(r.rescore_ms);
+      passes += r.passes;
       FrameResult f;
       f.width = img.cols;
       f.height = img.rows;
@@ -292,10 +312,10 @@ void AddDetectCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
       if (!o.rescorer_path.empty()) std::snprintf(rescore, sizeof(rescore), ", re-score %.1f", Median(rescore_ms));
       std::snprintf(line, sizeof(line),
                     "detect: %zu images in %.2f s = %.1f images/s; median %.1f ms per image "
-                    "(pre %.1f, inference %.1f, post %.1f%s ms) at %dx%d x %d passes, layout %s, engine %s\n",
+                    "(pre %.1f, inference %.1f, post %.1f%s ms) at %dx%d x %.2f passes (mean), layout %s, engine %s\n",
                     total_ms.size(), wall_s, total_ms.size() / std::max(wall_s, 1e-9), Median(total_ms),
                     Median(pre_ms), Median(inf_ms), Median(post_ms), rescore, detector.input_width(),
-                    detector.input_height(), o.tiles_per_side > 1 ? 1 + o.tiles_per_side * o.tiles_per_side : 1,
+                    detector.input_height(), static_cast<double>(passes) / static_cast<double>(total_ms.size()),
                     ToString(detector.layout()).c_str(), ToString(detector.engine()).c_str());
       std::cerr << line;
     }

@@ -7,7 +7,7 @@
 # configuration becomes which profile) are made on val; test is reported beside it.
 # Writes eval/sections/11_detector_profiles.md and eval/figures/detector_ap_time.png.
 #   eval/run_detector_profiles.sh [BUILD]
-#   env: DOORDETECT, PROFILE_CONFIGS (a file of "name|model|engine|tiles|rescorer" lines; default
+#   env: DOORDETECT, PROFILE_CONFIGS (a file of "name|model|engine|tiles|rescorer[|front crops]" lines; default
 #        the built-in list below), PROFILE_SPLITS (default "val test"), PROFILE_REPEATS (timing runs
 #        per configuration and split, default 1; the median of the per-run medians is reported)
 set -euo pipefail
@@ -36,19 +36,27 @@ stage 2 (multi-scale): ort int8 640|models/handle_detector_ms_640_int8.onnx|ort|
 stage 2 (multi-scale): ort int8 512, 2x2 tiles|models/handle_detector_ms_int8.onnx|ort|2|
 stage 2 (multi-scale): ort int8 512, 2x2 tiles + re-scorer|models/handle_detector_ms_int8.onnx|ort|2|models/handle_rescorer.onnx
 stage 2 (multi-scale): ort fp32 512, 2x2 tiles + re-scorer|models/handle_detector_ms.onnx|ort|2|models/handle_rescorer.onnx
+stage 1: ort int8 512, 1 front crop|models/handle_detector_int8.onnx|ort|1||1
+stage 2 (multi-scale): ort int8 512, 2 front crops|models/handle_detector_ms_int8.onnx|ort|1||2
+stage 2 (multi-scale): ort int8 640, 1 front crop|models/handle_detector_ms_640_int8.onnx|ort|1||1
+stage 2 (multi-scale): ort int8 640, 2 front crops|models/handle_detector_ms_640_int8.onnx|ort|1||2
+stage 2 (multi-scale): ort int8 640, 4 front crops|models/handle_detector_ms_640_int8.onnx|ort|1||4
+stage 2 (multi-scale): ort int8 640, 2 front crops + re-scorer|models/handle_detector_ms_640_int8.onnx|ort|1|models/handle_rescorer.onnx|2
+stage 2 (multi-scale): ort int8 512, 2x2 tiles + 2 front crops + re-scorer|models/handle_detector_ms_int8.onnx|ort|2|models/handle_rescorer.onnx|2
 EOF
 fi
 
 ROWS=()
 i=0
-while IFS='|' read -r name model engine tiles rescorer; do
+while IFS='|' read -r name model engine tiles rescorer fronts; do
+  fronts=${fronts:-0}
   [ -n "$name" ] || continue
   [ -f "$model" ] || { echo "skip '$name': $model absent" >&2; continue; }
   i=$((i + 1))
   for split in $SPLITS; do
     [ -d "$DATA/$split/images" ] || continue
     T="$WORK/c${i}_$split"
-    args=(detect "$DATA/$split/images" --model "$model" --engine "$engine" --tiles "$tiles"
+    args=(detect "$DATA/$split/images" --model "$model" --engine "$engine" --tiles "$tiles" --front-crops "$fronts"
           --nms-iou 0.5 --max-detections 100)
     [ -n "$rescorer" ] && args+=(--rescorer "$rescorer")
     echo "+ $AJAR ${args[*]} --threshold 0.01 --out $T.jsonl" >&2
@@ -60,7 +68,7 @@ while IFS='|' read -r name model engine tiles rescorer; do
       grep -o 'median [0-9.]* ms per image' "$T.timing.log" | tail -1 | cut -d' ' -f2 >> "$T.times"
     done
     "$EVAL" --detections "$T.jsonl" --labels "$DATA/$split/labels" --split "$split" --json "$T.json" > /dev/null
-    ROWS+=("$name|$model|$engine|$tiles|$rescorer|$split|$T.json|$T.times")
+    ROWS+=("$name|$model|$engine|$tiles|$rescorer|$split|$T.json|$T.times|$fronts")
   done
 done < "$CONFIGS"
 
@@ -70,19 +78,19 @@ import json, statistics, sys
 section, machine, load, rows = sys.argv[1], sys.argv[2], sys.argv[3], sys.argv[4:]
 data = {}
 for r in rows:
-    name, model, engine, tiles, rescorer, split, jf, tf = r.split("|")
+    name, model, engine, tiles, rescorer, split, jf, tf, fronts = r.split("|")
     j = json.load(open(jf))
     ap = {c["class"]: c["ap"] for c in j["classes"]}
     times = [float(x) for x in open(tf).read().split()]
     low = [float(x) for x in open(tf + "_low").read().split()]
-    data.setdefault(name, {"model": model, "engine": engine, "tiles": tiles, "rescorer": rescorer})[split] = {
+    data.setdefault(name, {"model": model, "engine": engine, "tiles": tiles, "rescorer": rescorer, "front_crops": int(fronts)})[split] = {
         "handle": ap["handle"], "map": j["map"], "recog": j["recognition"]["rate"],
         "ms": statistics.median(times) if times else float("nan"),
         "ms_at_0.01": low[0] if low else float("nan")}
 splits = [s for s in ("val", "test") if any(s in d for d in data.values())]
 out = ["## Detector configurations and profiles (issue 31)", "",
        f"`eval/run_detector_profiles.sh` on {machine}; load average at the end {load}. Each row: `ajar detect "
-       "--model M --engine E --tiles N [--rescorer R] --nms-iou 0.5 --max-detections 100 --threshold 0.01` on the "
+       "--model M --engine E --tiles N --front-crops F [--rescorer R] --nms-iou 0.5 --max-detections 100 --threshold 0.01` on the "
        "whole split, then `ajar_eval_detection` (AP@0.5 VOC all-point; recognition = top handle box IoU > 0.5 per "
        "image with a handle). ms = the median per image that `ajar detect` reports (decode, pre-processing, "
        "passes, NMS / fusion, re-scoring) in a separate run at the CLI's default threshold 0.25, the median of "
@@ -109,6 +117,7 @@ rows_p = []
 for pname, pv in prof.items():
     for name, d in data.items():
         if os.path.basename(d["model"]) == pv["model"] and int(d["tiles"]) == int(pv.get("tiles", 1)) and \
+                int(d.get("front_crops", 0)) == int(pv.get("front_crops", 0)) and \
                 os.path.basename(d["rescorer"] or "") == (pv.get("rescorer") or "") and d["engine"] == pv.get("engine", "auto"):
             t = targets.get(pname)
             v, te = d.get("val"), d.get("test")

@@ -2,8 +2,8 @@
 // (synchronised image + depth or right image + camera_info), DoorPerception::Process, messages out.
 // Every algorithm is the library's; docs/ros.md lists the topics and parameters and maps them to ROS 2.
 //
-//   rosrun-style:  ajar_ros_node image:=/camera/color/image_raw depth:=/camera/aligned_depth/image_raw \
-//                    camera_info:=/camera/color/camera_info _detector_profile:=fast
+//   ajar_ros_node image:=/camera/color/image_raw depth:=/camera/aligned_depth/image_raw
+//                 camera_info:=/camera/color/camera_info _detector_profile:=fast
 #include <message_filters/subscriber.h>
 #include <message_filters/sync_policies/approximate_time.h>
 #include <message_filters/sync_policies/exact_time.h>

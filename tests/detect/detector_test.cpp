@@ -997,3 +997,98 @@ TEST(Rescorer, MissingOrCorruptRescorerAndSidecarAreClearErrors) {
   o.rescorer_class = "knocker";
   EXPECT_THROW(Detector{o}, std::invalid_argument);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Front crops (DetectorOptions::front_crops)
+
+TEST(FrontCrops, RegionsHoldTheirFrontsStayInTheImageAndWithinTheBound) {
+  std::mt19937 rng(3101);
+  std::uniform_real_distribution<double> u(0, 1);
+  for (int trial = 0; trial < 200; ++trial) {
+    const int W = 200 + static_cast<int>(800 * u(rng)), H = 200 + static_cast<int>(800 * u(rng));
+    std::vector<ajar::Detection> fronts;
+    const int n = 1 + static_cast<int>(8 * u(rng));
+    for (int i = 0; i < n; ++i) {
+      const double w = (0.03 + 0.3 * u(rng)) * W, h = (0.03 + 0.3 * u(rng)) * H;
+      fronts.push_back({"cabinet_door", u(rng), ajar::Box2d{u(rng) * (W - w), u(rng) * (H - h), w, h}});
+    }
+    const int max_regions = 1 + static_cast<int>(4 * u(rng));
+    const double margin = 0.15, max_fraction = 0.3 + 0.6 * u(rng);
+    const auto regions = ajar::FrontCropRegions(fronts, W, H, 512, 512, max_regions, margin, max_fraction, 1.0);
+    ASSERT_LE(static_cast<int>(regions.size()), max_regions);
+    ASSERT_FALSE(regions.empty());
+    for (const cv::Rect& r : regions) {
+      EXPECT_GE(r.x, 0);
+      EXPECT_GE(r.y, 0);
+      EXPECT_LE(r.x + r.width, W);
+      EXPECT_LE(r.y + r.height, H);
+      // Within the bound (+1 px of rounding to whole pixels), or one front too large on its own.
+      const bool in_bound = r.width <= max_fraction * W + 2 && r.height <= max_fraction * H + 2;
+      bool single_large = false;
+      for (const auto& f : fronts) single_large |= f.box.w * (1 + 2 * margin) > max_fraction * W || f.box.h * (1 + 2 * margin) > max_fraction * H;
+      EXPECT_TRUE(in_bound || single_large) << r;
+    }
+    // The highest-scoring front always lies in a region (it opens the first).
+    const auto best = *std::max_element(fronts.begin(), fronts.end(), [](const auto& a, const auto& b) { return a.score < b.score; });
+    bool held = false;
+    for (const cv::Rect& r : regions)
+      held |= r.x <= best.box.x + 1e-9 && r.y <= best.box.y + 1e-9 && r.x + r.width >= best.box.x + best.box.w - 1e-9 &&
+              r.y + r.height >= best.box.y + best.box.h - 1e-9;
+    EXPECT_TRUE(held);
+  }
+  // A front as large as the image gains nothing: no region.
+  const std::vector<ajar::Detection> whole{{"door", 0.9, ajar::Box2d{0, 0, 640, 480}}};
+  EXPECT_TRUE(ajar::FrontCropRegions(whole, 640, 480, 512, 512, 4, 0.15, 1.0, 1.25).empty());
+}
+
+namespace {
+// A 256x256 grey image with a 48x48 blue "cabinet door" and a 16x16 green "handle" inside it
+// (centre x + 36, y + 24): the handle is 4 px at the tiny model's 64-px input, too small for its
+// 8-px cells; the tiny model boxes the cabinet loosely (~110 px), and that region magnifies the
+// handle ~2.3x.
+cv::Mat HandleOnCabinetScene(int x, int y) {
+  cv::Mat img(256, 256, CV_8UC3, cv::Scalar::all(128));
+  cv::rectangle(img, cv::Rect(x, y, 48, 48), cv::Scalar(220, 40, 40), cv::FILLED);
+  cv::rectangle(img, cv::Rect(x + 28, y + 16, 16, 16), cv::Scalar(0, 255, 0), cv::FILLED);
+  return img;
+}
+}  // namespace
+
+TEST(FrontCrops, AHandleOnACabinetTheFullPassMissesIsFoundInItsRegion) {
+  std::mt19937 rng(3102);
+  std::uniform_int_distribution<int> pos(10, 180);
+  DetectorOptions o = Options("tiny_ajar.onnx");
+  o.score_threshold = 0.3;
+  o.front_crop_margin = 0.0;  // the tiny model's boxes are loose already
+  int missed_full = 0, found = 0;
+  const int trials = 10;
+  for (int t = 0; t < trials; ++t) {
+    const int x = pos(rng), y = pos(rng);
+    const cv::Mat img = HandleOnCabinetScene(x, y);
+    o.front_crops = 0;
+    const DetectionResult full = Detector(o).Detect(img);
+    missed_full += !HandleNear(full.detections, x + 36, y + 24, 10.0);
+    o.front_crops = 2;
+    const DetectionResult crops = Detector(o).Detect(img);
+    EXPECT_GE(crops.passes, 2);
+    found += HandleNear(crops.detections, x + 36, y + 24, 10.0);
+  }
+  EXPECT_EQ(missed_full, trials) << "the full pass alone should not see a 4-px block";
+  EXPECT_GE(found, trials - 2) << "the cabinet's region should find the handle at its place";
+  // Fronts open regions even when the class filter keeps only handles, and do not leave with them.
+  o.front_crops = 2;
+  o.classes = {"handle"};
+  const DetectionResult only = Detector(o).Detect(HandleOnCabinetScene(100, 100));
+  EXPECT_GE(only.passes, 2);
+  for (const auto& d : only.detections) EXPECT_EQ(d.class_name, "handle");
+  EXPECT_TRUE(HandleNear(only.detections, 136, 124, 10.0));
+  // Bad options.
+  o.front_crops = 17;
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+  o.front_crops = 2;
+  o.front_classes = {"gate"};
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+  o.front_classes = {"cabinet_door"};
+  o.front_crop_max_fraction = 0;
+  EXPECT_THROW(Detector{o}, std::invalid_argument);
+}

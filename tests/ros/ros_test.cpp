@@ -215,7 +215,7 @@ TEST(RosBag, TopicSpecsParseAndRefuseMistakes) {
   EXPECT_EQ(t.depth, "/d");
   EXPECT_EQ(t.camera_info, "/i");
   EXPECT_EQ(ajar_ros::BagTopics::Parse(t.ToString()).ToString(), t.ToString());
-  for (const std::string& bad : {"depth=/d", "image=/a,image=/b", "image=a", "image=/a,colour=/c", "image"}) {
+  for (const char* bad : {"depth=/d", "image=/a,image=/b", "image=a", "image=/a,colour=/c", "image"}) {
     EXPECT_THROW(ajar_ros::BagTopics::Parse(bad), std::invalid_argument) << bad;
   }
 }
@@ -378,9 +378,11 @@ TEST(RosCli, TrackReadsAStereoBagWithTheRigFromCameraInfo) {
   for (std::string la, lb; std::getline(sa, la) && std::getline(sb, lb); ++n) {
     const auto ja = nlohmann::json::parse(la), jb = nlohmann::json::parse(lb);
     ASSERT_EQ(ja["objects"].size(), jb["objects"].size()) << n;
-    for (std::size_t i = 0; i < ja["objects"].size(); ++i)
-      if (ja["objects"][i].contains("task_frame"))
+    for (std::size_t i = 0; i < ja["objects"].size(); ++i) {
+      if (ja["objects"][i].contains("task_frame")) {
         EXPECT_EQ(ja["objects"][i]["task_frame"]["position"], jb["objects"][i]["task_frame"]["position"]) << n;
+      }
+    }
   }
   EXPECT_EQ(n, 24);
 }

@@ -69,6 +69,13 @@ void DetectorOptions::Validate() const {
   if (tiles_per_side < 1 || tiles_per_side > 8) bad("tiles_per_side", std::to_string(tiles_per_side) + " is not in 1..8 (1 = no tiling)");
   if (!(tile_overlap >= 0.0 && tile_overlap < 1.0)) bad("tile_overlap", std::to_string(tile_overlap) + " is not in [0, 1)");
   if (!(fusion_iou > 0.0 && fusion_iou <= 1.0)) bad("fusion_iou", std::to_string(fusion_iou) + " is not in (0, 1]");
+  if (front_crops < 0 || front_crops > 16) bad("front_crops", std::to_string(front_crops) + " is not in 0..16 (0 = off)");
+  if (!(front_min_score >= 0.0 && front_min_score <= 1.0)) bad("front_min_score", std::to_string(front_min_score) + " is not in [0, 1]");
+  if (!(front_crop_margin >= 0.0 && front_crop_margin <= 2.0)) bad("front_crop_margin", std::to_string(front_crop_margin) + " is not in [0, 2]");
+  if (!(front_crop_max_fraction > 0.0 && front_crop_max_fraction <= 1.0))
+    bad("front_crop_max_fraction", std::to_string(front_crop_max_fraction) + " is not in (0, 1]");
+  if (!(front_crop_min_gain >= 1.0 && front_crop_min_gain < 100.0)) bad("front_crop_min_gain", std::to_string(front_crop_min_gain) + " is not in [1, 100)");
+  if (front_crops > 0 && front_classes.empty()) bad("front_classes", "empty with front_crops > 0");
   if (!(rescorer_alpha <= 1.0)) bad("rescorer_alpha", std::to_string(rescorer_alpha) + " is above 1 (or NaN); give [0, 1], or < 0 for the sidecar's");
   if (!rescorer_path.empty() && rescorer_class.empty()) bad("rescorer_class", "empty; name the class to re-score");
 }
@@ -494,6 +501,47 @@ double MsSince(std::chrono::steady_clock::time_point t0) {
 // ---------------------------------------------------------------------------------------------
 // Detector
 
+std::vector<cv::Rect> FrontCropRegions(const std::vector<Detection>& fronts, int width, int height, int input_w, int input_h,
+                                       int max_regions, double margin, double max_fraction, double min_gain) {
+  std::vector<cv::Rect> regions;
+  if (width < 1 || height < 1 || input_w < 1 || input_h < 1 || max_regions < 1) return regions;
+  std::vector<const Detection*> order;
+  for (const auto& f : fronts) order.push_back(&f);
+  std::stable_sort(order.begin(), order.end(), [](const Detection* a, const Detection* b) { return a->score > b->score; });
+  const double max_w = max_fraction * width, max_h = max_fraction * height;
+  std::vector<cv::Rect2d> grown;
+  for (const Detection* f : order) {
+    const Box2d& b = f->box;
+    if (!(b.w > 0 && b.h > 0) || !std::isfinite(b.x) || !std::isfinite(b.y)) continue;
+    const double x1 = std::clamp(b.x - margin * b.w, 0.0, static_cast<double>(width));
+    const double y1 = std::clamp(b.y - margin * b.h, 0.0, static_cast<double>(height));
+    const double x2 = std::clamp(b.x + b.w * (1 + margin), 0.0, static_cast<double>(width));
+    const double y2 = std::clamp(b.y + b.h * (1 + margin), 0.0, static_cast<double>(height));
+    if (!(x2 - x1 >= 1 && y2 - y1 >= 1)) continue;
+    const cv::Rect2d g(x1, y1, x2 - x1, y2 - y1);
+    bool joined = false;
+    for (cv::Rect2d& r : grown) {
+      const cv::Rect2d u = r | g;
+      if (u.width <= max_w && u.height <= max_h) {
+        r = u;
+        joined = true;
+        break;
+      }
+    }
+    if (!joined && static_cast<int>(grown.size()) < max_regions) grown.push_back(g);
+  }
+  const double full = std::min(static_cast<double>(input_w) / width, static_cast<double>(input_h) / height);
+  for (const cv::Rect2d& r : grown) {
+    const cv::Rect ri(cv::Point(static_cast<int>(std::floor(r.x)), static_cast<int>(std::floor(r.y))),
+                      cv::Point(static_cast<int>(std::ceil(r.x + r.width)), static_cast<int>(std::ceil(r.y + r.height))));
+    const cv::Rect clipped = ri & cv::Rect(0, 0, width, height);
+    if (clipped.width < 1 || clipped.height < 1) continue;
+    const double gain = std::min(static_cast<double>(input_w) / clipped.width, static_cast<double>(input_h) / clipped.height) / full;
+    if (gain >= min_gain) regions.push_back(clipped);
+  }
+  return regions;
+}
+
 namespace {
 std::string JoinNames(const std::vector<std::string>& names) {
   std::string all;
@@ -519,6 +567,8 @@ struct Detector::Impl {
   std::vector<std::string> names;
   std::vector<bool> class_enabled;
   std::vector<bool> tile_class_enabled;  ///< classes kept from tile passes
+  std::vector<bool> front_class;         ///< classes whose boxes open front crop regions
+  std::vector<bool> full_pass_enabled;   ///< class_enabled plus the front classes (front crops)
   std::vector<std::string> notes;
   // Second-stage re-scorer (null = off).
   std::unique_ptr<detail::Engine> rescorer;
@@ -674,7 +724,7 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
     m.class_enabled[it - m.names.begin()] = true;
   }
   m.tile_class_enabled = m.class_enabled;
-  if (m.options.tiles_per_side > 1 && !m.options.tile_classes.empty()) {
+  if ((m.options.tiles_per_side > 1 || m.options.front_crops > 0) && !m.options.tile_classes.empty()) {
     m.tile_class_enabled.assign(m.names.size(), false);
     for (const auto& c : m.options.tile_classes) {
       const auto it = std::find(m.names.begin(), m.names.end(), c);
@@ -683,8 +733,26 @@ Detector::Detector(DetectorOptions options) : impl_(std::make_unique<Impl>()) {
                                     JoinNames(m.names));
       m.tile_class_enabled[it - m.names.begin()] = m.class_enabled[it - m.names.begin()];
     }
-    m.notes.push_back("tiling: " + std::to_string(m.options.tiles_per_side) + "x" + std::to_string(m.options.tiles_per_side) +
+    if (m.options.tiles_per_side > 1) m.notes.push_back("tiling: " + std::to_string(m.options.tiles_per_side) + "x" + std::to_string(m.options.tiles_per_side) +
                       " tiles + full image, overlap " + std::to_string(m.options.tile_overlap));
+  }
+  // Front crops: the classes whose boxes open regions (decoded in the full pass even when the class
+  // filter leaves them out of the result).
+  m.front_class.assign(m.names.size(), false);
+  m.full_pass_enabled = m.class_enabled;
+  if (m.options.front_crops > 0) {
+    int known = 0;
+    for (const auto& c : m.options.front_classes) {
+      const auto it = std::find(m.names.begin(), m.names.end(), c);
+      if (it == m.names.end()) continue;  // a model without fridges still crops its doors
+      m.front_class[it - m.names.begin()] = true;
+      m.full_pass_enabled[it - m.names.begin()] = true;
+      ++known;
+    }
+    if (known == 0)
+      throw std::invalid_argument("front crops: none of the front classes (DetectorOptions.front_classes) is a class of the model; it has: " +
+                                  JoinNames(m.names));
+    m.notes.push_back("front crops: up to " + std::to_string(m.options.front_crops) + " regions around the fronts found");
   }
   if (!m.options.rescorer_path.empty()) {
     if (std::find(m.names.begin(), m.names.end(), m.options.rescorer_class) == m.names.end())
@@ -833,7 +901,7 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
     }
     r.postprocess_ms += MsSince(t);
   };
-  run_pass(bgr, r.letterbox, 0, 0, m.class_enabled);
+  run_pass(bgr, r.letterbox, 0, 0, m.full_pass_enabled);
   const int n = o.tiles_per_side;
   for (int ty = 0; n > 1 && ty < n; ++ty) {
     for (int tx = 0; tx < n; ++tx) {
@@ -844,6 +912,25 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
       run_pass(tile, ComputeLetterbox(tile.cols, tile.rows, m.input_w, m.input_h), xa, ya, m.tile_class_enabled);
       ++r.passes;
     }
+  }
+  if (o.front_crops > 0) {
+    // The full-image pass's fronts (its candidates are the first in `all`), after NMS.
+    std::vector<DetectionCandidate> fronts;
+    for (const auto& c : all)
+      if (c.score >= o.front_min_score && m.front_class[c.class_id]) fronts.push_back(c);
+    std::vector<Detection> front_boxes;
+    for (int i : NonMaximumSuppression(fronts, o.nms_iou, false)) {
+      const auto& c = fronts[i];
+      front_boxes.push_back(Detection{m.names[c.class_id], c.score, Box2d{c.x1, c.y1, c.x2 - c.x1, c.y2 - c.y1}});
+    }
+    for (const cv::Rect& reg : FrontCropRegions(front_boxes, bgr.cols, bgr.rows, m.input_w, m.input_h, o.front_crops,
+                                                o.front_crop_margin, o.front_crop_max_fraction, o.front_crop_min_gain)) {
+      const cv::Mat crop = bgr(reg);
+      run_pass(crop, ComputeLetterbox(crop.cols, crop.rows, m.input_w, m.input_h), reg.x, reg.y, m.tile_class_enabled);
+      ++r.passes;
+    }
+    // Fronts decoded only to open regions leave with them.
+    all.erase(std::remove_if(all.begin(), all.end(), [&](const DetectionCandidate& c) { return !m.class_enabled[c.class_id]; }), all.end());
   }
 
   t0 = std::chrono::steady_clock::now();

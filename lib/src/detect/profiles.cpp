@@ -66,6 +66,7 @@ DetectorProfiles ReadProfiles(const std::filesystem::path& model_dir) {
     if (v.contains("tiles") && !v["tiles"].is_number_integer()) bad("\"tiles\" must be an integer");
     try {
       p.tiles_per_side = v.contains("tiles") ? JsonInt(v["tiles"], "\"tiles\"", 1, 8) : 1;
+      p.front_crops = v.contains("front_crops") ? JsonInt(v["front_crops"], "\"front_crops\"", 0, 16) : 0;
     } catch (const std::runtime_error& e) {
       bad(e.what());
     }
@@ -111,6 +112,7 @@ DetectorOptions ApplyProfile(const DetectorProfile& profile, DetectorOptions opt
     }
   }
   options.tiles_per_side = profile.tiles_per_side;
+  options.front_crops = profile.front_crops;
   options.rescorer_path = profile.rescorer;
   return options;
 }

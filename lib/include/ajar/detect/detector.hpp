@@ -111,6 +111,24 @@ struct DetectorOptions {
   TileMerge tile_merge = TileMerge::kBoxFusion;
   /// A candidate joins the fused box it overlaps most when their IoU is >= this (WeightedBoxFusion).
   double fusion_iou = 0.45;
+  /// Front crops (issue 31; the location context of Klingbeil et al.: handles live on doors,
+  /// cabinet and refrigerator fronts): after the full-image pass, its front boxes (`front_classes`,
+  /// score >= front_min_score, NMS) are grown by front_crop_margin and grouped into at most
+  /// `front_crops` regions (FrontCropRegions), each letterboxed to the network input and so
+  /// magnified — a DoorDetect cabinet front is a median 12 % of the image side — and searched for
+  /// `tile_classes`, whose candidates join the others as the tiles' do (tile_merge). 0 = off. Costs
+  /// one forward pass per region; can be combined with tiles.
+  int front_crops = 0;
+  double front_min_score = 0.25;         ///< fronts below this score open no region
+  double front_crop_margin = 0.15;       ///< each front box grown by this fraction of its width / height on each side
+  /// A region spans at most this fraction of the image width and height (fronts are grouped into a
+  /// region while their union stays within it; a larger front is a region of its own). 0.7 was
+  /// chosen on DoorDetect val (the default profile's model, 4 regions: handle AP 0.374, 0.390,
+  /// 0.415, 0.365 at 0.35, 0.5, 0.7, 1.0; smaller regions magnify more but lose the context).
+  double front_crop_max_fraction = 0.7;
+  /// A region magnified less than this over the full-image pass is not searched (it would repeat it).
+  double front_crop_min_gain = 1.25;
+  std::vector<std::string> front_classes = {"door", "cabinet_door", "refrigerator_door"};
   /// Second-stage re-scorer (issue 4): an ONNX binary classifier (models/handle_rescorer.onnx, made
   /// by models/tools/train_rescorer.py) run on a crop around every final detection of
   /// `rescorer_class` (RescorerCrop); its probability p replaces the score s by the weighted
@@ -200,6 +218,16 @@ std::vector<int> NonMaximumSuppression(const std::vector<DetectionCandidate>& ca
 std::vector<DetectionCandidate> WeightedBoxFusion(const std::vector<DetectionCandidate>& candidates, double iou_threshold,
                                                   const std::vector<bool>& fuse_class);
 
+/// The regions of DetectorOptions::front_crops, in image pixels: the front boxes by decreasing
+/// score, each grown by `margin` (a fraction of its width / height per side) and clipped to the
+/// width × height image, join the first region whose union with them stays within
+/// max_fraction × (width, height), else open a new region while there are fewer than `max_regions`
+/// (a front larger than that bound is a region of its own; fronts beyond max_regions are dropped).
+/// Regions magnified by less than `min_gain` over the whole image letterboxed to input_w × input_h
+/// are left out. Greedy, so the result depends on the score order only.
+std::vector<cv::Rect> FrontCropRegions(const std::vector<Detection>& fronts, int width, int height, int input_w, int input_h,
+                                       int max_regions, double margin, double max_fraction, double min_gain);
+
 /// Geometry of a re-scorer crop (DetectorOptions::rescorer_path), from the re-scorer's sidecar.
 struct RescorerCropSpec {
   int size_px = 48;          ///< the crop is size_px × size_px (the classifier's input)
@@ -239,6 +267,7 @@ struct DetectorProfile {
   std::filesystem::path rescorer;   ///< absolute path of the re-scorer ONNX; empty = none
   InferenceEngine engine = InferenceEngine::kAuto;
   int tiles_per_side = 1;
+  int front_crops = 0;              ///< DetectorOptions::front_crops (`"front_crops"`, 0..16)
   /// The model used instead when ONNX Runtime cannot run here (`"opencv_model"`: the fp32 model an
   /// int8 profile was made from); empty = none.
   std::filesystem::path opencv_model;
@@ -269,7 +298,7 @@ struct DetectionResult {
   int candidates = 0;                 ///< (anchor, class) pairs above score_threshold before NMS
   int image_width = 0, image_height = 0;
   Letterbox letterbox;
-  int passes = 1;                     ///< forward passes run (1 + tiles_per_side² with tiling)
+  int passes = 1;                     ///< forward passes run (1 + tiles_per_side² with tiling, + front crop regions)
   InferenceEngine engine = InferenceEngine::kOpenCv;  ///< the engine that ran (never kAuto)
   double preprocess_ms = 0, inference_ms = 0, postprocess_ms = 0;  ///< summed over the passes
   int rescored = 0;        ///< detections the re-scorer classified (0 without one)
