@@ -28,7 +28,8 @@ def main():
     prof = {}
     if os.path.exists(a.profiles):
         for name, p in json.load(open(a.profiles))["profiles"].items():
-            prof[(p["model"], int(p.get("tiles", 1)), p.get("rescorer") or "", p.get("engine", "auto"))] = name
+            prof[(p["model"], int(p.get("tiles", 1)), p.get("rescorer") or "", p.get("engine", "auto"),
+                  int(p.get("front_crops", 0)))] = name
     fig, ax = plt.subplots(figsize=(9.5, 5.2))
     cmap = plt.get_cmap("tab20")
     for k, (name, d) in enumerate(data.items()):
@@ -39,7 +40,8 @@ def main():
                        label=name if s == pts[0][2] else None, edgecolors="black", linewidths=0.4)
         if len(pts) == 2:
             ax.plot([p[0] for p in pts], [p[1] for p in pts], color=colour, lw=1.0, zorder=2)
-        key = (os.path.basename(d["model"]), int(d["tiles"]), os.path.basename(d["rescorer"] or ""), d["engine"])
+        key = (os.path.basename(d["model"]), int(d["tiles"]), os.path.basename(d["rescorer"] or ""), d["engine"],
+               int(d.get("front_crops", 0)))
         if key in prof and pts:
             ax.annotate(f"profile {prof[key]}", (pts[0][0], pts[0][1]), xytext=(6, 6), textcoords="offset points",
                         fontsize=8, fontweight="bold")

@@ -238,6 +238,7 @@ ajar::DetectorOptions ResolveDetector(const std::optional<fs::path>& model, cons
     else if (key == "input_size") o.input_size_px = v.cast<int>();
     else if (key == "threads") o.num_threads = v.cast<int>();
     else if (key == "tiles") o.tiles_per_side = v.cast<int>();
+    else if (key == "front_crops") o.front_crops = v.cast<int>();
     else if (key == "classes") o.classes = v.cast<std::vector<std::string>>();
     else if (key == "names") o.names_path = v.cast<fs::path>();
     else if (key == "rescorer") o.rescorer_path = v.cast<fs::path>();
@@ -587,7 +588,7 @@ Detector()                         # the committed model and its default profile
 Detector(profile="accurate")       # fast | default | accurate (models/detector_profiles.json)
 Detector(model="my.onnx", score_threshold=0.3, tiles=2, engine="opencv")
 Options (None = the profile's / the library's default): score_threshold, nms_iou, max_detections,
-input_size, threads, tiles, classes, names, rescorer, engine ("auto" | "ort" | "opencv"), agnostic_nms.)")
+input_size, threads, tiles, front_crops, classes, names, rescorer, engine ("auto" | "ort" | "opencv"), agnostic_nms.)")
       .def(py::init<std::optional<fs::path>, std::string, std::optional<fs::path>, py::kwargs>(), py::arg("model") = py::none(),
            py::arg("profile") = "", py::arg("model_dir") = py::none())
       .def("detect", &PyDetector::Detect, py::arg("image"), py::arg("name") = "",

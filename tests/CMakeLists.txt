@@ -105,6 +105,11 @@ if(AJAR_HAVE_ROS)
       # Each starts its own ROS master on a free port: they may run in parallel.
       set_tests_properties(ros.node_roundtrip_${mode} PROPERTIES TIMEOUT 400 SKIP_RETURN_CODE 77)
     endforeach()
+    # README.md's ROS block as written; it takes ROS's default port 11311 (RUN_SERIAL keeps the
+    # other ROS tests, on their own ports, from running beside it).
+    add_test(NAME ros.readme_block COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/ros/readme_ros_block.sh ${PROJECT_SOURCE_DIR}
+             ${PROJECT_BINARY_DIR} ${CMAKE_CURRENT_BINARY_DIR}/ros_readme_block)
+    set_tests_properties(ros.readme_block PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77 RUN_SERIAL TRUE)
   endif()
 endif()
 

@@ -89,11 +89,12 @@ def test_track_equal_cli_on_the_sequence_sample(tmp_path, hand):
 
 
 @need_cli
-def test_detect_equal_cli(tmp_path):
+@pytest.mark.parametrize("front_crops", [0, 2])
+def test_detect_equal_cli(tmp_path, front_crops):
     out = tmp_path / "cli.jsonl"
-    run_cli("detect", MIXED / "frames", "--out", out)
+    run_cli("detect", MIXED / "frames", "--front-crops", str(front_crops), "--out", out)
     cli = read_lines(out)
-    det = ajar.Detector()
+    det = ajar.Detector(front_crops=front_crops)
     assert "handle" in det.class_names
     for c in cli:
         r = det.detect(cv2.imread(c["image"]), name=c["image"])
