@@ -131,9 +131,15 @@ for pname, pv in prof.items():
             rows_p.append(f"| `{pname}` | {name} | {v['handle']:.3f} / {v['map']:.3f} | {te['handle']:.3f} / {te['map']:.3f} | "
                           f"{te['recog']:.3f} | {te['ms']:.1f} | {tt} |")
             break
+# Hand-written notes on this table (what the rows are, what was chosen on which split), kept in
+# eval/notes/ so that a re-run does not lose them.
+notes_file = "eval/notes/11_detector_profiles.md"
+if os.path.exists(notes_file):
+    out += [""] + [l for l in open(notes_file).read().rstrip().splitlines() if not l.startswith("<!--")]
 if rows_p:
-    out += ["", "Profiles (`models/detector_profiles.json`; chosen on val: per target time, the configuration with the "
-            "highest val handle AP that meets it). Targets are issue 31's, judged on test:", "",
+    out += ["", "Profiles (`models/detector_profiles.json`), chosen on **val** by a rule fixed before the runs: per target "
+            "time (12 / 30 / 150 ms) the configuration with the highest val handle AP that meets it (`fast`: none is at "
+            "12 ms, so the fastest one-pass configuration with the higher val handle AP). Targets are issue 31's, judged on test:", "",
             "| profile | configuration | val handle AP / mAP | test handle AP / mAP | test recognition | test ms | targets (test) |",
             "|---|---|---|---|---:|---:|---|"] + rows_p
 import subprocess
