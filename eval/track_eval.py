@@ -59,7 +59,7 @@ def run_seed(a, seed, i):
     row["type"] = types[0] if types else "?"
     cams = [tuple(round(c, 3) for c in t.get("camera_in_world", [0, 0, 0])) for t in truth]
     row["camera"] = "moving" if len(set(cams)) > 1 else "still"
-    row["events"] = sum(len(t.get("events") or []) for t in truth)
+    row["events"] = sum(1 for t in truth if t.get("events"))  # frames with a hand occlusion or covered camera
     for tool in ("track", "axis"):
         out = work / f"{tool}.jsonl"
         subprocess.run([a.ajar, "-q", tool, str(work / "seq" / "frames"), "--out", str(out)], check=False)
@@ -93,15 +93,18 @@ def main():
     ap.add_argument("--jobs", type=int, default=1)
     ap.add_argument("--force", action="store_true", help="re-run seeds already done")
     ap.add_argument("--md", default="-")
+    ap.add_argument("--limit", type=int, default=0, help="only the first N seeds of the list (a smoke test)")
     a = ap.parse_args()
     a.work = a.work or f"out/eval/track_fresh/{a.set}"
     seeds = DEV_SEEDS if a.set == "dev" else REPORT_SEEDS
+    if a.limit > 0:
+        seeds = seeds[:a.limit]
     with ThreadPoolExecutor(a.jobs) as ex:
         rows = list(ex.map(lambda p: run_seed(a, p[1], p[0]), enumerate(seeds)))
     out = [f"Seeds {seeds[0]}–{seeds[-1]} ({a.set} list, {len(seeds)} sequences of {a.frames} frames; "
            f"`eval/track_eval.py --set {a.set}`). Measured = frames with the target handle visible (> 0.5) on "
            "which the tracker measured it. M_p and hinge errors from `ajar eval track`.", "",
-           "| seed | kind | handle | camera | events | visible | track: measured | M_p median / p90 mm | > 100 mm | "
+           "| seed | kind | handle | camera | event frames | visible | track: measured | M_p median / p90 mm | > 100 mm | "
            "hinge ° / mm (track) | axis: measured | M_p median mm | hinge ° / mm (axis) |",
            "|---|---|---|---|---:|---:|---:|---|---:|---|---:|---:|---|"]
     for r in rows:

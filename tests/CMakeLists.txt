@@ -113,6 +113,16 @@ if(AJAR_HAVE_ROS)
   endif()
 endif()
 
+# eval/track_eval.py (issue 33's fresh-sequence evaluation) end to end on one short dev sequence.
+if(AJAR_SYSTEM_PYTHON)
+  add_test(NAME eval.track_fresh_smoke
+    COMMAND ${AJAR_SYSTEM_PYTHON} ${PROJECT_SOURCE_DIR}/eval/track_eval.py --ajar $<TARGET_FILE:ajar_cli> --set dev
+            --limit 1 --frames 12 --force --work ${CMAKE_CURRENT_BINARY_DIR}/track_fresh_smoke
+            --md ${CMAKE_CURRENT_BINARY_DIR}/track_fresh_smoke.md)
+  set_tests_properties(eval.track_fresh_smoke PROPERTIES TIMEOUT 300
+    PASS_REGULAR_EXPRESSION "measured on visible frames, pooled \\[[^]]*\\] \\| [0-9]+ % \\| [0-9]+ %")
+endif()
+
 # The Python bindings (issue 35): pytest on the build tree's package, against the CLI.
 if(AJAR_HAVE_PYTHON)
   add_test(NAME python.pytest
