@@ -234,9 +234,10 @@ const std::filesystem::path& BagReader::path() const { return impl_->path; }
 std::optional<BagFrame> BagReader::Next() {
   Impl& m = *impl_;
   if (m.next >= m.images.messages.size()) return std::nullopt;
-  const std::size_t i = m.next++;
+  const std::size_t k = m.next++;
+  const std::size_t i = m.images.by_stamp[k];  // frames in header-stamp order (a recorder may interleave)
   BagFrame f;
-  f.index = static_cast<int>(i);
+  f.index = static_cast<int>(k);
   f.t_s = m.images.stamps[i];
   f.frame.image = m.path.string();
   f.frame.t_s = f.t_s;

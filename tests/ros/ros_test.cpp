@@ -307,6 +307,28 @@ TEST(RosBag, UnsynchronisedAndUnreadableMessagesFailTheirFrameOnly) {
   EXPECT_FALSE(r2.Next()->error);
 }
 
+TEST(RosBag, FramesComeInStampOrderWhateverTheRecordOrder) {
+  const fs::path bag = TempDir("ros_bag_order") / "order.bag";
+  {
+    rosbag::Bag b(bag.string(), rosbag::bagmode::Write);
+    for (int k = 0; k < 4; ++k) {
+      const double stamp = std::vector<double>{3.0, 1.0, 4.0, 2.0}[k];
+      const cv::Mat img(8, 8, CV_8UC3, cv::Scalar(10 * k, 0, 0));
+      b.write("/img", ros::Time(10.0 + k), ajar_ros::BgrToImage(img, Header(stamp)));  // recorded in k order
+    }
+  }
+  ajar_ros::BagReader r(bag, ajar_ros::BagTopics::Parse("image=/img"));
+  std::vector<double> t;
+  std::vector<int> idx;
+  while (auto f = r.Next()) {
+    ASSERT_FALSE(f->error);
+    t.push_back(f->t_s);
+    idx.push_back(f->index);
+  }
+  EXPECT_EQ(t, (std::vector<double>{1.0, 2.0, 3.0, 4.0}));
+  EXPECT_EQ(idx, (std::vector<int>{0, 1, 2, 3}));
+}
+
 TEST(RosBag, BadBagsAndTopicsAreClearErrors) {
   const fs::path dir = TempDir("ros_bag_bad");
   const fs::path junk = ajar::test::WriteFile(dir / "junk.bag", "#ROSBAG V2.0\nthis is not a bag\n");

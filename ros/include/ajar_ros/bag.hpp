@@ -49,7 +49,7 @@ struct BagReaderOptions {
 
 /// One image of a bag with what belongs to it.
 struct BagFrame {
-  int index = 0;                      ///< 0, 1, 2, ... over the image topic's messages in stamp order
+  int index = 0;                      ///< 0, 1, 2, ... over the image topic's messages in header-stamp order (ties: record order)
   double t_s = 0;                     ///< the image's header stamp, seconds
   std::string frame_id;               ///< the image's header.frame_id
   ajar::PerceptionFrame frame;        ///< left_bgr, right_bgr / depth_m / scan as the topics give; t_s set
