@@ -6,6 +6,7 @@
 #include "ajar/core/image_io.hpp"
 #include "ajar/io/image_files.hpp"
 #include "ajar/core/laser.hpp"
+#include "ajar/core/rig.hpp"
 #include "batch.hpp"
 
 namespace ajar::cli {
@@ -43,6 +44,11 @@ void AddInputsCommand(CLI::App& app, const GlobalFlags& flags, int& exit_code) {
         const LaserScan scan = LoadLaserScan(*item.scan);
         comp["scan"] = item.scan->string();
         comp["scan_beams"] = scan.ranges_m.size();
+      }
+      if (item.gravity) {
+        const Eigen::Vector3d g = LoadGravityJson(*item.gravity);
+        comp["gravity"] = item.gravity->string();
+        comp["gravity_in_camera"] = {g.x(), g.y(), g.z()};
       }
       if (item.cloud) {  // read like the others: a garbage .pcd is an error here, not a surprise later
         const Eigen::Matrix3Xd cloud = LoadPcd(*item.cloud);

@@ -6,7 +6,9 @@
 
 #include <cstdlib>
 #include <opencv2/imgcodecs.hpp>
+#include <map>
 #include <set>
+#include <tuple>
 #include <stdexcept>
 #include <string>
 
@@ -314,6 +316,79 @@ TEST(Parse, PerceptionModeAndTrackerStart) {
   EXPECT_EQ(ParseTrackerStart("blob"), TrackerStart::kBlob);
   EXPECT_THROW(ParsePerceptionMode("mono"), std::invalid_argument);
   EXPECT_THROW(ParseTrackerStart("box"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace ajar
+
+namespace ajar {
+namespace {
+
+// Issue 34, point 1: a camera pitched 40° down reads a door as a "top surface" with the rig's level
+// gravity; each frame's `<stem>_gravity.json` (here from the renderer's camera pose) fixes it.
+TEST(DoorPerception, APitchedCameraMeasuresTheDoorWithItsGravityCompanion) {
+  const fs::path dir = test::TempDir("pitched_gravity");
+  const std::string cmd = std::string(AJAR_CLI) + " -q synth --out " + dir.string() +
+                          " --frames 12 --seed 3401 --sensors depth --pitch-deg 40 --kind door";
+  ASSERT_EQ(std::system(cmd.c_str()), 0);
+  Rig level = LoadRig(dir / "rig.yaml");
+  ASSERT_GT(std::acos(level.gravity_in_camera.normalized().y()), 0.5);  // the renderer's rig knows the pitch
+  level.gravity_in_camera = Eigen::Vector3d(0, 1, 0);                   // a rig that does not
+  std::map<std::string, FrameResult> truth;
+  for (const FrameResult& t : ReadJsonl(dir / "truth.jsonl")) {
+    ASSERT_TRUE(t.camera_from_world.has_value());
+    const Eigen::Vector3d g = t.camera_from_world->linear() * Eigen::Vector3d(0, 0, -1);  // world z up
+    const std::string stem = fs::path(t.image).stem().string();
+    test::WriteFile(dir / "frames" / (stem + "_gravity.json"),
+                    "{\"gravity_in_camera\": [" + std::to_string(9.81 * g.x()) + ", " + std::to_string(9.81 * g.y()) + ", " +
+                        std::to_string(9.81 * g.z()) + "], \"source\": \"test\"}");
+    truth[stem] = t;
+  }
+  DoorPerceptionOptions o = FeatureModeOptions();
+  o.load_detector = false;
+  o.features.sensor = features::SensorMode::kDepth;
+  int with = 0, without = 0, targets = 0;
+  for (const bool use : {true, false}) {
+    DoorPerception perception(level, o);
+    PerceptionFrameLoad load;
+    load.gravity = use;
+    for (const InputItem& item : CollectInputs({dir / "frames"})) {
+      ASSERT_TRUE(item.gravity.has_value()) << item.image;
+      PerceptionFrame f = LoadPerceptionFrame(item, load);
+      EXPECT_EQ(f.gravity_in_camera.has_value(), use);
+      std::vector<features::HandleInput> handles;
+      for (const ObjectResult& t : *truth.at(item.stem).objects)
+        if (t.class_name == "handle" && t.box && t.extra.value("target", false)) {
+          features::HandleInput h;
+          h.detection = Detection{"handle", 1.0, *t.box};
+          handles.push_back(h);
+        }
+      if (handles.empty()) continue;
+      targets += use;
+      f.handles = handles;
+      const PerceptionResult r = perception.Process(f);
+      for (const ObjectResult& ob : *r.frame.objects) (use ? with : without) += ob.status == "measured";
+    }
+  }
+  ASSERT_GE(targets, 8);
+  EXPECT_GE(with, targets - 1) << "with each frame's gravity the doors are measured";
+  EXPECT_LE(without, targets / 3) << "with the level rig gravity a 40° pitch reads the door as a top surface";
+}
+
+TEST(DoorPerception, BadGravityCompanionsAreClearErrors) {
+  const fs::path dir = test::TempDir("bad_gravity");
+  EXPECT_NEAR(LoadGravityJson(test::WriteFile(dir / "ok.json", "{\"gravity_in_camera\": [0, 9.81, 0]}")).y(), 1.0, 1e-12);
+  for (const auto& [name, text, fragment] : std::vector<std::tuple<std::string, std::string, std::string>>{
+           {"zero", "{\"gravity_in_camera\": [0, 0, 0]}", "nearly) zero"},
+           {"two", "{\"gravity_in_camera\": [0, 1]}", "array of 3"},
+           {"text", "{\"gravity_in_camera\": [0, \"down\", 0]}", "not a finite number"},
+           {"key", "{\"gravity\": [0, 1, 0]}", "unknown key 'gravity'"},
+           {"list", "[0, 1, 0]", "expected an object"},
+           {"broken", "{\"gravity_in_camera\": [0, 1,", "not valid JSON"}}) {
+    const fs::path p = test::WriteFile(dir / (name + ".json"), text);
+    test::ExpectError([&] { LoadGravityJson(p); }, {p.string(), fragment});
+  }
+  test::ExpectError([&] { LoadGravityJson(dir / "none.json"); }, {"none.json"});
 }
 
 }  // namespace

@@ -45,13 +45,15 @@ InputItem MakeItem(const fs::path& image) {
   item.scan = FindCompanion(dir, item.stem, "_scan", {".csv", ".json"});
   item.cloud = FindCompanion(dir, item.stem, "_cloud", {".pcd"});
   if (!item.cloud) item.cloud = FindCompanion(dir, item.stem, "", {".pcd"});
+  item.gravity = FindCompanion(dir, item.stem, "_gravity", {".json"});
   return item;
 }
 
 }  // namespace
 
 bool IsCompanionStem(const std::string& stem) {
-  return EndsWith(stem, "_right") || EndsWith(stem, "_depth") || EndsWith(stem, "_scan") || EndsWith(stem, "_cloud");
+  return EndsWith(stem, "_right") || EndsWith(stem, "_depth") || EndsWith(stem, "_scan") || EndsWith(stem, "_cloud") ||
+         EndsWith(stem, "_gravity");
 }
 
 namespace {

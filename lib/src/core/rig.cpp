@@ -1,6 +1,7 @@
 #include "ajar/core/rig.hpp"
 #include "../common/format.hpp"
 #include "ajar/core/atomic_file.hpp"
+#include "ajar/core/json_file.hpp"
 
 #include <yaml-cpp/yaml.h>
 
@@ -208,6 +209,24 @@ void Rig::Validate() const {
 
 PinholeCamera LoadCameraInfo(const std::filesystem::path& path) {
   return ReadCameraBlock(LoadYamlFile(path), path, "");
+}
+
+Eigen::Vector3d LoadGravityJson(const std::filesystem::path& path) {
+  const nlohmann::json j = ReadJsonFile(path);
+  auto bad = [&](const std::string& why) { throw std::runtime_error(path.string() + ": " + why); };
+  if (!j.is_object()) bad("expected an object {\"gravity_in_camera\": [x, y, z]}");
+  for (const auto& [k, v] : j.items())
+    if (k != "gravity_in_camera" && k != "t_s" && k != "source") bad("unknown key '" + k + "' (expected gravity_in_camera)");
+  if (!j.contains("gravity_in_camera")) bad("no gravity_in_camera: [x, y, z] (the direction gravity pulls, camera optical frame)");
+  const nlohmann::json& g = j["gravity_in_camera"];
+  if (!g.is_array() || g.size() != 3) bad("gravity_in_camera must be an array of 3 numbers");
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) {
+    if (!g[i].is_number() || !std::isfinite(g[i].get<double>())) bad("gravity_in_camera[" + std::to_string(i) + "] is not a finite number");
+    v[i] = g[i].get<double>();
+  }
+  if (!(v.norm() > 1e-6)) bad("gravity_in_camera is (nearly) zero: no direction");
+  return v.normalized();
 }
 
 Rig LoadRig(const std::filesystem::path& path, std::vector<std::string>* warnings) {

@@ -348,6 +348,7 @@ PerceptionFrame LoadPerceptionFrame(const InputItem& item, const PerceptionFrame
       f.depth_m = std::move(d);
     });
   if (load.scan) sibling(item.scan, [&](const fs::path& p) { f.scan = LoadLaserScan(p); });
+  if (load.gravity && item.gravity) f.gravity_in_camera = LoadGravityJson(*item.gravity);
   if (!errors.empty()) {
     if (f.depth_m.empty() && !f.scan) {
       std::string all = errors.front();

@@ -25,11 +25,12 @@ struct InputItem {
   std::filesystem::path image;  ///< the (left / mono) image, as given or found
   std::string stem;             ///< file stem, e.g. "000012"
   std::optional<std::filesystem::path> right, depth, scan, cloud;
+  std::optional<std::filesystem::path> gravity;  ///< <stem>_gravity.json (LoadGravityJson)
   /// Set when the argument itself is unusable (missing path); the batch records it as an error line.
   std::optional<std::string> error;
 };
 
-/// True when a file stem names a companion (ends in _right, _depth, _scan or _cloud).
+/// True when a file stem names a companion (ends in _right, _depth, _scan, _cloud or _gravity).
 bool IsCompanionStem(const std::string& stem);
 
 /// Expands files and folders into a sorted list of inputs (folders sorted by name, arguments in

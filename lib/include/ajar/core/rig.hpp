@@ -42,6 +42,15 @@ struct Rig {
   void Validate() const;
 };
 
+/// Reads a frame's gravity companion (`<stem>_gravity.json`, issue 34: a pitched or rolled camera's
+/// vertical from its IMU or pose): `{"gravity_in_camera": [x, y, z]}`, the direction gravity pulls
+/// in the camera's optical frame (x right, y down, z forward; a level camera has [0, 1, 0]; an
+/// accelerometer at rest reads the opposite direction). Any length (m/s² or unit) is normalised.
+/// Throws std::runtime_error "FILE: problem" for a missing or malformed file, a key other than
+/// gravity_in_camera (and "t_s", "source" which are ignored), three values that are not finite
+/// numbers, or a vector shorter than 1e-6.
+Eigen::Vector3d LoadGravityJson(const std::filesystem::path& path);
+
 /// Reads a ROS `camera_info` YAML file (image_width, image_height, camera_name, camera_matrix,
 /// distortion_model, distortion_coefficients, rectification_matrix, projection_matrix).
 /// Throws std::runtime_error "FILE: field 'X': problem" on missing keys, wrong matrix sizes,

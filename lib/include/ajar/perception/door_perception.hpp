@@ -177,6 +177,9 @@ struct PerceptionFrameLoad {
   bool right = true;   ///< <stem>_right.*
   bool depth = true;   ///< <stem>_depth.*
   bool scan = true;    ///< <stem>_scan.* (or .csv)
+  /// <stem>_gravity.json (LoadGravityJson) into PerceptionFrame::gravity_in_camera: this frame's
+  /// vertical instead of the rig's (a pitched or hand-held camera). A bad file is an error.
+  bool gravity = true;
   /// With both depth and scan wanted, a sibling that cannot be read becomes a warning on the
   /// frame and the other carries on (both unreadable: an error); false = any unreadable one is an error.
   bool tolerate_one_sensor = true;
