@@ -361,6 +361,26 @@ def finite_numbers(lines):
 
 
 # ---------------------------------------------------------------------------------------------
+# Gravity companions (<stem>_gravity.json, issue 34)
+
+def gravity_run(d, text):
+    f = mixed_frames(d, companions=("_depth.png",))
+    write(d / f / "000001_gravity.json", text)
+    return Run(["features", f, "--rig", "rig.yaml", "--sensor", "depth", "--boxes", "truth=" + str(truth_lines(d))],
+               1, err=["000001_gravity.json"], good=1, bad=[("000001", "000001_gravity.json")])
+
+
+@case("gravity")
+def gravity_zero(d):
+    return gravity_run(d, '{"gravity_in_camera": [0, 0, 0]}')
+
+
+@case("gravity")
+def gravity_not_json(d):
+    return gravity_run(d, '{"gravity_in_camera": [0, 1,')
+
+
+# ---------------------------------------------------------------------------------------------
 # Laser scans and clouds
 
 def laser_run(d, scan_text, code, err=(), bad=(), good=1, check=None, name="000001_scan.csv"):
