@@ -58,7 +58,7 @@ add_test(NAME readme.library_snippet
 set_tests_properties(readme.library_snippet PROPERTIES TIMEOUT 300)
 add_test(NAME readme.commands
   COMMAND ${CMAKE_COMMAND} -DREADME=${PROJECT_SOURCE_DIR}/README.md -DSOURCE_DIR=${PROJECT_SOURCE_DIR}
-          -DCLI=$<TARGET_FILE:ajar_cli> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/readme_commands
+          -DCLI=$<TARGET_FILE:ajar_cli> -DWORK=${CMAKE_CURRENT_BINARY_DIR}/readme_commands -DHAVE_ROS=${AJAR_HAVE_ROS}
           -P ${CMAKE_CURRENT_SOURCE_DIR}/readme_commands_test.cmake)
 set_tests_properties(readme.commands PROPERTIES TIMEOUT 600)
 

@@ -1,6 +1,7 @@
 # readme.commands: every `build/cli/ajar ...` line of README.md's sh blocks runs as written, from a
 # copy of the repository root (datasets/ and models/ linked, build/cli/ajar = the built tool), so
-# the README's outputs do not land in the source tree. Each must exit 0.
+# the README's outputs do not land in the source tree. Each must exit 0. A build without the ROS 1
+# adapter (HAVE_ROS off: sanitizer builds, AJAR_NO_ROS) skips the lines that write or read bags.
 file(STRINGS ${README} lines)
 set(in_sh OFF)
 set(commands)
@@ -22,12 +23,19 @@ file(MAKE_DIRECTORY ${WORK}/build/cli)
 file(CREATE_LINK ${SOURCE_DIR}/datasets ${WORK}/datasets SYMBOLIC)
 file(CREATE_LINK ${SOURCE_DIR}/models ${WORK}/models SYMBOLIC)
 file(CREATE_LINK ${CLI} ${WORK}/build/cli/ajar SYMBOLIC)
+set(skipped 0)
 foreach(c IN LISTS commands)
   string(REGEX REPLACE "[ ]+#.*$" "" c "${c}")  # a trailing comment
+  if(NOT HAVE_ROS AND (c MATCHES " bag write " OR c MATCHES "\\.bag( |$)"))
+    message(STATUS "skipped (this build has no ROS 1 adapter): ${c}")
+    math(EXPR skipped "${skipped} + 1")
+    continue()
+  endif()
   execute_process(COMMAND bash -c "${c} -q" WORKING_DIRECTORY ${WORK} RESULT_VARIABLE rc OUTPUT_QUIET ERROR_VARIABLE err)
   if(NOT rc EQUAL 0)
     message(FATAL_ERROR "README command failed (${rc}): ${c}\n${err}")
   endif()
   message(STATUS "ok: ${c}")
 endforeach()
-message(STATUS "${n} README command lines ran")
+math(EXPR ran "${n} - ${skipped}")
+message(STATUS "${ran} README command lines ran, ${skipped} skipped")
