@@ -129,7 +129,7 @@ Rig RigFromBag(const BatchArgs& args, const Rig& base) {
     if (!IsBagFile(in)) continue;
 #ifdef AJAR_HAVE_ROS
     if (args.topics.empty()) throw std::runtime_error(in + ": no --rig, and no --topics camera_info=/topic to take the cameras from");
-    return ajar_ros::BagReader(in, ajar_ros::BagTopics::Parse(args.topics)).RigFromCameraInfo(base);
+    return ajar_ros::ReadBagRig(in, ajar_ros::BagTopics::Parse(args.topics), base);
 #else
     (void)base;
     throw std::runtime_error(NoRosMessage(in));

@@ -286,20 +286,37 @@ std::optional<BagFrame> BagReader::Next() {
   return f;
 }
 
-ajar::Rig BagReader::RigFromCameraInfo(const ajar::Rig& base) const {
-  const Impl& m = *impl_;
-  if (m.topics.camera_info.empty())
-    throw std::runtime_error(m.path.string() + ": no camera_info topic given (--topics camera_info=/...), and no --rig");
-  rosbag::View view(m.bag, rosbag::TopicQuery(m.topics.camera_info));
-  if (view.size() == 0) throw std::runtime_error(m.path.string() + ": no message on " + m.topics.camera_info);
-  auto left = view.begin()->instantiate<sensor_msgs::CameraInfo>();
+namespace {
+
+// The rig from the first camera_info (and right_camera_info) message of an open bag.
+ajar::Rig RigOfBag(const rosbag::Bag& bag, const std::filesystem::path& path, const BagTopics& topics, const ajar::Rig& base) {
+  if (topics.camera_info.empty())
+    throw std::runtime_error(path.string() + ": no camera_info topic given (--topics camera_info=/...), and no --rig");
+  auto first = [&](const std::string& topic) {
+    rosbag::View view(bag, rosbag::TopicQuery(topic));
+    if (view.size() == 0) throw std::runtime_error(path.string() + ": no message on " + topic);
+    auto info = view.begin()->instantiate<sensor_msgs::CameraInfo>();
+    if (!info) throw std::runtime_error(path.string() + ": topic " + topic + " holds " + view.begin()->getDataType() + ", not sensor_msgs/CameraInfo");
+    return *info;
+  };
+  const sensor_msgs::CameraInfo left = first(topics.camera_info);
   std::optional<sensor_msgs::CameraInfo> right;
-  if (!m.topics.right_camera_info.empty()) {
-    rosbag::View rv(m.bag, rosbag::TopicQuery(m.topics.right_camera_info));
-    if (rv.size() == 0) throw std::runtime_error(m.path.string() + ": no message on " + m.topics.right_camera_info);
-    right = *rv.begin()->instantiate<sensor_msgs::CameraInfo>();
+  if (!topics.right_camera_info.empty()) right = first(topics.right_camera_info);
+  return RigFromInfo(left, right, base, path.string() + ": " + topics.camera_info);
+}
+
+}  // namespace
+
+ajar::Rig BagReader::RigFromCameraInfo(const ajar::Rig& base) const { return RigOfBag(impl_->bag, impl_->path, impl_->topics, base); }
+
+ajar::Rig ReadBagRig(const std::filesystem::path& path, const BagTopics& topics, const ajar::Rig& base) {
+  rosbag::Bag bag;
+  try {
+    bag.open(path.string(), rosbag::bagmode::Read);
+    return RigOfBag(bag, path, topics, base);
+  } catch (const rosbag::BagException& e) {
+    throw std::runtime_error(path.string() + ": not a readable ROS 1 bag (" + e.what() + ")");
   }
-  return RigFromInfo(*left, right, base, m.path.string() + ": " + m.topics.camera_info);
 }
 
 // ---------------------------------------------------------------------------------------------

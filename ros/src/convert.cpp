@@ -5,9 +5,9 @@
 
 #include <Eigen/Geometry>
 #include <cmath>
-#include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
+#include "ajar/detect/detector.hpp"
 #include "ajar/io/image_files.hpp"
 
 namespace ajar_ros {
@@ -36,14 +36,8 @@ cv::Mat ImageToBgr(const sensor_msgs::Image& msg, const std::string& what) {
   if (!colour && !grey)
     throw std::runtime_error(what + ": image encoding '" + e + "' is not a colour or grey image (expected bgr8, rgb8, bgra8, rgba8, mono8 or mono16)");
   try {
-    if (e == enc::MONO16) {
-      // 16-bit grey scaled to 8 bits as LoadImageBgr does for 16-bit files.
-      cv_bridge::CvImageConstPtr p = cv_bridge::toCvShare(msg, boost::shared_ptr<void const>(), enc::MONO16);
-      cv::Mat g8, bgr;
-      p->image.convertTo(g8, CV_8U, 1.0 / 257.0);
-      cv::cvtColor(g8, bgr, cv::COLOR_GRAY2BGR);
-      return bgr;
-    }
+    // 16-bit grey scaled to 8 bits as the detector's and the image files' paths do (ajar::ToBgr8).
+    if (e == enc::MONO16) return ajar::ToBgr8(cv_bridge::toCvShare(msg, boost::shared_ptr<void const>(), enc::MONO16)->image);
     return cv_bridge::toCvCopy(msg, enc::BGR8)->image;
   } catch (const cv_bridge::Exception& ex) {
     throw std::runtime_error(what + ": " + ex.what());
@@ -72,16 +66,8 @@ sensor_msgs::Image BgrToImage(const cv::Mat& bgr, const std_msgs::Header& header
 
 sensor_msgs::Image DepthToImage16(const cv::Mat& depth_m, const std_msgs::Header& header) {
   if (depth_m.type() != CV_32FC1) throw std::invalid_argument("DepthToImage16: the depth must be CV_32FC1 metres");
-  // The rounding of SaveDepthPngMm (the _depth.png files), so that a bag made from a folder holds
-  // the millimetres its files hold.
-  cv::Mat mm(depth_m.size(), CV_16UC1);
-  for (int r = 0; r < depth_m.rows; ++r)
-    for (int c = 0; c < depth_m.cols; ++c) {
-      const float d = depth_m.at<float>(r, c);
-      mm.at<std::uint16_t>(r, c) = (std::isfinite(d) && d > 0.0f && d <= 65.535f)
-                                       ? static_cast<std::uint16_t>(std::lround(static_cast<double>(d) * 1000.0))
-                                       : 0;
-    }
+  // The millimetres the _depth.png files hold (ajar::DepthToMillimetres16, as SaveDepthPngMm).
+  const cv::Mat mm = ajar::DepthToMillimetres16(depth_m);
   sensor_msgs::Image msg;
   cv_bridge::CvImage(header, enc::TYPE_16UC1, mm).toImageMsg(msg);
   return msg;

@@ -902,6 +902,7 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
     r.postprocess_ms += MsSince(t);
   };
   run_pass(bgr, r.letterbox, 0, 0, m.full_pass_enabled);
+  const std::size_t full_pass_candidates = all.size();
   const int n = o.tiles_per_side;
   for (int ty = 0; n > 1 && ty < n; ++ty) {
     for (int tx = 0; tx < n; ++tx) {
@@ -914,10 +915,11 @@ DetectionResult Detector::Detect(const cv::Mat& image) {
     }
   }
   if (o.front_crops > 0) {
-    // The full-image pass's fronts (its candidates are the first in `all`), after NMS.
+    // The full-image pass's fronts (the first candidates in `all`; tiles may find fronts too when
+    // tile_classes includes them, but only the whole image sees a whole front), after NMS.
     std::vector<DetectionCandidate> fronts;
-    for (const auto& c : all)
-      if (c.score >= o.front_min_score && m.front_class[c.class_id]) fronts.push_back(c);
+    for (std::size_t i = 0; i < full_pass_candidates; ++i)
+      if (all[i].score >= o.front_min_score && m.front_class[all[i].class_id]) fronts.push_back(all[i]);
     std::vector<Detection> front_boxes;
     for (int i : NonMaximumSuppression(fronts, o.nms_iou, false)) {
       const auto& c = fronts[i];

@@ -19,12 +19,8 @@ namespace {
 constexpr double kChi2_3_95 = 7.814727903251178;
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-std::string Stem(const std::string& image) { return std::filesystem::path(image).stem().string(); }
-
-bool TruthFlag(const ObjectResult& o, const char* key) {
-  const auto it = o.extra.find(key);
-  return it != o.extra.end() && it->is_boolean() && it->get<bool>();
-}
+using detail::TruthFlag;
+const auto& Stem = detail::ImageStem;
 
 double Mean(const std::vector<double>& v) {
   return v.empty() ? kNaN : std::accumulate(v.begin(), v.end(), 0.0) / static_cast<double>(v.size());

@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cmath>
+#include <filesystem>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <string>
@@ -22,6 +23,15 @@ inline std::string Fixed(double v, int digits) {
   s.precision(digits);
   s << v;
   return s.str();
+}
+
+/// The file stem of an ajar/1 line's image: how result lines are paired with truth lines.
+inline std::string ImageStem(const std::string& image) { return std::filesystem::path(image).stem().string(); }
+
+/// A truth-only boolean of an object (`target`, `truncated`): true only when present and true.
+inline bool TruthFlag(const ObjectResult& o, const char* key) {
+  const auto it = o.extra.find(key);
+  return it != o.extra.end() && it->is_boolean() && it->get<bool>();
 }
 
 /// Error statistics as JSON: n, median, mean, p90, p95, worst (null where not finite).

@@ -16,7 +16,7 @@ namespace ajar {
 
 namespace {
 
-std::string Stem(const std::string& image) { return std::filesystem::path(image).stem().string(); }
+const auto& Stem = detail::ImageStem;
 
 const ObjectResult* TruthTarget(const FrameResult& t) {
   if (!t.objects) return nullptr;
@@ -24,7 +24,7 @@ const ObjectResult* TruthTarget(const FrameResult& t) {
   for (const ObjectResult& o : *t.objects) {
     if (o.class_name != "handle") continue;
     if (!first) first = &o;
-    if (o.extra.contains("target") && o.extra["target"].is_boolean() && o.extra["target"].get<bool>()) return &o;
+    if (detail::TruthFlag(o, "target")) return &o;
   }
   return first;
 }

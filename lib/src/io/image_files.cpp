@@ -144,8 +144,8 @@ void WriteImageFile(const std::filesystem::path& path, const cv::Mat& image, con
   WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
-void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path) {
-  if (depth_m.type() != CV_32FC1) throw std::invalid_argument("SaveDepthPngMm: expected CV_32FC1 metres");
+cv::Mat DepthToMillimetres16(const cv::Mat& depth_m) {
+  if (depth_m.type() != CV_32FC1) throw std::invalid_argument("DepthToMillimetres16: expected CV_32FC1 metres");
   cv::Mat mm(depth_m.size(), CV_16UC1);
   for (int r = 0; r < depth_m.rows; ++r) {
     const float* s = depth_m.ptr<float>(r);
@@ -155,7 +155,12 @@ void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path) {
       d[c] = (std::isfinite(z) && z > 0.0f && z < 65.5349f) ? static_cast<std::uint16_t>(std::lround(z * 1000.0f)) : 0;
     }
   }
-  WriteImageFile(path, mm);
+  return mm;
+}
+
+void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path) {
+  if (depth_m.type() != CV_32FC1) throw std::invalid_argument("SaveDepthPngMm: expected CV_32FC1 metres");
+  WriteImageFile(path, DepthToMillimetres16(depth_m));
 }
 
 }  // namespace ajar

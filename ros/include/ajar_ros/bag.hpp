@@ -86,6 +86,11 @@ class BagReader {
   std::unique_ptr<Impl> impl_;
 };
 
+/// BagReader::RigFromCameraInfo without indexing the bag's image topics: opens `path` and reads only
+/// the first camera_info (and right_camera_info) message. Throws std::runtime_error naming the file
+/// for a bag that cannot be read, a missing topic or message, or a topic of another type.
+ajar::Rig ReadBagRig(const std::filesystem::path& path, const BagTopics& topics, const ajar::Rig& base = {});
+
 /// Writes frames to a new ROS 1 bag (uncompressed): per frame the image (bgr8), and as the frame
 /// has them the depth (16UC1 mm), right image, laser scan, and the camera_info of each camera, all
 /// with the same header stamp t_s and header.frame_id = the rig cameras' names (the scan's: "laser").

@@ -48,7 +48,12 @@ cv::Mat DepthToMetres(const cv::Mat& depth, const DepthLimits& limits = {});
 /// image" or the write's error.
 void WriteImageFile(const std::filesystem::path& path, const cv::Mat& image, const std::vector<int>& params = {});
 
-/// Writes a CV_32F metres depth image as 16-bit PNG millimetres (NaN / <=0 / >65.535 m -> 0).
+/// A CV_32F metres depth image as CV_16UC1 millimetres (rounded; NaN / <=0 / >65.535 m -> 0): what
+/// SaveDepthPngMm writes, and the 16UC1 depth of a ROS image message. Throws std::invalid_argument
+/// for another type.
+cv::Mat DepthToMillimetres16(const cv::Mat& depth_m);
+
+/// Writes a CV_32F metres depth image as 16-bit PNG millimetres (DepthToMillimetres16).
 void SaveDepthPngMm(const cv::Mat& depth_m, const std::filesystem::path& path);
 
 }  // namespace ajar
